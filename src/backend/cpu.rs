@@ -1,0 +1,251 @@
+//! The CPU backend: the SPH neighbour loops, parallel over particles with rayon. Each
+//! particle's sum runs over its neighbours in a fixed order, so results do not depend on
+//! the thread count.
+//!
+//! Neighbour sets: the density pass gathers j with r_ij < 2h_i (list L_i). The force needs
+//! every pair with r_ij < 2 max(h_i, h_j), which is L_i plus the transpose {j : i ∈ L_j}
+//! less what L_i already holds.
+
+use super::{Backend, SphSetup};
+use crate::kernel::SUPPORT;
+use crate::neighbours::CellGrid;
+use crate::particles::{Kind, Particles};
+use crate::sph::{density_sum, eos, hydro_pair, SphParticle};
+use crate::{Error, Result};
+use glam::DVec3;
+use rayon::prelude::*;
+
+#[derive(Default)]
+pub struct CpuBackend {
+    gas: Vec<u32>,
+    /// CSR lists: neighbours of gas particle k (by particle index) in the density pass.
+    list_start: Vec<u32>,
+    list: Vec<u32>,
+    /// Transpose: the gas particles whose list holds k.
+    rev_start: Vec<u32>,
+    rev: Vec<u32>,
+}
+
+impl CpuBackend {
+    pub fn new() -> Self {
+        Self::default()
+    }
+}
+
+/// Initial cell size: about four gas particles per cell for the bounding volume, or the
+/// median smoothing length once there is one.
+fn cell_size(p: &Particles, gas: &[u32], setup: &SphSetup) -> f64 {
+    let mut hs: Vec<f64> = gas
+        .iter()
+        .map(|&i| p.h[i as usize])
+        .filter(|&h| h > 0.0)
+        .collect();
+    if hs.len() == gas.len() && !hs.is_empty() {
+        let mid = hs.len() / 2;
+        let (_, m, _) = hs.select_nth_unstable_by(mid, |a, b| a.total_cmp(b));
+        return *m;
+    }
+    let volume = if setup.domain.periodic {
+        setup.domain.size.x * setup.domain.size.y * setup.domain.size.z
+    } else {
+        let mut lo = DVec3::splat(f64::INFINITY);
+        let mut hi = DVec3::splat(f64::NEG_INFINITY);
+        for &i in gas {
+            lo = lo.min(p.pos[i as usize]);
+            hi = hi.max(p.pos[i as usize]);
+        }
+        ((hi - lo).max(DVec3::splat(1e-12))).element_product()
+    };
+    (4.0 * volume / gas.len().max(1) as f64).cbrt()
+}
+
+impl Backend for CpuBackend {
+    fn name(&self) -> String {
+        format!("cpu ({} threads)", rayon::current_num_threads())
+    }
+
+    fn density(&mut self, p: &mut Particles, setup: &SphSetup) -> Result<()> {
+        self.gas = (0..p.len() as u32)
+            .filter(|&i| p.kind[i as usize] == Kind::Gas)
+            .collect();
+        let rule = setup.rule;
+        if self.gas.len() <= rule.n_neighbours {
+            return Err(Error::Invalid(format!(
+                "SPH needs more than sph.n_neighbours = {} gas particles, the run has {}",
+                rule.n_neighbours,
+                self.gas.len()
+            )));
+        }
+        let cell = cell_size(p, &self.gas, setup);
+        let grid = CellGrid::build(&setup.domain, &p.pos, &self.gas, cell);
+        let max_radius = if setup.domain.periodic {
+            0.5 * setup.domain.size.min_element()
+        } else {
+            f64::INFINITY
+        };
+        let pos = &p.pos;
+        let mass = &p.mass;
+        let h_old = &p.h;
+        let results: Vec<(f64, f64, Vec<u32>)> = self
+            .gas
+            .par_iter()
+            .map_init(Vec::<(f64, u32)>::new, |scratch, &i| {
+                let i = i as usize;
+                let x = pos[i];
+                let mut radius = if h_old[i] > 0.0 {
+                    SUPPORT * h_old[i]
+                } else {
+                    2.0 * cell
+                };
+                let h = loop {
+                    scratch.clear();
+                    grid.for_each_within(x, radius.min(max_radius), |j, _, r2| {
+                        if j as usize != i {
+                            scratch.push((r2, j));
+                        }
+                    });
+                    let count = scratch.len();
+                    if h_old[i] > 0.0 && radius == SUPPORT * h_old[i] && rule.accepts(count) {
+                        break h_old[i].max(rule.h_min);
+                    }
+                    if count > rule.n_neighbours
+                        || radius >= max_radius
+                        || count + 1 == self.gas.len()
+                    {
+                        let mut r2: Vec<f64> = scratch.iter().map(|e| e.0).collect();
+                        break rule.from_r2(&mut r2);
+                    }
+                    radius *= 1.5;
+                };
+                let reach = SUPPORT * h;
+                let mut neighbours: Vec<(f64, u32)> = scratch
+                    .iter()
+                    .copied()
+                    .filter(|e| e.0 < reach * reach)
+                    .collect();
+                if reach > radius.min(max_radius) {
+                    // h_min pushed the kernel beyond what was gathered
+                    neighbours.clear();
+                    grid.for_each_within(x, reach, |j, _, r2| {
+                        if j as usize != i {
+                            neighbours.push((r2, j));
+                        }
+                    });
+                }
+                let rho = density_sum(
+                    mass[i],
+                    h,
+                    neighbours
+                        .iter()
+                        .map(|&(r2, j)| (mass[j as usize], r2.sqrt())),
+                );
+                (h, rho, neighbours.into_iter().map(|e| e.1).collect())
+            })
+            .collect();
+
+        if setup.domain.periodic {
+            let limit = 0.25 * setup.domain.size.min_element();
+            if let Some((k, r)) = results.iter().enumerate().find(|(_, r)| r.0 > limit) {
+                let i = self.gas[k] as usize;
+                return Err(Error::Invalid(format!(
+                    "particle {} (id {}): 2h = {} exceeds half the periodic box; the box holds too few particles for sph.n_neighbours",
+                    i, p.id[i], 2.0 * r.0
+                )));
+            }
+        }
+
+        // flatten lists (CSR) and build the transpose, both in fixed order
+        let n = p.len();
+        self.list_start = vec![0; n + 1];
+        for (k, r) in results.iter().enumerate() {
+            self.list_start[self.gas[k] as usize + 1] = r.2.len() as u32;
+        }
+        for i in 0..n {
+            self.list_start[i + 1] += self.list_start[i];
+        }
+        self.list.clear();
+        self.list.resize(self.list_start[n] as usize, 0);
+        let mut rev_count = vec![0u32; n + 1];
+        for (k, (h, rho, nb)) in results.into_iter().enumerate() {
+            let i = self.gas[k] as usize;
+            let s = self.list_start[i] as usize;
+            self.list[s..s + nb.len()].copy_from_slice(&nb);
+            for &j in &nb {
+                rev_count[j as usize + 1] += 1;
+            }
+            p.h[i] = h;
+            p.density[i] = rho;
+            p.n_neighbours[i] = nb.len() as u32;
+            p.pressure[i] = eos::pressure(setup.gamma, rho, p.u[i]);
+            p.sound_speed[i] = eos::sound_speed(setup.gamma, rho, p.pressure[i]);
+        }
+        for i in 0..n {
+            rev_count[i + 1] += rev_count[i];
+        }
+        self.rev_start = rev_count.clone();
+        self.rev.clear();
+        self.rev.resize(self.rev_start[n] as usize, 0);
+        for &i in &self.gas {
+            let i = i as usize;
+            for &j in &self.list[self.list_start[i] as usize..self.list_start[i + 1] as usize] {
+                let slot = &mut rev_count[j as usize];
+                self.rev[*slot as usize] = i as u32;
+                *slot += 1;
+            }
+        }
+        Ok(())
+    }
+
+    fn hydro_forces(&mut self, p: &mut Particles, setup: &SphSetup) -> Result<()> {
+        let state = |i: usize| SphParticle {
+            mass: p.mass[i],
+            vel: p.vel[i],
+            h: p.h[i],
+            density: p.density[i],
+            pressure: p.pressure[i],
+            sound_speed: p.sound_speed[i],
+        };
+        let visc = setup.viscosity;
+        let domain = setup.domain;
+        let results: Vec<(DVec3, f64, f64)> = self
+            .gas
+            .par_iter()
+            .map(|&i| {
+                let i = i as usize;
+                let si = state(i);
+                let reach2 = (SUPPORT * si.h).powi(2);
+                let mut acc = DVec3::ZERO;
+                let mut dudt = 0.0;
+                let mut mu_max: f64 = 0.0;
+                let mut add = |j: usize, dx: DVec3, r2: f64| {
+                    let pair = hydro_pair(&si, &state(j), dx, r2, &visc);
+                    acc += pair.acc_pressure + pair.acc_viscous;
+                    dudt += pair.dudt;
+                    mu_max = mu_max.max(-pair.mu);
+                };
+                for &j in &self.list[self.list_start[i] as usize..self.list_start[i + 1] as usize] {
+                    let dx = domain.separation(p.pos[i], p.pos[j as usize]);
+                    add(j as usize, dx, dx.length_squared());
+                }
+                for &j in &self.rev[self.rev_start[i] as usize..self.rev_start[i + 1] as usize] {
+                    let dx = domain.separation(p.pos[i], p.pos[j as usize]);
+                    let r2 = dx.length_squared();
+                    if r2 >= reach2 {
+                        add(j as usize, dx, r2);
+                    }
+                }
+                (acc, dudt, mu_max)
+            })
+            .collect();
+        for a in p.acc_hydro.iter_mut() {
+            *a = DVec3::ZERO;
+        }
+        for (k, (acc, dudt, mu_max)) in results.into_iter().enumerate() {
+            let i = self.gas[k] as usize;
+            p.acc_hydro[i] = acc;
+            p.dudt[i] = dudt;
+            p.mu_max[i] = mu_max;
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,309 @@
+//! The command line: `galmix run | ic | compare`. Parses arguments, sets up logging and the
+//! progress display, and calls into the library.
+
+use crate::analysis::profiles;
+use crate::backend::cpu::CpuBackend;
+use crate::config::Params;
+use crate::io::tipsy;
+use crate::run::{self, Observer, RunOptions, Start};
+use crate::simulation::Simulation;
+use anyhow::{bail, Context};
+use clap::{Parser, Subcommand, ValueEnum};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::sync::Mutex;
+use std::time::Instant;
+
+#[derive(Parser)]
+#[command(
+    name = "galmix",
+    version,
+    about = "SPH + gravity simulator with contour-advection tracers"
+)]
+struct Cli {
+    /// Worker threads (default: all cores).
+    #[arg(long, global = true)]
+    threads: Option<usize>,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum BackendChoice {
+    Cpu,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run a simulation from a parameter file (default: the embedded Evrard collapse).
+    Run {
+        /// Parameter file (TOML); omitted, the embedded params/evrard.toml.
+        params: Option<PathBuf>,
+        /// Override a parameter, e.g. --set sph.alpha=0.5 (repeatable).
+        #[arg(long = "set", value_name = "SECTION.KEY=VALUE")]
+        overrides: Vec<String>,
+        /// Run directory (default: runs/<run.name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Continue from a checkpoint (its parameters, plus any --set).
+        #[arg(long, value_name = "CHECKPOINT")]
+        restart: Option<PathBuf>,
+        /// Overwrite a run directory that already holds a run.
+        #[arg(long)]
+        force: bool,
+        #[arg(long, value_enum, default_value = "cpu")]
+        backend: BackendChoice,
+    },
+    /// Write initial conditions to a TIPSY file.
+    Ic {
+        #[command(subcommand)]
+        which: IcCommand,
+    },
+    /// Compare a snapshot with a reference solution.
+    Compare {
+        #[command(subcommand)]
+        which: CompareCommand,
+    },
+}
+
+#[derive(Subcommand)]
+enum IcCommand {
+    /// The Evrard sphere (thesis §2.3).
+    Evrard {
+        #[arg(long, default_value_t = 32)]
+        n_side: u32,
+        #[arg(long, short, default_value = "evrard_ic.tipsy")]
+        out: PathBuf,
+    },
+}
+
+#[derive(Subcommand)]
+enum CompareCommand {
+    /// Density and radial-velocity profiles of an Evrard snapshot against the reference.
+    Evrard {
+        snapshot: PathBuf,
+        /// Reference table: radius, density, entropy, v_r (G = M = R = 1).
+        #[arg(long, default_value = "../shared/reference/evrard_exact_t0.8.txt")]
+        reference: PathBuf,
+        /// The run's params.toml (units, gamma); default: beside the snapshot's run.
+        #[arg(long)]
+        params: Option<PathBuf>,
+        #[arg(long, default_value_t = 40)]
+        bins: usize,
+    },
+}
+
+/// The progress bar the logger must pause for while it prints.
+static BAR: Mutex<Option<ProgressBar>> = Mutex::new(None);
+
+struct Logger;
+impl log::Log for Logger {
+    fn enabled(&self, m: &log::Metadata) -> bool {
+        m.level() <= log::Level::Info
+    }
+    fn log(&self, r: &log::Record) {
+        if !self.enabled(r.metadata()) {
+            return;
+        }
+        let line = match r.level() {
+            log::Level::Info => format!("{}", r.args()),
+            l => format!("{l}: {}", r.args()),
+        };
+        match BAR.lock().ok().and_then(|b| b.clone()) {
+            Some(bar) => bar.suspend(|| eprintln!("{line}")),
+            None => eprintln!("{line}"),
+        }
+    }
+    fn flush(&self) {}
+}
+static LOGGER: Logger = Logger;
+
+/// A progress bar on a terminal, plain periodic lines otherwise.
+struct Progress {
+    start: Instant,
+    t_end: f64,
+    bar: Option<ProgressBar>,
+    every: u64,
+    first_step: u64,
+}
+
+impl Observer for Progress {
+    fn started(&mut self, sim: &Simulation, t_end: f64) {
+        self.t_end = t_end;
+        self.every = sim.params.output.log_every;
+        self.first_step = sim.step;
+        if std::io::stderr().is_terminal() {
+            let bar = ProgressBar::new(1000);
+            bar.set_style(
+                ProgressStyle::with_template("{bar:30} {msg} [{elapsed_precise}, ETA {eta}]")
+                    .expect("valid template"),
+            );
+            *BAR.lock().unwrap() = Some(bar.clone());
+            self.bar = Some(bar);
+        }
+    }
+    fn stepped(&mut self, sim: &Simulation, dt: f64) {
+        let secs = self.start.elapsed().as_secs_f64();
+        let rate = (sim.step - self.first_step) as f64 / secs.max(1e-9);
+        let frac = (sim.time / self.t_end.max(1e-300)).clamp(0.0, 1.0);
+        let msg = format!(
+            "step {} t = {:.5} ({:.1} Myr) dt = {:.3e} {:.2} steps/s",
+            sim.step,
+            sim.time,
+            sim.time * sim.units.time_myr,
+            dt,
+            rate
+        );
+        match &self.bar {
+            Some(bar) => {
+                bar.set_position((frac * 1000.0) as u64);
+                bar.set_message(msg);
+            }
+            None if sim.step % self.every == 0 => {
+                let eta = if frac > 0.0 {
+                    secs * (1.0 - frac) / frac
+                } else {
+                    0.0
+                };
+                log::info!("{msg}, ETA {eta:.0} s");
+            }
+            None => {}
+        }
+    }
+}
+
+impl Drop for Progress {
+    fn drop(&mut self) {
+        if let Some(bar) = self.bar.take() {
+            bar.finish_and_clear();
+        }
+        *BAR.lock().unwrap() = None;
+    }
+}
+
+fn execute(cli: Cli) -> anyhow::Result<()> {
+    if let Some(n) = cli.threads {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global()
+            .context("setting the thread count")?;
+    }
+    match cli.command {
+        Command::Run {
+            params,
+            overrides,
+            out,
+            restart,
+            force,
+            backend,
+        } => {
+            let BackendChoice::Cpu = backend;
+            let start = match (&restart, &params) {
+                (Some(ck), None) => Start::Restart(ck.clone(), overrides),
+                (Some(_), Some(_)) => bail!("give either a parameter file or --restart, not both"),
+                (None, Some(path)) => Start::Fresh(Box::new(Params::from_file(path, &overrides)?)),
+                (None, None) => Start::Fresh(Box::new(Params::evrard_default(&overrides)?)),
+            };
+            let mut progress = Progress {
+                start: Instant::now(),
+                t_end: 1.0,
+                bar: None,
+                every: 50,
+                first_step: 0,
+            };
+            let summary = run::run(
+                start,
+                Box::new(CpuBackend::new()),
+                &RunOptions {
+                    out_dir: out,
+                    force,
+                },
+                &mut progress,
+            )?;
+            drop(progress);
+            println!(
+                "run finished in {}: {} steps to t = {:.6} in {:.1} s; energy {:.6e} -> {:.6e}, max |dE/E0| = {:.3e}",
+                summary.out_dir.display(),
+                summary.steps,
+                summary.time,
+                summary.wall_seconds,
+                summary.initial_energy,
+                summary.final_energy,
+                summary.max_energy_error
+            );
+        }
+        Command::Ic {
+            which: IcCommand::Evrard { n_side, out },
+        } => {
+            let params =
+                Params::evrard_default(&[format!("initial_conditions.evrard.n_side={n_side}")])?;
+            let p = crate::ic::build(&params)?;
+            let info = tipsy::SnapshotInfo {
+                time: 0.0,
+                units: params.units.resolve(),
+                gamma: params.sph.gamma,
+                softening: params.gravity.softening,
+            };
+            tipsy::write(&out, &p, &info)?;
+            println!("wrote {} gas particles to {}", p.len(), out.display());
+        }
+        Command::Compare {
+            which:
+                CompareCommand::Evrard {
+                    snapshot,
+                    reference,
+                    params,
+                    bins,
+                },
+        } => {
+            let params_path = params.unwrap_or_else(|| {
+                snapshot
+                    .parent()
+                    .and_then(|p| p.parent())
+                    .map(|p| p.join("params.toml"))
+                    .unwrap_or_else(|| PathBuf::from("params.toml"))
+            });
+            let params = if params_path.exists() {
+                Params::from_file(&params_path, &[])?
+            } else {
+                Params::default()
+            };
+            let p = tipsy::read(&snapshot, &params.units.resolve(), params.sph.gamma)?;
+            let reference = profiles::Reference::read(&reference)
+                .with_context(|| "reading the Evrard reference profile")?;
+            let b = profiles::radial_bins(&p, 0.01, 1.0, bins);
+            println!("# radius count log10_rho log10_rho_ref v_r v_r_ref");
+            for bin in &b {
+                println!(
+                    "{:.5} {:6} {:+.4} {:+.4} {:+.4} {:+.4}",
+                    bin.radius,
+                    bin.count,
+                    bin.log_density,
+                    reference.at(&reference.density, bin.radius).log10(),
+                    bin.v_r,
+                    reference.at(&reference.v_r, bin.radius)
+                );
+            }
+            for (lo, hi) in [(0.2, 0.7), (0.01, 1.0)] {
+                let (drho, dv, n) = profiles::compare(&b, &reference, lo, hi);
+                println!("{lo} < r < {hi}: mean |dlog10 rho| = {drho:.4}, mean |dv_r| = {dv:.4} ({n} bins)");
+            }
+        }
+    }
+    Ok(())
+}
+
+pub fn main() -> std::process::ExitCode {
+    let _ = log::set_logger(&LOGGER).map(|()| log::set_max_level(log::LevelFilter::Info));
+    match execute(Cli::parse()) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            for cause in e.chain().skip(1) {
+                eprintln!("  caused by: {cause}");
+            }
+            std::process::ExitCode::FAILURE
+        }
+    }
+}

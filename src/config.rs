@@ -1,0 +1,646 @@
+//! Parameter files: TOML parsed into typed structs, `--set` overrides, and validation.
+//!
+//! Every key has a default (the embedded Evrard run, `params/evrard.toml`); unknown keys,
+//! wrong types and out-of-range values are errors naming the file, the key and what is
+//! allowed. The table of keys with units is `params/README.md`.
+
+use crate::units::{System, Units};
+use crate::{Error, Result};
+use serde::{Deserialize, Serialize};
+
+/// The embedded default run.
+pub const EVRARD_TOML: &str = include_str!("../params/evrard.toml");
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct Params {
+    pub run: RunParams,
+    pub units: UnitParams,
+    pub initial_conditions: IcParams,
+    pub domain: DomainParams,
+    pub sph: SphParams,
+    pub thermal: ThermalParams,
+    pub gravity: GravityParams,
+    pub timestep: TimestepParams,
+    pub output: OutputParams,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RunParams {
+    /// Name of the run, used in logs.
+    pub name: String,
+    /// End time [time unit: internal for natural units, Myr for astro].
+    pub t_end: f64,
+    /// Stop after this many steps (0 = no limit).
+    pub max_steps: u64,
+}
+impl Default for RunParams {
+    fn default() -> Self {
+        RunParams {
+            name: "evrard".into(),
+            t_end: 3.0,
+            max_steps: 0,
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct UnitParams {
+    /// `natural` (G = 1) or `astro` (kpc, M_sun, km/s).
+    pub system: System,
+    /// Physical size of the natural length unit [kpc] (ignored for astro).
+    pub length_kpc: f64,
+    /// Physical size of the natural mass unit [M_sun] (ignored for astro).
+    pub mass_msun: f64,
+    /// Mean molecular weight for temperatures.
+    pub mu: f64,
+}
+impl Default for UnitParams {
+    fn default() -> Self {
+        // The thesis's Evrard sphere: 10^12 M_sun within about 100 kpc (§2.3).
+        UnitParams {
+            system: System::Natural,
+            length_kpc: 100.0,
+            mass_msun: 1.0e12,
+            mu: 0.6,
+        }
+    }
+}
+impl UnitParams {
+    pub fn resolve(&self) -> Units {
+        Units::new(self.system, self.length_kpc, self.mass_msun, self.mu)
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum IcGenerator {
+    Evrard,
+    Sod,
+    Lattice,
+    File,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct IcParams {
+    /// `evrard`, `sod`, `lattice` or `file`.
+    pub generator: IcGenerator,
+    /// TIPSY file to start from when generator = "file".
+    pub file: String,
+    pub evrard: EvrardParams,
+    pub sod: SodParams,
+    pub lattice: LatticeParams,
+}
+impl Default for IcParams {
+    fn default() -> Self {
+        IcParams {
+            generator: IcGenerator::Evrard,
+            file: String::new(),
+            evrard: EvrardParams::default(),
+            sod: SodParams::default(),
+            lattice: LatticeParams::default(),
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EvrardParams {
+    /// Lattice points per side of the cube the sphere is cut from.
+    pub n_side: u32,
+    /// Total mass [mass unit].
+    pub mass: f64,
+    /// Radius [length unit].
+    pub radius: f64,
+    /// Initial specific internal energy in units of G M / R.
+    pub u0: f64,
+}
+impl Default for EvrardParams {
+    fn default() -> Self {
+        EvrardParams {
+            n_side: 32,
+            mass: 1.0,
+            radius: 1.0,
+            u0: 0.05,
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SodParams {
+    /// Lattice points per unit length on the dense (left) side.
+    pub n_per_length: u32,
+    pub rho_left: f64,
+    pub p_left: f64,
+    pub rho_right: f64,
+    pub p_right: f64,
+}
+impl Default for SodParams {
+    fn default() -> Self {
+        SodParams {
+            n_per_length: 64,
+            rho_left: 1.0,
+            p_left: 1.0,
+            rho_right: 0.125,
+            p_right: 0.1,
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LatticeParams {
+    /// Lattice points per side of the periodic box.
+    pub n_side: u32,
+    /// Density of the lattice [mass unit / length unit^3].
+    pub density: f64,
+    /// Specific internal energy.
+    pub u: f64,
+    /// Uniform velocity of the whole lattice.
+    pub velocity: [f64; 3],
+}
+impl Default for LatticeParams {
+    fn default() -> Self {
+        LatticeParams {
+            n_side: 16,
+            density: 1.0,
+            u: 1.0,
+            velocity: [0.0; 3],
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DomainParams {
+    /// Periodic box (true) or isolated, open boundaries (false).
+    pub periodic: bool,
+    /// Periodic box side lengths [length unit]; the box is [0, L).
+    pub box_size: [f64; 3],
+}
+impl Default for DomainParams {
+    fn default() -> Self {
+        DomainParams {
+            periodic: false,
+            box_size: [1.0; 3],
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SphParams {
+    /// Target number of neighbours within 2h (the particle itself not counted).
+    pub n_neighbours: u32,
+    /// h is kept while the count stays within n_neighbours ± this.
+    pub neighbour_tolerance: u32,
+    /// Adiabatic index of the gamma-law equation of state.
+    pub gamma: f64,
+    /// Linear (bulk) artificial-viscosity coefficient, thesis eq. (3.1).
+    pub alpha: f64,
+    /// Quadratic (von Neumann-Richtmyer) coefficient, thesis eq. (3.1).
+    pub beta: f64,
+    /// nu^2 = nu2_factor * hbar^2 in mu_ij, thesis eq. (3.2).
+    pub nu2_factor: f64,
+    /// Smallest smoothing length [length unit] (0 = none).
+    pub h_min: f64,
+}
+impl Default for SphParams {
+    fn default() -> Self {
+        SphParams {
+            n_neighbours: 50,
+            neighbour_tolerance: 2,
+            gamma: 5.0 / 3.0,
+            alpha: 1.0,
+            beta: 2.0,
+            nu2_factor: 0.01,
+            h_min: 0.0,
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ThermalParams {
+    /// Temperature floor e_min [K].
+    pub e_min_k: f64,
+    /// Temperature ceiling e_max [K] (inf = off).
+    pub e_max_k: f64,
+}
+impl Default for ThermalParams {
+    fn default() -> Self {
+        ThermalParams {
+            e_min_k: 0.0,
+            e_max_k: f64::INFINITY,
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum GravitySolver {
+    None,
+    Direct,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GravityParams {
+    /// `direct` (exact pairwise sum, isolated boxes) or `none`.
+    pub solver: GravitySolver,
+    /// S2 softening scale a [length unit]; Plummer-equivalent ≈ a / 2.97.
+    pub softening: f64,
+}
+impl Default for GravityParams {
+    fn default() -> Self {
+        GravityParams {
+            solver: GravitySolver::Direct,
+            softening: 0.03,
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TimestepParams {
+    /// Multiplies every criterion (thesis §2.3.3).
+    pub dtnorm: f64,
+    /// Courant factor C in dt = C h / (c + 1.2 (alpha c + beta mu_max)).
+    pub courant: f64,
+    /// Acceleration factor in dt = C_a sqrt(h / |a|) (softening for collisionless).
+    pub accel: f64,
+    /// Largest step [time unit].
+    pub dt_max: f64,
+}
+impl Default for TimestepParams {
+    fn default() -> Self {
+        TimestepParams {
+            dtnorm: 1.0,
+            courant: 0.3,
+            accel: 0.3,
+            dt_max: 0.01,
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct OutputParams {
+    /// Time between TIPSY snapshots [time unit] (0 = only the first and last).
+    pub snapshot_interval: f64,
+    /// Steps between checkpoints (0 = only at the end).
+    pub checkpoint_every: u64,
+    /// Steps between plain progress lines when not on a terminal.
+    pub log_every: u64,
+}
+impl Default for OutputParams {
+    fn default() -> Self {
+        OutputParams {
+            snapshot_interval: 0.1,
+            checkpoint_every: 200,
+            log_every: 50,
+        }
+    }
+}
+
+impl Params {
+    /// Parse a parameter file's text, apply `section.key=value` overrides, validate.
+    pub fn from_toml_str(text: &str, source: &str, overrides: &[String]) -> Result<Params> {
+        let perr = |message: String| Error::Params {
+            path: source.to_string(),
+            message,
+        };
+        let mut table: toml::Table = toml::from_str(text).map_err(|e| perr(e.to_string()))?;
+        for ov in overrides {
+            apply_override(&mut table, ov).map_err(|m| perr(format!("--set {ov}: {m}")))?;
+        }
+        let params: Params = toml::Value::Table(table)
+            .try_into()
+            .map_err(|e: toml::de::Error| perr(e.to_string()))?;
+        params.validate().map_err(perr)?;
+        Ok(params)
+    }
+
+    pub fn from_file(path: &std::path::Path, overrides: &[String]) -> Result<Params> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        Params::from_toml_str(&text, &path.display().to_string(), overrides)
+    }
+
+    /// The embedded default run.
+    pub fn evrard_default(overrides: &[String]) -> Result<Params> {
+        Params::from_toml_str(EVRARD_TOML, "params/evrard.toml (embedded)", overrides)
+    }
+
+    pub fn to_toml_string(&self) -> String {
+        toml::to_string(self).expect("parameters always serialise")
+    }
+
+    /// Range checks, each naming its key and the allowed range.
+    pub fn validate(&self) -> std::result::Result<(), String> {
+        fn check(
+            ok: bool,
+            key: &str,
+            value: impl std::fmt::Display,
+            allowed: &str,
+        ) -> std::result::Result<(), String> {
+            if ok {
+                Ok(())
+            } else {
+                Err(format!("{key} = {value}: must be {allowed}"))
+            }
+        }
+        let pos = |x: f64| x.is_finite() && x > 0.0;
+        let p = self;
+        check(
+            p.run.t_end.is_finite() && p.run.t_end >= 0.0,
+            "run.t_end",
+            p.run.t_end,
+            "finite and >= 0",
+        )?;
+        check(
+            pos(p.units.length_kpc),
+            "units.length_kpc",
+            p.units.length_kpc,
+            "finite and > 0",
+        )?;
+        check(
+            pos(p.units.mass_msun),
+            "units.mass_msun",
+            p.units.mass_msun,
+            "finite and > 0",
+        )?;
+        check(pos(p.units.mu), "units.mu", p.units.mu, "finite and > 0")?;
+        let e = &p.initial_conditions.evrard;
+        check(
+            (2..=512).contains(&e.n_side),
+            "initial_conditions.evrard.n_side",
+            e.n_side,
+            "in 2..=512",
+        )?;
+        check(
+            pos(e.mass),
+            "initial_conditions.evrard.mass",
+            e.mass,
+            "finite and > 0",
+        )?;
+        check(
+            pos(e.radius),
+            "initial_conditions.evrard.radius",
+            e.radius,
+            "finite and > 0",
+        )?;
+        check(
+            e.u0.is_finite() && e.u0 >= 0.0,
+            "initial_conditions.evrard.u0",
+            e.u0,
+            "finite and >= 0",
+        )?;
+        let s = &p.initial_conditions.sod;
+        check(
+            (4..=4096).contains(&s.n_per_length),
+            "initial_conditions.sod.n_per_length",
+            s.n_per_length,
+            "in 4..=4096",
+        )?;
+        for (k, v) in [
+            ("rho_left", s.rho_left),
+            ("p_left", s.p_left),
+            ("rho_right", s.rho_right),
+            ("p_right", s.p_right),
+        ] {
+            check(
+                pos(v),
+                &format!("initial_conditions.sod.{k}"),
+                v,
+                "finite and > 0",
+            )?;
+        }
+        let l = &p.initial_conditions.lattice;
+        check(
+            (2..=512).contains(&l.n_side),
+            "initial_conditions.lattice.n_side",
+            l.n_side,
+            "in 2..=512",
+        )?;
+        check(
+            pos(l.density),
+            "initial_conditions.lattice.density",
+            l.density,
+            "finite and > 0",
+        )?;
+        check(
+            l.u.is_finite() && l.u >= 0.0,
+            "initial_conditions.lattice.u",
+            l.u,
+            "finite and >= 0",
+        )?;
+        check(
+            l.velocity.iter().all(|v| v.is_finite()),
+            "initial_conditions.lattice.velocity",
+            format!("{:?}", l.velocity),
+            "finite",
+        )?;
+        if p.initial_conditions.generator == IcGenerator::File {
+            check(
+                !p.initial_conditions.file.is_empty(),
+                "initial_conditions.file",
+                "\"\"",
+                "a TIPSY file path when generator = \"file\"",
+            )?;
+        }
+        if p.domain.periodic {
+            check(
+                p.domain.box_size.iter().all(|&x| pos(x)),
+                "domain.box_size",
+                format!("{:?}", p.domain.box_size),
+                "three finite lengths > 0",
+            )?;
+        }
+        let sph = &p.sph;
+        check(
+            (8..=1000).contains(&sph.n_neighbours),
+            "sph.n_neighbours",
+            sph.n_neighbours,
+            "in 8..=1000",
+        )?;
+        check(
+            sph.neighbour_tolerance < sph.n_neighbours,
+            "sph.neighbour_tolerance",
+            sph.neighbour_tolerance,
+            "smaller than sph.n_neighbours",
+        )?;
+        check(
+            sph.gamma.is_finite() && sph.gamma > 1.0,
+            "sph.gamma",
+            sph.gamma,
+            "finite and > 1",
+        )?;
+        check(
+            sph.alpha.is_finite() && sph.alpha >= 0.0,
+            "sph.alpha",
+            sph.alpha,
+            "finite and >= 0",
+        )?;
+        check(
+            sph.beta.is_finite() && sph.beta >= 0.0,
+            "sph.beta",
+            sph.beta,
+            "finite and >= 0",
+        )?;
+        check(
+            pos(sph.nu2_factor),
+            "sph.nu2_factor",
+            sph.nu2_factor,
+            "finite and > 0",
+        )?;
+        check(
+            sph.h_min.is_finite() && sph.h_min >= 0.0,
+            "sph.h_min",
+            sph.h_min,
+            "finite and >= 0",
+        )?;
+        let t = &p.thermal;
+        check(
+            t.e_min_k.is_finite() && t.e_min_k >= 0.0,
+            "thermal.e_min_k",
+            t.e_min_k,
+            "finite and >= 0",
+        )?;
+        check(
+            !t.e_max_k.is_nan() && t.e_max_k > t.e_min_k,
+            "thermal.e_max_k",
+            t.e_max_k,
+            "greater than thermal.e_min_k (inf = off)",
+        )?;
+        check(
+            pos(p.gravity.softening),
+            "gravity.softening",
+            p.gravity.softening,
+            "finite and > 0",
+        )?;
+        if p.domain.periodic && p.gravity.solver == GravitySolver::Direct {
+            return Err("gravity.solver = \"direct\": direct summation has no periodic images; use \"none\" with domain.periodic = true".into());
+        }
+        let ts = &p.timestep;
+        check(
+            pos(ts.dtnorm),
+            "timestep.dtnorm",
+            ts.dtnorm,
+            "finite and > 0",
+        )?;
+        check(
+            pos(ts.courant) && ts.courant <= 1.0,
+            "timestep.courant",
+            ts.courant,
+            "in (0, 1]",
+        )?;
+        check(
+            pos(ts.accel) && ts.accel <= 1.0,
+            "timestep.accel",
+            ts.accel,
+            "in (0, 1]",
+        )?;
+        check(
+            ts.dt_max > 0.0 && !ts.dt_max.is_nan(),
+            "timestep.dt_max",
+            ts.dt_max,
+            "> 0 (inf = no limit)",
+        )?;
+        let o = &p.output;
+        check(
+            o.snapshot_interval.is_finite() && o.snapshot_interval >= 0.0,
+            "output.snapshot_interval",
+            o.snapshot_interval,
+            "finite and >= 0",
+        )?;
+        check(o.log_every > 0, "output.log_every", o.log_every, ">= 1")?;
+        Ok(())
+    }
+}
+
+/// Apply one `section.key=value` override to the raw table. The key must exist in the
+/// schema; the value is read as TOML (a bare word that is not TOML is taken as a string).
+fn apply_override(table: &mut toml::Table, ov: &str) -> std::result::Result<(), String> {
+    let (key, value) = ov
+        .split_once('=')
+        .ok_or_else(|| "expected section.key=value".to_string())?;
+    let path: Vec<&str> = key.trim().split('.').collect();
+    let schema = toml::Value::try_from(Params::default()).expect("defaults serialise");
+    let mut node = &schema;
+    for (depth, part) in path.iter().enumerate() {
+        let t = node
+            .as_table()
+            .ok_or_else(|| format!("`{}` is not a section", path[..depth].join(".")))?;
+        node = t.get(*part).ok_or_else(|| {
+            let known: Vec<&str> = t.keys().map(|k| k.as_str()).collect();
+            format!(
+                "unknown key `{}`; allowed here: {}",
+                path[..=depth].join("."),
+                known.join(", ")
+            )
+        })?;
+    }
+    if node.is_table() {
+        return Err(format!("`{}` is a section, not a key", key.trim()));
+    }
+    let raw = value.trim();
+    let parsed = toml::from_str::<toml::Table>(&format!("v = {raw}"))
+        .ok()
+        .and_then(|mut t| t.remove("v"))
+        .unwrap_or_else(|| toml::Value::String(raw.to_string()));
+    let mut cur = table;
+    for part in &path[..path.len() - 1] {
+        cur = cur
+            .entry(part.to_string())
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()))
+            .as_table_mut()
+            .ok_or_else(|| format!("`{part}` in the file is not a section"))?;
+    }
+    cur.insert(path[path.len() - 1].to_string(), parsed);
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn embedded_default_equals_struct_default() {
+        assert_eq!(Params::evrard_default(&[]).unwrap(), Params::default());
+    }
+
+    #[test]
+    fn override_sets_value() {
+        let p = Params::evrard_default(&["sph.alpha=0.5".into(), "run.name=foo".into()]).unwrap();
+        assert_eq!(p.sph.alpha, 0.5);
+        assert_eq!(p.run.name, "foo");
+    }
+
+    #[test]
+    fn unknown_key_named() {
+        let e = Params::from_toml_str("[sph]\nalfa = 1.0\n", "x.toml", &[])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("x.toml") && e.contains("alfa"), "{e}");
+        let e = Params::evrard_default(&["sph.alfa=1".into()])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("sph.alfa") && e.contains("alpha"), "{e}");
+    }
+
+    #[test]
+    fn wrong_type_and_range_named() {
+        let e = Params::from_toml_str("[sph]\nalpha = \"big\"\n", "x.toml", &[])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("alpha"), "{e}");
+        let e = Params::from_toml_str("[timestep]\ndtnorm = -1.0\n", "x.toml", &[])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("timestep.dtnorm") && e.contains("> 0"), "{e}");
+    }
+}

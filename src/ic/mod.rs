@@ -1,0 +1,25 @@
+//! Initial conditions: the generators named in `[initial_conditions]`, or a TIPSY file.
+
+pub mod evrard;
+pub mod lattice;
+pub mod sod;
+
+use crate::config::{IcGenerator, Params};
+use crate::particles::Particles;
+use crate::Result;
+
+/// Build the initial particles a parameter set asks for, validated.
+pub fn build(params: &Params) -> Result<Particles> {
+    let units = params.units.resolve();
+    let ic = &params.initial_conditions;
+    let p = match ic.generator {
+        IcGenerator::Evrard => evrard::evrard_sphere(&ic.evrard, units.g),
+        IcGenerator::Lattice => lattice::uniform_lattice(&ic.lattice, params.domain.box_size),
+        IcGenerator::Sod => sod::shock_tube(&ic.sod, params.domain.box_size, params.sph.gamma)?,
+        IcGenerator::File => {
+            crate::io::tipsy::read(std::path::Path::new(&ic.file), &units, params.sph.gamma)?
+        }
+    };
+    p.validate()?;
+    Ok(p)
+}

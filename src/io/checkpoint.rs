@@ -1,0 +1,204 @@
+//! Checkpoints: the full state, exactly (every f64 bit), so a restarted run continues bit for
+//! bit. Layout (little-endian): magic, version, the resolved parameters as TOML, the clock,
+//! the driver's output counters, every particle array, and an FNV-1a checksum of all of it.
+
+use crate::config::Params;
+use crate::particles::{Kind, Particles};
+use crate::{Error, Result};
+use glam::DVec3;
+use std::path::Path;
+
+const MAGIC: &[u8; 8] = b"GALMIXCK";
+const VERSION: u32 = 1;
+
+/// Everything a checkpoint holds.
+pub struct Checkpoint {
+    pub params: Params,
+    pub time: f64,
+    pub step: u64,
+    pub dt_next: f64,
+    /// Index of the next snapshot to write.
+    pub snapshot_index: u64,
+    pub particles: Particles,
+}
+
+fn fnv1a(bytes: &[u8]) -> u64 {
+    let mut h: u64 = 0xcbf29ce484222325;
+    for &b in bytes {
+        h ^= b as u64;
+        h = h.wrapping_mul(0x100000001b3);
+    }
+    h
+}
+
+#[derive(Default)]
+struct Out(Vec<u8>);
+impl Out {
+    fn u64(&mut self, v: u64) {
+        self.0.extend_from_slice(&v.to_le_bytes());
+    }
+    fn f64(&mut self, v: f64) {
+        self.0.extend_from_slice(&v.to_le_bytes());
+    }
+    fn f64s(&mut self, v: &[f64]) {
+        v.iter().for_each(|&x| self.f64(x));
+    }
+    fn vecs(&mut self, v: &[DVec3]) {
+        v.iter().for_each(|x| self.f64s(&x.to_array()));
+    }
+}
+
+pub fn write(path: &Path, c: &Checkpoint) -> Result<()> {
+    let p = &c.particles;
+    let mut o = Out::default();
+    o.0.extend_from_slice(MAGIC);
+    o.0.extend_from_slice(&VERSION.to_le_bytes());
+    let text = c.params.to_toml_string();
+    o.u64(text.len() as u64);
+    o.0.extend_from_slice(text.as_bytes());
+    o.f64(c.time);
+    o.u64(c.step);
+    o.f64(c.dt_next);
+    o.u64(c.snapshot_index);
+    o.u64(p.len() as u64);
+    p.id.iter().for_each(|&v| o.u64(v));
+    o.0.extend(p.kind.iter().map(|&k| k as u8));
+    o.f64s(&p.mass);
+    o.vecs(&p.pos);
+    o.vecs(&p.vel);
+    o.f64s(&p.u);
+    o.f64s(&p.h);
+    o.f64s(&p.density);
+    o.f64s(&p.pressure);
+    o.f64s(&p.sound_speed);
+    p.n_neighbours.iter().for_each(|&v| o.u64(v as u64));
+    o.vecs(&p.acc);
+    o.vecs(&p.acc_hydro);
+    o.vecs(&p.acc_grav);
+    o.f64s(&p.potential);
+    o.f64s(&p.dudt);
+    o.f64s(&p.mu_max);
+    let sum = fnv1a(&o.0);
+    o.u64(sum);
+    crate::io::atomic::write_atomic(path, |w| w.write_all(&o.0))
+}
+
+struct In<'a> {
+    b: &'a [u8],
+    at: usize,
+    path: &'a Path,
+}
+impl In<'_> {
+    fn take(&mut self, n: usize, what: &str) -> Result<&[u8]> {
+        if self.at + n > self.b.len() {
+            return Err(Error::format(
+                self.path,
+                format!(
+                    "truncated checkpoint: ends inside {what} (byte {} of {})",
+                    self.b.len(),
+                    self.at + n
+                ),
+            ));
+        }
+        let s = &self.b[self.at..self.at + n];
+        self.at += n;
+        Ok(s)
+    }
+    fn u64(&mut self, what: &str) -> Result<u64> {
+        Ok(u64::from_le_bytes(self.take(8, what)?.try_into().unwrap()))
+    }
+    fn f64(&mut self, what: &str) -> Result<f64> {
+        Ok(f64::from_bits(self.u64(what)?))
+    }
+    fn f64s(&mut self, n: usize, what: &str) -> Result<Vec<f64>> {
+        (0..n).map(|_| self.f64(what)).collect()
+    }
+    fn vecs(&mut self, n: usize, what: &str) -> Result<Vec<DVec3>> {
+        (0..n)
+            .map(|_| {
+                Ok(DVec3::new(
+                    self.f64(what)?,
+                    self.f64(what)?,
+                    self.f64(what)?,
+                ))
+            })
+            .collect()
+    }
+}
+
+pub fn read(path: &Path) -> Result<Checkpoint> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let fail = |m: String| Error::format(path, m);
+    if bytes.len() < 20 || &bytes[..8] != MAGIC {
+        return Err(fail("not a galmix checkpoint (bad magic)".into()));
+    }
+    let version = u32::from_le_bytes(bytes[8..12].try_into().unwrap());
+    if version != VERSION {
+        return Err(fail(format!(
+            "checkpoint version {version}, this galmix reads {VERSION}"
+        )));
+    }
+    let mut r = In {
+        b: &bytes,
+        at: 12,
+        path,
+    };
+    let len = r.u64("parameters")? as usize;
+    let text = std::str::from_utf8(r.take(len, "parameters")?)
+        .map_err(|_| fail("parameters are not UTF-8".into()))?
+        .to_string();
+    let params = Params::from_toml_str(&text, &format!("{} (parameters)", path.display()), &[])?;
+    let time = r.f64("clock")?;
+    let step = r.u64("clock")?;
+    let dt_next = r.f64("clock")?;
+    let snapshot_index = r.u64("counters")?;
+    let n = r.u64("particle count")? as usize;
+    if n > bytes.len() {
+        return Err(fail(format!("corrupt checkpoint: particle count {n}")));
+    }
+    let mut p = Particles {
+        id: (0..n).map(|_| r.u64("ids")).collect::<Result<_>>()?,
+        ..Default::default()
+    };
+    p.kind = r
+        .take(n, "kinds")?
+        .iter()
+        .map(|&k| Kind::from_u8(k).ok_or_else(|| fail(format!("unknown particle kind {k}"))))
+        .collect::<Result<_>>()?;
+    p.mass = r.f64s(n, "masses")?;
+    p.pos = r.vecs(n, "positions")?;
+    p.vel = r.vecs(n, "velocities")?;
+    p.u = r.f64s(n, "internal energies")?;
+    p.h = r.f64s(n, "smoothing lengths")?;
+    p.density = r.f64s(n, "densities")?;
+    p.pressure = r.f64s(n, "pressures")?;
+    p.sound_speed = r.f64s(n, "sound speeds")?;
+    p.n_neighbours = (0..n)
+        .map(|_| r.u64("neighbour counts").map(|v| v as u32))
+        .collect::<Result<_>>()?;
+    p.acc = r.vecs(n, "accelerations")?;
+    p.acc_hydro = r.vecs(n, "accelerations")?;
+    p.acc_grav = r.vecs(n, "accelerations")?;
+    p.potential = r.f64s(n, "potentials")?;
+    p.dudt = r.f64s(n, "du/dt")?;
+    p.mu_max = r.f64s(n, "mu_max")?;
+    let body_end = r.at;
+    let sum = r.u64("checksum")?;
+    if r.at != bytes.len() {
+        return Err(fail(format!(
+            "{} trailing bytes after the checksum",
+            bytes.len() - r.at
+        )));
+    }
+    if sum != fnv1a(&bytes[..body_end]) {
+        return Err(fail("checksum mismatch: the checkpoint is corrupt".into()));
+    }
+    Ok(Checkpoint {
+        params,
+        time,
+        step,
+        dt_next,
+        snapshot_index,
+        particles: p,
+    })
+}

@@ -1,0 +1,235 @@
+//! TIPSY binary snapshots (the format of Gasoline and ChaNGa, read by pynbody, yt and Topsy),
+//! in the standard big-endian ("XDR") layout:
+//!   header: f64 time; i32 nbodies, ndim, nsph, ndark, nstar, pad   (32 bytes)
+//!   gas:    f32 mass, pos[3], vel[3], rho, temp, hsmooth, metals, phi (48 bytes)
+//!   dark:   f32 mass, pos[3], vel[3], eps, phi                        (36 bytes)
+//!   star:   f32 mass, pos[3], vel[3], metals, tform, eps, phi         (44 bytes)
+//! Particle IDs go to the ASCII auxiliary array `<file>.iord` that pynbody reads; tracers
+//! are written after the gas in the gas block and flagged in `<file>.galmix_kind`.
+//! Temperatures are in K; everything else in internal units; eps = a/2 (S2 force is
+//! Newtonian beyond a = 2 eps, as a Gasoline spline softening is beyond 2 eps).
+
+use crate::particles::{Kind, Particles};
+use crate::units::Units;
+use crate::{Error, Result};
+use glam::DVec3;
+use std::io::Write;
+use std::path::Path;
+
+const HEADER: usize = 32;
+const GAS: usize = 48;
+const DARK: usize = 36;
+const STAR: usize = 44;
+
+/// What a snapshot needs beyond the particles.
+pub struct SnapshotInfo {
+    pub time: f64,
+    pub units: Units,
+    pub gamma: f64,
+    pub softening: f64,
+}
+
+/// File order: gas, tracers (in the gas block), dark, stars; storage order within a kind.
+pub fn file_order(p: &Particles) -> Vec<usize> {
+    let mut order = Vec::with_capacity(p.len());
+    for kind in [Kind::Gas, Kind::Tracer, Kind::Dark, Kind::Star] {
+        order.extend(p.indices_of(kind));
+    }
+    order
+}
+
+pub fn write(path: &Path, p: &Particles, info: &SnapshotInfo) -> Result<()> {
+    let order = file_order(p);
+    let nsph = p.count(Kind::Gas) + p.count(Kind::Tracer);
+    let ndark = p.count(Kind::Dark);
+    let nstar = p.count(Kind::Star);
+    let eps = (0.5 * info.softening) as f32;
+    crate::io::atomic::write_atomic(path, |w| {
+        w.write_all(&info.time.to_be_bytes())?;
+        for v in [
+            p.len() as i32,
+            3,
+            nsph as i32,
+            ndark as i32,
+            nstar as i32,
+            0,
+        ] {
+            w.write_all(&v.to_be_bytes())?;
+        }
+        let put = |w: &mut dyn Write, vals: &[f32]| -> std::io::Result<()> {
+            for v in vals {
+                w.write_all(&v.to_be_bytes())?;
+            }
+            Ok(())
+        };
+        for &i in &order {
+            let x = p.pos[i].as_vec3();
+            let v = p.vel[i].as_vec3();
+            let base = [p.mass[i] as f32, x.x, x.y, x.z, v.x, v.y, v.z];
+            let phi = p.potential[i] as f32;
+            match p.kind[i] {
+                Kind::Gas | Kind::Tracer => {
+                    let temp = info.units.temperature_k(p.u[i], info.gamma) as f32;
+                    put(w, &base)?;
+                    put(w, &[p.density[i] as f32, temp, p.h[i] as f32, 0.0, phi])?;
+                }
+                Kind::Dark => {
+                    put(w, &base)?;
+                    put(w, &[eps, phi])?;
+                }
+                Kind::Star => {
+                    put(w, &base)?;
+                    put(w, &[0.0, 0.0, eps, phi])?;
+                }
+            }
+        }
+        Ok(())
+    })?;
+    write_aux(&aux_path(path, "iord"), order.iter().map(|&i| p.id[i]))?;
+    if p.count(Kind::Tracer) > 0 {
+        write_aux(
+            &aux_path(path, "galmix_kind"),
+            order.iter().map(|&i| p.kind[i] as u64),
+        )?;
+    }
+    Ok(())
+}
+
+pub fn aux_path(path: &Path, array: &str) -> std::path::PathBuf {
+    let mut name = path.file_name().unwrap_or_default().to_os_string();
+    name.push(".");
+    name.push(array);
+    path.with_file_name(name)
+}
+
+/// pynbody's ASCII auxiliary array: the count, then one value per line.
+fn write_aux(path: &Path, values: impl ExactSizeIterator<Item = u64>) -> Result<()> {
+    crate::io::atomic::write_atomic(path, |w| {
+        writeln!(w, "{}", values.len())?;
+        for v in values {
+            writeln!(w, "{v}")?;
+        }
+        Ok(())
+    })
+}
+
+/// Read a TIPSY file (either byte order, with or without the header pad) into particles,
+/// with IDs from `<file>.iord` when it exists. Temperatures are converted to u.
+pub fn read(path: &Path, units: &Units, gamma: f64) -> Result<Particles> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let fail = |m: String| Error::format(path, m);
+    if bytes.len() < 28 {
+        return Err(fail(format!(
+            "not a TIPSY file: {} bytes, shorter than a header (28)",
+            bytes.len()
+        )));
+    }
+    let i32_at = |o: usize, be: bool| {
+        let b: [u8; 4] = bytes[o..o + 4].try_into().unwrap();
+        if be {
+            i32::from_be_bytes(b)
+        } else {
+            i32::from_le_bytes(b)
+        }
+    };
+    let be = if i32_at(12, true) == 3 {
+        true
+    } else if i32_at(12, false) == 3 {
+        false
+    } else {
+        return Err(fail(
+            "not a TIPSY file: ndim is not 3 in either byte order".into(),
+        ));
+    };
+    let counts = [
+        i32_at(8, be),
+        i32_at(16, be),
+        i32_at(20, be),
+        i32_at(24, be),
+    ];
+    if counts.iter().any(|&c| c < 0) || counts[0] != counts[1] + counts[2] + counts[3] {
+        return Err(fail(format!(
+            "TIPSY header is inconsistent: nbodies {} nsph {} ndark {} nstar {}",
+            counts[0], counts[1], counts[2], counts[3]
+        )));
+    }
+    let (nsph, ndark, nstar) = (counts[1] as usize, counts[2] as usize, counts[3] as usize);
+    let body = nsph * GAS + ndark * DARK + nstar * STAR;
+    let header = if bytes.len() == HEADER + body {
+        HEADER
+    } else if bytes.len() == 28 + body {
+        28
+    } else {
+        return Err(fail(format!(
+            "truncated or corrupt TIPSY file: the header promises {nsph} gas, {ndark} dark and {nstar} star particles ({} bytes), the file has {} bytes",
+            HEADER + body,
+            bytes.len()
+        )));
+    };
+    let f32_at = |o: usize| {
+        let b: [u8; 4] = bytes[o..o + 4].try_into().unwrap();
+        if be {
+            f32::from_be_bytes(b)
+        } else {
+            f32::from_le_bytes(b)
+        }
+    };
+    let ids = read_iord(path, counts[0] as usize)?;
+    let mut p = Particles::default();
+    let mut off = header;
+    let mut k = 0usize;
+    for (kind, n, size) in [
+        (Kind::Gas, nsph, GAS),
+        (Kind::Dark, ndark, DARK),
+        (Kind::Star, nstar, STAR),
+    ] {
+        for _ in 0..n {
+            let f = |j: usize| f32_at(off + 4 * j) as f64;
+            let pos = DVec3::new(f(1), f(2), f(3));
+            let vel = DVec3::new(f(4), f(5), f(6));
+            let u = if kind == Kind::Gas {
+                units.internal_energy(f(8), gamma)
+            } else {
+                0.0
+            };
+            let id = ids.as_ref().map_or(k as u64, |v| v[k]);
+            p.push(id, kind, f(0), pos, vel, u);
+            if kind == Kind::Gas {
+                p.density[k] = f(7);
+                p.h[k] = f(9);
+                p.potential[k] = f(11);
+            }
+            off += size;
+            k += 1;
+        }
+    }
+    Ok(p)
+}
+
+fn read_iord(path: &Path, n: usize) -> Result<Option<Vec<u64>>> {
+    let aux = aux_path(path, "iord");
+    let Ok(text) = std::fs::read_to_string(&aux) else {
+        return Ok(None);
+    };
+    let mut lines = text.split_whitespace();
+    let fail = |m: String| Error::format(&aux, m);
+    let count: usize = lines
+        .next()
+        .and_then(|s| s.parse().ok())
+        .ok_or_else(|| fail("first line must be the particle count".into()))?;
+    if count != n {
+        return Err(fail(format!(
+            "holds {count} IDs, the snapshot has {n} particles"
+        )));
+    }
+    let ids: Vec<u64> = lines
+        .map(|s| {
+            s.parse::<u64>()
+                .map_err(|_| fail(format!("`{s}` is not an ID")))
+        })
+        .collect::<Result<_>>()?;
+    if ids.len() != n {
+        return Err(fail(format!("truncated: {} of {n} IDs", ids.len())));
+    }
+    Ok(Some(ids))
+}

@@ -1,0 +1,24 @@
+//! galmix: smoothed particle hydrodynamics with softened gravity, after HYDRA (Couchman,
+//! Thomas & Pearce 1995), for the contour-advection mixing experiments of the thesis in
+//! `shared/seeds/`. The CPU backend is the reference implementation.
+
+pub mod analysis;
+pub mod backend;
+pub mod cli;
+pub mod config;
+pub mod domain;
+pub mod error;
+pub mod gravity;
+pub mod ic;
+pub mod io;
+pub mod kernel;
+pub mod neighbours;
+pub mod particles;
+pub mod run;
+pub mod simulation;
+pub mod sph;
+pub mod timestep;
+pub mod units;
+
+pub use error::{Error, Result};
+pub use particles::{Kind, Particles};

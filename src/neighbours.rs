@@ -1,0 +1,206 @@
+//! The neighbour grid: particles sorted by cell (a counting sort, O(N)), rebuilt every step,
+//! and the fixed-order range query every SPH pass is written once on top of.
+//!
+//! The visiting order of a query depends only on positions, never on thread scheduling,
+//! which keeps every sum built on it deterministic.
+
+use crate::domain::Domain;
+use glam::DVec3;
+
+/// Most cells per member particle; bounds the grid's memory for clustered or spread-out sets.
+const MAX_CELLS_PER_PARTICLE: usize = 2;
+
+pub struct CellGrid {
+    domain: Domain,
+    origin: DVec3,
+    /// Cell side per axis.
+    cell: DVec3,
+    dims: [usize; 3],
+    /// cell_start[c]..cell_start[c+1] indexes `members`/`sorted_pos` for cell c.
+    cell_start: Vec<u32>,
+    /// Particle indices (into the caller's arrays), sorted by cell, then by index.
+    members: Vec<u32>,
+    sorted_pos: Vec<DVec3>,
+}
+
+impl CellGrid {
+    /// Build a grid over `members` (indices into `pos`) with cells close to `cell_size`.
+    pub fn build(domain: &Domain, pos: &[DVec3], members: &[u32], cell_size: f64) -> CellGrid {
+        let n = members.len().max(1);
+        let (origin, extent) = if domain.periodic {
+            (DVec3::ZERO, domain.size)
+        } else {
+            let mut lo = DVec3::splat(f64::INFINITY);
+            let mut hi = DVec3::splat(f64::NEG_INFINITY);
+            for &m in members {
+                lo = lo.min(pos[m as usize]);
+                hi = hi.max(pos[m as usize]);
+            }
+            if members.is_empty() {
+                lo = DVec3::ZERO;
+                hi = DVec3::ONE;
+            }
+            let pad = 1e-9 * (hi - lo).max_element().max(1e-30);
+            (lo - pad, (hi - lo) + 2.0 * pad)
+        };
+        let mut size = cell_size.max(1e-300);
+        let max_cells = MAX_CELLS_PER_PARTICLE * n;
+        let dims_for = |s: f64| -> [usize; 3] {
+            let d = |e: f64| ((e / s).floor() as usize).clamp(1, 1 << 20);
+            [d(extent.x), d(extent.y), d(extent.z)]
+        };
+        let mut dims = dims_for(size);
+        while dims[0] * dims[1] * dims[2] > max_cells {
+            size *= 1.25;
+            dims = dims_for(size);
+        }
+        let cell = DVec3::new(
+            extent.x / dims[0] as f64,
+            extent.y / dims[1] as f64,
+            extent.z / dims[2] as f64,
+        );
+        let mut grid = CellGrid {
+            domain: *domain,
+            origin,
+            cell,
+            dims,
+            cell_start: Vec::new(),
+            members: Vec::new(),
+            sorted_pos: Vec::new(),
+        };
+        let ncell = dims[0] * dims[1] * dims[2];
+        let cell_of: Vec<u32> = members
+            .iter()
+            .map(|&m| grid.flat(grid.cell_coords(pos[m as usize])) as u32)
+            .collect();
+        let mut start = vec![0u32; ncell + 1];
+        for &c in &cell_of {
+            start[c as usize + 1] += 1;
+        }
+        for c in 0..ncell {
+            start[c + 1] += start[c];
+        }
+        let mut fill = start.clone();
+        let mut sorted = vec![0u32; members.len()];
+        for (k, &c) in cell_of.iter().enumerate() {
+            sorted[fill[c as usize] as usize] = members[k];
+            fill[c as usize] += 1;
+        }
+        grid.sorted_pos = sorted.iter().map(|&m| pos[m as usize]).collect();
+        grid.members = sorted;
+        grid.cell_start = start;
+        grid
+    }
+
+    pub fn dims(&self) -> [usize; 3] {
+        self.dims
+    }
+    pub fn cell_size(&self) -> DVec3 {
+        self.cell
+    }
+
+    fn cell_coords(&self, x: DVec3) -> [i64; 3] {
+        let r = (x - self.origin) / self.cell;
+        let c = |v: f64, d: usize| (v.floor() as i64).clamp(0, d as i64 - 1);
+        [
+            c(r.x, self.dims[0]),
+            c(r.y, self.dims[1]),
+            c(r.z, self.dims[2]),
+        ]
+    }
+
+    fn flat(&self, c: [i64; 3]) -> usize {
+        (c[0] as usize * self.dims[1] + c[1] as usize) * self.dims[2] + c[2] as usize
+    }
+
+    /// Cell index range along one axis covering [x - radius, x + radius], as offsets to
+    /// wrap (periodic) or a clamped range (isolated).
+    fn axis_range(&self, centre: i64, reach: i64, d: usize) -> (i64, i64) {
+        if self.domain.periodic {
+            if 2 * reach + 1 >= d as i64 {
+                (0, d as i64 - 1)
+            } else {
+                (centre - reach, centre + reach)
+            }
+        } else {
+            ((centre - reach).max(0), (centre + reach).min(d as i64 - 1))
+        }
+    }
+
+    /// Call `f(j, dx, r2)` for every member j with |x - x_j| < radius, dx = x - x_j
+    /// (minimum image), in a fixed order: by cell, then by index.
+    #[inline]
+    pub fn for_each_within(&self, x: DVec3, radius: f64, mut f: impl FnMut(u32, DVec3, f64)) {
+        let c = self.cell_coords(self.domain.wrap(x));
+        let r2max = radius * radius;
+        let reach = |k: usize| (radius / self.cell[k]).ceil() as i64;
+        let (x0, x1) = self.axis_range(c[0], reach(0), self.dims[0]);
+        let (y0, y1) = self.axis_range(c[1], reach(1), self.dims[1]);
+        let (z0, z1) = self.axis_range(c[2], reach(2), self.dims[2]);
+        let wrap = |v: i64, d: usize| v.rem_euclid(d as i64);
+        for ix in x0..=x1 {
+            for iy in y0..=y1 {
+                for iz in z0..=z1 {
+                    let cc = [
+                        wrap(ix, self.dims[0]),
+                        wrap(iy, self.dims[1]),
+                        wrap(iz, self.dims[2]),
+                    ];
+                    let cell = self.flat(cc);
+                    let (s, e) = (
+                        self.cell_start[cell] as usize,
+                        self.cell_start[cell + 1] as usize,
+                    );
+                    for k in s..e {
+                        let dx = self.domain.separation(x, self.sorted_pos[k]);
+                        let r2 = dx.length_squared();
+                        if r2 < r2max {
+                            f(self.members[k], dx, r2);
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn lcg(seed: &mut u64) -> f64 {
+        *seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (*seed >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    /// The grid query finds exactly what a brute-force loop finds (the naive oracle).
+    #[test]
+    fn matches_brute_force() {
+        for periodic in [false, true] {
+            let dom = if periodic {
+                Domain::periodic(DVec3::new(1.0, 2.0, 1.5))
+            } else {
+                Domain::isolated()
+            };
+            let mut s = 7u64;
+            let pos: Vec<DVec3> = (0..2000)
+                .map(|_| DVec3::new(lcg(&mut s), 2.0 * lcg(&mut s), 1.5 * lcg(&mut s)))
+                .collect();
+            let members: Vec<u32> = (0..pos.len() as u32).collect();
+            let grid = CellGrid::build(&dom, &pos, &members, 0.1);
+            for i in (0..pos.len()).step_by(37) {
+                for radius in [0.05, 0.2, 0.45] {
+                    let mut found = Vec::new();
+                    grid.for_each_within(pos[i], radius, |j, _, _| found.push(j));
+                    found.sort_unstable();
+                    let expect: Vec<u32> = (0..pos.len() as u32)
+                        .filter(|&j| dom.separation(pos[i], pos[j as usize]).length() < radius)
+                        .collect();
+                    assert_eq!(found, expect, "periodic={periodic} i={i} r={radius}");
+                }
+            }
+        }
+    }
+}

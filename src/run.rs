@@ -1,0 +1,367 @@
+//! The run driver: a run directory, the step loop, and its outputs (energy.csv, the human
+//! log, TIPSY snapshots, checkpoints), with restart from a checkpoint.
+//!
+//! Run directory layout:
+//!   params.toml            the resolved parameters (every key, defaults filled in)
+//!   log.txt                the human log
+//!   energy.csv             step,time,dt,kinetic,thermal,potential,total — one row per step
+//!   snapshots/snap_NNNN.tipsy (+ .iord)   at t = k * output.snapshot_interval and t_end
+//!   checkpoints/ckpt_SSSSSSSS.bin         every output.checkpoint_every steps and at the end;
+//!                                         the newest two are kept
+
+use crate::backend::Backend;
+use crate::config::Params;
+use crate::io::{checkpoint, tipsy};
+use crate::simulation::Simulation;
+use crate::{Error, Result};
+use std::fs::{File, OpenOptions};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Progress callbacks; the CLI turns them into a progress bar or plain lines.
+pub trait Observer {
+    fn started(&mut self, _sim: &Simulation, _t_end: f64) {}
+    fn stepped(&mut self, _sim: &Simulation, _dt: f64) {}
+}
+
+/// An observer that shows nothing.
+pub struct Silent;
+impl Observer for Silent {}
+
+pub enum Start {
+    Fresh(Box<Params>),
+    /// A checkpoint, with `--set` overrides to apply to its parameters.
+    Restart(PathBuf, Vec<String>),
+}
+
+pub struct RunOptions {
+    pub out_dir: Option<PathBuf>,
+    /// Overwrite a directory that already holds a run.
+    pub force: bool,
+}
+
+#[derive(Debug)]
+pub struct Summary {
+    pub out_dir: PathBuf,
+    pub steps: u64,
+    pub time: f64,
+    pub wall_seconds: f64,
+    pub initial_energy: f64,
+    pub final_energy: f64,
+    /// Largest |E(t) - E(0)| / |E(0)| over the run's rows (this session's rows).
+    pub max_energy_error: f64,
+}
+
+struct RunDir {
+    root: PathBuf,
+    log: File,
+    energy: File,
+}
+
+impl RunDir {
+    fn say(&mut self, line: &str) {
+        log::info!("{line}");
+        let _ = writeln!(self.log, "{line}");
+        let _ = self.log.flush();
+    }
+    fn snapshot_path(&self, index: u64) -> PathBuf {
+        self.root
+            .join("snapshots")
+            .join(format!("snap_{index:04}.tipsy"))
+    }
+}
+
+fn open_append(path: &Path) -> Result<File> {
+    OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(path)
+        .map_err(|e| Error::io(path, e))
+}
+
+pub const ENERGY_HEADER: &str = "step,time,dt,kinetic,thermal,potential,total";
+
+fn energy_row(sim: &Simulation, dt: f64) -> String {
+    let e = sim.energies();
+    format!(
+        "{},{:e},{:e},{:e},{:e},{:e},{:e}",
+        sim.step,
+        sim.time,
+        dt,
+        e.kinetic,
+        e.thermal,
+        e.potential,
+        e.total()
+    )
+}
+
+/// Keep only the rows of energy.csv up to and including `step` (for a restart).
+fn truncate_energy(path: &Path, step: u64) -> Result<()> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let mut kept = String::new();
+    for (k, line) in text.lines().enumerate() {
+        let keep = k == 0
+            || line
+                .split(',')
+                .next()
+                .and_then(|s| s.parse::<u64>().ok())
+                .is_some_and(|s| s <= step);
+        if keep {
+            kept.push_str(line);
+            kept.push('\n');
+        }
+    }
+    crate::io::atomic::write_atomic(path, |w| w.write_all(kept.as_bytes()))
+}
+
+fn checkpoint_state(sim: &Simulation, snapshot_index: u64) -> checkpoint::Checkpoint {
+    checkpoint::Checkpoint {
+        params: sim.params.clone(),
+        time: sim.time,
+        step: sim.step,
+        dt_next: sim.dt_next,
+        snapshot_index,
+        particles: sim.particles.clone(),
+    }
+}
+
+fn write_checkpoint(dir: &mut RunDir, sim: &Simulation, snapshot_index: u64) -> Result<()> {
+    let cdir = dir.root.join("checkpoints");
+    let path = cdir.join(format!("ckpt_{:08}.bin", sim.step));
+    checkpoint::write(&path, &checkpoint_state(sim, snapshot_index))?;
+    // keep the newest two
+    let mut all: Vec<PathBuf> = std::fs::read_dir(&cdir)
+        .map_err(|e| Error::io(&cdir, e))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            p.file_name()
+                .and_then(|n| n.to_str())
+                .is_some_and(|n| n.starts_with("ckpt_") && n.ends_with(".bin"))
+        })
+        .collect();
+    all.sort();
+    for old in all.iter().rev().skip(2) {
+        let _ = std::fs::remove_file(old);
+    }
+    Ok(())
+}
+
+fn write_snapshot(dir: &mut RunDir, sim: &Simulation, index: u64) -> Result<()> {
+    let path = dir.snapshot_path(index);
+    let info = tipsy::SnapshotInfo {
+        time: sim.time,
+        units: sim.units,
+        gamma: sim.params.sph.gamma,
+        softening: sim.params.gravity.softening,
+    };
+    tipsy::write(&path, &sim.particles, &info)?;
+    dir.say(&format!(
+        "snapshot {} at t = {:.6} ({:.2} Myr) -> {}",
+        index,
+        sim.time,
+        sim.time * sim.units.time_myr,
+        path.display()
+    ));
+    Ok(())
+}
+
+/// Time of snapshot `index` (internal units).
+fn snapshot_time(params: &Params, index: u64, t_end: f64) -> f64 {
+    let units = params.units.resolve();
+    let interval = units.param_time_to_internal(params.output.snapshot_interval);
+    if interval > 0.0 {
+        (index as f64 * interval).min(t_end)
+    } else if index == 0 {
+        0.0
+    } else {
+        t_end
+    }
+}
+
+/// Run a simulation to `run.t_end`, writing its directory. On a non-finite state the run
+/// stops with an error naming step and particle; the last checkpoint is left as it was.
+pub fn run(
+    start: Start,
+    backend: Box<dyn Backend>,
+    opts: &RunOptions,
+    observer: &mut dyn Observer,
+) -> Result<Summary> {
+    let wall = Instant::now();
+    let (mut sim, mut dir, mut snapshot_index) = match start {
+        Start::Fresh(params) => {
+            let root = opts
+                .out_dir
+                .clone()
+                .unwrap_or_else(|| PathBuf::from("runs").join(&params.run.name));
+            if root.join("energy.csv").exists() && !opts.force {
+                return Err(Error::Invalid(format!(
+                    "{} already holds a run; choose another --out, restart it with --restart, or pass --force to overwrite",
+                    root.display()
+                )));
+            }
+            for sub in ["", "snapshots", "checkpoints"] {
+                let d = root.join(sub);
+                std::fs::create_dir_all(&d).map_err(|e| Error::io(&d, e))?;
+            }
+            let ptext = params.to_toml_string();
+            crate::io::atomic::write_atomic(&root.join("params.toml"), |w| {
+                w.write_all(ptext.as_bytes())
+            })?;
+            let log = File::create(root.join("log.txt"))
+                .map_err(|e| Error::io(root.join("log.txt"), e))?;
+            let mut energy = File::create(root.join("energy.csv"))
+                .map_err(|e| Error::io(root.join("energy.csv"), e))?;
+            writeln!(energy, "{ENERGY_HEADER}")
+                .map_err(|e| Error::io(root.join("energy.csv"), e))?;
+            let mut dir = RunDir { root, log, energy };
+            dir.say(&format!(
+                "galmix {} run `{}`",
+                env!("CARGO_PKG_VERSION"),
+                params.run.name
+            ));
+            dir.say(&format!("backend: {}", backend.name()));
+            let particles = crate::ic::build(&params)?;
+            dir.say(&format!(
+                "initial conditions: {:?}, {} particles ({} gas, {} dark, {} star, {} tracer)",
+                params.initial_conditions.generator,
+                particles.len(),
+                particles.count(crate::Kind::Gas),
+                particles.count(crate::Kind::Dark),
+                particles.count(crate::Kind::Star),
+                particles.count(crate::Kind::Tracer),
+            ));
+            let sim = Simulation::new(*params, particles, backend)?;
+            let row = energy_row(&sim, 0.0);
+            writeln!(dir.energy, "{row}").map_err(|e| Error::io(dir.root.join("energy.csv"), e))?;
+            write_snapshot(&mut dir, &sim, 0)?;
+            write_checkpoint(&mut dir, &sim, 1)?;
+            (sim, dir, 1u64)
+        }
+        Start::Restart(path, overrides) => {
+            let ck = checkpoint::read(&path)?;
+            let params = if overrides.is_empty() {
+                ck.params
+            } else {
+                let text = ck.params.to_toml_string();
+                Params::from_toml_str(
+                    &text,
+                    &format!("{} (parameters)", path.display()),
+                    &overrides,
+                )?
+            };
+            let root = opts.out_dir.clone().unwrap_or_else(|| {
+                path.parent()
+                    .and_then(|p| p.parent())
+                    .map(Path::to_path_buf)
+                    .unwrap_or_else(|| PathBuf::from("."))
+            });
+            for sub in ["snapshots", "checkpoints"] {
+                let d = root.join(sub);
+                std::fs::create_dir_all(&d).map_err(|e| Error::io(&d, e))?;
+            }
+            let epath = root.join("energy.csv");
+            if epath.exists() {
+                truncate_energy(&epath, ck.step)?;
+            } else {
+                std::fs::write(&epath, format!("{ENERGY_HEADER}\n"))
+                    .map_err(|e| Error::io(&epath, e))?;
+            }
+            let log = open_append(&root.join("log.txt"))?;
+            let energy = open_append(&epath)?;
+            let mut dir = RunDir { root, log, energy };
+            dir.say(&format!(
+                "restart from {} at step {}, t = {}",
+                path.display(),
+                ck.step,
+                ck.time
+            ));
+            if !overrides.is_empty() {
+                dir.say(&format!("overrides on restart: {}", overrides.join(" ")));
+                let ptext = params.to_toml_string();
+                crate::io::atomic::write_atomic(&dir.root.join("params.toml"), |w| {
+                    w.write_all(ptext.as_bytes())
+                })?;
+            }
+            dir.say(&format!("backend: {}", backend.name()));
+            let sim =
+                Simulation::assemble(params, ck.particles, backend, ck.time, ck.step, ck.dt_next)?;
+            (sim, dir, ck.snapshot_index)
+        }
+    };
+
+    let t_end = sim.units.param_time_to_internal(sim.params.run.t_end);
+    let max_steps = sim.params.run.max_steps;
+    let every = sim.params.output.checkpoint_every;
+    let e0 = {
+        // E(0) from the first row of energy.csv (a restart compares with the true start)
+        let text = std::fs::read_to_string(dir.root.join("energy.csv")).unwrap_or_default();
+        text.lines()
+            .nth(1)
+            .and_then(|l| l.rsplit(',').next())
+            .and_then(|s| s.parse::<f64>().ok())
+            .unwrap_or_else(|| sim.energies().total())
+    };
+    let mut max_err: f64 = 0.0;
+    let mut steps = 0u64;
+    observer.started(&sim, t_end);
+    // times within this fraction of a step count as reached
+    let reached = |t: f64, target: f64| t >= target - 1e-9 * target.abs().max(1e-300);
+    while !reached(sim.time, t_end) && (max_steps == 0 || sim.step < max_steps) {
+        let mut next_event = t_end;
+        let t_snap = snapshot_time(&sim.params, snapshot_index, t_end);
+        if t_snap > sim.time {
+            next_event = next_event.min(t_snap);
+        }
+        let dt = sim.dt_next.min(next_event - sim.time);
+        if let Err(e) = sim.advance(dt) {
+            dir.say(&format!("stopped: {e}; the last good checkpoint is kept"));
+            return Err(e);
+        }
+        steps += 1;
+        let row = energy_row(&sim, dt);
+        writeln!(dir.energy, "{row}").map_err(|e| Error::io(dir.root.join("energy.csv"), e))?;
+        let err = (sim.energies().total() - e0).abs() / e0.abs().max(1e-300);
+        max_err = max_err.max(err);
+        observer.stepped(&sim, dt);
+        let done = reached(sim.time, t_end) || (max_steps > 0 && sim.step >= max_steps);
+        if reached(sim.time, snapshot_time(&sim.params, snapshot_index, t_end)) {
+            write_snapshot(&mut dir, &sim, snapshot_index)?;
+            snapshot_index += 1;
+        } else if done {
+            write_snapshot(&mut dir, &sim, snapshot_index)?;
+            snapshot_index += 1;
+        }
+        if done || (every > 0 && sim.step % every == 0) {
+            dir.energy
+                .flush()
+                .map_err(|e| Error::io(dir.root.join("energy.csv"), e))?;
+            write_checkpoint(&mut dir, &sim, snapshot_index)?;
+        }
+    }
+    dir.energy
+        .flush()
+        .map_err(|e| Error::io(dir.root.join("energy.csv"), e))?;
+    let e1 = sim.energies().total();
+    let secs = wall.elapsed().as_secs_f64();
+    dir.say(&format!(
+        "finished: step {}, t = {:.6} ({:.2} Myr), {} steps in {:.1} s ({:.1} steps/s, {:.3e} particle-steps/s); max |dE/E0| = {:.3e}",
+        sim.step,
+        sim.time,
+        sim.time * sim.units.time_myr,
+        steps,
+        secs,
+        steps as f64 / secs.max(1e-9),
+        steps as f64 * sim.particles.len() as f64 / secs.max(1e-9),
+        max_err
+    ));
+    Ok(Summary {
+        out_dir: dir.root.clone(),
+        steps,
+        time: sim.time,
+        wall_seconds: secs,
+        initial_energy: e0,
+        final_energy: e1,
+        max_energy_error: max_err,
+    })
+}

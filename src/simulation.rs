@@ -1,0 +1,261 @@
+//! The simulation state and one step of the solution cycle (thesis §1.4.3) as a list of
+//! named passes: kick, drift, neighbour grid + density, forces, kick, thermal limits, dt.
+//!
+//! Integrator: kick-drift-kick leapfrog with a global timestep. u is kicked like v; the
+//! pressures of the force pass use u predicted to the end of the step.
+
+use crate::backend::{Backend, SphSetup};
+use crate::config::{GravitySolver, Params};
+use crate::domain::Domain;
+use crate::gravity::direct;
+use crate::particles::{Kind, Particles};
+use crate::sph::{SmoothingLengthRule, Viscosity};
+use crate::timestep;
+use crate::units::Units;
+use crate::{Error, Result};
+use glam::DVec3;
+
+/// Energies of the gravitating, non-tracer particles, in internal units.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Energies {
+    pub kinetic: f64,
+    pub thermal: f64,
+    pub potential: f64,
+}
+impl Energies {
+    pub fn total(&self) -> f64 {
+        self.kinetic + self.thermal + self.potential
+    }
+}
+
+pub struct Simulation {
+    pub params: Params,
+    pub units: Units,
+    pub domain: Domain,
+    pub particles: Particles,
+    pub backend: Box<dyn Backend>,
+    pub time: f64,
+    pub step: u64,
+    /// The step the current accelerations allow (before clipping to output times).
+    pub dt_next: f64,
+    setup: SphSetup,
+    u_min: f64,
+    u_max: f64,
+}
+
+impl Simulation {
+    /// A simulation at t = 0 from initial conditions: validates them and computes the
+    /// first forces and timestep.
+    pub fn new(params: Params, particles: Particles, backend: Box<dyn Backend>) -> Result<Self> {
+        particles.validate()?;
+        let mut sim = Simulation::assemble(params, particles, backend, 0.0, 0, 0.0)?;
+        if sim.domain.periodic {
+            let size = sim.domain.size;
+            if let Some(i) = (0..sim.particles.len()).find(|&i| {
+                let x = sim.particles.pos[i];
+                x.cmplt(DVec3::ZERO).any() || x.cmpge(size).any()
+            }) {
+                return Err(Error::BadParticle {
+                    index: i,
+                    id: sim.particles.id[i],
+                    message: format!(
+                        "position {:?} lies outside the periodic box [0, {:?})",
+                        sim.particles.pos[i], size
+                    ),
+                });
+            }
+        }
+        sim.apply_thermal_limits();
+        sim.compute_forces()?;
+        sim.dt_next = sim.timestep();
+        Ok(sim)
+    }
+
+    /// A simulation from a fully specified state (a checkpoint): nothing is recomputed.
+    pub fn assemble(
+        params: Params,
+        particles: Particles,
+        backend: Box<dyn Backend>,
+        time: f64,
+        step: u64,
+        dt_next: f64,
+    ) -> Result<Self> {
+        let units = params.units.resolve();
+        let domain = if params.domain.periodic {
+            Domain::periodic(DVec3::from_array(params.domain.box_size))
+        } else {
+            Domain::isolated()
+        };
+        let sph = &params.sph;
+        let setup = SphSetup {
+            domain,
+            rule: SmoothingLengthRule {
+                n_neighbours: sph.n_neighbours as usize,
+                tolerance: sph.neighbour_tolerance as usize,
+                h_min: sph.h_min,
+            },
+            viscosity: Viscosity {
+                alpha: sph.alpha,
+                beta: sph.beta,
+                nu2_factor: sph.nu2_factor,
+            },
+            gamma: sph.gamma,
+        };
+        let u_min = units.internal_energy(params.thermal.e_min_k, sph.gamma);
+        let u_max = units.internal_energy(params.thermal.e_max_k, sph.gamma);
+        Ok(Simulation {
+            params,
+            units,
+            domain,
+            particles,
+            backend,
+            time,
+            step,
+            dt_next,
+            setup,
+            u_min,
+            u_max,
+        })
+    }
+
+    /// Pass: the temperature floor and ceiling e_min, e_max on the gas.
+    fn apply_thermal_limits(&mut self) {
+        let p = &mut self.particles;
+        for i in 0..p.len() {
+            if p.kind[i] == Kind::Gas {
+                p.u[i] = p.u[i].clamp(self.u_min, self.u_max);
+            }
+        }
+    }
+
+    /// Passes: density + h, hydro forces, gravity; sums them into `acc`.
+    pub fn compute_forces(&mut self) -> Result<()> {
+        let p = &mut self.particles;
+        if p.kind.contains(&Kind::Gas) {
+            self.backend.density(p, &self.setup)?;
+            self.backend.hydro_forces(p, &self.setup)?;
+        }
+        match self.params.gravity.solver {
+            GravitySolver::None => {
+                p.acc_grav.iter_mut().for_each(|a| *a = DVec3::ZERO);
+                p.potential.iter_mut().for_each(|x| *x = 0.0);
+            }
+            GravitySolver::Direct => {
+                let src: Vec<usize> = (0..p.len()).filter(|&i| p.kind[i].gravitates()).collect();
+                let sources = direct::Sources::new(
+                    &src.iter().map(|&i| p.pos[i]).collect::<Vec<_>>(),
+                    &src.iter().map(|&i| p.mass[i]).collect::<Vec<_>>(),
+                );
+                let (acc, phi) = direct::accelerations(
+                    self.units.g,
+                    self.params.gravity.softening,
+                    &sources,
+                    &p.pos,
+                );
+                p.acc_grav = acc;
+                p.potential = phi;
+            }
+        }
+        for i in 0..p.len() {
+            p.acc[i] = p.acc_hydro[i] + p.acc_grav[i];
+        }
+        Ok(())
+    }
+
+    /// The step the current state allows (thesis §2.3.3).
+    pub fn timestep(&self) -> f64 {
+        timestep::global_timestep(
+            &self.particles,
+            &self.params.timestep,
+            &self.setup.viscosity,
+            self.params.gravity.softening,
+        )
+        .0
+    }
+
+    /// One kick-drift-kick step of length dt.
+    pub fn advance(&mut self, dt: f64) -> Result<()> {
+        let half = 0.5 * dt;
+        let (u_min, u_max) = (self.u_min, self.u_max);
+        // kick (first half) and u predicted to the end of the step for the force pass
+        let p = &mut self.particles;
+        let mut u_half = vec![0.0; p.len()];
+        for i in 0..p.len() {
+            p.vel[i] += p.acc[i] * half;
+            u_half[i] = (p.u[i] + p.dudt[i] * half).max(u_min);
+            p.u[i] = (u_half[i] + p.dudt[i] * half).clamp(u_min, u_max);
+        }
+        // drift
+        for i in 0..p.len() {
+            p.pos[i] = self.domain.wrap(p.pos[i] + p.vel[i] * dt);
+        }
+        self.compute_forces()?;
+        // kick (second half)
+        let p = &mut self.particles;
+        for i in 0..p.len() {
+            p.vel[i] += p.acc[i] * half;
+            p.u[i] = u_half[i] + p.dudt[i] * half;
+        }
+        self.apply_thermal_limits();
+        self.time += dt;
+        self.step += 1;
+        if let Some((i, what)) = self.particles.first_non_finite() {
+            return Err(Error::NonFinite {
+                step: self.step,
+                time: self.time,
+                message: format!(
+                    "particle {} (id {}) has a non-finite {what}",
+                    i, self.particles.id[i]
+                ),
+            });
+        }
+        self.dt_next = self.timestep();
+        if !(self.dt_next > 0.0 && self.dt_next.is_finite()) {
+            return Err(Error::NonFinite {
+                step: self.step,
+                time: self.time,
+                message: format!("timestep became {}", self.dt_next),
+            });
+        }
+        Ok(())
+    }
+
+    pub fn energies(&self) -> Energies {
+        let p = &self.particles;
+        let mut e = Energies {
+            kinetic: 0.0,
+            thermal: 0.0,
+            potential: 0.0,
+        };
+        for i in 0..p.len() {
+            if p.kind[i] == Kind::Tracer {
+                continue;
+            }
+            e.kinetic += 0.5 * p.mass[i] * p.vel[i].length_squared();
+            if p.kind[i] == Kind::Gas {
+                e.thermal += p.mass[i] * p.u[i];
+            }
+            e.potential += 0.5 * p.mass[i] * p.potential[i];
+        }
+        e
+    }
+
+    /// Total linear and angular momentum of the non-tracer particles.
+    pub fn momenta(&self) -> (DVec3, DVec3) {
+        let p = &self.particles;
+        let mut lin = DVec3::ZERO;
+        let mut ang = DVec3::ZERO;
+        for i in 0..p.len() {
+            if p.kind[i] != Kind::Tracer {
+                lin += p.vel[i] * p.mass[i];
+                ang += p.pos[i].cross(p.vel[i]) * p.mass[i];
+            }
+        }
+        (lin, ang)
+    }
+
+    pub fn temperature_k(&self, i: usize) -> f64 {
+        self.units
+            .temperature_k(self.particles.u[i], self.params.sph.gamma)
+    }
+}

@@ -1,0 +1,60 @@
+//! The global timestep (thesis §2.3.3, §3.9): every criterion is multiplied by `dtnorm`.
+//!
+//!   gas:           dt_i = C_cour h_i / (c_i + 1.2 (alpha c_i + beta mu_max,i))
+//!                  (Monaghan 1989's Courant condition with the viscous signal speed)
+//!                  and dt_i = C_acc sqrt(h_i / |a_i|)
+//!   collisionless: dt_i = C_acc sqrt(a_soft / |a_i|)
+//!   dt = min(dtnorm * min_i dt_i, dt_max)
+
+use crate::config::TimestepParams;
+use crate::particles::{Kind, Particles};
+use crate::sph::Viscosity;
+
+/// The global step and the particle that set it.
+pub fn global_timestep(
+    p: &Particles,
+    ts: &TimestepParams,
+    visc: &Viscosity,
+    softening: f64,
+) -> (f64, Option<usize>) {
+    let mut best = f64::INFINITY;
+    let mut who = None;
+    for i in 0..p.len() {
+        let a = p.acc[i].length();
+        let dt = match p.kind[i] {
+            Kind::Gas => {
+                let h = p.h[i];
+                let c = p.sound_speed[i];
+                let signal = c + 1.2 * (visc.alpha * c + visc.beta * p.mu_max[i]);
+                let courant = if signal > 0.0 {
+                    ts.courant * h / signal
+                } else {
+                    f64::INFINITY
+                };
+                let accel = if a > 0.0 {
+                    ts.accel * (h / a).sqrt()
+                } else {
+                    f64::INFINITY
+                };
+                courant.min(accel)
+            }
+            Kind::Dark | Kind::Star | Kind::Tracer => {
+                if a > 0.0 {
+                    ts.accel * (softening / a).sqrt()
+                } else {
+                    f64::INFINITY
+                }
+            }
+        };
+        if dt < best {
+            best = dt;
+            who = Some(i);
+        }
+    }
+    let dt = ts.dtnorm * best;
+    if dt < ts.dt_max {
+        (dt, who)
+    } else {
+        (ts.dt_max, None)
+    }
+}
