@@ -41,6 +41,9 @@ pub struct Simulation {
     setup: SphSetup,
     u_min: f64,
     u_max: f64,
+    /// Half-step velocities and energies of the step in progress (scratch).
+    v_half: Vec<DVec3>,
+    u_half: Vec<f64>,
 }
 
 impl Simulation {
@@ -115,6 +118,8 @@ impl Simulation {
             setup,
             u_min,
             u_max,
+            v_half: Vec::new(),
+            u_half: Vec::new(),
         })
     }
 
@@ -173,28 +178,30 @@ impl Simulation {
         .0
     }
 
-    /// One kick-drift-kick step of length dt.
+    /// One kick-drift-kick step of length dt. The force pass sees v and u predicted to the
+    /// end of the step (v_half + a dt/2, as GADGET-2 does): with the half-step values the
+    /// compressional heating and the viscosity would lag by half a step, a first-order
+    /// energy error in collapses.
     pub fn advance(&mut self, dt: f64) -> Result<()> {
         let half = 0.5 * dt;
         let (u_min, u_max) = (self.u_min, self.u_max);
-        // kick (first half) and u predicted to the end of the step for the force pass
         let p = &mut self.particles;
-        let mut u_half = vec![0.0; p.len()];
+        self.v_half.resize(p.len(), DVec3::ZERO);
+        self.u_half.resize(p.len(), 0.0);
+        // kick (first half), predict to the end of the step, drift with the half-step v
         for i in 0..p.len() {
-            p.vel[i] += p.acc[i] * half;
-            u_half[i] = (p.u[i] + p.dudt[i] * half).max(u_min);
-            p.u[i] = (u_half[i] + p.dudt[i] * half).clamp(u_min, u_max);
-        }
-        // drift
-        for i in 0..p.len() {
-            p.pos[i] = self.domain.wrap(p.pos[i] + p.vel[i] * dt);
+            self.v_half[i] = p.vel[i] + p.acc[i] * half;
+            self.u_half[i] = (p.u[i] + p.dudt[i] * half).max(u_min);
+            p.vel[i] = self.v_half[i] + p.acc[i] * half;
+            p.u[i] = (self.u_half[i] + p.dudt[i] * half).clamp(u_min, u_max);
+            p.pos[i] = self.domain.wrap(p.pos[i] + self.v_half[i] * dt);
         }
         self.compute_forces()?;
         // kick (second half)
         let p = &mut self.particles;
         for i in 0..p.len() {
-            p.vel[i] += p.acc[i] * half;
-            p.u[i] = u_half[i] + p.dudt[i] * half;
+            p.vel[i] = self.v_half[i] + p.acc[i] * half;
+            p.u[i] = self.u_half[i] + p.dudt[i] * half;
         }
         self.apply_thermal_limits();
         self.time += dt;
