@@ -160,7 +160,7 @@ impl Observer for Progress {
                 bar.set_position((frac * 1000.0) as u64);
                 bar.set_message(msg);
             }
-            None if sim.step % self.every == 0 => {
+            None if sim.step.is_multiple_of(self.every) => {
                 let eta = if frac > 0.0 {
                     secs * (1.0 - frac) / frac
                 } else {

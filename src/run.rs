@@ -325,14 +325,11 @@ pub fn run(
         max_err = max_err.max(err);
         observer.stepped(&sim, dt);
         let done = reached(sim.time, t_end) || (max_steps > 0 && sim.step >= max_steps);
-        if reached(sim.time, snapshot_time(&sim.params, snapshot_index, t_end)) {
-            write_snapshot(&mut dir, &sim, snapshot_index)?;
-            snapshot_index += 1;
-        } else if done {
+        if done || reached(sim.time, snapshot_time(&sim.params, snapshot_index, t_end)) {
             write_snapshot(&mut dir, &sim, snapshot_index)?;
             snapshot_index += 1;
         }
-        if done || (every > 0 && sim.step % every == 0) {
+        if done || (every > 0 && sim.step.is_multiple_of(every)) {
             dir.energy
                 .flush()
                 .map_err(|e| Error::io(dir.root.join("energy.csv"), e))?;
