@@ -4,6 +4,7 @@
 //! wrong types and out-of-range values are errors naming the file, the key and what is
 //! allowed. The table of keys with units is `params/README.md`.
 
+use crate::gravity::mesh::Assignment;
 use crate::units::{System, Units};
 use crate::{Error, Result};
 use serde::{Deserialize, Serialize};
@@ -245,21 +246,57 @@ impl Default for ThermalParams {
 pub enum GravitySolver {
     None,
     Direct,
+    Ap3m,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct GravityParams {
-    /// `direct` (exact pairwise sum, isolated boxes) or `none`.
+    /// `ap3m` (adaptive P3M), `direct` (exact pairwise sum, isolated boxes) or `none`.
     pub solver: GravitySolver,
     /// S2 softening scale a [length unit]; Plummer-equivalent ≈ a / 2.97.
     pub softening: f64,
+    /// AP3M: nodes per side of the base mesh.
+    pub mesh: usize,
+    /// AP3M: mass assignment, `cic` or `tsc`.
+    pub assignment: Assignment,
+    /// AP3M: the mesh force's S2 scale in mesh cells (the pair sum covers r < this).
+    pub mesh_softening: f64,
+    /// AP3M: deepest refinement level (thesis §1.4.2: 6).
+    pub max_depth: usize,
+    /// AP3M: a refinement's spacing is its parent's divided by this.
+    pub refine_factor: usize,
+    /// AP3M: pairs per particle above which a chaining cell is flagged for refinement.
+    pub refine_threshold: usize,
+    /// AP3M: cost of one FFT node operation relative to one pair force, for placement.
+    pub fft_cost: f64,
 }
 impl Default for GravityParams {
     fn default() -> Self {
         GravityParams {
             solver: GravitySolver::Direct,
             softening: 0.03,
+            mesh: 64,
+            assignment: Assignment::Tsc,
+            mesh_softening: 5.0,
+            max_depth: 6,
+            refine_factor: 4,
+            refine_threshold: 256,
+            fft_cost: 1.0,
+        }
+    }
+}
+
+impl GravityParams {
+    pub fn ap3m_config(&self) -> crate::gravity::ap3m::Ap3mConfig {
+        crate::gravity::ap3m::Ap3mConfig {
+            mesh: self.mesh,
+            assignment: self.assignment,
+            mesh_softening: self.mesh_softening,
+            max_depth: self.max_depth,
+            refine_factor: self.refine_factor,
+            refine_threshold: self.refine_threshold,
+            fft_cost: self.fft_cost,
         }
     }
 }

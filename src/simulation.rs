@@ -7,6 +7,7 @@
 use crate::backend::{Backend, SphSetup};
 use crate::config::{GravitySolver, Params};
 use crate::domain::Domain;
+use crate::gravity::ap3m::Ap3m;
 use crate::gravity::direct;
 use crate::particles::{Kind, Particles};
 use crate::sph::{SmoothingLengthRule, Viscosity};
@@ -44,6 +45,8 @@ pub struct Simulation {
     /// Half-step velocities and energies of the step in progress (scratch).
     v_half: Vec<DVec3>,
     u_half: Vec<f64>,
+    /// The AP3M solver and its cached mesh kernels (when gravity.solver = "ap3m").
+    pub ap3m: Option<Ap3m>,
 }
 
 impl Simulation {
@@ -120,6 +123,7 @@ impl Simulation {
             u_max,
             v_half: Vec::new(),
             u_half: Vec::new(),
+            ap3m: None,
         })
     }
 
@@ -156,6 +160,29 @@ impl Simulation {
                     self.params.gravity.softening,
                     &sources,
                     &p.pos,
+                );
+                p.acc_grav = acc;
+                p.potential = phi;
+            }
+            GravitySolver::Ap3m => {
+                let gp = &self.params.gravity;
+                let solver = self
+                    .ap3m
+                    .get_or_insert_with(|| Ap3m::new(gp.ap3m_config(), gp.softening));
+                let src: Vec<usize> = (0..p.len()).filter(|&i| p.kind[i].gravitates()).collect();
+                let src_pos: Vec<DVec3> = src.iter().map(|&i| p.pos[i]).collect();
+                let src_mass: Vec<f64> = src.iter().map(|&i| p.mass[i]).collect();
+                let self_mass: Vec<f64> = (0..p.len())
+                    .map(|i| if p.kind[i].gravitates() { p.mass[i] } else { 0.0 })
+                    .collect();
+                let (acc, phi) = solver.accelerations(
+                    self.backend.as_mut(),
+                    self.units.g,
+                    &self.domain,
+                    &src_pos,
+                    &src_mass,
+                    &p.pos,
+                    &self_mass,
                 );
                 p.acc_grav = acc;
                 p.potential = phi;

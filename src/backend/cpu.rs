@@ -7,6 +7,8 @@
 //! less what L_i already holds.
 
 use super::{Backend, SphSetup};
+use crate::gravity::mesh::{self, Assignment, MeshGeometry};
+use crate::gravity::pp::{self, PpKernel};
 use crate::kernel::SUPPORT;
 use crate::neighbours::CellGrid;
 use crate::particles::{Kind, Particles};
@@ -247,5 +249,19 @@ impl Backend for CpuBackend {
             p.mu_max[i] = mu_max;
         }
         Ok(())
+    }
+
+    fn assign_mass(&mut self, geom: &MeshGeometry, scheme: Assignment, pos: &[DVec3], mass: &[f64]) -> Vec<f64> {
+        mesh::assign(geom, scheme, pos, mass)
+    }
+
+    fn short_range_gravity(
+        &mut self,
+        kernel: PpKernel,
+        grid: &CellGrid,
+        mass: &[f64],
+        targets: &[DVec3],
+    ) -> (Vec<(DVec3, f64)>, u64) {
+        pp::short_range(kernel, grid, mass, targets)
     }
 }

@@ -1,10 +1,14 @@
 //! The backend contract: the pairwise SPH sums (density and h, pressure force with
-//! artificial viscosity and du/dt). The CPU backend is the reference; a GPU backend runs the
+//! artificial viscosity and du/dt), mesh mass assignment and short-range pair gravity. The CPU backend is the reference; a GPU backend runs the
 //! same passes as WGSL kernels.
 
 pub mod cpu;
 
 use crate::domain::Domain;
+use crate::gravity::mesh::{Assignment, MeshGeometry};
+use crate::gravity::pp::PpKernel;
+use crate::neighbours::CellGrid;
+use glam::DVec3;
 use crate::particles::Particles;
 use crate::sph::{SmoothingLengthRule, Viscosity};
 use crate::Result;
@@ -28,4 +32,17 @@ pub trait Backend: Send {
 
     /// acc_hydro, dudt and mu_max of every gas particle, from the state left by `density`.
     fn hydro_forces(&mut self, p: &mut Particles, setup: &SphSetup) -> Result<()>;
+
+    /// Mass per mesh node by the assignment scheme (deterministic).
+    fn assign_mass(&mut self, geom: &MeshGeometry, scheme: Assignment, pos: &[DVec3], mass: &[f64]) -> Vec<f64>;
+
+    /// Short-range pair gravity (per unit G) at `targets` from the sources on `grid`
+    /// (`mass` indexed like its members), and the number of pairs summed.
+    fn short_range_gravity(
+        &mut self,
+        kernel: PpKernel,
+        grid: &CellGrid,
+        mass: &[f64],
+        targets: &[DVec3],
+    ) -> (Vec<(DVec3, f64)>, u64);
 }

@@ -1,5 +1,10 @@
-//! Gravity: the S2-softened pair law and the direct-summation solver (the exact oracle the
-//! AP3M mesh solver is checked against).
+//! Gravity: the S2-softened pair law, direct summation (the exact oracle), and AP3M (mesh
+//! assignment, FFT solve, short-range pairs, refinements).
 
+pub mod ap3m;
 pub mod direct;
+pub mod fft3;
+pub mod mesh;
+pub mod pm;
+pub mod pp;
 pub mod softening;

@@ -1,0 +1,446 @@
+//! Adaptive particle-particle/particle-mesh gravity (Couchman 1991; Couchman, Thomas &
+//! Pearce 1995; thesis §1.4.2-1.4.3).
+//!
+//! Level 0 is a mesh over the whole volume (zero-padded when isolated) with reference
+//! force S2(a_0), a_0 = `mesh_softening` cells. Where particles cluster, the short-range
+//! pair sum would dominate; there a refinement is placed: an isolated sub-mesh, spacing
+//! H / `refine_factor`, that carries the band S2(a_1) - S2(a_0) from the particles of the
+//! cluster and a buffer a_0 wide around it, recursively up to `max_depth`. Every particle
+//! then takes the pair correction S2(eps) - S2(a_l) at the finest level l that holds it.
+//! Each particle's interaction with itself through a mesh is removed exactly.
+//!
+//! Placement rule: on a chaining grid of cell a_l, a cell is flagged when it holds targets
+//! and its 27-cell neighbourhood more than `refine_threshold` sources (the pairs each of its
+//! particles would sum). Flagged cells joined by a face, edge or corner form a cluster; its
+//! bounding box is the refinement's core. The refinement is kept when its estimated cost,
+//! `fft_cost` * 3 m^3 log2(m^3) for the sub-mesh's FFTs plus the pairs left at the finer
+//! scale (the parent's pairs / refine_factor^3), is below the parent's pair cost.
+
+use super::mesh::{self, Assignment, MeshGeometry, MARGIN};
+use super::pm::{Kernel, PmSolver};
+use super::pp::PpKernel;
+use crate::backend::Backend;
+use crate::domain::Domain;
+use crate::neighbours::CellGrid;
+use glam::DVec3;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Ap3mConfig {
+    pub mesh: usize,
+    pub assignment: Assignment,
+    pub mesh_softening: f64,
+    pub max_depth: usize,
+    pub refine_factor: usize,
+    pub refine_threshold: usize,
+    pub fft_cost: f64,
+}
+
+/// What the last force evaluation did.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Ap3mStats {
+    /// Refinements placed at each depth (index 0 = the base mesh, always 1).
+    pub meshes_per_depth: Vec<usize>,
+    /// Particles whose finest level is each depth.
+    pub particles_per_depth: Vec<usize>,
+    pub pp_pairs: u64,
+    /// Nodes of all FFT meshes (padded).
+    pub fft_nodes: u64,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, Hash)]
+struct SolverKey {
+    n: usize,
+    periodic: bool,
+    fine_bits: u64,
+    coarse_bits: u64,
+}
+
+pub struct Ap3m {
+    pub config: Ap3mConfig,
+    /// The true softening eps (S2 scale) of the pair force.
+    pub eps: f64,
+    solvers: HashMap<SolverKey, PmSolver>,
+    pub stats: Ap3mStats,
+}
+
+/// One level's particles, in its own (unwrapped) coordinates.
+struct LevelSet {
+    depth: usize,
+    /// Global target indices and local positions.
+    targets: Vec<u32>,
+    tgt_pos: Vec<DVec3>,
+    src_pos: Vec<DVec3>,
+    src_mass: Vec<f64>,
+    /// Cube the mesh must cover (centre, half-width), ignored for a periodic base.
+    centre: DVec3,
+    half: f64,
+    /// Spacing requested for this level (children; the base derives its own).
+    spacing: f64,
+}
+
+/// The result being accumulated for every target.
+struct Accum {
+    acc: Vec<DVec3>,
+    phi: Vec<f64>,
+}
+
+impl Ap3m {
+    pub fn new(config: Ap3mConfig, eps: f64) -> Ap3m {
+        Ap3m {
+            config,
+            eps,
+            solvers: HashMap::new(),
+            stats: Ap3mStats::default(),
+        }
+    }
+
+    /// The cached solver for a mesh shape, built on first use.
+    fn solver(&mut self, n: usize, periodic: bool, kernel: Kernel) -> SolverKey {
+        let (fine, coarse) = match kernel {
+            Kernel::Full { a } => (a, 0.0),
+            Kernel::Band { fine, coarse } => (fine, coarse),
+        };
+        let key = SolverKey { n, periodic, fine_bits: fine.to_bits(), coarse_bits: coarse.to_bits() };
+        let scheme = self.config.assignment;
+        self.solvers
+            .entry(key)
+            .or_insert_with(|| PmSolver::new(n, periodic, scheme, kernel));
+        key
+    }
+
+    /// Accelerations and potentials (with G) at `targets` from the `sources`.
+    /// `self_mass[t]` is the mass target t contributes as a source (0 if none), so its
+    /// self-interaction through the meshes can be removed.
+    pub fn accelerations(
+        &mut self,
+        backend: &mut dyn Backend,
+        g: f64,
+        domain: &Domain,
+        src_pos: &[DVec3],
+        src_mass: &[f64],
+        targets: &[DVec3],
+        self_mass: &[f64],
+    ) -> (Vec<DVec3>, Vec<f64>) {
+        self.stats = Ap3mStats::default();
+        let mut out = Accum { acc: vec![DVec3::ZERO; targets.len()], phi: vec![0.0; targets.len()] };
+        let (centre, half) = bounding_cube(src_pos.iter().chain(targets));
+        let base = LevelSet {
+            depth: 0,
+            targets: (0..targets.len() as u32).collect(),
+            tgt_pos: targets.to_vec(),
+            src_pos: src_pos.to_vec(),
+            src_mass: src_mass.to_vec(),
+            centre,
+            half,
+            spacing: 0.0,
+        };
+        let mut stack = vec![base];
+        while let Some(level) = stack.pop() {
+            let children = self.level(backend, domain, level, self_mass, &mut out);
+            stack.extend(children.into_iter().rev());
+        }
+        for (a, p) in out.acc.iter_mut().zip(out.phi.iter_mut()) {
+            *a *= g;
+            *p *= g;
+        }
+        (out.acc, out.phi)
+    }
+
+    /// Mesh forces of one level for its targets, placement of its refinements, and the
+    /// pair forces of the targets that no refinement takes. Returns the refinements.
+    fn level(
+        &mut self,
+        backend: &mut dyn Backend,
+        domain: &Domain,
+        set: LevelSet,
+        self_mass: &[f64],
+        out: &mut Accum,
+    ) -> Vec<LevelSet> {
+        let cfg = self.config.clone();
+        let depth = set.depth;
+        let periodic = depth == 0 && domain.periodic;
+        // geometry
+        let geom = if periodic {
+            MeshGeometry::periodic(domain.size.x, cfg.mesh)
+        } else if depth == 0 {
+            MeshGeometry::isolated(set.centre, set.half, cfg.mesh)
+        } else {
+            let n = super::fft3::good_size((2.0 * set.half / set.spacing).ceil() as usize + 1 + 2 * MARGIN);
+            let half = 0.5 * (n - 1 - 2 * MARGIN) as f64 * set.spacing;
+            MeshGeometry::isolated(set.centre, half, n)
+        };
+        let h = geom.spacing;
+        let s = cfg.mesh_softening;
+        let r = cfg.refine_factor as f64;
+        let a = s * h;
+        let kernel = if depth == 0 { Kernel::Full { a: s } } else { Kernel::Band { fine: s, coarse: s * r } };
+        grow(&mut self.stats.meshes_per_depth, depth);
+        self.stats.meshes_per_depth[depth] += 1;
+
+        // mesh forces at this level's targets
+        let node_mass = backend.assign_mass(&geom, cfg.assignment, &set.src_pos, &set.src_mass);
+        let scheme = cfg.assignment;
+        let key = self.solver(geom.n, periodic, kernel);
+        let solver = &self.solvers[&key];
+        self.stats.fft_nodes += (solver.m * solver.m * solver.m) as u64;
+        let fields = solver.solve(&node_mass, h);
+        let mesh_part: Vec<(DVec3, f64)> = set
+            .tgt_pos
+            .par_iter()
+            .zip(set.targets.par_iter())
+            .map(|(&x, &t)| {
+                let f = mesh::interpolate(&geom, scheme, &fields, x);
+                let m_self = self_mass[t as usize];
+                let own = if m_self > 0.0 { solver.self_field(&geom, x) } else { [0.0; 4] };
+                (
+                    DVec3::new(f[0] - m_self * own[0], f[1] - m_self * own[1], f[2] - m_self * own[2]),
+                    f[3] - m_self * own[3],
+                )
+            })
+            .collect();
+        for (k, &t) in set.targets.iter().enumerate() {
+            out.acc[t as usize] += mesh_part[k].0;
+            out.phi[t as usize] += mesh_part[k].1;
+        }
+
+        // refinements
+        let children = if depth < cfg.max_depth && a / r >= 0.5 * self.eps {
+            self.place_refinements(&set, &geom, a, periodic.then_some(domain))
+        } else {
+            Vec::new()
+        };
+        let mut taken = vec![false; set.targets.len()];
+        let mut child_sets = Vec::with_capacity(children.len());
+        for (core_lo, core_hi) in children {
+            let inside = |x: DVec3| x.cmpge(core_lo).all() && x.cmplt(core_hi).all();
+            let centre = 0.5 * (core_lo + core_hi);
+            let local = |x: DVec3| if periodic { centre + domain.separation(x, centre) } else { x };
+            let mut c = LevelSet {
+                depth: depth + 1,
+                targets: Vec::new(),
+                tgt_pos: Vec::new(),
+                src_pos: Vec::new(),
+                src_mass: Vec::new(),
+                centre,
+                half: 0.5 * (core_hi - core_lo).max_element() + a,
+                spacing: h / r,
+            };
+            for (k, &t) in set.targets.iter().enumerate() {
+                let x = local(set.tgt_pos[k]);
+                if !taken[k] && inside(x) {
+                    taken[k] = true;
+                    c.targets.push(t);
+                    c.tgt_pos.push(x);
+                }
+            }
+            let (blo, bhi) = (core_lo - DVec3::splat(a), core_hi + DVec3::splat(a));
+            for (k, &x) in set.src_pos.iter().enumerate() {
+                let x = local(x);
+                if x.cmpge(blo).all() && x.cmplt(bhi).all() {
+                    c.src_pos.push(x);
+                    c.src_mass.push(set.src_mass[k]);
+                }
+            }
+            if !c.targets.is_empty() {
+                child_sets.push(c);
+            }
+        }
+
+        // pair forces for the targets this level keeps
+        let keep: Vec<usize> = (0..set.targets.len()).filter(|&k| !taken[k]).collect();
+        grow(&mut self.stats.particles_per_depth, depth);
+        self.stats.particles_per_depth[depth] += keep.len();
+        if !keep.is_empty() {
+            let pp = PpKernel { eps: self.eps, a_mesh: a };
+            let grid_domain = if periodic { *domain } else { Domain::isolated() };
+            let members: Vec<u32> = (0..set.src_pos.len() as u32).collect();
+            let grid = CellGrid::build(&grid_domain, &set.src_pos, &members, pp.range());
+            let pos: Vec<DVec3> = keep.iter().map(|&k| set.tgt_pos[k]).collect();
+            let (res, pairs) = backend.short_range_gravity(pp, &grid, &set.src_mass, &pos);
+            self.stats.pp_pairs += pairs;
+            for (j, &k) in keep.iter().enumerate() {
+                let t = set.targets[k] as usize;
+                out.acc[t] += res[j].0;
+                out.phi[t] += res[j].1;
+            }
+        }
+        child_sets
+    }
+
+    /// Cores (lo, hi corners, in this level's coordinates) of the refinements to place.
+    fn place_refinements(
+        &self,
+        set: &LevelSet,
+        geom: &MeshGeometry,
+        a: f64,
+        periodic: Option<&Domain>,
+    ) -> Vec<(DVec3, DVec3)> {
+        let cfg = &self.config;
+        let extent = geom.spacing * (geom.n - 1) as f64;
+        let origin = geom.origin;
+        let nc = ((extent / a).floor() as usize).clamp(1, 256);
+        let cell = extent / nc as f64;
+        let idx = |x: DVec3| -> Option<[usize; 3]> {
+            let s = (x - origin) / cell;
+            let c = |v: f64| {
+                let i = v.floor() as i64;
+                if periodic.is_some() {
+                    Some(i.rem_euclid(nc as i64) as usize)
+                } else if (0..nc as i64).contains(&i) {
+                    Some(i as usize)
+                } else {
+                    None
+                }
+            };
+            Some([c(s.x)?, c(s.y)?, c(s.z)?])
+        };
+        let flat = |c: [usize; 3]| (c[0] * nc + c[1]) * nc + c[2];
+        let mut n_src = vec![0u32; nc * nc * nc];
+        let mut n_tgt = vec![0u32; nc * nc * nc];
+        for &x in &set.src_pos {
+            if let Some(c) = idx(x) {
+                n_src[flat(c)] += 1;
+            }
+        }
+        for &x in &set.tgt_pos {
+            if let Some(c) = idx(x) {
+                n_tgt[flat(c)] += 1;
+            }
+        }
+        let neighbours = |c: [usize; 3], f: &mut dyn FnMut([usize; 3])| {
+            for dx in -1i64..=1 {
+                for dy in -1i64..=1 {
+                    for dz in -1i64..=1 {
+                        let q = [c[0] as i64 + dx, c[1] as i64 + dy, c[2] as i64 + dz];
+                        if periodic.is_some() {
+                            let w = |v: i64| v.rem_euclid(nc as i64) as usize;
+                            f([w(q[0]), w(q[1]), w(q[2])]);
+                        } else if q.iter().all(|&v| (0..nc as i64).contains(&v)) {
+                            f([q[0] as usize, q[1] as usize, q[2] as usize]);
+                        }
+                    }
+                }
+            }
+        };
+        let mut n27 = vec![0u64; nc * nc * nc];
+        let mut flagged = vec![false; nc * nc * nc];
+        for i in 0..nc {
+            for j in 0..nc {
+                for k in 0..nc {
+                    let c = [i, j, k];
+                    if n_tgt[flat(c)] == 0 {
+                        continue;
+                    }
+                    let mut sum = 0u64;
+                    neighbours(c, &mut |q| sum += n_src[flat(q)] as u64);
+                    n27[flat(c)] = sum;
+                    flagged[flat(c)] = sum > cfg.refine_threshold as u64;
+                }
+            }
+        }
+        // clusters of flagged cells (26-connected, not across a periodic edge)
+        let mut seen = vec![false; nc * nc * nc];
+        let mut boxes: Vec<([usize; 3], [usize; 3], u64)> = Vec::new();
+        for start in 0..nc * nc * nc {
+            if !flagged[start] || seen[start] {
+                continue;
+            }
+            let mut lo = [usize::MAX; 3];
+            let mut hi = [0usize; 3];
+            let mut stack = vec![start];
+            seen[start] = true;
+            while let Some(f) = stack.pop() {
+                let c = [f / (nc * nc), (f / nc) % nc, f % nc];
+                for d in 0..3 {
+                    lo[d] = lo[d].min(c[d]);
+                    hi[d] = hi[d].max(c[d]);
+                }
+                for dx in -1i64..=1 {
+                    for dy in -1i64..=1 {
+                        for dz in -1i64..=1 {
+                            let q = [c[0] as i64 + dx, c[1] as i64 + dy, c[2] as i64 + dz];
+                            if q.iter().all(|&v| (0..nc as i64).contains(&v)) {
+                                let qf = flat([q[0] as usize, q[1] as usize, q[2] as usize]);
+                                if flagged[qf] && !seen[qf] {
+                                    seen[qf] = true;
+                                    stack.push(qf);
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+            boxes.push((lo, hi, 0));
+        }
+        // merge overlapping boxes until none overlap
+        loop {
+            let mut merged = false;
+            'outer: for p in 0..boxes.len() {
+                for q in p + 1..boxes.len() {
+                    let (a0, a1, _) = boxes[p];
+                    let (b0, b1, _) = boxes[q];
+                    if (0..3).all(|d| a0[d] <= b1[d] && b0[d] <= a1[d]) {
+                        let lo = [a0[0].min(b0[0]), a0[1].min(b0[1]), a0[2].min(b0[2])];
+                        let hi = [a1[0].max(b1[0]), a1[1].max(b1[1]), a1[2].max(b1[2])];
+                        boxes[p] = (lo, hi, 0);
+                        boxes.remove(q);
+                        merged = true;
+                        break 'outer;
+                    }
+                }
+            }
+            if !merged {
+                break;
+            }
+        }
+        // keep the refinements that pay for themselves
+        let r = cfg.refine_factor as f64;
+        let mut cores = Vec::new();
+        for (lo, hi, _) in boxes {
+            let mut pp_cost = 0.0;
+            for i in lo[0]..=hi[0] {
+                for j in lo[1]..=hi[1] {
+                    for k in lo[2]..=hi[2] {
+                        let f = flat([i, j, k]);
+                        pp_cost += n_tgt[f] as f64 * n27[f] as f64;
+                    }
+                }
+            }
+            let side = (0..3).map(|d| (hi[d] + 1 - lo[d]) as f64 * cell).fold(0.0, f64::max) + 2.0 * a;
+            let n_child = (side / (geom.spacing / r)).ceil() + 1.0 + 2.0 * MARGIN as f64;
+            let m = n_child + (cfg.mesh_softening * r).ceil() + 2.0;
+            let nodes = m * m * m;
+            let mesh_cost = cfg.fft_cost * 3.0 * nodes * nodes.log2();
+            if n_child <= 512.0 && mesh_cost + pp_cost / (r * r * r) < pp_cost {
+                let c_lo = origin + DVec3::new(lo[0] as f64, lo[1] as f64, lo[2] as f64) * cell;
+                let c_hi = origin + DVec3::new(hi[0] as f64 + 1.0, hi[1] as f64 + 1.0, hi[2] as f64 + 1.0) * cell;
+                cores.push((c_lo, c_hi));
+            }
+        }
+        cores
+    }
+}
+
+fn grow<T: Default + Clone>(v: &mut Vec<T>, depth: usize) {
+    if v.len() <= depth {
+        v.resize(depth + 1, T::default());
+    }
+}
+
+/// Centre and half-width of the smallest cube (slightly enlarged) around the points.
+fn bounding_cube<'a>(points: impl Iterator<Item = &'a DVec3>) -> (DVec3, f64) {
+    let mut lo = DVec3::splat(f64::INFINITY);
+    let mut hi = DVec3::splat(f64::NEG_INFINITY);
+    for p in points {
+        lo = lo.min(*p);
+        hi = hi.max(*p);
+    }
+    if !lo.is_finite() {
+        return (DVec3::ZERO, 1.0);
+    }
+    let half = 0.5 * (hi - lo).max_element() * (1.0 + 1e-6) + 1e-12;
+    (0.5 * (lo + hi), half)
+}

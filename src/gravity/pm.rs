@@ -1,0 +1,268 @@
+//! One particle-mesh level: a mesh mass distribution convolved by FFT with the level's
+//! reference kernel, giving acceleration and potential at the mesh nodes.
+//!
+//! Kernels (per unit G m):
+//! - `Full { a }`: the S2-softened Newtonian force of scale a (the base mesh);
+//! - `Band { fine, coarse }`: S2(fine) - S2(coarse), which vanishes beyond `coarse` (a
+//!   refinement, Couchman 1991: it carries the force between the two softening scales).
+//!
+//! Isolated meshes sample the kernel's force components and potential in real space on a
+//! zero-padded mesh (doubled for `Full`, padded by the support for `Band`), so no periodic
+//! image enters and no differencing error either. Periodic meshes use the kernel's
+//! transform, -4 pi S^2(k a)/k^2, with a spectral gradient. Both then apply the
+//! alias-aware window compensation of the optimal influence function (Hockney & Eastwood
+//! 1988, eq. 8-22) in separable form, f(k) = U^2(k) / [sum_n U^2(k_n)]^2 per axis, which
+//! undoes the smoothing of assignment plus interpolation without amplifying the aliases.
+//! The forces are computed two at a time, a_x + i a_y and a_z + i phi, in complex FFTs.
+
+use super::fft3::{good_size, Fft3};
+use super::mesh::Assignment;
+use super::softening;
+use glam::DVec3;
+use rayon::prelude::*;
+use rustfft::num_complex::Complex64;
+use std::f64::consts::PI;
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Kernel {
+    Full { a: f64 },
+    Band { fine: f64, coarse: f64 },
+}
+
+impl Kernel {
+    /// F(r)/r (attractive), per unit G m.
+    pub fn force_over_r(&self, r: f64) -> f64 {
+        match *self {
+            Kernel::Full { a } => softening::force_over_r(r, a),
+            Kernel::Band { fine, coarse } => {
+                if r >= coarse {
+                    0.0
+                } else {
+                    softening::force_over_r(r, fine) - softening::force_over_r(r, coarse)
+                }
+            }
+        }
+    }
+    pub fn potential(&self, r: f64) -> f64 {
+        match *self {
+            Kernel::Full { a } => softening::potential(r, a),
+            Kernel::Band { fine, coarse } => {
+                if r >= coarse {
+                    0.0
+                } else {
+                    softening::potential(r, fine) - softening::potential(r, coarse)
+                }
+            }
+        }
+    }
+    /// Range beyond which the kernel is zero (infinite for `Full`).
+    pub fn support(&self) -> f64 {
+        match *self {
+            Kernel::Full { .. } => f64::INFINITY,
+            Kernel::Band { coarse, .. } => coarse,
+        }
+    }
+}
+
+/// S2 form factor S(xi), xi = k a / 2 (Hockney & Eastwood).
+pub fn s2_form_factor(xi: f64) -> f64 {
+    if xi < 0.05 {
+        let x2 = xi * xi;
+        1.0 - x2 / 15.0 + x2 * x2 / 560.0
+    } else {
+        12.0 * (2.0 - 2.0 * xi.cos() - xi * xi.sin()) / xi.powi(4)
+    }
+}
+
+/// Per-axis window compensation U^2 / (sum_n U^2(k_n))^2 at x = k H / 2.
+fn window_compensation(scheme: Assignment, x: f64) -> f64 {
+    let s2 = x.sin().powi(2);
+    let sinc = if x.abs() < 1e-12 { 1.0 } else { x.sin() / x };
+    let (u2, alias) = match scheme {
+        Assignment::Cic => (sinc.powi(4), 1.0 - 2.0 / 3.0 * s2),
+        Assignment::Tsc => (sinc.powi(6), 1.0 - s2 + 2.0 / 15.0 * s2 * s2),
+    };
+    u2 / (alias * alias)
+}
+
+/// A mesh solver in units of the node spacing H: its kernel's lengths are in cells, and
+/// `solve` rescales (forces by 1/H^2, potentials by 1/H, exact for S2 kernels whose scales
+/// are fixed in cells), so one solver serves every mesh of the same shape.
+pub struct PmSolver {
+    pub n: usize,
+    pub periodic: bool,
+    pub scheme: Assignment,
+    pub kernel: Kernel,
+    /// Padded FFT size.
+    pub m: usize,
+    fft: Fft3,
+    /// Transforms of (g_x + i g_y) and (g_z + i g_phi), window compensation included.
+    k_xy: Vec<Complex64>,
+    k_zp: Vec<Complex64>,
+    /// The effective real-space kernel (after compensation) at node offsets -2..=2 per
+    /// axis: (a_x, a_y, a_z, phi) per unit mass, in units of H. Used to remove each
+    /// particle's interaction with itself through the mesh.
+    near: Vec<[f64; 4]>,
+}
+
+/// Offsets kept in the near-origin kernel table: the reach of two TSC stencils.
+pub const NEAR: i64 = 2;
+
+impl PmSolver {
+    pub fn new(n: usize, periodic: bool, scheme: Assignment, kernel: Kernel) -> PmSolver {
+        let h = 1.0;
+        let m = if periodic {
+            n
+        } else {
+            match kernel {
+                Kernel::Full { .. } => good_size(2 * n),
+                Kernel::Band { coarse, .. } => good_size(n + (coarse / h).ceil() as usize + 2),
+            }
+        };
+        let fft = Fft3::new(m);
+        let signed = |o: usize| if o <= m / 2 { o as i64 } else { o as i64 - m as i64 };
+        let mut k_xy = vec![Complex64::default(); m * m * m];
+        let mut k_zp = vec![Complex64::default(); m * m * m];
+        if periodic {
+            // k-space kernel: phi_hat = -4 pi S^2(k a)/k^2 / H^3, a_hat = -i k phi_hat
+            let Kernel::Full { a } = kernel else {
+                panic!("periodic meshes take the full kernel");
+            };
+            let dk = 2.0 * PI / (m as f64 * h);
+            let nyq = |o: usize| m % 2 == 0 && o == m / 2;
+            k_xy.par_chunks_mut(m * m).zip(k_zp.par_chunks_mut(m * m)).enumerate().for_each(
+                |(i, (pxy, pzp))| {
+                    for j in 0..m {
+                        for l in 0..m {
+                            if i == 0 && j == 0 && l == 0 {
+                                continue;
+                            }
+                            let kv = DVec3::new(signed(i) as f64, signed(j) as f64, signed(l) as f64) * dk;
+                            let k = kv.length();
+                            let s = s2_form_factor(0.5 * k * a);
+                            let phi = -4.0 * PI * s * s / (k * k) / (h * h * h);
+                            let d = |o: usize, kc: f64| if nyq(o) { 0.0 } else { kc };
+                            let (kx, ky, kz) = (d(i, kv.x), d(j, kv.y), d(l, kv.z));
+                            // a_x + i a_y = (-i kx + ky) phi ; a_z + i phi = (-i kz + i) phi
+                            pxy[j * m + l] = Complex64::new(ky * phi, -kx * phi);
+                            pzp[j * m + l] = Complex64::new(0.0, (1.0 - kz) * phi);
+                        }
+                    }
+                },
+            );
+        } else {
+            // real-space samples of the kernel at node offsets, wrapped
+            k_xy.par_chunks_mut(m * m).zip(k_zp.par_chunks_mut(m * m)).enumerate().for_each(
+                |(i, (pxy, pzp))| {
+                    for j in 0..m {
+                        for l in 0..m {
+                            let d = DVec3::new(signed(i) as f64, signed(j) as f64, signed(l) as f64) * h;
+                            let r = d.length();
+                            let f = if r > 0.0 { kernel.force_over_r(r) } else { 0.0 };
+                            let g = -d * f;
+                            pxy[j * m + l] = Complex64::new(g.x, g.y);
+                            pzp[j * m + l] = Complex64::new(g.z, kernel.potential(r));
+                        }
+                    }
+                },
+            );
+            fft.forward(&mut k_xy);
+            fft.forward(&mut k_zp);
+        }
+        // window compensation (separable, real, even)
+        let w: Vec<f64> = (0..m)
+            .map(|o| window_compensation(scheme, PI * signed(o) as f64 / m as f64))
+            .collect();
+        k_xy.par_chunks_mut(m * m).zip(k_zp.par_chunks_mut(m * m)).enumerate().for_each(
+            |(i, (pxy, pzp))| {
+                for j in 0..m {
+                    for l in 0..m {
+                        let c = w[i] * w[j] * w[l];
+                        pxy[j * m + l] *= c;
+                        pzp[j * m + l] *= c;
+                    }
+                }
+            },
+        );
+        let mut rxy = k_xy.clone();
+        let mut rzp = k_zp.clone();
+        fft.inverse(&mut rxy);
+        fft.inverse(&mut rzp);
+        let wrap = |d: i64| d.rem_euclid(m as i64) as usize;
+        let mut near = Vec::with_capacity(125);
+        for a in -NEAR..=NEAR {
+            for b in -NEAR..=NEAR {
+                for c in -NEAR..=NEAR {
+                    let idx = (wrap(a) * m + wrap(b)) * m + wrap(c);
+                    near.push([rxy[idx].re, rxy[idx].im, rzp[idx].re, rzp[idx].im]);
+                }
+            }
+        }
+        PmSolver { n, periodic, scheme, kernel, m, fft, k_xy, k_zp, near }
+    }
+
+    /// The field a particle of unit mass at x makes on itself through assignment, kernel and
+    /// interpolation (per unit G, for spacing h), to be subtracted.
+    pub fn self_field(&self, geom: &super::mesh::MeshGeometry, x: DVec3) -> [f64; 4] {
+        let s = (x - geom.origin) / geom.spacing;
+        let (_, wx) = self.scheme.weights(s.x);
+        let (_, wy) = self.scheme.weights(s.y);
+        let (_, wz) = self.scheme.weights(s.z);
+        let w = self.scheme.width();
+        let span = (2 * NEAR + 1) as usize;
+        let mut out = [0.0; 4];
+        for a in 0..w {
+            for b in 0..w {
+                for c in 0..w {
+                    let wp = wx[a] * wy[b] * wz[c];
+                    for a2 in 0..w {
+                        for b2 in 0..w {
+                            for c2 in 0..w {
+                                let wq = wx[a2] * wy[b2] * wz[c2];
+                                let d = |p: usize, q: usize| (p as i64 - q as i64 + NEAR) as usize;
+                                let k = &self.near[(d(a, a2) * span + d(b, b2)) * span + d(c, c2)];
+                                for f in 0..4 {
+                                    out[f] += wp * wq * k[f];
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        let h = geom.spacing;
+        [out[0] / (h * h), out[1] / (h * h), out[2] / (h * h), out[3] / h]
+    }
+
+    /// Acceleration and potential per unit G at the n^3 physical nodes of a mesh with
+    /// spacing h, from the node masses.
+    pub fn solve(&self, node_mass: &[f64], h: f64) -> Vec<[f64; 4]> {
+        let (n, m) = (self.n, self.m);
+        let (fa, fp) = (1.0 / (h * h), 1.0 / h);
+        let mut rho = vec![Complex64::default(); m * m * m];
+        rho.par_chunks_mut(m * m).enumerate().take(n).for_each(|(i, plane)| {
+            for j in 0..n {
+                for l in 0..n {
+                    plane[j * m + l] = Complex64::new(node_mass[(i * n + j) * n + l], 0.0);
+                }
+            }
+        });
+        self.fft.forward(&mut rho);
+        let mut xy: Vec<Complex64> = rho.par_iter().zip(&self.k_xy).map(|(a, b)| a * b).collect();
+        let mut zp: Vec<Complex64> = rho.par_iter().zip(&self.k_zp).map(|(a, b)| a * b).collect();
+        drop(rho);
+        self.fft.inverse(&mut xy);
+        self.fft.inverse(&mut zp);
+        let mut out = vec![[0.0; 4]; n * n * n];
+        out.par_chunks_mut(n * n).enumerate().for_each(|(i, plane)| {
+            for j in 0..n {
+                for l in 0..n {
+                    let a = xy[(i * m + j) * m + l];
+                    let b = zp[(i * m + j) * m + l];
+                    plane[j * n + l] = [a.re * fa, a.im * fa, b.re * fa, b.im * fp];
+                }
+            }
+        });
+        out
+    }
+}
