@@ -1,8 +1,9 @@
-//! The command line: `galmix run | ic | compare`. Parses arguments, sets up logging and the
+//! The command line: `galmix run | ic | compare | bench`. Parses arguments, sets up logging and the
 //! progress display, and calls into the library.
 
 use crate::analysis::profiles;
 use crate::backend::cpu::CpuBackend;
+use crate::bench;
 use crate::config::Params;
 use crate::io::tipsy;
 use crate::run::{self, Observer, RunOptions, Start};
@@ -64,6 +65,48 @@ enum Command {
     Compare {
         #[command(subcommand)]
         which: CompareCommand,
+    },
+    /// Time the gravity solver or whole steps (see src/bench.rs).
+    Bench {
+        #[command(subcommand)]
+        which: BenchCommand,
+    },
+}
+
+#[derive(Subcommand)]
+enum BenchCommand {
+    /// One AP3M force evaluation on a uniform cube and a Plummer sphere per N.
+    Gravity {
+        /// Particle counts, comma-separated.
+        #[arg(long, value_delimiter = ',', default_value = "10000,100000,1000000")]
+        sizes: Vec<usize>,
+        /// Timed evaluations per case after one warm-up; the best is reported.
+        #[arg(long, default_value_t = 3)]
+        repeat: usize,
+        /// Seed of the initial conditions.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Also write the report as JSON to this file.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
+    /// Whole steps on the Evrard sphere of about N particles.
+    Step {
+        /// Target particle counts, comma-separated.
+        #[arg(long, value_delimiter = ',', default_value = "10000")]
+        sizes: Vec<usize>,
+        /// Timed steps per size.
+        #[arg(long, default_value_t = 10)]
+        steps: usize,
+        /// gravity.solver: ap3m, direct or none.
+        #[arg(long, default_value = "ap3m")]
+        solver: String,
+        /// Override a parameter, e.g. --set gravity.mesh=64 (repeatable, applied last).
+        #[arg(long = "set", value_name = "SECTION.KEY=VALUE")]
+        overrides: Vec<String>,
+        /// Also write the report as JSON to this file.
+        #[arg(long)]
+        json: Option<PathBuf>,
     },
 }
 
@@ -290,6 +333,42 @@ fn execute(cli: Cli) -> anyhow::Result<()> {
                 println!("{lo} < r < {hi}: mean |dlog10 rho| = {drho:.4}, mean |dv_r| = {dv:.4} ({n} bins)");
             }
         }
+        Command::Bench { which } => match which {
+            BenchCommand::Gravity {
+                sizes,
+                repeat,
+                seed,
+                json,
+            } => {
+                let report = bench::gravity(&bench::GravityOptions {
+                    sizes,
+                    repeat,
+                    seed,
+                })?;
+                print!("{}", report.table());
+                if let Some(path) = json {
+                    bench::write_json(&path, &report)?;
+                }
+            }
+            BenchCommand::Step {
+                sizes,
+                steps,
+                solver,
+                overrides,
+                json,
+            } => {
+                let report = bench::step(&bench::StepOptions {
+                    sizes,
+                    steps,
+                    solver,
+                    overrides,
+                })?;
+                print!("{}", report.table());
+                if let Some(path) = json {
+                    bench::write_json(&path, &report)?;
+                }
+            }
+        },
     }
     Ok(())
 }

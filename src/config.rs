@@ -282,7 +282,7 @@ impl Default for GravityParams {
             max_depth: 6,
             refine_factor: 4,
             refine_threshold: 256,
-            fft_cost: 1.0,
+            fft_cost: 0.2,
         }
     }
 }

@@ -4,6 +4,7 @@
 
 pub mod analysis;
 pub mod backend;
+pub mod bench;
 pub mod cli;
 pub mod config;
 pub mod domain;

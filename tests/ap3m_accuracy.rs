@@ -1,68 +1,87 @@
-//! AP3M forces against direct summation (the oracle).
+//! AP3M forces against direct summation (the oracle): rms and 99.9th-percentile relative
+//! errors on Evrard initial conditions and on a collapsed Evrard state, with and without
+//! refinements, and the two-particle force law.
+//!
+//!   cargo test --release --test ap3m_accuracy -- --nocapture
+//! prints the numbers.
 
 use galmix::backend::cpu::CpuBackend;
 use galmix::config::Params;
 use galmix::domain::Domain;
 use galmix::gravity::ap3m::Ap3m;
 use galmix::gravity::direct;
+use galmix::simulation::Simulation;
 use glam::DVec3;
 
-/// (rms, 99.9th percentile) of |a_ap3m - a_direct| / |a_direct|.
-fn errors(params: &Params, pos: &[DVec3], mass: &[f64]) -> (f64, f64, String) {
+/// HYDRA's published accuracy is 0.3% rms (Couchman, Thomas & Pearce 1995).
+const RMS_BOUND: f64 = 3e-3;
+const P999_BOUND: f64 = 3e-2;
+
+/// (rms, 99.9th percentile) of |a_ap3m - a_direct| / |a_direct|, and the AP3M statistics.
+fn errors(overrides: &[&str], pos: &[DVec3], mass: &[f64]) -> (f64, f64, galmix::gravity::ap3m::Ap3mStats) {
+    let mut o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    o.push("gravity.solver=\"ap3m\"".into());
+    let params = Params::evrard_default(&o).unwrap();
     let eps = params.gravity.softening;
     let (exact, _) = direct::accelerations(1.0, eps, &direct::Sources::new(pos, mass), pos);
     let mut ap3m = Ap3m::new(params.gravity.ap3m_config(), eps);
     let mut backend = CpuBackend::new();
     let (acc, _) = ap3m.accelerations(&mut backend, 1.0, &Domain::isolated(), pos, mass, pos, mass);
-    let t = std::time::Instant::now();
-    let (acc2, _) = ap3m.accelerations(&mut backend, 1.0, &Domain::isolated(), pos, mass, pos, mass);
-    eprintln!("  second evaluation (kernels cached): {:.3} s", t.elapsed().as_secs_f64());
-    assert_eq!(acc, acc2, "AP3M is deterministic");
+    let (again, _) = ap3m.accelerations(&mut backend, 1.0, &Domain::isolated(), pos, mass, pos, mass);
+    assert_eq!(acc, again, "AP3M is deterministic");
     let mut rel: Vec<f64> = acc.iter().zip(&exact).map(|(a, e)| (*a - *e).length() / e.length()).collect();
     let rms = (rel.iter().map(|x| x * x).sum::<f64>() / rel.len() as f64).sqrt();
     rel.sort_by(|a, b| a.total_cmp(b));
     let p999 = rel[(0.999 * rel.len() as f64) as usize];
-    (rms, p999, format!("{:?}", ap3m.stats))
+    eprintln!(
+        "{overrides:?}: rms {rms:.3e}, 99.9% {p999:.3e}; meshes per depth {:?}, particles per depth {:?}, {} pairs",
+        ap3m.stats.meshes_per_depth, ap3m.stats.particles_per_depth, ap3m.stats.pp_pairs
+    );
+    (rms, p999, ap3m.stats)
 }
+
+/// Refinements placed whatever they cost: exercises every level.
+const FORCE_REFINE: &[&str] = &["gravity.fft_cost=1e-4", "gravity.refine_threshold=64"];
 
 #[test]
 fn evrard_initial_conditions() {
-    for o in [
-        vec![],
-        vec!["gravity.mesh_softening=4.0"],
-        vec!["gravity.max_depth=0"],
-    ] {
-        let mut ov: Vec<String> = o.iter().map(|s| s.to_string()).collect();
-        ov.push("gravity.solver=\"ap3m\"".into());
-        let p = Params::evrard_default(&ov).unwrap();
-        let parts = galmix::ic::build(&p).unwrap();
-        let t = std::time::Instant::now();
-        let (rms, p999, stats) = errors(&p, &parts.pos, &parts.mass);
-        eprintln!("{o:?}: rms {rms:.4e} p99.9 {p999:.4e} ({:.2}s) {stats}", t.elapsed().as_secs_f64());
+    let p = Params::evrard_default(&[]).unwrap();
+    let parts = galmix::ic::build(&p).unwrap();
+    for o in [&[][..], FORCE_REFINE] {
+        let (rms, p999, _) = errors(o, &parts.pos, &parts.mass);
+        assert!(rms < RMS_BOUND && p999 < P999_BOUND, "{o:?}: rms {rms:e} p99.9 {p999:e}");
     }
 }
 
+/// A collapsed Evrard sphere (n_side 20, run with direct gravity to t = 0.9, near maximum
+/// compression): the clustered case where refinements matter.
 #[test]
-fn evrard_snapshot_file() {
-    let Ok(path) = std::env::var("GALMIX_SNAPSHOT") else { return };
-    let p0 = Params::evrard_default(&[]).unwrap();
-    let parts = galmix::io::tipsy::read(std::path::Path::new(&path), &p0.units.resolve(), p0.sph.gamma).unwrap();
-    let pos: Vec<DVec3> = parts.pos.clone();
-    for o in [vec![], vec!["gravity.mesh_softening=4.0"], vec!["gravity.max_depth=0"], vec!["gravity.fft_cost=0.05"], vec!["gravity.fft_cost=0.05", "gravity.mesh_softening=4.0"], vec!["gravity.fft_cost=0.05", "gravity.mesh=32"]] {
-        let mut ov: Vec<String> = o.iter().map(|s| s.to_string()).collect();
-        ov.push("gravity.solver=\"ap3m\"".into());
-        let p = Params::evrard_default(&ov).unwrap();
-        let t = std::time::Instant::now();
-        let (rms, p999, stats) = errors(&p, &pos, &parts.mass);
-        eprintln!("{o:?}: rms {rms:.4e} p99.9 {p999:.4e} ({:.2}s) {stats}", t.elapsed().as_secs_f64());
+fn collapsed_evrard_sphere() {
+    let p = Params::evrard_default(&["initial_conditions.evrard.n_side=20".into()]).unwrap();
+    let parts = galmix::ic::build(&p).unwrap();
+    let mut sim = Simulation::new(p, parts, Box::new(CpuBackend::new())).unwrap();
+    while sim.time < 0.9 {
+        let dt = sim.dt_next.min(0.9 - sim.time + 1e-12);
+        sim.advance(dt).unwrap();
     }
+    let parts = &sim.particles;
+    for o in [&[][..], FORCE_REFINE] {
+        let (rms, p999, stats) = errors(o, &parts.pos, &parts.mass);
+        assert!(rms < RMS_BOUND && p999 < P999_BOUND, "{o:?}: rms {rms:e} p99.9 {p999:e}");
+        if o == FORCE_REFINE {
+            assert!(stats.meshes_per_depth.len() >= 2, "refinements were placed: {stats:?}");
+        }
+    }
+    // CIC is the cheaper, less accurate window: about 0.4% rms here
+    let (rms, _, _) = errors(&["gravity.fft_cost=1e-4", "gravity.refine_threshold=64", "gravity.assignment=\"cic\""], &parts.pos, &parts.mass);
+    assert!(rms < 1e-2, "CIC: rms {rms:e}");
 }
 
 /// The force between two particles in an isolated box follows the softened Newtonian law
 /// within 1% from a tenth of a mesh cell to half the box, in every direction.
 #[test]
 fn two_particle_force_law() {
-    let p = Params::evrard_default(&["gravity.solver=\"ap3m\"".into(), "gravity.softening=0.001".into(), "gravity.mesh_softening=5.0".into()]).unwrap();
+    let p = Params::evrard_default(&["gravity.solver=\"ap3m\"".into(), "gravity.mesh=32".into(), "gravity.softening=0.001".into()]).unwrap();
     let eps = p.gravity.softening;
     let mut ap3m = Ap3m::new(p.gravity.ap3m_config(), eps);
     let mut backend = CpuBackend::new();
@@ -78,8 +97,9 @@ fn two_particle_force_law() {
         DVec3::new(0.3, -0.7, 0.2).normalize(),
         DVec3::new(-0.1, 0.2, -0.97).normalize(),
     ];
-    let origins = [DVec3::new(-0.5, -0.4, -0.45), DVec3::new(0.013, -0.021, 0.017), DVec3::new(-0.95, 0.9, -0.9) * 0.5];
+    let origins = [DVec3::new(-0.5, -0.4, -0.45), DVec3::new(0.013, -0.021, 0.017), DVec3::new(-0.47, 0.45, -0.44)];
     let mut worst: f64 = 0.0;
+    let mut cases = 0;
     for o in origins {
         for d in dirs {
             let mut r = 0.1 * cell;
@@ -93,20 +113,16 @@ fn two_particle_force_law() {
                     mass.extend([1.0, 1.0]);
                     let (acc, _) = ap3m.accelerations(&mut backend, 1.0, &Domain::isolated(), &pos, &mass, &pos, &mass);
                     let exact = galmix::gravity::softening::force_over_r(r, eps) * r;
-                    let radial = -acc[9].dot(d);
                     let err = (acc[9] + d * exact).length() / exact;
-                    assert!(radial > 0.0);
+                    // and Newton's third law
+                    assert!((acc[8] + acc[9]).length() < 1e-3 * exact);
                     worst = worst.max(err);
-                    if std::env::var("PROBE").is_ok() {
-                        eprintln!("{:.3} cells ratio {:.5} err {:.5} {d:?}", r / cell, radial / exact, err);
-                        r *= 1.15;
-                        continue;
-                    }
+                    cases += 1;
                     assert!(err < 0.01, "r = {r:.4} ({:.2} cells) dir {d:?} from {o:?}: error {err:.4}", r / cell);
                 }
-                r *= 1.15;
+                r *= 1.2;
             }
         }
     }
-    eprintln!("two-particle force: worst relative error {worst:.2e}");
+    eprintln!("two-particle force, {cases} placements from 0.1 cell to half the box: worst relative error {worst:.2e}");
 }

@@ -26,6 +26,7 @@ use glam::DVec3;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
+use std::time::Instant;
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Ap3mConfig {
@@ -48,6 +49,18 @@ pub struct Ap3mStats {
     pub pp_pairs: u64,
     /// Nodes of all FFT meshes (padded).
     pub fft_nodes: u64,
+    /// Wall seconds in each phase: mass assignment, FFT solve, interpolation, placement,
+    /// pair forces.
+    pub seconds: PhaseTimes,
+}
+
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct PhaseTimes {
+    pub assign: f64,
+    pub fft: f64,
+    pub interpolate: f64,
+    pub placement: f64,
+    pub pairs: f64,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, Hash)]
@@ -168,7 +181,7 @@ impl Ap3m {
         } else if depth == 0 {
             MeshGeometry::isolated(set.centre, set.half, cfg.mesh)
         } else {
-            let n = super::fft3::good_size((2.0 * set.half / set.spacing).ceil() as usize + 1 + 2 * MARGIN);
+            let n = refinement_size((2.0 * set.half / set.spacing).ceil() as usize + 1 + 2 * MARGIN);
             let half = 0.5 * (n - 1 - 2 * MARGIN) as f64 * set.spacing;
             MeshGeometry::isolated(set.centre, half, n)
         };
@@ -181,12 +194,18 @@ impl Ap3m {
         self.stats.meshes_per_depth[depth] += 1;
 
         // mesh forces at this level's targets
+        let clock = Instant::now();
         let node_mass = backend.assign_mass(&geom, cfg.assignment, &set.src_pos, &set.src_mass);
+        self.stats.seconds.assign += clock.elapsed().as_secs_f64();
         let scheme = cfg.assignment;
         let key = self.solver(geom.n, periodic, kernel);
-        let solver = &self.solvers[&key];
+        let solver = self.solvers.get_mut(&key).expect("solver was just cached");
         self.stats.fft_nodes += (solver.m * solver.m * solver.m) as u64;
+        let clock = Instant::now();
         let fields = solver.solve(&node_mass, h);
+        let solver = &*solver;
+        self.stats.seconds.fft += clock.elapsed().as_secs_f64();
+        let clock = Instant::now();
         let mesh_part: Vec<(DVec3, f64)> = set
             .tgt_pos
             .par_iter()
@@ -205,8 +224,10 @@ impl Ap3m {
             out.acc[t as usize] += mesh_part[k].0;
             out.phi[t as usize] += mesh_part[k].1;
         }
+        self.stats.seconds.interpolate += clock.elapsed().as_secs_f64();
 
         // refinements
+        let clock = Instant::now();
         let children = if depth < cfg.max_depth && a / r >= 0.5 * self.eps {
             self.place_refinements(&set, &geom, a, periodic.then_some(domain))
         } else {
@@ -237,11 +258,21 @@ impl Ap3m {
                 }
             }
             let (blo, bhi) = (core_lo - DVec3::splat(a), core_hi + DVec3::splat(a));
+            // periodic: every image inside the buffered core, not only the one nearest its
+            // centre (a core wider than L - 2a needs a source near one face beyond the other)
+            let shifts: &[f64] = if periodic { &[0.0, -1.0, 1.0] } else { &[0.0] };
             for (k, &x) in set.src_pos.iter().enumerate() {
                 let x = local(x);
-                if x.cmpge(blo).all() && x.cmplt(bhi).all() {
-                    c.src_pos.push(x);
-                    c.src_mass.push(set.src_mass[k]);
+                for &sx in shifts {
+                    for &sy in shifts {
+                        for &sz in shifts {
+                            let y = x + DVec3::new(sx, sy, sz) * domain.size;
+                            if y.cmpge(blo).all() && y.cmplt(bhi).all() {
+                                c.src_pos.push(y);
+                                c.src_mass.push(set.src_mass[k]);
+                            }
+                        }
+                    }
                 }
             }
             if !c.targets.is_empty() {
@@ -249,7 +280,10 @@ impl Ap3m {
             }
         }
 
+        self.stats.seconds.placement += clock.elapsed().as_secs_f64();
+
         // pair forces for the targets this level keeps
+        let clock = Instant::now();
         let keep: Vec<usize> = (0..set.targets.len()).filter(|&k| !taken[k]).collect();
         grow(&mut self.stats.particles_per_depth, depth);
         self.stats.particles_per_depth[depth] += keep.len();
@@ -257,7 +291,8 @@ impl Ap3m {
             let pp = PpKernel { eps: self.eps, a_mesh: a };
             let grid_domain = if periodic { *domain } else { Domain::isolated() };
             let members: Vec<u32> = (0..set.src_pos.len() as u32).collect();
-            let grid = CellGrid::build(&grid_domain, &set.src_pos, &members, pp.range());
+            // cells of half the range: the 5^3-cell search block wastes less than 3^3 would
+            let grid = CellGrid::build(&grid_domain, &set.src_pos, &members, 0.5 * pp.range());
             let pos: Vec<DVec3> = keep.iter().map(|&k| set.tgt_pos[k]).collect();
             let (res, pairs) = backend.short_range_gravity(pp, &grid, &set.src_mass, &pos);
             self.stats.pp_pairs += pairs;
@@ -267,6 +302,7 @@ impl Ap3m {
                 out.phi[t] += res[j].1;
             }
         }
+        self.stats.seconds.pairs += clock.elapsed().as_secs_f64();
         child_sets
     }
 
@@ -279,7 +315,8 @@ impl Ap3m {
         periodic: Option<&Domain>,
     ) -> Vec<(DVec3, DVec3)> {
         let cfg = &self.config;
-        let extent = geom.spacing * (geom.n - 1) as f64;
+        // a periodic mesh's n nodes span the whole box: its cells tile [0, L)
+        let extent = geom.spacing * (if periodic.is_some() { geom.n } else { geom.n - 1 }) as f64;
         let origin = geom.origin;
         let nc = ((extent / a).floor() as usize).clamp(1, 256);
         let cell = extent / nc as f64;
@@ -410,11 +447,12 @@ impl Ap3m {
                 }
             }
             let side = (0..3).map(|d| (hi[d] + 1 - lo[d]) as f64 * cell).fold(0.0, f64::max) + 2.0 * a;
-            let n_child = (side / (geom.spacing / r)).ceil() + 1.0 + 2.0 * MARGIN as f64;
+            let wanted = (side / (geom.spacing / r)).ceil() as usize + 1 + 2 * MARGIN;
+            let n_child = refinement_size(wanted) as f64;
             let m = n_child + (cfg.mesh_softening * r).ceil() + 2.0;
             let nodes = m * m * m;
             let mesh_cost = cfg.fft_cost * 3.0 * nodes * nodes.log2();
-            if n_child <= 512.0 && mesh_cost + pp_cost / (r * r * r) < pp_cost {
+            if wanted <= REFINEMENT_SIZES[REFINEMENT_SIZES.len() - 1] && mesh_cost + pp_cost / (r * r * r) < pp_cost {
                 let c_lo = origin + DVec3::new(lo[0] as f64, lo[1] as f64, lo[2] as f64) * cell;
                 let c_hi = origin + DVec3::new(hi[0] as f64 + 1.0, hi[1] as f64 + 1.0, hi[2] as f64 + 1.0) * cell;
                 cores.push((c_lo, c_hi));
@@ -422,6 +460,14 @@ impl Ap3m {
         }
         cores
     }
+}
+
+/// Refinement meshes come in a few sizes, so their kernels are built once and reused from
+/// step to step (a refinement that needs more nodes than the largest gets a coarser mesh).
+const REFINEMENT_SIZES: [usize; 10] = [16, 24, 32, 40, 48, 64, 80, 96, 128, 160];
+
+fn refinement_size(n: usize) -> usize {
+    REFINEMENT_SIZES.iter().copied().find(|&s| s >= n).unwrap_or(REFINEMENT_SIZES[REFINEMENT_SIZES.len() - 1])
 }
 
 fn grow<T: Default + Clone>(v: &mut Vec<T>, depth: usize) {

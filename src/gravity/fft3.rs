@@ -25,40 +25,55 @@ impl Fft3 {
 
     /// Forward transform, e^{-2 pi i j k / m} in each axis, unnormalised.
     pub fn forward(&self, data: &mut [Complex64]) {
-        self.transform(data, &self.forward);
+        let mut scratch = Vec::new();
+        self.forward_region(data, self.m, &mut scratch);
     }
 
     /// Inverse transform divided by m^3, so inverse(forward(x)) = x.
     pub fn inverse(&self, data: &mut [Complex64]) {
-        self.transform(data, &self.inverse);
-        let s = 1.0 / (self.m * self.m * self.m) as f64;
-        data.par_iter_mut().for_each(|v| *v *= s);
+        let mut scratch = Vec::new();
+        self.inverse_region(data, self.m, &mut scratch);
     }
 
-    fn transform(&self, data: &mut [Complex64], fft: &Arc<dyn Fft<f64>>) {
+    /// Forward transform of data that is zero outside the corner n^3 (a zero-padded mesh):
+    /// the pencils that hold only zeros are skipped.
+    /// `scratch` is grown to m^3 on first use and can be kept between calls.
+    pub fn forward_region(&self, data: &mut [Complex64], n: usize, scratch: &mut Vec<Complex64>) {
         let m = self.m;
         assert_eq!(data.len(), m * m * m);
-        // z: contiguous pencils
-        data.par_chunks_mut(m * m).for_each(|plane| fft.process(plane));
-        // y: within each x-plane, transpose (j,k) -> (k,j), transform, transpose back
-        data.par_chunks_mut(m * m).for_each_init(
+        let fft = &self.forward;
+        // z: rows j < n of planes i < n
+        data.par_chunks_mut(m * m).take(n).for_each(|plane| fft.process(&mut plane[..n * m]));
+        // y: planes i < n
+        data.par_chunks_mut(m * m).take(n).for_each_init(
             || vec![Complex64::default(); m * m],
-            |t, plane| {
-                for j in 0..m {
-                    for k in 0..m {
-                        t[k * m + j] = plane[j * m + k];
-                    }
-                }
-                fft.process(t);
-                for j in 0..m {
-                    for k in 0..m {
-                        plane[j * m + k] = t[k * m + j];
-                    }
-                }
-            },
+            |t, plane| transform_columns(plane, t, m, fft),
         );
-        // x: gather (i) pencils for each (j, k) into a transposed copy, transform, scatter
-        let mut t = vec![Complex64::default(); m * m * m];
+        self.x_pass(data, fft, m, scratch);
+    }
+
+    /// Inverse transform (divided by m^3) of which only the corner n^3 is wanted: the
+    /// pencils that do not reach it are skipped and everything outside it is left undefined.
+    pub fn inverse_region(&self, data: &mut [Complex64], n: usize, scratch: &mut Vec<Complex64>) {
+        let m = self.m;
+        assert_eq!(data.len(), m * m * m);
+        let fft = &self.inverse;
+        self.x_pass(data, fft, n, scratch);
+        data.par_chunks_mut(m * m).take(n).for_each_init(
+            || vec![Complex64::default(); m * m],
+            |t, plane| transform_columns(plane, t, m, fft),
+        );
+        let s = 1.0 / (m * m * m) as f64;
+        data.par_chunks_mut(m * m).take(n).for_each(|plane| {
+            fft.process(&mut plane[..n * m]);
+            plane[..n * m].iter_mut().for_each(|v| *v *= s);
+        });
+    }
+
+    /// Transform every x pencil; write back the planes i < keep.
+    fn x_pass(&self, data: &mut [Complex64], fft: &Arc<dyn Fft<f64>>, keep: usize, t: &mut Vec<Complex64>) {
+        let m = self.m;
+        t.resize(m * m * m, Complex64::default());
         t.par_chunks_mut(m * m).enumerate().for_each(|(j, tj)| {
             for k in 0..m {
                 for i in 0..m {
@@ -67,13 +82,28 @@ impl Fft3 {
             }
             fft.process(tj);
         });
-        data.par_chunks_mut(m * m).enumerate().for_each(|(i, plane)| {
+        data.par_chunks_mut(m * m).take(keep).enumerate().for_each(|(i, plane)| {
             for j in 0..m {
                 for k in 0..m {
                     plane[j * m + k] = t[(j * m + k) * m + i];
                 }
             }
         });
+    }
+}
+
+/// Transform the columns (fixed k, varying j) of one m x m plane through a transposed copy.
+fn transform_columns(plane: &mut [Complex64], t: &mut [Complex64], m: usize, fft: &Arc<dyn Fft<f64>>) {
+    for j in 0..m {
+        for k in 0..m {
+            t[k * m + j] = plane[j * m + k];
+        }
+    }
+    fft.process(t);
+    for j in 0..m {
+        for k in 0..m {
+            plane[j * m + k] = t[k * m + j];
+        }
     }
 }
 
@@ -123,6 +153,31 @@ mod tests {
         fft.inverse(&mut f);
         for (x, y) in f.iter().zip(&data) {
             assert!((x - y).norm() < 1e-12);
+        }
+        // pruned transforms agree with the full ones where they are defined
+        let n = 3;
+        let mut padded = vec![Complex64::default(); m * m * m];
+        for i in 0..n {
+            for j in 0..n {
+                for k in 0..n {
+                    padded[idx(i, j, k)] = data[idx(i, j, k)];
+                }
+            }
+        }
+        let mut full = padded.clone();
+        fft.forward(&mut full);
+        let mut pruned = padded.clone();
+        fft.forward_region(&mut pruned, n, &mut Vec::new());
+        for (a, b) in full.iter().zip(&pruned) {
+            assert!((a - b).norm() < 1e-12);
+        }
+        fft.inverse_region(&mut pruned, n, &mut Vec::new());
+        for i in 0..n {
+            for j in 0..n {
+                for k in 0..n {
+                    assert!((pruned[idx(i, j, k)] - padded[idx(i, j, k)]).norm() < 1e-12);
+                }
+            }
         }
         assert_eq!(good_size(97), 100);
         assert_eq!(good_size(64), 64);

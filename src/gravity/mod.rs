@@ -3,6 +3,7 @@
 
 pub mod ap3m;
 pub mod direct;
+pub mod ewald;
 pub mod fft3;
 pub mod mesh;
 pub mod pm;

@@ -103,6 +103,10 @@ pub struct PmSolver {
     /// axis: (a_x, a_y, a_z, phi) per unit mass, in units of H. Used to remove each
     /// particle's interaction with itself through the mesh.
     near: Vec<[f64; 4]>,
+    /// Work arrays kept between solves (m^3 each): no allocation in the step loop.
+    work_xy: Vec<Complex64>,
+    work_zp: Vec<Complex64>,
+    scratch: Vec<Complex64>,
 }
 
 /// Offsets kept in the near-origin kernel table: the reach of two TSC stencils.
@@ -198,7 +202,20 @@ impl PmSolver {
                 }
             }
         }
-        PmSolver { n, periodic, scheme, kernel, m, fft, k_xy, k_zp, near }
+        PmSolver {
+            n,
+            periodic,
+            scheme,
+            kernel,
+            m,
+            fft,
+            k_xy,
+            k_zp,
+            near,
+            work_xy: Vec::new(),
+            work_zp: Vec::new(),
+            scratch: Vec::new(),
+        }
     }
 
     /// The field a particle of unit mass at x makes on itself through assignment, kernel and
@@ -236,10 +253,12 @@ impl PmSolver {
 
     /// Acceleration and potential per unit G at the n^3 physical nodes of a mesh with
     /// spacing h, from the node masses.
-    pub fn solve(&self, node_mass: &[f64], h: f64) -> Vec<[f64; 4]> {
+    pub fn solve(&mut self, node_mass: &[f64], h: f64) -> Vec<[f64; 4]> {
         let (n, m) = (self.n, self.m);
         let (fa, fp) = (1.0 / (h * h), 1.0 / h);
-        let mut rho = vec![Complex64::default(); m * m * m];
+        let rho = &mut self.work_xy;
+        rho.clear();
+        rho.resize(m * m * m, Complex64::default());
         rho.par_chunks_mut(m * m).enumerate().take(n).for_each(|(i, plane)| {
             for j in 0..n {
                 for l in 0..n {
@@ -247,12 +266,15 @@ impl PmSolver {
                 }
             }
         });
-        self.fft.forward(&mut rho);
-        let mut xy: Vec<Complex64> = rho.par_iter().zip(&self.k_xy).map(|(a, b)| a * b).collect();
-        let mut zp: Vec<Complex64> = rho.par_iter().zip(&self.k_zp).map(|(a, b)| a * b).collect();
-        drop(rho);
-        self.fft.inverse(&mut xy);
-        self.fft.inverse(&mut zp);
+        self.fft.forward_region(rho, n, &mut self.scratch);
+        let zp = &mut self.work_zp;
+        zp.resize(m * m * m, Complex64::default());
+        zp.par_iter_mut().zip(rho.par_iter()).zip(self.k_zp.par_iter()).for_each(|((z, r), k)| *z = r * k);
+        rho.par_iter_mut().zip(self.k_xy.par_iter()).for_each(|(r, k)| *r *= k);
+        let xy = &mut self.work_xy;
+        self.fft.inverse_region(xy, n, &mut self.scratch);
+        self.fft.inverse_region(&mut self.work_zp, n, &mut self.scratch);
+        let (xy, zp) = (&self.work_xy, &self.work_zp);
         let mut out = vec![[0.0; 4]; n * n * n];
         out.par_chunks_mut(n * n).enumerate().for_each(|(i, plane)| {
             for j in 0..n {

@@ -7,7 +7,7 @@ use crate::neighbours::CellGrid;
 use glam::DVec3;
 use rayon::prelude::*;
 
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PpKernel {
     pub eps: f64,
     pub a_mesh: f64,
@@ -27,6 +27,70 @@ impl PpKernel {
     }
 }
 
+/// The pair correction: S2(eps) evaluated exactly, S2(a_mesh) tabulated in x = r^2.
+pub struct PpTable {
+    eps: f64,
+    range2: f64,
+    a2: f64,
+    inv_dx: f64,
+    /// (F/r, phi) of S2(a_mesh) at x_k = k dx, k = 0..=TABLE, over [0, a_mesh^2].
+    values: Vec<(f64, f64)>,
+}
+
+const TABLE: usize = 4096;
+
+impl PpTable {
+    pub fn new(kernel: PpKernel) -> PpTable {
+        let a = kernel.a_mesh;
+        let dx = a * a / TABLE as f64;
+        let values = (0..=TABLE)
+            .map(|k| {
+                // the S2 forms are finite at r = 0; sample just off it
+                let r = (k as f64 * dx).sqrt().max(1e-9 * a);
+                (softening::force_over_r(r, a), softening::potential(r, a))
+            })
+            .collect();
+        PpTable {
+            eps: kernel.eps,
+            range2: kernel.range() * kernel.range(),
+            a2: a * a,
+            inv_dx: 1.0 / dx,
+            values,
+        }
+    }
+
+    /// (F/r, phi) of the correction at r^2 = x (0 < x < range^2).
+    #[inline]
+    pub fn at(&self, x: f64) -> (f64, f64) {
+        let r = x.sqrt();
+        let (mut f, mut p) = if r < self.eps {
+            (softening::force_over_r(r, self.eps), softening::potential(r, self.eps))
+        } else {
+            let inv = 1.0 / r;
+            (inv * inv * inv, -inv)
+        };
+        if x < self.a2 {
+            let s = x * self.inv_dx;
+            let k = (s as usize).min(TABLE - 1);
+            let t = s - k as f64;
+            let (f0, p0) = self.values[k];
+            let (f1, p1) = self.values[k + 1];
+            f -= f0 + t * (f1 - f0);
+            p -= p0 + t * (p1 - p0);
+        } else {
+            // beyond a_mesh the reference is Newtonian too
+            let inv = 1.0 / r;
+            f -= inv * inv * inv;
+            p += inv;
+        }
+        (f, p)
+    }
+
+    pub fn range2(&self) -> f64 {
+        self.range2
+    }
+}
+
 /// PP acceleration and potential (per unit G) at each target from the sources on `grid`
 /// (`mass` indexed like the grid's members). The target itself (r = 0) is skipped.
 /// Returns also the number of pairs evaluated.
@@ -37,6 +101,7 @@ pub fn short_range(
     targets: &[DVec3],
 ) -> (Vec<(DVec3, f64)>, u64) {
     let range = kernel.range();
+    let table = PpTable::new(kernel);
     let res: Vec<((DVec3, f64), u64)> = targets
         .par_iter()
         .map(|&x| {
@@ -45,8 +110,7 @@ pub fn short_range(
             let mut pairs = 0u64;
             grid.for_each_within(x, range, |j, dx, r2| {
                 if r2 > 0.0 {
-                    let r = r2.sqrt();
-                    let (f, p) = kernel.pair(r);
+                    let (f, p) = table.at(r2);
                     let m = mass[j as usize];
                     acc -= dx * (m * f);
                     phi += m * p;
@@ -58,4 +122,26 @@ pub fn short_range(
         .collect();
     let pairs = res.iter().map(|r| r.1).sum();
     (res.into_iter().map(|r| r.0).collect(), pairs)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn table_matches_the_kernel() {
+        for (eps, a) in [(0.01, 0.1), (0.1, 0.05), (0.03, 0.03)] {
+            let k = PpKernel { eps, a_mesh: a };
+            let t = PpTable::new(k);
+            let mut worst: f64 = 0.0;
+            for i in 1..2000 {
+                let r = k.range() * i as f64 / 2000.0;
+                let (f, p) = k.pair(r);
+                let (ft, pt) = t.at(r * r);
+                // relative to the Newtonian pair force and potential at r
+                worst = worst.max((f - ft).abs() * r * r * r).max((p - pt).abs() * r);
+            }
+            assert!(worst < 1e-6, "eps {eps} a {a}: {worst:e}");
+        }
+    }
 }

@@ -2,7 +2,9 @@
 
 pub mod evrard;
 pub mod lattice;
+pub mod plummer;
 pub mod sod;
+pub mod uniform;
 
 use crate::config::{IcGenerator, Params};
 use crate::particles::Particles;

@@ -1,0 +1,601 @@
+//! Benchmarks behind `galmix bench`: the AP3M force evaluation alone (`gravity`) and the
+//! whole solution cycle on the Evrard sphere (`step`). Inputs are deterministic (seeded
+//! initial conditions, fixed parameters); only the timings vary from run to run. Each
+//! report prints as a table and serialises to JSON.
+//!
+//! `gravity`: for each N, two distributions of N equal masses (total 1, G = 1):
+//! - `uniform`: a uniform random cube of side L = 1 (`ic::uniform::uniform_cube`);
+//! - `clustered`: a Plummer sphere of scale radius a = 1, cut at 10 a
+//!   (`ic::plummer::plummer_sphere`).
+//!
+//! The pair softening (S2 scale) is 0.01 of the distribution's scale (0.01 L, 0.01 a); the
+//! AP3M parameters are `GravityParams::default()`'s except the base mesh, which follows
+//! [`base_mesh_for`]. One evaluation (isolated boundaries, every particle a source and a
+//! target) is run first to build and cache the mesh kernels, then the best of `repeat`
+//! evaluations is reported.
+//!
+//! `step`: `Simulation::new` on the embedded Evrard parameters with `n_side` chosen so the
+//! sphere has about N particles, then K steps of `Simulation::advance(dt_next)` timed
+//! together; reported as particle-steps per second.
+
+use crate::backend::cpu::CpuBackend;
+use crate::config::{GravityParams, Params};
+use crate::domain::Domain;
+use crate::gravity::ap3m::{Ap3m, Ap3mConfig};
+use crate::gravity::fft3::good_size;
+use crate::ic::{evrard, plummer, uniform};
+use crate::particles::{Kind, Particles};
+use crate::simulation::Simulation;
+use crate::{Error, Result};
+use serde::Serialize;
+use std::fmt::Write as _;
+use std::path::Path;
+use std::time::Instant;
+
+/// Smallest and largest base mesh [`base_mesh_for`] gives.
+pub const MIN_BASE_MESH: usize = 16;
+pub const MAX_BASE_MESH: usize = 256;
+
+/// Description of the base-mesh rule, for the reports.
+pub const BASE_MESH_RULE: &str =
+    "nearest 2,3,5-smooth integer to 2 N^(1/3) (ties to the smaller), clamped to [16, 256]";
+
+/// SWIFT's whole-step speed on this machine kind, for comparison with `bench step`.
+pub const SWIFT_REFERENCE: SwiftReference = SwiftReference {
+    particle_steps_per_second: 4.0e4,
+    n: 10_000,
+    threads: 2,
+    note: "SWIFT, measured on this machine kind by a colleague",
+};
+
+/// Nodes per side of the AP3M base mesh for N particles: the 2,3,5-smooth size nearest
+/// 2 N^(1/3) (ties to the smaller), clamped to [`MIN_BASE_MESH`, `MAX_BASE_MESH`]. About
+/// one node per particle spacing in each direction times two, so the base mesh's
+/// resolution follows the mean interparticle separation of a filled volume; the cap keeps
+/// the zero-padded FFT (2n per side) at most 512^3.
+pub fn base_mesh_for(n_particles: usize) -> usize {
+    let target = 2.0 * (n_particles.max(1) as f64).cbrt();
+    let above = good_size(target.ceil() as usize);
+    let below = (1..=target.floor().max(1.0) as usize)
+        .rev()
+        .find(|&m| good_size(m) == m)
+        .unwrap_or(1);
+    let nearest = if target - below as f64 <= above as f64 - target {
+        below
+    } else {
+        above
+    };
+    nearest.clamp(MIN_BASE_MESH, MAX_BASE_MESH)
+}
+
+/// Least-squares slope of ln y against ln x: the exponent p of y ∝ x^p. None with fewer
+/// than two distinct x or a non-positive value.
+pub fn loglog_slope(x: &[f64], y: &[f64]) -> Option<f64> {
+    if x.len() != y.len() || x.iter().chain(y).any(|&v| !(v > 0.0 && v.is_finite())) {
+        return None;
+    }
+    let lx: Vec<f64> = x.iter().map(|v| v.ln()).collect();
+    let ly: Vec<f64> = y.iter().map(|v| v.ln()).collect();
+    let n = lx.len() as f64;
+    let mx = lx.iter().sum::<f64>() / n;
+    let my = ly.iter().sum::<f64>() / n;
+    let sxx: f64 = lx.iter().map(|a| (a - mx) * (a - mx)).sum();
+    let sxy: f64 = lx.iter().zip(&ly).map(|(a, b)| (a - mx) * (b - my)).sum();
+    if sxx <= 1e-12 {
+        return None;
+    }
+    Some(sxy / sxx)
+}
+
+/// Write a report as pretty-printed JSON.
+pub fn write_json<T: Serialize>(path: &Path, report: &T) -> Result<()> {
+    let text = serde_json::to_string_pretty(report)
+        .map_err(|e| Error::Invalid(format!("serialising the report: {e}")))?;
+    std::fs::write(path, text + "\n").map_err(|e| Error::io(path, e))
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct SwiftReference {
+    pub particle_steps_per_second: f64,
+    pub n: usize,
+    pub threads: usize,
+    pub note: &'static str,
+}
+
+// ---------------------------------------------------------------------------------------
+// gravity
+
+#[derive(Clone, Debug)]
+pub struct GravityOptions {
+    pub sizes: Vec<usize>,
+    /// Timed evaluations per case (after the warm-up); the best is reported.
+    pub repeat: usize,
+    /// Seed of both distributions.
+    pub seed: u64,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Distribution {
+    Uniform,
+    Clustered,
+}
+
+impl Distribution {
+    pub const ALL: [Distribution; 2] = [Distribution::Uniform, Distribution::Clustered];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Distribution::Uniform => "uniform",
+            Distribution::Clustered => "clustered",
+        }
+    }
+
+    /// The particles (total mass 1, G = 1) and the length scale the softening follows.
+    pub fn particles(self, n: usize, seed: u64) -> (Particles, f64) {
+        match self {
+            Distribution::Uniform => (uniform::uniform_cube(n, 1.0, 1.0, seed, Kind::Dark), 1.0),
+            Distribution::Clustered => (
+                plummer::plummer_sphere(n, 1.0, 1.0, seed, Kind::Dark, 1.0),
+                1.0,
+            ),
+        }
+    }
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct GravityCase {
+    pub n: usize,
+    pub distribution: Distribution,
+    pub base_mesh: usize,
+    /// S2 scale of the pair force.
+    pub softening: f64,
+    /// The warm-up evaluation (mesh kernels built), seconds.
+    pub first_seconds: f64,
+    /// Best of the timed evaluations, seconds.
+    pub seconds: f64,
+    /// All timed evaluations, seconds.
+    pub all_seconds: Vec<f64>,
+    pub ns_per_particle: f64,
+    pub pp_pairs: u64,
+    pub meshes_per_depth: Vec<usize>,
+    pub particles_per_depth: Vec<usize>,
+    pub fft_nodes: u64,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct Slope {
+    pub distribution: Distribution,
+    /// d ln(seconds) / d ln(N), least squares over the sizes (None with fewer than two).
+    pub slope: Option<f64>,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct Ratio {
+    pub n: usize,
+    pub clustered_over_uniform: f64,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct GravityReport {
+    pub threads: usize,
+    pub repeat: usize,
+    pub seed: u64,
+    pub base_mesh_rule: &'static str,
+    pub softening_rule: &'static str,
+    /// The AP3M configuration (its `mesh` replaced per case by `base_mesh`).
+    pub ap3m: Ap3mConfig,
+    pub cases: Vec<GravityCase>,
+    pub slopes: Vec<Slope>,
+    pub ratios: Vec<Ratio>,
+}
+
+/// Time one AP3M force evaluation per size and distribution.
+pub fn gravity(opts: &GravityOptions) -> Result<GravityReport> {
+    if opts.sizes.is_empty() || opts.sizes.contains(&0) {
+        return Err(Error::Invalid(
+            "bench gravity: sizes must be one or more N >= 1".into(),
+        ));
+    }
+    let repeat = opts.repeat.max(1);
+    let base_config = GravityParams::default().ap3m_config();
+    let mut cases = Vec::new();
+    for &n in &opts.sizes {
+        for dist in Distribution::ALL {
+            let (p, scale) = dist.particles(n, opts.seed);
+            let eps = 0.01 * scale;
+            let config = Ap3mConfig {
+                mesh: base_mesh_for(n),
+                ..base_config.clone()
+            };
+            let mut ap3m = Ap3m::new(config.clone(), eps);
+            let mut backend = CpuBackend::new();
+            let domain = Domain::isolated();
+            let mut evaluate = || {
+                let t = Instant::now();
+                let out = ap3m.accelerations(
+                    &mut backend,
+                    1.0,
+                    &domain,
+                    &p.pos,
+                    &p.mass,
+                    &p.pos,
+                    &p.mass,
+                );
+                let s = t.elapsed().as_secs_f64();
+                std::hint::black_box(out);
+                s
+            };
+            let first = evaluate();
+            let all: Vec<f64> = (0..repeat).map(|_| evaluate()).collect();
+            let best = all.iter().copied().fold(f64::INFINITY, f64::min);
+            let st = &ap3m.stats;
+            let case = GravityCase {
+                n,
+                distribution: dist,
+                base_mesh: config.mesh,
+                softening: eps,
+                first_seconds: first,
+                seconds: best,
+                all_seconds: all,
+                ns_per_particle: best / n as f64 * 1e9,
+                pp_pairs: st.pp_pairs,
+                meshes_per_depth: st.meshes_per_depth.clone(),
+                particles_per_depth: st.particles_per_depth.clone(),
+                fft_nodes: st.fft_nodes,
+            };
+            log::info!(
+                "bench gravity: N = {n} {}: {:.4} s (first {:.4} s)",
+                dist.name(),
+                best,
+                first
+            );
+            cases.push(case);
+        }
+    }
+    let slopes = Distribution::ALL
+        .iter()
+        .map(|&d| {
+            let (x, y): (Vec<f64>, Vec<f64>) = cases
+                .iter()
+                .filter(|c| c.distribution == d)
+                .map(|c| (c.n as f64, c.seconds))
+                .unzip();
+            Slope {
+                distribution: d,
+                slope: loglog_slope(&x, &y),
+            }
+        })
+        .collect();
+    let ratios = opts
+        .sizes
+        .iter()
+        .filter_map(|&n| {
+            let t = |d| {
+                cases
+                    .iter()
+                    .find(|c| c.n == n && c.distribution == d)
+                    .map(|c| c.seconds)
+            };
+            Some(Ratio {
+                n,
+                clustered_over_uniform: t(Distribution::Clustered)? / t(Distribution::Uniform)?,
+            })
+        })
+        .collect();
+    Ok(GravityReport {
+        threads: rayon::current_num_threads(),
+        repeat,
+        seed: opts.seed,
+        base_mesh_rule: BASE_MESH_RULE,
+        softening_rule: "S2 scale 0.01 x the distribution's scale (cube side L = 1, Plummer a = 1)",
+        ap3m: base_config,
+        cases,
+        slopes,
+        ratios,
+    })
+}
+
+fn joined(v: &[usize]) -> String {
+    v.iter()
+        .map(|x| x.to_string())
+        .collect::<Vec<_>>()
+        .join("/")
+}
+
+fn slope_text(s: Option<f64>) -> String {
+    s.map_or("n/a (needs two sizes)".into(), |s| format!("{s:.3}"))
+}
+
+impl GravityReport {
+    pub fn table(&self) -> String {
+        let mut t = String::new();
+        let _ = writeln!(
+            t,
+            "AP3M force evaluation, isolated, G = 1, {} thread(s), best of {} after one warm-up",
+            self.threads, self.repeat
+        );
+        let _ = writeln!(
+            t,
+            "base mesh: {}; softening: {}",
+            self.base_mesh_rule, self.softening_rule
+        );
+        let _ = writeln!(
+            t,
+            "{:>9} {:>10} {:>5} {:>10} {:>10} {:>10} {:>14} {:>14} {:>24} {:>12}",
+            "N",
+            "dist",
+            "mesh",
+            "first s",
+            "s/eval",
+            "ns/part",
+            "pp pairs",
+            "meshes/depth",
+            "particles/depth",
+            "FFT nodes"
+        );
+        for c in &self.cases {
+            let _ = writeln!(
+                t,
+                "{:>9} {:>10} {:>5} {:>10.4} {:>10.4} {:>10.1} {:>14} {:>14} {:>24} {:>12}",
+                c.n,
+                c.distribution.name(),
+                c.base_mesh,
+                c.first_seconds,
+                c.seconds,
+                c.ns_per_particle,
+                c.pp_pairs,
+                joined(&c.meshes_per_depth),
+                joined(&c.particles_per_depth),
+                c.fft_nodes
+            );
+        }
+        for s in &self.slopes {
+            let _ = writeln!(
+                t,
+                "slope d ln t / d ln N, {:>9}: {}",
+                s.distribution.name(),
+                slope_text(s.slope)
+            );
+        }
+        for r in &self.ratios {
+            let _ = writeln!(
+                t,
+                "clustered / uniform time at N = {:>9}: {:.3}",
+                r.n, r.clustered_over_uniform
+            );
+        }
+        t
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// step
+
+#[derive(Clone, Debug)]
+pub struct StepOptions {
+    /// Target particle counts; each gets the Evrard n_side whose sphere is nearest.
+    pub sizes: Vec<usize>,
+    /// Timed steps per case.
+    pub steps: usize,
+    /// `gravity.solver`: "ap3m", "direct" or "none".
+    pub solver: String,
+    /// Further `section.key=value` overrides, applied last.
+    pub overrides: Vec<String>,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct StepCase {
+    pub target_n: usize,
+    pub n: usize,
+    pub n_side: u32,
+    pub solver: String,
+    /// `gravity.mesh` in force (ap3m only).
+    pub mesh: Option<usize>,
+    /// `Simulation::new`: validation, first forces (and mesh kernels), first dt.
+    pub setup_seconds: f64,
+    pub steps: usize,
+    pub seconds: f64,
+    pub seconds_per_step: f64,
+    pub particle_steps_per_second: f64,
+    /// Simulated time reached.
+    pub sim_time: f64,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct StepReport {
+    pub threads: usize,
+    pub overrides: Vec<String>,
+    pub cases: Vec<StepCase>,
+    /// d ln(seconds per step) / d ln(N), least squares over the sizes.
+    pub slope: Option<f64>,
+    pub reference: SwiftReference,
+}
+
+/// Lattice points inside the unit sphere for an Evrard `n_side` (the sphere's N).
+fn evrard_count(n_side: u32) -> usize {
+    let e = crate::config::EvrardParams {
+        n_side,
+        ..Default::default()
+    };
+    evrard::evrard_sphere(&e, 1.0).len()
+}
+
+/// The Evrard `n_side` whose sphere has the particle count nearest `n` (within 2..=512).
+pub fn evrard_n_side_for(n: usize) -> u32 {
+    // N ≈ (pi/6) n_side^3
+    let est = (6.0 * n as f64 / std::f64::consts::PI).cbrt().round() as i64;
+    (est - 1..=est + 1)
+        .map(|s| s.clamp(2, 512) as u32)
+        .min_by_key(|&s| (evrard_count(s) as i64 - n as i64).abs())
+        .unwrap_or(2)
+}
+
+/// Time K whole steps per size on the Evrard sphere.
+pub fn step(opts: &StepOptions) -> Result<StepReport> {
+    if opts.sizes.is_empty() || opts.sizes.contains(&0) {
+        return Err(Error::Invalid(
+            "bench step: sizes must be one or more N >= 1".into(),
+        ));
+    }
+    let mut cases = Vec::new();
+    for &target in &opts.sizes {
+        let n_side = evrard_n_side_for(target);
+        let n_est = evrard_count(n_side);
+        let mut ov = vec![
+            format!("initial_conditions.evrard.n_side={n_side}"),
+            format!("gravity.solver=\"{}\"", opts.solver),
+            format!("gravity.mesh={}", base_mesh_for(n_est)),
+            "run.name=\"bench-step\"".to_string(),
+        ];
+        ov.extend(opts.overrides.iter().cloned());
+        let params = Params::evrard_default(&ov)?;
+        let particles = crate::ic::build(&params)?;
+        let n = particles.len();
+        let solver = format!("{:?}", params.gravity.solver).to_lowercase();
+        let mesh = (params.gravity.solver == crate::config::GravitySolver::Ap3m)
+            .then_some(params.gravity.mesh);
+        let t0 = Instant::now();
+        let mut sim = Simulation::new(params, particles, Box::new(CpuBackend::new()))?;
+        let setup = t0.elapsed().as_secs_f64();
+        let t1 = Instant::now();
+        for _ in 0..opts.steps {
+            let dt = sim.dt_next;
+            sim.advance(dt)?;
+        }
+        let secs = t1.elapsed().as_secs_f64();
+        let k = opts.steps;
+        let case = StepCase {
+            target_n: target,
+            n,
+            n_side: sim.params.initial_conditions.evrard.n_side,
+            solver,
+            mesh,
+            setup_seconds: setup,
+            steps: k,
+            seconds: secs,
+            seconds_per_step: if k > 0 { secs / k as f64 } else { 0.0 },
+            particle_steps_per_second: if k > 0 {
+                (n * k) as f64 / secs.max(1e-12)
+            } else {
+                0.0
+            },
+            sim_time: sim.time,
+        };
+        log::info!(
+            "bench step: N = {n}: {k} steps in {secs:.3} s ({:.3e} particle-steps/s)",
+            case.particle_steps_per_second
+        );
+        cases.push(case);
+    }
+    let (x, y): (Vec<f64>, Vec<f64>) = cases
+        .iter()
+        .map(|c| (c.n as f64, c.seconds_per_step))
+        .unzip();
+    Ok(StepReport {
+        threads: rayon::current_num_threads(),
+        overrides: opts.overrides.clone(),
+        slope: loglog_slope(&x, &y),
+        cases,
+        reference: SWIFT_REFERENCE,
+    })
+}
+
+impl StepReport {
+    pub fn table(&self) -> String {
+        let mut t = String::new();
+        let _ = writeln!(
+            t,
+            "whole steps on the Evrard sphere, {} thread(s){}",
+            self.threads,
+            if self.overrides.is_empty() {
+                String::new()
+            } else {
+                format!(", --set {}", self.overrides.join(" "))
+            }
+        );
+        let _ = writeln!(
+            t,
+            "{:>9} {:>6} {:>7} {:>5} {:>9} {:>6} {:>9} {:>10} {:>16} {:>10}",
+            "N",
+            "n_side",
+            "solver",
+            "mesh",
+            "setup s",
+            "steps",
+            "total s",
+            "s/step",
+            "part-steps/s",
+            "sim t"
+        );
+        for c in &self.cases {
+            let _ = writeln!(
+                t,
+                "{:>9} {:>6} {:>7} {:>5} {:>9.3} {:>6} {:>9.3} {:>10.4} {:>16.4e} {:>10.4e}",
+                c.n,
+                c.n_side,
+                c.solver,
+                c.mesh.map_or("-".to_string(), |m| m.to_string()),
+                c.setup_seconds,
+                c.steps,
+                c.seconds,
+                c.seconds_per_step,
+                c.particle_steps_per_second,
+                c.sim_time
+            );
+        }
+        if self.cases.len() > 1 {
+            let _ = writeln!(t, "slope d ln(s/step) / d ln N: {}", slope_text(self.slope));
+        }
+        let r = &self.reference;
+        let _ = writeln!(
+            t,
+            "reference: {:.0e} particle-steps/s at N = {:.0e} with {} threads ({})",
+            r.particle_steps_per_second, r.n as f64, r.threads, r.note
+        );
+        t
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn slope_of_power_laws() {
+        let x = [1e4, 1e5, 1e6];
+        let y: Vec<f64> = x.iter().map(|v: &f64| 3e-7 * v.powf(1.25)).collect();
+        assert!((loglog_slope(&x, &y).unwrap() - 1.25).abs() < 1e-12);
+        // least squares through scattered points: ln y = 0, 1, 1 at ln x = 0, 1, 2 -> 0.5
+        let e = std::f64::consts::E;
+        let s = loglog_slope(&[1.0, e, e * e], &[1.0, e, e]).unwrap();
+        assert!((s - 0.5).abs() < 1e-12, "{s}");
+        assert_eq!(loglog_slope(&[1e4], &[1.0]), None);
+        assert_eq!(loglog_slope(&[1e4, 1e4], &[1.0, 2.0]), None);
+        assert_eq!(loglog_slope(&[1e4, 1e5], &[1.0, 0.0]), None);
+    }
+
+    #[test]
+    fn base_mesh_rule() {
+        // 2 N^(1/3): 43.1 -> 45, 92.8 -> 90, 200 -> 200, 2000 -> capped, tiny -> floor
+        assert_eq!(base_mesh_for(10_000), 45);
+        assert_eq!(base_mesh_for(100_000), 90);
+        assert_eq!(base_mesh_for(1_000_000), 200);
+        assert_eq!(base_mesh_for(1_000_000_000), MAX_BASE_MESH);
+        assert_eq!(base_mesh_for(10), MIN_BASE_MESH);
+        for n in [1, 77, 5000, 123_456, 3_000_000] {
+            let m = base_mesh_for(n);
+            assert_eq!(good_size(m), m, "{n} -> {m}");
+        }
+    }
+
+    #[test]
+    fn evrard_n_side_nearest() {
+        let s = evrard_n_side_for(10_000);
+        let c = evrard_count(s) as i64;
+        for other in [s - 1, s + 1] {
+            assert!((c - 10_000).abs() <= (evrard_count(other) as i64 - 10_000).abs());
+        }
+        assert!((c - 10_000).abs() < 1000, "{s}: {c}");
+    }
+}
