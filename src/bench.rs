@@ -22,7 +22,6 @@ use crate::backend::cpu::CpuBackend;
 use crate::config::{GravityParams, Params};
 use crate::domain::Domain;
 use crate::gravity::ap3m::{Ap3m, Ap3mConfig};
-use crate::gravity::fft3::good_size;
 use crate::ic::{evrard, plummer, uniform};
 use crate::particles::{Kind, Particles};
 use crate::simulation::Simulation;
@@ -32,9 +31,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 use std::time::Instant;
 
-/// Smallest and largest base mesh [`base_mesh_for`] gives.
-pub const MIN_BASE_MESH: usize = 16;
-pub const MAX_BASE_MESH: usize = 256;
+pub use crate::gravity::ap3m::{auto_mesh as base_mesh_for, MAX_BASE_MESH, MIN_BASE_MESH};
 
 /// Description of the base-mesh rule, for the reports.
 pub const BASE_MESH_RULE: &str =
@@ -47,26 +44,6 @@ pub const SWIFT_REFERENCE: SwiftReference = SwiftReference {
     threads: 2,
     note: "SWIFT, measured on this machine kind by a colleague",
 };
-
-/// Nodes per side of the AP3M base mesh for N particles: the 2,3,5-smooth size nearest
-/// 2 N^(1/3) (ties to the smaller), clamped to [`MIN_BASE_MESH`, `MAX_BASE_MESH`]. About
-/// one node per particle spacing in each direction times two, so the base mesh's
-/// resolution follows the mean interparticle separation of a filled volume; the cap keeps
-/// the zero-padded FFT (2n per side) at most 512^3.
-pub fn base_mesh_for(n_particles: usize) -> usize {
-    let target = 2.0 * (n_particles.max(1) as f64).cbrt();
-    let above = good_size(target.ceil() as usize);
-    let below = (1..=target.floor().max(1.0) as usize)
-        .rev()
-        .find(|&m| good_size(m) == m)
-        .unwrap_or(1);
-    let nearest = if target - below as f64 <= above as f64 - target {
-        below
-    } else {
-        above
-    };
-    nearest.clamp(MIN_BASE_MESH, MAX_BASE_MESH)
-}
 
 /// Least-squares slope of ln y against ln x: the exponent p of y ∝ x^p. None with fewer
 /// than two distinct x or a non-positive value.
@@ -585,7 +562,7 @@ mod tests {
         assert_eq!(base_mesh_for(10), MIN_BASE_MESH);
         for n in [1, 77, 5000, 123_456, 3_000_000] {
             let m = base_mesh_for(n);
-            assert_eq!(good_size(m), m, "{n} -> {m}");
+            assert_eq!(crate::gravity::fft3::good_size(m), m, "{n} -> {m}");
         }
     }
 

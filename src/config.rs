@@ -256,7 +256,7 @@ pub struct GravityParams {
     pub solver: GravitySolver,
     /// S2 softening scale a [length unit]; Plummer-equivalent ≈ a / 2.97.
     pub softening: f64,
-    /// AP3M: nodes per side of the base mesh.
+    /// AP3M: nodes per side of the base mesh (0 = automatic: the FFT size nearest 2 N^(1/3)).
     pub mesh: usize,
     /// AP3M: mass assignment, `cic` or `tsc`.
     pub assignment: Assignment,
@@ -276,7 +276,7 @@ impl Default for GravityParams {
         GravityParams {
             solver: GravitySolver::Direct,
             softening: 0.03,
-            mesh: 64,
+            mesh: 0,
             assignment: Assignment::Tsc,
             mesh_softening: 5.0,
             max_depth: 6,

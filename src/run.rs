@@ -163,6 +163,13 @@ fn write_snapshot(dir: &mut RunDir, sim: &Simulation, index: u64) -> Result<()> 
         sim.time * sim.units.time_myr,
         path.display()
     ));
+    if let Some(ap3m) = &sim.ap3m {
+        let s = &ap3m.stats;
+        dir.say(&format!(
+            "  AP3M: meshes per depth {:?}, particles per depth {:?}, {} pairs, {} FFT nodes",
+            s.meshes_per_depth, s.particles_per_depth, s.pp_pairs, s.fft_nodes
+        ));
+    }
     Ok(())
 }
 

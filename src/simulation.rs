@@ -173,7 +173,13 @@ impl Simulation {
                 let src_pos: Vec<DVec3> = src.iter().map(|&i| p.pos[i]).collect();
                 let src_mass: Vec<f64> = src.iter().map(|&i| p.mass[i]).collect();
                 let self_mass: Vec<f64> = (0..p.len())
-                    .map(|i| if p.kind[i].gravitates() { p.mass[i] } else { 0.0 })
+                    .map(|i| {
+                        if p.kind[i].gravitates() {
+                            p.mass[i]
+                        } else {
+                            0.0
+                        }
+                    })
                     .collect();
                 let (acc, phi) = solver.accelerations(
                     self.backend.as_mut(),

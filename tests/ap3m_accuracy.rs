@@ -18,7 +18,11 @@ const RMS_BOUND: f64 = 3e-3;
 const P999_BOUND: f64 = 3e-2;
 
 /// (rms, 99.9th percentile) of |a_ap3m - a_direct| / |a_direct|, and the AP3M statistics.
-fn errors(overrides: &[&str], pos: &[DVec3], mass: &[f64]) -> (f64, f64, galmix::gravity::ap3m::Ap3mStats) {
+fn errors(
+    overrides: &[&str],
+    pos: &[DVec3],
+    mass: &[f64],
+) -> (f64, f64, galmix::gravity::ap3m::Ap3mStats) {
     let mut o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
     o.push("gravity.solver=\"ap3m\"".into());
     let params = Params::evrard_default(&o).unwrap();
@@ -27,9 +31,14 @@ fn errors(overrides: &[&str], pos: &[DVec3], mass: &[f64]) -> (f64, f64, galmix:
     let mut ap3m = Ap3m::new(params.gravity.ap3m_config(), eps);
     let mut backend = CpuBackend::new();
     let (acc, _) = ap3m.accelerations(&mut backend, 1.0, &Domain::isolated(), pos, mass, pos, mass);
-    let (again, _) = ap3m.accelerations(&mut backend, 1.0, &Domain::isolated(), pos, mass, pos, mass);
+    let (again, _) =
+        ap3m.accelerations(&mut backend, 1.0, &Domain::isolated(), pos, mass, pos, mass);
     assert_eq!(acc, again, "AP3M is deterministic");
-    let mut rel: Vec<f64> = acc.iter().zip(&exact).map(|(a, e)| (*a - *e).length() / e.length()).collect();
+    let mut rel: Vec<f64> = acc
+        .iter()
+        .zip(&exact)
+        .map(|(a, e)| (*a - *e).length() / e.length())
+        .collect();
     let rms = (rel.iter().map(|x| x * x).sum::<f64>() / rel.len() as f64).sqrt();
     rel.sort_by(|a, b| a.total_cmp(b));
     let p999 = rel[(0.999 * rel.len() as f64) as usize];
@@ -49,7 +58,10 @@ fn evrard_initial_conditions() {
     let parts = galmix::ic::build(&p).unwrap();
     for o in [&[][..], FORCE_REFINE] {
         let (rms, p999, _) = errors(o, &parts.pos, &parts.mass);
-        assert!(rms < RMS_BOUND && p999 < P999_BOUND, "{o:?}: rms {rms:e} p99.9 {p999:e}");
+        assert!(
+            rms < RMS_BOUND && p999 < P999_BOUND,
+            "{o:?}: rms {rms:e} p99.9 {p999:e}"
+        );
     }
 }
 
@@ -67,13 +79,27 @@ fn collapsed_evrard_sphere() {
     let parts = &sim.particles;
     for o in [&[][..], FORCE_REFINE] {
         let (rms, p999, stats) = errors(o, &parts.pos, &parts.mass);
-        assert!(rms < RMS_BOUND && p999 < P999_BOUND, "{o:?}: rms {rms:e} p99.9 {p999:e}");
+        assert!(
+            rms < RMS_BOUND && p999 < P999_BOUND,
+            "{o:?}: rms {rms:e} p99.9 {p999:e}"
+        );
         if o == FORCE_REFINE {
-            assert!(stats.meshes_per_depth.len() >= 2, "refinements were placed: {stats:?}");
+            assert!(
+                stats.meshes_per_depth.len() >= 2,
+                "refinements were placed: {stats:?}"
+            );
         }
     }
     // CIC is the cheaper, less accurate window: about 0.4% rms here
-    let (rms, _, _) = errors(&["gravity.fft_cost=1e-4", "gravity.refine_threshold=64", "gravity.assignment=\"cic\""], &parts.pos, &parts.mass);
+    let (rms, _, _) = errors(
+        &[
+            "gravity.fft_cost=1e-4",
+            "gravity.refine_threshold=64",
+            "gravity.assignment=\"cic\"",
+        ],
+        &parts.pos,
+        &parts.mass,
+    );
     assert!(rms < 1e-2, "CIC: rms {rms:e}");
 }
 
@@ -81,13 +107,24 @@ fn collapsed_evrard_sphere() {
 /// within 1% from a tenth of a mesh cell to half the box, in every direction.
 #[test]
 fn two_particle_force_law() {
-    let p = Params::evrard_default(&["gravity.solver=\"ap3m\"".into(), "gravity.mesh=32".into(), "gravity.softening=0.001".into()]).unwrap();
+    let p = Params::evrard_default(&[
+        "gravity.solver=\"ap3m\"".into(),
+        "gravity.mesh=32".into(),
+        "gravity.softening=0.001".into(),
+    ])
+    .unwrap();
     let eps = p.gravity.softening;
     let mut ap3m = Ap3m::new(p.gravity.ap3m_config(), eps);
     let mut backend = CpuBackend::new();
     // massless markers at the corners fix the box to [-1, 1]^3
     let corners: Vec<DVec3> = (0..8)
-        .map(|c| DVec3::new(if c & 1 == 0 { -1.0 } else { 1.0 }, if c & 2 == 0 { -1.0 } else { 1.0 }, if c & 4 == 0 { -1.0 } else { 1.0 }))
+        .map(|c| {
+            DVec3::new(
+                if c & 1 == 0 { -1.0 } else { 1.0 },
+                if c & 2 == 0 { -1.0 } else { 1.0 },
+                if c & 4 == 0 { -1.0 } else { 1.0 },
+            )
+        })
         .collect();
     let cell = 2.0 / (p.gravity.mesh - 1 - 2 * galmix::gravity::mesh::MARGIN) as f64;
     let dirs = [
@@ -97,7 +134,11 @@ fn two_particle_force_law() {
         DVec3::new(0.3, -0.7, 0.2).normalize(),
         DVec3::new(-0.1, 0.2, -0.97).normalize(),
     ];
-    let origins = [DVec3::new(-0.5, -0.4, -0.45), DVec3::new(0.013, -0.021, 0.017), DVec3::new(-0.47, 0.45, -0.44)];
+    let origins = [
+        DVec3::new(-0.5, -0.4, -0.45),
+        DVec3::new(0.013, -0.021, 0.017),
+        DVec3::new(-0.47, 0.45, -0.44),
+    ];
     let mut worst: f64 = 0.0;
     let mut cases = 0;
     for o in origins {
@@ -111,14 +152,26 @@ fn two_particle_force_law() {
                     pos.push(b);
                     let mut mass = vec![0.0; 8];
                     mass.extend([1.0, 1.0]);
-                    let (acc, _) = ap3m.accelerations(&mut backend, 1.0, &Domain::isolated(), &pos, &mass, &pos, &mass);
+                    let (acc, _) = ap3m.accelerations(
+                        &mut backend,
+                        1.0,
+                        &Domain::isolated(),
+                        &pos,
+                        &mass,
+                        &pos,
+                        &mass,
+                    );
                     let exact = galmix::gravity::softening::force_over_r(r, eps) * r;
                     let err = (acc[9] + d * exact).length() / exact;
                     // and Newton's third law
                     assert!((acc[8] + acc[9]).length() < 1e-3 * exact);
                     worst = worst.max(err);
                     cases += 1;
-                    assert!(err < 0.01, "r = {r:.4} ({:.2} cells) dir {d:?} from {o:?}: error {err:.4}", r / cell);
+                    assert!(
+                        err < 0.01,
+                        "r = {r:.4} ({:.2} cells) dir {d:?} from {o:?}: error {err:.4}",
+                        r / cell
+                    );
                 }
                 r *= 1.2;
             }

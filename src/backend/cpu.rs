@@ -251,7 +251,13 @@ impl Backend for CpuBackend {
         Ok(())
     }
 
-    fn assign_mass(&mut self, geom: &MeshGeometry, scheme: Assignment, pos: &[DVec3], mass: &[f64]) -> Vec<f64> {
+    fn assign_mass(
+        &mut self,
+        geom: &MeshGeometry,
+        scheme: Assignment,
+        pos: &[DVec3],
+        mass: &[f64],
+    ) -> Vec<f64> {
         mesh::assign(geom, scheme, pos, mass)
     }
 

@@ -8,10 +8,10 @@ use crate::domain::Domain;
 use crate::gravity::mesh::{Assignment, MeshGeometry};
 use crate::gravity::pp::PpKernel;
 use crate::neighbours::CellGrid;
-use glam::DVec3;
 use crate::particles::Particles;
 use crate::sph::{SmoothingLengthRule, Viscosity};
 use crate::Result;
+use glam::DVec3;
 
 /// Everything the SPH passes need besides the particles.
 #[derive(Clone, Copy, Debug)]
@@ -34,7 +34,13 @@ pub trait Backend: Send {
     fn hydro_forces(&mut self, p: &mut Particles, setup: &SphSetup) -> Result<()>;
 
     /// Mass per mesh node by the assignment scheme (deterministic).
-    fn assign_mass(&mut self, geom: &MeshGeometry, scheme: Assignment, pos: &[DVec3], mass: &[f64]) -> Vec<f64>;
+    fn assign_mass(
+        &mut self,
+        geom: &MeshGeometry,
+        scheme: Assignment,
+        pos: &[DVec3],
+        mass: &[f64],
+    ) -> Vec<f64>;
 
     /// Short-range pair gravity (per unit G) at `targets` from the sources on `grid`
     /// (`mass` indexed like its members), and the number of pairs summed.

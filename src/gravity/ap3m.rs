@@ -30,6 +30,7 @@ use std::time::Instant;
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Ap3mConfig {
+    /// Base mesh nodes per side (0 = automatic, [`auto_mesh`]).
     pub mesh: usize,
     pub assignment: Assignment,
     pub mesh_softening: f64,
@@ -116,7 +117,12 @@ impl Ap3m {
             Kernel::Full { a } => (a, 0.0),
             Kernel::Band { fine, coarse } => (fine, coarse),
         };
-        let key = SolverKey { n, periodic, fine_bits: fine.to_bits(), coarse_bits: coarse.to_bits() };
+        let key = SolverKey {
+            n,
+            periodic,
+            fine_bits: fine.to_bits(),
+            coarse_bits: coarse.to_bits(),
+        };
         let scheme = self.config.assignment;
         self.solvers
             .entry(key)
@@ -138,7 +144,10 @@ impl Ap3m {
         self_mass: &[f64],
     ) -> (Vec<DVec3>, Vec<f64>) {
         self.stats = Ap3mStats::default();
-        let mut out = Accum { acc: vec![DVec3::ZERO; targets.len()], phi: vec![0.0; targets.len()] };
+        let mut out = Accum {
+            acc: vec![DVec3::ZERO; targets.len()],
+            phi: vec![0.0; targets.len()],
+        };
         let (centre, half) = bounding_cube(src_pos.iter().chain(targets));
         let base = LevelSet {
             depth: 0,
@@ -175,13 +184,19 @@ impl Ap3m {
         let cfg = self.config.clone();
         let depth = set.depth;
         let periodic = depth == 0 && domain.periodic;
-        // geometry
-        let geom = if periodic {
-            MeshGeometry::periodic(domain.size.x, cfg.mesh)
-        } else if depth == 0 {
-            MeshGeometry::isolated(set.centre, set.half, cfg.mesh)
+        // geometry; gravity.mesh = 0 asks for the automatic base mesh
+        let base_mesh = if cfg.mesh == 0 {
+            auto_mesh(set.src_pos.len())
         } else {
-            let n = refinement_size((2.0 * set.half / set.spacing).ceil() as usize + 1 + 2 * MARGIN);
+            cfg.mesh
+        };
+        let geom = if periodic {
+            MeshGeometry::periodic(domain.size.x, base_mesh)
+        } else if depth == 0 {
+            MeshGeometry::isolated(set.centre, set.half, base_mesh)
+        } else {
+            let n =
+                refinement_size((2.0 * set.half / set.spacing).ceil() as usize + 1 + 2 * MARGIN);
             let half = 0.5 * (n - 1 - 2 * MARGIN) as f64 * set.spacing;
             MeshGeometry::isolated(set.centre, half, n)
         };
@@ -189,7 +204,14 @@ impl Ap3m {
         let s = cfg.mesh_softening;
         let r = cfg.refine_factor as f64;
         let a = s * h;
-        let kernel = if depth == 0 { Kernel::Full { a: s } } else { Kernel::Band { fine: s, coarse: s * r } };
+        let kernel = if depth == 0 {
+            Kernel::Full { a: s }
+        } else {
+            Kernel::Band {
+                fine: s,
+                coarse: s * r,
+            }
+        };
         grow(&mut self.stats.meshes_per_depth, depth);
         self.stats.meshes_per_depth[depth] += 1;
 
@@ -213,9 +235,17 @@ impl Ap3m {
             .map(|(&x, &t)| {
                 let f = mesh::interpolate(&geom, scheme, &fields, x);
                 let m_self = self_mass[t as usize];
-                let own = if m_self > 0.0 { solver.self_field(&geom, x) } else { [0.0; 4] };
+                let own = if m_self > 0.0 {
+                    solver.self_field(&geom, x)
+                } else {
+                    [0.0; 4]
+                };
                 (
-                    DVec3::new(f[0] - m_self * own[0], f[1] - m_self * own[1], f[2] - m_self * own[2]),
+                    DVec3::new(
+                        f[0] - m_self * own[0],
+                        f[1] - m_self * own[1],
+                        f[2] - m_self * own[2],
+                    ),
                     f[3] - m_self * own[3],
                 )
             })
@@ -238,7 +268,13 @@ impl Ap3m {
         for (core_lo, core_hi) in children {
             let inside = |x: DVec3| x.cmpge(core_lo).all() && x.cmplt(core_hi).all();
             let centre = 0.5 * (core_lo + core_hi);
-            let local = |x: DVec3| if periodic { centre + domain.separation(x, centre) } else { x };
+            let local = |x: DVec3| {
+                if periodic {
+                    centre + domain.separation(x, centre)
+                } else {
+                    x
+                }
+            };
             let mut c = LevelSet {
                 depth: depth + 1,
                 targets: Vec::new(),
@@ -288,8 +324,15 @@ impl Ap3m {
         grow(&mut self.stats.particles_per_depth, depth);
         self.stats.particles_per_depth[depth] += keep.len();
         if !keep.is_empty() {
-            let pp = PpKernel { eps: self.eps, a_mesh: a };
-            let grid_domain = if periodic { *domain } else { Domain::isolated() };
+            let pp = PpKernel {
+                eps: self.eps,
+                a_mesh: a,
+            };
+            let grid_domain = if periodic {
+                *domain
+            } else {
+                Domain::isolated()
+            };
             let members: Vec<u32> = (0..set.src_pos.len() as u32).collect();
             // cells of half the range: the 5^3-cell search block wastes less than 3^3 would
             let grid = CellGrid::build(&grid_domain, &set.src_pos, &members, 0.5 * pp.range());
@@ -316,7 +359,12 @@ impl Ap3m {
     ) -> Vec<(DVec3, DVec3)> {
         let cfg = &self.config;
         // a periodic mesh's n nodes span the whole box: its cells tile [0, L)
-        let extent = geom.spacing * (if periodic.is_some() { geom.n } else { geom.n - 1 }) as f64;
+        let extent = geom.spacing
+            * (if periodic.is_some() {
+                geom.n
+            } else {
+                geom.n - 1
+            }) as f64;
         let origin = geom.origin;
         let nc = ((extent / a).floor() as usize).clamp(1, 256);
         let cell = extent / nc as f64;
@@ -446,15 +494,21 @@ impl Ap3m {
                     }
                 }
             }
-            let side = (0..3).map(|d| (hi[d] + 1 - lo[d]) as f64 * cell).fold(0.0, f64::max) + 2.0 * a;
+            let side = (0..3)
+                .map(|d| (hi[d] + 1 - lo[d]) as f64 * cell)
+                .fold(0.0, f64::max)
+                + 2.0 * a;
             let wanted = (side / (geom.spacing / r)).ceil() as usize + 1 + 2 * MARGIN;
             let n_child = refinement_size(wanted) as f64;
             let m = n_child + (cfg.mesh_softening * r).ceil() + 2.0;
             let nodes = m * m * m;
             let mesh_cost = cfg.fft_cost * 3.0 * nodes * nodes.log2();
-            if wanted <= REFINEMENT_SIZES[REFINEMENT_SIZES.len() - 1] && mesh_cost + pp_cost / (r * r * r) < pp_cost {
+            if wanted <= REFINEMENT_SIZES[REFINEMENT_SIZES.len() - 1]
+                && mesh_cost + pp_cost / (r * r * r) < pp_cost
+            {
                 let c_lo = origin + DVec3::new(lo[0] as f64, lo[1] as f64, lo[2] as f64) * cell;
-                let c_hi = origin + DVec3::new(hi[0] as f64 + 1.0, hi[1] as f64 + 1.0, hi[2] as f64 + 1.0) * cell;
+                let c_hi = origin
+                    + DVec3::new(hi[0] as f64 + 1.0, hi[1] as f64 + 1.0, hi[2] as f64 + 1.0) * cell;
                 cores.push((c_lo, c_hi));
             }
         }
@@ -462,12 +516,40 @@ impl Ap3m {
     }
 }
 
+/// Smallest and largest base mesh [`auto_mesh`] gives.
+pub const MIN_BASE_MESH: usize = 16;
+pub const MAX_BASE_MESH: usize = 256;
+
+/// Nodes per side of the AP3M base mesh for N particles: the 2,3,5-smooth size nearest
+/// 2 N^(1/3) (ties to the smaller), clamped to [`MIN_BASE_MESH`, `MAX_BASE_MESH`]. About
+/// one node per particle spacing in each direction times two, so the base mesh's
+/// resolution follows the mean interparticle separation of a filled volume; the cap keeps
+/// the zero-padded FFT (2n per side) at most 512^3.
+pub fn auto_mesh(n_particles: usize) -> usize {
+    let target = 2.0 * (n_particles.max(1) as f64).cbrt();
+    let above = super::fft3::good_size(target.ceil() as usize);
+    let below = (1..=target.floor().max(1.0) as usize)
+        .rev()
+        .find(|&m| super::fft3::good_size(m) == m)
+        .unwrap_or(1);
+    let nearest = if target - below as f64 <= above as f64 - target {
+        below
+    } else {
+        above
+    };
+    nearest.clamp(MIN_BASE_MESH, MAX_BASE_MESH)
+}
+
 /// Refinement meshes come in a few sizes, so their kernels are built once and reused from
 /// step to step (a refinement that needs more nodes than the largest gets a coarser mesh).
 const REFINEMENT_SIZES: [usize; 10] = [16, 24, 32, 40, 48, 64, 80, 96, 128, 160];
 
 fn refinement_size(n: usize) -> usize {
-    REFINEMENT_SIZES.iter().copied().find(|&s| s >= n).unwrap_or(REFINEMENT_SIZES[REFINEMENT_SIZES.len() - 1])
+    REFINEMENT_SIZES
+        .iter()
+        .copied()
+        .find(|&s| s >= n)
+        .unwrap_or(REFINEMENT_SIZES[REFINEMENT_SIZES.len() - 1])
 }
 
 fn grow<T: Default + Clone>(v: &mut Vec<T>, depth: usize) {

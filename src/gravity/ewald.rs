@@ -35,6 +35,7 @@ pub const X_CUT: f64 = 5.5;
 /// Complementary error function to ~1e-16 relative, by W. J. Cody's rational Chebyshev
 /// approximations ("Rational Chebyshev approximations for the error function", Math.
 /// Comp. 23, 631, 1969; the coefficients of Netlib SPECFUN `calerf`).
+#[allow(clippy::excessive_precision)] // Cody's coefficients as published
 pub fn erfc(x: f64) -> f64 {
     const A: [f64; 5] = [
         3.16112374387056560e0,
@@ -210,7 +211,13 @@ impl Ewald {
                 }
             }
         }
-        Ewald { box_size, alpha, r_cut: X_CUT / alpha, h_max, kvecs }
+        Ewald {
+            box_size,
+            alpha,
+            r_cut: X_CUT / alpha,
+            h_max,
+            kvecs,
+        }
     }
 
     /// Number of k vectors in the reciprocal sum (half of k-space).
@@ -255,14 +262,20 @@ impl Ewald {
         targets: &[DVec3],
     ) -> (Vec<DVec3>, Vec<f64>) {
         assert_eq!(src_pos.len(), src_mass.len());
-        assert!(softening >= 0.0 && softening <= 0.5 * self.box_size, "softening must be below L/2");
+        assert!(
+            softening >= 0.0 && softening <= 0.5 * self.box_size,
+            "softening must be below L/2"
+        );
         let l = self.box_size;
         let v = l * l * l;
         let alpha = self.alpha;
         let h_max = self.h_max;
         // structure factors A_k = sum m cos(k.x_j), B_k = sum m sin(k.x_j), in chunks of k
         // (each k summed over the sources in order)
-        let src_phases: Vec<Phases> = src_pos.par_iter().map(|&x| Phases::new(x, l, h_max)).collect();
+        let src_phases: Vec<Phases> = src_pos
+            .par_iter()
+            .map(|&x| Phases::new(x, l, h_max))
+            .collect();
         const CHUNK: usize = 128;
         let structure: Vec<(f64, f64)> = self
             .kvecs
@@ -284,7 +297,8 @@ impl Ewald {
         let m_total: f64 = src_mass.iter().sum();
         // per unit mass: the Ewald background constant, and the shift that makes the
         // softened kernel zero-mean
-        let per_mass_const = PI / (alpha * alpha * v) - 2.0 * PI * softening * softening / (15.0 * v);
+        let per_mass_const =
+            PI / (alpha * alpha * v) - 2.0 * PI * softening * softening / (15.0 * v);
         let two_over_sqrt_pi = 2.0 / PI.sqrt();
         let r_cut2 = self.r_cut * self.r_cut;
         let dk = 2.0 * PI / l;
@@ -303,7 +317,10 @@ impl Ewald {
                         continue;
                     }
                     let range = |c: f64| {
-                        (((-self.r_cut - c) / l).ceil() as i64, ((self.r_cut - c) / l).floor() as i64)
+                        (
+                            ((-self.r_cut - c) / l).ceil() as i64,
+                            ((self.r_cut - c) / l).floor() as i64,
+                        )
                     };
                     let (ix0, ix1) = range(d0.x);
                     let (iy0, iy1) = range(d0.y);
@@ -425,12 +442,16 @@ mod tests {
     fn erfc_is_accurate() {
         // tabulated values
         for (x, e) in [
-            (0.5, 0.4795001221869534623),
-            (1.0, 0.1572992070502851307),
-            (2.0, 4.677734981047265838e-3),
-            (3.0, 2.209049699858544137e-5),
+            (0.5, 0.479_500_122_186_953_5),
+            (1.0, 0.157_299_207_050_285_13),
+            (2.0, 4.677_734_981_047_266e-3),
+            (3.0, 2.209_049_699_858_544e-5),
         ] {
-            assert!((erfc(x) - e).abs() < 2e-15 * e, "erfc({x}) = {:e} vs {e:e}", erfc(x));
+            assert!(
+                (erfc(x) - e).abs() < 2e-15 * e,
+                "erfc({x}) = {:e} vs {e:e}",
+                erfc(x)
+            );
         }
         let mut worst: f64 = 0.0;
         for i in 0..=3000 {
@@ -449,13 +470,23 @@ mod tests {
         let a = 0.37;
         let n = 20000;
         let h = a / n as f64;
-        let f = |r: f64| if r == 0.0 { 0.0 } else { (softening::potential(r, a) + 1.0 / r) * 4.0 * PI * r * r };
+        let f = |r: f64| {
+            if r == 0.0 {
+                0.0
+            } else {
+                (softening::potential(r, a) + 1.0 / r) * 4.0 * PI * r * r
+            }
+        };
         let mut s = f(0.0) + f(a);
         for i in 1..n {
             s += f(i as f64 * h) * if i % 2 == 1 { 4.0 } else { 2.0 };
         }
         s *= h / 3.0;
-        assert!((s - 2.0 * PI * a * a / 15.0).abs() < 1e-10, "{s} vs {}", 2.0 * PI * a * a / 15.0);
+        assert!(
+            (s - 2.0 * PI * a * a / 15.0).abs() < 1e-10,
+            "{s} vs {}",
+            2.0 * PI * a * a / 15.0
+        );
     }
 
     #[test]
@@ -482,10 +513,19 @@ mod tests {
             let (axy, pxy) = ew.field(1.0, 0.0, &[y], &[1.0], &[x]);
             let (ayx, pyx) = ew.field(1.0, 0.0, &[x], &[1.0], &[y]);
             let scale = axy[0].length();
-            assert!((axy[0] + ayx[0]).length() < 1e-10 * scale, "{axy:?} {ayx:?}");
+            assert!(
+                (axy[0] + ayx[0]).length() < 1e-10 * scale,
+                "{axy:?} {ayx:?}"
+            );
             assert!((pxy[0] - pyx[0]).abs() < 1e-10 * pxy[0].abs().max(1.0 / l));
             let shift = DVec3::new(l, -2.0 * l, 0.0);
-            let (a2, p2) = ew.field(1.0, 0.0, &[y + DVec3::new(0.0, 0.0, -l)], &[1.0], &[x + shift]);
+            let (a2, p2) = ew.field(
+                1.0,
+                0.0,
+                &[y + DVec3::new(0.0, 0.0, -l)],
+                &[1.0],
+                &[x + shift],
+            );
             assert!((a2[0] - axy[0]).length() < 1e-10 * scale);
             assert!((p2[0] - pxy[0]).abs() < 1e-10 * pxy[0].abs().max(1.0 / l));
         }
@@ -499,7 +539,10 @@ mod tests {
             for alpha_l in [5.0, 8.0, 11.2] {
                 let ew = Ewald::with_alpha(l, alpha_l / l);
                 let c = ew.self_potential() * l;
-                assert!((c - 2.8372974794806195).abs() < 1e-11, "alpha L {alpha_l}: {c}");
+                assert!(
+                    (c - 2.8372974794806195).abs() < 1e-11,
+                    "alpha L {alpha_l}: {c}"
+                );
             }
         }
     }
@@ -540,7 +583,11 @@ mod tests {
         let l = 1.0;
         let ew = Ewald::new(l);
         let y = DVec3::new(0.4, 0.5, 0.6);
-        let dirs = [DVec3::X, DVec3::new(1.0, 1.0, 0.0).normalize(), DVec3::new(0.3, -0.7, 0.2).normalize()];
+        let dirs = [
+            DVec3::X,
+            DVec3::new(1.0, 1.0, 0.0).normalize(),
+            DVec3::new(0.3, -0.7, 0.2).normalize(),
+        ];
         for d in dirs {
             for r in [0.003, 0.01, 0.03, 0.1] {
                 let (acc, _) = ew.field(1.0, 0.0, &[y], &[1.0], &[y + d * r]);
@@ -548,9 +595,15 @@ mod tests {
                 let background = d * r * (4.0 * PI / 3.0) / (l * l * l);
                 let rel = (acc[0] - newton).length() / newton.length();
                 let expected_rel = background.length() / newton.length();
-                assert!((rel / expected_rel - 1.0).abs() < 0.02 + 20.0 * (r / l).powi(2), "r {r}: {rel:e} vs {expected_rel:e}");
+                assert!(
+                    (rel / expected_rel - 1.0).abs() < 0.02 + 20.0 * (r / l).powi(2),
+                    "r {r}: {rel:e} vs {expected_rel:e}"
+                );
                 let resid = (acc[0] - newton - background).length() / newton.length();
-                assert!(resid < 15.0 * (r / l).powi(5) + 1e-12, "r {r} dir {d:?}: residual {resid:e}");
+                assert!(
+                    resid < 15.0 * (r / l).powi(5) + 1e-12,
+                    "r {r} dir {d:?}: residual {resid:e}"
+                );
             }
         }
     }
@@ -560,7 +613,9 @@ mod tests {
         let l = 1.3;
         let mut rng = ChaCha8Rng::seed_from_u64(5);
         let n = 60;
-        let pos: Vec<DVec3> = (0..n).map(|_| DVec3::new(rng.gen(), rng.gen(), rng.gen()) * l).collect();
+        let pos: Vec<DVec3> = (0..n)
+            .map(|_| DVec3::new(rng.gen(), rng.gen(), rng.gen()) * l)
+            .collect();
         let mass: Vec<f64> = (0..n).map(|_| rng.gen_range(0.5..1.5)).collect();
         let mut tgt = pos.clone();
         tgt.extend((0..20).map(|_| DVec3::new(rng.gen(), rng.gen(), rng.gen()) * l));
@@ -570,8 +625,18 @@ mod tests {
             let (a3, p3) = Ewald::with_alpha(l, 7.0 / l).field(1.0, eps, &pos, &mass, &tgt);
             for i in 0..tgt.len() {
                 let s = a2[i].length();
-                assert!((a1[i] - a2[i]).length() < 1e-9 * s, "{i}: {:?} {:?}", a1[i], a2[i]);
-                assert!((a3[i] - a2[i]).length() < 1e-9 * s, "{i}: {:?} {:?}", a3[i], a2[i]);
+                assert!(
+                    (a1[i] - a2[i]).length() < 1e-9 * s,
+                    "{i}: {:?} {:?}",
+                    a1[i],
+                    a2[i]
+                );
+                assert!(
+                    (a3[i] - a2[i]).length() < 1e-9 * s,
+                    "{i}: {:?} {:?}",
+                    a3[i],
+                    a2[i]
+                );
                 assert!((p1[i] - p2[i]).abs() < 1e-9 * p2[i].abs().max(1.0));
                 assert!((p3[i] - p2[i]).abs() < 1e-9 * p2[i].abs().max(1.0));
             }
@@ -617,7 +682,11 @@ mod tests {
                 }
             }
             let scale = acc[t].length().max(1e-3 / (a * a));
-            assert!((acc[t] - fa).length() < 1e-5 * scale, "{t}: {:?} vs {fa:?}", acc[t]);
+            assert!(
+                (acc[t] - fa).length() < 1e-5 * scale,
+                "{t}: {:?} vs {fa:?}",
+                acc[t]
+            );
             assert!((phi[t] - fp).abs() < 1e-5 / a, "{t}: {} vs {fp}", phi[t]);
         }
     }
@@ -625,7 +694,9 @@ mod tests {
     #[test]
     fn deterministic() {
         let mut rng = ChaCha8Rng::seed_from_u64(3);
-        let pos: Vec<DVec3> = (0..300).map(|_| DVec3::new(rng.gen(), rng.gen(), rng.gen())).collect();
+        let pos: Vec<DVec3> = (0..300)
+            .map(|_| DVec3::new(rng.gen(), rng.gen(), rng.gen()))
+            .collect();
         let mass = vec![1.0 / 300.0; 300];
         let r1 = accelerations(1.0, 1.0, 0.01, &pos, &mass, &pos);
         let r2 = rayon::ThreadPoolBuilder::new()

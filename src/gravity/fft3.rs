@@ -43,7 +43,9 @@ impl Fft3 {
         assert_eq!(data.len(), m * m * m);
         let fft = &self.forward;
         // z: rows j < n of planes i < n
-        data.par_chunks_mut(m * m).take(n).for_each(|plane| fft.process(&mut plane[..n * m]));
+        data.par_chunks_mut(m * m)
+            .take(n)
+            .for_each(|plane| fft.process(&mut plane[..n * m]));
         // y: planes i < n
         data.par_chunks_mut(m * m).take(n).for_each_init(
             || vec![Complex64::default(); m * m],
@@ -71,7 +73,13 @@ impl Fft3 {
     }
 
     /// Transform every x pencil; write back the planes i < keep.
-    fn x_pass(&self, data: &mut [Complex64], fft: &Arc<dyn Fft<f64>>, keep: usize, t: &mut Vec<Complex64>) {
+    fn x_pass(
+        &self,
+        data: &mut [Complex64],
+        fft: &Arc<dyn Fft<f64>>,
+        keep: usize,
+        t: &mut Vec<Complex64>,
+    ) {
         let m = self.m;
         t.resize(m * m * m, Complex64::default());
         t.par_chunks_mut(m * m).enumerate().for_each(|(j, tj)| {
@@ -82,18 +90,26 @@ impl Fft3 {
             }
             fft.process(tj);
         });
-        data.par_chunks_mut(m * m).take(keep).enumerate().for_each(|(i, plane)| {
-            for j in 0..m {
-                for k in 0..m {
-                    plane[j * m + k] = t[(j * m + k) * m + i];
+        data.par_chunks_mut(m * m)
+            .take(keep)
+            .enumerate()
+            .for_each(|(i, plane)| {
+                for j in 0..m {
+                    for k in 0..m {
+                        plane[j * m + k] = t[(j * m + k) * m + i];
+                    }
                 }
-            }
-        });
+            });
     }
 }
 
 /// Transform the columns (fixed k, varying j) of one m x m plane through a transposed copy.
-fn transform_columns(plane: &mut [Complex64], t: &mut [Complex64], m: usize, fft: &Arc<dyn Fft<f64>>) {
+fn transform_columns(
+    plane: &mut [Complex64],
+    t: &mut [Complex64],
+    m: usize,
+    fft: &Arc<dyn Fft<f64>>,
+) {
     for j in 0..m {
         for k in 0..m {
             t[k * m + j] = plane[j * m + k];
@@ -143,7 +159,8 @@ mod tests {
             for i in 0..m {
                 for j in 0..m {
                     for k in 0..m {
-                        let ph = -2.0 * std::f64::consts::PI * ((a * i + b * j + c * k) as f64) / m as f64;
+                        let ph = -2.0 * std::f64::consts::PI * ((a * i + b * j + c * k) as f64)
+                            / m as f64;
                         s += data[idx(i, j, k)] * Complex64::from_polar(1.0, ph);
                     }
                 }

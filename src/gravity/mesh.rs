@@ -36,7 +36,14 @@ impl Assignment {
             Assignment::Tsc => {
                 let i = s.round();
                 let d = s - i;
-                (i as i64 - 1, [0.5 * (0.5 - d) * (0.5 - d), 0.75 - d * d, 0.5 * (0.5 + d) * (0.5 + d)])
+                (
+                    i as i64 - 1,
+                    [
+                        0.5 * (0.5 - d) * (0.5 - d),
+                        0.75 - d * d,
+                        0.5 * (0.5 + d) * (0.5 + d),
+                    ],
+                )
             }
         }
     }
@@ -85,7 +92,13 @@ impl MeshGeometry {
     #[inline]
     pub fn index(&self, i: i64, j: i64, k: i64) -> usize {
         let n = self.n as i64;
-        let w = |v: i64| if self.periodic { v.rem_euclid(n) } else { v.clamp(0, n - 1) };
+        let w = |v: i64| {
+            if self.periodic {
+                v.rem_euclid(n)
+            } else {
+                v.clamp(0, n - 1)
+            }
+        };
         ((w(i) * n + w(j)) * n + w(k)) as usize
     }
 
@@ -101,7 +114,10 @@ impl MeshGeometry {
             for b in 0..w {
                 let wab = wx[a] * wy[b];
                 for c in 0..w {
-                    f(self.index(i0 + a as i64, j0 + b as i64, k0 + c as i64), wab * wz[c]);
+                    f(
+                        self.index(i0 + a as i64, j0 + b as i64, k0 + c as i64),
+                        wab * wz[c],
+                    );
                 }
             }
         }
@@ -130,7 +146,12 @@ pub fn assign(geom: &MeshGeometry, scheme: Assignment, pos: &[DVec3], mass: &[f6
 
 /// Interpolate four node fields (a_x, a_y, a_z, phi) to a position.
 #[inline]
-pub fn interpolate(geom: &MeshGeometry, scheme: Assignment, fields: &[[f64; 4]], x: DVec3) -> [f64; 4] {
+pub fn interpolate(
+    geom: &MeshGeometry,
+    scheme: Assignment,
+    fields: &[[f64; 4]],
+    x: DVec3,
+) -> [f64; 4] {
     let mut out = [0.0; 4];
     geom.stencil(scheme, x, |idx, w| {
         let f = &fields[idx];
@@ -153,7 +174,11 @@ mod tests {
                 let (i0, w) = scheme.weights(s);
                 let sum: f64 = w.iter().sum();
                 assert!((sum - 1.0).abs() < 1e-14);
-                let centre: f64 = w.iter().enumerate().map(|(a, w)| w * (i0 + a as i64) as f64).sum();
+                let centre: f64 = w
+                    .iter()
+                    .enumerate()
+                    .map(|(a, w)| w * (i0 + a as i64) as f64)
+                    .sum();
                 assert!((centre - s).abs() < 1e-12, "{scheme:?} {s}");
             }
         }
@@ -162,7 +187,11 @@ mod tests {
     #[test]
     fn assignment_conserves_mass_and_centre_of_mass() {
         let geom = MeshGeometry::isolated(DVec3::ZERO, 1.0, 20);
-        let pos = [DVec3::new(0.1, -0.3, 0.7), DVec3::new(-0.9, 0.2, 0.0), DVec3::new(0.5, 0.5, -0.5)];
+        let pos = [
+            DVec3::new(0.1, -0.3, 0.7),
+            DVec3::new(-0.9, 0.2, 0.0),
+            DVec3::new(0.5, 0.5, -0.5),
+        ];
         let mass = [1.0, 2.0, 0.5];
         for scheme in [Assignment::Cic, Assignment::Tsc] {
             let rho = assign(&geom, scheme, &pos, &mass);
@@ -173,7 +202,8 @@ mod tests {
             for i in 0..n {
                 for j in 0..n {
                     for k in 0..n {
-                        let x = geom.origin + DVec3::new(i as f64, j as f64, k as f64) * geom.spacing;
+                        let x =
+                            geom.origin + DVec3::new(i as f64, j as f64, k as f64) * geom.spacing;
                         com += x * rho[(i * n + j) * n + k];
                     }
                 }

@@ -124,7 +124,13 @@ impl PmSolver {
             }
         };
         let fft = Fft3::new(m);
-        let signed = |o: usize| if o <= m / 2 { o as i64 } else { o as i64 - m as i64 };
+        let signed = |o: usize| {
+            if o <= m / 2 {
+                o as i64
+            } else {
+                o as i64 - m as i64
+            }
+        };
         let mut k_xy = vec![Complex64::default(); m * m * m];
         let mut k_zp = vec![Complex64::default(); m * m * m];
         if periodic {
@@ -134,14 +140,18 @@ impl PmSolver {
             };
             let dk = 2.0 * PI / (m as f64 * h);
             let nyq = |o: usize| m % 2 == 0 && o == m / 2;
-            k_xy.par_chunks_mut(m * m).zip(k_zp.par_chunks_mut(m * m)).enumerate().for_each(
-                |(i, (pxy, pzp))| {
+            k_xy.par_chunks_mut(m * m)
+                .zip(k_zp.par_chunks_mut(m * m))
+                .enumerate()
+                .for_each(|(i, (pxy, pzp))| {
                     for j in 0..m {
                         for l in 0..m {
                             if i == 0 && j == 0 && l == 0 {
                                 continue;
                             }
-                            let kv = DVec3::new(signed(i) as f64, signed(j) as f64, signed(l) as f64) * dk;
+                            let kv =
+                                DVec3::new(signed(i) as f64, signed(j) as f64, signed(l) as f64)
+                                    * dk;
                             let k = kv.length();
                             let s = s2_form_factor(0.5 * k * a);
                             let phi = -4.0 * PI * s * s / (k * k) / (h * h * h);
@@ -152,15 +162,18 @@ impl PmSolver {
                             pzp[j * m + l] = Complex64::new(0.0, (1.0 - kz) * phi);
                         }
                     }
-                },
-            );
+                });
         } else {
             // real-space samples of the kernel at node offsets, wrapped
-            k_xy.par_chunks_mut(m * m).zip(k_zp.par_chunks_mut(m * m)).enumerate().for_each(
-                |(i, (pxy, pzp))| {
+            k_xy.par_chunks_mut(m * m)
+                .zip(k_zp.par_chunks_mut(m * m))
+                .enumerate()
+                .for_each(|(i, (pxy, pzp))| {
                     for j in 0..m {
                         for l in 0..m {
-                            let d = DVec3::new(signed(i) as f64, signed(j) as f64, signed(l) as f64) * h;
+                            let d =
+                                DVec3::new(signed(i) as f64, signed(j) as f64, signed(l) as f64)
+                                    * h;
                             let r = d.length();
                             let f = if r > 0.0 { kernel.force_over_r(r) } else { 0.0 };
                             let g = -d * f;
@@ -168,8 +181,7 @@ impl PmSolver {
                             pzp[j * m + l] = Complex64::new(g.z, kernel.potential(r));
                         }
                     }
-                },
-            );
+                });
             fft.forward(&mut k_xy);
             fft.forward(&mut k_zp);
         }
@@ -177,8 +189,10 @@ impl PmSolver {
         let w: Vec<f64> = (0..m)
             .map(|o| window_compensation(scheme, PI * signed(o) as f64 / m as f64))
             .collect();
-        k_xy.par_chunks_mut(m * m).zip(k_zp.par_chunks_mut(m * m)).enumerate().for_each(
-            |(i, (pxy, pzp))| {
+        k_xy.par_chunks_mut(m * m)
+            .zip(k_zp.par_chunks_mut(m * m))
+            .enumerate()
+            .for_each(|(i, (pxy, pzp))| {
                 for j in 0..m {
                     for l in 0..m {
                         let c = w[i] * w[j] * w[l];
@@ -186,8 +200,7 @@ impl PmSolver {
                         pzp[j * m + l] *= c;
                     }
                 }
-            },
-        );
+            });
         let mut rxy = k_xy.clone();
         let mut rzp = k_zp.clone();
         fft.inverse(&mut rxy);
@@ -248,7 +261,12 @@ impl PmSolver {
             }
         }
         let h = geom.spacing;
-        [out[0] / (h * h), out[1] / (h * h), out[2] / (h * h), out[3] / h]
+        [
+            out[0] / (h * h),
+            out[1] / (h * h),
+            out[2] / (h * h),
+            out[3] / h,
+        ]
     }
 
     /// Acceleration and potential per unit G at the n^3 physical nodes of a mesh with
@@ -259,32 +277,43 @@ impl PmSolver {
         let rho = &mut self.work_xy;
         rho.clear();
         rho.resize(m * m * m, Complex64::default());
-        rho.par_chunks_mut(m * m).enumerate().take(n).for_each(|(i, plane)| {
-            for j in 0..n {
-                for l in 0..n {
-                    plane[j * m + l] = Complex64::new(node_mass[(i * n + j) * n + l], 0.0);
+        rho.par_chunks_mut(m * m)
+            .enumerate()
+            .take(n)
+            .for_each(|(i, plane)| {
+                for j in 0..n {
+                    for l in 0..n {
+                        plane[j * m + l] = Complex64::new(node_mass[(i * n + j) * n + l], 0.0);
+                    }
                 }
-            }
-        });
+            });
         self.fft.forward_region(rho, n, &mut self.scratch);
         let zp = &mut self.work_zp;
         zp.resize(m * m * m, Complex64::default());
-        zp.par_iter_mut().zip(rho.par_iter()).zip(self.k_zp.par_iter()).for_each(|((z, r), k)| *z = r * k);
-        rho.par_iter_mut().zip(self.k_xy.par_iter()).for_each(|(r, k)| *r *= k);
+        zp.par_iter_mut()
+            .zip(rho.par_iter())
+            .zip(self.k_zp.par_iter())
+            .for_each(|((z, r), k)| *z = r * k);
+        rho.par_iter_mut()
+            .zip(self.k_xy.par_iter())
+            .for_each(|(r, k)| *r *= k);
         let xy = &mut self.work_xy;
         self.fft.inverse_region(xy, n, &mut self.scratch);
-        self.fft.inverse_region(&mut self.work_zp, n, &mut self.scratch);
+        self.fft
+            .inverse_region(&mut self.work_zp, n, &mut self.scratch);
         let (xy, zp) = (&self.work_xy, &self.work_zp);
         let mut out = vec![[0.0; 4]; n * n * n];
-        out.par_chunks_mut(n * n).enumerate().for_each(|(i, plane)| {
-            for j in 0..n {
-                for l in 0..n {
-                    let a = xy[(i * m + j) * m + l];
-                    let b = zp[(i * m + j) * m + l];
-                    plane[j * n + l] = [a.re * fa, a.im * fa, b.re * fa, b.im * fp];
+        out.par_chunks_mut(n * n)
+            .enumerate()
+            .for_each(|(i, plane)| {
+                for j in 0..n {
+                    for l in 0..n {
+                        let a = xy[(i * m + j) * m + l];
+                        let b = zp[(i * m + j) * m + l];
+                        plane[j * n + l] = [a.re * fa, a.im * fa, b.re * fa, b.im * fp];
+                    }
                 }
-            }
-        });
+            });
         out
     }
 }

@@ -64,7 +64,10 @@ impl PpTable {
     pub fn at(&self, x: f64) -> (f64, f64) {
         let r = x.sqrt();
         let (mut f, mut p) = if r < self.eps {
-            (softening::force_over_r(r, self.eps), softening::potential(r, self.eps))
+            (
+                softening::force_over_r(r, self.eps),
+                softening::potential(r, self.eps),
+            )
         } else {
             let inv = 1.0 / r;
             (inv * inv * inv, -inv)
@@ -139,7 +142,9 @@ mod tests {
                 let (f, p) = k.pair(r);
                 let (ft, pt) = t.at(r * r);
                 // relative to the Newtonian pair force and potential at r
-                worst = worst.max((f - ft).abs() * r * r * r).max((p - pt).abs() * r);
+                worst = worst
+                    .max((f - ft).abs() * r * r * r)
+                    .max((p - pt).abs() * r);
             }
             assert!(worst < 1e-6, "eps {eps} a {a}: {worst:e}");
         }
