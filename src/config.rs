@@ -274,7 +274,7 @@ pub struct GravityParams {
 impl Default for GravityParams {
     fn default() -> Self {
         GravityParams {
-            solver: GravitySolver::Direct,
+            solver: GravitySolver::Ap3m,
             softening: 0.03,
             mesh: 0,
             assignment: Assignment::Tsc,

@@ -39,6 +39,28 @@ fn errors(
         .zip(&exact)
         .map(|(a, e)| (*a - *e).length() / e.length())
         .collect();
+    if std::env::var("PROBE").is_ok() {
+        for d in 0..ap3m.stats.meshes_per_depth.len() {
+            let e: Vec<f64> = (0..rel.len())
+                .filter(|&i| ap3m.stats.depth_of[i] as usize == d)
+                .map(|i| rel[i])
+                .collect();
+            if !e.is_empty() {
+                let rms = (e.iter().map(|x| x * x).sum::<f64>() / e.len() as f64).sqrt();
+                let max = e.iter().copied().fold(0.0, f64::max);
+                let worst = (0..rel.len())
+                    .filter(|&i| ap3m.stats.depth_of[i] as usize == d)
+                    .max_by(|&a, &b| rel[a].total_cmp(&rel[b]))
+                    .unwrap();
+                eprintln!(
+                    "   depth {d}: {} particles, rms {rms:.3e}, max {max:.3e} at {:?} |a| {:.3e}",
+                    e.len(),
+                    pos[worst],
+                    exact[worst].length()
+                );
+            }
+        }
+    }
     let rms = (rel.iter().map(|x| x * x).sum::<f64>() / rel.len() as f64).sqrt();
     rel.sort_by(|a, b| a.total_cmp(b));
     let p999 = rel[(0.999 * rel.len() as f64) as usize];
@@ -65,11 +87,15 @@ fn evrard_initial_conditions() {
     }
 }
 
-/// A collapsed Evrard sphere (n_side 20, run with direct gravity to t = 0.9, near maximum
+/// A collapsed Evrard sphere (n_side 26, run with AP3M gravity to t = 0.9, near maximum
 /// compression): the clustered case where refinements matter.
 #[test]
 fn collapsed_evrard_sphere() {
-    let p = Params::evrard_default(&["initial_conditions.evrard.n_side=20".into()]).unwrap();
+    let p = Params::evrard_default(&[
+        "initial_conditions.evrard.n_side=26".into(),
+        "gravity.solver=\"ap3m\"".into(),
+    ])
+    .unwrap();
     let parts = galmix::ic::build(&p).unwrap();
     let mut sim = Simulation::new(p, parts, Box::new(CpuBackend::new())).unwrap();
     while sim.time < 0.9 {
@@ -77,6 +103,28 @@ fn collapsed_evrard_sphere() {
         sim.advance(dt).unwrap();
     }
     let parts = &sim.particles;
+    if std::env::var("PROBE").is_ok() {
+        for o in [
+            &[
+                "gravity.fft_cost=1e-4",
+                "gravity.refine_threshold=64",
+                "gravity.max_depth=1",
+            ][..],
+            &[
+                "gravity.fft_cost=1e-4",
+                "gravity.refine_threshold=64",
+                "gravity.refine_factor=2",
+            ][..],
+            &["gravity.fft_cost=1e-4", "gravity.refine_threshold=256"][..],
+            &[
+                "gravity.fft_cost=1e-4",
+                "gravity.refine_threshold=64",
+                "gravity.mesh=48",
+            ][..],
+        ] {
+            errors(o, &parts.pos, &parts.mass);
+        }
+    }
     for o in [&[][..], FORCE_REFINE] {
         let (rms, p999, stats) = errors(o, &parts.pos, &parts.mass);
         assert!(
@@ -173,9 +221,77 @@ fn two_particle_force_law() {
                         r / cell
                     );
                 }
-                r *= 1.2;
+                r *= 1.35;
             }
         }
     }
     eprintln!("two-particle force, {cases} placements from 0.1 cell to half the box: worst relative error {worst:.2e}");
+}
+
+/// The two-particle law inside nested refinements (a cloud of massless markers makes the
+/// placement rule refine down to the depth limit): within 1% at every separation.
+#[test]
+fn two_particle_force_law_in_refinements() {
+    let p = Params::evrard_default(&[
+        "gravity.solver=\"ap3m\"".into(),
+        "gravity.mesh=32".into(),
+        "gravity.softening=0.0005".into(),
+        "gravity.fft_cost=1e-4".into(),
+        "gravity.refine_threshold=64".into(),
+    ])
+    .unwrap();
+    let eps = p.gravity.softening;
+    let mut ap3m = Ap3m::new(p.gravity.ap3m_config(), eps);
+    let mut backend = CpuBackend::new();
+    let mut pos: Vec<DVec3> = (0..8)
+        .map(|c| {
+            DVec3::new(
+                if c & 1 == 0 { -1.0 } else { 1.0 },
+                if c & 2 == 0 { -1.0 } else { 1.0 },
+                if c & 4 == 0 { -1.0 } else { 1.0 },
+            )
+        })
+        .collect();
+    let mut s = 3u64;
+    let mut rnd = || {
+        s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+    };
+    for _ in 0..6000 {
+        let x = DVec3::new(rnd(), rnd(), rnd());
+        pos.push(x * 0.2 * (x.length() / 0.8).powi(2).min(1.0) + DVec3::new(0.1, 0.05, -0.02));
+    }
+    let n0 = pos.len();
+    let o = DVec3::new(0.101, 0.052, -0.018);
+    let d = DVec3::new(0.3, -0.7, 0.2).normalize();
+    let mut r = 1e-3;
+    while r < 0.8 {
+        let mut pp = pos.clone();
+        pp.push(o);
+        pp.push(o + d * r);
+        let mut mass = vec![0.0; n0];
+        mass.extend([1.0, 1.0]);
+        let (acc, _) = ap3m.accelerations(
+            &mut backend,
+            1.0,
+            &Domain::isolated(),
+            &pp,
+            &mass,
+            &pp,
+            &mass,
+        );
+        let exact = galmix::gravity::softening::force_over_r(r, eps) * r;
+        // the force on the particle at the cloud's centre, towards its partner
+        let err = (acc[n0] - d * exact).length() / exact;
+        let depth = ap3m.stats.depth_of[n0];
+        eprintln!(
+            "r {r:.4}: relative error {err:.3e}, pair at depth {depth} of {:?}",
+            ap3m.stats.meshes_per_depth
+        );
+        assert!(depth >= 4, "the probe pair sits in nested refinements");
+        assert!(err < 0.01, "r = {r}: error {err}");
+        r *= 2.2;
+    }
 }

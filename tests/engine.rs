@@ -85,7 +85,11 @@ fn uniform_lattice_density_within_one_percent() {
 
 #[test]
 fn momentum_conserved_to_round_off() {
-    let p = params(&["initial_conditions.evrard.n_side=12"]);
+    // pairwise-antisymmetric forces: SPH and direct-sum gravity (a mesh is not exactly so)
+    let p = params(&[
+        "initial_conditions.evrard.n_side=12",
+        "gravity.solver=\"direct\"",
+    ]);
     let particles = galmix::ic::build(&p).unwrap();
     let mut particles = particles;
     // spin and drift the sphere so there is momentum to conserve

@@ -50,6 +50,8 @@ pub struct Ap3mStats {
     pub pp_pairs: u64,
     /// Nodes of all FFT meshes (padded).
     pub fft_nodes: u64,
+    /// The finest level of each target.
+    pub depth_of: Vec<u8>,
     /// Wall seconds in each phase: mass assignment, FFT solve, interpolation, placement,
     /// pair forces.
     pub seconds: PhaseTimes,
@@ -93,6 +95,9 @@ struct LevelSet {
     half: f64,
     /// Spacing requested for this level (children; the base derives its own).
     spacing: f64,
+    /// This level's spacing relative to its parent's (children): its band runs from
+    /// S2(a) to S2(refine * a).
+    refine: f64,
 }
 
 /// The result being accumulated for every target.
@@ -133,6 +138,7 @@ impl Ap3m {
     /// Accelerations and potentials (with G) at `targets` from the `sources`.
     /// `self_mass[t]` is the mass target t contributes as a source (0 if none), so its
     /// self-interaction through the meshes can be removed.
+    #[allow(clippy::too_many_arguments)] // sources and targets are separate sets by design
     pub fn accelerations(
         &mut self,
         backend: &mut dyn Backend,
@@ -143,7 +149,10 @@ impl Ap3m {
         targets: &[DVec3],
         self_mass: &[f64],
     ) -> (Vec<DVec3>, Vec<f64>) {
-        self.stats = Ap3mStats::default();
+        self.stats = Ap3mStats {
+            depth_of: vec![0; targets.len()],
+            ..Default::default()
+        };
         let mut out = Accum {
             acc: vec![DVec3::ZERO; targets.len()],
             phi: vec![0.0; targets.len()],
@@ -158,6 +167,7 @@ impl Ap3m {
             centre,
             half,
             spacing: 0.0,
+            refine: 1.0,
         };
         let mut stack = vec![base];
         while let Some(level) = stack.pop() {
@@ -209,7 +219,7 @@ impl Ap3m {
         } else {
             Kernel::Band {
                 fine: s,
-                coarse: s * r,
+                coarse: s * set.refine,
             }
         };
         grow(&mut self.stats.meshes_per_depth, depth);
@@ -265,7 +275,7 @@ impl Ap3m {
         };
         let mut taken = vec![false; set.targets.len()];
         let mut child_sets = Vec::with_capacity(children.len());
-        for (core_lo, core_hi) in children {
+        for (core_lo, core_hi, r_eff) in children {
             let inside = |x: DVec3| x.cmpge(core_lo).all() && x.cmplt(core_hi).all();
             let centre = 0.5 * (core_lo + core_hi);
             let local = |x: DVec3| {
@@ -283,7 +293,8 @@ impl Ap3m {
                 src_mass: Vec::new(),
                 centre,
                 half: 0.5 * (core_hi - core_lo).max_element() + a,
-                spacing: h / r,
+                spacing: h / r_eff,
+                refine: r_eff,
             };
             for (k, &t) in set.targets.iter().enumerate() {
                 let x = local(set.tgt_pos[k]);
@@ -323,6 +334,9 @@ impl Ap3m {
         let keep: Vec<usize> = (0..set.targets.len()).filter(|&k| !taken[k]).collect();
         grow(&mut self.stats.particles_per_depth, depth);
         self.stats.particles_per_depth[depth] += keep.len();
+        for &k in &keep {
+            self.stats.depth_of[set.targets[k] as usize] = depth as u8;
+        }
         if !keep.is_empty() {
             let pp = PpKernel {
                 eps: self.eps,
@@ -356,7 +370,7 @@ impl Ap3m {
         geom: &MeshGeometry,
         a: f64,
         periodic: Option<&Domain>,
-    ) -> Vec<(DVec3, DVec3)> {
+    ) -> Vec<(DVec3, DVec3, f64)> {
         let cfg = &self.config;
         // a periodic mesh's n nodes span the whole box: its cells tile [0, L)
         let extent = geom.spacing
@@ -498,18 +512,24 @@ impl Ap3m {
                 .map(|d| (hi[d] + 1 - lo[d]) as f64 * cell)
                 .fold(0.0, f64::max)
                 + 2.0 * a;
-            let wanted = (side / (geom.spacing / r)).ceil() as usize + 1 + 2 * MARGIN;
+            // the refinement factor, lowered where the largest mesh cannot hold the region
+            let largest = REFINEMENT_SIZES[REFINEMENT_SIZES.len() - 1];
+            let fits = (largest - 1 - 2 * MARGIN) as f64 * geom.spacing / side;
+            // quantised to halves so the band kernels stay few and cached
+            let r_eff = r.min((2.0 * fits).floor() / 2.0);
+            if r_eff < 1.5 {
+                continue;
+            }
+            let wanted = (side / (geom.spacing / r_eff)).ceil() as usize + 1 + 2 * MARGIN;
             let n_child = refinement_size(wanted) as f64;
-            let m = n_child + (cfg.mesh_softening * r).ceil() + 2.0;
+            let m = n_child + (cfg.mesh_softening * r_eff).ceil() + 2.0;
             let nodes = m * m * m;
             let mesh_cost = cfg.fft_cost * 3.0 * nodes * nodes.log2();
-            if wanted <= REFINEMENT_SIZES[REFINEMENT_SIZES.len() - 1]
-                && mesh_cost + pp_cost / (r * r * r) < pp_cost
-            {
+            if mesh_cost + pp_cost / r_eff.powi(3) < pp_cost {
                 let c_lo = origin + DVec3::new(lo[0] as f64, lo[1] as f64, lo[2] as f64) * cell;
                 let c_hi = origin
                     + DVec3::new(hi[0] as f64 + 1.0, hi[1] as f64 + 1.0, hi[2] as f64 + 1.0) * cell;
-                cores.push((c_lo, c_hi));
+                cores.push((c_lo, c_hi, r_eff));
             }
         }
         cores

@@ -129,7 +129,7 @@ pub fn good_size(m: usize) -> usize {
     loop {
         let mut r = n;
         for p in [2, 3, 5] {
-            while r % p == 0 {
+            while r.is_multiple_of(p) {
                 r /= p;
             }
         }

@@ -104,6 +104,7 @@ impl MeshGeometry {
 
     /// Visit the stencil of x: (node index, weight).
     #[inline]
+    #[allow(clippy::needless_range_loop)] // a, b, c index three weight arrays and the node
     pub fn stencil(&self, scheme: Assignment, x: DVec3, mut f: impl FnMut(usize, f64)) {
         let s = (x - self.origin) / self.spacing;
         let (i0, wx) = scheme.weights(s.x);

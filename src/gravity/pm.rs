@@ -233,6 +233,7 @@ impl PmSolver {
 
     /// The field a particle of unit mass at x makes on itself through assignment, kernel and
     /// interpolation (per unit G, for spacing h), to be subtracted.
+    #[allow(clippy::needless_range_loop)] // the six loops index weights and the kernel table
     pub fn self_field(&self, geom: &super::mesh::MeshGeometry, x: DVec3) -> [f64; 4] {
         let s = (x - geom.origin) / geom.spacing;
         let (_, wx) = self.scheme.weights(s.x);
