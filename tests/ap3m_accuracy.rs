@@ -151,6 +151,23 @@ fn collapsed_evrard_sphere() {
     assert!(rms < 1e-2, "CIC: rms {rms:e}");
 }
 
+/// Accelerations of two unit masses at a and b among massless markers (which shape the
+/// meshes but add no force); the pair's are the last two entries.
+fn pair_among_markers(
+    ap3m: &mut Ap3m,
+    backend: &mut CpuBackend,
+    markers: &[DVec3],
+    a: DVec3,
+    b: DVec3,
+) -> Vec<DVec3> {
+    let mut pos = markers.to_vec();
+    pos.extend([a, b]);
+    let mut mass = vec![0.0; markers.len()];
+    mass.extend([1.0, 1.0]);
+    ap3m.accelerations(backend, 1.0, &Domain::isolated(), &pos, &mass, &pos, &mass)
+        .0
+}
+
 /// The force between two particles in an isolated box follows the softened Newtonian law
 /// within 1% from a tenth of a mesh cell to half the box, in every direction.
 #[test]
@@ -195,20 +212,7 @@ fn two_particle_force_law() {
             while r <= 1.0 {
                 let b = o + d * r;
                 if b.abs().max_element() < 0.99 {
-                    let mut pos = corners.clone();
-                    pos.push(o);
-                    pos.push(b);
-                    let mut mass = vec![0.0; 8];
-                    mass.extend([1.0, 1.0]);
-                    let (acc, _) = ap3m.accelerations(
-                        &mut backend,
-                        1.0,
-                        &Domain::isolated(),
-                        &pos,
-                        &mass,
-                        &pos,
-                        &mass,
-                    );
+                    let acc = pair_among_markers(&mut ap3m, &mut backend, &corners, o, b);
                     let exact = galmix::gravity::softening::force_over_r(r, eps) * r;
                     let err = (acc[9] + d * exact).length() / exact;
                     // and Newton's third law
@@ -268,20 +272,7 @@ fn two_particle_force_law_in_refinements() {
     let d = DVec3::new(0.3, -0.7, 0.2).normalize();
     let mut r = 1e-3;
     while r < 0.8 {
-        let mut pp = pos.clone();
-        pp.push(o);
-        pp.push(o + d * r);
-        let mut mass = vec![0.0; n0];
-        mass.extend([1.0, 1.0]);
-        let (acc, _) = ap3m.accelerations(
-            &mut backend,
-            1.0,
-            &Domain::isolated(),
-            &pp,
-            &mass,
-            &pp,
-            &mass,
-        );
+        let acc = pair_among_markers(&mut ap3m, &mut backend, &pos, o, o + d * r);
         let exact = galmix::gravity::softening::force_over_r(r, eps) * r;
         // the force on the particle at the cloud's centre, towards its partner
         let err = (acc[n0] - d * exact).length() / exact;
@@ -294,4 +285,43 @@ fn two_particle_force_law_in_refinements() {
         assert!(err < 0.01, "r = {r}: error {err}");
         r *= 2.2;
     }
+}
+
+/// A Plummer sphere of 10^5 particles: rms and 99.9th percentile against direct summation
+/// on a random subset of 2,000 targets.
+#[test]
+fn plummer_sphere_1e5() {
+    let parts = galmix::ic::plummer::plummer_sphere(100_000, 1.0, 1.0, 7, galmix::Kind::Dark, 1.0);
+    let params = Params::evrard_default(&["gravity.softening=0.01".into()]).unwrap();
+    let eps = params.gravity.softening;
+    let (pos, mass) = (&parts.pos, &parts.mass);
+    let mut ap3m = Ap3m::new(params.gravity.ap3m_config(), eps);
+    let (acc, _) = ap3m.accelerations(
+        &mut CpuBackend::new(),
+        1.0,
+        &Domain::isolated(),
+        pos,
+        mass,
+        pos,
+        mass,
+    );
+    let subset: Vec<usize> = (0..2000).map(|k| (k * 7919) % pos.len()).collect();
+    let targets: Vec<DVec3> = subset.iter().map(|&i| pos[i]).collect();
+    let (exact, _) = direct::accelerations(1.0, eps, &direct::Sources::new(pos, mass), &targets);
+    let mut rel: Vec<f64> = subset
+        .iter()
+        .zip(&exact)
+        .map(|(&i, e)| (acc[i] - *e).length() / e.length())
+        .collect();
+    let rms = (rel.iter().map(|x| x * x).sum::<f64>() / rel.len() as f64).sqrt();
+    rel.sort_by(|a, b| a.total_cmp(b));
+    let p999 = rel[(0.999 * rel.len() as f64) as usize];
+    eprintln!(
+        "Plummer 1e5: rms {rms:.3e}, 99.9% {p999:.3e}; meshes per depth {:?}, particles per depth {:?}, {} pairs",
+        ap3m.stats.meshes_per_depth, ap3m.stats.particles_per_depth, ap3m.stats.pp_pairs
+    );
+    assert!(
+        rms < RMS_BOUND && p999 < P999_BOUND,
+        "rms {rms:e} p99.9 {p999:e}"
+    );
 }
