@@ -123,6 +123,17 @@ enum IcCommand {
 
 #[derive(Subcommand)]
 enum CompareCommand {
+    /// AP3M accelerations of a snapshot against direct summation: rms and 99.9th
+    /// percentile relative error, and the refinements placed.
+    Gravity {
+        snapshot: PathBuf,
+        /// The run's params.toml (gravity settings); default: beside the snapshot's run.
+        #[arg(long)]
+        params: Option<PathBuf>,
+        /// Override a parameter, e.g. --set gravity.mesh=64 (repeatable).
+        #[arg(long = "set", value_name = "SECTION.KEY=VALUE")]
+        overrides: Vec<String>,
+    },
     /// Density and radial-velocity profiles of an Evrard snapshot against the reference.
     Evrard {
         snapshot: PathBuf,
@@ -135,6 +146,15 @@ enum CompareCommand {
         #[arg(long, default_value_t = 40)]
         bins: usize,
     },
+}
+
+/// `params.toml` of the run a snapshot belongs to (`RUN/snapshots/snap_N.tipsy`).
+fn run_params_beside(snapshot: &std::path::Path) -> PathBuf {
+    snapshot
+        .parent()
+        .and_then(|p| p.parent())
+        .map(|p| p.join("params.toml"))
+        .unwrap_or_else(|| PathBuf::from("params.toml"))
 }
 
 /// The progress bar the logger must pause for while it prints.
@@ -293,6 +313,24 @@ fn execute(cli: Cli) -> anyhow::Result<()> {
         }
         Command::Compare {
             which:
+                CompareCommand::Gravity {
+                    snapshot,
+                    params,
+                    overrides,
+                },
+        } => {
+            let params_path = params.unwrap_or_else(|| run_params_beside(&snapshot));
+            let params = if params_path.exists() {
+                Params::from_file(&params_path, &overrides)?
+            } else {
+                Params::evrard_default(&overrides)?
+            };
+            let p = tipsy::read(&snapshot, &params.units.resolve(), params.sph.gamma)?;
+            let report = crate::analysis::force_accuracy::ap3m_against_direct(&params, &p);
+            println!("{report}");
+        }
+        Command::Compare {
+            which:
                 CompareCommand::Evrard {
                     snapshot,
                     reference,
@@ -300,13 +338,7 @@ fn execute(cli: Cli) -> anyhow::Result<()> {
                     bins,
                 },
         } => {
-            let params_path = params.unwrap_or_else(|| {
-                snapshot
-                    .parent()
-                    .and_then(|p| p.parent())
-                    .map(|p| p.join("params.toml"))
-                    .unwrap_or_else(|| PathBuf::from("params.toml"))
-            });
+            let params_path = params.unwrap_or_else(|| run_params_beside(&snapshot));
             let params = if params_path.exists() {
                 Params::from_file(&params_path, &[])?
             } else {

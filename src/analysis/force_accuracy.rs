@@ -1,0 +1,75 @@
+//! AP3M accelerations against direct summation (the oracle) on a set of particles: rms and
+//! 99.9th-percentile relative error, as Couchman, Thomas & Pearce (1995) report them.
+
+use crate::backend::cpu::CpuBackend;
+use crate::config::Params;
+use crate::domain::Domain;
+use crate::gravity::ap3m::{Ap3m, Ap3mStats};
+use crate::gravity::direct;
+use crate::particles::Particles;
+
+pub struct ForceAccuracy {
+    pub n: usize,
+    pub rms: f64,
+    pub p999: f64,
+    pub max: f64,
+    pub stats: Ap3mStats,
+}
+
+impl std::fmt::Display for ForceAccuracy {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(f, "{} particles: |a_ap3m - a_direct| / |a_direct|", self.n)?;
+        writeln!(
+            f,
+            "  rms {:.3e}, 99.9th percentile {:.3e}, max {:.3e}",
+            self.rms, self.p999, self.max
+        )?;
+        write!(
+            f,
+            "  meshes per depth {:?}, particles per depth {:?}, {} pairs, {} FFT nodes",
+            self.stats.meshes_per_depth,
+            self.stats.particles_per_depth,
+            self.stats.pp_pairs,
+            self.stats.fft_nodes
+        )
+    }
+}
+
+/// Errors of the AP3M solver configured by `params` on the gravitating particles of `p`
+/// (isolated boundaries, G = 1: relative errors do not depend on G).
+pub fn ap3m_against_direct(params: &Params, p: &Particles) -> ForceAccuracy {
+    let idx: Vec<usize> = (0..p.len()).filter(|&i| p.kind[i].gravitates()).collect();
+    let pos: Vec<_> = idx.iter().map(|&i| p.pos[i]).collect();
+    let mass: Vec<f64> = idx.iter().map(|&i| p.mass[i]).collect();
+    let eps = params.gravity.softening;
+    let (exact, _) = direct::accelerations(1.0, eps, &direct::Sources::new(&pos, &mass), &pos);
+    let mut ap3m = Ap3m::new(params.gravity.ap3m_config(), eps);
+    let (acc, _) = ap3m.accelerations(
+        &mut CpuBackend::new(),
+        1.0,
+        &Domain::isolated(),
+        &pos,
+        &mass,
+        &pos,
+        &mass,
+    );
+    let mut rel: Vec<f64> = acc
+        .iter()
+        .zip(&exact)
+        .map(|(a, e)| (*a - *e).length() / e.length())
+        .collect();
+    let rms = (rel.iter().map(|x| x * x).sum::<f64>() / rel.len().max(1) as f64).sqrt();
+    rel.sort_by(|a, b| a.total_cmp(b));
+    let at = |q: f64| {
+        rel.get(((q * rel.len() as f64) as usize).min(rel.len().saturating_sub(1)))
+            .copied()
+            .unwrap_or(0.0)
+    };
+    ForceAccuracy {
+        n: pos.len(),
+        rms,
+        p999: at(0.999),
+        max: rel.last().copied().unwrap_or(0.0),
+        stats: ap3m.stats,
+    }
+}
