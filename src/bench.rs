@@ -35,7 +35,7 @@ pub use crate::gravity::ap3m::{auto_mesh as base_mesh_for, MAX_BASE_MESH, MIN_BA
 
 /// Description of the base-mesh rule, for the reports.
 pub const BASE_MESH_RULE: &str =
-    "nearest 2,3,5-smooth integer to 2 N^(1/3) (ties to the smaller), clamped to [16, 256]";
+    "nearest 2,3,5-smooth integer to 1.4 N^(1/3) (ties to the smaller), clamped to [16, 256]";
 
 /// SWIFT's whole-step speed on this machine kind, for comparison with `bench step`.
 pub const SWIFT_REFERENCE: SwiftReference = SwiftReference {
@@ -554,10 +554,10 @@ mod tests {
 
     #[test]
     fn base_mesh_rule() {
-        // 2 N^(1/3): 43.1 -> 45, 92.8 -> 90, 200 -> 200, 2000 -> capped, tiny -> floor
-        assert_eq!(base_mesh_for(10_000), 45);
-        assert_eq!(base_mesh_for(100_000), 90);
-        assert_eq!(base_mesh_for(1_000_000), 200);
+        // 1.4 N^(1/3): 30.2 -> 30, 65.0 -> 64, 140 -> 144, 1400 -> capped, tiny -> floor
+        assert_eq!(base_mesh_for(10_000), 30);
+        assert_eq!(base_mesh_for(100_000), 64);
+        assert_eq!(base_mesh_for(1_000_000), 144);
         assert_eq!(base_mesh_for(1_000_000_000), MAX_BASE_MESH);
         assert_eq!(base_mesh_for(10), MIN_BASE_MESH);
         for n in [1, 77, 5000, 123_456, 3_000_000] {

@@ -256,7 +256,7 @@ pub struct GravityParams {
     pub solver: GravitySolver,
     /// S2 softening scale a [length unit]; Plummer-equivalent ≈ a / 2.97.
     pub softening: f64,
-    /// AP3M: nodes per side of the base mesh (0 = automatic: the FFT size nearest 2 N^(1/3)).
+    /// AP3M: nodes per side of the base mesh (0 = automatic: the FFT size nearest 1.4 N^(1/3)).
     pub mesh: usize,
     /// AP3M: mass assignment, `cic` or `tsc`.
     pub assignment: Assignment,

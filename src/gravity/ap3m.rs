@@ -512,20 +512,26 @@ impl Ap3m {
                 .map(|d| (hi[d] + 1 - lo[d]) as f64 * cell)
                 .fold(0.0, f64::max)
                 + 2.0 * a;
-            // the refinement factor, lowered where the largest mesh cannot hold the region
+            // the cheapest refinement factor, from refine_factor down by halves to 1.5 (a
+            // lower one where the largest mesh cannot hold the region at a higher one),
+            // quantised to halves so the band kernels stay few and cached
             let largest = REFINEMENT_SIZES[REFINEMENT_SIZES.len() - 1];
             let fits = (largest - 1 - 2 * MARGIN) as f64 * geom.spacing / side;
-            // quantised to halves so the band kernels stay few and cached
-            let r_eff = r.min((2.0 * fits).floor() / 2.0);
-            if r_eff < 1.5 {
-                continue;
+            let mut best: Option<(f64, f64)> = None;
+            let mut factor = r.min((2.0 * fits).floor() / 2.0);
+            while factor >= 1.5 {
+                let wanted = (side / (geom.spacing / factor)).ceil() as usize + 1 + 2 * MARGIN;
+                let n_child = refinement_size(wanted) as f64;
+                let m = n_child + (cfg.mesh_softening * factor).ceil() + 2.0;
+                let nodes = m * m * m;
+                let cost = cfg.fft_cost * 3.0 * nodes * nodes.log2() + pp_cost / factor.powi(3);
+                if best.is_none_or(|(c, _)| cost < c) {
+                    best = Some((cost, factor));
+                }
+                factor = ((factor / 2.0) * 2.0).floor() / 2.0;
             }
-            let wanted = (side / (geom.spacing / r_eff)).ceil() as usize + 1 + 2 * MARGIN;
-            let n_child = refinement_size(wanted) as f64;
-            let m = n_child + (cfg.mesh_softening * r_eff).ceil() + 2.0;
-            let nodes = m * m * m;
-            let mesh_cost = cfg.fft_cost * 3.0 * nodes * nodes.log2();
-            if mesh_cost + pp_cost / r_eff.powi(3) < pp_cost {
+            let Some((cost, r_eff)) = best else { continue };
+            if cost < pp_cost {
                 let c_lo = origin + DVec3::new(lo[0] as f64, lo[1] as f64, lo[2] as f64) * cell;
                 let c_hi = origin
                     + DVec3::new(hi[0] as f64 + 1.0, hi[1] as f64 + 1.0, hi[2] as f64 + 1.0) * cell;
@@ -541,12 +547,12 @@ pub const MIN_BASE_MESH: usize = 16;
 pub const MAX_BASE_MESH: usize = 256;
 
 /// Nodes per side of the AP3M base mesh for N particles: the 2,3,5-smooth size nearest
-/// 2 N^(1/3) (ties to the smaller), clamped to [`MIN_BASE_MESH`, `MAX_BASE_MESH`]. About
-/// one node per particle spacing in each direction times two, so the base mesh's
-/// resolution follows the mean interparticle separation of a filled volume; the cap keeps
-/// the zero-padded FFT (2n per side) at most 512^3.
+/// 1.4 N^(1/3) (ties to the smaller), clamped to [`MIN_BASE_MESH`, `MAX_BASE_MESH`]. For a
+/// filled volume that is about 0.36 particles per cell, where the doubled FFT mesh and the
+/// pair sum within a_0 = 5 cells cost about the same (measured with `galmix bench gravity`);
+/// the cap keeps the zero-padded FFT at most 512^3.
 pub fn auto_mesh(n_particles: usize) -> usize {
-    let target = 2.0 * (n_particles.max(1) as f64).cbrt();
+    let target = 1.4 * (n_particles.max(1) as f64).cbrt();
     let above = super::fft3::good_size(target.ceil() as usize);
     let below = (1..=target.floor().max(1.0) as usize)
         .rev()
