@@ -495,10 +495,31 @@ impl Ap3m {
                 break;
             }
         }
+        // split clusters too large for the largest refinement mesh at factor 2 along their
+        // longest axis, so every piece can be refined (a large clustered region becomes a
+        // tiling of refinements rather than none)
+        let largest_side = (REFINEMENT_SIZES[REFINEMENT_SIZES.len() - 1] - 1 - 2 * MARGIN) as f64 * geom.spacing / 2.0;
+        let mut pieces = Vec::new();
+        let mut todo: Vec<([usize; 3], [usize; 3])> = boxes.into_iter().map(|(lo, hi, _)| (lo, hi)).collect();
+        while let Some((lo, hi)) = todo.pop() {
+            let ext = |d: usize| hi[d] + 1 - lo[d];
+            let axis = (0..3).max_by_key(|&d| (ext(d), 2 - d)).unwrap_or(0);
+            if ext(axis) as f64 * cell + 2.0 * a <= largest_side || ext(axis) < 2 {
+                pieces.push((lo, hi));
+            } else {
+                let mid = lo[axis] + ext(axis) / 2;
+                let (mut hi_a, mut lo_b) = (hi, lo);
+                hi_a[axis] = mid - 1;
+                lo_b[axis] = mid;
+                todo.push((lo_b, hi));
+                todo.push((lo, hi_a));
+            }
+        }
+        pieces.sort();
         // keep the refinements that pay for themselves
         let r = cfg.refine_factor as f64;
         let mut cores = Vec::new();
-        for (lo, hi, _) in boxes {
+        for (lo, hi) in pieces {
             let mut pp_cost = 0.0;
             for i in lo[0]..=hi[0] {
                 for j in lo[1]..=hi[1] {
