@@ -498,9 +498,12 @@ impl Ap3m {
         // split clusters too large for the largest refinement mesh at factor 2 along their
         // longest axis, so every piece can be refined (a large clustered region becomes a
         // tiling of refinements rather than none)
-        let largest_side = (REFINEMENT_SIZES[REFINEMENT_SIZES.len() - 1] - 1 - 2 * MARGIN) as f64 * geom.spacing / 2.0;
+        let largest_side = (REFINEMENT_SIZES[REFINEMENT_SIZES.len() - 1] - 1 - 2 * MARGIN) as f64
+            * geom.spacing
+            / 2.0;
         let mut pieces = Vec::new();
-        let mut todo: Vec<([usize; 3], [usize; 3])> = boxes.into_iter().map(|(lo, hi, _)| (lo, hi)).collect();
+        let mut todo: Vec<([usize; 3], [usize; 3])> =
+            boxes.into_iter().map(|(lo, hi, _)| (lo, hi)).collect();
         while let Some((lo, hi)) = todo.pop() {
             let ext = |d: usize| hi[d] + 1 - lo[d];
             let axis = (0..3).max_by_key(|&d| (ext(d), 2 - d)).unwrap_or(0);
