@@ -151,6 +151,16 @@ fn collapsed_evrard_sphere() {
     assert!(rms < 1e-2, "CIC: rms {rms:e}");
 }
 
+/// The eight corners of [-1, 1]^3.
+fn box_corners() -> Vec<DVec3> {
+    (0..8)
+        .map(|c| {
+            let s = |bit: i32| if c & bit == 0 { -1.0 } else { 1.0 };
+            DVec3::new(s(1), s(2), s(4))
+        })
+        .collect()
+}
+
 /// Accelerations of two unit masses at a and b among massless markers (which shape the
 /// meshes but add no force); the pair's are the last two entries.
 fn pair_among_markers(
@@ -182,15 +192,7 @@ fn two_particle_force_law() {
     let mut ap3m = Ap3m::new(p.gravity.ap3m_config(), eps);
     let mut backend = CpuBackend::new();
     // massless markers at the corners fix the box to [-1, 1]^3
-    let corners: Vec<DVec3> = (0..8)
-        .map(|c| {
-            DVec3::new(
-                if c & 1 == 0 { -1.0 } else { 1.0 },
-                if c & 2 == 0 { -1.0 } else { 1.0 },
-                if c & 4 == 0 { -1.0 } else { 1.0 },
-            )
-        })
-        .collect();
+    let corners = box_corners();
     let cell = 2.0 / (p.gravity.mesh - 1 - 2 * galmix::gravity::mesh::MARGIN) as f64;
     let dirs = [
         DVec3::X,
@@ -247,15 +249,7 @@ fn two_particle_force_law_in_refinements() {
     let eps = p.gravity.softening;
     let mut ap3m = Ap3m::new(p.gravity.ap3m_config(), eps);
     let mut backend = CpuBackend::new();
-    let mut pos: Vec<DVec3> = (0..8)
-        .map(|c| {
-            DVec3::new(
-                if c & 1 == 0 { -1.0 } else { 1.0 },
-                if c & 2 == 0 { -1.0 } else { 1.0 },
-                if c & 4 == 0 { -1.0 } else { 1.0 },
-            )
-        })
-        .collect();
+    let mut pos = box_corners();
     let mut s = 3u64;
     let mut rnd = || {
         s = s

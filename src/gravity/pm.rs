@@ -30,30 +30,25 @@ pub enum Kernel {
 }
 
 impl Kernel {
-    /// F(r)/r (attractive), per unit G m.
-    pub fn force_over_r(&self, r: f64) -> f64 {
+    /// An S2 quantity (force over r, or potential) of the kernel at r.
+    fn eval(&self, r: f64, s2: fn(f64, f64) -> f64) -> f64 {
         match *self {
-            Kernel::Full { a } => softening::force_over_r(r, a),
+            Kernel::Full { a } => s2(r, a),
             Kernel::Band { fine, coarse } => {
                 if r >= coarse {
                     0.0
                 } else {
-                    softening::force_over_r(r, fine) - softening::force_over_r(r, coarse)
+                    s2(r, fine) - s2(r, coarse)
                 }
             }
         }
     }
+    /// F(r)/r (attractive), per unit G m.
+    pub fn force_over_r(&self, r: f64) -> f64 {
+        self.eval(r, softening::force_over_r)
+    }
     pub fn potential(&self, r: f64) -> f64 {
-        match *self {
-            Kernel::Full { a } => softening::potential(r, a),
-            Kernel::Band { fine, coarse } => {
-                if r >= coarse {
-                    0.0
-                } else {
-                    softening::potential(r, fine) - softening::potential(r, coarse)
-                }
-            }
-        }
+        self.eval(r, softening::potential)
     }
     /// Range beyond which the kernel is zero (infinite for `Full`).
     pub fn support(&self) -> f64 {
