@@ -82,8 +82,7 @@ fn open_append(path: &Path) -> Result<File> {
 
 pub const ENERGY_HEADER: &str = "step,time,dt,kinetic,thermal,potential,total";
 
-fn energy_row(sim: &Simulation, dt: f64) -> String {
-    let e = sim.energies();
+fn energy_row(sim: &Simulation, e: &crate::simulation::Energies, dt: f64) -> String {
     format!(
         "{},{:e},{:e},{:e},{:e},{:e},{:e}",
         sim.step,
@@ -239,7 +238,7 @@ pub fn run(
                 particles.count(crate::Kind::Tracer),
             ));
             let sim = Simulation::new(*params, particles, backend)?;
-            let row = energy_row(&sim, 0.0);
+            let row = energy_row(&sim, &sim.energies(), 0.0);
             writeln!(dir.energy, "{row}").map_err(|e| Error::io(dir.root.join("energy.csv"), e))?;
             write_snapshot(&mut dir, &sim, 0)?;
             write_checkpoint(&mut dir, &sim, 1)?;
@@ -326,9 +325,10 @@ pub fn run(
             return Err(e);
         }
         steps += 1;
-        let row = energy_row(&sim, dt);
+        let energies = sim.energies();
+        let row = energy_row(&sim, &energies, dt);
         writeln!(dir.energy, "{row}").map_err(|e| Error::io(dir.root.join("energy.csv"), e))?;
-        let err = (sim.energies().total() - e0).abs() / e0.abs().max(1e-300);
+        let err = (energies.total() - e0).abs() / e0.abs().max(1e-300);
         max_err = max_err.max(err);
         observer.stepped(&sim, dt);
         let done = reached(sim.time, t_end) || (max_steps > 0 && sim.step >= max_steps);

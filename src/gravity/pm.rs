@@ -69,6 +69,25 @@ pub fn s2_form_factor(xi: f64) -> f64 {
     }
 }
 
+/// Visit every node (i, j, l) of two m^3 arrays in parallel over i-planes.
+fn for_each_node(
+    xy: &mut [Complex64],
+    zp: &mut [Complex64],
+    m: usize,
+    f: impl Fn(usize, usize, usize, &mut Complex64, &mut Complex64) + Sync,
+) {
+    xy.par_chunks_mut(m * m)
+        .zip(zp.par_chunks_mut(m * m))
+        .enumerate()
+        .for_each(|(i, (pxy, pzp))| {
+            for j in 0..m {
+                for l in 0..m {
+                    f(i, j, l, &mut pxy[j * m + l], &mut pzp[j * m + l]);
+                }
+            }
+        });
+}
+
 /// Per-axis window compensation U^2 / (sum_n U^2(k_n))^2 at x = k H / 2.
 fn window_compensation(scheme: Assignment, x: f64) -> f64 {
     let s2 = x.sin().powi(2);
@@ -128,6 +147,9 @@ impl PmSolver {
         };
         let mut k_xy = vec![Complex64::default(); m * m * m];
         let mut k_zp = vec![Complex64::default(); m * m * m];
+        let offset = |i: usize, j: usize, l: usize| {
+            DVec3::new(signed(i) as f64, signed(j) as f64, signed(l) as f64)
+        };
         if periodic {
             // k-space kernel: phi_hat = -4 pi S^2(k a)/k^2 / H^3, a_hat = -i k phi_hat
             let Kernel::Full { a } = kernel else {
@@ -135,48 +157,30 @@ impl PmSolver {
             };
             let dk = 2.0 * PI / (m as f64 * h);
             let nyq = |o: usize| m % 2 == 0 && o == m / 2;
-            k_xy.par_chunks_mut(m * m)
-                .zip(k_zp.par_chunks_mut(m * m))
-                .enumerate()
-                .for_each(|(i, (pxy, pzp))| {
-                    for j in 0..m {
-                        for l in 0..m {
-                            if i == 0 && j == 0 && l == 0 {
-                                continue;
-                            }
-                            let kv =
-                                DVec3::new(signed(i) as f64, signed(j) as f64, signed(l) as f64)
-                                    * dk;
-                            let k = kv.length();
-                            let s = s2_form_factor(0.5 * k * a);
-                            let phi = -4.0 * PI * s * s / (k * k) / (h * h * h);
-                            let d = |o: usize, kc: f64| if nyq(o) { 0.0 } else { kc };
-                            let (kx, ky, kz) = (d(i, kv.x), d(j, kv.y), d(l, kv.z));
-                            // a_x + i a_y = (-i kx + ky) phi ; a_z + i phi = (-i kz + i) phi
-                            pxy[j * m + l] = Complex64::new(ky * phi, -kx * phi);
-                            pzp[j * m + l] = Complex64::new(0.0, (1.0 - kz) * phi);
-                        }
-                    }
-                });
+            for_each_node(&mut k_xy, &mut k_zp, m, |i, j, l, xy, zp| {
+                if i == 0 && j == 0 && l == 0 {
+                    return;
+                }
+                let kv = offset(i, j, l) * dk;
+                let k = kv.length();
+                let s = s2_form_factor(0.5 * k * a);
+                let phi = -4.0 * PI * s * s / (k * k) / (h * h * h);
+                let d = |o: usize, kc: f64| if nyq(o) { 0.0 } else { kc };
+                let (kx, ky, kz) = (d(i, kv.x), d(j, kv.y), d(l, kv.z));
+                // a_x + i a_y = (-i kx + ky) phi ; a_z + i phi = (-i kz + i) phi
+                *xy = Complex64::new(ky * phi, -kx * phi);
+                *zp = Complex64::new(0.0, (1.0 - kz) * phi);
+            });
         } else {
             // real-space samples of the kernel at node offsets, wrapped
-            k_xy.par_chunks_mut(m * m)
-                .zip(k_zp.par_chunks_mut(m * m))
-                .enumerate()
-                .for_each(|(i, (pxy, pzp))| {
-                    for j in 0..m {
-                        for l in 0..m {
-                            let d =
-                                DVec3::new(signed(i) as f64, signed(j) as f64, signed(l) as f64)
-                                    * h;
-                            let r = d.length();
-                            let f = if r > 0.0 { kernel.force_over_r(r) } else { 0.0 };
-                            let g = -d * f;
-                            pxy[j * m + l] = Complex64::new(g.x, g.y);
-                            pzp[j * m + l] = Complex64::new(g.z, kernel.potential(r));
-                        }
-                    }
-                });
+            for_each_node(&mut k_xy, &mut k_zp, m, |i, j, l, xy, zp| {
+                let d = offset(i, j, l) * h;
+                let r = d.length();
+                let f = if r > 0.0 { kernel.force_over_r(r) } else { 0.0 };
+                let g = -d * f;
+                *xy = Complex64::new(g.x, g.y);
+                *zp = Complex64::new(g.z, kernel.potential(r));
+            });
             fft.forward(&mut k_xy);
             fft.forward(&mut k_zp);
         }
@@ -184,18 +188,11 @@ impl PmSolver {
         let w: Vec<f64> = (0..m)
             .map(|o| window_compensation(scheme, PI * signed(o) as f64 / m as f64))
             .collect();
-        k_xy.par_chunks_mut(m * m)
-            .zip(k_zp.par_chunks_mut(m * m))
-            .enumerate()
-            .for_each(|(i, (pxy, pzp))| {
-                for j in 0..m {
-                    for l in 0..m {
-                        let c = w[i] * w[j] * w[l];
-                        pxy[j * m + l] *= c;
-                        pzp[j * m + l] *= c;
-                    }
-                }
-            });
+        for_each_node(&mut k_xy, &mut k_zp, m, |i, j, l, xy, zp| {
+            let c = w[i] * w[j] * w[l];
+            *xy *= c;
+            *zp *= c;
+        });
         let mut rxy = k_xy.clone();
         let mut rzp = k_zp.clone();
         fft.inverse(&mut rxy);
