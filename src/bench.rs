@@ -200,11 +200,13 @@ pub fn gravity(opts: &GravityOptions) -> Result<GravityReport> {
                     &p.mass,
                 );
                 let s = t.elapsed().as_secs_f64();
-                std::hint::black_box(out);
-                s
+                std::hint::black_box(out?);
+                Ok::<f64, crate::Error>(s)
             };
-            let first = evaluate();
-            let all: Vec<f64> = (0..repeat).map(|_| evaluate()).collect();
+            let first = evaluate()?;
+            let all = (0..repeat)
+                .map(|_| evaluate())
+                .collect::<std::result::Result<Vec<f64>, _>>()?;
             let best = all.iter().copied().fold(f64::INFINITY, f64::min);
             let st = &ap3m.stats;
             let case = GravityCase {

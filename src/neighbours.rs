@@ -98,6 +98,25 @@ impl CellGrid {
     pub fn cell_size(&self) -> DVec3 {
         self.cell
     }
+    /// Corner of cell (0, 0, 0).
+    pub fn origin(&self) -> DVec3 {
+        self.origin
+    }
+    pub fn periodic_size(&self) -> Option<DVec3> {
+        self.domain.periodic.then_some(self.domain.size)
+    }
+    /// cell_start[c]..cell_start[c + 1] are the sorted slots of cell c (flat index
+    /// (ix dims[1] + iy) dims[2] + iz).
+    pub fn cell_start(&self) -> &[u32] {
+        &self.cell_start
+    }
+    /// The member (caller's index) in each sorted slot.
+    pub fn members(&self) -> &[u32] {
+        &self.members
+    }
+    pub fn sorted_pos(&self) -> &[DVec3] {
+        &self.sorted_pos
+    }
 
     fn cell_coords(&self, x: DVec3) -> [i64; 3] {
         let r = (x - self.origin) / self.cell;

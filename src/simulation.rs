@@ -39,7 +39,8 @@ pub struct Simulation {
     pub step: u64,
     /// The step the current accelerations allow (before clipping to output times).
     pub dt_next: f64,
-    setup: SphSetup,
+    /// What the SPH passes need besides the particles.
+    pub setup: SphSetup,
     u_min: f64,
     u_max: f64,
     /// Half-step velocities and energies of the step in progress (scratch).
@@ -189,7 +190,7 @@ impl Simulation {
                     &src_mass,
                     &p.pos,
                     &self_mass,
-                );
+                )?;
                 p.acc_grav = acc;
                 p.potential = phi;
             }

@@ -52,7 +52,8 @@ pub fn ap3m_against_direct(params: &Params, p: &Particles) -> ForceAccuracy {
         &mass,
         &pos,
         &mass,
-    );
+    )
+    .expect("the CPU backend does not fail");
     let mut rel: Vec<f64> = acc
         .iter()
         .zip(&exact)

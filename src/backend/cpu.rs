@@ -6,7 +6,8 @@
 //! every pair with r_ij < 2 max(h_i, h_j), which is L_i plus the transpose {j : i ∈ L_j}
 //! less what L_i already holds.
 
-use super::{Backend, SphSetup};
+use super::{Backend, BackendTimes, SphSetup};
+use std::time::Instant;
 use crate::gravity::mesh::{self, Assignment, MeshGeometry};
 use crate::gravity::pp::{self, PpKernel};
 use crate::kernel::SUPPORT;
@@ -26,6 +27,7 @@ pub struct CpuBackend {
     /// Transpose: the gas particles whose list holds k.
     rev_start: Vec<u32>,
     rev: Vec<u32>,
+    times: BackendTimes,
 }
 
 impl CpuBackend {
@@ -36,7 +38,7 @@ impl CpuBackend {
 
 /// Initial cell size: about four gas particles per cell for the bounding volume, or the
 /// median smoothing length once there is one.
-fn cell_size(p: &Particles, gas: &[u32], setup: &SphSetup) -> f64 {
+pub(crate) fn cell_size(p: &Particles, gas: &[u32], setup: &SphSetup) -> f64 {
     let mut hs: Vec<f64> = gas
         .iter()
         .map(|&i| p.h[i as usize])
@@ -67,6 +69,7 @@ impl Backend for CpuBackend {
     }
 
     fn density(&mut self, p: &mut Particles, setup: &SphSetup) -> Result<()> {
+        let clock = Instant::now();
         self.gas = (0..p.len() as u32)
             .filter(|&i| p.kind[i as usize] == Kind::Gas)
             .collect();
@@ -80,6 +83,8 @@ impl Backend for CpuBackend {
         }
         let cell = cell_size(p, &self.gas, setup);
         let grid = CellGrid::build(&setup.domain, &p.pos, &self.gas, cell);
+        self.times.grid += clock.elapsed().as_secs_f64();
+        let clock = Instant::now();
         let max_radius = if setup.domain.periodic {
             0.5 * setup.domain.size.min_element()
         } else {
@@ -195,10 +200,12 @@ impl Backend for CpuBackend {
                 *slot += 1;
             }
         }
+        self.times.density += clock.elapsed().as_secs_f64();
         Ok(())
     }
 
     fn hydro_forces(&mut self, p: &mut Particles, setup: &SphSetup) -> Result<()> {
+        let clock = Instant::now();
         let state = |i: usize| SphParticle {
             mass: p.mass[i],
             vel: p.vel[i],
@@ -248,6 +255,7 @@ impl Backend for CpuBackend {
             p.dudt[i] = dudt;
             p.mu_max[i] = mu_max;
         }
+        self.times.forces += clock.elapsed().as_secs_f64();
         Ok(())
     }
 
@@ -257,8 +265,11 @@ impl Backend for CpuBackend {
         scheme: Assignment,
         pos: &[DVec3],
         mass: &[f64],
-    ) -> Vec<f64> {
-        mesh::assign(geom, scheme, pos, mass)
+    ) -> Result<Vec<f64>> {
+        let clock = Instant::now();
+        let mesh = mesh::assign(geom, scheme, pos, mass);
+        self.times.assign += clock.elapsed().as_secs_f64();
+        Ok(mesh)
     }
 
     fn short_range_gravity(
@@ -267,7 +278,18 @@ impl Backend for CpuBackend {
         grid: &CellGrid,
         mass: &[f64],
         targets: &[DVec3],
-    ) -> (Vec<(DVec3, f64)>, u64) {
-        pp::short_range(kernel, grid, mass, targets)
+    ) -> Result<(Vec<(DVec3, f64)>, u64)> {
+        let clock = Instant::now();
+        let res = pp::short_range(kernel, grid, mass, targets);
+        self.times.pp += clock.elapsed().as_secs_f64();
+        Ok(res)
+    }
+
+    fn times(&self) -> BackendTimes {
+        self.times
+    }
+
+    fn reset_times(&mut self) {
+        self.times = BackendTimes::default();
     }
 }

@@ -3,6 +3,7 @@
 //! same passes as WGSL kernels.
 
 pub mod cpu;
+pub mod gpu;
 
 use crate::domain::Domain;
 use crate::gravity::mesh::{Assignment, MeshGeometry};
@@ -30,7 +31,8 @@ pub trait Backend: Send {
     /// particle, from positions and the previous h.
     fn density(&mut self, p: &mut Particles, setup: &SphSetup) -> Result<()>;
 
-    /// acc_hydro, dudt and mu_max of every gas particle, from the state left by `density`.
+    /// acc_hydro, dudt and mu_max of every gas particle, from the state left by `density`
+    /// (positions, velocities and u as `density` saw them).
     fn hydro_forces(&mut self, p: &mut Particles, setup: &SphSetup) -> Result<()>;
 
     /// Mass per mesh node by the assignment scheme (deterministic).
@@ -40,7 +42,7 @@ pub trait Backend: Send {
         scheme: Assignment,
         pos: &[DVec3],
         mass: &[f64],
-    ) -> Vec<f64>;
+    ) -> Result<Vec<f64>>;
 
     /// Short-range pair gravity (per unit G) at `targets` from the sources on `grid`
     /// (`mass` indexed like its members), and the number of pairs summed.
@@ -50,5 +52,34 @@ pub trait Backend: Send {
         grid: &CellGrid,
         mass: &[f64],
         targets: &[DVec3],
-    ) -> (Vec<(DVec3, f64)>, u64);
+    ) -> Result<(Vec<(DVec3, f64)>, u64)>;
+
+    /// Seconds spent in each phase since the last `reset_times`.
+    fn times(&self) -> BackendTimes;
+    fn reset_times(&mut self);
+
+    /// Device memory held (bytes); 0 for the CPU.
+    fn device_bytes(&self) -> u64 {
+        0
+    }
+
+    /// Device buffer allocations so far (grow-only buffers; 0 for the CPU).
+    fn allocations(&self) -> u64 {
+        0
+    }
+}
+
+/// Wall seconds per backend phase. `grid` is the SPH neighbour grid; `upload`,
+/// `download` the host-device transfers; `host` the host's share of the passes
+/// (reordering, prefix sums).
+#[derive(Clone, Copy, Debug, Default, serde::Serialize)]
+pub struct BackendTimes {
+    pub grid: f64,
+    pub density: f64,
+    pub forces: f64,
+    pub assign: f64,
+    pub pp: f64,
+    pub upload: f64,
+    pub download: f64,
+    pub host: f64,
 }

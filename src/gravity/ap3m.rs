@@ -22,6 +22,7 @@ use super::pp::PpKernel;
 use crate::backend::Backend;
 use crate::domain::Domain;
 use crate::neighbours::CellGrid;
+use crate::Result;
 use glam::DVec3;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -148,7 +149,7 @@ impl Ap3m {
         src_mass: &[f64],
         targets: &[DVec3],
         self_mass: &[f64],
-    ) -> (Vec<DVec3>, Vec<f64>) {
+    ) -> Result<(Vec<DVec3>, Vec<f64>)> {
         self.stats = Ap3mStats {
             depth_of: vec![0; targets.len()],
             ..Default::default()
@@ -171,14 +172,14 @@ impl Ap3m {
         };
         let mut stack = vec![base];
         while let Some(level) = stack.pop() {
-            let children = self.level(backend, domain, level, self_mass, &mut out);
+            let children = self.level(backend, domain, level, self_mass, &mut out)?;
             stack.extend(children.into_iter().rev());
         }
         for (a, p) in out.acc.iter_mut().zip(out.phi.iter_mut()) {
             *a *= g;
             *p *= g;
         }
-        (out.acc, out.phi)
+        Ok((out.acc, out.phi))
     }
 
     /// Mesh forces of one level for its targets, placement of its refinements, and the
@@ -190,7 +191,7 @@ impl Ap3m {
         set: LevelSet,
         self_mass: &[f64],
         out: &mut Accum,
-    ) -> Vec<LevelSet> {
+    ) -> Result<Vec<LevelSet>> {
         let cfg = self.config.clone();
         let depth = set.depth;
         let periodic = depth == 0 && domain.periodic;
@@ -227,7 +228,7 @@ impl Ap3m {
 
         // mesh forces at this level's targets
         let clock = Instant::now();
-        let node_mass = backend.assign_mass(&geom, cfg.assignment, &set.src_pos, &set.src_mass);
+        let node_mass = backend.assign_mass(&geom, cfg.assignment, &set.src_pos, &set.src_mass)?;
         self.stats.seconds.assign += clock.elapsed().as_secs_f64();
         let scheme = cfg.assignment;
         let key = self.solver(geom.n, periodic, kernel);
@@ -351,7 +352,7 @@ impl Ap3m {
             // cells of half the range: the 5^3-cell search block wastes less than 3^3 would
             let grid = CellGrid::build(&grid_domain, &set.src_pos, &members, 0.5 * pp.range());
             let pos: Vec<DVec3> = keep.iter().map(|&k| set.tgt_pos[k]).collect();
-            let (res, pairs) = backend.short_range_gravity(pp, &grid, &set.src_mass, &pos);
+            let (res, pairs) = backend.short_range_gravity(pp, &grid, &set.src_mass, &pos)?;
             self.stats.pp_pairs += pairs;
             for (j, &k) in keep.iter().enumerate() {
                 let t = set.targets[k] as usize;
@@ -360,7 +361,7 @@ impl Ap3m {
             }
         }
         self.stats.seconds.pairs += clock.elapsed().as_secs_f64();
-        child_sets
+        Ok(child_sets)
     }
 
     /// Cores (lo, hi corners, in this level's coordinates) of the refinements to place.

@@ -1,0 +1,91 @@
+// Short-range pair gravity, the PP of P3M: the S2 force of softening eps minus the mesh's
+// reference S2(a_mesh), for pairs closer than max(eps, a_mesh); the WGSL copy of
+// pp::short_range and PpTable::at (src/gravity/pp.rs). Prepended: common.wgsl, grid.wgsl.
+// The S2 forms are tabulated in r^2 for both eps and a_mesh: their polynomials lose
+// ~1e-5 to cancellation in f32 near u = 2, the tables (built in f64) do not.
+
+struct Pp {
+    eps2: f32,
+    a2: f32,
+    range2: f32,
+    // table entries per unit r^2, for the eps and a_mesh tables
+    inv_dx_eps: f32,
+    inv_dx_a: f32,
+    n_targets: u32,
+    // intervals per table; entries 0..=table_len of each
+    table_len: u32,
+    _pad: u32,
+}
+
+@group(0) @binding(3) var<uniform> pp: Pp;
+@group(0) @binding(4) var<storage, read> targets: array<vec4<f32>>;
+// (F/r, phi) of S2(eps) at entries 0..=table_len, then of S2(a_mesh)
+@group(0) @binding(5) var<storage, read> table: array<vec2<f32>>;
+// (acceleration, potential) per unit G at each target
+@group(0) @binding(6) var<storage, read_write> field: array<vec4<f32>>;
+@group(0) @binding(7) var<storage, read_write> pairs: array<u32>;
+
+fn lookup(first: u32, x: f32, inv_dx: f32) -> vec2<f32> {
+    let s = x * inv_dx;
+    let k = min(u32(s), pp.table_len - 1u);
+    let t = s - f32(k);
+    let v0 = table[first + k];
+    let v1 = table[first + k + 1u];
+    return v0 + t * (v1 - v0);
+}
+
+// (F/r, phi) of the correction at r^2 = x, 0 < x < range^2.
+fn correction(x: f32) -> vec2<f32> {
+    let r = sqrt(x);
+    var v: vec2<f32>;
+    if x < pp.eps2 {
+        v = lookup(0u, x, pp.inv_dx_eps);
+    } else {
+        let inv = 1.0 / r;
+        v = vec2<f32>(inv * inv * inv, -inv);
+    }
+    if x < pp.a2 {
+        v -= lookup(pp.table_len + 1u, x, pp.inv_dx_a);
+    } else {
+        // beyond a_mesh the reference is Newtonian too
+        let inv = 1.0 / r;
+        v -= vec2<f32>(inv * inv * inv, -inv);
+    }
+    return v;
+}
+
+@compute @workgroup_size(WORKGROUP)
+fn short_range(
+    @builtin(global_invocation_id) gid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+) {
+    let t = thread_index(gid, nwg);
+    if t >= pp.n_targets {
+        return;
+    }
+    let x = targets[t].xyz;
+    var acc = vec3<f32>(0.0);
+    var phi = 0.0;
+    var count = 0u;
+    let b = search_box(x, sqrt(pp.range2));
+    for (var ix = b.lo.x; ix <= b.hi.x; ix++) {
+        for (var iy = b.lo.y; iy <= b.hi.y; iy++) {
+            for (var iz = b.lo.z; iz <= b.hi.z; iz++) {
+                let c = cell_index(ix, iy, iz);
+                for (var k = cell_start[c]; k < cell_start[c + 1u]; k++) {
+                    let dx = separation(x, sorted[k].xyz);
+                    let r2 = dot(dx, dx);
+                    if r2 > 0.0 && r2 < pp.range2 {
+                        let v = correction(r2);
+                        let m = sorted[k].w;
+                        acc -= dx * (m * v.x);
+                        phi += m * v.y;
+                        count++;
+                    }
+                }
+            }
+        }
+    }
+    field[t] = vec4<f32>(acc, phi);
+    pairs[t] = count;
+}

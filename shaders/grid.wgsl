@@ -1,0 +1,71 @@
+// The neighbour grid as the device sees it: the WGSL copy of CellGrid's range query
+// (src/neighbours.rs). Particles are sorted by cell; `sorted[k]` holds (x, y, z, mass) of
+// the k-th, cell c owns k in cell_start[c]..cell_start[c + 1]. Positions are relative to
+// the grid origin, so f32 keeps the separations of near neighbours to ~1e-7 relative.
+
+struct Grid {
+    // cell side per axis
+    cell: vec3<f32>,
+    periodic: u32,
+    dims: vec3<i32>,
+    // members on the grid
+    n: u32,
+    // periodic box side per axis (unused when isolated)
+    box_size: vec3<f32>,
+    _pad: u32,
+}
+
+@group(0) @binding(0) var<uniform> grid: Grid;
+@group(0) @binding(1) var<storage, read> cell_start: array<u32>;
+@group(0) @binding(2) var<storage, read> sorted: array<vec4<f32>>;
+
+// x_a - x_b, by the minimum image in a periodic box (Domain::separation).
+fn separation(a: vec3<f32>, b: vec3<f32>) -> vec3<f32> {
+    let d = a - b;
+    if grid.periodic != 0u {
+        return d - grid.box_size * round(d / grid.box_size);
+    }
+    return d;
+}
+
+fn wrap_position(x: vec3<f32>) -> vec3<f32> {
+    if grid.periodic != 0u {
+        var w = x - grid.box_size * floor(x / grid.box_size);
+        w = select(w, vec3<f32>(0.0), w >= grid.box_size);
+        return w;
+    }
+    return x;
+}
+
+fn cell_coords(x: vec3<f32>) -> vec3<i32> {
+    let r = wrap_position(x) / grid.cell;
+    return clamp(vec3<i32>(floor(r)), vec3<i32>(0), grid.dims - vec3<i32>(1));
+}
+
+// Cells to visit around x for a query of `radius`: lo..=hi per axis, as offsets that
+// `cell_index` wraps (periodic) or a clamped range (isolated).
+struct SearchBox {
+    lo: vec3<i32>,
+    hi: vec3<i32>,
+}
+
+fn search_box(x: vec3<f32>, radius: f32) -> SearchBox {
+    let c = cell_coords(x);
+    let reach = vec3<i32>(ceil(vec3<f32>(radius) / grid.cell));
+    var b: SearchBox;
+    if grid.periodic != 0u {
+        let all = 2 * reach + vec3<i32>(1) >= grid.dims;
+        b.lo = select(c - reach, vec3<i32>(0), all);
+        b.hi = select(c + reach, grid.dims - vec3<i32>(1), all);
+    } else {
+        b.lo = max(c - reach, vec3<i32>(0));
+        b.hi = min(c + reach, grid.dims - vec3<i32>(1));
+    }
+    return b;
+}
+
+fn cell_index(ix: i32, iy: i32, iz: i32) -> u32 {
+    let d = grid.dims;
+    let w = (vec3<i32>(ix, iy, iz) % d + d) % d;
+    return u32((w.x * d.y + w.y) * d.z + w.z);
+}

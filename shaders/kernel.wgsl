@@ -1,0 +1,50 @@
+// Shared by the SPH kernels: the B2-spline kernel, thesis eq. (2.2), Monaghan (1992) (the
+// WGSL copy of src/kernel.rs), and the SPH parameters (SphUniform in src/backend/gpu/).
+
+const PI: f32 = 3.14159265358979;
+const SUPPORT: f32 = 2.0;
+
+// W(r, h).
+fn kernel_w(r: f32, h: f32) -> f32 {
+    let q = r / h;
+    let norm = 1.0 / (PI * h * h * h);
+    if q < 1.0 {
+        return norm * (1.0 - 1.5 * q * q + 0.75 * q * q * q);
+    } else if q < 2.0 {
+        let t = 2.0 - q;
+        return norm * 0.25 * t * t * t;
+    }
+    return 0.0;
+}
+
+// (1/r) dW/dr, finite at r = 0, so that grad W = r_vec * grad_over_r(r, h).
+fn grad_over_r(r: f32, h: f32) -> f32 {
+    let q = r / h;
+    let norm = 1.0 / (PI * h * h * h * h * h);
+    if q < 1.0 {
+        return norm * (-3.0 + 2.25 * q);
+    } else if q < 2.0 {
+        let t = 2.0 - q;
+        return norm * (-0.75 * t * t / q);
+    }
+    return 0.0;
+}
+
+struct Sph {
+    n_neighbours: u32,
+    tolerance: u32,
+    h_min: f32,
+    gamma: f32,
+    alpha: f32,
+    beta: f32,
+    nu2_factor: f32,
+    // largest search radius (half a periodic box), or a huge number
+    max_radius: f32,
+    // first search radius of a particle without h
+    start_radius: f32,
+    _pad0: u32,
+    _pad1: u32,
+    _pad2: u32,
+}
+
+@group(0) @binding(3) var<uniform> sph: Sph;

@@ -1,0 +1,103 @@
+// Mesh mass assignment, CIC or TSC (Hockney & Eastwood 1988, §5-3): the WGSL copy of
+// Assignment::weights and MeshGeometry::index (src/gravity/mesh.rs).
+// Prepended: common.wgsl. One thread per particle.
+//
+// WGSL has only integer atomics, so each node accumulates a 64-bit fixed-point mass in
+// two u32 words with an explicit carry: integer addition is exact and commutative, so
+// the mesh does not depend on the order the threads run in.
+
+struct Mesh {
+    n: u32,
+    periodic: u32,
+    // 0: CIC, 1: TSC
+    scheme: u32,
+    n_sources: u32,
+    // 1 / spacing
+    inv_spacing: f32,
+    // fixed-point units per unit mass
+    scale: f32,
+    _pad0: u32,
+    _pad1: u32,
+}
+
+@group(0) @binding(0) var<uniform> mesh: Mesh;
+// (x, y, z) relative to the mesh origin, and mass
+@group(0) @binding(1) var<storage, read> sources: array<vec4<f32>>;
+@group(0) @binding(2) var<storage, read_write> mass_hi: array<atomic<u32>>;
+@group(0) @binding(3) var<storage, read_write> mass_lo: array<atomic<u32>>;
+
+const TWO_32: f32 = 4294967296.0;
+
+struct Weights {
+    first: i32,
+    w: vec3<f32>,
+}
+
+// First node and weights along one axis for a coordinate s in units of H.
+fn weights(s: f32) -> Weights {
+    if mesh.scheme == 0u {
+        let i = floor(s);
+        let f = s - i;
+        return Weights(i32(i), vec3<f32>(1.0 - f, f, 0.0));
+    }
+    let i = round(s);
+    let d = s - i;
+    return Weights(
+        i32(i) - 1,
+        vec3<f32>(0.5 * (0.5 - d) * (0.5 - d), 0.75 - d * d, 0.5 * (0.5 + d) * (0.5 + d)),
+    );
+}
+
+fn wrap_node(v: i32) -> i32 {
+    let n = i32(mesh.n);
+    if mesh.periodic != 0u {
+        return ((v % n) + n) % n;
+    }
+    return clamp(v, 0, n - 1);
+}
+
+fn node_index(i: i32, j: i32, k: i32) -> u32 {
+    let n = i32(mesh.n);
+    return u32((wrap_node(i) * n + wrap_node(j)) * n + wrap_node(k));
+}
+
+// Exact 64-bit fixed-point addition: the low word's wrap carries into the high word.
+fn add_mass(node: u32, m: f32) {
+    let v = max(m, 0.0) * mesh.scale;
+    let hi = floor(v / TWO_32);
+    let lo = u32(v - hi * TWO_32);
+    let old = atomicAdd(&mass_lo[node], lo);
+    var carry = u32(hi);
+    if old + lo < old {
+        carry += 1u;
+    }
+    if carry != 0u {
+        atomicAdd(&mass_hi[node], carry);
+    }
+}
+
+@compute @workgroup_size(WORKGROUP)
+fn assign(
+    @builtin(global_invocation_id) gid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+) {
+    let p = thread_index(gid, nwg);
+    if p >= mesh.n_sources {
+        return;
+    }
+    let src = sources[p];
+    let s = src.xyz * mesh.inv_spacing;
+    let wx = weights(s.x);
+    let wy = weights(s.y);
+    let wz = weights(s.z);
+    let width = select(3, 2, mesh.scheme == 0u);
+    for (var a = 0; a < width; a++) {
+        for (var b = 0; b < width; b++) {
+            let wab = wx.w[a] * wy.w[b];
+            for (var c = 0; c < width; c++) {
+                let node = node_index(wx.first + a, wy.first + b, wz.first + c);
+                add_mass(node, src.w * wab * wz.w[c]);
+            }
+        }
+    }
+}

@@ -1,0 +1,464 @@
+//! The device side of the GPU backend: choosing an adapter, the compute pipelines built
+//! from `shaders/`, grow-only device buffers and read-back.
+//!
+//! Buffers grow (never shrink) to the largest size a run has needed and are reused every
+//! step; `allocations` counts how often that happened, so a bench can show that the
+//! step loop allocates nothing after the first step.
+
+use crate::{Error, Result};
+
+const COMMON: &str = include_str!("../../../shaders/common.wgsl");
+const KERNEL: &str = include_str!("../../../shaders/kernel.wgsl");
+const GRID: &str = include_str!("../../../shaders/grid.wgsl");
+const DENSITY: &str = include_str!("../../../shaders/density.wgsl");
+const HYDRO: &str = include_str!("../../../shaders/hydro.wgsl");
+const GRAVITY_PP: &str = include_str!("../../../shaders/gravity_pp.wgsl");
+const MESH_ASSIGN: &str = include_str!("../../../shaders/mesh_assign.wgsl");
+
+/// Threads per workgroup, WORKGROUP in common.wgsl.
+pub const WORKGROUP: u32 = 64;
+
+/// Which adapters a caller accepts.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum AdapterChoice {
+    /// Any adapter, software ones (lavapipe, llvmpipe) included.
+    Any,
+    /// Hardware GPUs only.
+    Hardware,
+}
+
+/// Preference order: discrete, integrated, virtual, other, software; Vulkan/Metal/DX12
+/// before GL.
+fn rank(info: &wgpu::AdapterInfo) -> (u32, u32) {
+    let kind = match info.device_type {
+        wgpu::DeviceType::DiscreteGpu => 0,
+        wgpu::DeviceType::IntegratedGpu => 1,
+        wgpu::DeviceType::VirtualGpu => 2,
+        wgpu::DeviceType::Other => 3,
+        wgpu::DeviceType::Cpu => 4,
+    };
+    let api = match info.backend {
+        wgpu::Backend::Vulkan | wgpu::Backend::Metal => 0,
+        wgpu::Backend::Dx12 => 1,
+        _ => 2,
+    };
+    (kind, api)
+}
+
+/// "NAME (BACKEND, TYPE)" of an adapter, for logs.
+pub fn describe(info: &wgpu::AdapterInfo) -> String {
+    format!(
+        "{} ({:?}, {:?}{})",
+        info.name,
+        info.backend,
+        info.device_type,
+        if info.driver_info.is_empty() {
+            String::new()
+        } else {
+            format!(", {}", info.driver_info)
+        }
+    )
+}
+
+pub struct Gpu {
+    pub device: wgpu::Device,
+    pub queue: wgpu::Queue,
+    pub info: wgpu::AdapterInfo,
+    pub limits: wgpu::Limits,
+    pub pipelines: Pipelines,
+}
+
+impl Gpu {
+    /// Open the preferred adapter; the error names why none was usable, with wgpu's
+    /// reason for every backend when there is none at all.
+    pub fn open(choice: AdapterChoice) -> std::result::Result<Gpu, String> {
+        let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle());
+        // GL only where Vulkan, Metal and DX12 offer nothing (and without its EGL noise)
+        let mut adapters = Vec::new();
+        for backends in [wgpu::Backends::PRIMARY, wgpu::Backends::SECONDARY] {
+            adapters = pollster::block_on(instance.enumerate_adapters(backends));
+            adapters.retain(|a| {
+                let info = a.get_info();
+                info.device_type != wgpu::DeviceType::Cpu || choice == AdapterChoice::Any
+            });
+            if !adapters.is_empty() {
+                break;
+            }
+        }
+        adapters.sort_by_key(|a| rank(&a.get_info()));
+        let Some(adapter) = adapters.into_iter().next() else {
+            let options = wgpu::RequestAdapterOptions {
+                power_preference: wgpu::PowerPreference::HighPerformance,
+                force_fallback_adapter: false,
+                compatible_surface: None,
+                apply_limit_buckets: false,
+            };
+            return Err(match pollster::block_on(instance.request_adapter(&options)) {
+                Err(e) => format!("no GPU adapter: {e}"),
+                Ok(a) => format!(
+                    "no hardware GPU adapter, only the software adapter {}",
+                    describe(&a.get_info())
+                ),
+            });
+        };
+        let info = adapter.get_info();
+        let limits = adapter.limits();
+        let needed = 10;
+        if limits.max_storage_buffers_per_shader_stage < needed {
+            return Err(format!(
+                "adapter {} allows {} storage buffers per shader stage, the SPH kernels need {needed}",
+                describe(&info),
+                limits.max_storage_buffers_per_shader_stage
+            ));
+        }
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("galmix"),
+            required_features: wgpu::Features::empty(),
+            required_limits: limits.clone(),
+            experimental_features: wgpu::ExperimentalFeatures::disabled(),
+            memory_hints: wgpu::MemoryHints::Performance,
+            trace: wgpu::Trace::Off,
+        }))
+        .map_err(|e| format!("adapter {}: {e}", describe(&info)))?;
+        let pipelines = Pipelines::new(&device);
+        Ok(Gpu {
+            device,
+            queue,
+            info,
+            limits,
+            pipelines,
+        })
+    }
+
+    /// Wait for everything submitted so far.
+    pub fn wait(&self) -> Result<()> {
+        self.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map(|_| ())
+            .map_err(|e| Error::Invalid(format!("GPU: {e}")))
+    }
+
+    /// Dispatch `threads` invocations of `pipeline` (rows of at most 65535 workgroups).
+    pub fn dispatch(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        pipeline: &wgpu::ComputePipeline,
+        bind_group: &wgpu::BindGroup,
+        threads: usize,
+    ) {
+        if threads == 0 {
+            return;
+        }
+        let groups = (threads as u32).div_ceil(WORKGROUP);
+        let max = self.limits.max_compute_workgroups_per_dimension.max(1);
+        let (x, y) = if groups <= max {
+            (groups, 1)
+        } else {
+            (max, groups.div_ceil(max))
+        };
+        let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+            label: None,
+            timestamp_writes: None,
+        });
+        pass.set_pipeline(pipeline);
+        pass.set_bind_group(0, bind_group, &[]);
+        pass.dispatch_workgroups(x, y, 1);
+    }
+}
+
+/// How a shader binding is used.
+#[derive(Clone, Copy)]
+enum Slot {
+    Uniform,
+    Read,
+    Write,
+}
+
+fn layout(device: &wgpu::Device, label: &str, slots: &[Slot]) -> wgpu::BindGroupLayout {
+    let entries: Vec<wgpu::BindGroupLayoutEntry> = slots
+        .iter()
+        .enumerate()
+        .map(|(k, slot)| wgpu::BindGroupLayoutEntry {
+            binding: k as u32,
+            visibility: wgpu::ShaderStages::COMPUTE,
+            ty: wgpu::BindingType::Buffer {
+                ty: match slot {
+                    Slot::Uniform => wgpu::BufferBindingType::Uniform,
+                    Slot::Read => wgpu::BufferBindingType::Storage { read_only: true },
+                    Slot::Write => wgpu::BufferBindingType::Storage { read_only: false },
+                },
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        })
+        .collect();
+    device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: Some(label),
+        entries: &entries,
+    })
+}
+
+/// One WGSL module (its shared parts prepended) with its bind group layout and entries.
+pub struct Family {
+    pub layout: wgpu::BindGroupLayout,
+    pipelines: Vec<(&'static str, wgpu::ComputePipeline)>,
+}
+
+impl Family {
+    fn new(
+        device: &wgpu::Device,
+        label: &str,
+        parts: &[&str],
+        slots: &[Slot],
+        entries: &[&'static str],
+    ) -> Family {
+        let source: String = parts.concat();
+        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some(label),
+            source: wgpu::ShaderSource::Wgsl(source.into()),
+        });
+        let layout = layout(device, label, slots);
+        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some(label),
+            bind_group_layouts: &[Some(&layout)],
+            immediate_size: 0,
+        });
+        let pipelines = entries
+            .iter()
+            .map(|&entry| {
+                let p = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                    label: Some(entry),
+                    layout: Some(&pipeline_layout),
+                    module: &module,
+                    entry_point: Some(entry),
+                    compilation_options: Default::default(),
+                    cache: None,
+                });
+                (entry, p)
+            })
+            .collect();
+        Family { layout, pipelines }
+    }
+
+    pub fn pipeline(&self, entry: &str) -> &wgpu::ComputePipeline {
+        &self
+            .pipelines
+            .iter()
+            .find(|p| p.0 == entry)
+            .expect("entry point of this family")
+            .1
+    }
+
+    /// A bind group of `buffers`, binding k = buffers[k].
+    pub fn bind(&self, device: &wgpu::Device, buffers: &[&wgpu::Buffer]) -> wgpu::BindGroup {
+        let entries: Vec<wgpu::BindGroupEntry> = buffers
+            .iter()
+            .enumerate()
+            .map(|(k, b)| wgpu::BindGroupEntry {
+                binding: k as u32,
+                resource: b.as_entire_binding(),
+            })
+            .collect();
+        device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: None,
+            layout: &self.layout,
+            entries: &entries,
+        })
+    }
+}
+
+pub struct Pipelines {
+    pub density: Family,
+    pub hydro: Family,
+    pub gravity_pp: Family,
+    pub mesh_assign: Family,
+}
+
+impl Pipelines {
+    fn new(device: &wgpu::Device) -> Pipelines {
+        use Slot::*;
+        let grid = [Uniform, Read, Read];
+        Pipelines {
+            density: Family::new(
+                device,
+                "density.wgsl",
+                &[COMMON, KERNEL, GRID, DENSITY],
+                &[
+                    &grid[..],
+                    &[Uniform, Read, Read, Write, Write, Write, Read, Write, Write],
+                ]
+                .concat(),
+                &["density", "rev_count_pass", "rev_fill_pass", "rev_sort"],
+            ),
+            hydro: Family::new(
+                device,
+                "hydro.wgsl",
+                &[COMMON, KERNEL, GRID, HYDRO],
+                &[&grid[..], &[Uniform, Read, Read, Read, Read, Write, Write]].concat(),
+                &["hydro_forces"],
+            ),
+            gravity_pp: Family::new(
+                device,
+                "gravity_pp.wgsl",
+                &[COMMON, GRID, GRAVITY_PP],
+                &[&grid[..], &[Uniform, Read, Read, Write, Write]].concat(),
+                &["short_range"],
+            ),
+            mesh_assign: Family::new(
+                device,
+                "mesh_assign.wgsl",
+                &[COMMON, MESH_ASSIGN],
+                &[Uniform, Read, Write, Write],
+                &["assign"],
+            ),
+        }
+    }
+}
+
+/// A device buffer that grows to the largest size asked of it.
+pub struct DeviceArray {
+    label: &'static str,
+    usage: wgpu::BufferUsages,
+    buffer: Option<wgpu::Buffer>,
+    capacity: u64,
+}
+
+impl DeviceArray {
+    pub fn storage(label: &'static str) -> DeviceArray {
+        DeviceArray::new(
+            label,
+            wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::COPY_SRC,
+        )
+    }
+
+    pub fn uniform(label: &'static str) -> DeviceArray {
+        DeviceArray::new(
+            label,
+            wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+        )
+    }
+
+    pub fn staging(label: &'static str) -> DeviceArray {
+        DeviceArray::new(
+            label,
+            wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+        )
+    }
+
+    fn new(label: &'static str, usage: wgpu::BufferUsages) -> DeviceArray {
+        DeviceArray {
+            label,
+            usage,
+            buffer: None,
+            capacity: 0,
+        }
+    }
+
+    /// Make room for `bytes`; counts a new allocation in `allocations`. Refuses what
+    /// exceeds the adapter's binding limit, naming the buffer.
+    pub fn ensure(&mut self, gpu: &Gpu, bytes: u64, allocations: &mut u64) -> Result<()> {
+        let bytes = bytes.max(16).next_multiple_of(16);
+        let limit = if self.usage.contains(wgpu::BufferUsages::UNIFORM) {
+            gpu.limits.max_uniform_buffer_binding_size as u64
+        } else if self.usage.contains(wgpu::BufferUsages::STORAGE) {
+            gpu.limits
+                .max_storage_buffer_binding_size
+                .min(gpu.limits.max_buffer_size)
+        } else {
+            gpu.limits.max_buffer_size
+        };
+        if bytes > limit {
+            return Err(Error::Invalid(format!(
+                "the GPU buffer `{}` needs {:.1} MiB, more than the adapter's limit of {:.1} MiB ({}); use --backend cpu or fewer particles",
+                self.label,
+                bytes as f64 / 1048576.0,
+                limit as f64 / 1048576.0,
+                describe(&gpu.info)
+            )));
+        }
+        if bytes <= self.capacity {
+            return Ok(());
+        }
+        // headroom so slowly growing sets do not reallocate every step
+        let capacity = (bytes + bytes / 4).next_multiple_of(16).min(limit);
+        self.buffer = Some(gpu.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some(self.label),
+            size: capacity,
+            usage: self.usage,
+            mapped_at_creation: false,
+        }));
+        self.capacity = capacity;
+        *allocations += 1;
+        Ok(())
+    }
+
+    pub fn buffer(&self) -> &wgpu::Buffer {
+        self.buffer.as_ref().expect("DeviceArray::ensure before use")
+    }
+
+    pub fn capacity(&self) -> u64 {
+        self.capacity
+    }
+
+    /// Upload `data` (growing first).
+    pub fn write<T: bytemuck::Pod>(
+        &mut self,
+        gpu: &Gpu,
+        data: &[T],
+        allocations: &mut u64,
+    ) -> Result<()> {
+        let bytes: &[u8] = bytemuck::cast_slice(data);
+        self.ensure(gpu, bytes.len() as u64, allocations)?;
+        if !bytes.is_empty() {
+            gpu.queue.write_buffer(self.buffer(), 0, bytes);
+        }
+        Ok(())
+    }
+}
+
+/// Copy the first bytes of each source into `staging` and read them back, in one map.
+pub fn read_back(
+    gpu: &Gpu,
+    staging: &mut DeviceArray,
+    sources: &[(&wgpu::Buffer, u64)],
+    allocations: &mut u64,
+) -> Result<Vec<Vec<u8>>> {
+    let sizes: Vec<u64> = sources.iter().map(|s| s.1.next_multiple_of(4)).collect();
+    let total: u64 = sizes.iter().sum();
+    staging.ensure(gpu, total, allocations)?;
+    let mut encoder = gpu
+        .device
+        .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: None });
+    let mut offset = 0;
+    for ((buffer, _), &size) in sources.iter().zip(&sizes) {
+        if size > 0 {
+            encoder.copy_buffer_to_buffer(buffer, 0, staging.buffer(), offset, size);
+        }
+        offset += size;
+    }
+    gpu.queue.submit([encoder.finish()]);
+    let slice = staging.buffer().slice(0..total.max(4));
+    let (tx, rx) = std::sync::mpsc::channel();
+    slice.map_async(wgpu::MapMode::Read, move |r| {
+        let _ = tx.send(r);
+    });
+    gpu.wait()?;
+    rx.recv()
+        .map_err(|_| Error::Invalid("GPU read-back was dropped".into()))?
+        .map_err(|e| Error::Invalid(format!("GPU read-back: {e}")))?;
+    let out = {
+        let view = slice
+            .get_mapped_range()
+            .map_err(|e| Error::Invalid(format!("GPU read-back: {e}")))?;
+        let mut out = Vec::with_capacity(sources.len());
+        let mut offset = 0usize;
+        for (s, &size) in sources.iter().zip(&sizes) {
+            out.push(view[offset..offset + s.1 as usize].to_vec());
+            offset += size as usize;
+        }
+        out
+    };
+    staging.buffer().unmap();
+    Ok(out)
+}

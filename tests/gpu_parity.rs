@@ -1,0 +1,240 @@
+//! The GPU backend against the CPU backend (issue 4): densities and h, hydro forces and
+//! du/dt, mesh mass assignment and pair gravity, on Evrard initial conditions and a
+//! random periodic box; and bit-identical repeats on one adapter.
+//!
+//! Runs on whatever adapter wgpu finds (lavapipe in CI). Without one the tests print why
+//! and pass, unless GALMIX_REQUIRE_GPU is set (as .ci/run does), when they fail.
+
+use galmix::backend::cpu::CpuBackend;
+use galmix::backend::gpu::{describe, AdapterChoice, GpuBackend};
+use galmix::backend::{Backend, SphSetup};
+use galmix::config::Params;
+use galmix::domain::Domain;
+use galmix::gravity::mesh::{Assignment, MeshGeometry};
+use galmix::gravity::pp::PpKernel;
+use galmix::neighbours::CellGrid;
+use galmix::particles::{Kind, Particles};
+use galmix::simulation::Simulation;
+use glam::DVec3;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+fn gpu() -> Option<GpuBackend> {
+    match GpuBackend::new(AdapterChoice::Any) {
+        Ok(g) => {
+            eprintln!("adapter: {}", describe(g.adapter()));
+            Some(g)
+        }
+        Err(why) if std::env::var_os("GALMIX_REQUIRE_GPU").is_none() => {
+            eprintln!("skipped, no GPU adapter: {why}");
+            None
+        }
+        Err(why) => panic!("GALMIX_REQUIRE_GPU is set but there is no adapter: {why}"),
+    }
+}
+
+fn params(overrides: &[&str]) -> Params {
+    let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    Params::evrard_default(&o).expect("valid parameters")
+}
+
+/// Evrard initial conditions with an infall and random velocities, so the viscosity
+/// and du/dt terms are exercised, and the setup their run would use.
+fn evrard_case() -> (Particles, SphSetup) {
+    let p = params(&["initial_conditions.evrard.n_side=20", "gravity.solver=none"]);
+    let mut particles = galmix::ic::build(&p).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(4);
+    for i in 0..particles.len() {
+        let x = particles.pos[i];
+        particles.vel[i] = -0.4 * x
+            + DVec3::new(
+                rng.gen_range(-0.1..0.1),
+                rng.gen_range(-0.1..0.1),
+                rng.gen_range(-0.1..0.1),
+            );
+        particles.u[i] *= rng.gen_range(0.5..1.5);
+    }
+    let sim = Simulation::new(p, particles.clone(), Box::new(CpuBackend::new())).unwrap();
+    let mut fresh = particles;
+    fresh.h.iter_mut().for_each(|h| *h = 0.0);
+    (fresh, sim.setup)
+}
+
+/// A random periodic box of gas with random velocities and energies.
+fn periodic_case() -> (Particles, SphSetup) {
+    let side = DVec3::new(1.0, 0.8, 1.2);
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let mut p = Particles::default();
+    for id in 0..6000u64 {
+        let x = DVec3::new(rng.gen(), rng.gen(), rng.gen()) * side;
+        let v = DVec3::new(rng.gen(), rng.gen(), rng.gen()) - 0.5;
+        p.push(id, Kind::Gas, 1.0 / 6000.0, x, v, rng.gen_range(0.5..1.5));
+    }
+    let (_, mut setup) = evrard_case();
+    setup.domain = Domain::periodic(side);
+    (p, setup)
+}
+
+/// max |a - b| / rms |b| over particles.
+fn max_over_rms(a: &[DVec3], b: &[DVec3]) -> f64 {
+    let rms = (b.iter().map(|v| v.length_squared()).sum::<f64>() / b.len() as f64).sqrt();
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (*x - *y).length())
+        .fold(0.0, f64::max)
+        / rms
+}
+
+fn max_rel(a: &[f64], b: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs() / y.abs().max(1e-300))
+        .fold(0.0, f64::max)
+}
+
+/// Density, h and hydro forces of both backends from the same state, twice (from h = 0,
+/// then from the CPU's h, which exercises the keep-h branch of the rule).
+fn sph_parity(case: &str, mut cpu_p: Particles, setup: SphSetup, gpu: &mut GpuBackend) {
+    let mut cpu = CpuBackend::new();
+    for pass in 0..2 {
+        // both start from the CPU's previous h (0 on the first pass)
+        let mut gpu_p = cpu_p.clone();
+        cpu.density(&mut cpu_p, &setup).unwrap();
+        gpu.density(&mut gpu_p, &setup).unwrap();
+        cpu.hydro_forces(&mut cpu_p, &setup).unwrap();
+        gpu.hydro_forces(&mut gpu_p, &setup).unwrap();
+        let gas: Vec<usize> = cpu_p.indices_of(Kind::Gas);
+        let pick = |v: &[f64]| gas.iter().map(|&i| v[i]).collect::<Vec<_>>();
+        let dh = max_rel(&pick(&gpu_p.h), &pick(&cpu_p.h));
+        let drho = max_rel(&pick(&gpu_p.density), &pick(&cpu_p.density));
+        let da = max_over_rms(&gpu_p.acc_hydro, &cpu_p.acc_hydro);
+        let to3 = |v: &[f64]| v.iter().map(|&x| DVec3::new(x, 0.0, 0.0)).collect::<Vec<_>>();
+        let ddu = max_over_rms(&to3(&gpu_p.dudt), &to3(&cpu_p.dudt));
+        let dmu = max_over_rms(&to3(&gpu_p.mu_max), &to3(&cpu_p.mu_max));
+        let same_counts = gas
+            .iter()
+            .filter(|&&i| gpu_p.n_neighbours[i] == cpu_p.n_neighbours[i])
+            .count();
+        eprintln!(
+            "{case} pass {pass}: N = {}, max rel dh {dh:.2e}, drho {drho:.2e}; \
+             max|da|/rms|a| {da:.2e}, du/dt {ddu:.2e}, mu_max {dmu:.2e}; \
+             neighbour counts equal for {same_counts}/{}",
+            gas.len(),
+            gas.len()
+        );
+        assert!(dh <= 1e-5 && drho <= 1e-5, "{case}: h or density off");
+        assert!(da <= 1e-4, "{case}: accelerations off: {da:e}");
+        assert!(ddu <= 1e-4, "{case}: du/dt off: {ddu:e}");
+        assert!(dmu <= 1e-4, "{case}: signal speed off: {dmu:e}");
+    }
+}
+
+#[test]
+fn sph_matches_cpu_on_evrard_initial_conditions() {
+    let Some(mut g) = gpu() else { return };
+    let (p, setup) = evrard_case();
+    sph_parity("evrard", p, setup, &mut g);
+}
+
+#[test]
+fn sph_matches_cpu_in_a_random_periodic_box() {
+    let Some(mut g) = gpu() else { return };
+    let (p, setup) = periodic_case();
+    sph_parity("periodic box", p, setup, &mut g);
+}
+
+#[test]
+fn mass_assignment_matches_cpu() {
+    let Some(mut g) = gpu() else { return };
+    let (p, _) = evrard_case();
+    let (box_p, setup) = periodic_case();
+    let total: f64 = p.mass.iter().sum();
+    let cases = [
+        (
+            "evrard, isolated",
+            MeshGeometry::isolated(DVec3::ZERO, 1.0, 40),
+            &p,
+            total,
+        ),
+        (
+            "random box, periodic",
+            MeshGeometry::periodic(setup.domain.size.x, 32),
+            &box_p,
+            box_p.mass.iter().sum(),
+        ),
+    ];
+    let mut cpu = CpuBackend::new();
+    for (name, geom, parts, total) in cases {
+        for scheme in [Assignment::Cic, Assignment::Tsc] {
+            let a = cpu.assign_mass(&geom, scheme, &parts.pos, &parts.mass).unwrap();
+            let b = g.assign_mass(&geom, scheme, &parts.pos, &parts.mass).unwrap();
+            let worst = a
+                .iter()
+                .zip(&b)
+                .map(|(x, y)| (x - y).abs())
+                .fold(0.0, f64::max)
+                / total;
+            let sum_b: f64 = b.iter().sum();
+            eprintln!(
+                "{name} {scheme:?}: max |mesh_gpu - mesh_cpu| = {worst:.2e} of the total mass; \
+                 total on the GPU mesh off by {:.1e}",
+                (sum_b - total).abs() / total
+            );
+            assert!(worst <= 1e-6, "{name} {scheme:?}: {worst:e}");
+            let again = g.assign_mass(&geom, scheme, &parts.pos, &parts.mass).unwrap();
+            assert!(
+                again.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()),
+                "{name} {scheme:?}: two assignments differ"
+            );
+        }
+    }
+}
+
+#[test]
+fn pair_gravity_matches_cpu() {
+    let Some(mut g) = gpu() else { return };
+    // a Plummer-like clump in a uniform background
+    let mut rng = ChaCha8Rng::seed_from_u64(21);
+    let mut pos = Vec::new();
+    for k in 0..8000 {
+        let x = DVec3::new(rng.gen(), rng.gen(), rng.gen()) - 0.5;
+        pos.push(if k % 2 == 0 { x } else { 0.1 * x });
+    }
+    let mass: Vec<f64> = (0..pos.len()).map(|k| 1.0 + (k % 3) as f64).collect();
+    let members: Vec<u32> = (0..pos.len() as u32).collect();
+    for kernel in [
+        PpKernel {
+            eps: 0.01,
+            a_mesh: 0.05,
+        },
+        PpKernel {
+            eps: 0.04,
+            a_mesh: 0.02,
+        },
+    ] {
+        let grid = CellGrid::build(&Domain::isolated(), &pos, &members, 0.5 * kernel.range());
+        let (c, pairs_c) = CpuBackend::new()
+            .short_range_gravity(kernel, &grid, &mass, &pos)
+            .unwrap();
+        let (d, pairs_d) = g.short_range_gravity(kernel, &grid, &mass, &pos).unwrap();
+        let ca: Vec<DVec3> = c.iter().map(|r| r.0).collect();
+        let da: Vec<DVec3> = d.iter().map(|r| r.0).collect();
+        let err = max_over_rms(&da, &ca);
+        let phi_c: Vec<f64> = c.iter().map(|r| r.1).collect();
+        let phi_d: Vec<f64> = d.iter().map(|r| r.1).collect();
+        let rms_phi = (phi_c.iter().map(|x| x * x).sum::<f64>() / phi_c.len() as f64).sqrt();
+        let err_phi = phi_c
+            .iter()
+            .zip(&phi_d)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max)
+            / rms_phi;
+        eprintln!(
+            "pair gravity {kernel:?}: {pairs_c} pairs (gpu {pairs_d}); max|da|/rms|a| {err:.2e}, \
+             max|dphi|/rms|phi| {err_phi:.2e}"
+        );
+        // pairs at r = range in f32 may fall either side of it
+        assert!(pairs_c.abs_diff(pairs_d) as f64 <= 1e-5 * pairs_c as f64);
+        assert!(err <= 1e-4 && err_phi <= 1e-4);
+    }
+}
