@@ -2,14 +2,14 @@
 //! progress display, and calls into the library.
 
 use crate::analysis::profiles;
-use crate::backend::cpu::CpuBackend;
+use crate::backend::{self, BackendKind};
 use crate::bench;
 use crate::config::Params;
 use crate::io::tipsy;
 use crate::run::{self, Observer, RunOptions, Start};
 use crate::simulation::Simulation;
 use anyhow::{bail, Context};
-use clap::{Parser, Subcommand, ValueEnum};
+use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;
 use std::path::PathBuf;
@@ -30,11 +30,6 @@ struct Cli {
     command: Command,
 }
 
-#[derive(Clone, Copy, ValueEnum)]
-enum BackendChoice {
-    Cpu,
-}
-
 #[derive(Subcommand)]
 enum Command {
     /// Run a simulation from a parameter file (default: the embedded Evrard collapse).
@@ -53,8 +48,10 @@ enum Command {
         /// Overwrite a run directory that already holds a run.
         #[arg(long)]
         force: bool,
+        /// cpu, gpu (any wgpu adapter, lavapipe included) or auto (a hardware GPU if
+        /// there is one, else the CPU).
         #[arg(long, value_enum, default_value = "cpu")]
-        backend: BackendChoice,
+        backend: BackendKind,
     },
     /// Write initial conditions to a TIPSY file.
     Ic {
@@ -98,6 +95,12 @@ enum BenchCommand {
         /// Timed steps per size.
         #[arg(long, default_value_t = 10)]
         steps: usize,
+        /// Distributions, comma-separated: evrard, uniform.
+        #[arg(long, value_enum, value_delimiter = ',', default_value = "evrard")]
+        distributions: Vec<bench::StepDistribution>,
+        /// Backends, comma-separated: cpu, gpu, auto.
+        #[arg(long, value_enum, value_delimiter = ',', default_value = "cpu")]
+        backend: Vec<BackendKind>,
         /// gravity.solver: ap3m, direct or none.
         #[arg(long, default_value = "ap3m")]
         solver: String,
@@ -261,7 +264,10 @@ fn execute(cli: Cli) -> anyhow::Result<()> {
             force,
             backend,
         } => {
-            let BackendChoice::Cpu = backend;
+            let (backend, note) = backend::open(backend)?;
+            if let Some(note) = note {
+                log::info!("{note}");
+            }
             let start = match (&restart, &params) {
                 (Some(ck), None) => Start::Restart(ck.clone(), overrides),
                 (Some(_), Some(_)) => bail!("give either a parameter file or --restart, not both"),
@@ -277,7 +283,7 @@ fn execute(cli: Cli) -> anyhow::Result<()> {
             };
             let summary = run::run(
                 start,
-                Box::new(CpuBackend::new()),
+                backend,
                 &RunOptions {
                     out_dir: out,
                     force,
@@ -384,6 +390,8 @@ fn execute(cli: Cli) -> anyhow::Result<()> {
             }
             BenchCommand::Step {
                 sizes,
+                distributions,
+                backend,
                 steps,
                 solver,
                 overrides,
@@ -391,6 +399,8 @@ fn execute(cli: Cli) -> anyhow::Result<()> {
             } => {
                 let report = bench::step(&bench::StepOptions {
                     sizes,
+                    distributions,
+                    backends: backend,
                     steps,
                     solver,
                     overrides,

@@ -83,3 +83,34 @@ pub struct BackendTimes {
     pub download: f64,
     pub host: f64,
 }
+
+/// Which backend a run or bench asks for (`--backend`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum BackendKind {
+    Cpu,
+    /// Any wgpu adapter, software ones included.
+    Gpu,
+    /// A hardware GPU if wgpu finds one, else the CPU.
+    Auto,
+}
+
+/// Open the backend asked for. The note, when there is one, says why `auto` fell back
+/// to the CPU (wgpu's reason), in one line.
+pub fn open(kind: BackendKind) -> Result<(Box<dyn Backend>, Option<String>)> {
+    use gpu::{AdapterChoice, GpuBackend};
+    match kind {
+        BackendKind::Cpu => Ok((Box::new(cpu::CpuBackend::new()), None)),
+        BackendKind::Gpu => match GpuBackend::new(AdapterChoice::Any) {
+            Ok(g) => Ok((Box::new(g), None)),
+            Err(why) => Err(crate::Error::Invalid(format!("--backend gpu: {why}"))),
+        },
+        BackendKind::Auto => match GpuBackend::new(AdapterChoice::Hardware) {
+            Ok(g) => Ok((Box::new(g), None)),
+            Err(why) => Ok((
+                Box::new(cpu::CpuBackend::new()),
+                Some(format!("--backend auto: using the CPU ({why})")),
+            )),
+        },
+    }
+}

@@ -72,11 +72,14 @@ impl Gpu {
     /// Open the preferred adapter; the error names why none was usable, with wgpu's
     /// reason for every backend when there is none at all.
     pub fn open(choice: AdapterChoice) -> std::result::Result<Gpu, String> {
-        let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle());
         // GL only where Vulkan, Metal and DX12 offer nothing (and without its EGL noise)
         let mut adapters = Vec::new();
         for backends in [wgpu::Backends::PRIMARY, wgpu::Backends::SECONDARY] {
-            adapters = pollster::block_on(instance.enumerate_adapters(backends));
+            let inst = wgpu::Instance::new(wgpu::InstanceDescriptor {
+                backends,
+                ..wgpu::InstanceDescriptor::new_without_display_handle()
+            });
+            adapters = pollster::block_on(inst.enumerate_adapters(backends));
             adapters.retain(|a| {
                 let info = a.get_info();
                 info.device_type != wgpu::DeviceType::Cpu || choice == AdapterChoice::Any
@@ -87,6 +90,7 @@ impl Gpu {
         }
         adapters.sort_by_key(|a| rank(&a.get_info()));
         let Some(adapter) = adapters.into_iter().next() else {
+            let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle());
             let options = wgpu::RequestAdapterOptions {
                 power_preference: wgpu::PowerPreference::HighPerformance,
                 force_fallback_adapter: false,

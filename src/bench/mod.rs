@@ -14,22 +14,23 @@
 //! target) is run first to build and cache the mesh kernels, then the best of `repeat`
 //! evaluations is reported.
 //!
-//! `step`: `Simulation::new` on the embedded Evrard parameters with `n_side` chosen so the
-//! sphere has about N particles, then K steps of `Simulation::advance(dt_next)` timed
-//! together; reported as particle-steps per second.
+//! `step` (src/bench/step.rs): whole steps per size, distribution and backend, with the
+//! time of each phase.
 
 use crate::backend::cpu::CpuBackend;
-use crate::config::{GravityParams, Params};
+use crate::config::GravityParams;
 use crate::domain::Domain;
 use crate::gravity::ap3m::{Ap3m, Ap3mConfig};
-use crate::ic::{evrard, plummer, uniform};
+use crate::ic::{plummer, uniform};
 use crate::particles::{Kind, Particles};
-use crate::simulation::Simulation;
 use crate::{Error, Result};
 use serde::Serialize;
 use std::fmt::Write as _;
 use std::path::Path;
 use std::time::Instant;
+
+pub mod step;
+pub use step::{step, StepDistribution, StepOptions, StepReport};
 
 pub use crate::gravity::ap3m::{auto_mesh as base_mesh_for, MAX_BASE_MESH, MIN_BASE_MESH};
 
@@ -348,194 +349,6 @@ impl GravityReport {
     }
 }
 
-// ---------------------------------------------------------------------------------------
-// step
-
-#[derive(Clone, Debug)]
-pub struct StepOptions {
-    /// Target particle counts; each gets the Evrard n_side whose sphere is nearest.
-    pub sizes: Vec<usize>,
-    /// Timed steps per case.
-    pub steps: usize,
-    /// `gravity.solver`: "ap3m", "direct" or "none".
-    pub solver: String,
-    /// Further `section.key=value` overrides, applied last.
-    pub overrides: Vec<String>,
-}
-
-#[derive(Clone, Debug, Serialize)]
-pub struct StepCase {
-    pub target_n: usize,
-    pub n: usize,
-    pub n_side: u32,
-    pub solver: String,
-    /// `gravity.mesh` in force (ap3m only).
-    pub mesh: Option<usize>,
-    /// `Simulation::new`: validation, first forces (and mesh kernels), first dt.
-    pub setup_seconds: f64,
-    pub steps: usize,
-    pub seconds: f64,
-    pub seconds_per_step: f64,
-    pub particle_steps_per_second: f64,
-    /// Simulated time reached.
-    pub sim_time: f64,
-}
-
-#[derive(Clone, Debug, Serialize)]
-pub struct StepReport {
-    pub threads: usize,
-    pub overrides: Vec<String>,
-    pub cases: Vec<StepCase>,
-    /// d ln(seconds per step) / d ln(N), least squares over the sizes.
-    pub slope: Option<f64>,
-    pub reference: SwiftReference,
-}
-
-/// Lattice points inside the unit sphere for an Evrard `n_side` (the sphere's N).
-fn evrard_count(n_side: u32) -> usize {
-    let e = crate::config::EvrardParams {
-        n_side,
-        ..Default::default()
-    };
-    evrard::evrard_sphere(&e, 1.0).len()
-}
-
-/// The Evrard `n_side` whose sphere has the particle count nearest `n` (within 2..=512).
-pub fn evrard_n_side_for(n: usize) -> u32 {
-    // N ≈ (pi/6) n_side^3
-    let est = (6.0 * n as f64 / std::f64::consts::PI).cbrt().round() as i64;
-    (est - 1..=est + 1)
-        .map(|s| s.clamp(2, 512) as u32)
-        .min_by_key(|&s| (evrard_count(s) as i64 - n as i64).abs())
-        .unwrap_or(2)
-}
-
-/// Time K whole steps per size on the Evrard sphere.
-pub fn step(opts: &StepOptions) -> Result<StepReport> {
-    if opts.sizes.is_empty() || opts.sizes.contains(&0) {
-        return Err(Error::Invalid(
-            "bench step: sizes must be one or more N >= 1".into(),
-        ));
-    }
-    let mut cases = Vec::new();
-    for &target in &opts.sizes {
-        let n_side = evrard_n_side_for(target);
-        let n_est = evrard_count(n_side);
-        let mut ov = vec![
-            format!("initial_conditions.evrard.n_side={n_side}"),
-            format!("gravity.solver=\"{}\"", opts.solver),
-            format!("gravity.mesh={}", base_mesh_for(n_est)),
-            "run.name=\"bench-step\"".to_string(),
-        ];
-        ov.extend(opts.overrides.iter().cloned());
-        let params = Params::evrard_default(&ov)?;
-        let particles = crate::ic::build(&params)?;
-        let n = particles.len();
-        let solver = format!("{:?}", params.gravity.solver).to_lowercase();
-        let mesh = (params.gravity.solver == crate::config::GravitySolver::Ap3m)
-            .then_some(params.gravity.mesh);
-        let t0 = Instant::now();
-        let mut sim = Simulation::new(params, particles, Box::new(CpuBackend::new()))?;
-        let setup = t0.elapsed().as_secs_f64();
-        let t1 = Instant::now();
-        for _ in 0..opts.steps {
-            let dt = sim.dt_next;
-            sim.advance(dt)?;
-        }
-        let secs = t1.elapsed().as_secs_f64();
-        let k = opts.steps;
-        let case = StepCase {
-            target_n: target,
-            n,
-            n_side: sim.params.initial_conditions.evrard.n_side,
-            solver,
-            mesh,
-            setup_seconds: setup,
-            steps: k,
-            seconds: secs,
-            seconds_per_step: if k > 0 { secs / k as f64 } else { 0.0 },
-            particle_steps_per_second: if k > 0 {
-                (n * k) as f64 / secs.max(1e-12)
-            } else {
-                0.0
-            },
-            sim_time: sim.time,
-        };
-        log::info!(
-            "bench step: N = {n}: {k} steps in {secs:.3} s ({:.3e} particle-steps/s)",
-            case.particle_steps_per_second
-        );
-        cases.push(case);
-    }
-    let (x, y): (Vec<f64>, Vec<f64>) = cases
-        .iter()
-        .map(|c| (c.n as f64, c.seconds_per_step))
-        .unzip();
-    Ok(StepReport {
-        threads: rayon::current_num_threads(),
-        overrides: opts.overrides.clone(),
-        slope: loglog_slope(&x, &y),
-        cases,
-        reference: SWIFT_REFERENCE,
-    })
-}
-
-impl StepReport {
-    pub fn table(&self) -> String {
-        let mut t = String::new();
-        let _ = writeln!(
-            t,
-            "whole steps on the Evrard sphere, {} thread(s){}",
-            self.threads,
-            if self.overrides.is_empty() {
-                String::new()
-            } else {
-                format!(", --set {}", self.overrides.join(" "))
-            }
-        );
-        let _ = writeln!(
-            t,
-            "{:>9} {:>6} {:>7} {:>5} {:>9} {:>6} {:>9} {:>10} {:>16} {:>10}",
-            "N",
-            "n_side",
-            "solver",
-            "mesh",
-            "setup s",
-            "steps",
-            "total s",
-            "s/step",
-            "part-steps/s",
-            "sim t"
-        );
-        for c in &self.cases {
-            let _ = writeln!(
-                t,
-                "{:>9} {:>6} {:>7} {:>5} {:>9.3} {:>6} {:>9.3} {:>10.4} {:>16.4e} {:>10.4e}",
-                c.n,
-                c.n_side,
-                c.solver,
-                c.mesh.map_or("-".to_string(), |m| m.to_string()),
-                c.setup_seconds,
-                c.steps,
-                c.seconds,
-                c.seconds_per_step,
-                c.particle_steps_per_second,
-                c.sim_time
-            );
-        }
-        if self.cases.len() > 1 {
-            let _ = writeln!(t, "slope d ln(s/step) / d ln N: {}", slope_text(self.slope));
-        }
-        let r = &self.reference;
-        let _ = writeln!(
-            t,
-            "reference: {:.0e} particle-steps/s at N = {:.0e} with {} threads ({})",
-            r.particle_steps_per_second, r.n as f64, r.threads, r.note
-        );
-        t
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -566,15 +379,5 @@ mod tests {
             let m = base_mesh_for(n);
             assert_eq!(crate::gravity::fft3::good_size(m), m, "{n} -> {m}");
         }
-    }
-
-    #[test]
-    fn evrard_n_side_nearest() {
-        let s = evrard_n_side_for(10_000);
-        let c = evrard_count(s) as i64;
-        for other in [s - 1, s + 1] {
-            assert!((c - 10_000).abs() <= (evrard_count(other) as i64 - 10_000).abs());
-        }
-        assert!((c - 10_000).abs() < 1000, "{s}: {c}");
     }
 }
