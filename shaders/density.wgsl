@@ -16,25 +16,33 @@ const MAX_KEPT: u32 = 64u;
 @group(0) @binding(10) var<storage, read_write> rev_cursor: array<atomic<u32>>;
 @group(0) @binding(11) var<storage, read_write> rev: array<u32>;
 
-// Neighbours of s (itself excluded) closer than radius.
-fn count_within(s: u32, x: vec3<f32>, radius: f32) -> u32 {
+// Neighbours of s (itself excluded) closer than radius, and rho_s for smoothing length
+// h (thesis eq. 1.6), which is the density when the rule keeps h and radius = 2h.
+struct Gathered {
+    count: u32,
+    rho: f32,
+}
+
+fn gather(s: u32, x: vec3<f32>, radius: f32, h: f32) -> Gathered {
     let r2max = radius * radius;
     let b = search_box(x, radius);
-    var count = 0u;
+    var g = Gathered(0u, sorted[s].w * kernel_w(0.0, h));
     for (var ix = b.lo.x; ix <= b.hi.x; ix++) {
         for (var iy = b.lo.y; iy <= b.hi.y; iy++) {
             for (var iz = b.lo.z; iz <= b.hi.z; iz++) {
                 let c = cell_index(ix, iy, iz);
                 for (var k = cell_start[c]; k < cell_start[c + 1u]; k++) {
                     let dx = separation(x, sorted[k].xyz);
-                    if k != s && dot(dx, dx) < r2max {
-                        count++;
+                    let r2 = dot(dx, dx);
+                    if k != s && r2 < r2max {
+                        g.count++;
+                        g.rho += sorted[k].w * kernel_w(sqrt(r2), h);
                     }
                 }
             }
         }
     }
-    return count;
+    return g;
 }
 
 // h from the N-th and (N+1)-th nearest neighbours within radius
@@ -95,41 +103,29 @@ fn density(
     var radius = select(sph.start_radius, SUPPORT * h0, h0 > 0.0);
     var first = true;
     var h: f32;
+    var found: Gathered;
+    var have_density = false;
     loop {
         let r = min(radius, sph.max_radius);
-        let count = count_within(s, x, r);
-        if h0 > 0.0 && first && u32(abs(i32(count) - i32(n))) <= sph.tolerance {
+        // the first gather, with the old h, gives the density too if the rule keeps h
+        found = gather(s, x, r, select(0.5 * r, h0, h0 > 0.0));
+        if h0 > 0.0 && first && u32(abs(i32(found.count) - i32(n))) <= sph.tolerance {
             h = max(h0, sph.h_min);
+            have_density = h == h0 && r == radius;
             break;
         }
-        if count > n || radius >= sph.max_radius || count + 1u == grid.n {
-            h = h_from_nearest(s, x, r, count);
+        if found.count > n || radius >= sph.max_radius || found.count + 1u == grid.n {
+            h = h_from_nearest(s, x, r, found.count);
             break;
         }
         radius *= 1.5;
         first = false;
     }
-
-    // rho_i = m_i W(0, h_i) + sum_j m_j W(r_ij, h_i), thesis eq. (1.6)
-    let reach = SUPPORT * h;
-    let b = search_box(x, reach);
-    var rho = sorted[s].w * kernel_w(0.0, h);
-    var count = 0u;
-    for (var ix = b.lo.x; ix <= b.hi.x; ix++) {
-        for (var iy = b.lo.y; iy <= b.hi.y; iy++) {
-            for (var iz = b.lo.z; iz <= b.hi.z; iz++) {
-                let c = cell_index(ix, iy, iz);
-                for (var k = cell_start[c]; k < cell_start[c + 1u]; k++) {
-                    let dx = separation(x, sorted[k].xyz);
-                    let r2 = dot(dx, dx);
-                    if k != s && r2 < reach * reach {
-                        rho += sorted[k].w * kernel_w(sqrt(r2), h);
-                        count++;
-                    }
-                }
-            }
-        }
+    if !have_density {
+        found = gather(s, x, SUPPORT * h, h);
     }
+    let rho = found.rho;
+    let count = found.count;
     // gamma-law equation of state (src/sph/eos.rs)
     let pressure = (sph.gamma - 1.0) * rho * vel_u[s].w;
     let sound_speed = select(0.0, sqrt(max(sph.gamma * pressure / rho, 0.0)), rho > 0.0);

@@ -30,9 +30,12 @@ fn errors(
     let (exact, _) = direct::accelerations(1.0, eps, &direct::Sources::new(pos, mass), pos);
     let mut ap3m = Ap3m::new(params.gravity.ap3m_config(), eps);
     let mut backend = CpuBackend::new();
-    let (acc, _) = ap3m.accelerations(&mut backend, 1.0, &Domain::isolated(), pos, mass, pos, mass);
-    let (again, _) =
-        ap3m.accelerations(&mut backend, 1.0, &Domain::isolated(), pos, mass, pos, mass);
+    let (acc, _) = ap3m
+        .accelerations(&mut backend, 1.0, &Domain::isolated(), pos, mass, pos, mass)
+        .unwrap();
+    let (again, _) = ap3m
+        .accelerations(&mut backend, 1.0, &Domain::isolated(), pos, mass, pos, mass)
+        .unwrap();
     assert_eq!(acc, again, "AP3M is deterministic");
     let mut rel: Vec<f64> = acc
         .iter()
@@ -175,6 +178,7 @@ fn pair_among_markers(
     let mut mass = vec![0.0; markers.len()];
     mass.extend([1.0, 1.0]);
     ap3m.accelerations(backend, 1.0, &Domain::isolated(), &pos, &mass, &pos, &mass)
+        .unwrap()
         .0
 }
 
@@ -290,15 +294,17 @@ fn plummer_sphere_1e5() {
     let eps = params.gravity.softening;
     let (pos, mass) = (&parts.pos, &parts.mass);
     let mut ap3m = Ap3m::new(params.gravity.ap3m_config(), eps);
-    let (acc, _) = ap3m.accelerations(
-        &mut CpuBackend::new(),
-        1.0,
-        &Domain::isolated(),
-        pos,
-        mass,
-        pos,
-        mass,
-    );
+    let (acc, _) = ap3m
+        .accelerations(
+            &mut CpuBackend::new(),
+            1.0,
+            &Domain::isolated(),
+            pos,
+            mass,
+            pos,
+            mass,
+        )
+        .unwrap();
     let subset: Vec<usize> = (0..2000).map(|k| (k * 7919) % pos.len()).collect();
     let targets: Vec<DVec3> = subset.iter().map(|&i| pos[i]).collect();
     let (exact, _) = direct::accelerations(1.0, eps, &direct::Sources::new(pos, mass), &targets);

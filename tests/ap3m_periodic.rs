@@ -107,7 +107,9 @@ fn run(cfg: Ap3mConfig, pos: &[DVec3], mass: &[f64]) -> (Vec<DVec3>, Vec<f64>, A
     let domain = Domain::periodic(DVec3::splat(L));
     let mut ap3m = Ap3m::new(cfg, EPS);
     let mut backend = CpuBackend::new();
-    let (acc, phi) = ap3m.accelerations(&mut backend, 1.0, &domain, pos, mass, pos, mass);
+    let (acc, phi) = ap3m
+        .accelerations(&mut backend, 1.0, &domain, pos, mass, pos, mass)
+        .unwrap();
     (acc, phi, ap3m)
 }
 
@@ -195,14 +197,17 @@ fn translation_invariance() {
     ] {
         // one solver cache for the three evaluations
         let mut ap3m = Ap3m::new(cfg.clone(), EPS);
-        let (acc, _) = ap3m.accelerations(&mut backend, 1.0, &domain, pos, mass, pos, mass);
+        let (acc, _) = ap3m
+            .accelerations(&mut backend, 1.0, &domain, pos, mass, pos, mass)
+            .unwrap();
         let rms_force =
             (acc.iter().map(|a| a.length_squared()).sum::<f64>() / acc.len() as f64).sqrt();
         for _ in 0..2 {
             let shift = DVec3::new(rng.gen(), rng.gen(), rng.gen()) * L;
             let moved: Vec<DVec3> = pos.iter().map(|&x| domain.wrap(x + shift)).collect();
-            let (acc2, _) =
-                ap3m.accelerations(&mut backend, 1.0, &domain, &moved, mass, &moved, mass);
+            let (acc2, _) = ap3m
+                .accelerations(&mut backend, 1.0, &domain, &moved, mass, &moved, mass)
+                .unwrap();
             let d: Vec<f64> = acc
                 .iter()
                 .zip(&acc2)
@@ -228,13 +233,17 @@ fn deterministic() {
     let domain = Domain::periodic(DVec3::splat(L));
     let mut backend = CpuBackend::new();
     let mut ap3m = Ap3m::new(config(24, 1e-3, 64, 4), EPS);
-    let (a1, p1) = ap3m.accelerations(&mut backend, 1.0, &domain, pos, mass, pos, mass);
+    let (a1, p1) = ap3m
+        .accelerations(&mut backend, 1.0, &domain, pos, mass, pos, mass)
+        .unwrap();
     assert!(
         ap3m.stats.meshes_per_depth.len() > 1,
         "{:?}",
         ap3m.stats.meshes_per_depth
     );
-    let (a2, p2) = ap3m.accelerations(&mut backend, 1.0, &domain, pos, mass, pos, mass);
+    let (a2, p2) = ap3m
+        .accelerations(&mut backend, 1.0, &domain, pos, mass, pos, mass)
+        .unwrap();
     assert_eq!(a1, a2);
     assert_eq!(p1, p2);
 }

@@ -19,6 +19,14 @@ use glam::DVec3;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+/// One GPU test at a time: adapters shared by concurrent tests (lavapipe's threads most
+/// of all) slow each other down many times over.
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 fn gpu() -> Option<GpuBackend> {
     match GpuBackend::new(AdapterChoice::Any) {
         Ok(g) => {
@@ -108,7 +116,11 @@ fn sph_parity(case: &str, mut cpu_p: Particles, setup: SphSetup, gpu: &mut GpuBa
         let dh = max_rel(&pick(&gpu_p.h), &pick(&cpu_p.h));
         let drho = max_rel(&pick(&gpu_p.density), &pick(&cpu_p.density));
         let da = max_over_rms(&gpu_p.acc_hydro, &cpu_p.acc_hydro);
-        let to3 = |v: &[f64]| v.iter().map(|&x| DVec3::new(x, 0.0, 0.0)).collect::<Vec<_>>();
+        let to3 = |v: &[f64]| {
+            v.iter()
+                .map(|&x| DVec3::new(x, 0.0, 0.0))
+                .collect::<Vec<_>>()
+        };
         let ddu = max_over_rms(&to3(&gpu_p.dudt), &to3(&cpu_p.dudt));
         let dmu = max_over_rms(&to3(&gpu_p.mu_max), &to3(&cpu_p.mu_max));
         let same_counts = gas
@@ -131,6 +143,7 @@ fn sph_parity(case: &str, mut cpu_p: Particles, setup: SphSetup, gpu: &mut GpuBa
 
 #[test]
 fn sph_matches_cpu_on_evrard_initial_conditions() {
+    let _serial = serial();
     let Some(mut g) = gpu() else { return };
     let (p, setup) = evrard_case();
     sph_parity("evrard", p, setup, &mut g);
@@ -138,6 +151,7 @@ fn sph_matches_cpu_on_evrard_initial_conditions() {
 
 #[test]
 fn sph_matches_cpu_in_a_random_periodic_box() {
+    let _serial = serial();
     let Some(mut g) = gpu() else { return };
     let (p, setup) = periodic_case();
     sph_parity("periodic box", p, setup, &mut g);
@@ -145,6 +159,7 @@ fn sph_matches_cpu_in_a_random_periodic_box() {
 
 #[test]
 fn mass_assignment_matches_cpu() {
+    let _serial = serial();
     let Some(mut g) = gpu() else { return };
     let (p, _) = evrard_case();
     let (box_p, setup) = periodic_case();
@@ -166,8 +181,12 @@ fn mass_assignment_matches_cpu() {
     let mut cpu = CpuBackend::new();
     for (name, geom, parts, total) in cases {
         for scheme in [Assignment::Cic, Assignment::Tsc] {
-            let a = cpu.assign_mass(&geom, scheme, &parts.pos, &parts.mass).unwrap();
-            let b = g.assign_mass(&geom, scheme, &parts.pos, &parts.mass).unwrap();
+            let a = cpu
+                .assign_mass(&geom, scheme, &parts.pos, &parts.mass)
+                .unwrap();
+            let b = g
+                .assign_mass(&geom, scheme, &parts.pos, &parts.mass)
+                .unwrap();
             let worst = a
                 .iter()
                 .zip(&b)
@@ -181,9 +200,14 @@ fn mass_assignment_matches_cpu() {
                 (sum_b - total).abs() / total
             );
             assert!(worst <= 1e-6, "{name} {scheme:?}: {worst:e}");
-            let again = g.assign_mass(&geom, scheme, &parts.pos, &parts.mass).unwrap();
+            let again = g
+                .assign_mass(&geom, scheme, &parts.pos, &parts.mass)
+                .unwrap();
             assert!(
-                again.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()),
+                again
+                    .iter()
+                    .zip(&b)
+                    .all(|(x, y)| x.to_bits() == y.to_bits()),
                 "{name} {scheme:?}: two assignments differ"
             );
         }
@@ -192,6 +216,7 @@ fn mass_assignment_matches_cpu() {
 
 #[test]
 fn pair_gravity_matches_cpu() {
+    let _serial = serial();
     let Some(mut g) = gpu() else { return };
     // a Plummer-like clump in a uniform background
     let mut rng = ChaCha8Rng::seed_from_u64(21);

@@ -44,16 +44,17 @@ pub fn ap3m_against_direct(params: &Params, p: &Particles) -> ForceAccuracy {
     let eps = params.gravity.softening;
     let (exact, _) = direct::accelerations(1.0, eps, &direct::Sources::new(&pos, &mass), &pos);
     let mut ap3m = Ap3m::new(params.gravity.ap3m_config(), eps);
-    let (acc, _) = ap3m.accelerations(
-        &mut CpuBackend::new(),
-        1.0,
-        &Domain::isolated(),
-        &pos,
-        &mass,
-        &pos,
-        &mass,
-    )
-    .expect("the CPU backend does not fail");
+    let (acc, _) = ap3m
+        .accelerations(
+            &mut CpuBackend::new(),
+            1.0,
+            &Domain::isolated(),
+            &pos,
+            &mass,
+            &pos,
+            &mass,
+        )
+        .expect("the CPU backend does not fail");
     let mut rel: Vec<f64> = acc
         .iter()
         .zip(&exact)

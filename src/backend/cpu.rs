@@ -7,7 +7,6 @@
 //! less what L_i already holds.
 
 use super::{Backend, BackendTimes, SphSetup};
-use std::time::Instant;
 use crate::gravity::mesh::{self, Assignment, MeshGeometry};
 use crate::gravity::pp::{self, PpKernel};
 use crate::kernel::SUPPORT;
@@ -17,6 +16,7 @@ use crate::sph::{density_sum, eos, hydro_pair, SphParticle};
 use crate::{Error, Result};
 use glam::DVec3;
 use rayon::prelude::*;
+use std::time::Instant;
 
 #[derive(Default)]
 pub struct CpuBackend {

@@ -171,7 +171,9 @@ fn run_case(
             let mut p = uniform::uniform_cube(target, 2.0 * e.radius, e.mass, 1, Kind::Gas);
             let u = e.u0 * params.units.resolve().g * e.mass / e.radius;
             p.u.iter_mut().for_each(|x| *x = u);
-            p.pos.iter_mut().for_each(|x| *x -= glam::DVec3::splat(e.radius));
+            p.pos
+                .iter_mut()
+                .for_each(|x| *x -= glam::DVec3::splat(e.radius));
             p
         }
     };

@@ -90,20 +90,23 @@ impl Gpu {
         }
         adapters.sort_by_key(|a| rank(&a.get_info()));
         let Some(adapter) = adapters.into_iter().next() else {
-            let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle());
+            let instance =
+                wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle());
             let options = wgpu::RequestAdapterOptions {
                 power_preference: wgpu::PowerPreference::HighPerformance,
                 force_fallback_adapter: false,
                 compatible_surface: None,
                 apply_limit_buckets: false,
             };
-            return Err(match pollster::block_on(instance.request_adapter(&options)) {
-                Err(e) => format!("no GPU adapter: {e}"),
-                Ok(a) => format!(
-                    "no hardware GPU adapter, only the software adapter {}",
-                    describe(&a.get_info())
-                ),
-            });
+            return Err(
+                match pollster::block_on(instance.request_adapter(&options)) {
+                    Err(e) => format!("no GPU adapter: {e}"),
+                    Ok(a) => format!(
+                        "no hardware GPU adapter, only the software adapter {}",
+                        describe(&a.get_info())
+                    ),
+                },
+            );
         };
         let info = adapter.get_info();
         let limits = adapter.limits();
@@ -332,7 +335,9 @@ impl DeviceArray {
     pub fn storage(label: &'static str) -> DeviceArray {
         DeviceArray::new(
             label,
-            wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::COPY_SRC,
+            wgpu::BufferUsages::STORAGE
+                | wgpu::BufferUsages::COPY_DST
+                | wgpu::BufferUsages::COPY_SRC,
         )
     }
 
@@ -364,7 +369,7 @@ impl DeviceArray {
     pub fn ensure(&mut self, gpu: &Gpu, bytes: u64, allocations: &mut u64) -> Result<()> {
         let bytes = bytes.max(16).next_multiple_of(16);
         let limit = if self.usage.contains(wgpu::BufferUsages::UNIFORM) {
-            gpu.limits.max_uniform_buffer_binding_size as u64
+            gpu.limits.max_uniform_buffer_binding_size
         } else if self.usage.contains(wgpu::BufferUsages::STORAGE) {
             gpu.limits
                 .max_storage_buffer_binding_size
@@ -398,7 +403,9 @@ impl DeviceArray {
     }
 
     pub fn buffer(&self) -> &wgpu::Buffer {
-        self.buffer.as_ref().expect("DeviceArray::ensure before use")
+        self.buffer
+            .as_ref()
+            .expect("DeviceArray::ensure before use")
     }
 
     pub fn capacity(&self) -> u64 {

@@ -19,8 +19,8 @@ use crate::gravity::softening;
 use crate::neighbours::CellGrid;
 use crate::particles::{Kind, Particles};
 use crate::{Error, Result};
-use context::{read_back, DeviceArray, Gpu};
 pub use context::{describe, AdapterChoice};
+use context::{read_back, DeviceArray, Gpu};
 use glam::DVec3;
 use std::time::Instant;
 use uniforms::{GridUniform, MeshUniform, PpUniform, SphUniform};
@@ -266,7 +266,11 @@ impl Backend for GpuBackend {
                 [v[0], v[1], v[2], p.u[i as usize] as f32]
             })
             .collect();
-        let h_old: Vec<f32> = self.gas_sorted.iter().map(|&i| p.h[i as usize] as f32).collect();
+        let h_old: Vec<f32> = self
+            .gas_sorted
+            .iter()
+            .map(|&i| p.h[i as usize] as f32)
+            .collect();
         let max_radius = if setup.domain.periodic {
             0.5 * setup.domain.size.min_element()
         } else {
@@ -622,7 +626,10 @@ impl Backend for GpuBackend {
         let out = read_back(
             &self.gpu,
             &mut b.staging,
-            &[(b.pp_field.buffer(), 16 * nt), (b.pp_pairs.buffer(), 4 * nt)],
+            &[
+                (b.pp_field.buffer(), 16 * nt),
+                (b.pp_pairs.buffer(), 4 * nt),
+            ],
             &mut self.allocations,
         )?;
         self.times.download += clock.elapsed().as_secs_f64();

@@ -1,0 +1,159 @@
+//! Whole runs on the GPU backend (issue 4): an Evrard collapse to t = 0.8 on each
+//! backend with energies that agree within 1e-3, and two GPU runs that are byte-identical.
+//!
+//! Like tests/gpu_parity.rs these pass with a printed reason where wgpu finds no adapter,
+//! unless GALMIX_REQUIRE_GPU is set.
+
+use galmix::backend::cpu::CpuBackend;
+use galmix::backend::gpu::{describe, AdapterChoice, GpuBackend};
+use galmix::backend::Backend;
+use galmix::config::Params;
+use galmix::run::{self, RunOptions, Silent, Start};
+use std::path::{Path, PathBuf};
+
+/// One GPU test at a time: adapters shared by concurrent tests (lavapipe's threads most
+/// of all) slow each other down many times over.
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+fn gpu() -> Option<GpuBackend> {
+    match GpuBackend::new(AdapterChoice::Any) {
+        Ok(g) => Some(g),
+        Err(why) if std::env::var_os("GALMIX_REQUIRE_GPU").is_none() => {
+            eprintln!("skipped, no GPU adapter: {why}");
+            None
+        }
+        Err(why) => panic!("GALMIX_REQUIRE_GPU is set but there is no adapter: {why}"),
+    }
+}
+
+fn params(overrides: &[&str]) -> Params {
+    let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    Params::evrard_default(&o).expect("valid parameters")
+}
+
+fn run_in(dir: &Path, p: &Params, backend: Box<dyn Backend>) -> run::Summary {
+    run::run(
+        Start::Fresh(Box::new(p.clone())),
+        backend,
+        &RunOptions {
+            out_dir: Some(dir.to_path_buf()),
+            force: true,
+        },
+        &mut Silent,
+    )
+    .unwrap()
+}
+
+/// (time, kinetic, thermal, potential, total) of the energy.csv rows at t = k * every.
+fn rows_at_outputs(dir: &Path, every: f64) -> Vec<[f64; 5]> {
+    let text = std::fs::read_to_string(dir.join("energy.csv")).unwrap();
+    text.lines()
+        .skip(1)
+        .map(|l| {
+            let v: Vec<f64> = l.split(',').map(|x| x.parse().unwrap()).collect();
+            [v[1], v[3], v[4], v[5], v[6]]
+        })
+        .filter(|r| {
+            let k = (r[0] / every).round();
+            (r[0] - k * every).abs() < 1e-9
+        })
+        .collect()
+}
+
+#[test]
+fn evrard_to_t_08_energies_agree_with_the_cpu() {
+    let _serial = serial();
+    let Some(g) = gpu() else { return };
+    let adapter = describe(g.adapter());
+    let p = params(&[
+        "initial_conditions.evrard.n_side=16",
+        "run.t_end=0.8",
+        "output.snapshot_interval=0.1",
+        "output.checkpoint_every=100000",
+    ]);
+    let dir = tempfile::tempdir().unwrap();
+    let (cpu_dir, gpu_dir) = (dir.path().join("cpu"), dir.path().join("gpu"));
+    let sc = run_in(&cpu_dir, &p, Box::new(CpuBackend::new()));
+    let sg = run_in(&gpu_dir, &p, Box::new(g));
+    let a = rows_at_outputs(&cpu_dir, 0.1);
+    let b = rows_at_outputs(&gpu_dir, 0.1);
+    assert_eq!(a.len(), b.len());
+    assert!(a.len() >= 9, "rows at t = 0, 0.1, ..., 0.8");
+    let w0 = a[0][3].abs();
+    let mut worst = [0.0f64; 4];
+    for (x, y) in a.iter().zip(&b) {
+        assert!((x[0] - y[0]).abs() < 1e-12);
+        // kinetic against |W(0)| (it starts at zero); the others against themselves
+        worst[0] = worst[0].max((x[1] - y[1]).abs() / w0);
+        for k in 1..4 {
+            worst[k] = worst[k].max((x[k + 1] - y[k + 1]).abs() / x[k + 1].abs());
+        }
+    }
+    eprintln!(
+        "Evrard N = {} to t = 0.8, cpu {} steps, gpu ({adapter}) {} steps: max |dK|/|W0| {:.2e}, \
+         max relative d(thermal) {:.2e}, d(potential) {:.2e}, d(total) {:.2e}; \
+         energy conservation cpu {:.2e}, gpu {:.2e}",
+        galmix::ic::build(&p).unwrap().len(),
+        sc.steps,
+        sg.steps,
+        worst[0],
+        worst[1],
+        worst[2],
+        worst[3],
+        sc.max_energy_error,
+        sg.max_energy_error
+    );
+    assert!(worst.iter().all(|&w| w <= 1e-3), "{worst:?}");
+}
+
+/// Every file under `dir/sub`, sorted, with contents.
+fn files(dir: &Path, sub: &str) -> Vec<(PathBuf, Vec<u8>)> {
+    let mut v: Vec<_> = std::fs::read_dir(dir.join(sub))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .map(|p| {
+            (
+                PathBuf::from(p.file_name().unwrap()),
+                std::fs::read(&p).unwrap(),
+            )
+        })
+        .collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn two_gpu_runs_are_byte_identical() {
+    let _serial = serial();
+    let (Some(g1), Some(g2)) = (gpu(), gpu()) else {
+        return;
+    };
+    let p = params(&[
+        "initial_conditions.evrard.n_side=12",
+        "run.t_end=0.3",
+        "output.snapshot_interval=0.1",
+        "output.checkpoint_every=10",
+    ]);
+    let dir = tempfile::tempdir().unwrap();
+    let (d1, d2) = (dir.path().join("a"), dir.path().join("b"));
+    let s1 = run_in(&d1, &p, Box::new(g1));
+    let s2 = run_in(&d2, &p, Box::new(g2));
+    assert_eq!(s1.steps, s2.steps);
+    assert_eq!(
+        std::fs::read(d1.join("energy.csv")).unwrap(),
+        std::fs::read(d2.join("energy.csv")).unwrap()
+    );
+    let (a, b) = (files(&d1, "snapshots"), files(&d2, "snapshots"));
+    assert!(a.len() >= 4);
+    assert_eq!(a, b, "snapshots differ");
+    assert_eq!(files(&d1, "checkpoints"), files(&d2, "checkpoints"));
+    eprintln!(
+        "two GPU runs, {} steps: energy.csv, {} snapshot files and the checkpoints identical",
+        s1.steps,
+        a.len()
+    );
+}
