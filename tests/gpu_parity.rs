@@ -263,3 +263,19 @@ fn pair_gravity_matches_cpu() {
         assert!(err <= 1e-4 && err_phi <= 1e-4);
     }
 }
+
+#[test]
+fn buffers_beyond_the_binding_limit_are_refused_by_name() {
+    let _serial = serial();
+    if gpu().is_none() {
+        return;
+    }
+    // 64 KiB of binding holds the 16-byte positions of 4096 particles, not 6000
+    let mut g = GpuBackend::with_binding_limit(AdapterChoice::Any, Some(65536)).unwrap();
+    let (mut p, setup) = periodic_case();
+    let err = g.density(&mut p, &setup).unwrap_err().to_string();
+    eprintln!("{err}");
+    assert!(err.contains("sorted positions") && err.contains("limit"), "{err}");
+    // nothing was written to the particles
+    assert!(p.density.iter().all(|&d| d == 0.0));
+}

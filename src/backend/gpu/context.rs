@@ -71,7 +71,12 @@ pub struct Gpu {
 impl Gpu {
     /// Open the preferred adapter; the error names why none was usable, with wgpu's
     /// reason for every backend when there is none at all.
-    pub fn open(choice: AdapterChoice) -> std::result::Result<Gpu, String> {
+    /// `max_binding` lowers the adapter's storage-binding limit (bytes), as a smaller
+    /// adapter would have it.
+    pub fn open(
+        choice: AdapterChoice,
+        max_binding: Option<u64>,
+    ) -> std::result::Result<Gpu, String> {
         // GL only where Vulkan, Metal and DX12 offer nothing (and without its EGL noise)
         let mut adapters = Vec::new();
         for backends in [wgpu::Backends::PRIMARY, wgpu::Backends::SECONDARY] {
@@ -109,7 +114,10 @@ impl Gpu {
             );
         };
         let info = adapter.get_info();
-        let limits = adapter.limits();
+        let mut limits = adapter.limits();
+        if let Some(b) = max_binding {
+            limits.max_storage_buffer_binding_size = limits.max_storage_buffer_binding_size.min(b);
+        }
         let needed = 10;
         if limits.max_storage_buffers_per_shader_stage < needed {
             return Err(format!(
@@ -323,6 +331,18 @@ impl Pipelines {
     }
 }
 
+/// "12.3 MiB" and the like.
+pub fn human_bytes(bytes: u64) -> String {
+    let b = bytes as f64;
+    if b < 1024.0 * 1024.0 {
+        format!("{:.1} KiB", b / 1024.0)
+    } else if b < 1024.0 * 1024.0 * 1024.0 {
+        format!("{:.1} MiB", b / 1048576.0)
+    } else {
+        format!("{:.2} GiB", b / 1073741824.0)
+    }
+}
+
 /// A device buffer that grows to the largest size asked of it.
 pub struct DeviceArray {
     label: &'static str,
@@ -379,10 +399,10 @@ impl DeviceArray {
         };
         if bytes > limit {
             return Err(Error::Invalid(format!(
-                "the GPU buffer `{}` needs {:.1} MiB, more than the adapter's limit of {:.1} MiB ({}); use --backend cpu or fewer particles",
+                "the GPU buffer `{}` needs {}, more than the adapter's limit of {} per binding ({}); use --backend cpu or fewer particles",
                 self.label,
-                bytes as f64 / 1048576.0,
-                limit as f64 / 1048576.0,
+                human_bytes(bytes),
+                human_bytes(limit),
                 describe(&gpu.info)
             )));
         }

@@ -171,8 +171,17 @@ fn floats(bytes: &[u8]) -> &[f32] {
 impl GpuBackend {
     /// Open an adapter (see `AdapterChoice`); the error is wgpu's reason, for the user.
     pub fn new(choice: AdapterChoice) -> std::result::Result<GpuBackend, String> {
+        Self::with_binding_limit(choice, None)
+    }
+
+    /// As `new`, with the storage-binding limit lowered to `max_binding` bytes (to test
+    /// what an adapter with less room does).
+    pub fn with_binding_limit(
+        choice: AdapterChoice,
+        max_binding: Option<u64>,
+    ) -> std::result::Result<GpuBackend, String> {
         Ok(GpuBackend {
-            gpu: Gpu::open(choice)?,
+            gpu: Gpu::open(choice, max_binding)?,
             buffers: Buffers::new(),
             gas_sorted: Vec::new(),
             pp_kernel: None,
