@@ -83,6 +83,9 @@ enum BenchCommand {
         /// Seed of the initial conditions.
         #[arg(long, default_value_t = 1)]
         seed: u64,
+        /// Backend of the mesh assignment and pair forces: cpu, gpu, auto.
+        #[arg(long, value_enum, default_value = "cpu")]
+        backend: BackendKind,
         /// Also write the report as JSON to this file.
         #[arg(long)]
         json: Option<PathBuf>,
@@ -376,12 +379,14 @@ fn execute(cli: Cli) -> anyhow::Result<()> {
                 sizes,
                 repeat,
                 seed,
+                backend,
                 json,
             } => {
                 let report = bench::gravity(&bench::GravityOptions {
                     sizes,
                     repeat,
                     seed,
+                    backend,
                 })?;
                 print!("{}", report.table());
                 if let Some(path) = json {

@@ -275,7 +275,10 @@ fn buffers_beyond_the_binding_limit_are_refused_by_name() {
     let (mut p, setup) = periodic_case();
     let err = g.density(&mut p, &setup).unwrap_err().to_string();
     eprintln!("{err}");
-    assert!(err.contains("sorted positions") && err.contains("limit"), "{err}");
+    assert!(
+        err.contains("sorted positions") && err.contains("limit"),
+        "{err}"
+    );
     // nothing was written to the particles
     assert!(p.density.iter().all(|&d| d == 0.0));
 }

@@ -17,7 +17,6 @@
 //! `step` (src/bench/step.rs): whole steps per size, distribution and backend, with the
 //! time of each phase.
 
-use crate::backend::cpu::CpuBackend;
 use crate::config::GravityParams;
 use crate::domain::Domain;
 use crate::gravity::ap3m::{Ap3m, Ap3mConfig};
@@ -90,6 +89,8 @@ pub struct GravityOptions {
     pub repeat: usize,
     /// Seed of both distributions.
     pub seed: u64,
+    /// Backend of the mesh assignment and pair forces.
+    pub backend: crate::backend::BackendKind,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
@@ -157,6 +158,8 @@ pub struct Ratio {
 #[derive(Clone, Debug, Serialize)]
 pub struct GravityReport {
     pub threads: usize,
+    /// The backend that assigned mass and summed pairs (the adapter, for a GPU).
+    pub device: String,
     pub repeat: usize,
     pub seed: u64,
     pub base_mesh_rule: &'static str,
@@ -178,6 +181,7 @@ pub fn gravity(opts: &GravityOptions) -> Result<GravityReport> {
     let repeat = opts.repeat.max(1);
     let base_config = GravityParams::default().ap3m_config();
     let mut cases = Vec::new();
+    let mut device = String::new();
     for &n in &opts.sizes {
         for dist in Distribution::ALL {
             let (p, scale) = dist.particles(n, opts.seed);
@@ -187,12 +191,16 @@ pub fn gravity(opts: &GravityOptions) -> Result<GravityReport> {
                 ..base_config.clone()
             };
             let mut ap3m = Ap3m::new(config.clone(), eps);
-            let mut backend = CpuBackend::new();
+            let (mut backend, note) = crate::backend::open(opts.backend)?;
+            if let Some(note) = note {
+                log::info!("{note}");
+            }
+            device = backend.name();
             let domain = Domain::isolated();
             let mut evaluate = || {
                 let t = Instant::now();
                 let out = ap3m.accelerations(
-                    &mut backend,
+                    backend.as_mut(),
                     1.0,
                     &domain,
                     &p.pos,
@@ -265,6 +273,7 @@ pub fn gravity(opts: &GravityOptions) -> Result<GravityReport> {
         .collect();
     Ok(GravityReport {
         threads: rayon::current_num_threads(),
+        device,
         repeat,
         seed: opts.seed,
         base_mesh_rule: BASE_MESH_RULE,
@@ -292,8 +301,8 @@ impl GravityReport {
         let mut t = String::new();
         let _ = writeln!(
             t,
-            "AP3M force evaluation, isolated, G = 1, {} thread(s), best of {} after one warm-up",
-            self.threads, self.repeat
+            "AP3M force evaluation, isolated, G = 1, {} thread(s), best of {} after one warm-up; backend {}",
+            self.threads, self.repeat, self.device
         );
         let _ = writeln!(
             t,
