@@ -23,6 +23,7 @@ pub struct Params {
     pub thermal: ThermalParams,
     pub gravity: GravityParams,
     pub timestep: TimestepParams,
+    pub tracers: TracerParams,
     pub output: OutputParams,
 }
 
@@ -297,6 +298,49 @@ impl GravityParams {
             refine_factor: self.refine_factor,
             refine_threshold: self.refine_threshold,
             fft_cost: self.fft_cost,
+        }
+    }
+}
+
+/// How tracer particles move (thesis §2.2, §3.4; src/tracers.rs).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TracerDynamics {
+    /// Pairwise SPH forces from the gas (viscosity scaled by q_ij) plus gravity.
+    Active,
+    /// The gas acceleration interpolated at the tracer, eq. (2.5) (`asmooth`).
+    Passive,
+    /// Moved with the interpolated gas velocity, eq. (2.4); u is the gas's there.
+    VelocityField,
+}
+
+/// Which particles set the global step.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum TracerTimestep {
+    /// The gas (and collisionless) particles alone; tracers take that step.
+    Gas,
+    /// Tracers too, as in the thesis's runs (they can shorten everyone's step).
+    Global,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TracerParams {
+    pub dynamics: TracerDynamics,
+    /// Artificial-viscosity prefactor q_ij on tracer-gas pairs (active tracers, eq. 3.1).
+    pub q_ij: f64,
+    /// Tracers add their mass to the gravitational field (the thesis left this on).
+    pub gravity_source: bool,
+    pub timestep: TracerTimestep,
+}
+impl Default for TracerParams {
+    fn default() -> Self {
+        TracerParams {
+            dynamics: TracerDynamics::Active,
+            q_ij: 1.0,
+            gravity_source: false,
+            timestep: TracerTimestep::Gas,
         }
     }
 }
@@ -586,6 +630,12 @@ impl Params {
             "timestep.dt_max",
             ts.dt_max,
             "> 0 (inf = no limit)",
+        )?;
+        check(
+            p.tracers.q_ij.is_finite() && p.tracers.q_ij >= 0.0,
+            "tracers.q_ij",
+            p.tracers.q_ij,
+            "finite and >= 0",
         )?;
         let o = &p.output;
         check(

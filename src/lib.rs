@@ -1,6 +1,7 @@
 //! galmix: smoothed particle hydrodynamics with softened gravity, after HYDRA (Couchman,
 //! Thomas & Pearce 1995), for the contour-advection mixing experiments of the thesis in
-//! `shared/seeds/`. The CPU backend is the reference implementation.
+//! `shared/seeds/`. The CPU backend is the reference implementation; the GPU backend runs
+//! the same passes as WGSL kernels.
 
 pub mod analysis;
 pub mod backend;
@@ -19,6 +20,7 @@ pub mod run;
 pub mod simulation;
 pub mod sph;
 pub mod timestep;
+pub mod tracers;
 pub mod units;
 
 pub use error::{Error, Result};

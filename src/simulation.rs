@@ -5,13 +5,14 @@
 //! pressures of the force pass use u predicted to the end of the step.
 
 use crate::backend::{Backend, SphSetup};
-use crate::config::{GravitySolver, Params};
+use crate::config::{GravitySolver, Params, TracerDynamics, TracerTimestep};
 use crate::domain::Domain;
 use crate::gravity::ap3m::Ap3m;
 use crate::gravity::direct;
 use crate::particles::{Kind, Particles};
 use crate::sph::{SmoothingLengthRule, Viscosity};
 use crate::timestep;
+use crate::tracers;
 use crate::units::Units;
 use crate::{Error, Result};
 use glam::DVec3;
@@ -145,58 +146,67 @@ impl Simulation {
             self.backend.density(p, &self.setup)?;
             self.backend.hydro_forces(p, &self.setup)?;
         }
-        match self.params.gravity.solver {
-            GravitySolver::None => {
-                p.acc_grav.iter_mut().for_each(|a| *a = DVec3::ZERO);
-                p.potential.iter_mut().for_each(|x| *x = 0.0);
+        // gravity: the non-tracers, then the tracers apart, so tracers never change the
+        // mesh geometry or refinements the other particles see
+        let tracer_source = self.params.tracers.gravity_source;
+        let is_source = |k: Kind| k.gravitates() || (tracer_source && k == Kind::Tracer);
+        let src: Vec<usize> = (0..p.len()).filter(|&i| is_source(p.kind[i])).collect();
+        let src_pos: Vec<DVec3> = src.iter().map(|&i| p.pos[i]).collect();
+        let src_mass: Vec<f64> = src.iter().map(|&i| p.mass[i]).collect();
+        let (tracers, others): (Vec<usize>, Vec<usize>) =
+            (0..p.len()).partition(|&i| p.kind[i] == Kind::Tracer);
+        for targets in [&others, &tracers] {
+            if targets.is_empty() {
+                continue;
             }
-            GravitySolver::Direct => {
-                let src: Vec<usize> = (0..p.len()).filter(|&i| p.kind[i].gravitates()).collect();
-                let sources = direct::Sources::new(
-                    &src.iter().map(|&i| p.pos[i]).collect::<Vec<_>>(),
-                    &src.iter().map(|&i| p.mass[i]).collect::<Vec<_>>(),
-                );
-                let (acc, phi) = direct::accelerations(
+            let tgt_pos: Vec<DVec3> = targets.iter().map(|&i| p.pos[i]).collect();
+            let (acc, phi) = match self.params.gravity.solver {
+                GravitySolver::None => (vec![DVec3::ZERO; targets.len()], vec![0.0; targets.len()]),
+                GravitySolver::Direct => direct::accelerations(
                     self.units.g,
                     self.params.gravity.softening,
-                    &sources,
-                    &p.pos,
-                );
-                p.acc_grav = acc;
-                p.potential = phi;
-            }
-            GravitySolver::Ap3m => {
-                let gp = &self.params.gravity;
-                let solver = self
-                    .ap3m
-                    .get_or_insert_with(|| Ap3m::new(gp.ap3m_config(), gp.softening));
-                let src: Vec<usize> = (0..p.len()).filter(|&i| p.kind[i].gravitates()).collect();
-                let src_pos: Vec<DVec3> = src.iter().map(|&i| p.pos[i]).collect();
-                let src_mass: Vec<f64> = src.iter().map(|&i| p.mass[i]).collect();
-                let self_mass: Vec<f64> = (0..p.len())
-                    .map(|i| {
-                        if p.kind[i].gravitates() {
-                            p.mass[i]
-                        } else {
-                            0.0
-                        }
-                    })
-                    .collect();
-                let (acc, phi) = solver.accelerations(
-                    self.backend.as_mut(),
-                    self.units.g,
-                    &self.domain,
-                    &src_pos,
-                    &src_mass,
-                    &p.pos,
-                    &self_mass,
-                )?;
-                p.acc_grav = acc;
-                p.potential = phi;
+                    &direct::Sources::new(&src_pos, &src_mass),
+                    &tgt_pos,
+                ),
+                GravitySolver::Ap3m => {
+                    let gp = &self.params.gravity;
+                    let solver = self
+                        .ap3m
+                        .get_or_insert_with(|| Ap3m::new(gp.ap3m_config(), gp.softening));
+                    let self_mass: Vec<f64> = targets
+                        .iter()
+                        .map(|&i| if is_source(p.kind[i]) { p.mass[i] } else { 0.0 })
+                        .collect();
+                    // the statistics logged are those of the non-tracers' evaluation
+                    let stats = (targets == &tracers).then(|| solver.stats.clone());
+                    let out = solver.accelerations(
+                        self.backend.as_mut(),
+                        self.units.g,
+                        &self.domain,
+                        &src_pos,
+                        &src_mass,
+                        &tgt_pos,
+                        &self_mass,
+                    )?;
+                    if let Some(stats) = stats {
+                        solver.stats = stats;
+                    }
+                    out
+                }
+            };
+            for (k, &i) in targets.iter().enumerate() {
+                p.acc_grav[i] = acc[k];
+                p.potential[i] = phi[k];
             }
         }
-        for i in 0..p.len() {
+        for &i in &others {
             p.acc[i] = p.acc_hydro[i] + p.acc_grav[i];
+        }
+        if !tracers.is_empty() {
+            let tp = &self.params.tracers;
+            let q_ij = (tp.dynamics == TracerDynamics::Active).then_some(tp.q_ij);
+            let fields = self.backend.tracers(p, &self.setup, q_ij)?;
+            tracers::apply_dynamics(tp.dynamics, p, &fields);
         }
         Ok(())
     }
@@ -208,6 +218,7 @@ impl Simulation {
             &self.params.timestep,
             &self.setup.viscosity,
             self.params.gravity.softening,
+            self.params.tracers.timestep == TracerTimestep::Global,
         )
         .0
     }
@@ -222,6 +233,13 @@ impl Simulation {
         let p = &mut self.particles;
         self.v_half.resize(p.len(), DVec3::ZERO);
         self.u_half.resize(p.len(), 0.0);
+        // velocity-field tracers: Heun's method, x += dt (v_s(x, t) + v_s(x', t + dt)) / 2
+        let field_tracers = self.params.tracers.dynamics == TracerDynamics::VelocityField;
+        let is_field = |k: Kind| field_tracers && k == Kind::Tracer;
+        let start: Vec<(usize, DVec3, DVec3)> = (0..p.len())
+            .filter(|&i| is_field(p.kind[i]))
+            .map(|i| (i, p.pos[i], p.vel[i]))
+            .collect();
         // kick (first half), predict to the end of the step, drift with the half-step v
         for i in 0..p.len() {
             self.v_half[i] = p.vel[i] + p.acc[i] * half;
@@ -234,8 +252,14 @@ impl Simulation {
         // kick (second half)
         let p = &mut self.particles;
         for i in 0..p.len() {
+            if is_field(p.kind[i]) {
+                continue;
+            }
             p.vel[i] = self.v_half[i] + p.acc[i] * half;
             p.u[i] = self.u_half[i] + p.dudt[i] * half;
+        }
+        for &(i, x0, v0) in &start {
+            p.pos[i] = self.domain.wrap(x0 + (v0 + p.vel[i]) * half);
         }
         self.apply_thermal_limits();
         self.time += dt;

@@ -10,41 +10,43 @@ use crate::config::TimestepParams;
 use crate::particles::{Kind, Particles};
 use crate::sph::Viscosity;
 
-/// The global step and the particle that set it.
+/// The global step and the particle that set it; tracers take part only with
+/// `with_tracers` (the thesis's coupling; otherwise they never shorten the gas's step).
 pub fn global_timestep(
     p: &Particles,
     ts: &TimestepParams,
     visc: &Viscosity,
     softening: f64,
+    with_tracers: bool,
 ) -> (f64, Option<usize>) {
     let mut best = f64::INFINITY;
     let mut who = None;
     for i in 0..p.len() {
+        if p.kind[i] == Kind::Tracer && !with_tracers {
+            continue;
+        }
         let a = p.acc[i].length();
-        let dt = match p.kind[i] {
-            Kind::Gas => {
-                let h = p.h[i];
-                let c = p.sound_speed[i];
-                let signal = c + 1.2 * (visc.alpha * c + visc.beta * p.mu_max[i]);
-                let courant = if signal > 0.0 {
-                    ts.courant * h / signal
-                } else {
-                    f64::INFINITY
-                };
-                let accel = if a > 0.0 {
-                    ts.accel * (h / a).sqrt()
-                } else {
-                    f64::INFINITY
-                };
-                courant.min(accel)
-            }
-            Kind::Dark | Kind::Star | Kind::Tracer => {
-                if a > 0.0 {
-                    ts.accel * (softening / a).sqrt()
-                } else {
-                    f64::INFINITY
-                }
-            }
+        // tracers with an h take the gas's conditions
+        let sph = p.kind[i] == Kind::Gas || (p.kind[i] == Kind::Tracer && p.h[i] > 0.0);
+        let dt = if sph {
+            let h = p.h[i];
+            let c = p.sound_speed[i];
+            let signal = c + 1.2 * (visc.alpha * c + visc.beta * p.mu_max[i]);
+            let courant = if signal > 0.0 {
+                ts.courant * h / signal
+            } else {
+                f64::INFINITY
+            };
+            let accel = if a > 0.0 {
+                ts.accel * (h / a).sqrt()
+            } else {
+                f64::INFINITY
+            };
+            courant.min(accel)
+        } else if a > 0.0 {
+            ts.accel * (softening / a).sqrt()
+        } else {
+            f64::INFINITY
         };
         if dt < best {
             best = dt;

@@ -5,10 +5,12 @@
 //! Runs on whatever adapter wgpu finds (lavapipe in CI). Without one the tests print why
 //! and pass, unless GALMIX_REQUIRE_GPU is set (as .ci/run does), when they fail.
 
+mod common;
+use common::{gpu, params, serial};
+
 use galmix::backend::cpu::CpuBackend;
-use galmix::backend::gpu::{describe, AdapterChoice, GpuBackend};
+use galmix::backend::gpu::{AdapterChoice, GpuBackend};
 use galmix::backend::{Backend, SphSetup};
-use galmix::config::Params;
 use galmix::domain::Domain;
 use galmix::gravity::mesh::{Assignment, MeshGeometry};
 use galmix::gravity::pp::PpKernel;
@@ -18,33 +20,6 @@ use galmix::simulation::Simulation;
 use glam::DVec3;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-
-/// One GPU test at a time: adapters shared by concurrent tests (lavapipe's threads most
-/// of all) slow each other down many times over.
-static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
-
-fn serial() -> std::sync::MutexGuard<'static, ()> {
-    ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner())
-}
-
-fn gpu() -> Option<GpuBackend> {
-    match GpuBackend::new(AdapterChoice::Any) {
-        Ok(g) => {
-            eprintln!("adapter: {}", describe(g.adapter()));
-            Some(g)
-        }
-        Err(why) if std::env::var_os("GALMIX_REQUIRE_GPU").is_none() => {
-            eprintln!("skipped, no GPU adapter: {why}");
-            None
-        }
-        Err(why) => panic!("GALMIX_REQUIRE_GPU is set but there is no adapter: {why}"),
-    }
-}
-
-fn params(overrides: &[&str]) -> Params {
-    let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
-    Params::evrard_default(&o).expect("valid parameters")
-}
 
 /// Evrard initial conditions with an infall and random velocities, so the viscosity
 /// and du/dt terms are exercised, and the setup their run would use.
@@ -281,4 +256,62 @@ fn buffers_beyond_the_binding_limit_are_refused_by_name() {
     );
     // nothing was written to the particles
     assert!(p.density.iter().all(|&d| d == 0.0));
+}
+
+/// The tracer pass (issue 5): h, density, the interpolated gas fields and the active
+/// tracers' SPH force, against the CPU.
+#[test]
+fn tracer_pass_matches_cpu() {
+    let _serial = serial();
+    let Some(mut g) = gpu() else { return };
+    let (mut p, setup) = evrard_case();
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let first = p.len() as u64;
+    for k in 0..1500u64 {
+        let x = DVec3::new(rng.gen(), rng.gen(), rng.gen()) * 1.6 - 0.8;
+        let v = DVec3::new(rng.gen(), rng.gen(), rng.gen()) - 0.5;
+        p.push(
+            first + k,
+            Kind::Tracer,
+            1e-7,
+            x,
+            v,
+            rng.gen_range(0.02..0.08),
+        );
+    }
+    let mut cpu = CpuBackend::new();
+    let mut cp = p.clone();
+    cpu.density(&mut cp, &setup).unwrap();
+    cpu.hydro_forces(&mut cp, &setup).unwrap();
+    // the gas's total acceleration, as the simulation would have it after gravity
+    for i in 0..cp.len() {
+        cp.acc[i] = cp.acc_hydro[i] + DVec3::new(0.1, -0.2, 0.3) * cp.pos[i].length();
+    }
+    let mut gp = cp.clone();
+    g.density(&mut gp.clone(), &setup).unwrap();
+    let fc = cpu.tracers(&mut cp, &setup, Some(0.5)).unwrap();
+    let fg = g.tracers(&mut gp, &setup, Some(0.5)).unwrap();
+    let t = &fc.index;
+    assert_eq!(t, &fg.index);
+    let pick = |v: &[f64]| t.iter().map(|&i| v[i as usize]).collect::<Vec<_>>();
+    let pick3 = |v: &[DVec3]| t.iter().map(|&i| v[i as usize]).collect::<Vec<_>>();
+    let dh = max_rel(&pick(&gp.h), &pick(&cp.h));
+    let drho = max_rel(&pick(&gp.density), &pick(&cp.density));
+    let da = max_over_rms(&pick3(&gp.acc_hydro), &pick3(&cp.acc_hydro));
+    let dv = max_over_rms(&fg.vel, &fc.vel);
+    let das = max_over_rms(&fg.acc, &fc.acc);
+    let to3 = |v: &[f64]| {
+        v.iter()
+            .map(|&x| DVec3::new(x, 0.0, 0.0))
+            .collect::<Vec<_>>()
+    };
+    let ddu = max_over_rms(&to3(&pick(&gp.dudt)), &to3(&pick(&cp.dudt)));
+    let dn = max_rel(&fg.norm, &fc.norm);
+    eprintln!(
+        "tracers: {} in the Evrard sphere: max rel dh {dh:.2e}, drho {drho:.2e}, Shepard norm {dn:.2e}; \
+         max|d|/rms: SPH acc {da:.2e}, du/dt {ddu:.2e}, interpolated v {dv:.2e}, a {das:.2e}",
+        t.len()
+    );
+    assert!(dh <= 1e-5 && drho <= 1e-5 && dn <= 1e-5);
+    assert!(da <= 1e-4 && ddu <= 1e-4 && dv <= 1e-4 && das <= 1e-4);
 }

@@ -4,36 +4,15 @@
 //! Like tests/gpu_parity.rs these pass with a printed reason where wgpu finds no adapter,
 //! unless GALMIX_REQUIRE_GPU is set.
 
+mod common;
+use common::{gpu, params, serial};
+
 use galmix::backend::cpu::CpuBackend;
-use galmix::backend::gpu::{describe, AdapterChoice, GpuBackend};
+use galmix::backend::gpu::describe;
 use galmix::backend::Backend;
 use galmix::config::Params;
 use galmix::run::{self, RunOptions, Silent, Start};
 use std::path::{Path, PathBuf};
-
-/// One GPU test at a time: adapters shared by concurrent tests (lavapipe's threads most
-/// of all) slow each other down many times over.
-static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
-
-fn serial() -> std::sync::MutexGuard<'static, ()> {
-    ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner())
-}
-
-fn gpu() -> Option<GpuBackend> {
-    match GpuBackend::new(AdapterChoice::Any) {
-        Ok(g) => Some(g),
-        Err(why) if std::env::var_os("GALMIX_REQUIRE_GPU").is_none() => {
-            eprintln!("skipped, no GPU adapter: {why}");
-            None
-        }
-        Err(why) => panic!("GALMIX_REQUIRE_GPU is set but there is no adapter: {why}"),
-    }
-}
-
-fn params(overrides: &[&str]) -> Params {
-    let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
-    Params::evrard_default(&o).expect("valid parameters")
-}
 
 fn run_in(dir: &Path, p: &Params, backend: Box<dyn Backend>) -> run::Summary {
     run::run(

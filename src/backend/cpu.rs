@@ -6,13 +6,14 @@
 //! every pair with r_ij < 2 max(h_i, h_j), which is L_i plus the transpose {j : i ∈ L_j}
 //! less what L_i already holds.
 
-use super::{Backend, BackendTimes, SphSetup};
+use super::{Backend, BackendTimes, SphSetup, TracerFields, TracerSample};
 use crate::gravity::mesh::{self, Assignment, MeshGeometry};
 use crate::gravity::pp::{self, PpKernel};
+use crate::kernel;
 use crate::kernel::SUPPORT;
 use crate::neighbours::CellGrid;
 use crate::particles::{Kind, Particles};
-use crate::sph::{density_sum, eos, hydro_pair, SphParticle};
+use crate::sph::{density_sum, eos, hydro_pair, SmoothingLengthRule, SphParticle, Viscosity};
 use crate::{Error, Result};
 use glam::DVec3;
 use rayon::prelude::*;
@@ -27,6 +28,10 @@ pub struct CpuBackend {
     /// Transpose: the gas particles whose list holds k.
     rev_start: Vec<u32>,
     rev: Vec<u32>,
+    /// The gas grid of the last density pass and its search limits, for the tracers.
+    grid: Option<CellGrid>,
+    start_radius: f64,
+    max_radius: f64,
     times: BackendTimes,
 }
 
@@ -63,6 +68,69 @@ pub(crate) fn cell_size(p: &Particles, gas: &[u32], setup: &SphSetup) -> f64 {
     (4.0 * volume / gas.len().max(1) as f64).cbrt()
 }
 
+/// HYDRA's smoothing-length rule (src/sph/density.rs) at a point, over the gas on a grid.
+struct Search<'a> {
+    grid: &'a CellGrid,
+    rule: SmoothingLengthRule,
+    /// First radius for a particle without h.
+    start_radius: f64,
+    /// Half a periodic box, or infinity.
+    max_radius: f64,
+    /// Gas particles the point can have as neighbours (all of them, less itself).
+    others: usize,
+}
+
+impl Search<'_> {
+    /// h at x (previous h `h_old`, 0 if none; `exclude` the point's own index), and the
+    /// neighbours (r^2, j) within 2h, in grid order.
+    fn smoothing_length(
+        &self,
+        x: DVec3,
+        h_old: f64,
+        exclude: Option<usize>,
+        scratch: &mut Vec<(f64, u32)>,
+    ) -> (f64, Vec<(f64, u32)>) {
+        let rule = self.rule;
+        let max_radius = self.max_radius;
+        let gather = |radius: f64, out: &mut Vec<(f64, u32)>| {
+            out.clear();
+            self.grid.for_each_within(x, radius, |j, _, r2| {
+                if Some(j as usize) != exclude {
+                    out.push((r2, j));
+                }
+            });
+        };
+        let mut radius = if h_old > 0.0 {
+            SUPPORT * h_old
+        } else {
+            self.start_radius
+        };
+        let h = loop {
+            gather(radius.min(max_radius), scratch);
+            let count = scratch.len();
+            if h_old > 0.0 && radius == SUPPORT * h_old && rule.accepts(count) {
+                break h_old.max(rule.h_min);
+            }
+            if count > rule.n_neighbours || radius >= max_radius || count == self.others {
+                let mut r2: Vec<f64> = scratch.iter().map(|e| e.0).collect();
+                break rule.from_r2(&mut r2);
+            }
+            radius *= 1.5;
+        };
+        let reach = SUPPORT * h;
+        let mut neighbours: Vec<(f64, u32)> = scratch
+            .iter()
+            .copied()
+            .filter(|e| e.0 < reach * reach)
+            .collect();
+        if reach > radius.min(max_radius) {
+            // h_min pushed the kernel beyond what was gathered
+            gather(reach, &mut neighbours);
+        }
+        (h, neighbours)
+    }
+}
+
 impl Backend for CpuBackend {
     fn name(&self) -> String {
         format!("cpu ({} threads)", rayon::current_num_threads())
@@ -93,52 +161,19 @@ impl Backend for CpuBackend {
         let pos = &p.pos;
         let mass = &p.mass;
         let h_old = &p.h;
+        let search = Search {
+            grid: &grid,
+            rule,
+            start_radius: 2.0 * cell,
+            max_radius,
+            others: self.gas.len() - 1,
+        };
         let results: Vec<(f64, f64, Vec<u32>)> = self
             .gas
             .par_iter()
             .map_init(Vec::<(f64, u32)>::new, |scratch, &i| {
                 let i = i as usize;
-                let x = pos[i];
-                let mut radius = if h_old[i] > 0.0 {
-                    SUPPORT * h_old[i]
-                } else {
-                    2.0 * cell
-                };
-                let h = loop {
-                    scratch.clear();
-                    grid.for_each_within(x, radius.min(max_radius), |j, _, r2| {
-                        if j as usize != i {
-                            scratch.push((r2, j));
-                        }
-                    });
-                    let count = scratch.len();
-                    if h_old[i] > 0.0 && radius == SUPPORT * h_old[i] && rule.accepts(count) {
-                        break h_old[i].max(rule.h_min);
-                    }
-                    if count > rule.n_neighbours
-                        || radius >= max_radius
-                        || count + 1 == self.gas.len()
-                    {
-                        let mut r2: Vec<f64> = scratch.iter().map(|e| e.0).collect();
-                        break rule.from_r2(&mut r2);
-                    }
-                    radius *= 1.5;
-                };
-                let reach = SUPPORT * h;
-                let mut neighbours: Vec<(f64, u32)> = scratch
-                    .iter()
-                    .copied()
-                    .filter(|e| e.0 < reach * reach)
-                    .collect();
-                if reach > radius.min(max_radius) {
-                    // h_min pushed the kernel beyond what was gathered
-                    neighbours.clear();
-                    grid.for_each_within(x, reach, |j, _, r2| {
-                        if j as usize != i {
-                            neighbours.push((r2, j));
-                        }
-                    });
-                }
+                let (h, neighbours) = search.smoothing_length(pos[i], h_old[i], Some(i), scratch);
                 let rho = density_sum(
                     mass[i],
                     h,
@@ -200,6 +235,9 @@ impl Backend for CpuBackend {
                 *slot += 1;
             }
         }
+        self.grid = Some(grid);
+        self.start_radius = 2.0 * cell;
+        self.max_radius = max_radius;
         self.times.density += clock.elapsed().as_secs_f64();
         Ok(())
     }
@@ -283,6 +321,125 @@ impl Backend for CpuBackend {
         let res = pp::short_range(kernel, grid, mass, targets);
         self.times.pp += clock.elapsed().as_secs_f64();
         Ok(res)
+    }
+
+    fn tracers(
+        &mut self,
+        p: &mut Particles,
+        setup: &SphSetup,
+        q_ij: Option<f64>,
+    ) -> Result<TracerFields> {
+        let clock = Instant::now();
+        let index: Vec<u32> = (0..p.len() as u32)
+            .filter(|&i| p.kind[i as usize] == Kind::Tracer)
+            .collect();
+        if index.is_empty() {
+            return Ok(TracerFields::default());
+        }
+        let grid = self.grid.as_ref().ok_or_else(|| {
+            Error::Invalid("tracers need gas: the run has tracers but no gas".into())
+        })?;
+        let search = Search {
+            grid,
+            rule: setup.rule,
+            start_radius: self.start_radius,
+            max_radius: self.max_radius,
+            others: self.gas.len(),
+        };
+        let gas = |j: usize| SphParticle {
+            mass: p.mass[j],
+            vel: p.vel[j],
+            h: p.h[j],
+            density: p.density[j],
+            pressure: p.pressure[j],
+            sound_speed: p.sound_speed[j],
+        };
+        let visc = Viscosity {
+            alpha: setup.viscosity.alpha * q_ij.unwrap_or(1.0),
+            beta: setup.viscosity.beta * q_ij.unwrap_or(1.0),
+            ..setup.viscosity
+        };
+        let pp = &*p;
+        let results: Vec<TracerSample> = index
+            .par_iter()
+            .map_init(Vec::<(f64, u32)>::new, |scratch, &t| {
+                let t = t as usize;
+                let x = pp.pos[t];
+                let (h, neighbours) = search.smoothing_length(x, pp.h[t], None, scratch);
+                let mut s = TracerSample {
+                    h,
+                    n_neighbours: neighbours.len() as u32,
+                    ..Default::default()
+                };
+                // the gas density at the tracer: its own mass is not counted
+                for &(r2, j) in &neighbours {
+                    s.density += pp.mass[j as usize] * kernel::w(r2.sqrt(), h);
+                }
+                // every gas particle within 2 max(h_t, h_j), as a gas pair would have it:
+                // widen the reach to twice the largest h it holds until that is stable
+                let mut reach = SUPPORT * h;
+                loop {
+                    let mut h_max: f64 = 0.0;
+                    grid.for_each_within(x, reach, |j, _, _| h_max = h_max.max(pp.h[j as usize]));
+                    if SUPPORT * h_max <= reach {
+                        break;
+                    }
+                    reach = SUPPORT * h_max;
+                }
+                let mut pairs = Vec::new();
+                grid.for_each_within(x, reach, |j, dx, r2| {
+                    let hj = pp.h[j as usize];
+                    if r2 < (SUPPORT * h).powi(2) || r2 < (SUPPORT * hj).powi(2) {
+                        pairs.push((j, dx, r2));
+                    }
+                });
+                for &(j, _, r2) in &pairs {
+                    let j = j as usize;
+                    let w = kernel::w(r2.sqrt(), h);
+                    // eqs. (2.4)-(2.5): sum_b m_b X_b / rho_b W(r, h_t)
+                    let f = pp.mass[j] / pp.density[j] * w;
+                    s.vel += pp.vel[j] * f;
+                    s.acc += pp.acc[j] * f;
+                    s.u += pp.u[j] * f;
+                    s.dudt += pp.dudt[j] * f;
+                    s.norm += f;
+                }
+                s.pressure = eos::pressure(setup.gamma, s.density, pp.u[t]);
+                s.sound_speed = eos::sound_speed(setup.gamma, s.density, s.pressure);
+                if q_ij.is_some() {
+                    let st = SphParticle {
+                        mass: pp.mass[t],
+                        vel: pp.vel[t],
+                        h,
+                        density: s.density,
+                        pressure: s.pressure,
+                        sound_speed: s.sound_speed,
+                    };
+                    for &(j, dx, r2) in &pairs {
+                        let j = j as usize;
+                        let pair = hydro_pair(&st, &gas(j), dx, r2, &visc);
+                        s.acc_hydro += pair.acc_pressure + pair.acc_viscous;
+                        s.dudt_hydro += pair.dudt;
+                        s.mu_max = s.mu_max.max(-pair.mu);
+                    }
+                }
+                s
+            })
+            .collect();
+        let mut out = TracerFields {
+            index: index.clone(),
+            ..Default::default()
+        };
+        for (&t, s) in index.iter().zip(results) {
+            s.store(p, t as usize, q_ij.is_some());
+            out.vel.push(s.vel);
+            out.acc.push(s.acc);
+            out.u.push(s.u);
+            out.dudt.push(s.dudt);
+            out.norm.push(s.norm);
+        }
+        self.times.tracers += clock.elapsed().as_secs_f64();
+        Ok(out)
     }
 
     fn times(&self) -> BackendTimes {

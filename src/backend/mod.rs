@@ -54,6 +54,20 @@ pub trait Backend: Send {
         targets: &[DVec3],
     ) -> Result<(Vec<(DVec3, f64)>, u64)>;
 
+    /// The tracer pass, after the gas passes and gravity. For each tracer: h by the gas's
+    /// rule and the gas density at it (its own mass not counted), P and c from its own u,
+    /// the gas fields interpolated there (thesis eqs. 2.4-2.5, returned), and with
+    /// `q_ij` (active tracers) the pairwise SPH force from the gas within 2h_t with the
+    /// viscosity scaled by q_ij, into acc_hydro, dudt and mu_max. Reads the gas's h,
+    /// density, pressure, sound speed, velocity, u, total acceleration and du/dt; writes
+    /// nothing of any non-tracer.
+    fn tracers(
+        &mut self,
+        p: &mut Particles,
+        setup: &SphSetup,
+        q_ij: Option<f64>,
+    ) -> Result<TracerFields>;
+
     /// Seconds spent in each phase since the last `reset_times`.
     fn times(&self) -> BackendTimes;
     fn reset_times(&mut self);
@@ -75,6 +89,7 @@ pub trait Backend: Send {
 #[derive(Clone, Copy, Debug, Default, serde::Serialize)]
 pub struct BackendTimes {
     pub grid: f64,
+    pub tracers: f64,
     pub density: f64,
     pub forces: f64,
     pub assign: f64,
@@ -82,6 +97,59 @@ pub struct BackendTimes {
     pub upload: f64,
     pub download: f64,
     pub host: f64,
+}
+
+/// The gas fields interpolated at the tracers, sum_b m_b X_b / rho_b W(r_tb, h_t) over the
+/// gas (thesis eq. 2.4 for velocity, 2.5 for acceleration; u and du/dt likewise).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct TracerFields {
+    /// Particle index of each tracer, ascending.
+    pub index: Vec<u32>,
+    pub vel: Vec<DVec3>,
+    pub acc: Vec<DVec3>,
+    pub u: Vec<f64>,
+    pub dudt: Vec<f64>,
+    /// The Shepard normaliser sum_b m_b / rho_b W(r_tb, h_t) (1 up to SPH's
+    /// discretisation error), to normalise an interpolation where a uniform field must be
+    /// reproduced exactly.
+    pub norm: Vec<f64>,
+}
+
+/// One tracer's results in a backend's tracer pass.
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct TracerSample {
+    pub h: f64,
+    pub density: f64,
+    pub pressure: f64,
+    pub sound_speed: f64,
+    pub n_neighbours: u32,
+    pub vel: DVec3,
+    pub acc: DVec3,
+    pub u: f64,
+    pub dudt: f64,
+    pub norm: f64,
+    pub acc_hydro: DVec3,
+    pub dudt_hydro: f64,
+    pub mu_max: f64,
+}
+
+impl TracerSample {
+    /// Write the tracer's own state (and with `active` its SPH force) into `p`.
+    pub(crate) fn store(&self, p: &mut Particles, t: usize, active: bool) {
+        p.h[t] = self.h;
+        p.density[t] = self.density;
+        p.pressure[t] = self.pressure;
+        p.sound_speed[t] = self.sound_speed;
+        p.n_neighbours[t] = self.n_neighbours;
+        if active {
+            p.acc_hydro[t] = self.acc_hydro;
+            p.dudt[t] = self.dudt_hydro;
+            p.mu_max[t] = self.mu_max;
+        } else {
+            p.acc_hydro[t] = DVec3::ZERO;
+            p.mu_max[t] = 0.0;
+        }
+    }
 }
 
 /// Which backend a run or bench asks for (`--backend`).

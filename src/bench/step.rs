@@ -130,6 +130,7 @@ pub fn evrard_n_side_for(n: usize) -> u32 {
 fn minus(a: BackendTimes, b: BackendTimes) -> BackendTimes {
     BackendTimes {
         grid: a.grid - b.grid,
+        tracers: a.tracers - b.tracers,
         density: a.density - b.density,
         forces: a.forces - b.forces,
         assign: a.assign - b.assign,

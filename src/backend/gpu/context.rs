@@ -10,10 +10,19 @@ use crate::{Error, Result};
 const COMMON: &str = include_str!("../../../shaders/common.wgsl");
 const KERNEL: &str = include_str!("../../../shaders/kernel.wgsl");
 const GRID: &str = include_str!("../../../shaders/grid.wgsl");
+const SMOOTHING_LENGTH: &str = include_str!("../../../shaders/smoothing_length.wgsl");
 const DENSITY: &str = include_str!("../../../shaders/density.wgsl");
+const TRACERS: &str = include_str!("../../../shaders/tracers.wgsl");
 const HYDRO: &str = include_str!("../../../shaders/hydro.wgsl");
 const GRAVITY_PP: &str = include_str!("../../../shaders/gravity_pp.wgsl");
 const MESH_ASSIGN: &str = include_str!("../../../shaders/mesh_assign.wgsl");
+
+/// Each kernel family's source: its file with the shared parts it needs, in order.
+const DENSITY_SRC: &[&str] = &[COMMON, KERNEL, GRID, SMOOTHING_LENGTH, DENSITY];
+const TRACERS_SRC: &[&str] = &[COMMON, KERNEL, GRID, SMOOTHING_LENGTH, TRACERS];
+const HYDRO_SRC: &[&str] = &[COMMON, KERNEL, GRID, HYDRO];
+const GRAVITY_PP_SRC: &[&str] = &[COMMON, GRID, GRAVITY_PP];
+const MESH_ASSIGN_SRC: &[&str] = &[COMMON, MESH_ASSIGN];
 
 /// Threads per workgroup, WORKGROUP in common.wgsl.
 pub const WORKGROUP: u32 = 64;
@@ -285,6 +294,7 @@ impl Family {
 
 pub struct Pipelines {
     pub density: Family,
+    pub tracers: Family,
     pub hydro: Family,
     pub gravity_pp: Family,
     pub mesh_assign: Family,
@@ -298,7 +308,7 @@ impl Pipelines {
             density: Family::new(
                 device,
                 "density.wgsl",
-                &[COMMON, KERNEL, GRID, DENSITY],
+                DENSITY_SRC,
                 &[
                     &grid[..],
                     &[Uniform, Read, Read, Write, Write, Write, Read, Write, Write],
@@ -306,24 +316,35 @@ impl Pipelines {
                 .concat(),
                 &["density", "rev_count_pass", "rev_fill_pass", "rev_sort"],
             ),
+            tracers: Family::new(
+                device,
+                "tracers.wgsl",
+                TRACERS_SRC,
+                &[
+                    &grid[..],
+                    &[Uniform, Read, Read, Read, Uniform, Read, Read, Write],
+                ]
+                .concat(),
+                &["tracer_pass"],
+            ),
             hydro: Family::new(
                 device,
                 "hydro.wgsl",
-                &[COMMON, KERNEL, GRID, HYDRO],
+                HYDRO_SRC,
                 &[&grid[..], &[Uniform, Read, Read, Read, Read, Write, Write]].concat(),
                 &["hydro_forces"],
             ),
             gravity_pp: Family::new(
                 device,
                 "gravity_pp.wgsl",
-                &[COMMON, GRID, GRAVITY_PP],
+                GRAVITY_PP_SRC,
                 &[&grid[..], &[Uniform, Read, Read, Write, Write]].concat(),
                 &["short_range"],
             ),
             mesh_assign: Family::new(
                 device,
                 "mesh_assign.wgsl",
-                &[COMMON, MESH_ASSIGN],
+                MESH_ASSIGN_SRC,
                 &[Uniform, Read, Write, Write],
                 &["assign"],
             ),
@@ -492,4 +513,32 @@ pub fn read_back(
     };
     staging.buffer().unmap();
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every kernel family parses and validates as wgpu would (naga), with no adapter.
+    #[test]
+    fn shaders_validate() {
+        use wgpu::naga;
+        for (name, parts) in [
+            ("density", DENSITY_SRC),
+            ("tracers", TRACERS_SRC),
+            ("hydro", HYDRO_SRC),
+            ("gravity_pp", GRAVITY_PP_SRC),
+            ("mesh_assign", MESH_ASSIGN_SRC),
+        ] {
+            let source = parts.concat();
+            let module = naga::front::wgsl::parse_str(&source)
+                .unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(&source)));
+            naga::valid::Validator::new(
+                naga::valid::ValidationFlags::all(),
+                naga::valid::Capabilities::empty(),
+            )
+            .validate(&module)
+            .unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(&source)));
+        }
+    }
 }

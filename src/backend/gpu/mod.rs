@@ -12,7 +12,7 @@
 pub mod context;
 mod uniforms;
 
-use super::{cpu, Backend, BackendTimes, SphSetup};
+use super::{cpu, Backend, BackendTimes, SphSetup, TracerFields, TracerSample};
 use crate::gravity::mesh::{Assignment, MeshGeometry};
 use crate::gravity::pp::PpKernel;
 use crate::gravity::softening;
@@ -23,7 +23,7 @@ pub use context::{describe, AdapterChoice};
 use context::{read_back, DeviceArray, Gpu};
 use glam::DVec3;
 use std::time::Instant;
-use uniforms::{GridUniform, MeshUniform, PpUniform, SphUniform};
+use uniforms::{GridUniform, MeshUniform, PpUniform, SphUniform, TracerUniform};
 
 /// Most neighbours the device's h rule can rank (MAX_KEPT - 1 in density.wgsl).
 pub const MAX_NEIGHBOURS: usize = 63;
@@ -49,6 +49,12 @@ struct Buffers {
     rev: DeviceArray,
     acc_dudt: DeviceArray,
     mu_max: DeviceArray,
+    // tracers
+    gas_acc_dudt: DeviceArray,
+    tracer_u: DeviceArray,
+    tracer_pos_h: DeviceArray,
+    tracer_vel_u: DeviceArray,
+    tracer_out: DeviceArray,
     // pair gravity
     pp_grid_u: DeviceArray,
     pp_u: DeviceArray,
@@ -85,6 +91,11 @@ impl Buffers {
             rev: s("reverse lists"),
             acc_dudt: s("hydro accelerations and du/dt"),
             mu_max: s("signal speeds"),
+            gas_acc_dudt: s("gas accelerations and du/dt"),
+            tracer_u: u("tracer uniform"),
+            tracer_pos_h: s("tracer positions and h"),
+            tracer_vel_u: s("tracer velocities and u"),
+            tracer_out: s("tracer results"),
             pp_grid_u: u("pair grid uniform"),
             pp_u: u("pair uniform"),
             pp_cell_start: s("pair cell_start"),
@@ -100,7 +111,7 @@ impl Buffers {
         }
     }
 
-    fn all(&self) -> [&DeviceArray; 27] {
+    fn all(&self) -> [&DeviceArray; 32] {
         [
             &self.staging,
             &self.grid_u,
@@ -117,6 +128,11 @@ impl Buffers {
             &self.rev,
             &self.acc_dudt,
             &self.mu_max,
+            &self.gas_acc_dudt,
+            &self.tracer_u,
+            &self.tracer_pos_h,
+            &self.tracer_vel_u,
+            &self.tracer_out,
             &self.pp_grid_u,
             &self.pp_u,
             &self.pp_cell_start,
@@ -138,8 +154,12 @@ pub struct GpuBackend {
     buffers: Buffers,
     /// Particle index of each gas particle in grid order (the device's order).
     gas_sorted: Vec<u32>,
+    /// Corner of the gas grid (device positions are relative to it).
+    grid_origin: DVec3,
     /// The pair kernel whose tables are on the device.
     pp_kernel: Option<PpKernel>,
+    /// The gas viscosity's alpha and beta of the last density pass.
+    sph_alpha_beta: (f64, f64),
     allocations: u64,
     times: BackendTimes,
 }
@@ -184,7 +204,9 @@ impl GpuBackend {
             gpu: Gpu::open(choice, max_binding)?,
             buffers: Buffers::new(),
             gas_sorted: Vec::new(),
+            grid_origin: DVec3::ZERO,
             pp_kernel: None,
+            sph_alpha_beta: (0.0, 0.0),
             allocations: 0,
             times: BackendTimes::default(),
         })
@@ -258,6 +280,7 @@ impl Backend for GpuBackend {
         let slots: Vec<u32> = (0..n as u32).collect();
         let grid = CellGrid::build(&setup.domain, &gas_pos, &slots, cell);
         let origin = grid.origin();
+        self.grid_origin = origin;
         self.gas_sorted = grid.members().iter().map(|&k| gas[k as usize]).collect();
         let sorted: Vec<[f32; 4]> = self
             .gas_sorted
@@ -297,6 +320,7 @@ impl Backend for GpuBackend {
             start_radius: (2.0 * grid.cell_size().min_element()) as f32,
             _pad: [0; 3],
         };
+        self.sph_alpha_beta = (setup.viscosity.alpha, setup.viscosity.beta);
         self.times.grid += clock.elapsed().as_secs_f64();
 
         let clock = Instant::now();
@@ -657,6 +681,147 @@ impl Backend for GpuBackend {
             })
             .collect();
         Ok((res, pairs))
+    }
+
+    fn tracers(
+        &mut self,
+        p: &mut Particles,
+        _setup: &SphSetup,
+        q_ij: Option<f64>,
+    ) -> Result<TracerFields> {
+        let index: Vec<u32> = (0..p.len() as u32)
+            .filter(|&i| p.kind[i as usize] == Kind::Tracer)
+            .collect();
+        if index.is_empty() {
+            return Ok(TracerFields::default());
+        }
+        if self.gas_sorted.is_empty() {
+            return Err(Error::Invalid(
+                "tracers need gas: the run has tracers but no gas".into(),
+            ));
+        }
+        let clock = Instant::now();
+        let origin = self.grid_origin;
+        let gas_acc: Vec<[f32; 4]> = self
+            .gas_sorted
+            .iter()
+            .map(|&i| {
+                let a = f32x3(p.acc[i as usize]);
+                [a[0], a[1], a[2], p.dudt[i as usize] as f32]
+            })
+            .collect();
+        let pos_h: Vec<[f32; 4]> = index
+            .iter()
+            .map(|&t| {
+                let x = f32x3(p.pos[t as usize] - origin);
+                [x[0], x[1], x[2], p.h[t as usize] as f32]
+            })
+            .collect();
+        let vel_u: Vec<[f32; 4]> = index
+            .iter()
+            .map(|&t| {
+                let v = f32x3(p.vel[t as usize]);
+                [v[0], v[1], v[2], p.u[t as usize] as f32]
+            })
+            .collect();
+        // the SPH uniform holds the gas's alpha and beta; the tracers' are scaled by q_ij
+        let q = q_ij.unwrap_or(1.0);
+        let (alpha, beta) = (self.sph_alpha_beta.0 * q, self.sph_alpha_beta.1 * q);
+        let uniform = TracerUniform {
+            n: index.len() as u32,
+            active: q_ij.is_some() as u32,
+            alpha: alpha as f32,
+            beta: beta as f32,
+        };
+        let nt = index.len() as u64;
+        let (gpu, b, al) = (&self.gpu, &mut self.buffers, &mut self.allocations);
+        b.gas_acc_dudt.write(gpu, &gas_acc, al)?;
+        b.tracer_u.write(gpu, &[uniform], al)?;
+        b.tracer_pos_h.write(gpu, &pos_h, al)?;
+        b.tracer_vel_u.write(gpu, &vel_u, al)?;
+        b.tracer_out.ensure(gpu, 80 * nt, al)?;
+        self.times.upload += clock.elapsed().as_secs_f64();
+
+        let clock = Instant::now();
+        let b = &self.buffers;
+        let bind = self.gpu.pipelines.tracers.bind(
+            &self.gpu.device,
+            &[
+                b.grid_u.buffer(),
+                b.cell_start.buffer(),
+                b.sorted.buffer(),
+                b.sph_u.buffer(),
+                b.vel_u.buffer(),
+                b.state.buffer(),
+                b.gas_acc_dudt.buffer(),
+                b.tracer_u.buffer(),
+                b.tracer_pos_h.buffer(),
+                b.tracer_vel_u.buffer(),
+                b.tracer_out.buffer(),
+            ],
+        );
+        let mut encoder = self.encoder();
+        self.gpu.dispatch(
+            &mut encoder,
+            self.gpu.pipelines.tracers.pipeline("tracer_pass"),
+            &bind,
+            index.len(),
+        );
+        self.submit_and_wait(encoder)?;
+        self.times.tracers += clock.elapsed().as_secs_f64();
+
+        let clock = Instant::now();
+        let b = &mut self.buffers;
+        let out = read_back(
+            &self.gpu,
+            &mut b.staging,
+            &[(b.tracer_out.buffer(), 80 * nt)],
+            &mut self.allocations,
+        )?;
+        self.times.download += clock.elapsed().as_secs_f64();
+        let v = floats(&out[0]);
+        let row = |t: usize, r: usize| {
+            let o = 4 * (5 * t + r);
+            [
+                v[o] as f64,
+                v[o + 1] as f64,
+                v[o + 2] as f64,
+                v[o + 3] as f64,
+            ]
+        };
+        let mut fields = TracerFields {
+            index: index.clone(),
+            ..Default::default()
+        };
+        for (k, &t) in index.iter().enumerate() {
+            let [h, density, pressure, sound_speed] = row(k, 0);
+            let [ax, ay, az, dudt_hydro] = row(k, 1);
+            let [vx, vy, vz, u] = row(k, 2);
+            let [sx, sy, sz, dudt] = row(k, 3);
+            let [count, mu_max, norm, _] = row(k, 4);
+            let sample = TracerSample {
+                h,
+                density,
+                pressure,
+                sound_speed,
+                n_neighbours: count as u32,
+                vel: DVec3::new(vx, vy, vz),
+                acc: DVec3::new(sx, sy, sz),
+                u,
+                dudt,
+                norm,
+                acc_hydro: DVec3::new(ax, ay, az),
+                dudt_hydro,
+                mu_max,
+            };
+            sample.store(p, t as usize, q_ij.is_some());
+            fields.vel.push(sample.vel);
+            fields.acc.push(sample.acc);
+            fields.u.push(sample.u);
+            fields.dudt.push(sample.dudt);
+            fields.norm.push(sample.norm);
+        }
+        Ok(fields)
     }
 
     fn times(&self) -> BackendTimes {

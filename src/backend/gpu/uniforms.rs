@@ -31,6 +31,16 @@ pub struct SphUniform {
     pub _pad: [u32; 3],
 }
 
+/// `Tracers` in shaders/tracers.wgsl.
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+pub struct TracerUniform {
+    pub n: u32,
+    pub active: u32,
+    pub alpha: f32,
+    pub beta: f32,
+}
+
 /// `Pp` in shaders/gravity_pp.wgsl.
 #[repr(C)]
 #[derive(Clone, Copy, Pod, Zeroable)]
@@ -68,6 +78,7 @@ mod tests {
         assert_eq!(std::mem::size_of::<GridUniform>(), 48);
         assert_eq!(std::mem::size_of::<SphUniform>(), 48);
         assert_eq!(std::mem::size_of::<PpUniform>(), 32);
+        assert_eq!(std::mem::size_of::<TracerUniform>(), 16);
         assert_eq!(std::mem::size_of::<MeshUniform>(), 32);
     }
 }

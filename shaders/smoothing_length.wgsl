@@ -1,0 +1,124 @@
+// HYDRA's smoothing-length rule at a point over the gas on the grid: the WGSL copy of
+// Search::smoothing_length (src/backend/cpu.rs) and SmoothingLengthRule
+// (src/sph/density.rs), shared by gas particles (density.wgsl) and tracers (tracers.wgsl).
+// Prepended: common.wgsl, kernel.wgsl, grid.wgsl.
+
+// smallest squared distances kept while choosing h: n_neighbours + 1 of them
+const MAX_KEPT: u32 = 64u;
+
+// the slot of a point that is not on the grid (a tracer)
+const NO_SELF: u32 = 0xffffffffu;
+
+// Neighbours of s (itself excluded) closer than radius, and rho_s for smoothing length
+// h (thesis eq. 1.6), which is the density when the rule keeps h and radius = 2h.
+struct Gathered {
+    count: u32,
+    rho: f32,
+}
+
+fn gather(s: u32, x: vec3<f32>, radius: f32, h: f32) -> Gathered {
+    let r2max = radius * radius;
+    let b = search_box(x, radius);
+    var g = Gathered(0u, 0.0);
+    if s != NO_SELF {
+        g.rho = sorted[s].w * kernel_w(0.0, h);
+    }
+    for (var ix = b.lo.x; ix <= b.hi.x; ix++) {
+        for (var iy = b.lo.y; iy <= b.hi.y; iy++) {
+            for (var iz = b.lo.z; iz <= b.hi.z; iz++) {
+                let c = cell_index(ix, iy, iz);
+                for (var k = cell_start[c]; k < cell_start[c + 1u]; k++) {
+                    let dx = separation(x, sorted[k].xyz);
+                    let r2 = dot(dx, dx);
+                    if k != s && r2 < r2max {
+                        g.count++;
+                        g.rho += sorted[k].w * kernel_w(sqrt(r2), h);
+                    }
+                }
+            }
+        }
+    }
+    return g;
+}
+
+// h from the N-th and (N+1)-th nearest neighbours within radius
+// (SmoothingLengthRule::from_r2); `count` is how many lie within radius.
+fn h_from_nearest(s: u32, x: vec3<f32>, radius: f32, count: u32) -> f32 {
+    var kept: array<f32, MAX_KEPT>;
+    let n = sph.n_neighbours;
+    let cap = min(count, n + 1u);
+    var len = 0u;
+    let r2max = radius * radius;
+    let b = search_box(x, radius);
+    for (var ix = b.lo.x; ix <= b.hi.x; ix++) {
+        for (var iy = b.lo.y; iy <= b.hi.y; iy++) {
+            for (var iz = b.lo.z; iz <= b.hi.z; iz++) {
+                let c = cell_index(ix, iy, iz);
+                for (var k = cell_start[c]; k < cell_start[c + 1u]; k++) {
+                    let dx = separation(x, sorted[k].xyz);
+                    let r2 = dot(dx, dx);
+                    if k == s || r2 >= r2max || (len == cap && r2 >= kept[cap - 1u]) {
+                        continue;
+                    }
+                    // insertion into the sorted list of the cap smallest
+                    var at = min(len, cap - 1u);
+                    while at > 0u && kept[at - 1u] > r2 {
+                        kept[at] = kept[at - 1u];
+                        at--;
+                    }
+                    kept[at] = r2;
+                    len = min(len + 1u, cap);
+                }
+            }
+        }
+    }
+    var h: f32;
+    if count > n {
+        h = 0.5 * (sqrt(kept[n - 1u]) + sqrt(kept[n])) / SUPPORT;
+    } else if len > 0u {
+        // everything in the set fits inside the kernel
+        h = 1.01 * sqrt(kept[len - 1u]) / SUPPORT;
+    } else {
+        h = 0.0;
+    }
+    return max(h, sph.h_min);
+}
+
+struct Smoothed {
+    h: f32,
+    // neighbours within 2h (the point itself excluded)
+    count: u32,
+    // sum_j m_j W(r_j, h), with the point's own m W(0, h) when it is on the grid
+    rho: f32,
+}
+
+// h at x for grid slot s (NO_SELF off the grid), previous h0 (0 if none), `others` the
+// gas particles it can have as neighbours; with the density at x.
+fn smoothing_length(s: u32, x: vec3<f32>, h0: f32, others: u32) -> Smoothed {
+    let n = sph.n_neighbours;
+    var radius = select(sph.start_radius, SUPPORT * h0, h0 > 0.0);
+    var first = true;
+    var h: f32;
+    var found: Gathered;
+    var have_density = false;
+    loop {
+        let r = min(radius, sph.max_radius);
+        // the first gather, with the old h, gives the density too if the rule keeps h
+        found = gather(s, x, r, select(0.5 * r, h0, h0 > 0.0));
+        if h0 > 0.0 && first && u32(abs(i32(found.count) - i32(n))) <= sph.tolerance {
+            h = max(h0, sph.h_min);
+            have_density = h == h0 && r == radius;
+            break;
+        }
+        if found.count > n || radius >= sph.max_radius || found.count == others {
+            h = h_from_nearest(s, x, r, found.count);
+            break;
+        }
+        radius *= 1.5;
+        first = false;
+    }
+    if !have_density {
+        found = gather(s, x, SUPPORT * h, h);
+    }
+    return Smoothed(h, found.count, found.rho);
+}

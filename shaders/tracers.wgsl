@@ -1,0 +1,136 @@
+// The tracer pass: h and the gas density at each tracer, the gas fields interpolated
+// there (thesis eqs. 2.4-2.5) and, for active tracers, the pairwise SPH force from the
+// gas with the viscosity scaled by q_ij: the WGSL copy of CpuBackend::tracers
+// (src/backend/cpu.rs). Tracers are not on the grid, so no gas sum ever sees them.
+// Prepended: common.wgsl, kernel.wgsl, grid.wgsl, smoothing_length.wgsl. One thread
+// per tracer.
+
+struct Tracers {
+    n: u32,
+    // 1: add the pairwise force (active tracers)
+    is_active: u32,
+    // alpha q_ij, beta q_ij
+    alpha: f32,
+    beta: f32,
+}
+
+// the gas, in grid order
+@group(0) @binding(4) var<storage, read> vel_u: array<vec4<f32>>;
+@group(0) @binding(5) var<storage, read> state: array<vec4<f32>>;
+// total acceleration and du/dt of the gas
+@group(0) @binding(6) var<storage, read> gas_acc_dudt: array<vec4<f32>>;
+@group(0) @binding(7) var<uniform> tr: Tracers;
+// (x, y, z relative to the grid origin, previous h) and (v, u) of each tracer
+@group(0) @binding(8) var<storage, read> tracer_pos_h: array<vec4<f32>>;
+@group(0) @binding(9) var<storage, read> tracer_vel_u: array<vec4<f32>>;
+// per tracer, 5 rows: (h, rho, P, c), (SPH acc, du/dt), (interpolated v, u),
+// (interpolated a, du/dt), (neighbour count, mu_max, Shepard normaliser, 0)
+@group(0) @binding(10) var<storage, read_write> tracer_out: array<vec4<f32>>;
+
+@compute @workgroup_size(WORKGROUP)
+fn tracer_pass(
+    @builtin(global_invocation_id) gid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+) {
+    let t = thread_index(gid, nwg);
+    if t >= tr.n {
+        return;
+    }
+    let x = tracer_pos_h[t].xyz;
+    let v_t = tracer_vel_u[t].xyz;
+    let found = smoothing_length(NO_SELF, x, tracer_pos_h[t].w, grid.n);
+    let h = found.h;
+    // the gas density at the tracer; its own mass is not counted
+    let rho = found.rho;
+    let pressure = (sph.gamma - 1.0) * rho * tracer_vel_u[t].w;
+    let sound_speed = select(0.0, sqrt(max(sph.gamma * pressure / rho, 0.0)), rho > 0.0);
+    let p_t = select(0.0, pressure / (rho * rho), rho > 0.0);
+
+    var vel_s = vec3<f32>(0.0);
+    var u_s = 0.0;
+    var acc_s = vec3<f32>(0.0);
+    var dudt_s = 0.0;
+    var norm = 0.0;
+    var acc = vec3<f32>(0.0);
+    var dudt = 0.0;
+    var mu_max = 0.0;
+    // every gas particle within 2 max(h_t, h_j), as a gas pair would have it: widen the
+    // reach to twice the largest h it holds until that is stable
+    var reach = SUPPORT * h;
+    loop {
+        let hb = search_box(x, reach);
+        var h_max = 0.0;
+        for (var ix = hb.lo.x; ix <= hb.hi.x; ix++) {
+            for (var iy = hb.lo.y; iy <= hb.hi.y; iy++) {
+                for (var iz = hb.lo.z; iz <= hb.hi.z; iz++) {
+                    let c = cell_index(ix, iy, iz);
+                    for (var k = cell_start[c]; k < cell_start[c + 1u]; k++) {
+                        let dx = separation(x, sorted[k].xyz);
+                        if dot(dx, dx) < reach * reach {
+                            h_max = max(h_max, state[k].x);
+                        }
+                    }
+                }
+            }
+        }
+        if SUPPORT * h_max <= reach {
+            break;
+        }
+        reach = SUPPORT * h_max;
+    }
+    let own = SUPPORT * h;
+    let b = search_box(x, reach);
+    for (var ix = b.lo.x; ix <= b.hi.x; ix++) {
+        for (var iy = b.lo.y; iy <= b.hi.y; iy++) {
+            for (var iz = b.lo.z; iz <= b.hi.z; iz++) {
+                let c = cell_index(ix, iy, iz);
+                for (var k = cell_start[c]; k < cell_start[c + 1u]; k++) {
+                    let dx = separation(x, sorted[k].xyz);
+                    let r2 = dot(dx, dx);
+                    let sj = state[k];
+                    let own_j = SUPPORT * sj.x;
+                    if r2 >= reach * reach || (r2 >= own * own && r2 >= own_j * own_j) {
+                        continue;
+                    }
+                    let r = sqrt(r2);
+                    let m_j = sorted[k].w;
+                    // eqs. (2.4)-(2.5): sum_b m_b X_b / rho_b W(r, h_t)
+                    let f = m_j / sj.y * kernel_w(r, h);
+                    vel_s += vel_u[k].xyz * f;
+                    u_s += vel_u[k].w * f;
+                    acc_s += gas_acc_dudt[k].xyz * f;
+                    dudt_s += gas_acc_dudt[k].w * f;
+                    norm += f;
+                    if tr.is_active == 0u {
+                        continue;
+                    }
+                    // hydro_pair (src/sph/force.rs) with the viscosity scaled by q_ij
+                    let grad = dx * (0.5 * (grad_over_r(r, h) + grad_over_r(r, sj.x)));
+                    let dv = v_t - vel_u[k].xyz;
+                    let h_bar = 0.5 * (h + sj.x);
+                    let v_dot_r = dot(dv, dx);
+                    var mu = 0.0;
+                    if v_dot_r < 0.0 {
+                        mu = h_bar * v_dot_r / (r2 + sph.nu2_factor * h_bar * h_bar);
+                    }
+                    var pi_ij = 0.0;
+                    if mu < 0.0 {
+                        let c_bar = 0.5 * (sound_speed + sj.w);
+                        let rho_bar = 0.5 * (rho + sj.y);
+                        pi_ij = (-tr.alpha * mu * c_bar + tr.beta * mu * mu) / rho_bar;
+                    }
+                    let p_j = sj.z / (sj.y * sj.y);
+                    acc += grad * (-m_j * (p_t + p_j)) + grad * (-m_j * pi_ij);
+                    dudt += m_j * (p_t + 0.5 * pi_ij) * dot(dv, grad);
+                    mu_max = max(mu_max, -mu);
+                }
+            }
+        }
+    }
+    let o = 5u * t;
+    tracer_out[o] = vec4<f32>(h, rho, pressure, sound_speed);
+    tracer_out[o + 1u] = vec4<f32>(acc, dudt);
+    tracer_out[o + 2u] = vec4<f32>(vel_s, u_s);
+    tracer_out[o + 3u] = vec4<f32>(acc_s, dudt_s);
+    tracer_out[o + 4u] = vec4<f32>(f32(found.count), mu_max, norm, 0.0);
+}

@@ -1,0 +1,34 @@
+//! Shared by the integration tests: parameters from the embedded defaults, and the GPU
+//! adapter (skipped with a printed reason where there is none, unless
+//! GALMIX_REQUIRE_GPU is set, as .ci/run does, when its absence fails the test).
+#![allow(dead_code)] // each test crate uses its own part
+
+use galmix::backend::gpu::{describe, AdapterChoice, GpuBackend};
+use galmix::config::Params;
+
+pub fn params(overrides: &[&str]) -> Params {
+    let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    Params::evrard_default(&o).expect("valid parameters")
+}
+
+/// One GPU test at a time: adapters shared by concurrent tests (lavapipe's threads most
+/// of all) slow each other down many times over.
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+pub fn serial() -> std::sync::MutexGuard<'static, ()> {
+    ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+pub fn gpu() -> Option<GpuBackend> {
+    match GpuBackend::new(AdapterChoice::Any) {
+        Ok(g) => {
+            eprintln!("adapter: {}", describe(g.adapter()));
+            Some(g)
+        }
+        Err(why) if std::env::var_os("GALMIX_REQUIRE_GPU").is_none() => {
+            eprintln!("skipped, no GPU adapter: {why}");
+            None
+        }
+        Err(why) => panic!("GALMIX_REQUIRE_GPU is set but there is no adapter: {why}"),
+    }
+}

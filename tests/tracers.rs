@@ -1,0 +1,208 @@
+//! The tracer rules (issue 5) on each backend: tracers never enter another particle's
+//! sums, a run with tracers moves the gas exactly as one without, and a tracer in a
+//! uniformly moving lattice (thesis §2.2) keeps the lattice velocity with zero
+//! acceleration in every dynamics mode.
+
+mod common;
+use common::{gpu, params, serial};
+
+use galmix::backend::cpu::CpuBackend;
+use galmix::backend::Backend;
+use galmix::config::{Params, TracerDynamics};
+use galmix::particles::{Kind, Particles};
+use galmix::simulation::Simulation;
+use glam::DVec3;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+const MODES: [TracerDynamics; 3] = [
+    TracerDynamics::Active,
+    TracerDynamics::Passive,
+    TracerDynamics::VelocityField,
+];
+
+/// Makes a fresh backend.
+type Maker = Box<dyn Fn() -> Box<dyn Backend>>;
+
+/// The CPU backend, and the GPU one where there is an adapter.
+fn backends() -> Vec<(&'static str, Maker)> {
+    let mut v: Vec<(&'static str, Maker)> = vec![("cpu", Box::new(|| Box::new(CpuBackend::new())))];
+    if gpu().is_some() {
+        v.push(("gpu", Box::new(|| Box::new(gpu().unwrap()))));
+    }
+    v
+}
+
+/// `n` tracers of mass `mass` scattered through the Evrard sphere's inner half, moving
+/// with the local infall, appended after the gas (so gas indices do not change).
+fn with_tracers(mut p: Particles, n: usize, mass: f64) -> Particles {
+    let mut rng = ChaCha8Rng::seed_from_u64(17);
+    let first_id = p.id.iter().max().unwrap() + 1;
+    for k in 0..n {
+        let x = loop {
+            let x = DVec3::new(rng.gen(), rng.gen(), rng.gen()) * 2.0 - 1.0;
+            if x.length() < 0.5 {
+                break x;
+            }
+        };
+        p.push(
+            first_id + k as u64,
+            Kind::Tracer,
+            mass,
+            x,
+            DVec3::ZERO,
+            0.05,
+        );
+    }
+    p
+}
+
+fn evrard(dynamics: TracerDynamics) -> Params {
+    let mut p = params(&["initial_conditions.evrard.n_side=12"]);
+    p.tracers.dynamics = dynamics;
+    p
+}
+
+/// The gas's state, bit for bit.
+fn gas_bits(p: &Particles) -> Vec<[u64; 10]> {
+    (0..p.len())
+        .filter(|&i| p.kind[i] == Kind::Gas)
+        .map(|i| {
+            [
+                p.pos[i].x.to_bits(),
+                p.pos[i].y.to_bits(),
+                p.pos[i].z.to_bits(),
+                p.vel[i].x.to_bits(),
+                p.vel[i].y.to_bits(),
+                p.vel[i].z.to_bits(),
+                p.u[i].to_bits(),
+                p.density[i].to_bits(),
+                p.h[i].to_bits(),
+                p.acc[i].length().to_bits(),
+            ]
+        })
+        .collect()
+}
+
+/// Issue 5 item 5: tracers a million times heavier than the gas, crowded into the core,
+/// change nothing of the gas's density, h, forces or gravity.
+#[test]
+fn tracers_never_enter_another_particles_sums() {
+    let _serial = serial();
+    for (name, make) in backends() {
+        for mode in MODES {
+            let p = evrard(mode);
+            let gas = galmix::ic::build(&p).unwrap();
+            let m_gas = gas.mass[0];
+            let plain = Simulation::new(p.clone(), gas.clone(), make()).unwrap();
+            let traced =
+                Simulation::new(p.clone(), with_tracers(gas, 400, 1e6 * m_gas), make()).unwrap();
+            let (a, b) = (gas_bits(&plain.particles), gas_bits(&traced.particles));
+            assert_eq!(a, b, "{name} {mode:?}: the gas saw the tracers");
+            let tp = &traced.particles;
+            let t = tp.indices_of(Kind::Tracer);
+            assert!(t.iter().all(|&i| tp.density[i] > 0.0 && tp.h[i] > 0.0));
+            eprintln!(
+                "{name} {mode:?}: gas identical with 400 tracers of 1e6 m_gas; tracer density {:.3e}..{:.3e}",
+                t.iter().map(|&i| tp.density[i]).fold(f64::INFINITY, f64::min),
+                t.iter().map(|&i| tp.density[i]).fold(0.0, f64::max)
+            );
+        }
+    }
+}
+
+/// Issue 5 item 1: with the defaults (tracer gravity off, tracers off the global step)
+/// the gas moves bit for bit as without tracers.
+#[test]
+fn gas_trajectories_are_identical_with_and_without_tracers() {
+    let _serial = serial();
+    for (name, make) in backends() {
+        for mode in MODES {
+            let p = evrard(mode);
+            let gas = galmix::ic::build(&p).unwrap();
+            let m_gas = gas.mass[0];
+            let mut plain = Simulation::new(p.clone(), gas.clone(), make()).unwrap();
+            let mut traced =
+                Simulation::new(p.clone(), with_tracers(gas, 300, 1e-3 * m_gas), make()).unwrap();
+            for _ in 0..15 {
+                let dt = plain.dt_next;
+                assert_eq!(dt.to_bits(), traced.dt_next.to_bits(), "{name} {mode:?}");
+                plain.advance(dt).unwrap();
+                traced.advance(dt).unwrap();
+            }
+            assert_eq!(
+                gas_bits(&plain.particles),
+                gas_bits(&traced.particles),
+                "{name} {mode:?}: gas trajectories differ"
+            );
+            let tp = &traced.particles;
+            let moved = tp
+                .indices_of(Kind::Tracer)
+                .iter()
+                .map(|&i| tp.vel[i].length())
+                .fold(0.0, f64::max);
+            assert!(moved > 0.0, "{name} {mode:?}: the tracers did not move");
+            eprintln!(
+                "{name} {mode:?}: 15 steps to t = {:.4}, gas bit-identical; fastest tracer {moved:.3}",
+                traced.time
+            );
+        }
+    }
+}
+
+/// Issue 5 item 2: tracers at the body centres and edge midpoints of a moving periodic
+/// lattice keep its velocity and feel no acceleration, to round-off.
+#[test]
+fn tracer_in_a_uniformly_moving_lattice() {
+    let _serial = serial();
+    let v0 = DVec3::new(0.3, -0.2, 0.1);
+    for (name, make) in backends() {
+        for mode in MODES {
+            let mut p = params(&[
+                "initial_conditions.generator=\"lattice\"",
+                "initial_conditions.lattice.n_side=12",
+                "initial_conditions.lattice.velocity=[0.3, -0.2, 0.1]",
+                "domain.periodic=true",
+                "gravity.solver=\"none\"",
+            ]);
+            p.tracers.dynamics = mode;
+            let mut parts = galmix::ic::build(&p).unwrap();
+            let step = 1.0 / 12.0;
+            let m = 1e-3 * parts.mass[0];
+            let u = parts.u[0];
+            let n0 = parts.len() as u64;
+            let spots = [
+                DVec3::new(3.0, 4.0, 5.0) * step,
+                DVec3::new(7.0, 2.0, 9.0) * step,
+                DVec3::new(6.0, 6.5, 6.0) * step,
+                DVec3::new(2.5, 8.0, 3.0) * step,
+            ];
+            for (k, &x) in spots.iter().enumerate() {
+                parts.push(n0 + k as u64, Kind::Tracer, m, x, v0, u);
+            }
+            let mut sim = Simulation::new(p, parts, make()).unwrap();
+            // the acceleration of a pressure change of order P over h, for scale (one
+            // pair's term is of this order)
+            let tr = sim.particles.indices_of(Kind::Tracer);
+            let s0 = &sim.particles;
+            let scale = s0.pressure[0] / (s0.density[0] * s0.h[0]);
+            for _ in 0..5 {
+                let dt = sim.dt_next;
+                sim.advance(dt).unwrap();
+            }
+            let s = &sim.particles;
+            let worst_a = tr.iter().map(|&i| s.acc[i].length()).fold(0.0, f64::max) / scale;
+            let worst_v = tr
+                .iter()
+                .map(|&i| (s.vel[i] - v0).length())
+                .fold(0.0, f64::max)
+                / v0.length();
+            eprintln!(
+                "{name} {mode:?}: after 5 steps max |a|/(P/(rho h)) {worst_a:.2e}, max |v - v0|/|v0| {worst_v:.2e}"
+            );
+            // f64 on the CPU; the GPU's f32 sums round to ~1e-7 of their terms
+            let tol = if name == "cpu" { 1e-10 } else { 1e-5 };
+            assert!(worst_a < tol && worst_v < tol, "{name} {mode:?}");
+        }
+    }
+}
