@@ -1,7 +1,7 @@
 //! The command line: `galmix run | ic | compare | bench`. Parses arguments, sets up logging and the
 //! progress display, and calls into the library.
 
-use crate::analysis::profiles;
+use crate::analysis::{profiles, tracer_profiles};
 use crate::backend::{self, BackendKind};
 use crate::bench;
 use crate::config::Params;
@@ -151,6 +151,19 @@ enum CompareCommand {
         params: Option<PathBuf>,
         #[arg(long, default_value_t = 40)]
         bins: usize,
+    },
+    /// Tracer against gas radial profiles of a snapshot (thesis fig. 2.6): per bin of equal
+    /// gas count, the tracer/gas number-density ratio and both mean radial velocities.
+    Tracers {
+        snapshot: PathBuf,
+        /// The run's params.toml (units, softening); default: beside the snapshot's run.
+        #[arg(long)]
+        params: Option<PathBuf>,
+        #[arg(long, default_value_t = 30)]
+        bins: usize,
+        /// Inner radius in softening lengths (gravity.softening).
+        #[arg(long, default_value_t = 5.0)]
+        inner_softenings: f64,
     },
 }
 
@@ -319,6 +332,48 @@ fn execute(cli: Cli) -> anyhow::Result<()> {
             };
             tipsy::write(&out, &p, &info)?;
             println!("wrote {} gas particles to {}", p.len(), out.display());
+        }
+        Command::Compare {
+            which:
+                CompareCommand::Tracers {
+                    snapshot,
+                    params,
+                    bins,
+                    inner_softenings,
+                },
+        } => {
+            let params_path = params.unwrap_or_else(|| run_params_beside(&snapshot));
+            let params = if params_path.exists() {
+                Params::from_file(&params_path, &[])?
+            } else {
+                Params::default()
+            };
+            let p = tipsy::read(&snapshot, &params.units.resolve(), params.sph.gamma)?;
+            let r_min = inner_softenings * params.gravity.softening;
+            let b = tracer_profiles::tracer_bins(&p, bins, r_min)?;
+            println!("# r_lo r_hi gas tracers density_ratio v_r_gas v_r_tracer");
+            for bin in &b {
+                println!(
+                    "{:.5} {:.5} {:6} {:6} {:.4} {:+.4} {:+.4}",
+                    bin.r_lo,
+                    bin.r_hi,
+                    bin.gas_count,
+                    bin.tracer_count,
+                    bin.density_ratio,
+                    bin.v_r_gas,
+                    bin.v_r_tracer
+                );
+            }
+            let s = tracer_profiles::summarise(&b);
+            println!(
+                "{} bins beyond r = {r_min}: tracer/gas density ratio mean |1 - ratio| = {:.4}, max {:.4}; \
+                 mean |v_r,tracer - v_r,gas| = {:.4} ({:.4} of max |v_r,gas|)",
+                s.bins,
+                s.mean_density_error,
+                s.max_density_error,
+                s.mean_v_r_error,
+                s.relative_v_r_error
+            );
         }
         Command::Compare {
             which:

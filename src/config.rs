@@ -119,6 +119,11 @@ pub struct EvrardParams {
     pub radius: f64,
     /// Initial specific internal energy in units of G M / R.
     pub u0: f64,
+    /// Add the tracer sphere of thesis §2.3 (fig. 2.2): a second lattice offset by half a
+    /// spacing in each axis, cut and stretched alike, as tracers.
+    pub tracers: bool,
+    /// Mass of each tracer over the gas particle mass (thesis: 0.001).
+    pub tracer_mass_fraction: f64,
 }
 impl Default for EvrardParams {
     fn default() -> Self {
@@ -127,6 +132,8 @@ impl Default for EvrardParams {
             mass: 1.0,
             radius: 1.0,
             u0: 0.05,
+            tracers: false,
+            tracer_mass_fraction: 0.001,
         }
     }
 }
@@ -630,6 +637,12 @@ impl Params {
             "timestep.dt_max",
             ts.dt_max,
             "> 0 (inf = no limit)",
+        )?;
+        check(
+            pos(p.initial_conditions.evrard.tracer_mass_fraction),
+            "initial_conditions.evrard.tracer_mass_fraction",
+            p.initial_conditions.evrard.tracer_mass_fraction,
+            "finite and > 0",
         )?;
         check(
             p.tracers.q_ij.is_finite() && p.tracers.q_ij >= 0.0,

@@ -3,3 +3,4 @@
 
 pub mod force_accuracy;
 pub mod profiles;
+pub mod tracer_profiles;

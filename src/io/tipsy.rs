@@ -174,7 +174,9 @@ pub fn read(path: &Path, units: &Units, gamma: f64) -> Result<Particles> {
             f32::from_le_bytes(b)
         }
     };
-    let ids = read_iord(path, counts[0] as usize)?;
+    let ids = read_aux(path, "iord", counts[0] as usize)?;
+    // tracers are flagged in the gas block (kind 3)
+    let kinds = read_aux(path, "galmix_kind", counts[0] as usize)?;
     let mut p = Particles::default();
     let mut off = header;
     let mut k = 0usize;
@@ -188,13 +190,25 @@ pub fn read(path: &Path, units: &Units, gamma: f64) -> Result<Particles> {
             let pos = DVec3::new(f(1), f(2), f(3));
             let vel = DVec3::new(f(4), f(5), f(6));
             let u = if kind == Kind::Gas {
+                // the gas block: gas, and tracers (flagged below), with temperatures
                 units.internal_energy(f(8), gamma)
             } else {
                 0.0
             };
             let id = ids.as_ref().map_or(k as u64, |v| v[k]);
+            let kind = match kinds.as_ref().map(|v| v[k]) {
+                Some(3) if kind == Kind::Gas => Kind::Tracer,
+                Some(v) if v == kind as u64 => kind,
+                None => kind,
+                Some(v) => {
+                    return Err(Error::format(
+                        aux_path(path, "galmix_kind"),
+                        format!("particle {k}: kind {v} in the {kind:?} block"),
+                    ))
+                }
+            };
             p.push(id, kind, f(0), pos, vel, u);
-            if kind == Kind::Gas {
+            if kind == Kind::Gas || kind == Kind::Tracer {
                 p.density[k] = f(7);
                 p.h[k] = f(9);
                 p.potential[k] = f(11);
@@ -206,8 +220,9 @@ pub fn read(path: &Path, units: &Units, gamma: f64) -> Result<Particles> {
     Ok(p)
 }
 
-fn read_iord(path: &Path, n: usize) -> Result<Option<Vec<u64>>> {
-    let aux = aux_path(path, "iord");
+/// An ASCII auxiliary array of `n` unsigned values beside the snapshot, if present.
+fn read_aux(path: &Path, array: &str, n: usize) -> Result<Option<Vec<u64>>> {
+    let aux = aux_path(path, array);
     let Ok(text) = std::fs::read_to_string(&aux) else {
         return Ok(None);
     };
@@ -219,17 +234,17 @@ fn read_iord(path: &Path, n: usize) -> Result<Option<Vec<u64>>> {
         .ok_or_else(|| fail("first line must be the particle count".into()))?;
     if count != n {
         return Err(fail(format!(
-            "holds {count} IDs, the snapshot has {n} particles"
+            "holds {count} values, the snapshot has {n} particles"
         )));
     }
     let ids: Vec<u64> = lines
         .map(|s| {
             s.parse::<u64>()
-                .map_err(|_| fail(format!("`{s}` is not an ID")))
+                .map_err(|_| fail(format!("`{s}` is not an unsigned integer")))
         })
         .collect::<Result<_>>()?;
     if ids.len() != n {
-        return Err(fail(format!("truncated: {} of {n} IDs", ids.len())));
+        return Err(fail(format!("truncated: {} of {n} values", ids.len())));
     }
     Ok(Some(ids))
 }
