@@ -24,6 +24,7 @@ pub struct Params {
     pub gravity: GravityParams,
     pub timestep: TimestepParams,
     pub tracers: TracerParams,
+    pub contours: ContourParams,
     pub output: OutputParams,
 }
 
@@ -352,6 +353,71 @@ impl Default for TracerParams {
     }
 }
 
+/// How contours are chosen at the first step (src/contour.rs).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ContourSelection {
+    None,
+    /// One ring of gas particles per `ring_radius`, in the z = 0 plane.
+    Ring,
+    /// The particle IDs of `ids`, one list per contour, in order.
+    Ids,
+}
+
+/// Velocity (and u) of an inserted tracer.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum InitialVelocity {
+    /// The mean of the two contour neighbours, eq. (2.3).
+    Pairwise,
+    /// The gas's kernel-interpolated velocity at the tracer, eq. (2.4).
+    Velsmooth,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ContourParams {
+    pub selection: ContourSelection,
+    /// Ring radii [length unit], one contour each.
+    pub ring_radius: Vec<f64>,
+    /// Members of each ring.
+    pub ring_members: usize,
+    /// Particle IDs of each contour (selection = "ids").
+    pub ids: Vec<Vec<u64>>,
+    /// Insert a tracer where neighbours are farther apart [length unit]; 0: twice the
+    /// contour's initial mean spacing.
+    pub insert_spacing: f64,
+    /// Remove a tracer closer than this to both neighbours [length unit]; 0: an eighth of
+    /// the insertion spacing.
+    pub remove_spacing: f64,
+    /// Remove crowded tracers (beyond the thesis).
+    pub removal: bool,
+    /// Most tracers in the run; insertion stops there.
+    pub max_tracers: u64,
+    pub initial_velocity: InitialVelocity,
+    /// Mass of an inserted tracer [mass unit]; 0: tracer_mass_fraction of its
+    /// neighbours' mean mass.
+    pub tracer_mass: f64,
+    pub tracer_mass_fraction: f64,
+}
+impl Default for ContourParams {
+    fn default() -> Self {
+        ContourParams {
+            selection: ContourSelection::None,
+            ring_radius: vec![0.5],
+            ring_members: 24,
+            ids: Vec::new(),
+            insert_spacing: 0.0,
+            remove_spacing: 0.0,
+            removal: true,
+            max_tracers: 100_000,
+            initial_velocity: InitialVelocity::Velsmooth,
+            tracer_mass: 0.0,
+            tracer_mass_fraction: 0.001,
+        }
+    }
+}
+
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TimestepParams {
@@ -649,6 +715,37 @@ impl Params {
             "tracers.q_ij",
             p.tracers.q_ij,
             "finite and >= 0",
+        )?;
+        let c = &p.contours;
+        check(
+            c.ring_members >= 3,
+            "contours.ring_members",
+            c.ring_members,
+            ">= 3",
+        )?;
+        check(
+            c.ring_radius.iter().all(|&r| pos(r)),
+            "contours.ring_radius",
+            format!("{:?}", c.ring_radius),
+            "finite and > 0",
+        )?;
+        for (key, v) in [
+            ("contours.insert_spacing", c.insert_spacing),
+            ("contours.remove_spacing", c.remove_spacing),
+            ("contours.tracer_mass", c.tracer_mass),
+        ] {
+            check(
+                v.is_finite() && v >= 0.0,
+                key,
+                v,
+                "finite and >= 0 (0: automatic)",
+            )?;
+        }
+        check(
+            pos(c.tracer_mass_fraction),
+            "contours.tracer_mass_fraction",
+            c.tracer_mass_fraction,
+            "finite and > 0",
         )?;
         let o = &p.output;
         check(

@@ -8,6 +8,7 @@ pub mod backend;
 pub mod bench;
 pub mod cli;
 pub mod config;
+pub mod contour;
 pub mod domain;
 pub mod error;
 pub mod gravity;

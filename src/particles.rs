@@ -86,6 +86,35 @@ impl Particles {
         self.mu_max.push(0.0);
     }
 
+    /// Keep the particles for which `keep(i)` holds, in their order.
+    pub fn retain(&mut self, keep: impl Fn(usize) -> bool) {
+        let mask: Vec<bool> = (0..self.len()).map(keep).collect();
+        fn filter<T>(v: &mut Vec<T>, mask: &[bool]) {
+            let mut k = 0;
+            v.retain(|_| {
+                k += 1;
+                mask[k - 1]
+            });
+        }
+        filter(&mut self.id, &mask);
+        filter(&mut self.kind, &mask);
+        filter(&mut self.mass, &mask);
+        filter(&mut self.pos, &mask);
+        filter(&mut self.vel, &mask);
+        filter(&mut self.u, &mask);
+        filter(&mut self.h, &mask);
+        filter(&mut self.density, &mask);
+        filter(&mut self.pressure, &mask);
+        filter(&mut self.sound_speed, &mask);
+        filter(&mut self.n_neighbours, &mask);
+        filter(&mut self.acc, &mask);
+        filter(&mut self.acc_hydro, &mask);
+        filter(&mut self.acc_grav, &mask);
+        filter(&mut self.potential, &mask);
+        filter(&mut self.dudt, &mask);
+        filter(&mut self.mu_max, &mask);
+    }
+
     pub fn count(&self, kind: Kind) -> usize {
         self.kind.iter().filter(|&&k| k == kind).count()
     }

@@ -5,6 +5,8 @@
 //!   params.toml            the resolved parameters (every key, defaults filled in)
 //!   log.txt                the human log
 //!   energy.csv             step,time,dt,kinetic,thermal,potential,total — one row per step
+//!   contour.csv            step,time,contour,length,members,tracers,inserted,removed,
+//!                          length_removed — one row per contour per step (with contours)
 //!   snapshots/snap_NNNN.tipsy (+ .iord)   at t = k * output.snapshot_interval and t_end
 //!   checkpoints/ckpt_SSSSSSSS.bin         every output.checkpoint_every steps and at the end;
 //!                                         the newest two are kept
@@ -57,6 +59,8 @@ struct RunDir {
     root: PathBuf,
     log: File,
     energy: File,
+    /// contour.csv, when the run has contours.
+    contour: Option<File>,
 }
 
 impl RunDir {
@@ -81,6 +85,30 @@ fn open_append(path: &Path) -> Result<File> {
 }
 
 pub const ENERGY_HEADER: &str = "step,time,dt,kinetic,thermal,potential,total";
+pub const CONTOUR_HEADER: &str =
+    "step,time,contour,length,members,tracers,inserted,removed,length_removed";
+
+/// contour.csv rows of the current step (this step's surgery counts).
+fn contour_rows(sim: &Simulation) -> String {
+    let index = crate::contour::index_of_ids(&sim.particles);
+    let mut out = String::new();
+    for (c, k) in sim.contours.iter().enumerate() {
+        let s = sim.surgery.get(c).copied().unwrap_or_default();
+        out.push_str(&format!(
+            "{},{:e},{},{:e},{},{},{},{},{:e}\n",
+            sim.step,
+            sim.time,
+            k.id,
+            k.length(&sim.domain, &sim.particles, &index),
+            k.members.len(),
+            k.tracer_count(&sim.particles, &index),
+            s.inserted,
+            s.removed,
+            s.length_removed
+        ));
+    }
+    out
+}
 
 fn energy_row(sim: &Simulation, e: &crate::simulation::Energies, dt: f64) -> String {
     format!(
@@ -95,7 +123,8 @@ fn energy_row(sim: &Simulation, e: &crate::simulation::Energies, dt: f64) -> Str
     )
 }
 
-/// Keep only the rows of energy.csv up to and including `step` (for a restart).
+/// Keep only the rows of energy.csv (or contour.csv) up to and including `step` (for a
+/// restart).
 fn truncate_energy(path: &Path, step: u64) -> Result<()> {
     let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
     let mut kept = String::new();
@@ -122,6 +151,8 @@ fn checkpoint_state(sim: &Simulation, snapshot_index: u64) -> checkpoint::Checkp
         dt_next: sim.dt_next,
         snapshot_index,
         particles: sim.particles.clone(),
+        contours: sim.contours.clone(),
+        next_id: sim.next_id,
     }
 }
 
@@ -155,6 +186,20 @@ fn write_snapshot(dir: &mut RunDir, sim: &Simulation, index: u64) -> Result<()> 
         softening: sim.params.gravity.softening,
     };
     tipsy::write(&path, &sim.particles, &info)?;
+    if !sim.contours.is_empty() {
+        // membership and order: one line per contour, its id then its member IDs
+        let text: String = sim
+            .contours
+            .iter()
+            .map(|c| {
+                let ids: Vec<String> = c.members.iter().map(|m| m.to_string()).collect();
+                format!("{} {}\n", c.id, ids.join(" "))
+            })
+            .collect();
+        crate::io::atomic::write_atomic(&tipsy::aux_path(&path, "contours"), |w| {
+            w.write_all(text.as_bytes())
+        })?;
+    }
     dir.say(&format!(
         "snapshot {} at t = {:.6} ({:.2} Myr) -> {}",
         index,
@@ -220,7 +265,12 @@ pub fn run(
                 .map_err(|e| Error::io(root.join("energy.csv"), e))?;
             writeln!(energy, "{ENERGY_HEADER}")
                 .map_err(|e| Error::io(root.join("energy.csv"), e))?;
-            let mut dir = RunDir { root, log, energy };
+            let mut dir = RunDir {
+                root,
+                log,
+                energy,
+                contour: None,
+            };
             dir.say(&format!(
                 "galmix {} run `{}`",
                 env!("CARGO_PKG_VERSION"),
@@ -238,6 +288,22 @@ pub fn run(
                 particles.count(crate::Kind::Tracer),
             ));
             let sim = Simulation::new(*params, particles, backend)?;
+            if !sim.contours.is_empty() {
+                let cpath = dir.root.join("contour.csv");
+                let mut f = File::create(&cpath).map_err(|e| Error::io(&cpath, e))?;
+                write!(f, "{CONTOUR_HEADER}\n{}", contour_rows(&sim))
+                    .map_err(|e| Error::io(&cpath, e))?;
+                dir.contour = Some(f);
+                for c in &sim.contours {
+                    dir.say(&format!(
+                        "contour {}: {} members; insertion beyond {:.4e}, removal within {:.4e}",
+                        c.id,
+                        c.members.len(),
+                        c.insert_spacing,
+                        c.remove_spacing
+                    ));
+                }
+            }
             let row = energy_row(&sim, &sim.energies(), 0.0);
             writeln!(dir.energy, "{row}").map_err(|e| Error::io(dir.root.join("energy.csv"), e))?;
             write_snapshot(&mut dir, &sim, 0)?;
@@ -275,7 +341,24 @@ pub fn run(
             }
             let log = open_append(&root.join("log.txt"))?;
             let energy = open_append(&epath)?;
-            let mut dir = RunDir { root, log, energy };
+            let contour = if ck.contours.is_empty() {
+                None
+            } else {
+                let cpath = root.join("contour.csv");
+                if cpath.exists() {
+                    truncate_energy(&cpath, ck.step)?;
+                } else {
+                    std::fs::write(&cpath, format!("{CONTOUR_HEADER}\n"))
+                        .map_err(|e| Error::io(&cpath, e))?;
+                }
+                Some(open_append(&cpath)?)
+            };
+            let mut dir = RunDir {
+                root,
+                log,
+                energy,
+                contour,
+            };
             dir.say(&format!(
                 "restart from {} at step {}, t = {}",
                 path.display(),
@@ -290,8 +373,11 @@ pub fn run(
                 })?;
             }
             dir.say(&format!("backend: {}", backend.name()));
-            let sim =
+            let mut sim =
                 Simulation::assemble(params, ck.particles, backend, ck.time, ck.step, ck.dt_next)?;
+            sim.surgery = vec![Default::default(); ck.contours.len()];
+            sim.contours = ck.contours;
+            sim.next_id = ck.next_id;
             (sim, dir, ck.snapshot_index)
         }
     };
@@ -310,6 +396,7 @@ pub fn run(
     };
     let mut max_err: f64 = 0.0;
     let mut steps = 0u64;
+    let mut cap_was_binding = false;
     observer.started(&sim, t_end);
     // times within this fraction of a step count as reached
     let reached = |t: f64, target: f64| t >= target - 1e-9 * target.abs().max(1e-300);
@@ -328,6 +415,17 @@ pub fn run(
         let energies = sim.energies();
         let row = energy_row(&sim, &energies, dt);
         writeln!(dir.energy, "{row}").map_err(|e| Error::io(dir.root.join("energy.csv"), e))?;
+        if let Some(f) = dir.contour.as_mut() {
+            f.write_all(contour_rows(&sim).as_bytes())
+                .map_err(|e| Error::io(dir.root.join("contour.csv"), e))?;
+        }
+        if sim.cap_binding && !cap_was_binding {
+            dir.say(&format!(
+                "step {}: contours.max_tracers = {} reached; insertion stops while it binds",
+                sim.step, sim.params.contours.max_tracers
+            ));
+        }
+        cap_was_binding = sim.cap_binding;
         let err = (energies.total() - e0).abs() / e0.abs().max(1e-300);
         max_err = max_err.max(err);
         observer.stepped(&sim, dt);
@@ -340,6 +438,10 @@ pub fn run(
             dir.energy
                 .flush()
                 .map_err(|e| Error::io(dir.root.join("energy.csv"), e))?;
+            if let Some(f) = dir.contour.as_mut() {
+                f.flush()
+                    .map_err(|e| Error::io(dir.root.join("contour.csv"), e))?;
+            }
             write_checkpoint(&mut dir, &sim, snapshot_index)?;
         }
     }

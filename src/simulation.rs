@@ -5,7 +5,8 @@
 //! pressures of the force pass use u predicted to the end of the step.
 
 use crate::backend::{Backend, SphSetup};
-use crate::config::{GravitySolver, Params, TracerDynamics, TracerTimestep};
+use crate::config::{GravitySolver, InitialVelocity, Params, TracerDynamics, TracerTimestep};
+use crate::contour::{self, Contour, SurgeryCount};
 use crate::domain::Domain;
 use crate::gravity::ap3m::Ap3m;
 use crate::gravity::direct;
@@ -49,6 +50,13 @@ pub struct Simulation {
     u_half: Vec<f64>,
     /// The AP3M solver and its cached mesh kernels (when gravity.solver = "ap3m").
     pub ap3m: Option<Ap3m>,
+    /// The contours (src/contour.rs), their last step's surgery, and the next free
+    /// particle ID for inserted tracers.
+    pub contours: Vec<Contour>,
+    pub surgery: Vec<SurgeryCount>,
+    pub next_id: u64,
+    /// Set when the tracer cap stopped an insertion this step (for the log).
+    pub cap_binding: bool,
 }
 
 impl Simulation {
@@ -75,6 +83,9 @@ impl Simulation {
         }
         sim.apply_thermal_limits();
         sim.compute_forces()?;
+        sim.contours = contour::select(&sim.params.contours, &sim.domain, &sim.particles)?;
+        sim.surgery = vec![SurgeryCount::default(); sim.contours.len()];
+        sim.next_id = sim.particles.id.iter().max().map_or(0, |&m| m + 1);
         sim.dt_next = sim.timestep();
         Ok(sim)
     }
@@ -126,6 +137,10 @@ impl Simulation {
             v_half: Vec::new(),
             u_half: Vec::new(),
             ap3m: None,
+            contours: Vec::new(),
+            surgery: Vec::new(),
+            next_id: 0,
+            cap_binding: false,
         })
     }
 
@@ -211,6 +226,60 @@ impl Simulation {
         Ok(())
     }
 
+    /// Contour surgery after a step (src/contour.rs): insert tracers into long gaps (up to
+    /// the cap) and give them their SPH terms, then remove crowded tracers. Removal comes
+    /// last: it renumbers the particles, and the tracer pass reads the gas as the force
+    /// pass left it.
+    fn contour_surgery(&mut self) -> Result<()> {
+        if self.contours.is_empty() {
+            return Ok(());
+        }
+        let cfg = self.params.contours.clone();
+        let mut counts = vec![SurgeryCount::default(); self.contours.len()];
+        let tracers = self.particles.count(Kind::Tracer) as u64;
+        let room = cfg.max_tracers.saturating_sub(tracers) as usize;
+        let (plan, capped) =
+            contour::plan_insertions(&self.contours, &cfg, &self.domain, &self.particles, room);
+        self.cap_binding = capped;
+        if !plan.is_empty() {
+            let before: Vec<u64> = self.contours.iter().map(|c| c.inserted).collect();
+            let new = contour::insert(
+                &mut self.contours,
+                &plan,
+                &mut self.particles,
+                &mut self.next_id,
+            );
+            for (c, b) in before.iter().enumerate() {
+                counts[c].inserted = self.contours[c].inserted - b;
+            }
+            let tp = self.params.tracers.clone();
+            let q_ij = (tp.dynamics == TracerDynamics::Active).then_some(tp.q_ij);
+            let p = &mut self.particles;
+            let mut fields = self.backend.tracers(p, &self.setup, q_ij)?;
+            if cfg.initial_velocity == InitialVelocity::Velsmooth {
+                contour::apply_initial_velocity(cfg.initial_velocity, &new, &fields, p);
+                // the viscous and du/dt terms depend on the velocity just set
+                fields = self.backend.tracers(p, &self.setup, q_ij)?;
+            }
+            tracers::apply_dynamics(tp.dynamics, p, &fields);
+        }
+        if cfg.removal {
+            let (gone, removed) =
+                contour::remove_crowded(&mut self.contours, &self.domain, &self.particles);
+            if !gone.is_empty() {
+                let gone: std::collections::HashSet<u64> = gone.into_iter().collect();
+                let ids = self.particles.id.clone();
+                self.particles.retain(|i| !gone.contains(&ids[i]));
+            }
+            for (c, r) in removed.into_iter().enumerate() {
+                counts[c].removed = r.removed;
+                counts[c].length_removed = r.length_removed;
+            }
+        }
+        self.surgery = counts;
+        Ok(())
+    }
+
     /// The step the current state allows (thesis §2.3.3).
     pub fn timestep(&self) -> f64 {
         timestep::global_timestep(
@@ -264,6 +333,7 @@ impl Simulation {
         self.apply_thermal_limits();
         self.time += dt;
         self.step += 1;
+        self.contour_surgery()?;
         if let Some((i, what)) = self.particles.first_non_finite() {
             return Err(Error::NonFinite {
                 step: self.step,

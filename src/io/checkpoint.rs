@@ -1,15 +1,17 @@
 //! Checkpoints: the full state, exactly (every f64 bit), so a restarted run continues bit for
 //! bit. Layout (little-endian): magic, version, the resolved parameters as TOML, the clock,
-//! the driver's output counters, every particle array, and an FNV-1a checksum of all of it.
+//! the driver's output counters, every particle array, the contours (members in order,
+//! thresholds, totals) with the next free particle ID, and an FNV-1a checksum of all of it.
 
 use crate::config::Params;
+use crate::contour::Contour;
 use crate::particles::{Kind, Particles};
 use crate::{Error, Result};
 use glam::DVec3;
 use std::path::Path;
 
 const MAGIC: &[u8; 8] = b"GALMIXCK";
-const VERSION: u32 = 1;
+const VERSION: u32 = 2;
 
 /// Everything a checkpoint holds.
 pub struct Checkpoint {
@@ -20,6 +22,9 @@ pub struct Checkpoint {
     /// Index of the next snapshot to write.
     pub snapshot_index: u64,
     pub particles: Particles,
+    pub contours: Vec<Contour>,
+    /// The next free particle ID (for inserted tracers).
+    pub next_id: u64,
 }
 
 fn fnv1a(bytes: &[u8]) -> u64 {
@@ -78,6 +83,18 @@ pub fn write(path: &Path, c: &Checkpoint) -> Result<()> {
     o.f64s(&p.potential);
     o.f64s(&p.dudt);
     o.f64s(&p.mu_max);
+    o.u64(c.next_id);
+    o.u64(c.contours.len() as u64);
+    for k in &c.contours {
+        o.u64(k.id as u64);
+        o.f64(k.insert_spacing);
+        o.f64(k.remove_spacing);
+        o.u64(k.inserted);
+        o.u64(k.removed);
+        o.f64(k.length_removed);
+        o.u64(k.members.len() as u64);
+        k.members.iter().for_each(|&m| o.u64(m));
+    }
     let sum = fnv1a(&o.0);
     o.u64(sum);
     crate::io::atomic::write_atomic(path, |w| w.write_all(&o.0))
@@ -182,6 +199,38 @@ pub fn read(path: &Path) -> Result<Checkpoint> {
     p.potential = r.f64s(n, "potentials")?;
     p.dudt = r.f64s(n, "du/dt")?;
     p.mu_max = r.f64s(n, "mu_max")?;
+    let next_id = r.u64("next particle id")?;
+    let n_contours = r.u64("contour count")? as usize;
+    if n_contours > bytes.len() {
+        return Err(fail(format!(
+            "corrupt checkpoint: contour count {n_contours}"
+        )));
+    }
+    let mut contours = Vec::with_capacity(n_contours);
+    for _ in 0..n_contours {
+        let id = r.u64("contours")? as u32;
+        let insert_spacing = r.f64("contours")?;
+        let remove_spacing = r.f64("contours")?;
+        let inserted = r.u64("contours")?;
+        let removed = r.u64("contours")?;
+        let length_removed = r.f64("contours")?;
+        let m = r.u64("contours")? as usize;
+        if m > bytes.len() {
+            return Err(fail(format!("corrupt checkpoint: contour of {m} members")));
+        }
+        let members = (0..m)
+            .map(|_| r.u64("contour members"))
+            .collect::<Result<_>>()?;
+        contours.push(Contour {
+            id,
+            members,
+            insert_spacing,
+            remove_spacing,
+            inserted,
+            removed,
+            length_removed,
+        });
+    }
     let body_end = r.at;
     let sum = r.u64("checksum")?;
     if r.at != bytes.len() {
@@ -200,5 +249,7 @@ pub fn read(path: &Path) -> Result<Checkpoint> {
         dt_next,
         snapshot_index,
         particles: p,
+        contours,
+        next_id,
     })
 }

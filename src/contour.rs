@@ -1,0 +1,449 @@
+//! Contours (thesis §1.5, §2.1, §3.1): closed, ordered chains of particles whose length
+//! measures the stretching of the flow, kept resolved by surgery.
+//!
+//! - Selection (`contours.selection`): `ring` picks, at the first step, the gas particle
+//!   nearest the circle of radius `ring_radius` in the z = 0 plane (distance to the circle,
+//!   sqrt((R - R0)^2 + z^2)) within each of `ring_members` equal azimuthal sectors, and
+//!   orders them by azimuth; `ids` takes the listed particle IDs in the given order.
+//! - Insertion: where two neighbours on a contour are farther apart than
+//!   `insert_spacing` (0: twice the contour's initial mean spacing), a tracer is put at the
+//!   midpoint, with velocity and u the pair's mean (eq. 2.3) or the gas's interpolated
+//!   there (`velsmooth`, eq. 2.4), and mass `tracer_mass` (or `tracer_mass_fraction` of
+//!   the neighbours' mean mass when that is 0). Its SPH terms come from a tracer pass at
+//!   once; its gravity is the neighbours' mean until the next step evaluates its own.
+//! - Removal (beyond the thesis, its ch. 6; Dritschel's node redistribution): a tracer
+//!   member closer to both neighbours than `remove_spacing` (0: an eighth of the insertion
+//!   spacing) is taken out of the contour and the run; the length that takes away,
+//!   |a - t| + |t - b| - |a - b|, is logged. No contour drops below three members.
+//! - A cap, `max_tracers`, on the tracers in the run: insertion stops there, with one log
+//!   line each time it starts to bind.
+//!
+//! Members are particle IDs, so the contour survives any reordering of the particle store.
+
+use crate::backend::TracerFields;
+use crate::config::{ContourParams, ContourSelection, InitialVelocity};
+use crate::domain::Domain;
+use crate::particles::{Kind, Particles};
+use crate::{Error, Result};
+use glam::DVec3;
+use std::collections::HashMap;
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Contour {
+    pub id: u32,
+    /// Particle IDs in order; the last joins the first.
+    pub members: Vec<u64>,
+    /// Separations that trigger insertion and removal (resolved at selection).
+    pub insert_spacing: f64,
+    pub remove_spacing: f64,
+    /// Totals since the start of the run.
+    pub inserted: u64,
+    pub removed: u64,
+    pub length_removed: f64,
+}
+
+/// This step's surgery on one contour, for contour.csv.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SurgeryCount {
+    pub inserted: u64,
+    pub removed: u64,
+    pub length_removed: f64,
+}
+
+/// A tracer to be inserted: between members `after` and `after + 1` of a contour.
+#[derive(Clone, Copy, Debug)]
+pub struct Insertion {
+    pub contour: usize,
+    pub after: usize,
+    pub pos: DVec3,
+    pub pair_vel: DVec3,
+    pub pair_u: f64,
+    /// The neighbours' mean gravity, until the next step evaluates the tracer's own.
+    pub pair_grav: DVec3,
+    pub pair_potential: f64,
+    pub mass: f64,
+}
+
+/// Polyline length of a closed chain of positions (minimum image in a periodic box).
+pub fn closed_length(domain: &Domain, pos: &[DVec3]) -> f64 {
+    let n = pos.len();
+    if n < 2 {
+        return 0.0;
+    }
+    (0..n)
+        .map(|k| domain.separation(pos[(k + 1) % n], pos[k]).length())
+        .sum()
+}
+
+/// Index of each particle ID.
+pub fn index_of_ids(p: &Particles) -> HashMap<u64, usize> {
+    p.id.iter().enumerate().map(|(i, &id)| (id, i)).collect()
+}
+
+impl Contour {
+    pub fn positions(&self, p: &Particles, index: &HashMap<u64, usize>) -> Vec<DVec3> {
+        self.members.iter().map(|id| p.pos[index[id]]).collect()
+    }
+
+    pub fn length(&self, domain: &Domain, p: &Particles, index: &HashMap<u64, usize>) -> f64 {
+        closed_length(domain, &self.positions(p, index))
+    }
+
+    pub fn tracer_count(&self, p: &Particles, index: &HashMap<u64, usize>) -> usize {
+        self.members
+            .iter()
+            .filter(|id| p.kind[index[id]] == Kind::Tracer)
+            .count()
+    }
+}
+
+/// The contours a parameter set asks for, chosen from the particles at the first step.
+pub fn select(cfg: &ContourParams, domain: &Domain, p: &Particles) -> Result<Vec<Contour>> {
+    let mut chains: Vec<Vec<u64>> = Vec::new();
+    match cfg.selection {
+        ContourSelection::None => return Ok(Vec::new()),
+        ContourSelection::Ring => {
+            for &r0 in &cfg.ring_radius {
+                chains.push(ring(p, r0, cfg.ring_members)?);
+            }
+        }
+        ContourSelection::Ids => {
+            let index = index_of_ids(p);
+            for (c, ids) in cfg.ids.iter().enumerate() {
+                if let Some(id) = ids.iter().find(|id| !index.contains_key(id)) {
+                    return Err(Error::Invalid(format!(
+                        "contours.ids[{c}]: particle id {id} is not in the run"
+                    )));
+                }
+                chains.push(ids.clone());
+            }
+        }
+    }
+    let index = index_of_ids(p);
+    chains
+        .into_iter()
+        .enumerate()
+        .map(|(c, members)| {
+            if members.len() < 3 {
+                return Err(Error::Invalid(format!(
+                    "contour {c} has {} members; a closed contour needs at least 3",
+                    members.len()
+                )));
+            }
+            let pos: Vec<DVec3> = members.iter().map(|id| p.pos[index[id]]).collect();
+            let spacing = closed_length(domain, &pos) / members.len() as f64;
+            let insert = if cfg.insert_spacing > 0.0 {
+                cfg.insert_spacing
+            } else {
+                2.0 * spacing
+            };
+            let remove = if cfg.remove_spacing > 0.0 {
+                cfg.remove_spacing
+            } else {
+                insert / 8.0
+            };
+            Ok(Contour {
+                id: c as u32,
+                members,
+                insert_spacing: insert,
+                remove_spacing: remove,
+                inserted: 0,
+                removed: 0,
+                length_removed: 0.0,
+            })
+        })
+        .collect()
+}
+
+/// The ring rule (module doc): one gas particle per azimuthal sector, ordered by azimuth.
+fn ring(p: &Particles, r0: f64, members: usize) -> Result<Vec<u64>> {
+    let mut best: Vec<Option<(f64, u64)>> = vec![None; members];
+    for i in p.indices_of(Kind::Gas) {
+        let x = p.pos[i];
+        let big_r = (x.x * x.x + x.y * x.y).sqrt();
+        let phi = x.y.atan2(x.x).rem_euclid(std::f64::consts::TAU);
+        let sector = ((phi / std::f64::consts::TAU * members as f64) as usize).min(members - 1);
+        let d = ((big_r - r0).powi(2) + x.z * x.z).sqrt();
+        let cand = (d, p.id[i]);
+        if best[sector].is_none_or(|b| cand < b) {
+            best[sector] = Some(cand);
+        }
+    }
+    best.iter()
+        .enumerate()
+        .map(|(s, b)| {
+            b.map(|b| b.1).ok_or_else(|| {
+                Error::Invalid(format!(
+                    "contours: no gas particle in azimuthal sector {s} of the ring at radius {r0}"
+                ))
+            })
+        })
+        .collect()
+}
+
+/// Where each contour needs a tracer (scanning members in order), up to `room` in all.
+/// Returns the insertions and whether the cap stopped any.
+pub fn plan_insertions(
+    contours: &[Contour],
+    cfg: &ContourParams,
+    domain: &Domain,
+    p: &Particles,
+    room: usize,
+) -> (Vec<Insertion>, bool) {
+    let index = index_of_ids(p);
+    let mut out = Vec::new();
+    let mut capped = false;
+    for (c, contour) in contours.iter().enumerate() {
+        let n = contour.members.len();
+        for k in 0..n {
+            let (a, b) = (
+                index[&contour.members[k]],
+                index[&contour.members[(k + 1) % n]],
+            );
+            let d = domain.separation(p.pos[b], p.pos[a]);
+            if d.length() <= contour.insert_spacing {
+                continue;
+            }
+            if out.len() >= room {
+                capped = true;
+                continue;
+            }
+            let mass = if cfg.tracer_mass > 0.0 {
+                cfg.tracer_mass
+            } else {
+                cfg.tracer_mass_fraction * 0.5 * (p.mass[a] + p.mass[b])
+            };
+            out.push(Insertion {
+                contour: c,
+                after: k,
+                pos: domain.wrap(p.pos[a] + 0.5 * d),
+                pair_vel: 0.5 * (p.vel[a] + p.vel[b]),
+                pair_u: 0.5 * (p.u[a] + p.u[b]),
+                pair_grav: 0.5 * (p.acc_grav[a] + p.acc_grav[b]),
+                pair_potential: 0.5 * (p.potential[a] + p.potential[b]),
+                mass,
+            });
+        }
+    }
+    (out, capped)
+}
+
+/// Put the planned tracers into the particles (appended, IDs from `next_id`) and the
+/// contours (after their planned member); velocities and u as the pairs give them.
+/// Returns the new particles' indices, in plan order.
+pub fn insert(
+    contours: &mut [Contour],
+    plan: &[Insertion],
+    p: &mut Particles,
+    next_id: &mut u64,
+) -> Vec<usize> {
+    let mut new = Vec::with_capacity(plan.len());
+    let mut ids_by_contour: Vec<Vec<(usize, u64)>> = vec![Vec::new(); contours.len()];
+    for ins in plan {
+        let id = *next_id;
+        *next_id += 1;
+        let i = p.len();
+        new.push(i);
+        p.push(
+            id,
+            Kind::Tracer,
+            ins.mass,
+            ins.pos,
+            ins.pair_vel,
+            ins.pair_u,
+        );
+        p.acc_grav[i] = ins.pair_grav;
+        p.potential[i] = ins.pair_potential;
+        ids_by_contour[ins.contour].push((ins.after, id));
+    }
+    for (c, list) in ids_by_contour.into_iter().enumerate() {
+        if list.is_empty() {
+            continue;
+        }
+        contours[c].inserted += list.len() as u64;
+        let old = std::mem::take(&mut contours[c].members);
+        let mut members = Vec::with_capacity(old.len() + list.len());
+        let mut it = list.into_iter().peekable();
+        for (k, id) in old.into_iter().enumerate() {
+            members.push(id);
+            while let Some(&(after, new_id)) = it.peek() {
+                if after != k {
+                    break;
+                }
+                members.push(new_id);
+                it.next();
+            }
+        }
+        contours[c].members = members;
+    }
+    new
+}
+
+/// With `velsmooth`, give the new tracers the gas's interpolated velocity and u (eq. 2.4,
+/// as the thesis: not normalised) from a tracer pass that saw them.
+pub fn apply_initial_velocity(
+    mode: InitialVelocity,
+    new: &[usize],
+    fields: &TracerFields,
+    p: &mut Particles,
+) {
+    if mode != InitialVelocity::Velsmooth {
+        return;
+    }
+    let slot: HashMap<u32, usize> = fields
+        .index
+        .iter()
+        .enumerate()
+        .map(|(k, &i)| (i, k))
+        .collect();
+    for &i in new {
+        if let Some(&k) = slot.get(&(i as u32)) {
+            p.vel[i] = fields.vel[k];
+            p.u[i] = fields.u[k];
+        }
+    }
+}
+
+/// Take out tracer members closer than `remove_spacing` to both neighbours (never below
+/// three members, never two neighbours in one pass); returns the particle IDs to delete
+/// and this step's counts per contour.
+pub fn remove_crowded(
+    contours: &mut [Contour],
+    domain: &Domain,
+    p: &Particles,
+) -> (Vec<u64>, Vec<SurgeryCount>) {
+    let index = index_of_ids(p);
+    let mut gone = Vec::new();
+    let mut counts = vec![SurgeryCount::default(); contours.len()];
+    for (c, contour) in contours.iter_mut().enumerate() {
+        let n = contour.members.len();
+        let mut keep = vec![true; n];
+        let mut left = n;
+        for k in 0..n {
+            if left <= 3 {
+                break;
+            }
+            let t = index[&contour.members[k]];
+            if p.kind[t] != Kind::Tracer {
+                continue;
+            }
+            let (ka, kb) = ((k + n - 1) % n, (k + 1) % n);
+            if !keep[ka] || !keep[kb] {
+                continue;
+            }
+            let (a, b) = (index[&contour.members[ka]], index[&contour.members[kb]]);
+            let da = domain.separation(p.pos[t], p.pos[a]).length();
+            let db = domain.separation(p.pos[b], p.pos[t]).length();
+            if da < contour.remove_spacing && db < contour.remove_spacing {
+                let dab = domain.separation(p.pos[b], p.pos[a]).length();
+                keep[k] = false;
+                left -= 1;
+                counts[c].removed += 1;
+                counts[c].length_removed += da + db - dab;
+                gone.push(contour.members[k]);
+            }
+        }
+        if counts[c].removed > 0 {
+            let mut k = 0;
+            contour.members.retain(|_| {
+                k += 1;
+                keep[k - 1]
+            });
+            contour.removed += counts[c].removed;
+            contour.length_removed += counts[c].length_removed;
+        }
+    }
+    (gone, counts)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn circle(n: usize, r: f64) -> Particles {
+        let mut p = Particles::default();
+        for k in 0..n {
+            let a = std::f64::consts::TAU * (k as f64 + 0.3) / n as f64;
+            let x = DVec3::new(r * a.cos(), r * a.sin(), 0.01 * (k % 3) as f64);
+            p.push(
+                k as u64,
+                Kind::Gas,
+                1.0,
+                x,
+                DVec3::new(0.0, 0.0, k as f64),
+                2.0,
+            );
+        }
+        p
+    }
+
+    #[test]
+    fn ring_selection_orders_by_azimuth() {
+        let p = circle(240, 2.0);
+        let cfg = ContourParams {
+            selection: ContourSelection::Ring,
+            ring_radius: vec![2.0],
+            ring_members: 24,
+            ..Default::default()
+        };
+        let c = select(&cfg, &Domain::isolated(), &p).unwrap();
+        assert_eq!(c.len(), 1);
+        assert_eq!(c[0].members.len(), 24);
+        // the z = 0 particle of each sector of ten, in order
+        assert!(
+            c[0].members.windows(2).all(|w| w[0] < w[1]),
+            "{:?}",
+            c[0].members
+        );
+        let index = index_of_ids(&p);
+        let len = c[0].length(&Domain::isolated(), &p, &index);
+        assert!((len - 2.0 * 24.0 * 2.0 * (std::f64::consts::PI / 24.0).sin()).abs() < 0.05);
+    }
+
+    /// Insertion splits every long gap at its midpoint and keeps the chain closed and in
+    /// order; removal takes a crowded tracer out and accounts for the length.
+    #[test]
+    fn insertion_and_removal_keep_the_chain() {
+        let mut p = circle(6, 1.0);
+        let domain = Domain::isolated();
+        let cfg = ContourParams {
+            selection: ContourSelection::Ids,
+            ids: vec![vec![0, 1, 2, 3, 4, 5]],
+            insert_spacing: 0.6,
+            tracer_mass_fraction: 1e-3,
+            ..Default::default()
+        };
+        let mut cs = select(&cfg, &domain, &p).unwrap();
+        let (plan, capped) = plan_insertions(&cs, &cfg, &domain, &p, 100);
+        assert_eq!(plan.len(), 6);
+        assert!(!capped);
+        let mut next = 100;
+        let new = insert(&mut cs, &plan, &mut p, &mut next);
+        assert_eq!(new.len(), 6);
+        assert_eq!(
+            cs[0].members,
+            vec![0, 100, 1, 101, 2, 102, 3, 103, 4, 104, 5, 105]
+        );
+        // velocities: the pairwise mean (eq. 2.3)
+        assert_eq!(p.vel[new[5]], DVec3::new(0.0, 0.0, 2.5));
+        assert!((p.mass[new[0]] - 1e-3).abs() < 1e-15);
+        // the cap binds
+        let (plan, capped) = plan_insertions(&cs, &cfg, &domain, &p, 0);
+        assert!(plan.is_empty() && !capped, "no gap is long now");
+        // move tracer 102 onto the chord between 2 and 3, close to both: it goes
+        let index = index_of_ids(&p);
+        let before = cs[0].length(&domain, &p, &index);
+        let (i2, i3, it) = (index[&2], index[&3], index[&102]);
+        p.pos[i3] = p.pos[i2] + 0.02 * (p.pos[i3] - p.pos[i2]).normalize();
+        p.pos[it] = 0.5 * (p.pos[i2] + p.pos[i3]) + DVec3::new(0.0, 0.0, 0.001);
+        let moved = cs[0].length(&domain, &p, &index);
+        cs[0].remove_spacing = 0.05;
+        let (gone, counts) = remove_crowded(&mut cs, &domain, &p);
+        assert_eq!(gone, vec![102]);
+        assert_eq!(counts[0].removed, 1);
+        let after = cs[0].length(&domain, &p, &index);
+        assert!((moved - after - counts[0].length_removed).abs() < 1e-12);
+        assert!(before > after);
+        assert_eq!(cs[0].members.len(), 11);
+    }
+}
