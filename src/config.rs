@@ -332,10 +332,28 @@ pub enum TracerTimestep {
     Global,
 }
 
+/// How a tracer's internal energy is limited (thesis §3.8, Fields 2017).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum TracerTemperature {
+    /// Only u >= 0.
+    Free,
+    /// Held at the gas's floor, thermal.e_min_k.
+    Isothermal,
+    /// The gas's floor and ceiling, thermal.e_min_k and e_max_k.
+    Limits,
+}
+
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TracerParams {
     pub dynamics: TracerDynamics,
+    pub temperature: TracerTemperature,
+    /// Largest fractional rise of a tracer's u in one step (0: none; the thesis: 0.01).
+    pub heating_cap: f64,
+    /// No heating of a tracer where the gas density at it is below this [mass unit /
+    /// length unit^3] (0: off).
+    pub rho_limit: f64,
     /// Artificial-viscosity prefactor q_ij on tracer-gas pairs (active tracers, eq. 3.1).
     pub q_ij: f64,
     /// Tracers add their mass to the gravitational field (the thesis left this on).
@@ -346,6 +364,9 @@ impl Default for TracerParams {
     fn default() -> Self {
         TracerParams {
             dynamics: TracerDynamics::Active,
+            temperature: TracerTemperature::Limits,
+            heating_cap: 0.0,
+            rho_limit: 0.0,
             q_ij: 1.0,
             gravity_source: false,
             timestep: TracerTimestep::Gas,
@@ -709,6 +730,18 @@ impl Params {
             "initial_conditions.evrard.tracer_mass_fraction",
             p.initial_conditions.evrard.tracer_mass_fraction,
             "finite and > 0",
+        )?;
+        check(
+            p.tracers.heating_cap.is_finite() && p.tracers.heating_cap >= 0.0,
+            "tracers.heating_cap",
+            p.tracers.heating_cap,
+            "finite and >= 0 (0: none)",
+        )?;
+        check(
+            p.tracers.rho_limit.is_finite() && p.tracers.rho_limit >= 0.0,
+            "tracers.rho_limit",
+            p.tracers.rho_limit,
+            "finite and >= 0 (0: off)",
         )?;
         check(
             p.tracers.q_ij.is_finite() && p.tracers.q_ij >= 0.0,

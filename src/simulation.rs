@@ -81,7 +81,7 @@ impl Simulation {
                 });
             }
         }
-        sim.apply_thermal_limits();
+        sim.apply_thermal_limits(&[]);
         sim.compute_forces()?;
         sim.contours = contour::select(&sim.params.contours, &sim.domain, &sim.particles)?;
         sim.surgery = vec![SurgeryCount::default(); sim.contours.len()];
@@ -144,12 +144,26 @@ impl Simulation {
         })
     }
 
-    /// Pass: the temperature floor and ceiling e_min, e_max on the gas.
-    fn apply_thermal_limits(&mut self) {
+    /// Pass: the temperature floor and ceiling e_min, e_max on the gas, and the tracers'
+    /// temperature policy (src/tracers.rs) against their u at the step's start.
+    fn apply_thermal_limits(&mut self, u_start: &[f64]) {
         let p = &mut self.particles;
+        let tp = &self.params.tracers;
         for i in 0..p.len() {
-            if p.kind[i] == Kind::Gas {
-                p.u[i] = p.u[i].clamp(self.u_min, self.u_max);
+            match p.kind[i] {
+                Kind::Gas => p.u[i] = p.u[i].clamp(self.u_min, self.u_max),
+                Kind::Tracer => {
+                    let start = u_start.get(i).copied().unwrap_or(p.u[i]);
+                    p.u[i] = tracers::limit_energy(
+                        tp,
+                        p.u[i],
+                        start,
+                        p.density[i],
+                        self.u_min,
+                        self.u_max,
+                    );
+                }
+                _ => {}
             }
         }
     }
@@ -309,12 +323,23 @@ impl Simulation {
             .filter(|&i| is_field(p.kind[i]))
             .map(|i| (i, p.pos[i], p.vel[i]))
             .collect();
+        let u_start = p.u.clone();
+        // free tracers may cool below the gas floor
+        let free = self.params.tracers.temperature == crate::config::TracerTemperature::Free;
+        let floor = |k: Kind| {
+            if free && k == Kind::Tracer {
+                0.0
+            } else {
+                u_min
+            }
+        };
         // kick (first half), predict to the end of the step, drift with the half-step v
         for i in 0..p.len() {
             self.v_half[i] = p.vel[i] + p.acc[i] * half;
-            self.u_half[i] = (p.u[i] + p.dudt[i] * half).max(u_min);
+            let floor = floor(p.kind[i]);
+            self.u_half[i] = (p.u[i] + p.dudt[i] * half).max(floor);
             p.vel[i] = self.v_half[i] + p.acc[i] * half;
-            p.u[i] = (self.u_half[i] + p.dudt[i] * half).clamp(u_min, u_max);
+            p.u[i] = (self.u_half[i] + p.dudt[i] * half).clamp(floor, u_max.max(floor));
             p.pos[i] = self.domain.wrap(p.pos[i] + self.v_half[i] * dt);
         }
         self.compute_forces()?;
@@ -330,7 +355,7 @@ impl Simulation {
         for &(i, x0, v0) in &start {
             p.pos[i] = self.domain.wrap(x0 + (v0 + p.vel[i]) * half);
         }
-        self.apply_thermal_limits();
+        self.apply_thermal_limits(&u_start);
         self.time += dt;
         self.step += 1;
         self.contour_surgery()?;
