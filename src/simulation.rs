@@ -31,6 +31,9 @@ impl Energies {
     }
 }
 
+/// Most sub-steps the tracers take in one step.
+pub const MAX_TRACER_SUBSTEPS: usize = 1024;
+
 pub struct Simulation {
     pub params: Params,
     pub units: Units,
@@ -240,6 +243,70 @@ impl Simulation {
         Ok(())
     }
 
+    /// Sub-steps per step for the tracers: the power of two that brings the step to the
+    /// tracers' own limit (1 when they set the global step, or need no shorter one).
+    fn tracer_substeps(&self, dt: f64) -> usize {
+        let tp = &self.params.tracers;
+        if tp.timestep == TracerTimestep::Global || !self.particles.kind.contains(&Kind::Tracer) {
+            return 1;
+        }
+        let dt_t = timestep::tracer_timestep(
+            &self.particles,
+            &self.params.timestep,
+            &self.setup.viscosity,
+            self.params.gravity.softening,
+        );
+        let mut n = 1usize;
+        while n < MAX_TRACER_SUBSTEPS && dt / n as f64 > dt_t {
+            n *= 2;
+        }
+        n
+    }
+
+    /// Move the tracers across the step in `n` kick-drift-kick sub-steps through the gas
+    /// as the force pass left it (at the end of the step), each with a tracer pass; their
+    /// gravity is held at its value for the step. The gas is not touched.
+    fn substep_tracers(&mut self, dt: f64, n: usize) -> Result<()> {
+        let h = dt / n as f64;
+        let tp = self.params.tracers.clone();
+        let q_ij = (tp.dynamics == TracerDynamics::Active).then_some(tp.q_ij);
+        let field = tp.dynamics == TracerDynamics::VelocityField;
+        let floor = if tp.temperature == crate::config::TracerTemperature::Free {
+            0.0
+        } else {
+            self.u_min
+        };
+        let tracers = self.particles.indices_of(Kind::Tracer);
+        for _ in 0..n {
+            let p = &mut self.particles;
+            let mut start = Vec::with_capacity(tracers.len());
+            for &i in &tracers {
+                start.push((p.pos[i], p.vel[i]));
+                if field {
+                    p.pos[i] = self.domain.wrap(p.pos[i] + p.vel[i] * h);
+                    continue;
+                }
+                self.v_half[i] = p.vel[i] + p.acc[i] * (0.5 * h);
+                self.u_half[i] = (p.u[i] + p.dudt[i] * (0.5 * h)).max(floor);
+                p.vel[i] = self.v_half[i] + p.acc[i] * (0.5 * h);
+                p.u[i] = (self.u_half[i] + p.dudt[i] * (0.5 * h)).max(floor);
+                p.pos[i] = self.domain.wrap(p.pos[i] + self.v_half[i] * h);
+            }
+            let fields = self.backend.tracers(p, &self.setup, q_ij)?;
+            tracers::apply_dynamics(tp.dynamics, p, &fields);
+            for (k, &i) in tracers.iter().enumerate() {
+                if field {
+                    let (x0, v0) = start[k];
+                    p.pos[i] = self.domain.wrap(x0 + (v0 + p.vel[i]) * (0.5 * h));
+                } else {
+                    p.vel[i] = self.v_half[i] + p.acc[i] * (0.5 * h);
+                    p.u[i] = self.u_half[i] + p.dudt[i] * (0.5 * h);
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// Contour surgery after a step (src/contour.rs): insert tracers into long gaps (up to
     /// the cap) and give them their SPH terms, then remove crowded tracers. Removal comes
     /// last: it renumbers the particles, and the tracer pass reads the gas as the force
@@ -324,6 +391,14 @@ impl Simulation {
             .map(|i| (i, p.pos[i], p.vel[i]))
             .collect();
         let u_start = p.u.clone();
+        // tracers that need a shorter step than the gas's are sub-stepped apart
+        let n_sub = self.tracer_substeps(dt);
+        let p = &mut self.particles;
+        let apart = |k: Kind| n_sub > 1 && k == Kind::Tracer;
+        let start: Vec<(usize, DVec3, DVec3)> = start
+            .into_iter()
+            .filter(|&(i, _, _)| !apart(p.kind[i]))
+            .collect();
         // free tracers may cool below the gas floor
         let free = self.params.tracers.temperature == crate::config::TracerTemperature::Free;
         let floor = |k: Kind| {
@@ -335,6 +410,9 @@ impl Simulation {
         };
         // kick (first half), predict to the end of the step, drift with the half-step v
         for i in 0..p.len() {
+            if apart(p.kind[i]) {
+                continue;
+            }
             self.v_half[i] = p.vel[i] + p.acc[i] * half;
             let floor = floor(p.kind[i]);
             self.u_half[i] = (p.u[i] + p.dudt[i] * half).max(floor);
@@ -342,11 +420,23 @@ impl Simulation {
             p.u[i] = (self.u_half[i] + p.dudt[i] * half).clamp(floor, u_max.max(floor));
             p.pos[i] = self.domain.wrap(p.pos[i] + self.v_half[i] * dt);
         }
+        let saved: Vec<(usize, DVec3, f64)> = (0..p.len())
+            .filter(|&i| apart(p.kind[i]))
+            .map(|i| (i, p.acc[i], p.dudt[i]))
+            .collect();
         self.compute_forces()?;
+        if n_sub > 1 {
+            // the sub-steps start from the tracers' accelerations at t
+            for &(i, a, du) in &saved {
+                self.particles.acc[i] = a;
+                self.particles.dudt[i] = du;
+            }
+            self.substep_tracers(dt, n_sub)?;
+        }
         // kick (second half)
         let p = &mut self.particles;
         for i in 0..p.len() {
-            if is_field(p.kind[i]) {
+            if is_field(p.kind[i]) || apart(p.kind[i]) {
                 continue;
             }
             p.vel[i] = self.v_half[i] + p.acc[i] * half;

@@ -5,6 +5,9 @@
 //!                  and dt_i = C_acc sqrt(h_i / |a_i|)
 //!   collisionless: dt_i = C_acc sqrt(a_soft / |a_i|)
 //!   dt = min(dtnorm * min_i dt_i, dt_max)
+//! Tracers take the gas criteria (with their own h, c, mu_max and a). With
+//! `tracers.timestep = "gas"` they are left out of the minimum and sub-stepped instead
+//! (src/simulation.rs); with "global" they enter it, as in the thesis.
 
 use crate::config::TimestepParams;
 use crate::particles::{Kind, Particles};
@@ -19,10 +22,29 @@ pub fn global_timestep(
     softening: f64,
     with_tracers: bool,
 ) -> (f64, Option<usize>) {
+    let (best, who) = smallest_step(p, ts, visc, softening, |k| {
+        k != Kind::Tracer || with_tracers
+    });
+    let dt = ts.dtnorm * best;
+    if dt < ts.dt_max {
+        (dt, who)
+    } else {
+        (ts.dt_max, None)
+    }
+}
+
+/// The smallest criterion over the particles whose kind `include` takes, and its particle.
+fn smallest_step(
+    p: &Particles,
+    ts: &TimestepParams,
+    visc: &Viscosity,
+    softening: f64,
+    include: impl Fn(Kind) -> bool,
+) -> (f64, Option<usize>) {
     let mut best = f64::INFINITY;
     let mut who = None;
     for i in 0..p.len() {
-        if p.kind[i] == Kind::Tracer && !with_tracers {
+        if !include(p.kind[i]) {
             continue;
         }
         let a = p.acc[i].length();
@@ -53,10 +75,16 @@ pub fn global_timestep(
             who = Some(i);
         }
     }
-    let dt = ts.dtnorm * best;
-    if dt < ts.dt_max {
-        (dt, who)
-    } else {
-        (ts.dt_max, None)
-    }
+    (best, who)
+}
+
+/// The tracers' own step limit (the same criteria, × dtnorm, no dt_max), for
+/// sub-stepping them under the gas's step; infinite without tracers.
+pub fn tracer_timestep(
+    p: &Particles,
+    ts: &TimestepParams,
+    visc: &Viscosity,
+    softening: f64,
+) -> f64 {
+    ts.dtnorm * smallest_step(p, ts, visc, softening, |k| k == Kind::Tracer).0
 }

@@ -206,3 +206,50 @@ fn tracer_in_a_uniformly_moving_lattice() {
         }
     }
 }
+
+/// Tracers that need a shorter step than the gas (hot ones here) are sub-stepped: the
+/// gas's step and trajectories stay those of the run without them.
+#[test]
+fn hot_tracers_are_sub_stepped_without_touching_the_gas() {
+    let _serial = serial();
+    for mode in MODES {
+        let p = evrard(mode);
+        let gas = galmix::ic::build(&p).unwrap();
+        let m_gas = gas.mass[0];
+        let mut hot = with_tracers(gas.clone(), 50, 1e-3 * m_gas);
+        let tr = hot.indices_of(Kind::Tracer);
+        for &i in &tr {
+            hot.u[i] = 2000.0 * gas.u[0];
+        }
+        let mut plain = Simulation::new(p.clone(), gas, Box::new(CpuBackend::new())).unwrap();
+        let mut traced = Simulation::new(p.clone(), hot, Box::new(CpuBackend::new())).unwrap();
+        let dt_t = galmix::timestep::tracer_timestep(
+            &traced.particles,
+            &p.timestep,
+            &traced.setup.viscosity,
+            p.gravity.softening,
+        );
+        assert!(
+            dt_t < 0.25 * plain.dt_next,
+            "the tracers should need sub-steps"
+        );
+        for _ in 0..5 {
+            let dt = plain.dt_next;
+            plain.advance(dt).unwrap();
+            traced.advance(dt).unwrap();
+        }
+        assert_eq!(
+            gas_bits(&plain.particles),
+            gas_bits(&traced.particles),
+            "{mode:?}"
+        );
+        let tp = &traced.particles;
+        assert!(tr
+            .iter()
+            .all(|&i| tp.pos[i].is_finite() && tp.vel[i].is_finite()));
+        eprintln!(
+            "{mode:?}: gas step {:.3e}, tracer limit {dt_t:.3e}: sub-stepped, gas bit-identical",
+            plain.dt_next
+        );
+    }
+}
