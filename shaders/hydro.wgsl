@@ -8,12 +8,13 @@
 @group(0) @binding(5) var<storage, read> state: array<vec4<f32>>;
 @group(0) @binding(6) var<storage, read> rev_start: array<u32>;
 @group(0) @binding(7) var<storage, read> rev: array<u32>;
-// (dv/dt, du/dt) and max(-mu_ij) per particle
+// (dv/dt, du/dt) and (its viscous part, max(-mu_ij)) per particle
 @group(0) @binding(8) var<storage, read_write> acc_dudt: array<vec4<f32>>;
-@group(0) @binding(9) var<storage, read_write> mu_max: array<f32>;
+@group(0) @binding(9) var<storage, read_write> visc_mu: array<vec4<f32>>;
 
 struct Sums {
     acc: vec3<f32>,
+    acc_visc: vec3<f32>,
     dudt: f32,
     mu_max: f32,
 }
@@ -44,6 +45,7 @@ fn add_pair(i: u32, j: u32, dx: vec3<f32>, r2: f32, sums: ptr<function, Sums>) {
     let p_j = sj.z / (sj.y * sj.y);
     let m_j = sorted[j].w;
     (*sums).acc += grad * (-m_j * (p_i + p_j)) + grad * (-m_j * pi_ij);
+    (*sums).acc_visc += grad * (-m_j * pi_ij);
     (*sums).dudt += m_j * (p_i + 0.5 * pi_ij) * dot(dv, grad);
     (*sums).mu_max = max((*sums).mu_max, -mu);
 }
@@ -59,7 +61,7 @@ fn hydro_forces(
     }
     let x = sorted[i].xyz;
     let reach = SUPPORT * state[i].x;
-    var sums = Sums(vec3<f32>(0.0), 0.0, 0.0);
+    var sums = Sums(vec3<f32>(0.0), vec3<f32>(0.0), 0.0, 0.0);
     // the pairs within 2h_i, in grid order
     let b = search_box(x, reach);
     for (var ix = b.lo.x; ix <= b.hi.x; ix++) {
@@ -83,5 +85,5 @@ fn hydro_forces(
         add_pair(i, j, dx, dot(dx, dx), &sums);
     }
     acc_dudt[i] = vec4<f32>(sums.acc, sums.dudt);
-    mu_max[i] = sums.mu_max;
+    visc_mu[i] = vec4<f32>(sums.acc_visc, sums.mu_max);
 }

@@ -23,8 +23,9 @@ struct Tracers {
 // (x, y, z relative to the grid origin, previous h) and (v, u) of each tracer
 @group(0) @binding(8) var<storage, read> tracer_pos_h: array<vec4<f32>>;
 @group(0) @binding(9) var<storage, read> tracer_vel_u: array<vec4<f32>>;
-// per tracer, 5 rows: (h, rho, P, c), (SPH acc, du/dt), (interpolated v, u),
-// (interpolated a, du/dt), (neighbour count, mu_max, Shepard normaliser, 0)
+// per tracer, 6 rows: (h, rho, P, c), (SPH acc, du/dt), (interpolated v, u),
+// (interpolated a, du/dt), (neighbour count, mu_max, Shepard normaliser, 0), (viscous
+// part of the SPH acc, 0)
 @group(0) @binding(10) var<storage, read_write> tracer_out: array<vec4<f32>>;
 
 @compute @workgroup_size(WORKGROUP)
@@ -54,6 +55,7 @@ fn tracer_pass(
     var acc = vec3<f32>(0.0);
     var dudt = 0.0;
     var mu_max = 0.0;
+    var acc_visc = vec3<f32>(0.0);
     // every gas particle within 2 max(h_t, h_j), as a gas pair would have it: widen the
     // reach to twice the largest h it holds until that is stable
     var reach = SUPPORT * h;
@@ -121,16 +123,18 @@ fn tracer_pass(
                     }
                     let p_j = sj.z / (sj.y * sj.y);
                     acc += grad * (-m_j * (p_t + p_j)) + grad * (-m_j * pi_ij);
+                    acc_visc += grad * (-m_j * pi_ij);
                     dudt += m_j * (p_t + 0.5 * pi_ij) * dot(dv, grad);
                     mu_max = max(mu_max, -mu);
                 }
             }
         }
     }
-    let o = 5u * t;
+    let o = 6u * t;
     tracer_out[o] = vec4<f32>(h, rho, pressure, sound_speed);
     tracer_out[o + 1u] = vec4<f32>(acc, dudt);
     tracer_out[o + 2u] = vec4<f32>(vel_s, u_s);
     tracer_out[o + 3u] = vec4<f32>(acc_s, dudt_s);
     tracer_out[o + 4u] = vec4<f32>(f32(found.count), mu_max, norm, 0.0);
+    tracer_out[o + 5u] = vec4<f32>(acc_visc, 0.0);
 }

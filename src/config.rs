@@ -471,6 +471,8 @@ pub struct OutputParams {
     pub checkpoint_every: u64,
     /// Steps between plain progress lines when not on a terminal.
     pub log_every: u64,
+    /// Particle IDs whose state goes to tracked.csv every step (thesis figs. 4.3-4.6).
+    pub track_ids: Vec<u64>,
 }
 impl Default for OutputParams {
     fn default() -> Self {
@@ -478,6 +480,7 @@ impl Default for OutputParams {
             snapshot_interval: 0.1,
             checkpoint_every: 200,
             log_every: 50,
+            track_ids: Vec::new(),
         }
     }
 }

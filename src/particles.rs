@@ -50,6 +50,8 @@ pub struct Particles {
     /// Total acceleration (hydro + gravity).
     pub acc: Vec<DVec3>,
     pub acc_hydro: Vec<DVec3>,
+    /// The artificial-viscosity part of acc_hydro (the rest is the pressure force).
+    pub acc_visc: Vec<DVec3>,
     pub acc_grav: Vec<DVec3>,
     /// Gravitational potential per unit mass.
     pub potential: Vec<f64>,
@@ -80,6 +82,7 @@ impl Particles {
         self.n_neighbours.push(0);
         self.acc.push(DVec3::ZERO);
         self.acc_hydro.push(DVec3::ZERO);
+        self.acc_visc.push(DVec3::ZERO);
         self.acc_grav.push(DVec3::ZERO);
         self.potential.push(0.0);
         self.dudt.push(0.0);
@@ -109,6 +112,7 @@ impl Particles {
         filter(&mut self.n_neighbours, &mask);
         filter(&mut self.acc, &mask);
         filter(&mut self.acc_hydro, &mask);
+        filter(&mut self.acc_visc, &mask);
         filter(&mut self.acc_grav, &mask);
         filter(&mut self.potential, &mask);
         filter(&mut self.dudt, &mask);

@@ -7,6 +7,8 @@
 //!   energy.csv             step,time,dt,kinetic,thermal,potential,total — one row per step
 //!   contour.csv            step,time,contour,length,members,tracers,inserted,removed,
 //!                          length_removed — one row per contour per step (with contours)
+//!   tracked.csv            TRACKED_HEADER — one row per tracked particle per step
+//!                          (with output.track_ids)
 //!   snapshots/snap_NNNN.tipsy (+ .iord)   at t = k * output.snapshot_interval and t_end
 //!   checkpoints/ckpt_SSSSSSSS.bin         every output.checkpoint_every steps and at the end;
 //!                                         the newest two are kept
@@ -61,6 +63,8 @@ struct RunDir {
     energy: File,
     /// contour.csv, when the run has contours.
     contour: Option<File>,
+    /// tracked.csv, when output.track_ids names particles.
+    tracked: Option<File>,
 }
 
 impl RunDir {
@@ -87,6 +91,37 @@ fn open_append(path: &Path) -> Result<File> {
 pub const ENERGY_HEADER: &str = "step,time,dt,kinetic,thermal,potential,total";
 pub const CONTOUR_HEADER: &str =
     "step,time,contour,length,members,tracers,inserted,removed,length_removed";
+
+pub const TRACKED_HEADER: &str = "step,time,id,kind,x,y,z,vx,vy,vz,temperature_k,h,density,n_neighbours,ax_pressure,ay_pressure,az_pressure,ax_viscous,ay_viscous,az_viscous,ax,ay,az";
+
+/// tracked.csv rows of the current step, in the order of output.track_ids.
+fn tracked_rows(sim: &Simulation) -> String {
+    let index = crate::contour::index_of_ids(&sim.particles);
+    let p = &sim.particles;
+    let mut out = String::new();
+    for id in &sim.params.output.track_ids {
+        let Some(&i) = index.get(id) else { continue };
+        let pressure = p.acc_hydro[i] - p.acc_visc[i];
+        let v = |x: glam::DVec3| format!("{:e},{:e},{:e}", x.x, x.y, x.z);
+        out.push_str(&format!(
+            "{},{:e},{},{:?},{},{},{:e},{:e},{:e},{},{},{},{}\n",
+            sim.step,
+            sim.time,
+            id,
+            p.kind[i],
+            v(p.pos[i]),
+            v(p.vel[i]),
+            sim.temperature_k(i),
+            p.h[i],
+            p.density[i],
+            p.n_neighbours[i],
+            v(pressure),
+            v(p.acc_visc[i]),
+            v(p.acc[i])
+        ));
+    }
+    out
+}
 
 /// contour.csv rows of the current step (this step's surgery counts).
 fn contour_rows(sim: &Simulation) -> String {
@@ -270,6 +305,7 @@ pub fn run(
                 log,
                 energy,
                 contour: None,
+                tracked: None,
             };
             dir.say(&format!(
                 "galmix {} run `{}`",
@@ -303,6 +339,13 @@ pub fn run(
                         c.remove_spacing
                     ));
                 }
+            }
+            if !sim.params.output.track_ids.is_empty() {
+                let tpath = dir.root.join("tracked.csv");
+                let mut f = File::create(&tpath).map_err(|e| Error::io(&tpath, e))?;
+                write!(f, "{TRACKED_HEADER}\n{}", tracked_rows(&sim))
+                    .map_err(|e| Error::io(&tpath, e))?;
+                dir.tracked = Some(f);
             }
             let row = energy_row(&sim, &sim.energies(), 0.0);
             writeln!(dir.energy, "{row}").map_err(|e| Error::io(dir.root.join("energy.csv"), e))?;
@@ -353,11 +396,24 @@ pub fn run(
                 }
                 Some(open_append(&cpath)?)
             };
+            let tracked = if params.output.track_ids.is_empty() {
+                None
+            } else {
+                let tpath = root.join("tracked.csv");
+                if tpath.exists() {
+                    truncate_energy(&tpath, ck.step)?;
+                } else {
+                    std::fs::write(&tpath, format!("{TRACKED_HEADER}\n"))
+                        .map_err(|e| Error::io(&tpath, e))?;
+                }
+                Some(open_append(&tpath)?)
+            };
             let mut dir = RunDir {
                 root,
                 log,
                 energy,
                 contour,
+                tracked,
             };
             dir.say(&format!(
                 "restart from {} at step {}, t = {}",
@@ -418,6 +474,10 @@ pub fn run(
         if let Some(f) = dir.contour.as_mut() {
             f.write_all(contour_rows(&sim).as_bytes())
                 .map_err(|e| Error::io(dir.root.join("contour.csv"), e))?;
+        }
+        if let Some(f) = dir.tracked.as_mut() {
+            f.write_all(tracked_rows(&sim).as_bytes())
+                .map_err(|e| Error::io(dir.root.join("tracked.csv"), e))?;
         }
         if sim.cap_binding && !cap_was_binding {
             dir.say(&format!(

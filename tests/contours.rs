@@ -1,6 +1,7 @@
 //! Contours and surgery (issue 5 item 3): insertion keeps a contour ordered and closed,
 //! the logged length is the polyline length of the snapshot's members, removal and the
-//! cap bound the tracer count, and a restart continues contour.csv bit for bit.
+//! cap bound the tracer count, and a restart continues contour.csv (and tracked.csv) bit
+//! for bit.
 
 mod common;
 use common::params;
@@ -25,6 +26,7 @@ const CONTOUR_RUN: &[&str] = &[
     "contours.ring_members=16",
     "contours.insert_spacing=0.09",
     "contours.max_tracers=50",
+    "output.track_ids=[5, 912, 930]",
 ];
 
 fn run_in(dir: &Path, p: Params) -> run::Summary {

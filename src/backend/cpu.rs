@@ -254,7 +254,7 @@ impl Backend for CpuBackend {
         };
         let visc = setup.viscosity;
         let domain = setup.domain;
-        let results: Vec<(DVec3, f64, f64)> = self
+        let results: Vec<(DVec3, DVec3, f64, f64)> = self
             .gas
             .par_iter()
             .map(|&i| {
@@ -262,11 +262,13 @@ impl Backend for CpuBackend {
                 let si = state(i);
                 let reach2 = (SUPPORT * si.h).powi(2);
                 let mut acc = DVec3::ZERO;
+                let mut acc_visc = DVec3::ZERO;
                 let mut dudt = 0.0;
                 let mut mu_max: f64 = 0.0;
                 let mut add = |j: usize, dx: DVec3, r2: f64| {
                     let pair = hydro_pair(&si, &state(j), dx, r2, &visc);
                     acc += pair.acc_pressure + pair.acc_viscous;
+                    acc_visc += pair.acc_viscous;
                     dudt += pair.dudt;
                     mu_max = mu_max.max(-pair.mu);
                 };
@@ -281,15 +283,15 @@ impl Backend for CpuBackend {
                         add(j as usize, dx, r2);
                     }
                 }
-                (acc, dudt, mu_max)
+                (acc, acc_visc, dudt, mu_max)
             })
             .collect();
-        for a in p.acc_hydro.iter_mut() {
-            *a = DVec3::ZERO;
-        }
-        for (k, (acc, dudt, mu_max)) in results.into_iter().enumerate() {
+        p.acc_hydro.iter_mut().for_each(|a| *a = DVec3::ZERO);
+        p.acc_visc.iter_mut().for_each(|a| *a = DVec3::ZERO);
+        for (k, (acc, acc_visc, dudt, mu_max)) in results.into_iter().enumerate() {
             let i = self.gas[k] as usize;
             p.acc_hydro[i] = acc;
+            p.acc_visc[i] = acc_visc;
             p.dudt[i] = dudt;
             p.mu_max[i] = mu_max;
         }
@@ -419,6 +421,7 @@ impl Backend for CpuBackend {
                         let j = j as usize;
                         let pair = hydro_pair(&st, &gas(j), dx, r2, &visc);
                         s.acc_hydro += pair.acc_pressure + pair.acc_viscous;
+                        s.acc_visc += pair.acc_viscous;
                         s.dudt_hydro += pair.dudt;
                         s.mu_max = s.mu_max.max(-pair.mu);
                     }

@@ -31,7 +31,7 @@ pub trait Backend: Send {
     /// particle, from positions and the previous h.
     fn density(&mut self, p: &mut Particles, setup: &SphSetup) -> Result<()>;
 
-    /// acc_hydro, dudt and mu_max of every gas particle, from the state left by `density`
+    /// acc_hydro (and its viscous part acc_visc), dudt and mu_max of every gas particle, from the state left by `density`
     /// (positions, velocities and u as `density` saw them).
     fn hydro_forces(&mut self, p: &mut Particles, setup: &SphSetup) -> Result<()>;
 
@@ -129,6 +129,7 @@ pub(crate) struct TracerSample {
     pub dudt: f64,
     pub norm: f64,
     pub acc_hydro: DVec3,
+    pub acc_visc: DVec3,
     pub dudt_hydro: f64,
     pub mu_max: f64,
 }
@@ -143,10 +144,12 @@ impl TracerSample {
         p.n_neighbours[t] = self.n_neighbours;
         if active {
             p.acc_hydro[t] = self.acc_hydro;
+            p.acc_visc[t] = self.acc_visc;
             p.dudt[t] = self.dudt_hydro;
             p.mu_max[t] = self.mu_max;
         } else {
             p.acc_hydro[t] = DVec3::ZERO;
+            p.acc_visc[t] = DVec3::ZERO;
             p.mu_max[t] = 0.0;
         }
     }

@@ -79,6 +79,7 @@ pub fn write(path: &Path, c: &Checkpoint) -> Result<()> {
     p.n_neighbours.iter().for_each(|&v| o.u64(v as u64));
     o.vecs(&p.acc);
     o.vecs(&p.acc_hydro);
+    o.vecs(&p.acc_visc);
     o.vecs(&p.acc_grav);
     o.f64s(&p.potential);
     o.f64s(&p.dudt);
@@ -195,6 +196,7 @@ pub fn read(path: &Path) -> Result<Checkpoint> {
         .collect::<Result<_>>()?;
     p.acc = r.vecs(n, "accelerations")?;
     p.acc_hydro = r.vecs(n, "accelerations")?;
+    p.acc_visc = r.vecs(n, "accelerations")?;
     p.acc_grav = r.vecs(n, "accelerations")?;
     p.potential = r.f64s(n, "potentials")?;
     p.dudt = r.f64s(n, "du/dt")?;

@@ -48,6 +48,7 @@ struct Buffers {
     rev_cursor: DeviceArray,
     rev: DeviceArray,
     acc_dudt: DeviceArray,
+    /// (viscous acceleration, mu_max) per gas particle
     mu_max: DeviceArray,
     // tracers
     gas_acc_dudt: DeviceArray,
@@ -90,7 +91,7 @@ impl Buffers {
             rev_cursor: s("reverse-list cursors"),
             rev: s("reverse lists"),
             acc_dudt: s("hydro accelerations and du/dt"),
-            mu_max: s("signal speeds"),
+            mu_max: s("viscous accelerations and signal speeds"),
             gas_acc_dudt: s("gas accelerations and du/dt"),
             tracer_u: u("tracer uniform"),
             tracer_pos_h: s("tracer positions and h"),
@@ -421,7 +422,7 @@ impl Backend for GpuBackend {
         let clock = Instant::now();
         let (gpu, b, al) = (&self.gpu, &mut self.buffers, &mut self.allocations);
         b.acc_dudt.ensure(gpu, 16 * n as u64, al)?;
-        b.mu_max.ensure(gpu, 4 * n as u64, al)?;
+        b.mu_max.ensure(gpu, 16 * n as u64, al)?;
         let b = &self.buffers;
         let bind = self.gpu.pipelines.hydro.bind(
             &self.gpu.device,
@@ -455,7 +456,7 @@ impl Backend for GpuBackend {
             &mut b.staging,
             &[
                 (b.acc_dudt.buffer(), 16 * n as u64),
-                (b.mu_max.buffer(), 4 * n as u64),
+                (b.mu_max.buffer(), 16 * n as u64),
             ],
             &mut self.allocations,
         )?;
@@ -463,18 +464,17 @@ impl Backend for GpuBackend {
         let clock = Instant::now();
         let acc = floats(&out[0]);
         let mu = floats(&out[1]);
-        for a in p.acc_hydro.iter_mut() {
-            *a = DVec3::ZERO;
-        }
+        p.acc_hydro.iter_mut().for_each(|a| *a = DVec3::ZERO);
+        p.acc_visc.iter_mut().for_each(|a| *a = DVec3::ZERO);
+        let v3 = |a: &[f32], s: usize| {
+            DVec3::new(a[4 * s] as f64, a[4 * s + 1] as f64, a[4 * s + 2] as f64)
+        };
         for (s, &i) in self.gas_sorted.iter().enumerate() {
             let i = i as usize;
-            p.acc_hydro[i] = DVec3::new(
-                acc[4 * s] as f64,
-                acc[4 * s + 1] as f64,
-                acc[4 * s + 2] as f64,
-            );
+            p.acc_hydro[i] = v3(acc, s);
+            p.acc_visc[i] = v3(mu, s);
             p.dudt[i] = acc[4 * s + 3] as f64;
-            p.mu_max[i] = mu[s] as f64;
+            p.mu_max[i] = mu[4 * s + 3] as f64;
         }
         self.times.host += clock.elapsed().as_secs_f64();
         Ok(())
@@ -739,7 +739,7 @@ impl Backend for GpuBackend {
         b.tracer_u.write(gpu, &[uniform], al)?;
         b.tracer_pos_h.write(gpu, &pos_h, al)?;
         b.tracer_vel_u.write(gpu, &vel_u, al)?;
-        b.tracer_out.ensure(gpu, 80 * nt, al)?;
+        b.tracer_out.ensure(gpu, 96 * nt, al)?;
         self.times.upload += clock.elapsed().as_secs_f64();
 
         let clock = Instant::now();
@@ -775,13 +775,13 @@ impl Backend for GpuBackend {
         let out = read_back(
             &self.gpu,
             &mut b.staging,
-            &[(b.tracer_out.buffer(), 80 * nt)],
+            &[(b.tracer_out.buffer(), 96 * nt)],
             &mut self.allocations,
         )?;
         self.times.download += clock.elapsed().as_secs_f64();
         let v = floats(&out[0]);
         let row = |t: usize, r: usize| {
-            let o = 4 * (5 * t + r);
+            let o = 4 * (6 * t + r);
             [
                 v[o] as f64,
                 v[o + 1] as f64,
@@ -799,6 +799,7 @@ impl Backend for GpuBackend {
             let [vx, vy, vz, u] = row(k, 2);
             let [sx, sy, sz, dudt] = row(k, 3);
             let [count, mu_max, norm, _] = row(k, 4);
+            let [visc_x, visc_y, visc_z, _] = row(k, 5);
             let sample = TracerSample {
                 h,
                 density,
@@ -811,6 +812,7 @@ impl Backend for GpuBackend {
                 dudt,
                 norm,
                 acc_hydro: DVec3::new(ax, ay, az),
+                acc_visc: DVec3::new(visc_x, visc_y, visc_z),
                 dudt_hydro,
                 mu_max,
             };
