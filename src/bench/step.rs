@@ -335,8 +335,12 @@ impl StepReport {
                 format!(", --set {}", self.overrides.join(" "))
             }
         );
-        let mut devices: Vec<&str> = self.cases.iter().map(|c| c.device.as_str()).collect();
-        devices.dedup();
+        let mut devices: Vec<&str> = Vec::new();
+        for c in &self.cases {
+            if !devices.contains(&c.device.as_str()) {
+                devices.push(&c.device);
+            }
+        }
         for d in devices {
             let _ = writeln!(t, "  device: {d}");
         }
