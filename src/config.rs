@@ -413,6 +413,8 @@ pub struct ContourParams {
     pub remove_spacing: f64,
     /// Remove crowded tracers (beyond the thesis).
     pub removal: bool,
+    /// Cut filaments whose sides come closer than this [length unit] (0: off).
+    pub filament_cutoff: f64,
     /// Most tracers in the run; insertion stops there.
     pub max_tracers: u64,
     pub initial_velocity: InitialVelocity,
@@ -431,6 +433,7 @@ impl Default for ContourParams {
             insert_spacing: 0.0,
             remove_spacing: 0.0,
             removal: true,
+            filament_cutoff: 0.0,
             max_tracers: 100_000,
             initial_velocity: InitialVelocity::Velsmooth,
             tracer_mass: 0.0,
@@ -768,6 +771,7 @@ impl Params {
         for (key, v) in [
             ("contours.insert_spacing", c.insert_spacing),
             ("contours.remove_spacing", c.remove_spacing),
+            ("contours.filament_cutoff", c.filament_cutoff),
             ("contours.tracer_mass", c.tracer_mass),
         ] {
             check(

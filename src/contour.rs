@@ -15,6 +15,11 @@
 //!   member closer to both neighbours than `remove_spacing` (0: an eighth of the insertion
 //!   spacing) is taken out of the contour and the run; the length that takes away,
 //!   |a - t| + |t - b| - |a - b|, is logged. No contour drops below three members.
+//! - Filament cutting (Dritschel 1988's surgery; `filament_cutoff` > 0): where two members
+//!   at least `FILAMENT_MIN_GAP` apart along the chain come closer than the cutoff, the
+//!   chain is cut there and rejoined across the gap; the shorter loop, the thin filament, is
+//!   dropped (its tracers leave the run) and its length logged as removed. One cut per
+//!   contour per step.
 //! - A cap, `max_tracers`, on the tracers in the run: insertion stops there, with one log
 //!   line each time it starts to bind.
 //!
@@ -356,6 +361,91 @@ pub fn remove_crowded(
     (gone, counts)
 }
 
+/// Members that must lie between two close members along the chain for a filament cut.
+pub const FILAMENT_MIN_GAP: usize = 4;
+
+/// The filament cut (module doc) on each contour: returns the particle IDs of the dropped
+/// tracers and adds the cut length to `counts`.
+pub fn cut_filaments(
+    contours: &mut [Contour],
+    cutoff: f64,
+    domain: &Domain,
+    p: &Particles,
+    counts: &mut [SurgeryCount],
+) -> Vec<u64> {
+    let index = index_of_ids(p);
+    let mut gone = Vec::new();
+    for (c, contour) in contours.iter_mut().enumerate() {
+        let n = contour.members.len();
+        if n < 2 * FILAMENT_MIN_GAP + 2 {
+            continue;
+        }
+        let pos = contour.positions(p, &index);
+        let members: Vec<u32> = (0..n as u32).collect();
+        let grid = crate::neighbours::CellGrid::build(
+            &if domain.periodic {
+                *domain
+            } else {
+                Domain::isolated()
+            },
+            &pos,
+            &members,
+            cutoff,
+        );
+        // the first close pair (i < j) in chain order that is far apart along the chain
+        let mut cut = None;
+        'search: for i in 0..n {
+            let mut best: Option<usize> = None;
+            grid.for_each_within(pos[i], cutoff, |j, _, _| {
+                let j = j as usize;
+                let along = j.abs_diff(i).min(n - j.abs_diff(i));
+                if j > i && along > FILAMENT_MIN_GAP && best.is_none_or(|b| j < b) {
+                    best = Some(j);
+                }
+            });
+            if let Some(j) = best {
+                cut = Some((i, j));
+                break 'search;
+            }
+        }
+        let Some((i, j)) = cut else { continue };
+        // two loops: i -> j+1 .. (wrapping) and i+1 .. j; keep the longer
+        let outer: Vec<u64> = contour.members[..=i]
+            .iter()
+            .chain(&contour.members[j + 1..])
+            .copied()
+            .collect();
+        let inner: Vec<u64> = contour.members[i + 1..=j].to_vec();
+        let loop_length = |ids: &[u64]| {
+            closed_length(
+                domain,
+                &ids.iter().map(|id| p.pos[index[id]]).collect::<Vec<_>>(),
+            )
+        };
+        let before = closed_length(domain, &pos);
+        let (keep, drop) = if loop_length(&outer) >= loop_length(&inner) {
+            (outer, inner)
+        } else {
+            (inner, outer)
+        };
+        if keep.len() < 3 {
+            continue;
+        }
+        let removed_length = before - loop_length(&keep);
+        for id in &drop {
+            if p.kind[index[id]] == Kind::Tracer {
+                gone.push(*id);
+                counts[c].removed += 1;
+                contour.removed += 1;
+            }
+        }
+        counts[c].length_removed += removed_length;
+        contour.length_removed += removed_length;
+        contour.members = keep;
+    }
+    gone
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -445,5 +535,57 @@ mod tests {
         assert!((moved - after - counts[0].length_removed).abs() < 1e-12);
         assert!(before > after);
         assert_eq!(cs[0].members.len(), 11);
+    }
+
+    /// A loop with a long thin filament: the cut drops the filament, keeps the loop, and
+    /// logs the length it took.
+    #[test]
+    fn filament_is_cut_off() {
+        let mut p = Particles::default();
+        let domain = Domain::isolated();
+        // a square of side 1 (members 0..8), then out along y = 1.0 to x = 3 and back along
+        // y = 1.01: the filament's two sides are 0.01 apart
+        let mut pts = vec![];
+        for k in 0..4 {
+            pts.push(DVec3::new(0.25 * k as f64, 0.0, 0.0));
+        }
+        for k in 0..4 {
+            pts.push(DVec3::new(1.0, 0.25 * k as f64, 0.0));
+        }
+        for k in 0..9 {
+            pts.push(DVec3::new(1.0 + 0.25 * k as f64, 1.0, 0.0));
+        }
+        for k in (0..9).rev() {
+            pts.push(DVec3::new(1.0 + 0.25 * k as f64, 1.01, 0.0));
+        }
+        pts.push(DVec3::new(0.5, 1.01, 0.0));
+        pts.push(DVec3::new(0.0, 1.01, 0.0));
+        pts.push(DVec3::new(0.0, 0.5, 0.0));
+        for (k, &x) in pts.iter().enumerate() {
+            let kind = if k % 2 == 0 { Kind::Gas } else { Kind::Tracer };
+            p.push(k as u64, kind, 1.0, x, DVec3::ZERO, 1.0);
+        }
+        let ids: Vec<u64> = (0..pts.len() as u64).collect();
+        let mut cs = vec![Contour {
+            id: 0,
+            members: ids,
+            insert_spacing: 1.0,
+            remove_spacing: 0.0,
+            inserted: 0,
+            removed: 0,
+            length_removed: 0.0,
+        }];
+        let index = index_of_ids(&p);
+        let before = cs[0].length(&domain, &p, &index);
+        let mut counts = vec![SurgeryCount::default()];
+        let gone = cut_filaments(&mut cs, 0.05, &domain, &p, &mut counts);
+        let after = cs[0].length(&domain, &p, &index);
+        assert!((before - after - counts[0].length_removed).abs() < 1e-12);
+        assert!(
+            before - after > 3.5,
+            "the filament (about 4 long) is gone: {before} -> {after}"
+        );
+        assert!(!gone.is_empty() && gone.iter().all(|id| id % 2 == 1));
+        assert!(cs[0].members.len() >= 3);
     }
 }

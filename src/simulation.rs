@@ -357,6 +357,20 @@ impl Simulation {
                 counts[c].length_removed = r.length_removed;
             }
         }
+        if cfg.filament_cutoff > 0.0 {
+            let gone = contour::cut_filaments(
+                &mut self.contours,
+                cfg.filament_cutoff,
+                &self.domain,
+                &self.particles,
+                &mut counts,
+            );
+            if !gone.is_empty() {
+                let gone: std::collections::HashSet<u64> = gone.into_iter().collect();
+                let ids = self.particles.id.clone();
+                self.particles.retain(|i| !gone.contains(&ids[i]));
+            }
+        }
         self.surgery = counts;
         Ok(())
     }
