@@ -393,21 +393,17 @@ pub fn cut_filaments(
             cutoff,
         );
         // the first close pair (i < j) in chain order that is far apart along the chain
-        let mut cut = None;
-        'search: for i in 0..n {
+        let cut = pos.iter().enumerate().find_map(|(i, &x)| {
             let mut best: Option<usize> = None;
-            grid.for_each_within(pos[i], cutoff, |j, _, _| {
+            grid.for_each_within(x, cutoff, |j, _, _| {
                 let j = j as usize;
                 let along = j.abs_diff(i).min(n - j.abs_diff(i));
                 if j > i && along > FILAMENT_MIN_GAP && best.is_none_or(|b| j < b) {
                     best = Some(j);
                 }
             });
-            if let Some(j) = best {
-                cut = Some((i, j));
-                break 'search;
-            }
-        }
+            best.map(|j| (i, j))
+        });
         let Some((i, j)) = cut else { continue };
         // two loops: i -> j+1 .. (wrapping) and i+1 .. j; keep the longer
         let outer: Vec<u64> = contour.members[..=i]
