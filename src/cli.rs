@@ -167,6 +167,23 @@ enum CompareCommand {
     },
 }
 
+/// A snapshot and the parameters of its run (`params`, or the run's params.toml beside it,
+/// or the embedded defaults), with `overrides`.
+fn snapshot_and_params(
+    snapshot: &std::path::Path,
+    params: Option<PathBuf>,
+    overrides: &[String],
+) -> anyhow::Result<(Params, crate::Particles)> {
+    let path = params.unwrap_or_else(|| run_params_beside(snapshot));
+    let params = if path.exists() {
+        Params::from_file(&path, overrides)?
+    } else {
+        Params::evrard_default(overrides)?
+    };
+    let p = tipsy::read(snapshot, &params.units.resolve(), params.sph.gamma)?;
+    Ok((params, p))
+}
+
 /// `params.toml` of the run a snapshot belongs to (`RUN/snapshots/snap_N.tipsy`).
 fn run_params_beside(snapshot: &std::path::Path) -> PathBuf {
     snapshot
@@ -342,13 +359,7 @@ fn execute(cli: Cli) -> anyhow::Result<()> {
                     inner_softenings,
                 },
         } => {
-            let params_path = params.unwrap_or_else(|| run_params_beside(&snapshot));
-            let params = if params_path.exists() {
-                Params::from_file(&params_path, &[])?
-            } else {
-                Params::default()
-            };
-            let p = tipsy::read(&snapshot, &params.units.resolve(), params.sph.gamma)?;
+            let (params, p) = snapshot_and_params(&snapshot, params, &[])?;
             let r_min = inner_softenings * params.gravity.softening;
             let b = tracer_profiles::tracer_bins(&p, bins, r_min)?;
             println!("# r_lo r_hi gas tracers density_ratio v_r_gas v_r_tracer");
@@ -383,13 +394,7 @@ fn execute(cli: Cli) -> anyhow::Result<()> {
                     overrides,
                 },
         } => {
-            let params_path = params.unwrap_or_else(|| run_params_beside(&snapshot));
-            let params = if params_path.exists() {
-                Params::from_file(&params_path, &overrides)?
-            } else {
-                Params::evrard_default(&overrides)?
-            };
-            let p = tipsy::read(&snapshot, &params.units.resolve(), params.sph.gamma)?;
+            let (params, p) = snapshot_and_params(&snapshot, params, &overrides)?;
             let report = crate::analysis::force_accuracy::ap3m_against_direct(&params, &p);
             println!("{report}");
         }
@@ -402,13 +407,7 @@ fn execute(cli: Cli) -> anyhow::Result<()> {
                     bins,
                 },
         } => {
-            let params_path = params.unwrap_or_else(|| run_params_beside(&snapshot));
-            let params = if params_path.exists() {
-                Params::from_file(&params_path, &[])?
-            } else {
-                Params::default()
-            };
-            let p = tipsy::read(&snapshot, &params.units.resolve(), params.sph.gamma)?;
+            let (_, p) = snapshot_and_params(&snapshot, params, &[])?;
             let reference = profiles::Reference::read(&reference)
                 .with_context(|| "reading the Evrard reference profile")?;
             let b = profiles::radial_bins(&p, 0.01, 1.0, bins);

@@ -162,6 +162,29 @@ impl Gpu {
             .map_err(|e| Error::Invalid(format!("GPU: {e}")))
     }
 
+    /// Zero `clears` (buffer, bytes), then run the `entries` of `family` in turn over
+    /// `threads` invocations each with `bind`, in one submission, and wait for it.
+    pub fn run(
+        &self,
+        family: &Family,
+        entries: &[&str],
+        bind: &wgpu::BindGroup,
+        threads: usize,
+        clears: &[(&wgpu::Buffer, u64)],
+    ) -> Result<()> {
+        let mut encoder = self
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: None });
+        for &(buffer, bytes) in clears {
+            encoder.clear_buffer(buffer, 0, Some(bytes));
+        }
+        for entry in entries {
+            self.dispatch(&mut encoder, family.pipeline(entry), bind, threads);
+        }
+        self.queue.submit([encoder.finish()]);
+        self.wait()
+    }
+
     /// Dispatch `threads` invocations of `pipeline` (rows of at most 65535 workgroups).
     pub fn dispatch(
         &self,

@@ -217,17 +217,6 @@ impl GpuBackend {
         &self.gpu.info
     }
 
-    fn encoder(&self) -> wgpu::CommandEncoder {
-        self.gpu
-            .device
-            .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: None })
-    }
-
-    fn submit_and_wait(&self, encoder: wgpu::CommandEncoder) -> Result<()> {
-        self.gpu.queue.submit([encoder.finish()]);
-        self.gpu.wait()
-    }
-
     /// The density family's bind group (bindings 0..=11 of density.wgsl).
     fn density_bind_group(&self) -> wgpu::BindGroup {
         let b = &self.buffers;
@@ -342,15 +331,13 @@ impl Backend for GpuBackend {
         self.times.upload += clock.elapsed().as_secs_f64();
 
         let clock = Instant::now();
-        let mut encoder = self.encoder();
-        encoder.clear_buffer(self.buffers.rev_count.buffer(), 0, Some(bytes));
-        let bind = self.density_bind_group();
-        let family = &self.gpu.pipelines.density;
-        self.gpu
-            .dispatch(&mut encoder, family.pipeline("density"), &bind, n);
-        self.gpu
-            .dispatch(&mut encoder, family.pipeline("rev_count_pass"), &bind, n);
-        self.submit_and_wait(encoder)?;
+        self.gpu.run(
+            &self.gpu.pipelines.density,
+            &["density", "rev_count_pass"],
+            &self.density_bind_group(),
+            n,
+            &[(self.buffers.rev_count.buffer(), bytes)],
+        )?;
         self.times.density += clock.elapsed().as_secs_f64();
 
         let clock = Instant::now();
@@ -404,15 +391,13 @@ impl Backend for GpuBackend {
         b.rev.ensure(gpu, total as u64 * 4, al)?;
         self.times.upload += clock.elapsed().as_secs_f64();
         let clock = Instant::now();
-        let mut encoder = self.encoder();
-        encoder.clear_buffer(self.buffers.rev_cursor.buffer(), 0, Some(bytes));
-        let bind = self.density_bind_group();
-        let family = &self.gpu.pipelines.density;
-        self.gpu
-            .dispatch(&mut encoder, family.pipeline("rev_fill_pass"), &bind, n);
-        self.gpu
-            .dispatch(&mut encoder, family.pipeline("rev_sort"), &bind, n);
-        self.submit_and_wait(encoder)?;
+        self.gpu.run(
+            &self.gpu.pipelines.density,
+            &["rev_fill_pass", "rev_sort"],
+            &self.density_bind_group(),
+            n,
+            &[(self.buffers.rev_cursor.buffer(), bytes)],
+        )?;
         self.times.density += clock.elapsed().as_secs_f64();
         Ok(())
     }
@@ -439,14 +424,8 @@ impl Backend for GpuBackend {
                 b.mu_max.buffer(),
             ],
         );
-        let mut encoder = self.encoder();
-        self.gpu.dispatch(
-            &mut encoder,
-            self.gpu.pipelines.hydro.pipeline("hydro_forces"),
-            &bind,
-            n,
-        );
-        self.submit_and_wait(encoder)?;
+        self.gpu
+            .run(&self.gpu.pipelines.hydro, &["hydro_forces"], &bind, n, &[])?;
         self.times.forces += clock.elapsed().as_secs_f64();
 
         let clock = Instant::now();
@@ -535,16 +514,13 @@ impl Backend for GpuBackend {
                 b.mass_lo.buffer(),
             ],
         );
-        let mut encoder = self.encoder();
-        encoder.clear_buffer(b.mass_hi.buffer(), 0, Some(bytes));
-        encoder.clear_buffer(b.mass_lo.buffer(), 0, Some(bytes));
-        self.gpu.dispatch(
-            &mut encoder,
-            self.gpu.pipelines.mesh_assign.pipeline("assign"),
+        self.gpu.run(
+            &self.gpu.pipelines.mesh_assign,
+            &["assign"],
             &bind,
             pos.len(),
-        );
-        self.submit_and_wait(encoder)?;
+            &[(b.mass_hi.buffer(), bytes), (b.mass_lo.buffer(), bytes)],
+        )?;
         self.times.assign += clock.elapsed().as_secs_f64();
 
         let clock = Instant::now();
@@ -644,14 +620,13 @@ impl Backend for GpuBackend {
                 b.pp_pairs.buffer(),
             ],
         );
-        let mut encoder = self.encoder();
-        self.gpu.dispatch(
-            &mut encoder,
-            self.gpu.pipelines.gravity_pp.pipeline("short_range"),
+        self.gpu.run(
+            &self.gpu.pipelines.gravity_pp,
+            &["short_range"],
             &bind,
             targets.len(),
-        );
-        self.submit_and_wait(encoder)?;
+            &[],
+        )?;
         self.times.pp += clock.elapsed().as_secs_f64();
 
         let clock = Instant::now();
@@ -760,14 +735,13 @@ impl Backend for GpuBackend {
                 b.tracer_out.buffer(),
             ],
         );
-        let mut encoder = self.encoder();
-        self.gpu.dispatch(
-            &mut encoder,
-            self.gpu.pipelines.tracers.pipeline("tracer_pass"),
+        self.gpu.run(
+            &self.gpu.pipelines.tracers,
+            &["tracer_pass"],
             &bind,
             index.len(),
-        );
-        self.submit_and_wait(encoder)?;
+            &[],
+        )?;
         self.times.tracers += clock.elapsed().as_secs_f64();
 
         let clock = Instant::now();
