@@ -4,10 +4,9 @@
 //! for bit.
 
 mod common;
-use common::params;
+use common::{params, run_in};
 
 use galmix::backend::cpu::CpuBackend;
-use galmix::config::Params;
 use galmix::contour::closed_length;
 use galmix::domain::Domain;
 use galmix::io::tipsy;
@@ -29,19 +28,6 @@ const CONTOUR_RUN: &[&str] = &[
     "output.track_ids=[5, 912, 930]",
 ];
 
-fn run_in(dir: &Path, p: Params) -> run::Summary {
-    run::run(
-        Start::Fresh(Box::new(p)),
-        Box::new(CpuBackend::new()),
-        &RunOptions {
-            out_dir: Some(dir.to_path_buf()),
-            force: true,
-        },
-        &mut Silent,
-    )
-    .unwrap()
-}
-
 /// contour.csv as rows of fields.
 fn rows(dir: &Path) -> Vec<Vec<String>> {
     std::fs::read_to_string(dir.join("contour.csv"))
@@ -57,7 +43,7 @@ fn surgery_keeps_contours_closed_ordered_and_logged() {
     let d = tempfile::tempdir().unwrap();
     let p = params(CONTOUR_RUN);
     let units = p.units.resolve();
-    let s = run_in(d.path(), p.clone());
+    let s = run_in(d.path(), &p, Box::new(CpuBackend::new()));
     let rows = rows(d.path());
     let last_step = s.steps.to_string();
     let last: Vec<&Vec<String>> = rows.iter().filter(|r| r[0] == last_step).collect();
@@ -126,10 +112,14 @@ fn surgery_keeps_contours_closed_ordered_and_logged() {
 fn restart_continues_contour_csv_bit_for_bit() {
     let whole = tempfile::tempdir().unwrap();
     let split = tempfile::tempdir().unwrap();
-    run_in(whole.path(), params(CONTOUR_RUN));
+    run_in(
+        whole.path(),
+        &params(CONTOUR_RUN),
+        Box::new(CpuBackend::new()),
+    );
     let mut stop = CONTOUR_RUN.to_vec();
     stop.push("run.max_steps=15");
-    run_in(split.path(), params(&stop));
+    run_in(split.path(), &params(&stop), Box::new(CpuBackend::new()));
     let ckpt = split.path().join("checkpoints/ckpt_00000010.bin");
     run::run(
         Start::Restart(ckpt, vec!["run.max_steps=0".into()]),

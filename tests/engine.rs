@@ -1,18 +1,16 @@
 //! End-to-end checks of the core engine: lattice density, conservation, determinism across
 //! thread counts, bit-for-bit restart, and clear errors for bad input.
 
+mod common;
+use common::{files, params};
+
 use galmix::backend::cpu::CpuBackend;
 use galmix::config::Params;
 use galmix::io::tipsy;
 use galmix::run::{self, RunOptions, Silent, Start};
 use galmix::simulation::Simulation;
 use glam::DVec3;
-use std::path::{Path, PathBuf};
-
-fn params(overrides: &[&str]) -> Params {
-    let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
-    Params::evrard_default(&o).expect("valid parameters")
-}
+use std::path::Path;
 
 fn sim(p: Params) -> Simulation {
     let particles = galmix::ic::build(&p).unwrap();
@@ -24,34 +22,7 @@ fn run_in(dir: &Path, p: Params, threads: usize) -> run::Summary {
         .num_threads(threads)
         .build()
         .unwrap();
-    pool.install(|| {
-        run::run(
-            Start::Fresh(Box::new(p)),
-            Box::new(CpuBackend::new()),
-            &RunOptions {
-                out_dir: Some(dir.to_path_buf()),
-                force: true,
-            },
-            &mut Silent,
-        )
-        .unwrap()
-    })
-}
-
-/// Every file under `dir/sub`, sorted, with contents.
-fn files(dir: &Path, sub: &str) -> Vec<(PathBuf, Vec<u8>)> {
-    let mut v: Vec<_> = std::fs::read_dir(dir.join(sub))
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .map(|p| {
-            (
-                PathBuf::from(p.file_name().unwrap()),
-                std::fs::read(&p).unwrap(),
-            )
-        })
-        .collect();
-    v.sort();
-    v
+    pool.install(|| common::run_in(dir, &p, Box::new(CpuBackend::new())))
 }
 
 const SMALL_EVRARD: &[&str] = &[

@@ -5,27 +5,11 @@
 //! unless GALMIX_REQUIRE_GPU is set.
 
 mod common;
-use common::{gpu, params, serial};
+use common::{files, gpu, params, run_in, serial};
 
 use galmix::backend::cpu::CpuBackend;
 use galmix::backend::gpu::describe;
-use galmix::backend::Backend;
-use galmix::config::Params;
-use galmix::run::{self, RunOptions, Silent, Start};
-use std::path::{Path, PathBuf};
-
-fn run_in(dir: &Path, p: &Params, backend: Box<dyn Backend>) -> run::Summary {
-    run::run(
-        Start::Fresh(Box::new(p.clone())),
-        backend,
-        &RunOptions {
-            out_dir: Some(dir.to_path_buf()),
-            force: true,
-        },
-        &mut Silent,
-    )
-    .unwrap()
-}
+use std::path::Path;
 
 /// (time, kinetic, thermal, potential, total) of the energy.csv rows at t = k * every.
 fn rows_at_outputs(dir: &Path, every: f64) -> Vec<[f64; 5]> {
@@ -87,22 +71,6 @@ fn evrard_to_t_08_energies_agree_with_the_cpu() {
         sg.max_energy_error
     );
     assert!(worst.iter().all(|&w| w <= 1e-3), "{worst:?}");
-}
-
-/// Every file under `dir/sub`, sorted, with contents.
-fn files(dir: &Path, sub: &str) -> Vec<(PathBuf, Vec<u8>)> {
-    let mut v: Vec<_> = std::fs::read_dir(dir.join(sub))
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .map(|p| {
-            (
-                PathBuf::from(p.file_name().unwrap()),
-                std::fs::read(&p).unwrap(),
-            )
-        })
-        .collect();
-    v.sort();
-    v
 }
 
 #[test]

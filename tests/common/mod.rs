@@ -4,7 +4,10 @@
 #![allow(dead_code)] // each test crate uses its own part
 
 use galmix::backend::gpu::{describe, AdapterChoice, GpuBackend};
+use galmix::backend::Backend;
 use galmix::config::Params;
+use galmix::run::{self, RunOptions, Silent, Start};
+use std::path::{Path, PathBuf};
 
 pub fn params(overrides: &[&str]) -> Params {
     let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
@@ -31,4 +34,34 @@ pub fn gpu() -> Option<GpuBackend> {
         }
         Err(why) => panic!("GALMIX_REQUIRE_GPU is set but there is no adapter: {why}"),
     }
+}
+
+/// A fresh run into `dir` (overwriting), silently.
+pub fn run_in(dir: &Path, p: &Params, backend: Box<dyn Backend>) -> run::Summary {
+    run::run(
+        Start::Fresh(Box::new(p.clone())),
+        backend,
+        &RunOptions {
+            out_dir: Some(dir.to_path_buf()),
+            force: true,
+        },
+        &mut Silent,
+    )
+    .unwrap()
+}
+
+/// Every file under `dir/sub`, sorted, with contents.
+pub fn files(dir: &Path, sub: &str) -> Vec<(PathBuf, Vec<u8>)> {
+    let mut v: Vec<_> = std::fs::read_dir(dir.join(sub))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .map(|p| {
+            (
+                PathBuf::from(p.file_name().unwrap()),
+                std::fs::read(&p).unwrap(),
+            )
+        })
+        .collect();
+    v.sort();
+    v
 }
