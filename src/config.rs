@@ -240,12 +240,15 @@ pub struct ThermalParams {
     pub e_min_k: f64,
     /// Temperature ceiling e_max [K] (inf = off).
     pub e_max_k: f64,
+    /// Radiative cooling of a primordial gas (src/cooling.rs), applied after each step.
+    pub cooling: bool,
 }
 impl Default for ThermalParams {
     fn default() -> Self {
         ThermalParams {
             e_min_k: 0.0,
             e_max_k: f64::INFINITY,
+            cooling: false,
         }
     }
 }

@@ -9,6 +9,7 @@ pub mod bench;
 pub mod cli;
 pub mod config;
 pub mod contour;
+pub mod cooling;
 pub mod domain;
 pub mod error;
 pub mod gravity;

@@ -7,6 +7,7 @@
 use crate::backend::{Backend, SphSetup};
 use crate::config::{GravitySolver, InitialVelocity, Params, TracerDynamics, TracerTimestep};
 use crate::contour::{self, Contour, SurgeryCount};
+use crate::cooling::Cooling;
 use crate::domain::Domain;
 use crate::gravity::ap3m::Ap3m;
 use crate::gravity::direct;
@@ -60,6 +61,8 @@ pub struct Simulation {
     pub next_id: u64,
     /// Set when the tracer cap stopped an insertion this step (for the log).
     pub cap_binding: bool,
+    /// Radiative cooling (thermal.cooling).
+    cooling: Option<Cooling>,
 }
 
 impl Simulation {
@@ -123,6 +126,10 @@ impl Simulation {
             },
             gamma: sph.gamma,
         };
+        let cooling = params
+            .thermal
+            .cooling
+            .then(|| Cooling::new(&units, sph.gamma, params.thermal.e_min_k));
         let u_min = units.internal_energy(params.thermal.e_min_k, sph.gamma);
         let u_max = units.internal_energy(params.thermal.e_max_k, sph.gamma);
         Ok(Simulation {
@@ -144,6 +151,7 @@ impl Simulation {
             surgery: Vec::new(),
             next_id: 0,
             cap_binding: false,
+            cooling,
         })
     }
 
@@ -458,6 +466,14 @@ impl Simulation {
         }
         for &(i, x0, v0) in &start {
             p.pos[i] = self.domain.wrap(x0 + (v0 + p.vel[i]) * half);
+        }
+        // radiative cooling over the step at the end-of-step density (operator split)
+        if let Some(cooling) = &self.cooling {
+            for i in 0..p.len() {
+                if p.kind[i] == Kind::Gas || (p.kind[i] == Kind::Tracer && !field_tracers) {
+                    p.u[i] = cooling.cool(p.u[i], p.density[i], dt);
+                }
+            }
         }
         self.apply_thermal_limits(&u_start);
         self.time += dt;
