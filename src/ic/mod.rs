@@ -1,5 +1,6 @@
 //! Initial conditions: the generators named in `[initial_conditions]`, or a TIPSY file.
 
+pub mod disk;
 pub mod evrard;
 pub mod lattice;
 pub mod plummer;
