@@ -1,7 +1,6 @@
 // Pressure force, Monaghan viscosity, du/dt and the signal speed for the timestep: the
 // WGSL copy of CpuBackend::hydro_forces (src/backend/cpu.rs), hydro_pair
-// (src/sph/force.rs, thesis eq. 2.1) and Viscosity (src/sph/viscosity.rs, thesis eqs.
-// 3.1-3.2). Prepended: common.wgsl, kernel.wgsl, grid.wgsl. One thread per gas particle.
+// (kernel.wgsl). Prepended: common.wgsl, kernel.wgsl, grid.wgsl. One thread per gas particle.
 
 @group(0) @binding(4) var<storage, read> vel_u: array<vec4<f32>>;
 // (h, rho, P, c) per particle, from the density pass
@@ -19,35 +18,18 @@ struct Sums {
     mu_max: f32,
 }
 
-// Pair term for i from j, dx = x_i - x_j, r2 = |dx|^2 (hydro_pair).
+// One gas particle's state, in grid order.
+fn particle(i: u32) -> SphParticle {
+    let s = state[i];
+    return SphParticle(sorted[i].w, vel_u[i].xyz, s.x, s.y, s.z, s.w);
+}
+
 fn add_pair(i: u32, j: u32, dx: vec3<f32>, r2: f32, sums: ptr<function, Sums>) {
-    let si = state[i];
-    let sj = state[j];
-    let r = sqrt(r2);
-    // grad_i Wbar = dx ((1/r dW/dr)(h_i) + (1/r dW/dr)(h_j)) / 2
-    let grad = dx * (0.5 * (grad_over_r(r, si.x) + grad_over_r(r, sj.x)));
-    let dv = vel_u[i].xyz - vel_u[j].xyz;
-    let h_bar = 0.5 * (si.x + sj.x);
-    // mu_ij, eq. (3.2), for approaching pairs
-    let v_dot_r = dot(dv, dx);
-    var mu = 0.0;
-    if v_dot_r < 0.0 {
-        mu = h_bar * v_dot_r / (r2 + sph.nu2_factor * h_bar * h_bar);
-    }
-    // Pi_ij, eq. (3.1)
-    var pi_ij = 0.0;
-    if mu < 0.0 {
-        let c_bar = 0.5 * (si.w + sj.w);
-        let rho_bar = 0.5 * (si.y + sj.y);
-        pi_ij = (-sph.alpha * mu * c_bar + sph.beta * mu * mu) / rho_bar;
-    }
-    let p_i = si.z / (si.y * si.y);
-    let p_j = sj.z / (sj.y * sj.y);
-    let m_j = sorted[j].w;
-    (*sums).acc += grad * (-m_j * (p_i + p_j)) + grad * (-m_j * pi_ij);
-    (*sums).acc_visc += grad * (-m_j * pi_ij);
-    (*sums).dudt += m_j * (p_i + 0.5 * pi_ij) * dot(dv, grad);
-    (*sums).mu_max = max((*sums).mu_max, -mu);
+    let pair = hydro_pair(particle(i), particle(j), dx, r2, sph.alpha, sph.beta);
+    (*sums).acc += pair.acc_pressure + pair.acc_viscous;
+    (*sums).acc_visc += pair.acc_viscous;
+    (*sums).dudt += pair.dudt;
+    (*sums).mu_max = max((*sums).mu_max, -pair.mu);
 }
 
 @compute @workgroup_size(WORKGROUP)

@@ -45,7 +45,7 @@ fn tracer_pass(
     let rho = found.rho;
     let pressure = (sph.gamma - 1.0) * rho * tracer_vel_u[t].w;
     let sound_speed = select(0.0, sqrt(max(sph.gamma * pressure / rho, 0.0)), rho > 0.0);
-    let p_t = select(0.0, pressure / (rho * rho), rho > 0.0);
+    let tracer = SphParticle(0.0, v_t, h, rho, pressure, sound_speed);
 
     var vel_s = vec3<f32>(0.0);
     var u_s = 0.0;
@@ -106,26 +106,13 @@ fn tracer_pass(
                     if tr.is_active == 0u {
                         continue;
                     }
-                    // hydro_pair (src/sph/force.rs) with the viscosity scaled by q_ij
-                    let grad = dx * (0.5 * (grad_over_r(r, h) + grad_over_r(r, sj.x)));
-                    let dv = v_t - vel_u[k].xyz;
-                    let h_bar = 0.5 * (h + sj.x);
-                    let v_dot_r = dot(dv, dx);
-                    var mu = 0.0;
-                    if v_dot_r < 0.0 {
-                        mu = h_bar * v_dot_r / (r2 + sph.nu2_factor * h_bar * h_bar);
-                    }
-                    var pi_ij = 0.0;
-                    if mu < 0.0 {
-                        let c_bar = 0.5 * (sound_speed + sj.w);
-                        let rho_bar = 0.5 * (rho + sj.y);
-                        pi_ij = (-tr.alpha * mu * c_bar + tr.beta * mu * mu) / rho_bar;
-                    }
-                    let p_j = sj.z / (sj.y * sj.y);
-                    acc += grad * (-m_j * (p_t + p_j)) + grad * (-m_j * pi_ij);
-                    acc_visc += grad * (-m_j * pi_ij);
-                    dudt += m_j * (p_t + 0.5 * pi_ij) * dot(dv, grad);
-                    mu_max = max(mu_max, -mu);
+                    // hydro_pair (kernel.wgsl) with the viscosity scaled by q_ij
+                    let gas = SphParticle(m_j, vel_u[k].xyz, sj.x, sj.y, sj.z, sj.w);
+                    let pair = hydro_pair(tracer, gas, dx, r2, tr.alpha, tr.beta);
+                    acc += pair.acc_pressure + pair.acc_viscous;
+                    acc_visc += pair.acc_viscous;
+                    dudt += pair.dudt;
+                    mu_max = max(mu_max, -pair.mu);
                 }
             }
         }

@@ -160,7 +160,7 @@ fn energy_row(sim: &Simulation, e: &crate::simulation::Energies, dt: f64) -> Str
 
 /// Keep only the rows of energy.csv (or contour.csv) up to and including `step` (for a
 /// restart).
-fn truncate_energy(path: &Path, step: u64) -> Result<()> {
+fn truncate_rows(path: &Path, step: u64) -> Result<()> {
     let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
     let mut kept = String::new();
     for (k, line) in text.lines().enumerate() {
@@ -377,7 +377,7 @@ pub fn run(
             }
             let epath = root.join("energy.csv");
             if epath.exists() {
-                truncate_energy(&epath, ck.step)?;
+                truncate_rows(&epath, ck.step)?;
             } else {
                 std::fs::write(&epath, format!("{ENERGY_HEADER}\n"))
                     .map_err(|e| Error::io(&epath, e))?;
@@ -389,7 +389,7 @@ pub fn run(
             } else {
                 let cpath = root.join("contour.csv");
                 if cpath.exists() {
-                    truncate_energy(&cpath, ck.step)?;
+                    truncate_rows(&cpath, ck.step)?;
                 } else {
                     std::fs::write(&cpath, format!("{CONTOUR_HEADER}\n"))
                         .map_err(|e| Error::io(&cpath, e))?;
@@ -401,7 +401,7 @@ pub fn run(
             } else {
                 let tpath = root.join("tracked.csv");
                 if tpath.exists() {
-                    truncate_energy(&tpath, ck.step)?;
+                    truncate_rows(&tpath, ck.step)?;
                 } else {
                     std::fs::write(&tpath, format!("{TRACKED_HEADER}\n"))
                         .map_err(|e| Error::io(&tpath, e))?;

@@ -179,8 +179,14 @@ impl Simulation {
         }
     }
 
-    /// Passes: density + h, hydro forces, gravity; sums them into `acc`.
+    /// Passes: density + h, hydro forces, gravity, the tracer pass; sums them into `acc`.
     pub fn compute_forces(&mut self) -> Result<()> {
+        self.force_passes(true)
+    }
+
+    /// The force passes; without `tracer_pass` the tracers get gravity only (their
+    /// sub-steps run the tracer pass themselves).
+    fn force_passes(&mut self, tracer_pass: bool) -> Result<()> {
         let p = &mut self.particles;
         if p.kind.contains(&Kind::Gas) {
             self.backend.density(p, &self.setup)?;
@@ -242,7 +248,7 @@ impl Simulation {
         for &i in &others {
             p.acc[i] = p.acc_hydro[i] + p.acc_grav[i];
         }
-        if !tracers.is_empty() {
+        if tracer_pass && !tracers.is_empty() {
             let tp = &self.params.tracers;
             let q_ij = (tp.dynamics == TracerDynamics::Active).then_some(tp.q_ij);
             let fields = self.backend.tracers(p, &self.setup, q_ij)?;
@@ -442,17 +448,9 @@ impl Simulation {
             p.u[i] = (self.u_half[i] + p.dudt[i] * half).clamp(floor, u_max.max(floor));
             p.pos[i] = self.domain.wrap(p.pos[i] + self.v_half[i] * dt);
         }
-        let saved: Vec<(usize, DVec3, f64)> = (0..p.len())
-            .filter(|&i| apart(p.kind[i]))
-            .map(|i| (i, p.acc[i], p.dudt[i]))
-            .collect();
-        self.compute_forces()?;
+        // sub-stepped tracers keep their accelerations at t for the first sub-step
+        self.force_passes(n_sub == 1)?;
         if n_sub > 1 {
-            // the sub-steps start from the tracers' accelerations at t
-            for &(i, a, du) in &saved {
-                self.particles.acc[i] = a;
-                self.particles.dudt[i] = du;
-            }
             self.substep_tracers(dt, n_sub)?;
         }
         // kick (second half)

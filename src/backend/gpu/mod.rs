@@ -161,6 +161,9 @@ pub struct GpuBackend {
     pp_kernel: Option<PpKernel>,
     /// The gas viscosity's alpha and beta of the last density pass.
     sph_alpha_beta: (f64, f64),
+    /// The gas accelerations are on the device for this force pass (the tracer sub-steps
+    /// and surgery of a step reuse them).
+    gas_acc_uploaded: bool,
     allocations: u64,
     times: BackendTimes,
 }
@@ -208,6 +211,7 @@ impl GpuBackend {
             grid_origin: DVec3::ZERO,
             pp_kernel: None,
             sph_alpha_beta: (0.0, 0.0),
+            gas_acc_uploaded: false,
             allocations: 0,
             times: BackendTimes::default(),
         })
@@ -311,6 +315,7 @@ impl Backend for GpuBackend {
             _pad: [0; 3],
         };
         self.sph_alpha_beta = (setup.viscosity.alpha, setup.viscosity.beta);
+        self.gas_acc_uploaded = false;
         self.times.grid += clock.elapsed().as_secs_f64();
 
         let clock = Instant::now();
@@ -677,14 +682,19 @@ impl Backend for GpuBackend {
         }
         let clock = Instant::now();
         let origin = self.grid_origin;
-        let gas_acc: Vec<[f32; 4]> = self
-            .gas_sorted
-            .iter()
-            .map(|&i| {
-                let a = f32x3(p.acc[i as usize]);
-                [a[0], a[1], a[2], p.dudt[i as usize] as f32]
-            })
-            .collect();
+        // the gas's total acceleration is final once gravity is in; it holds until the
+        // next density pass
+        let gas_acc: Vec<[f32; 4]> = if self.gas_acc_uploaded {
+            Vec::new()
+        } else {
+            self.gas_sorted
+                .iter()
+                .map(|&i| {
+                    let a = f32x3(p.acc[i as usize]);
+                    [a[0], a[1], a[2], p.dudt[i as usize] as f32]
+                })
+                .collect()
+        };
         let pos_h: Vec<[f32; 4]> = index
             .iter()
             .map(|&t| {
@@ -710,7 +720,10 @@ impl Backend for GpuBackend {
         };
         let nt = index.len() as u64;
         let (gpu, b, al) = (&self.gpu, &mut self.buffers, &mut self.allocations);
-        b.gas_acc_dudt.write(gpu, &gas_acc, al)?;
+        if !self.gas_acc_uploaded {
+            b.gas_acc_dudt.write(gpu, &gas_acc, al)?;
+            self.gas_acc_uploaded = true;
+        }
         b.tracer_u.write(gpu, &[uniform], al)?;
         b.tracer_pos_h.write(gpu, &pos_h, al)?;
         b.tracer_vel_u.write(gpu, &vel_u, al)?;
