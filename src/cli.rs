@@ -1,7 +1,7 @@
 //! The command line: `galmix run | ic | compare | bench`. Parses arguments, sets up logging and the
 //! progress display, and calls into the library.
 
-use crate::analysis::{profiles, tracer_profiles};
+use crate::analysis::{disk_profile, profiles, tracer_profiles};
 use crate::backend::{self, BackendKind};
 use crate::bench;
 use crate::config::Params;
@@ -125,6 +125,26 @@ enum IcCommand {
         #[arg(long, short, default_value = "evrard_ic.tipsy")]
         out: PathBuf,
     },
+    /// A disk galaxy of thesis Table 3.1 (its preset params/modelN.toml) or of a parameter
+    /// file's [initial_conditions.disk]; writes the TIPSY file and Toomre Q(R) beside it
+    /// (<out>.toomre.csv), and prints the scales and Q at 2.5 scale lengths.
+    Disk {
+        /// Table 3.1 model number: 63, 64, 75, 118, 136, 147, 165, 183 or 202.
+        #[arg(long, conflicts_with = "params")]
+        model: Option<u32>,
+        /// A parameter file with generator = "disk" instead of a preset.
+        #[arg(long)]
+        params: Option<PathBuf>,
+        /// Override a parameter, e.g. --set initial_conditions.disk.seed=7 (repeatable).
+        #[arg(long = "set", value_name = "SECTION.KEY=VALUE")]
+        overrides: Vec<String>,
+        /// Scale every particle count by this (0.1: a tenth of the thesis's resolution).
+        #[arg(long, default_value_t = 1.0)]
+        resolution: f64,
+        /// Output file (default: modelN.tipsy, or disk.tipsy with --params).
+        #[arg(long, short)]
+        out: Option<PathBuf>,
+    },
 }
 
 #[derive(Subcommand)]
@@ -151,6 +171,23 @@ enum CompareCommand {
         params: Option<PathBuf>,
         #[arg(long, default_value_t = 40)]
         bins: usize,
+    },
+    /// A disk snapshot's stellar and gas profiles in annuli of h/2 against a reference
+    /// snapshot (usually the run's first): Σ, median |z|, σ_R, rotation and Toomre Q, and
+    /// the largest changes of Σ* and of the stellar height between 0.5 h and 4 h.
+    Disk {
+        snapshot: PathBuf,
+        /// Reference snapshot (default: snap_0000.tipsy beside the snapshot).
+        #[arg(long)]
+        reference: Option<PathBuf>,
+        /// The run's params.toml (generator = "disk"); default: beside the snapshot's run.
+        #[arg(long)]
+        params: Option<PathBuf>,
+        /// Inner and outer radius of the comparison, in scale lengths.
+        #[arg(long, default_value_t = 0.5)]
+        from: f64,
+        #[arg(long, default_value_t = 4.0)]
+        to: f64,
     },
     /// Tracer against gas radial profiles of a snapshot (thesis fig. 2.6): per bin of equal
     /// gas count, the tracer/gas number-density ratio and both mean radial velocities.
@@ -349,6 +386,141 @@ fn execute(cli: Cli) -> anyhow::Result<()> {
             };
             tipsy::write(&out, &p, &info)?;
             println!("wrote {} gas particles to {}", p.len(), out.display());
+        }
+        Command::Ic {
+            which:
+                IcCommand::Disk {
+                    model,
+                    params,
+                    overrides,
+                    resolution,
+                    out,
+                },
+        } => {
+            let mut overrides = overrides;
+            let mut base = match (&params, model) {
+                (Some(path), _) => Params::from_file(path, &overrides)?,
+                (None, m) => Params::disk_preset(m.unwrap_or(63), &overrides)?,
+            };
+            if resolution != 1.0 {
+                if !(resolution.is_finite() && resolution > 0.0) {
+                    bail!("--resolution {resolution}: must be finite and > 0");
+                }
+                let d = &base.initial_conditions.disk;
+                for (k, n) in [
+                    ("n_dark", d.n_dark),
+                    ("n_star", d.n_star),
+                    ("n_gas", d.n_gas),
+                ] {
+                    let scaled = (n as f64 * resolution).round().max(1.0) as u32;
+                    overrides.push(format!("initial_conditions.disk.{k}={scaled}"));
+                }
+                let text = base.to_toml_string();
+                base = Params::from_toml_str(&text, "parameters", &overrides)?;
+            }
+            let out = out.unwrap_or_else(|| match (&params, model) {
+                (Some(_), _) => PathBuf::from("disk.tipsy"),
+                (None, m) => PathBuf::from(format!("model{}.tipsy", m.unwrap_or(63))),
+            });
+            let units = base.units.resolve();
+            let started = Instant::now();
+            let (p, report) = crate::ic::disk_with_report(&base)?;
+            let info = tipsy::SnapshotInfo {
+                time: 0.0,
+                units,
+                gamma: base.sph.gamma,
+                softening: base.gravity.softening,
+            };
+            tipsy::write(&out, &p, &info)?;
+            let qpath = tipsy::aux_path(&out, "toomre.csv");
+            crate::io::atomic::write_atomic(&qpath, |w| {
+                std::io::Write::write_all(w, report.toomre_csv.as_bytes())
+            })?;
+            println!(
+                "wrote {} particles ({} gas, {} dark, {} star) to {} in {:.1} s; Q(R) in {}",
+                p.len(),
+                p.count(crate::Kind::Gas),
+                p.count(crate::Kind::Dark),
+                p.count(crate::Kind::Star),
+                out.display(),
+                started.elapsed().as_secs_f64(),
+                qpath.display()
+            );
+            println!("{}", report.summary());
+            if let Some(row) = model.and_then(crate::ic::disk::model::table_row) {
+                println!(
+                    "Table 3.1, model {}: h = {} kpc ({:+.2}%), Q = {}",
+                    row.number,
+                    row.h_kpc,
+                    100.0 * (report.scale_length / row.h_kpc - 1.0),
+                    row.q
+                );
+            }
+        }
+        Command::Compare {
+            which:
+                CompareCommand::Disk {
+                    snapshot,
+                    reference,
+                    params,
+                    from,
+                    to,
+                },
+        } => {
+            let (params, p) = snapshot_and_params(&snapshot, params, &[])?;
+            let reference = reference.unwrap_or_else(|| snapshot.with_file_name("snap_0000.tipsy"));
+            let units = params.units.resolve();
+            let gamma = params.sph.gamma;
+            let p0 = tipsy::read(&reference, &units, gamma)?;
+            let d = &params.initial_conditions.disk;
+            let galaxy =
+                crate::ic::disk::model::Galaxy::new(d.model(), d.scale_height, d.disk_cutoff);
+            let h = galaxy.scale_length();
+            let edges = disk_profile::centred_edges(0.5 * h, to.max(1.0) * h);
+            let (now, before) = (
+                disk_profile::rings(&p, &units, gamma, &edges),
+                disk_profile::rings(&p0, &units, gamma, &edges),
+            );
+            println!(
+                "# {} against {} (h = {h:.3} kpc)",
+                snapshot.display(),
+                reference.display()
+            );
+            println!(
+                "# R/h  n_star  Sigma_star  ref  ratio  median|z|  ref  ratio  sigma_R  v_phi  Sigma_gas  Q"
+            );
+            for (a, b) in now.iter().zip(&before) {
+                let q = crate::analysis::toomre::measured(a, &galaxy);
+                println!(
+                    "{:5.2} {:7} {:.4e} {:.4e} {:6.3} {:7.4} {:7.4} {:6.3} {:7.2} {:7.2} {:.4e} {:6.3}",
+                    a.centre() / h,
+                    a.stars.count,
+                    a.stars.surface_density,
+                    b.stars.surface_density,
+                    a.stars.surface_density / b.stars.surface_density,
+                    a.stars.median_abs_z,
+                    b.stars.median_abs_z,
+                    a.stars.median_abs_z / b.stars.median_abs_z,
+                    a.stars.sigma_r,
+                    a.stars.mean_v_phi,
+                    a.gas.surface_density,
+                    q.combined
+                );
+            }
+            let heights = (
+                disk_profile::stellar_median_height(&p, &units, from * h, to * h),
+                disk_profile::stellar_median_height(&p0, &units, from * h, to * h),
+            );
+            let drift = disk_profile::stellar_drift(&now, &before, from * h, to * h, heights);
+            println!(
+                "{from} h to {to} h: largest |ΔΣ*/Σ*| = {:.3}, largest |Δ median|z| / median|z|| = {:.3}; \
+                 stellar median |z| {:.4} -> {:.4} kpc ({:+.1}%)",
+                drift.max_surface_density_change,
+                drift.max_height_change,
+                drift.median_abs_z_reference,
+                drift.median_abs_z,
+                100.0 * drift.height_change()
+            );
         }
         Command::Compare {
             which:

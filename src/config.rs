@@ -12,6 +12,19 @@ use serde::{Deserialize, Serialize};
 /// The embedded default run.
 pub const EVRARD_TOML: &str = include_str!("../params/evrard.toml");
 
+/// The embedded presets of the nine disk models of thesis Table 3.1 (params/modelN.toml).
+pub const DISK_PRESETS: [(u32, &str); 9] = [
+    (63, include_str!("../params/model63.toml")),
+    (64, include_str!("../params/model64.toml")),
+    (75, include_str!("../params/model75.toml")),
+    (118, include_str!("../params/model118.toml")),
+    (136, include_str!("../params/model136.toml")),
+    (147, include_str!("../params/model147.toml")),
+    (165, include_str!("../params/model165.toml")),
+    (183, include_str!("../params/model183.toml")),
+    (202, include_str!("../params/model202.toml")),
+];
+
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields, default)]
 pub struct Params {
@@ -83,19 +96,21 @@ pub enum IcGenerator {
     Evrard,
     Sod,
     Lattice,
+    Disk,
     File,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct IcParams {
-    /// `evrard`, `sod`, `lattice` or `file`.
+    /// `evrard`, `sod`, `lattice`, `disk` or `file`.
     pub generator: IcGenerator,
     /// TIPSY file to start from when generator = "file".
     pub file: String,
     pub evrard: EvrardParams,
     pub sod: SodParams,
     pub lattice: LatticeParams,
+    pub disk: DiskParams,
 }
 impl Default for IcParams {
     fn default() -> Self {
@@ -105,6 +120,7 @@ impl Default for IcParams {
             evrard: EvrardParams::default(),
             sod: SodParams::default(),
             lattice: LatticeParams::default(),
+            disk: DiskParams::default(),
         }
     }
 }
@@ -180,6 +196,74 @@ impl Default for LatticeParams {
             density: 1.0,
             u: 1.0,
             velocity: [0.0; 3],
+        }
+    }
+}
+
+/// How a disk galaxy's dark halo is represented.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum HaloKind {
+    Live,
+    Static,
+}
+
+/// A disk galaxy (src/ic/disk): halo, stellar disk, bulge and gas disk from the model
+/// parameters of thesis Table 3.1 (defaults: Model 63 at the thesis's resolution, §3.1).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DiskParams {
+    /// Halo spin λ0 (thesis eq. 1.1).
+    pub spin: f64,
+    /// Disk mass (stars and gas) over M200, m_d.
+    pub disk_fraction: f64,
+    /// Bulge mass over M200, m_b.
+    pub bulge_fraction: f64,
+    /// Circular velocity at R200 [km/s].
+    pub v200: f64,
+    /// NFW concentration c of the halo the Hernquist halo is matched to.
+    pub concentration: f64,
+    /// Gas mass over disk mass.
+    pub gas_fraction: f64,
+    /// Stellar sech² scale height z0 over the disk scale length h.
+    pub scale_height: f64,
+    /// Stellar σ_R over σ_z.
+    pub radial_dispersion: f64,
+    /// Initial gas temperature [K] (isothermal in its vertical equilibrium).
+    pub gas_temperature_k: f64,
+    pub n_dark: u32,
+    /// Disk and bulge stars (split between them by mass).
+    pub n_star: u32,
+    pub n_gas: u32,
+    /// `live` (halo particles) or `static` (a rigid Hernquist potential, no particles:
+    /// no two-body heating of the disk by heavy halo particles, and no halo response).
+    pub halo: HaloKind,
+    /// Halo and bulge are cut at this many R200.
+    pub halo_cutoff: f64,
+    /// Stellar and gas disks are cut at this many scale lengths.
+    pub disk_cutoff: f64,
+    /// Random seed: the same parameters give the same particles.
+    pub seed: u64,
+}
+impl Default for DiskParams {
+    fn default() -> Self {
+        DiskParams {
+            spin: 0.02,
+            disk_fraction: 0.05,
+            bulge_fraction: 0.0,
+            v200: 180.0,
+            concentration: 5.0,
+            gas_fraction: 0.1,
+            scale_height: 0.2,
+            radial_dispersion: 1.0,
+            gas_temperature_k: 1.0e4,
+            n_dark: 48_036,
+            n_star: 59_965,
+            n_gas: 40_000,
+            halo: HaloKind::Live,
+            halo_cutoff: 1.0,
+            disk_cutoff: 8.0,
+            seed: 63,
         }
     }
 }
@@ -398,12 +482,23 @@ pub enum InitialVelocity {
     Velsmooth,
 }
 
+/// The unit of `contours.ring_radius`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RingRadiusUnit {
+    Length,
+    ScaleLength,
+}
+
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ContourParams {
     pub selection: ContourSelection,
-    /// Ring radii [length unit], one contour each.
+    /// Ring radii [ring_radius_unit], one contour each.
     pub ring_radius: Vec<f64>,
+    /// `length` (the length unit) or `scale-length` (the disk generator's h, so the ring
+    /// follows the model: thesis §3.1 puts it at 2.5 h).
+    pub ring_radius_unit: RingRadiusUnit,
     /// Members of each ring.
     pub ring_members: usize,
     /// Particle IDs of each contour (selection = "ids").
@@ -431,6 +526,7 @@ impl Default for ContourParams {
         ContourParams {
             selection: ContourSelection::None,
             ring_radius: vec![0.5],
+            ring_radius_unit: RingRadiusUnit::Length,
             ring_members: 24,
             ids: Vec::new(),
             insert_spacing: 0.0,
@@ -517,6 +613,22 @@ impl Params {
     /// The embedded default run.
     pub fn evrard_default(overrides: &[String]) -> Result<Params> {
         Params::from_toml_str(EVRARD_TOML, "params/evrard.toml (embedded)", overrides)
+    }
+
+    /// The embedded preset of disk model `model` (thesis Table 3.1), with `overrides`.
+    pub fn disk_preset(model: u32, overrides: &[String]) -> Result<Params> {
+        let Some((_, text)) = DISK_PRESETS.iter().find(|(m, _)| *m == model) else {
+            let known: Vec<String> = DISK_PRESETS.iter().map(|(m, _)| m.to_string()).collect();
+            return Err(Error::Invalid(format!(
+                "no disk model {model}; Table 3.1 has models {}",
+                known.join(", ")
+            )));
+        };
+        Params::from_toml_str(
+            text,
+            &format!("params/model{model}.toml (embedded)"),
+            overrides,
+        )
     }
 
     pub fn to_toml_string(&self) -> String {
@@ -627,6 +739,54 @@ impl Params {
             "initial_conditions.lattice.velocity",
             format!("{:?}", l.velocity),
             "finite",
+        )?;
+        let d = &p.initial_conditions.disk;
+        for (k, v, lo, hi) in [
+            ("spin", d.spin, 0.0, 1.0),
+            ("disk_fraction", d.disk_fraction, 0.0, 0.5),
+            ("v200", d.v200, 0.0, f64::INFINITY),
+            ("concentration", d.concentration, 0.0, 100.0),
+            ("scale_height", d.scale_height, 0.0, 1.0),
+            ("radial_dispersion", d.radial_dispersion, 0.0, 10.0),
+            ("gas_temperature_k", d.gas_temperature_k, 0.0, 1e9),
+            ("halo_cutoff", d.halo_cutoff, 0.0, 100.0),
+            ("disk_cutoff", d.disk_cutoff, 0.0, 100.0),
+        ] {
+            check(
+                v.is_finite() && v > lo && v <= hi,
+                &format!("initial_conditions.disk.{k}"),
+                v,
+                &format!("in ({lo}, {hi}]"),
+            )?;
+        }
+        for (k, v) in [
+            ("bulge_fraction", d.bulge_fraction),
+            ("gas_fraction", d.gas_fraction),
+        ] {
+            check(
+                (0.0..=1.0).contains(&v),
+                &format!("initial_conditions.disk.{k}"),
+                v,
+                "in [0, 1]",
+            )?;
+        }
+        check(
+            d.disk_fraction + d.bulge_fraction < 1.0,
+            "initial_conditions.disk.bulge_fraction",
+            d.bulge_fraction,
+            "below 1 - disk_fraction",
+        )?;
+        check(
+            d.gas_fraction == 0.0 || d.n_gas > 0,
+            "initial_conditions.disk.n_gas",
+            d.n_gas,
+            "> 0 when gas_fraction > 0",
+        )?;
+        check(
+            d.gas_fraction == 1.0 || d.n_star > 0,
+            "initial_conditions.disk.n_star",
+            d.n_star,
+            "> 0 when gas_fraction < 1",
         )?;
         if p.initial_conditions.generator == IcGenerator::File {
             check(

@@ -14,7 +14,7 @@
 //!                                         the newest two are kept
 
 use crate::backend::Backend;
-use crate::config::Params;
+use crate::config::{IcGenerator, Params};
 use crate::io::{checkpoint, tipsy};
 use crate::simulation::Simulation;
 use crate::{Error, Result};
@@ -313,7 +313,19 @@ pub fn run(
                 params.run.name
             ));
             dir.say(&format!("backend: {}", backend.name()));
-            let particles = crate::ic::build(&params)?;
+            let particles = if params.initial_conditions.generator == IcGenerator::Disk {
+                let (particles, report) = crate::ic::disk_with_report(&params)?;
+                let qpath = dir.root.join("toomre.csv");
+                crate::io::atomic::write_atomic(&qpath, |w| {
+                    w.write_all(report.toomre_csv.as_bytes())
+                })?;
+                for line in report.summary().lines() {
+                    dir.say(line);
+                }
+                particles
+            } else {
+                crate::ic::build(&params)?
+            };
             dir.say(&format!(
                 "initial conditions: {:?}, {} particles ({} gas, {} dark, {} star, {} tracer)",
                 params.initial_conditions.generator,

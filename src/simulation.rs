@@ -5,12 +5,16 @@
 //! pressures of the force pass use u predicted to the end of the step.
 
 use crate::backend::{Backend, SphSetup};
-use crate::config::{GravitySolver, InitialVelocity, Params, TracerDynamics, TracerTimestep};
+use crate::config::{
+    GravitySolver, IcGenerator, InitialVelocity, Params, RingRadiusUnit, TracerDynamics,
+    TracerTimestep,
+};
 use crate::contour::{self, Contour, SurgeryCount};
 use crate::cooling::Cooling;
 use crate::domain::Domain;
 use crate::gravity::ap3m::Ap3m;
 use crate::gravity::direct;
+use crate::gravity::external::Hernquist;
 use crate::particles::{Kind, Particles};
 use crate::sph::{SmoothingLengthRule, Viscosity};
 use crate::timestep;
@@ -63,6 +67,8 @@ pub struct Simulation {
     pub cap_binding: bool,
     /// Radiative cooling (thermal.cooling).
     cooling: Option<Cooling>,
+    /// A rigid halo (a disk run's `halo = "static"`), felt by every particle.
+    pub external: Option<Hernquist>,
 }
 
 impl Simulation {
@@ -89,7 +95,18 @@ impl Simulation {
         }
         sim.apply_thermal_limits(&[]);
         sim.compute_forces()?;
-        sim.contours = contour::select(&sim.params.contours, &sim.domain, &sim.particles)?;
+        let mut contours = sim.params.contours.clone();
+        if contours.ring_radius_unit == RingRadiusUnit::ScaleLength {
+            if sim.params.initial_conditions.generator != IcGenerator::Disk {
+                return Err(Error::Invalid(
+                    "contours.ring_radius_unit = \"scale-length\" needs initial_conditions.generator = \"disk\" (the scale length is the generator's)".into(),
+                ));
+            }
+            let d = &sim.params.initial_conditions.disk;
+            let h = crate::ic::disk::model::scales(&d.model()).scale_length / sim.units.length_kpc;
+            contours.ring_radius.iter_mut().for_each(|r| *r *= h);
+        }
+        sim.contours = contour::select(&contours, &sim.domain, &sim.particles)?;
         sim.surgery = vec![SurgeryCount::default(); sim.contours.len()];
         sim.next_id = sim.particles.id.iter().max().map_or(0, |&m| m + 1);
         sim.dt_next = sim.timestep();
@@ -132,6 +149,12 @@ impl Simulation {
             .then(|| Cooling::new(&units, sph.gamma, params.thermal.e_min_k));
         let u_min = units.internal_energy(params.thermal.e_min_k, sph.gamma);
         let u_max = units.internal_energy(params.thermal.e_max_k, sph.gamma);
+        let external = match params.initial_conditions.generator {
+            IcGenerator::Disk => {
+                crate::ic::disk::static_halo(&params.initial_conditions.disk, &units)
+            }
+            _ => None,
+        };
         Ok(Simulation {
             params,
             units,
@@ -152,6 +175,7 @@ impl Simulation {
             next_id: 0,
             cap_binding: false,
             cooling,
+            external,
         })
     }
 
@@ -243,6 +267,9 @@ impl Simulation {
             for (k, &i) in targets.iter().enumerate() {
                 p.acc_grav[i] = acc[k];
                 p.potential[i] = phi[k];
+                if let Some(halo) = &self.external {
+                    p.acc_grav[i] += halo.acceleration(p.pos[i]);
+                }
             }
         }
         for &i in &others {
@@ -513,7 +540,12 @@ impl Simulation {
             if p.kind[i] == Kind::Gas {
                 e.thermal += p.mass[i] * p.u[i];
             }
+            // the particles' mutual energy counts each pair once; an external field's
+            // energy is each particle's whole
             e.potential += 0.5 * p.mass[i] * p.potential[i];
+            if let Some(halo) = &self.external {
+                e.potential += p.mass[i] * halo.potential(p.pos[i]);
+            }
         }
         e
     }

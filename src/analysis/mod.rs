@@ -1,6 +1,8 @@
 //! Analysis of outputs: radial profiles and their comparison with reference solutions,
-//! and the accuracy of AP3M forces against direct summation.
+//! the accuracy of AP3M forces against direct summation, and disk profiles and Toomre Q.
 
+pub mod disk_profile;
 pub mod force_accuracy;
 pub mod profiles;
+pub mod toomre;
 pub mod tracer_profiles;

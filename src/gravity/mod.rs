@@ -1,9 +1,10 @@
 //! Gravity: the S2-softened pair law, direct summation (the exact oracle), and AP3M (mesh
-//! assignment, FFT solve, short-range pairs, refinements).
+//! assignment, FFT solve, short-range pairs, refinements), and a static external halo.
 
 pub mod ap3m;
 pub mod direct;
 pub mod ewald;
+pub mod external;
 pub mod fft3;
 pub mod mesh;
 pub mod pm;

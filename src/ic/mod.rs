@@ -11,6 +11,16 @@ use crate::config::{IcGenerator, Params};
 use crate::particles::Particles;
 use crate::Result;
 
+/// A disk galaxy's particles (validated) and its report (scales, Toomre Q).
+pub fn disk_with_report(params: &Params) -> Result<(Particles, disk::DiskReport)> {
+    let units = params.units.resolve();
+    let d = &params.initial_conditions.disk;
+    let ic = disk::disk_galaxy(d, &units, params.sph.gamma)?;
+    let report = disk::DiskReport::new(&ic, d, &units, params.sph.gamma);
+    ic.particles.validate()?;
+    Ok((ic.particles, report))
+}
+
 /// Build the initial particles a parameter set asks for, validated.
 pub fn build(params: &Params) -> Result<Particles> {
     let units = params.units.resolve();
@@ -18,6 +28,7 @@ pub fn build(params: &Params) -> Result<Particles> {
     let p = match ic.generator {
         IcGenerator::Evrard => evrard::evrard_sphere(&ic.evrard, units.g),
         IcGenerator::Lattice => lattice::uniform_lattice(&ic.lattice, params.domain.box_size),
+        IcGenerator::Disk => disk::disk_galaxy(&ic.disk, &units, params.sph.gamma)?.particles,
         IcGenerator::Sod => sod::shock_tube(&ic.sod, params.domain.box_size, params.sph.gamma)?,
         IcGenerator::File => {
             crate::io::tipsy::read(std::path::Path::new(&ic.file), &units, params.sph.gamma)?

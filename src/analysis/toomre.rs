@@ -1,0 +1,117 @@
+//! Toomre's stability parameter Q(R) of a disk (thesis eqs. 1.3-1.5): for the gas
+//! Q_g = c_s κ/(π G Σ_g), for the stars Q* = σ_R κ/(3.36 G Σ*), and for both together
+//! Q = γ c_s κ/(π G Σ_g) with γ = (1 + Σ* c_s/(Σ_g σ_R))^-1 (Wang & Silk 1994), i.e.
+//! 1/Q = π G Σ_g/(c_s κ) + π G Σ*/(σ_R κ). c_s is the gas's adiabatic sound speed, the
+//! one the SPH pressure responds with. Measured from particles in annuli
+//! (`disk_profile`), with κ from the model's potential, and predicted by the model itself.
+
+use super::disk_profile::Ring;
+use crate::ic::disk::model::Galaxy;
+use crate::units::G_ASTRO;
+use std::f64::consts::PI;
+
+/// Q of each component and combined; infinite where a component is absent.
+#[derive(Clone, Copy, Debug)]
+pub struct Toomre {
+    pub gas: f64,
+    pub stars: f64,
+    pub combined: f64,
+}
+
+/// Eqs. 1.3-1.5 from surface densities [M_sun/kpc²], c_s and σ_R [km/s], κ [km/s/kpc].
+pub fn toomre(sigma_gas: f64, c_s: f64, sigma_star: f64, sigma_r: f64, kappa: f64) -> Toomre {
+    let inv = |x: f64| if x > 0.0 { 1.0 / x } else { f64::INFINITY };
+    let gas = c_s * kappa * inv(PI * G_ASTRO * sigma_gas);
+    let stars = sigma_r * kappa * inv(3.36 * G_ASTRO * sigma_star);
+    let g = PI * G_ASTRO * sigma_gas * inv(c_s * kappa);
+    let s = PI * G_ASTRO * sigma_star * inv(sigma_r * kappa);
+    let terms = if sigma_gas > 0.0 { g } else { 0.0 } + if sigma_star > 0.0 { s } else { 0.0 };
+    Toomre {
+        gas,
+        stars,
+        combined: inv(terms),
+    }
+}
+
+/// Q of the particles in an annulus, κ from the model at its centre.
+pub fn measured(ring: &Ring, galaxy: &Galaxy) -> Toomre {
+    let kappa = galaxy.kappa2(ring.centre()).max(0.0).sqrt();
+    toomre(
+        ring.gas.surface_density,
+        ring.gas.sound_speed,
+        ring.stars.surface_density,
+        ring.stars.sigma_r,
+        kappa,
+    )
+}
+
+/// The model's own Q at radius R [kpc]: Σ_g = f_g Σ_d, Σ* = (1 - f_g) Σ_d,
+/// σ_R = f_R sqrt(π G Σ_d z0), and the gas sound speed `c_s`.
+pub fn model(
+    galaxy: &Galaxy,
+    gas_fraction: f64,
+    radial_dispersion: f64,
+    c_s: f64,
+    r: f64,
+) -> Toomre {
+    let sigma_d = galaxy.disk_surface_density(r);
+    let sigma_r = radial_dispersion * (PI * G_ASTRO * sigma_d * galaxy.z0).sqrt();
+    toomre(
+        gas_fraction * sigma_d,
+        c_s,
+        (1.0 - gas_fraction) * sigma_d,
+        sigma_r,
+        galaxy.kappa2(r).max(0.0).sqrt(),
+    )
+}
+
+/// A Q(R) table as CSV: per annulus the measured Σ, c_s, σ_R, κ and Q, and the model's Q.
+pub fn csv(rings: &[Ring], galaxy: &Galaxy, model_q: impl Fn(f64) -> Toomre) -> String {
+    let h = galaxy.scale_length();
+    let mut s = String::from(
+        "r_kpc,r_over_h,sigma_gas_msun_kpc2,sigma_star_msun_kpc2,c_s_kms,sigma_r_star_kms,\
+         kappa_kms_kpc,q_gas,q_star,q,q_gas_model,q_star_model,q_model\n",
+    );
+    for ring in rings {
+        let r = ring.centre();
+        let q = measured(ring, galaxy);
+        let m = model_q(r);
+        s += &format!(
+            "{r:.4},{:.4},{:.6e},{:.6e},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4}\n",
+            r / h,
+            ring.gas.surface_density,
+            ring.stars.surface_density,
+            ring.gas.sound_speed,
+            ring.stars.sigma_r,
+            galaxy.kappa2(r).max(0.0).sqrt(),
+            q.gas,
+            q.stars,
+            q.combined,
+            m.gas,
+            m.stars,
+            m.combined
+        );
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn combined_q_is_the_wang_silk_sum() {
+        // gas alone gives Q_g; equal Σ and dispersions halve Q_g (π form for the stars)
+        let k = 40.0;
+        let only_gas = toomre(1e7, 10.0, 0.0, 0.0, k);
+        assert!((only_gas.combined / only_gas.gas - 1.0).abs() < 1e-12);
+        let both = toomre(1e7, 10.0, 1e7, 10.0, k);
+        assert!((both.combined / (0.5 * both.gas) - 1.0).abs() < 1e-12);
+        // eq. 1.4-1.5 written out
+        let (sg, cs, ss, sr) = (2e7, 12.0, 1.5e8, 35.0);
+        let q = toomre(sg, cs, ss, sr, k);
+        let gamma = 1.0 / (1.0 + ss * cs / (sg * sr));
+        let eq = gamma * cs * k / (PI * G_ASTRO * sg);
+        assert!((q.combined / eq - 1.0).abs() < 1e-12, "{} {eq}", q.combined);
+    }
+}
