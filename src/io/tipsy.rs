@@ -132,11 +132,7 @@ pub fn read(path: &Path, units: &Units, gamma: f64) -> Result<Particles> {
             i32::from_le_bytes(b)
         }
     };
-    let be = if i32_at(12, true) == 3 {
-        true
-    } else if i32_at(12, false) == 3 {
-        false
-    } else {
+    let Some(be) = big_endian(&bytes) else {
         return Err(fail(
             "not a TIPSY file: ndim is not 3 in either byte order".into(),
         ));
@@ -218,6 +214,37 @@ pub fn read(path: &Path, units: &Units, gamma: f64) -> Result<Particles> {
         }
     }
     Ok(p)
+}
+
+/// The byte order of a TIPSY header (at least 16 bytes): big-endian if ndim (bytes 12..16)
+/// reads 3 that way, little-endian if it reads 3 the other way, else not TIPSY.
+fn big_endian(header: &[u8]) -> Option<bool> {
+    let ndim: [u8; 4] = header.get(12..16)?.try_into().ok()?;
+    if i32::from_be_bytes(ndim) == 3 {
+        Some(true)
+    } else if i32::from_le_bytes(ndim) == 3 {
+        Some(false)
+    } else {
+        None
+    }
+}
+
+/// The time in a TIPSY header (internal units), without reading the particles.
+pub fn read_time(path: &Path) -> Result<f64> {
+    use std::io::Read;
+    let mut header = [0u8; 16];
+    std::fs::File::open(path)
+        .and_then(|mut f| f.read_exact(&mut header))
+        .map_err(|e| Error::io(path, e))?;
+    let be = big_endian(&header).ok_or_else(|| {
+        Error::format(path, "not a TIPSY file: ndim is not 3 in either byte order")
+    })?;
+    let time: [u8; 8] = header[..8].try_into().unwrap();
+    Ok(if be {
+        f64::from_be_bytes(time)
+    } else {
+        f64::from_le_bytes(time)
+    })
 }
 
 /// An ASCII auxiliary array of `n` unsigned values beside the snapshot, if present.
