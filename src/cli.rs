@@ -1,5 +1,5 @@
-//! The command line: `galmix run | ic | compare | bench`. Parses arguments, sets up logging and the
-//! progress display, and calls into the library.
+//! The command line: `galmix run | ic | compare | bench | plot`. Parses arguments, sets up
+//! logging and the progress display, and calls into the library.
 
 use crate::analysis::{profiles, tracer_profiles};
 use crate::backend::{self, BackendKind};
@@ -67,6 +67,35 @@ enum Command {
     Bench {
         #[command(subcommand)]
         which: BenchCommand,
+    },
+    /// Draw a snapshot as a PNG (see src/plot.rs).
+    Plot {
+        #[command(subcommand)]
+        which: PlotCommand,
+    },
+}
+
+#[derive(Subcommand)]
+enum PlotCommand {
+    /// Gas surface density face-on (x-y) and edge-on (x-z), log colour scale, axes in kpc.
+    Density {
+        snapshot: PathBuf,
+        /// The run's params.toml (units); default: beside the snapshot's run.
+        #[arg(long)]
+        params: Option<PathBuf>,
+        /// Output PNG (default: the snapshot's path with .png appended).
+        #[arg(long, short)]
+        out: Option<PathBuf>,
+        /// Half-width of the panels in kpc (default: the radius holding 95% of the gas
+        /// mass, rounded up).
+        #[arg(long, value_name = "KPC")]
+        extent: Option<f64>,
+        /// Pixels along each side of a panel.
+        #[arg(long, default_value_t = 256)]
+        pixels: usize,
+        /// Decades of surface density below the maximum that the colours span.
+        #[arg(long, value_name = "DEX", default_value_t = 3.5)]
+        range: f64,
     },
 }
 
@@ -427,6 +456,44 @@ fn execute(cli: Cli) -> anyhow::Result<()> {
                 let (drho, dv, n) = profiles::compare(&b, &reference, lo, hi);
                 println!("{lo} < r < {hi}: mean |dlog10 rho| = {drho:.4}, mean |dv_r| = {dv:.4} ({n} bins)");
             }
+        }
+        Command::Plot {
+            which:
+                PlotCommand::Density {
+                    snapshot,
+                    params,
+                    out,
+                    extent,
+                    pixels,
+                    range,
+                },
+        } => {
+            let (params, p) = snapshot_and_params(&snapshot, params, &[])?;
+            let units = params.units.resolve();
+            let time_myr = tipsy::read_time(&snapshot)? * units.time_myr;
+            let out = out.unwrap_or_else(|| tipsy::aux_path(&snapshot, "png"));
+            let opts = crate::plot::DensityMapOptions {
+                pixels,
+                half_width_kpc: extent,
+                range_dex: range,
+                source: snapshot
+                    .file_name()
+                    .map(|n| n.to_string_lossy().into_owned())
+                    .unwrap_or_default(),
+            };
+            let s = crate::plot::density_map(&p, time_myr, &units, &opts, &out)?;
+            println!(
+                "wrote {}: {} gas particles, t = {time_myr:.1} Myr, half-width {} kpc, {}x{} pixels per panel, \
+                 Sigma_gas {:.3e} to {:.3e} M_sun/kpc^2 (colours from {:.3e})",
+                out.display(),
+                s.gas_particles,
+                s.half_width_kpc,
+                s.pixels,
+                s.pixels,
+                s.sigma_min,
+                s.sigma_max,
+                s.sigma_floor
+            );
         }
         Command::Bench { which } => match which {
             BenchCommand::Gravity {

@@ -18,6 +18,7 @@ pub mod io;
 pub mod kernel;
 pub mod neighbours;
 pub mod particles;
+pub mod plot;
 pub mod run;
 pub mod simulation;
 pub mod sph;
