@@ -3,6 +3,8 @@
 //! rotational balance the code's own SPH and gravity forces give it, the whole is virialised,
 //! and the Toomre Q measured from the particles is the model's.
 
+mod common;
+
 use galmix::analysis::{disk_profile, toomre};
 use galmix::backend::cpu::CpuBackend;
 use galmix::config::{InitialVelocity, Params, TracerDynamics};
@@ -270,4 +272,56 @@ fn bad_disk_parameters_are_named() {
             .to_string();
         assert!(err.contains(key), "{set}: {err}");
     }
+}
+
+/// Issue 6's equilibrium figure: the stable Model 165 (Q ≈ 3), stars only in its rigid halo
+/// (no gas physics, no halo-particle noise), evolved 200 Myr, keeps its stellar surface
+/// density within 10% between 0.5 h and 4 h and its vertical scale height within 20%.
+#[test]
+fn model_165_stays_in_equilibrium_for_200_myr() {
+    let p = preset(
+        165,
+        1.0,
+        &[
+            "initial_conditions.disk.halo=\"static\"",
+            "initial_conditions.disk.gas_fraction=0",
+            "initial_conditions.disk.n_star=12000",
+            "contours.selection=\"none\"",
+            "run.t_end=200",
+            "output.snapshot_interval=200",
+            "timestep.dtnorm=1",
+            "timestep.dt_max=5",
+        ],
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let summary = common::run_in(dir.path(), &p, Box::new(CpuBackend::new()));
+    let units = p.units.resolve();
+    let read = |k: u32| {
+        let path = dir.path().join(format!("snapshots/snap_{k:04}.tipsy"));
+        galmix::io::tipsy::read(&path, &units, p.sph.gamma).unwrap()
+    };
+    let (p0, p1) = (read(0), read(1));
+    assert_eq!(p0.count(Kind::Dark), 0);
+    let d = &p.initial_conditions.disk;
+    let h = model::scales(&d.model()).scale_length;
+    let edges = disk_profile::centred_edges(0.5 * h, 4.0 * h);
+    let before = disk_profile::rings(&p0, &units, p.sph.gamma, &edges);
+    let after = disk_profile::rings(&p1, &units, p.sph.gamma, &edges);
+    let heights = (
+        disk_profile::stellar_median_height(&p1, &units, 0.5 * h, 4.0 * h),
+        disk_profile::stellar_median_height(&p0, &units, 0.5 * h, 4.0 * h),
+    );
+    let drift = disk_profile::stellar_drift(&after, &before, 0.5 * h, 4.0 * h, heights);
+    eprintln!(
+        "{} steps; 0.5 h to 4 h after 200 Myr: largest |ΔΣ*/Σ*| {:.3}, median |z| {:.4} -> {:.4} kpc ({:+.1}%), largest per annulus {:.3}; max |dE/E0| {:.2e}",
+        summary.steps,
+        drift.max_surface_density_change,
+        drift.median_abs_z_reference,
+        drift.median_abs_z,
+        100.0 * drift.height_change(),
+        drift.max_height_change,
+        summary.max_energy_error
+    );
+    assert!(drift.max_surface_density_change < 0.10, "{drift:?}");
+    assert!(drift.height_change().abs() < 0.20, "{drift:?}");
 }

@@ -46,7 +46,7 @@ pub fn measured(ring: &Ring, galaxy: &Galaxy) -> Toomre {
 }
 
 /// The model's own Q at radius R [kpc]: Σ_g = f_g Σ_d, Σ* = (1 - f_g) Σ_d,
-/// σ_R = f_R sqrt(π G Σ_d z0), and the gas sound speed `c_s`.
+/// σ_R = f_R σ_z(R, 0) (`Galaxy::sigma_z2`), and the gas sound speed `c_s`.
 pub fn model(
     galaxy: &Galaxy,
     gas_fraction: f64,
@@ -55,7 +55,7 @@ pub fn model(
     r: f64,
 ) -> Toomre {
     let sigma_d = galaxy.disk_surface_density(r);
-    let sigma_r = radial_dispersion * (PI * G_ASTRO * sigma_d * galaxy.z0).sqrt();
+    let sigma_r = radial_dispersion * galaxy.sigma_z2(r, 0.0).sqrt();
     toomre(
         gas_fraction * sigma_d,
         c_s,

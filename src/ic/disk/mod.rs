@@ -7,7 +7,8 @@
 //! - halo and bulge: isotropic Gaussians with σ_r from the spherical Jeans equation
 //!   ρ σ_r² = ∫_r^{r_cut} ρ G M(<r')/r'² dr' (all components' mass, the disk as if
 //!   spherical), below 0.95 of the local escape speed;
-//! - stellar disk: σ_z² = π G Σ_d z0 (a self-gravitating isothermal sheet), σ_R = f_R σ_z,
+//! - stellar disk: σ_z² from the vertical Jeans equation (π G Σ_d z0 for the sheet's own
+//!   gravity, plus the spheroids' vertical pull), σ_R = f_R σ_z(R, 0),
 //!   σ_φ² = σ_R² κ²/(4Ω²) (epicyclic approximation) and the mean rotation from the
 //!   axisymmetric Jeans equation, v̄_φ² = v_c² + σ_R² (1 - κ²/4Ω² - 2R/h);
 //! - gas: isothermal at T, ρ_g(R, z) ∝ exp(-[Φ(R, z) - Φ(R, 0)]/c²) normalised to Σ_g(R),
@@ -175,8 +176,8 @@ fn stellar_disk(galaxy: &Galaxy, d: &DiskParams, n: usize, r: &mut ChaCha8Rng) -
             let big_r = h * exponential_radius(r.gen_range(0.0..1.0), d.disk_cutoff);
             let phi = r.gen_range(0.0..2.0 * PI);
             let z = z0 * (r.gen_range(-1.0f64..1.0)).atanh();
-            let sigma_z2 = PI * G_ASTRO * galaxy.disk_surface_density(big_r) * z0;
-            let sigma_r2 = d.radial_dispersion.powi(2) * sigma_z2;
+            let sigma_z2 = galaxy.sigma_z2(big_r, z);
+            let sigma_r2 = d.radial_dispersion.powi(2) * galaxy.sigma_z2(big_r, 0.0);
             let ratio = galaxy.kappa2(big_r) / (4.0 * galaxy.omega2(big_r));
             let sigma_phi2 = sigma_r2 * ratio;
             let mean2 = galaxy.v_circ2(big_r) + sigma_r2 * (1.0 - ratio - 2.0 * big_r / h);

@@ -328,6 +328,40 @@ impl Galaxy {
         self.spheroid_potential(r) + disk
     }
 
+    /// ∂Φ/∂z of the spheroids at (R, z): G M(<r) z / r³.
+    pub fn spheroid_vertical_force(&self, big_r: f64, z: f64) -> f64 {
+        let r = (big_r * big_r + z * z).sqrt();
+        if r == 0.0 {
+            return 0.0;
+        }
+        let m = self.m_halo * (r / (r + self.scales.halo_scale)).powi(2)
+            + self.m_bulge * (r / (r + self.bulge_scale)).powi(2);
+        G_ASTRO * m * z / r.powi(3)
+    }
+
+    /// The stellar disk's vertical dispersion from the vertical Jeans equation,
+    /// σ_z²(R, z) = ∫_z^∞ ρ ∂Φ/∂z' dz' / ρ(z) with ρ ∝ sech²(z/z0): the sheet's own
+    /// gravity gives π G Σ_d z0 exactly, the spheroids' is integrated numerically.
+    pub fn sigma_z2(&self, big_r: f64, z: f64) -> f64 {
+        let sheet = std::f64::consts::PI * G_ASTRO * self.disk_surface_density(big_r) * self.z0;
+        // ∫ in u = z'/z0 from |z|/z0 to |z|/z0 + 20 by Simpson's rule, scaled by cosh² of the start
+        let u0 = (z / self.z0).abs();
+        let n = 200;
+        let du = 20.0 / n as f64;
+        let f = |k: usize| {
+            let u = u0 + k as f64 * du;
+            // sech²(u)/sech²(u0) without overflow
+            let ratio = ((1.0 + (-2.0 * u0).exp()) / (1.0 + (-2.0 * u).exp())).powi(2)
+                * (-2.0 * (u - u0)).exp();
+            ratio * self.spheroid_vertical_force(big_r, u * self.z0)
+        };
+        let mut sum = f(0) + f(n);
+        for k in 1..n {
+            sum += f(k) * if k % 2 == 1 { 4.0 } else { 2.0 };
+        }
+        sheet + sum * du / 3.0 * self.z0
+    }
+
     /// Φ(R, z) - Φ(R, 0): the sech² sheet 2πGΣ_d z0 ln cosh(z/z0) plus the spheroids.
     pub fn vertical_potential(&self, r: f64, z: f64) -> f64 {
         let sheet = 2.0 * std::f64::consts::PI * G_ASTRO * self.disk_surface_density(r) * self.z0;
