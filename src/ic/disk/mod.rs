@@ -15,8 +15,9 @@
 //!   rotating at v_φ² = v_c² + c² R ∂ln ρ_g/∂R (pressure support), no dispersion.
 //!
 //! Each component draws from its own ChaCha stream of `seed`, so changing one component's
-//! particle count leaves the others' particles unchanged. Positions and velocities are
-//! finally moved to the centre-of-mass frame.
+//! particle count leaves the others' particles unchanged. Halo and bulge are drawn in
+//! point-symmetric pairs, the gas and stellar disks are each moved to their own centre of
+//! mass and rest frame: every component is centred on the origin, at rest.
 
 pub mod model;
 
@@ -148,22 +149,31 @@ fn spheroid(galaxy: &Galaxy, a: f64, r_cut: f64, n: usize, r: &mut ChaCha8Rng) -
     let rho = |x: f64| 1.0 / (x * (x + a).powi(3));
     let jeans = JeansTable::new(galaxy, rho, 1e-4 * a, r_cut);
     let q_cut = (r_cut / (r_cut + a)).powi(2);
-    (0..n)
-        .map(|_| {
-            let radius = hernquist_radius(r.gen_range(0.0..q_cut), a);
-            let pos = radius * isotropic(r);
-            let sigma = jeans.sigma2(radius).sqrt();
-            let v_max = 0.95 * (-2.0 * galaxy.spherical_potential(radius)).sqrt();
-            let mut vel = DVec3::ZERO;
-            for _ in 0..1000 {
-                vel = sigma * DVec3::new(gauss(r), gauss(r), gauss(r));
-                if vel.length() < v_max {
-                    break;
-                }
+    // drawn in point-symmetric pairs (x, v), (-x, -v): the spheroid's centre of mass and
+    // momentum are exactly zero, so its cusp stays on the disk's centre (a halo of 5,000
+    // particles out to R200 would otherwise have its centre of mass ~1 kpc off)
+    let mut out = Vec::with_capacity(n);
+    while out.len() < n {
+        let radius = hernquist_radius(r.gen_range(0.0..q_cut), a);
+        let pos = radius * isotropic(r);
+        let sigma = jeans.sigma2(radius).sqrt();
+        let v_max = 0.95 * (-2.0 * galaxy.spherical_potential(radius)).sqrt();
+        let mut vel = DVec3::ZERO;
+        for _ in 0..1000 {
+            vel = sigma * DVec3::new(gauss(r), gauss(r), gauss(r));
+            if vel.length() < v_max {
+                break;
             }
-            Body { pos, vel }
-        })
-        .collect()
+        }
+        out.push(Body { pos, vel });
+        if out.len() < n {
+            out.push(Body {
+                pos: -pos,
+                vel: -vel,
+            });
+        }
+    }
+    out
 }
 
 /// Stars of the exponential disk, sech²(z/z0) vertically, with the velocities of the
@@ -349,17 +359,18 @@ pub fn disk_galaxy(d: &DiskParams, units: &Units, gamma: f64) -> Result<DiskIc> 
         ),
         (Kind::Star, per(m_star_disk + bulge_mass, n_star), bulge),
     ];
-    // centre-of-mass frame
-    let (mut m_tot, mut x_cm, mut v_cm) = (0.0, DVec3::ZERO, DVec3::ZERO);
-    for (_, m, bodies) in &groups {
-        for b in bodies {
-            m_tot += m;
-            x_cm += *m * b.pos;
-            v_cm += *m * b.vel;
+    // each disk component to its own centre-of-mass frame (the spheroids are by
+    // construction); no component is moved by another's sampling noise
+    let mut groups = groups;
+    for (_, _, bodies) in groups.iter_mut().take(3).step_by(2) {
+        let n = bodies.len().max(1) as f64;
+        let x_cm = bodies.iter().map(|b| b.pos).sum::<DVec3>() / n;
+        let v_cm = bodies.iter().map(|b| b.vel).sum::<DVec3>() / n;
+        for b in bodies.iter_mut() {
+            b.pos -= x_cm;
+            b.vel -= v_cm;
         }
     }
-    x_cm /= m_tot;
-    v_cm /= m_tot;
     let u_gas = units.internal_energy(d.gas_temperature_k, gamma);
     let mut p = Particles::default();
     let mut id = 0u64;
@@ -369,8 +380,8 @@ pub fn disk_galaxy(d: &DiskParams, units: &Units, gamma: f64) -> Result<DiskIc> 
                 id,
                 *kind,
                 m / units.mass_msun,
-                (b.pos - x_cm) / units.length_kpc,
-                (b.vel - v_cm) / units.velocity_kms,
+                b.pos / units.length_kpc,
+                b.vel / units.velocity_kms,
                 if *kind == Kind::Gas { u_gas } else { 0.0 },
             );
             id += 1;
