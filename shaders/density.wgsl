@@ -66,24 +66,18 @@ fn rev_fill_pass(
 fn visit_reverse(s: u32, fill: bool) {
     let x = sorted[s].xyz;
     let reach = SUPPORT * state[s].x;
-    let b = search_box(x, reach);
-    for (var ix = b.lo.x; ix <= b.hi.x; ix++) {
-        for (var iy = b.lo.y; iy <= b.hi.y; iy++) {
-            for (var iz = b.lo.z; iz <= b.hi.z; iz++) {
-                let c = cell_index(ix, iy, iz);
-                for (var k = cell_start[c]; k < cell_start[c + 1u]; k++) {
-                    let dx = separation(sorted[k].xyz, x);
-                    let r2 = dot(dx, dx);
-                    let reach_k = SUPPORT * state[k].x;
-                    if k != s && r2 < reach * reach && r2 >= reach_k * reach_k {
-                        if fill {
-                            let slot = atomicAdd(&rev_cursor[k], 1u);
-                            rev[rev_start[k] + slot] = s;
-                        } else {
-                            atomicAdd(&rev_count[k], 1u);
-                        }
-                    }
-                }
+    var nb = walk_within(x, reach);
+    while walk_next(&nb) {
+        let k = nb.k;
+        let dx = separation(sorted[k].xyz, x);
+        let r2 = dot(dx, dx);
+        let reach_k = SUPPORT * state[k].x;
+        if k != s && r2 < reach * reach && r2 >= reach_k * reach_k {
+            if fill {
+                let slot = atomicAdd(&rev_cursor[k], 1u);
+                rev[rev_start[k] + slot] = s;
+            } else {
+                atomicAdd(&rev_count[k], 1u);
             }
         }
     }

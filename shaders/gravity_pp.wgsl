@@ -67,23 +67,17 @@ fn short_range(
     var acc = vec3<f32>(0.0);
     var phi = 0.0;
     var count = 0u;
-    let b = search_box(x, sqrt(pp.range2));
-    for (var ix = b.lo.x; ix <= b.hi.x; ix++) {
-        for (var iy = b.lo.y; iy <= b.hi.y; iy++) {
-            for (var iz = b.lo.z; iz <= b.hi.z; iz++) {
-                let c = cell_index(ix, iy, iz);
-                for (var k = cell_start[c]; k < cell_start[c + 1u]; k++) {
-                    let dx = separation(x, sorted[k].xyz);
-                    let r2 = dot(dx, dx);
-                    if r2 > 0.0 && r2 < pp.range2 {
-                        let v = correction(r2);
-                        let m = sorted[k].w;
-                        acc -= dx * (m * v.x);
-                        phi += m * v.y;
-                        count++;
-                    }
-                }
-            }
+    var nb = walk_within(x, sqrt(pp.range2));
+    while walk_next(&nb) {
+        let k = nb.k;
+        let dx = separation(x, sorted[k].xyz);
+        let r2 = dot(dx, dx);
+        if r2 > 0.0 && r2 < pp.range2 {
+            let v = correction(r2);
+            let m = sorted[k].w;
+            acc -= dx * (m * v.x);
+            phi += m * v.y;
+            count++;
         }
     }
     field[t] = vec4<f32>(acc, phi);

@@ -69,3 +69,44 @@ fn cell_index(ix: i32, iy: i32, iz: i32) -> u32 {
     let w = (vec3<i32>(ix, iy, iz) % d + d) % d;
     return u32((w.x * d.y + w.y) * d.z + w.z);
 }
+
+// The candidates of CellGrid::for_each_within (src/neighbours.rs): every member of the
+// cells of `search_box(x, radius)`, cells in x-, then y-, then z-order, members in grid
+// order. WGSL has no closures, so the CPU's callback body becomes the body of
+//     var nb = walk_within(x, radius);
+//     while walk_next(&nb) { let k = nb.k; ... }
+struct Walk {
+    lo: vec3<i32>,
+    // cells per axis
+    span: vec3<i32>,
+    // ordinal of the next cell to open
+    cell: i32,
+    // the current candidate, the next one and the end of the open cell's members
+    k: u32,
+    next: u32,
+    end: u32,
+}
+
+fn walk_within(x: vec3<f32>, radius: f32) -> Walk {
+    let b = search_box(x, radius);
+    return Walk(b.lo, b.hi - b.lo + vec3<i32>(1), 0, 0u, 0u, 0u);
+}
+
+// Moves to the next candidate (in `k`); false when every cell is done.
+fn walk_next(w: ptr<function, Walk>) -> bool {
+    let sp = (*w).span;
+    while (*w).next >= (*w).end {
+        if (*w).cell >= sp.x * sp.y * sp.z {
+            return false;
+        }
+        let q = (*w).cell;
+        let o = (*w).lo + vec3<i32>(q / (sp.y * sp.z), (q / sp.z) % sp.y, q % sp.z);
+        let c = cell_index(o.x, o.y, o.z);
+        (*w).next = cell_start[c];
+        (*w).end = cell_start[c + 1u];
+        (*w).cell++;
+    }
+    (*w).k = (*w).next;
+    (*w).next++;
+    return true;
+}

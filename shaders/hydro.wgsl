@@ -45,19 +45,13 @@ fn hydro_forces(
     let reach = SUPPORT * state[i].x;
     var sums = Sums(vec3<f32>(0.0), vec3<f32>(0.0), 0.0, 0.0);
     // the pairs within 2h_i, in grid order
-    let b = search_box(x, reach);
-    for (var ix = b.lo.x; ix <= b.hi.x; ix++) {
-        for (var iy = b.lo.y; iy <= b.hi.y; iy++) {
-            for (var iz = b.lo.z; iz <= b.hi.z; iz++) {
-                let c = cell_index(ix, iy, iz);
-                for (var k = cell_start[c]; k < cell_start[c + 1u]; k++) {
-                    let dx = separation(x, sorted[k].xyz);
-                    let r2 = dot(dx, dx);
-                    if k != i && r2 < reach * reach {
-                        add_pair(i, k, dx, r2, &sums);
-                    }
-                }
-            }
+    var nb = walk_within(x, reach);
+    while walk_next(&nb) {
+        let k = nb.k;
+        let dx = separation(x, sorted[k].xyz);
+        let r2 = dot(dx, dx);
+        if k != i && r2 < reach * reach {
+            add_pair(i, k, dx, r2, &sums);
         }
     }
     // the pairs only j's kernel reaches, by index

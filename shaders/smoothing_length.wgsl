@@ -18,24 +18,18 @@ struct Gathered {
 
 fn gather(s: u32, x: vec3<f32>, radius: f32, h: f32) -> Gathered {
     let r2max = radius * radius;
-    let b = search_box(x, radius);
     var g = Gathered(0u, 0.0);
     if s != NO_SELF {
         g.rho = sorted[s].w * kernel_w(0.0, h);
     }
-    for (var ix = b.lo.x; ix <= b.hi.x; ix++) {
-        for (var iy = b.lo.y; iy <= b.hi.y; iy++) {
-            for (var iz = b.lo.z; iz <= b.hi.z; iz++) {
-                let c = cell_index(ix, iy, iz);
-                for (var k = cell_start[c]; k < cell_start[c + 1u]; k++) {
-                    let dx = separation(x, sorted[k].xyz);
-                    let r2 = dot(dx, dx);
-                    if k != s && r2 < r2max {
-                        g.count++;
-                        g.rho += sorted[k].w * kernel_w(sqrt(r2), h);
-                    }
-                }
-            }
+    var nb = walk_within(x, radius);
+    while walk_next(&nb) {
+        let k = nb.k;
+        let dx = separation(x, sorted[k].xyz);
+        let r2 = dot(dx, dx);
+        if k != s && r2 < r2max {
+            g.count++;
+            g.rho += sorted[k].w * kernel_w(sqrt(r2), h);
         }
     }
     return g;
@@ -49,28 +43,22 @@ fn h_from_nearest(s: u32, x: vec3<f32>, radius: f32, count: u32) -> f32 {
     let cap = min(count, n + 1u);
     var len = 0u;
     let r2max = radius * radius;
-    let b = search_box(x, radius);
-    for (var ix = b.lo.x; ix <= b.hi.x; ix++) {
-        for (var iy = b.lo.y; iy <= b.hi.y; iy++) {
-            for (var iz = b.lo.z; iz <= b.hi.z; iz++) {
-                let c = cell_index(ix, iy, iz);
-                for (var k = cell_start[c]; k < cell_start[c + 1u]; k++) {
-                    let dx = separation(x, sorted[k].xyz);
-                    let r2 = dot(dx, dx);
-                    if k == s || r2 >= r2max || (len == cap && r2 >= kept[cap - 1u]) {
-                        continue;
-                    }
-                    // insertion into the sorted list of the cap smallest
-                    var at = min(len, cap - 1u);
-                    while at > 0u && kept[at - 1u] > r2 {
-                        kept[at] = kept[at - 1u];
-                        at--;
-                    }
-                    kept[at] = r2;
-                    len = min(len + 1u, cap);
-                }
-            }
+    var nb = walk_within(x, radius);
+    while walk_next(&nb) {
+        let k = nb.k;
+        let dx = separation(x, sorted[k].xyz);
+        let r2 = dot(dx, dx);
+        if k == s || r2 >= r2max || (len == cap && r2 >= kept[cap - 1u]) {
+            continue;
         }
+        // insertion into the sorted list of the cap smallest
+        var at = min(len, cap - 1u);
+        while at > 0u && kept[at - 1u] > r2 {
+            kept[at] = kept[at - 1u];
+            at--;
+        }
+        kept[at] = r2;
+        len = min(len + 1u, cap);
     }
     var h: f32;
     if count > n {

@@ -60,19 +60,12 @@ fn tracer_pass(
     // reach to twice the largest h it holds until that is stable
     var reach = SUPPORT * h;
     loop {
-        let hb = search_box(x, reach);
         var h_max = 0.0;
-        for (var ix = hb.lo.x; ix <= hb.hi.x; ix++) {
-            for (var iy = hb.lo.y; iy <= hb.hi.y; iy++) {
-                for (var iz = hb.lo.z; iz <= hb.hi.z; iz++) {
-                    let c = cell_index(ix, iy, iz);
-                    for (var k = cell_start[c]; k < cell_start[c + 1u]; k++) {
-                        let dx = separation(x, sorted[k].xyz);
-                        if dot(dx, dx) < reach * reach {
-                            h_max = max(h_max, state[k].x);
-                        }
-                    }
-                }
+        var near = walk_within(x, reach);
+        while walk_next(&near) {
+            let dx = separation(x, sorted[near.k].xyz);
+            if dot(dx, dx) < reach * reach {
+                h_max = max(h_max, state[near.k].x);
             }
         }
         if SUPPORT * h_max <= reach {
@@ -81,41 +74,35 @@ fn tracer_pass(
         reach = SUPPORT * h_max;
     }
     let own = SUPPORT * h;
-    let b = search_box(x, reach);
-    for (var ix = b.lo.x; ix <= b.hi.x; ix++) {
-        for (var iy = b.lo.y; iy <= b.hi.y; iy++) {
-            for (var iz = b.lo.z; iz <= b.hi.z; iz++) {
-                let c = cell_index(ix, iy, iz);
-                for (var k = cell_start[c]; k < cell_start[c + 1u]; k++) {
-                    let dx = separation(x, sorted[k].xyz);
-                    let r2 = dot(dx, dx);
-                    let sj = state[k];
-                    let own_j = SUPPORT * sj.x;
-                    if r2 >= reach * reach || (r2 >= own * own && r2 >= own_j * own_j) {
-                        continue;
-                    }
-                    let r = sqrt(r2);
-                    let m_j = sorted[k].w;
-                    // eqs. (2.4)-(2.5): sum_b m_b X_b / rho_b W(r, h_t)
-                    let f = m_j / sj.y * kernel_w(r, h);
-                    vel_s += vel_u[k].xyz * f;
-                    u_s += vel_u[k].w * f;
-                    acc_s += gas_acc_dudt[k].xyz * f;
-                    dudt_s += gas_acc_dudt[k].w * f;
-                    norm += f;
-                    if tr.is_active == 0u {
-                        continue;
-                    }
-                    // hydro_pair (kernel.wgsl) with the viscosity scaled by q_ij
-                    let gas = SphParticle(m_j, vel_u[k].xyz, sj.x, sj.y, sj.z, sj.w);
-                    let pair = hydro_pair(tracer, gas, dx, r2, tr.alpha, tr.beta);
-                    acc += pair.acc_pressure + pair.acc_viscous;
-                    acc_visc += pair.acc_viscous;
-                    dudt += pair.dudt;
-                    mu_max = max(mu_max, -pair.mu);
-                }
-            }
+    var nb = walk_within(x, reach);
+    while walk_next(&nb) {
+        let k = nb.k;
+        let dx = separation(x, sorted[k].xyz);
+        let r2 = dot(dx, dx);
+        let sj = state[k];
+        let own_j = SUPPORT * sj.x;
+        if r2 >= reach * reach || (r2 >= own * own && r2 >= own_j * own_j) {
+            continue;
         }
+        let r = sqrt(r2);
+        let m_j = sorted[k].w;
+        // eqs. (2.4)-(2.5): sum_b m_b X_b / rho_b W(r, h_t)
+        let f = m_j / sj.y * kernel_w(r, h);
+        vel_s += vel_u[k].xyz * f;
+        u_s += vel_u[k].w * f;
+        acc_s += gas_acc_dudt[k].xyz * f;
+        dudt_s += gas_acc_dudt[k].w * f;
+        norm += f;
+        if tr.is_active == 0u {
+            continue;
+        }
+        // hydro_pair (kernel.wgsl) with the viscosity scaled by q_ij
+        let gas = SphParticle(m_j, vel_u[k].xyz, sj.x, sj.y, sj.z, sj.w);
+        let pair = hydro_pair(tracer, gas, dx, r2, tr.alpha, tr.beta);
+        acc += pair.acc_pressure + pair.acc_viscous;
+        acc_visc += pair.acc_viscous;
+        dudt += pair.dudt;
+        mu_max = max(mu_max, -pair.mu);
     }
     let o = 6u * t;
     tracer_out[o] = vec4<f32>(h, rho, pressure, sound_speed);
