@@ -292,12 +292,20 @@ fn gas_disk(galaxy: &Galaxy, d: &DiskParams, c2: f64, n: usize, r: &mut ChaCha8R
 /// uncut), or None for a live one.
 pub fn static_halo(d: &DiskParams, units: &Units) -> Option<Hernquist> {
     (d.halo == HaloKind::Static).then(|| {
-        let g = Galaxy::new(d.model(), d.scale_height, d.disk_cutoff);
+        // the scales alone: the rotation curve a Galaxy tabulates is not needed here
+        let m = d.model();
+        let s = model::scales(&m);
         Hernquist {
-            gm: units.g * g.m_halo / units.mass_msun,
-            scale: g.scales.halo_scale / units.length_kpc,
+            gm: units.g * m.halo_fraction() * s.m200 / units.mass_msun,
+            scale: s.halo_scale / units.length_kpc,
         }
     })
+}
+
+/// The gas's isothermal sound speed squared c² = k T/(μ m_p) = (γ - 1) u [(km/s)²].
+fn isothermal_c2(d: &DiskParams, mu: f64, gamma: f64) -> f64 {
+    let astro = Units::new(crate::units::System::Astro, 1.0, 1.0, mu);
+    (gamma - 1.0) * astro.internal_energy(d.gas_temperature_k, gamma)
 }
 
 /// The disk galaxy `d` describes, in the internal units `units` (gas first, then dark
@@ -333,10 +341,7 @@ pub fn disk_galaxy(d: &DiskParams, units: &Units, gamma: f64) -> Result<DiskIc> 
     let b = galaxy.bulge_scale;
     let bulge_mass = galaxy.m_bulge * (r_cut / (r_cut + b)).powi(2);
 
-    // isothermal sound speed squared c² = k T / (μ m_p) = (γ - 1) u, in (km/s)²
-    let astro = Units::new(crate::units::System::Astro, 1.0, 1.0, units.mu);
-    let u_gas_astro = astro.internal_energy(d.gas_temperature_k, gamma);
-    let c2 = (gamma - 1.0) * u_gas_astro;
+    let c2 = isothermal_c2(d, units.mu, gamma);
 
     let gas = gas_disk(&galaxy, d, c2, n_gas, &mut rng(d.seed, 0));
     let n_dark = if live_halo { d.n_dark as usize } else { 0 };
@@ -420,9 +425,8 @@ impl DiskReport {
             gamma,
             &disk_profile::centred_edges(0.5 * h, d.disk_cutoff.min(8.0) * h),
         );
-        let astro = Units::new(crate::units::System::Astro, 1.0, 1.0, units.mu);
-        let c_s =
-            (gamma * (gamma - 1.0) * astro.internal_energy(d.gas_temperature_k, gamma)).sqrt();
+        // the adiabatic sound speed, c_s² = γ (γ - 1) u = γ c²
+        let c_s = (gamma * isothermal_c2(d, units.mu, gamma)).sqrt();
         let model_q = |r: f64| toomre::model(g, d.gas_fraction, d.radial_dispersion, c_s, r);
         let at = rings
             .iter()

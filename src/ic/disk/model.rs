@@ -28,6 +28,13 @@ pub struct DiskModel {
     pub concentration: f64,
 }
 
+impl DiskModel {
+    /// The halo's share of M200: what disk and bulge leave.
+    pub fn halo_fraction(&self) -> f64 {
+        1.0 - self.disk_fraction - self.bulge_fraction
+    }
+}
+
 /// The derived scales, astro units (kpc, M_sun, km/s).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct DiskScales {
@@ -131,7 +138,7 @@ fn bessel_k1(x: f64) -> f64 {
 pub fn v_circ2(m: &DiskModel, s: &DiskScales, r: f64) -> f64 {
     let m200 = s.m200;
     let h = s.scale_length;
-    let m_halo = (1.0 - m.disk_fraction - m.bulge_fraction) * m200;
+    let m_halo = m.halo_fraction() * m200;
     let m_disk = m.disk_fraction * m200;
     let m_bulge = m.bulge_fraction * m200;
     let halo = G_ASTRO * m_halo * r / (r + s.halo_scale).powi(2);
@@ -260,7 +267,7 @@ impl Galaxy {
         Galaxy {
             model,
             scales,
-            m_halo: (1.0 - model.disk_fraction - model.bulge_fraction) * m200,
+            m_halo: model.halo_fraction() * m200,
             m_disk,
             m_bulge: model.bulge_fraction * m200,
             bulge_scale: BULGE_SCALE * h,
