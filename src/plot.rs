@@ -109,8 +109,7 @@ pub fn density_map(
     let pos: Vec<DVec3> = gas.iter().map(|&i| p.pos[i] * units.length_kpc).collect();
     let mass: Vec<f64> = gas.iter().map(|&i| p.mass[i] * units.mass_msun).collect();
     let h: Vec<f64> = gas.iter().map(|&i| p.h[i] * units.length_kpc).collect();
-    let total: f64 = mass.iter().sum();
-    let centre = pos.iter().zip(&mass).map(|(&x, &m)| x * m).sum::<DVec3>() / total;
+    let centre = crate::analysis::profiles::gas_centre(p) * units.length_kpc;
     let half_width = match opts.half_width_kpc {
         Some(l) if l.is_finite() && l > 0.0 => l,
         Some(l) => {
