@@ -272,10 +272,11 @@ fn gas_disk(galaxy: &Galaxy, d: &DiskParams, c2: f64, n: usize, r: &mut ChaCha8R
             let phi = r.gen_range(0.0..2.0 * PI);
             let column = GasColumn::new(galaxy, big_r, c2);
             let z = column.height(r.gen_range(0.0..1.0)) * if r.gen_bool(0.5) { 1.0 } else { -1.0 };
-            let dr = 1e-3 * h;
-            let dln_rho = (gas_log_density(galaxy, big_r + dr, z, c2)
-                - gas_log_density(galaxy, (big_r - dr).max(1e-6 * h), z, c2))
-                / (big_r + dr - (big_r - dr).max(1e-6 * h));
+            // ∂ln ρ_g/∂R at fixed z, by a central difference
+            let (r_in, r_out) = ((big_r - 1e-3 * h).max(1e-6 * h), big_r + 1e-3 * h);
+            let dln_rho = (gas_log_density(galaxy, r_out, z, c2)
+                - gas_log_density(galaxy, r_in, z, c2))
+                / (r_out - r_in);
             let v_phi = (galaxy.v_circ2(big_r) + c2 * big_r * dln_rho)
                 .max(0.0)
                 .sqrt();
