@@ -312,8 +312,20 @@ impl Observer for Progress {
         let secs = self.start.elapsed().as_secs_f64();
         let rate = (sim.step - self.first_step) as f64 / secs.max(1e-9);
         let frac = (sim.time / self.t_end.max(1e-300)).clamp(0.0, 1.0);
+        // which particle limits the step: what a user needs when a run slows down
+        let limiter = match sim
+            .dt_limiter
+            .and_then(|id| sim.particles.id.iter().position(|&j| j == id))
+        {
+            Some(i) => format!(
+                " (set by {:?} {})",
+                sim.particles.kind[i], sim.particles.id[i]
+            )
+            .to_lowercase(),
+            None => String::new(),
+        };
         let msg = format!(
-            "step {} t = {:.5} ({:.1} Myr) dt = {:.3e} {:.2} steps/s",
+            "step {} t = {:.5} ({:.1} Myr) dt = {:.3e}{limiter} {:.2} steps/s",
             sim.step,
             sim.time,
             sim.time * sim.units.time_myr,

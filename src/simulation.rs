@@ -47,8 +47,10 @@ pub struct Simulation {
     pub backend: Box<dyn Backend>,
     pub time: f64,
     pub step: u64,
-    /// The step the current accelerations allow (before clipping to output times).
+    /// The step the current accelerations allow (before clipping to output times), and
+    /// the ID of the particle whose criterion set it (None when dt_max did).
     pub dt_next: f64,
+    pub dt_limiter: Option<u64>,
     /// What the SPH passes need besides the particles.
     pub setup: SphSetup,
     u_min: f64,
@@ -109,7 +111,7 @@ impl Simulation {
         sim.contours = contour::select(&contours, &sim.domain, &sim.particles)?;
         sim.surgery = vec![SurgeryCount::default(); sim.contours.len()];
         sim.next_id = sim.particles.id.iter().max().map_or(0, |&m| m + 1);
-        sim.dt_next = sim.timestep();
+        (sim.dt_next, sim.dt_limiter) = sim.timestep();
         Ok(sim)
     }
 
@@ -164,6 +166,7 @@ impl Simulation {
             time,
             step,
             dt_next,
+            dt_limiter: None,
             setup,
             u_min,
             u_max,
@@ -417,15 +420,16 @@ impl Simulation {
     }
 
     /// The step the current state allows (thesis §2.3.3).
-    pub fn timestep(&self) -> f64 {
-        timestep::global_timestep(
+    /// The next step and the ID of the particle that sets it (None: dt_max does).
+    fn timestep(&self) -> (f64, Option<u64>) {
+        let (dt, who) = timestep::global_timestep(
             &self.particles,
             &self.params.timestep,
             &self.setup.viscosity,
             self.params.gravity.softening,
             self.params.tracers.timestep == TracerTimestep::Global,
-        )
-        .0
+        );
+        (dt, who.map(|i| self.particles.id[i]))
     }
 
     /// One kick-drift-kick step of length dt. The force pass sees v and u predicted to the
@@ -514,7 +518,7 @@ impl Simulation {
                 ),
             });
         }
-        self.dt_next = self.timestep();
+        (self.dt_next, self.dt_limiter) = self.timestep();
         if !(self.dt_next > 0.0 && self.dt_next.is_finite()) {
             return Err(Error::NonFinite {
                 step: self.step,
