@@ -19,7 +19,7 @@
 
 use crate::config::GravityParams;
 use crate::domain::Domain;
-use crate::gravity::ap3m::{Ap3m, Ap3mConfig};
+use crate::gravity::ap3m::{Ap3m, Ap3mConfig, MeshRecord, PhaseTimes};
 use crate::ic::{plummer, uniform};
 use crate::particles::{Kind, Particles};
 use crate::{Error, Result};
@@ -140,6 +140,10 @@ pub struct GravityCase {
     pub meshes_per_depth: Vec<usize>,
     pub particles_per_depth: Vec<usize>,
     pub fft_nodes: u64,
+    /// Seconds per phase in the last timed evaluation.
+    pub phases: PhaseTimes,
+    /// Every mesh of the last evaluation.
+    pub meshes: Vec<MeshRecord>,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -231,6 +235,8 @@ pub fn gravity(opts: &GravityOptions) -> Result<GravityReport> {
                 meshes_per_depth: st.meshes_per_depth.clone(),
                 particles_per_depth: st.particles_per_depth.clone(),
                 fft_nodes: st.fft_nodes,
+                phases: st.seconds.clone(),
+                meshes: st.meshes.clone(),
             };
             log::info!(
                 "bench gravity: N = {n} {}: {:.4} s (first {:.4} s)",
@@ -337,6 +343,35 @@ impl GravityReport {
                 joined(&c.meshes_per_depth),
                 joined(&c.particles_per_depth),
                 c.fft_nodes
+            );
+        }
+        let _ = writeln!(
+            t,
+            "seconds by phase (last evaluation): assign / FFT / interpolate / placement / pairs; meshes: depth:n(m) x refine, targets kept"
+        );
+        for c in &self.cases {
+            let p = &c.phases;
+            let meshes: Vec<String> = c
+                .meshes
+                .iter()
+                .map(|m| {
+                    format!(
+                        "{}:{}({})x{} {}/{}",
+                        m.depth, m.n, m.m, m.refine, m.kept, m.targets
+                    )
+                })
+                .collect();
+            let _ = writeln!(
+                t,
+                "{:>9} {:>10}  {:.4} / {:.4} / {:.4} / {:.4} / {:.4}  {}",
+                c.n,
+                c.distribution.name(),
+                p.assign,
+                p.fft,
+                p.interpolate,
+                p.placement,
+                p.pairs,
+                meshes.join(", ")
             );
         }
         for s in &self.slopes {

@@ -56,6 +56,24 @@ pub struct Ap3mStats {
     /// Wall seconds in each phase: mass assignment, FFT solve, interpolation, placement,
     /// pair forces.
     pub seconds: PhaseTimes,
+    /// Every mesh of the evaluation, in the order solved.
+    pub meshes: Vec<MeshRecord>,
+}
+
+/// One mesh of an evaluation: where it sits in the hierarchy and what it cost.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct MeshRecord {
+    pub depth: usize,
+    /// Physical nodes per side and the padded FFT size.
+    pub n: usize,
+    pub m: usize,
+    /// Spacing relative to the parent's (1 for the base mesh).
+    pub refine: f64,
+    pub targets: usize,
+    pub sources: usize,
+    /// Targets whose finest level this is, and the pairs they summed.
+    pub kept: usize,
+    pub pairs: u64,
 }
 
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]
@@ -234,6 +252,16 @@ impl Ap3m {
         let key = self.solver(geom.n, periodic, kernel);
         let solver = self.solvers.get_mut(&key).expect("solver was just cached");
         self.stats.fft_nodes += (solver.m * solver.m * solver.m) as u64;
+        let record = self.stats.meshes.len();
+        self.stats.meshes.push(MeshRecord {
+            depth,
+            n: geom.n,
+            m: solver.m,
+            refine: set.refine,
+            targets: set.targets.len(),
+            sources: set.src_pos.len(),
+            ..Default::default()
+        });
         let clock = Instant::now();
         let fields = solver.solve(&node_mass, h);
         let solver = &*solver;
@@ -335,6 +363,7 @@ impl Ap3m {
         let keep: Vec<usize> = (0..set.targets.len()).filter(|&k| !taken[k]).collect();
         grow(&mut self.stats.particles_per_depth, depth);
         self.stats.particles_per_depth[depth] += keep.len();
+        self.stats.meshes[record].kept = keep.len();
         for &k in &keep {
             self.stats.depth_of[set.targets[k] as usize] = depth as u8;
         }
@@ -354,6 +383,7 @@ impl Ap3m {
             let pos: Vec<DVec3> = keep.iter().map(|&k| set.tgt_pos[k]).collect();
             let (res, pairs) = backend.short_range_gravity(pp, &grid, &set.src_mass, &pos)?;
             self.stats.pp_pairs += pairs;
+            self.stats.meshes[record].pairs = pairs;
             for (j, &k) in keep.iter().enumerate() {
                 let t = set.targets[k] as usize;
                 out.acc[t] += res[j].0;
@@ -520,43 +550,62 @@ impl Ap3m {
             }
         }
         pieces.sort();
-        // keep the refinements that pay for themselves
+        // keep the refinements that pay for themselves: per piece, the core (all its
+        // flagged cells, or only those over 2, 4 or 8 times the threshold) and the factor
+        // that save the most
         let r = cfg.refine_factor as f64;
+        let largest = REFINEMENT_SIZES[REFINEMENT_SIZES.len() - 1];
         let mut cores = Vec::new();
         for (lo, hi) in pieces {
-            let mut pp_cost = 0.0;
-            for i in lo[0]..=hi[0] {
-                for j in lo[1]..=hi[1] {
-                    for k in lo[2]..=hi[2] {
-                        let f = flat([i, j, k]);
-                        pp_cost += n_tgt[f] as f64 * n27[f] as f64;
+            let cells = |lo: [usize; 3], hi: [usize; 3]| {
+                (lo[0]..=hi[0]).flat_map(move |i| {
+                    (lo[1]..=hi[1]).flat_map(move |j| (lo[2]..=hi[2]).map(move |k| [i, j, k]))
+                })
+            };
+            let mut best: Option<(f64, [usize; 3], [usize; 3], f64)> = None;
+            for dense in [1, 2, 4, 8] {
+                let cut = dense as u64 * cfg.refine_threshold as u64;
+                let (mut c_lo, mut c_hi) = ([usize::MAX; 3], [0usize; 3]);
+                for c in cells(lo, hi).filter(|&c| n_tgt[flat(c)] > 0 && n27[flat(c)] > cut) {
+                    for d in 0..3 {
+                        c_lo[d] = c_lo[d].min(c[d]);
+                        c_hi[d] = c_hi[d].max(c[d]);
                     }
                 }
-            }
-            let side = (0..3)
-                .map(|d| (hi[d] + 1 - lo[d]) as f64 * cell)
-                .fold(0.0, f64::max)
-                + 2.0 * a;
-            // the cheapest refinement factor, from refine_factor down by halves to 1.5 (a
-            // lower one where the largest mesh cannot hold the region at a higher one),
-            // quantised to halves so the band kernels stay few and cached
-            let largest = REFINEMENT_SIZES[REFINEMENT_SIZES.len() - 1];
-            let fits = (largest - 1 - 2 * MARGIN) as f64 * geom.spacing / side;
-            let mut best: Option<(f64, f64)> = None;
-            let mut factor = r.min((2.0 * fits).floor() / 2.0);
-            while factor >= 1.5 {
-                let wanted = (side / (geom.spacing / factor)).ceil() as usize + 1 + 2 * MARGIN;
-                let n_child = refinement_size(wanted) as f64;
-                let m = n_child + (cfg.mesh_softening * factor).ceil() + 2.0;
-                let nodes = m * m * m;
-                let cost = cfg.fft_cost * 3.0 * nodes * nodes.log2() + pp_cost / factor.powi(3);
-                if best.is_none_or(|(c, _)| cost < c) {
-                    best = Some((cost, factor));
+                if c_lo[0] == usize::MAX {
+                    break;
                 }
-                factor = ((factor / 2.0) * 2.0).floor() / 2.0;
+                let (mut pp_cost, mut particles) = (0.0, 0.0);
+                for c in cells(c_lo, c_hi) {
+                    let f = flat(c);
+                    pp_cost += n_tgt[f] as f64 * n27[f] as f64;
+                    particles += n_tgt[f] as f64 + n_src[f] as f64;
+                }
+                let side = (0..3)
+                    .map(|d| (c_hi[d] + 1 - c_lo[d]) as f64 * cell)
+                    .fold(0.0, f64::max)
+                    + 2.0 * a;
+                // the factor from refine_factor down by halves to 1.5 (a lower one where
+                // the largest mesh cannot hold the region at a higher one), quantised to
+                // halves so the band kernels stay few and cached
+                let fits = (largest - 1 - 2 * MARGIN) as f64 * geom.spacing / side;
+                let mut factor = r.min((2.0 * fits).floor() / 2.0);
+                while factor >= 1.5 {
+                    let wanted = (side / (geom.spacing / factor)).ceil() as usize + 1 + 2 * MARGIN;
+                    let n_child = refinement_size(wanted) as f64;
+                    let m = n_child + (cfg.mesh_softening * factor).ceil() + 2.0;
+                    let nodes = m * m * m;
+                    let cost = cfg.fft_cost * 3.0 * nodes * nodes.log2()
+                        + LEVEL_COST_PER_PARTICLE * particles
+                        + pp_cost / factor.powi(3);
+                    let saving = pp_cost - cost;
+                    if saving > 0.0 && best.is_none_or(|b| saving > b.0) {
+                        best = Some((saving, c_lo, c_hi, factor));
+                    }
+                    factor = ((factor / 2.0) * 2.0).floor() / 2.0;
+                }
             }
-            let Some((cost, r_eff)) = best else { continue };
-            if cost < pp_cost {
+            if let Some((_, lo, hi, r_eff)) = best {
                 let c_lo = origin + DVec3::new(lo[0] as f64, lo[1] as f64, lo[2] as f64) * cell;
                 let c_hi = origin
                     + DVec3::new(hi[0] as f64 + 1.0, hi[1] as f64 + 1.0, hi[2] as f64 + 1.0) * cell;
@@ -590,6 +639,12 @@ pub fn auto_mesh(n_particles: usize) -> usize {
     };
     nearest.clamp(MIN_BASE_MESH, MAX_BASE_MESH)
 }
+
+/// The cost of one more mesh level per particle it holds (assignment, interpolation and
+/// the removal of the self-field), in the units of the pair cost (the 27-cell source
+/// counts, about six per pair evaluated): measured with `galmix bench gravity` as about
+/// 0.2 us per particle against 3 ns per unit.
+const LEVEL_COST_PER_PARTICLE: f64 = 60.0;
 
 /// Refinement meshes come in a few sizes, so their kernels are built once and reused from
 /// step to step (a refinement that needs more nodes than the largest gets a coarser mesh).

@@ -1,6 +1,9 @@
 //! Three-dimensional complex FFTs on an m^3 array (index (i m + j) m + k) with rustfft, one
-//! axis at a time, parallel over pencils. The transform of each pencil is a fixed sequence
-//! of operations, so the result does not depend on the thread count.
+//! axis at a time, parallel over pencils, and the zero-padded convolution the mesh solver
+//! needs, with the pencils that hold only zeros or are not wanted skipped. The strided axes
+//! are transformed BLOCK adjacent lines at a time through a buffer that stays in cache.
+//! The transform of each pencil is a fixed sequence of operations, so the result does not
+//! depend on the thread count.
 
 use rayon::prelude::*;
 use rustfft::num_complex::Complex64;
@@ -25,20 +28,17 @@ impl Fft3 {
 
     /// Forward transform, e^{-2 pi i j k / m} in each axis, unnormalised.
     pub fn forward(&self, data: &mut [Complex64]) {
-        let mut scratch = Vec::new();
-        self.forward_region(data, self.m, &mut scratch);
+        self.forward_region(data, self.m);
     }
 
     /// Inverse transform divided by m^3, so inverse(forward(x)) = x.
     pub fn inverse(&self, data: &mut [Complex64]) {
-        let mut scratch = Vec::new();
-        self.inverse_region(data, self.m, &mut scratch);
+        self.inverse_region(data, self.m);
     }
 
     /// Forward transform of data that is zero outside the corner n^3 (a zero-padded mesh):
-    /// the pencils that hold only zeros are skipped.
-    /// `scratch` is grown to m^3 on first use and can be kept between calls.
-    pub fn forward_region(&self, data: &mut [Complex64], n: usize, scratch: &mut Vec<Complex64>) {
+    /// the pencils that hold only zeros are skipped and the zeros are not read.
+    pub fn forward_region(&self, data: &mut [Complex64], n: usize) {
         let m = self.m;
         assert_eq!(data.len(), m * m * m);
         let fft = &self.forward;
@@ -46,25 +46,20 @@ impl Fft3 {
         data.par_chunks_mut(m * m)
             .take(n)
             .for_each(|plane| fft.process(&mut plane[..n * m]));
-        // y: planes i < n
-        data.par_chunks_mut(m * m).take(n).for_each_init(
-            || vec![Complex64::default(); m * m],
-            |t, plane| transform_columns(plane, t, m, fft),
-        );
-        self.x_pass(data, fft, m, scratch);
+        // y: planes i < n, whose rows j >= n are still zero
+        y_pass(data, fft, m, n, n, m);
+        // x: every (j, k) line, whose entries i >= n are zero
+        x_pass(data, fft, m, n, m);
     }
 
     /// Inverse transform (divided by m^3) of which only the corner n^3 is wanted: the
     /// pencils that do not reach it are skipped and everything outside it is left undefined.
-    pub fn inverse_region(&self, data: &mut [Complex64], n: usize, scratch: &mut Vec<Complex64>) {
+    pub fn inverse_region(&self, data: &mut [Complex64], n: usize) {
         let m = self.m;
         assert_eq!(data.len(), m * m * m);
         let fft = &self.inverse;
-        self.x_pass(data, fft, n, scratch);
-        data.par_chunks_mut(m * m).take(n).for_each_init(
-            || vec![Complex64::default(); m * m],
-            |t, plane| transform_columns(plane, t, m, fft),
-        );
+        x_pass(data, fft, m, m, n);
+        y_pass(data, fft, m, n, m, n);
         let s = 1.0 / (m * m * m) as f64;
         data.par_chunks_mut(m * m).take(n).for_each(|plane| {
             fft.process(&mut plane[..n * m]);
@@ -72,55 +67,181 @@ impl Fft3 {
         });
     }
 
-    /// Transform every x pencil; write back the planes i < keep.
-    fn x_pass(
+    /// Two convolutions of one zero-padded mesh: `a` holds the input in the rows (i, j < n)
+    /// (each a full row of m, zero beyond n; nothing else is read) and is overwritten by
+    /// its convolution with kernel A; `b` receives the convolution with kernel B. Both are
+    /// defined on the corner n^3 only. The kernels are spectra in line order
+    /// ([`Fft3::line_order`]) with the 1/m^3 of the inverse folded in. The x axis is done
+    /// in one sweep: forward, the two products, and both inverses per block of lines.
+    pub fn convolve_pair(
         &self,
-        data: &mut [Complex64],
-        fft: &Arc<dyn Fft<f64>>,
-        keep: usize,
-        t: &mut Vec<Complex64>,
+        a: &mut [Complex64],
+        b: &mut [Complex64],
+        ka: &[Complex64],
+        kb: &[Complex64],
+        n: usize,
     ) {
         let m = self.m;
-        t.resize(m * m * m, Complex64::default());
-        t.par_chunks_mut(m * m).enumerate().for_each(|(j, tj)| {
-            for k in 0..m {
-                for i in 0..m {
-                    tj[k * m + i] = data[(i * m + j) * m + k];
-                }
-            }
-            fft.process(tj);
-        });
-        data.par_chunks_mut(m * m)
-            .take(keep)
-            .enumerate()
-            .for_each(|(i, plane)| {
-                for j in 0..m {
-                    for k in 0..m {
-                        plane[j * m + k] = t[(j * m + k) * m + i];
+        let len = m * m * m;
+        assert!(a.len() == len && b.len() == len && ka.len() == len && kb.len() == len);
+        let (fwd, inv) = (&self.forward, &self.inverse);
+        a.par_chunks_mut(m * m)
+            .take(n)
+            .for_each(|plane| fwd.process(&mut plane[..n * m]));
+        y_pass(a, fwd, m, n, n, m);
+        let plane = m * m;
+        let (pa, pb) = (Shared(a.as_mut_ptr()), Shared(b.as_mut_ptr()));
+        (0..plane.div_ceil(BLOCK)).into_par_iter().for_each_init(
+            || vec![Complex64::default(); 2 * BLOCK * m],
+            |buf, block| {
+                let c0 = block * BLOCK;
+                let lines = BLOCK.min(plane - c0);
+                let (ba, bb) = buf.split_at_mut(BLOCK * m);
+                let (ba, bb) = (&mut ba[..lines * m], &mut bb[..lines * m]);
+                ba.fill(Complex64::default());
+                // SAFETY: as in `x_pass`, this block alone owns the entries
+                // i * m^2 + c0 + l (l < lines) of `a` and of `b`.
+                unsafe {
+                    for i in 0..n {
+                        let row = pa.at(i * plane + c0);
+                        for l in 0..lines {
+                            ba[l * m + i] = *row.add(l);
+                        }
                     }
                 }
-            });
+                fwd.process(ba);
+                let (la, lb) = (&ka[c0 * m..(c0 + lines) * m], &kb[c0 * m..(c0 + lines) * m]);
+                for ((x, y), (ga, gb)) in ba.iter_mut().zip(bb.iter_mut()).zip(la.iter().zip(lb)) {
+                    *y = *x * gb;
+                    *x *= ga;
+                }
+                inv.process(ba);
+                inv.process(bb);
+                unsafe {
+                    for i in 0..n {
+                        let (ra, rb) = (pa.at(i * plane + c0), pb.at(i * plane + c0));
+                        for l in 0..lines {
+                            *ra.add(l) = ba[l * m + i];
+                            *rb.add(l) = bb[l * m + i];
+                        }
+                    }
+                }
+            },
+        );
+        for data in [a, b] {
+            y_pass(data, inv, m, n, m, n);
+            data.par_chunks_mut(m * m)
+                .take(n)
+                .for_each(|plane| inv.process(&mut plane[..n * m]));
+        }
+    }
+
+    /// A spectrum rearranged so that each x line (fixed j, k) is contiguous, the order
+    /// [`Fft3::convolve_pair`] reads its kernels in: entry ((j m + k) m + i).
+    pub fn line_order(&self, spectrum: &[Complex64]) -> Vec<Complex64> {
+        let m = self.m;
+        let mut out = vec![Complex64::default(); m * m * m];
+        out.par_chunks_mut(m).enumerate().for_each(|(jk, line)| {
+            for (i, v) in line.iter_mut().enumerate() {
+                *v = spectrum[i * m * m + jk];
+            }
+        });
+        out
     }
 }
 
-/// Transform the columns (fixed k, varying j) of one m x m plane through a transposed copy.
-fn transform_columns(
-    plane: &mut [Complex64],
-    t: &mut [Complex64],
-    m: usize,
+/// Lines transformed together in a strided pass: their entries at one position are
+/// adjacent in memory, so each gather and scatter moves whole cache lines, and the
+/// block's buffer stays in the L1 cache.
+const BLOCK: usize = 16;
+
+/// The y axis of the planes i < `planes`: the columns (fixed k) of each plane, BLOCK
+/// adjacent columns at a time. Entries j >= `rows_in` are taken as zero; only j <
+/// `rows_out` are written back.
+fn y_pass(
+    data: &mut [Complex64],
     fft: &Arc<dyn Fft<f64>>,
+    m: usize,
+    planes: usize,
+    rows_in: usize,
+    rows_out: usize,
 ) {
-    for j in 0..m {
-        for k in 0..m {
-            t[k * m + j] = plane[j * m + k];
-        }
+    data.par_chunks_mut(m * m).take(planes).for_each_init(
+        || vec![Complex64::default(); BLOCK * m],
+        |buf, plane| {
+            for k0 in (0..m).step_by(BLOCK) {
+                let lines = BLOCK.min(m - k0);
+                let buf = &mut buf[..lines * m];
+                buf.fill(Complex64::default());
+                for j in 0..rows_in {
+                    for b in 0..lines {
+                        buf[b * m + j] = plane[j * m + k0 + b];
+                    }
+                }
+                fft.process(buf);
+                for j in 0..rows_out {
+                    for b in 0..lines {
+                        plane[j * m + k0 + b] = buf[b * m + j];
+                    }
+                }
+            }
+        },
+    );
+}
+
+/// The array's base address, shared by tasks that touch disjoint entries.
+#[derive(Clone, Copy)]
+struct Shared(*mut Complex64);
+// SAFETY: only used by `x_pass`, whose tasks read and write disjoint sets of entries.
+unsafe impl Send for Shared {}
+unsafe impl Sync for Shared {}
+
+impl Shared {
+    /// Through a method, so closures capture the whole (Sync) wrapper, not the raw field.
+    fn at(&self, offset: usize) -> *mut Complex64 {
+        self.0.wrapping_add(offset)
     }
-    fft.process(t);
-    for j in 0..m {
-        for k in 0..m {
-            plane[j * m + k] = t[k * m + j];
-        }
-    }
+}
+
+/// The x axis: every line of fixed (j, k), BLOCK lines adjacent in (j, k) at a time.
+/// Entries i >= `rows_in` are taken as zero; only i < `rows_out` are written back.
+fn x_pass(
+    data: &mut [Complex64],
+    fft: &Arc<dyn Fft<f64>>,
+    m: usize,
+    rows_in: usize,
+    rows_out: usize,
+) {
+    let plane = m * m;
+    assert_eq!(data.len(), plane * m);
+    let base = Shared(data.as_mut_ptr());
+    (0..plane.div_ceil(BLOCK)).into_par_iter().for_each_init(
+        || vec![Complex64::default(); BLOCK * m],
+        |buf, block| {
+            let c0 = block * BLOCK;
+            let lines = BLOCK.min(plane - c0);
+            let buf = &mut buf[..lines * m];
+            buf.fill(Complex64::default());
+            // SAFETY: block `block` owns the entries i * m^2 + c0 + b (b < lines) for all i,
+            // which no other block touches, and all lie within `data` (c0 + b < m^2,
+            // i < m); `data` itself is not used while the tasks run.
+            unsafe {
+                for i in 0..rows_in {
+                    let row = base.at(i * plane + c0);
+                    for b in 0..lines {
+                        buf[b * m + i] = *row.add(b);
+                    }
+                }
+                fft.process(buf);
+                for i in 0..rows_out {
+                    let row = base.at(i * plane + c0);
+                    for b in 0..lines {
+                        *row.add(b) = buf[b * m + i];
+                    }
+                }
+            }
+        },
+    );
 }
 
 /// Smallest m' >= m whose prime factors are 2, 3 and 5 (fast for rustfft).
@@ -184,11 +305,11 @@ mod tests {
         let mut full = padded.clone();
         fft.forward(&mut full);
         let mut pruned = padded.clone();
-        fft.forward_region(&mut pruned, n, &mut Vec::new());
+        fft.forward_region(&mut pruned, n);
         for (a, b) in full.iter().zip(&pruned) {
             assert!((a - b).norm() < 1e-12);
         }
-        fft.inverse_region(&mut pruned, n, &mut Vec::new());
+        fft.inverse_region(&mut pruned, n);
         for i in 0..n {
             for j in 0..n {
                 for k in 0..n {

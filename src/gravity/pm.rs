@@ -110,7 +110,8 @@ pub struct PmSolver {
     /// Padded FFT size.
     pub m: usize,
     fft: Fft3,
-    /// Transforms of (g_x + i g_y) and (g_z + i g_phi), window compensation included.
+    /// Transforms of (g_x + i g_y) and (g_z + i g_phi), window compensation and the
+    /// inverse's 1/m^3 included, in the line order of [`Fft3::convolve_pair`].
     k_xy: Vec<Complex64>,
     k_zp: Vec<Complex64>,
     /// The effective real-space kernel (after compensation) at node offsets -2..=2 per
@@ -120,7 +121,6 @@ pub struct PmSolver {
     /// Work arrays kept between solves (m^3 each): no allocation in the step loop.
     work_xy: Vec<Complex64>,
     work_zp: Vec<Complex64>,
-    scratch: Vec<Complex64>,
 }
 
 /// Offsets kept in the near-origin kernel table: the reach of two TSC stencils.
@@ -207,48 +207,57 @@ impl PmSolver {
                 }
             }
         }
+        let scale = 1.0 / (m * m * m) as f64;
+        k_xy.iter_mut()
+            .chain(k_zp.iter_mut())
+            .for_each(|k| *k *= scale);
         PmSolver {
             n,
             periodic,
             scheme,
             kernel,
             m,
+            k_xy: fft.line_order(&k_xy),
+            k_zp: fft.line_order(&k_zp),
             fft,
-            k_xy,
-            k_zp,
             near,
             work_xy: Vec::new(),
             work_zp: Vec::new(),
-            scratch: Vec::new(),
         }
     }
 
     /// The field a particle of unit mass at x makes on itself through assignment, kernel and
-    /// interpolation (per unit G, for spacing h), to be subtracted.
-    #[allow(clippy::needless_range_loop)] // the six loops index weights and the kernel table
+    /// interpolation (per unit G, for spacing h), to be subtracted:
+    /// sum_{p,q} w_p w_q K(p - q). The weights are separable, so the sum is taken over the
+    /// offsets d = p - q with each axis's weight autocorrelation c(d) = sum_{p-q=d} w_p w_q.
     pub fn self_field(&self, geom: &super::mesh::MeshGeometry, x: DVec3) -> [f64; 4] {
         let s = (x - geom.origin) / geom.spacing;
-        let (_, wx) = self.scheme.weights(s.x);
-        let (_, wy) = self.scheme.weights(s.y);
-        let (_, wz) = self.scheme.weights(s.z);
         let w = self.scheme.width();
         let span = (2 * NEAR + 1) as usize;
+        let autocorrelation = |v: f64| {
+            let (_, wt) = self.scheme.weights(v);
+            let mut c = [0.0; 2 * NEAR as usize + 1];
+            for p in 0..w {
+                for q in 0..w {
+                    c[(p as i64 - q as i64 + NEAR) as usize] += wt[p] * wt[q];
+                }
+            }
+            c
+        };
+        let (cx, cy, cz) = (
+            autocorrelation(s.x),
+            autocorrelation(s.y),
+            autocorrelation(s.z),
+        );
         let mut out = [0.0; 4];
-        for a in 0..w {
-            for b in 0..w {
-                for c in 0..w {
-                    let wp = wx[a] * wy[b] * wz[c];
-                    for a2 in 0..w {
-                        for b2 in 0..w {
-                            for c2 in 0..w {
-                                let wq = wx[a2] * wy[b2] * wz[c2];
-                                let d = |p: usize, q: usize| (p as i64 - q as i64 + NEAR) as usize;
-                                let k = &self.near[(d(a, a2) * span + d(b, b2)) * span + d(c, c2)];
-                                for f in 0..4 {
-                                    out[f] += wp * wq * k[f];
-                                }
-                            }
-                        }
+        for (dx, &wx) in cx.iter().enumerate() {
+            for (dy, &wy) in cy.iter().enumerate() {
+                let wxy = wx * wy;
+                for (dz, &wz) in cz.iter().enumerate() {
+                    let c = wxy * wz;
+                    let k = &self.near[(dx * span + dy) * span + dz];
+                    for f in 0..4 {
+                        out[f] += c * k[f];
                     }
                 }
             }
@@ -267,33 +276,28 @@ impl PmSolver {
     pub fn solve(&mut self, node_mass: &[f64], h: f64) -> Vec<[f64; 4]> {
         let (n, m) = (self.n, self.m);
         let (fa, fp) = (1.0 / (h * h), 1.0 / h);
+        // the rows (i, j < n), zero-padded to m: all the convolution reads
         let rho = &mut self.work_xy;
-        rho.clear();
         rho.resize(m * m * m, Complex64::default());
         rho.par_chunks_mut(m * m)
             .enumerate()
             .take(n)
             .for_each(|(i, plane)| {
                 for j in 0..n {
-                    for l in 0..n {
-                        plane[j * m + l] = Complex64::new(node_mass[(i * n + j) * n + l], 0.0);
+                    let row = &mut plane[j * m..(j + 1) * m];
+                    for (l, v) in row.iter_mut().enumerate() {
+                        let mass = if l < n {
+                            node_mass[(i * n + j) * n + l]
+                        } else {
+                            0.0
+                        };
+                        *v = Complex64::new(mass, 0.0);
                     }
                 }
             });
-        self.fft.forward_region(rho, n, &mut self.scratch);
-        let zp = &mut self.work_zp;
-        zp.resize(m * m * m, Complex64::default());
-        zp.par_iter_mut()
-            .zip(rho.par_iter())
-            .zip(self.k_zp.par_iter())
-            .for_each(|((z, r), k)| *z = r * k);
-        rho.par_iter_mut()
-            .zip(self.k_xy.par_iter())
-            .for_each(|(r, k)| *r *= k);
-        let xy = &mut self.work_xy;
-        self.fft.inverse_region(xy, n, &mut self.scratch);
+        self.work_zp.resize(m * m * m, Complex64::default());
         self.fft
-            .inverse_region(&mut self.work_zp, n, &mut self.scratch);
+            .convolve_pair(rho, &mut self.work_zp, &self.k_xy, &self.k_zp, n);
         let (xy, zp) = (&self.work_xy, &self.work_zp);
         let mut out = vec![[0.0; 4]; n * n * n];
         out.par_chunks_mut(n * n)
