@@ -150,22 +150,43 @@ impl CellGrid {
     /// (minimum image), in a fixed order: by cell, then by index.
     #[inline]
     pub fn for_each_within(&self, x: DVec3, radius: f64, mut f: impl FnMut(u32, DVec3, f64)) {
+        self.for_each_slot_within(x, radius, |k, dx, r2| f(self.members[k], dx, r2));
+    }
+
+    /// As [`CellGrid::for_each_within`], but passing the sorted slot k (member
+    /// `members()[k]`), so callers can read per-source data stored in slot order.
+    #[inline]
+    pub fn for_each_slot_within(
+        &self,
+        x: DVec3,
+        radius: f64,
+        mut f: impl FnMut(usize, DVec3, f64),
+    ) {
         let c = self.cell_coords(self.domain.wrap(x));
         let r2max = radius * radius;
         let reach = |k: usize| (radius / self.cell[k]).ceil() as i64;
         let (x0, x1) = self.axis_range(c[0], reach(0), self.dims[0]);
         let (y0, y1) = self.axis_range(c[1], reach(1), self.dims[1]);
         let (z0, z1) = self.axis_range(c[2], reach(2), self.dims[2]);
-        let wrap = |v: i64, d: usize| v.rem_euclid(d as i64);
+        // a range never reaches more than one box length past either end (axis_range), so
+        // one add or subtract wraps it; no division in the innermost loops
+        let wrap = |v: i64, d: usize| {
+            let d = d as i64;
+            (if v < 0 {
+                v + d
+            } else if v >= d {
+                v - d
+            } else {
+                v
+            }) as usize
+        };
+        let [_, d1, d2] = self.dims;
         for ix in x0..=x1 {
+            let wx = wrap(ix, self.dims[0]);
             for iy in y0..=y1 {
+                let row = (wx * d1 + wrap(iy, d1)) * d2;
                 for iz in z0..=z1 {
-                    let cc = [
-                        wrap(ix, self.dims[0]),
-                        wrap(iy, self.dims[1]),
-                        wrap(iz, self.dims[2]),
-                    ];
-                    let cell = self.flat(cc);
+                    let cell = row + wrap(iz, d2);
                     let (s, e) = (
                         self.cell_start[cell] as usize,
                         self.cell_start[cell + 1] as usize,
@@ -174,12 +195,17 @@ impl CellGrid {
                         let dx = self.domain.separation(x, self.sorted_pos[k]);
                         let r2 = dx.length_squared();
                         if r2 < r2max {
-                            f(self.members[k], dx, r2);
+                            f(k, dx, r2);
                         }
                     }
                 }
             }
         }
+    }
+
+    /// The flat index of the cell holding x (clamped to the grid).
+    pub fn cell_index(&self, x: DVec3) -> usize {
+        self.flat(self.cell_coords(self.domain.wrap(x)))
     }
 }
 

@@ -140,7 +140,7 @@ pub struct GravityCase {
     pub meshes_per_depth: Vec<usize>,
     pub particles_per_depth: Vec<usize>,
     pub fft_nodes: u64,
-    /// Seconds per phase in the last timed evaluation.
+    /// Seconds per phase in the fastest timed evaluation.
     pub phases: PhaseTimes,
     /// Every mesh of the last evaluation.
     pub meshes: Vec<MeshRecord>,
@@ -214,13 +214,17 @@ pub fn gravity(opts: &GravityOptions) -> Result<GravityReport> {
                 );
                 let s = t.elapsed().as_secs_f64();
                 std::hint::black_box(out?);
-                Ok::<f64, crate::Error>(s)
+                Ok::<(f64, PhaseTimes), crate::Error>((s, ap3m.stats.seconds.clone()))
             };
-            let first = evaluate()?;
-            let all = (0..repeat)
+            let (first, _) = evaluate()?;
+            let timed = (0..repeat)
                 .map(|_| evaluate())
-                .collect::<std::result::Result<Vec<f64>, _>>()?;
-            let best = all.iter().copied().fold(f64::INFINITY, f64::min);
+                .collect::<std::result::Result<Vec<_>, _>>()?;
+            let all: Vec<f64> = timed.iter().map(|t| t.0).collect();
+            let (best, phases) = timed
+                .into_iter()
+                .min_by(|a, b| a.0.total_cmp(&b.0))
+                .expect("at least one timed evaluation");
             let st = &ap3m.stats;
             let case = GravityCase {
                 n,
@@ -235,7 +239,7 @@ pub fn gravity(opts: &GravityOptions) -> Result<GravityReport> {
                 meshes_per_depth: st.meshes_per_depth.clone(),
                 particles_per_depth: st.particles_per_depth.clone(),
                 fft_nodes: st.fft_nodes,
-                phases: st.seconds.clone(),
+                phases,
                 meshes: st.meshes.clone(),
             };
             log::info!(
@@ -347,7 +351,7 @@ impl GravityReport {
         }
         let _ = writeln!(
             t,
-            "seconds by phase (last evaluation): assign / FFT / interpolate / placement / pairs; meshes: depth:n(m) x refine, targets kept"
+            "seconds by phase (fastest evaluation): assign / FFT / interpolate / placement / pairs; meshes: depth:n(m) x refine, targets kept"
         );
         for c in &self.cases {
             let p = &c.phases;

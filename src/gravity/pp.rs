@@ -96,7 +96,9 @@ impl PpTable {
 
 /// PP acceleration and potential (per unit G) at each target from the sources on `grid`
 /// (`mass` indexed like the grid's members). The target itself (r = 0) is skipped.
-/// Returns also the number of pairs evaluated.
+/// Returns also the number of pairs evaluated. Targets are visited in the grid's cell
+/// order and the masses read in its slot order, so neighbouring targets walk the same
+/// cells while they are in cache; each target's sum is the same whatever the order.
 pub fn short_range(
     kernel: PpKernel,
     grid: &CellGrid,
@@ -105,16 +107,24 @@ pub fn short_range(
 ) -> (Vec<(DVec3, f64)>, u64) {
     let range = kernel.range();
     let table = PpTable::new(kernel);
-    let res: Vec<((DVec3, f64), u64)> = targets
+    let slot_mass: Vec<f64> = grid.members().iter().map(|&j| mass[j as usize]).collect();
+    let mut order: Vec<(usize, u32)> = targets
+        .iter()
+        .enumerate()
+        .map(|(t, &x)| (grid.cell_index(x), t as u32))
+        .collect();
+    order.sort_unstable();
+    let res: Vec<((DVec3, f64), u64)> = order
         .par_iter()
-        .map(|&x| {
+        .map(|&(_, t)| {
+            let x = targets[t as usize];
             let mut acc = DVec3::ZERO;
             let mut phi = 0.0;
             let mut pairs = 0u64;
-            grid.for_each_within(x, range, |j, dx, r2| {
+            grid.for_each_slot_within(x, range, |k, dx, r2| {
                 if r2 > 0.0 {
                     let (f, p) = table.at(r2);
-                    let m = mass[j as usize];
+                    let m = slot_mass[k];
                     acc -= dx * (m * f);
                     phi += m * p;
                     pairs += 1;
@@ -124,7 +134,11 @@ pub fn short_range(
         })
         .collect();
     let pairs = res.iter().map(|r| r.1).sum();
-    (res.into_iter().map(|r| r.0).collect(), pairs)
+    let mut out = vec![(DVec3::ZERO, 0.0); targets.len()];
+    for (&(_, t), r) in order.iter().zip(res) {
+        out[t as usize] = r.0;
+    }
+    (out, pairs)
 }
 
 #[cfg(test)]
