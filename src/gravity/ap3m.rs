@@ -119,6 +119,92 @@ struct LevelSet {
     refine: f64,
 }
 
+/// A refinement chosen by the placement rule.
+struct Core {
+    /// Corners of the core in the parent level's coordinates.
+    lo: DVec3,
+    hi: DVec3,
+    /// The core's first and last chaining cells.
+    cells: ([usize; 3], [usize; 3]),
+    /// Spacing of the parent over that of the refinement.
+    refine: f64,
+}
+
+/// The chaining grid of a level's placement: nc^3 cubic cells from `origin`.
+#[derive(Default)]
+struct Chain {
+    origin: DVec3,
+    cell: f64,
+    nc: usize,
+    periodic: bool,
+}
+
+impl Chain {
+    /// The cell holding x (wrapped when periodic; None outside an isolated grid).
+    fn idx(&self, x: DVec3) -> Option<[usize; 3]> {
+        let s = (x - self.origin) / self.cell;
+        let c = |v: f64| {
+            let i = v.floor() as i64;
+            if self.periodic {
+                Some(i.rem_euclid(self.nc as i64) as usize)
+            } else if (0..self.nc as i64).contains(&i) {
+                Some(i as usize)
+            } else {
+                None
+            }
+        };
+        Some([c(s.x)?, c(s.y)?, c(s.z)?])
+    }
+
+    fn flat(&self, c: [usize; 3]) -> usize {
+        (c[0] * self.nc + c[1]) * self.nc + c[2]
+    }
+
+    /// The cores listed for the cell of x, or all of them when x is off the grid.
+    fn candidates<'a>(&self, lists: &'a [Vec<u32>], every: &'a [u32], x: DVec3) -> &'a [u32] {
+        match self.idx(x) {
+            Some(c) if !lists.is_empty() => &lists[self.flat(c)],
+            _ => every,
+        }
+    }
+
+    /// For every cell, the cores (by index, ascending) whose cells grown by `margin` hold it.
+    fn lists(&self, cores: &[Core], margin: i64) -> Vec<Vec<u32>> {
+        if cores.is_empty() {
+            return Vec::new();
+        }
+        let nc = self.nc as i64;
+        let mut lists = vec![Vec::new(); self.nc * self.nc * self.nc];
+        let range = |lo: usize, hi: usize| -> Vec<usize> {
+            let (a, b) = (lo as i64 - margin, hi as i64 + margin);
+            let mut v: Vec<usize> = if self.periodic {
+                (a..=b).map(|i| i.rem_euclid(nc) as usize).collect()
+            } else {
+                (a.max(0)..=b.min(nc - 1)).map(|i| i as usize).collect()
+            };
+            v.sort_unstable();
+            v.dedup();
+            v
+        };
+        for (n, core) in cores.iter().enumerate() {
+            let (lo, hi) = core.cells;
+            let (xs, ys, zs) = (
+                range(lo[0], hi[0]),
+                range(lo[1], hi[1]),
+                range(lo[2], hi[2]),
+            );
+            for &i in &xs {
+                for &j in &ys {
+                    for &k in &zs {
+                        lists[self.flat([i, j, k])].push(n as u32);
+                    }
+                }
+            }
+        }
+        lists
+    }
+}
+
 /// The result being accumulated for every target.
 struct Accum {
     acc: Vec<DVec3>,
@@ -297,64 +383,76 @@ impl Ap3m {
 
         // refinements
         let clock = Instant::now();
-        let children = if depth < cfg.max_depth && a / r >= 0.5 * self.eps {
+        let (children, chain) = if depth < cfg.max_depth && a / r >= 0.5 * self.eps {
             self.place_refinements(&set, &geom, a, periodic.then_some(domain))
         } else {
-            Vec::new()
+            (Vec::new(), Chain::default())
         };
-        let mut taken = vec![false; set.targets.len()];
-        let mut child_sets = Vec::with_capacity(children.len());
-        for (core_lo, core_hi, r_eff) in children {
-            let inside = |x: DVec3| x.cmpge(core_lo).all() && x.cmplt(core_hi).all();
-            let centre = 0.5 * (core_lo + core_hi);
-            let local = |x: DVec3| {
-                if periodic {
-                    centre + domain.separation(x, centre)
-                } else {
-                    x
-                }
-            };
-            let mut c = LevelSet {
+        // which children each chaining cell can feed: a core's cells and (for sources) its
+        // a-wide buffer, which lies within one cell (a <= cell); one more cell of margin
+        // covers rounding. Only these are tested exactly, so the work is O(N), not
+        // O(N x children), and the result is that of testing every child in order.
+        let core_lists = chain.lists(&children, 1);
+        let buffer_lists = chain.lists(&children, 2);
+        let every: Vec<u32> = (0..children.len() as u32).collect();
+        let mut child_sets: Vec<LevelSet> = children
+            .iter()
+            .map(|core| LevelSet {
                 depth: depth + 1,
                 targets: Vec::new(),
                 tgt_pos: Vec::new(),
                 src_pos: Vec::new(),
                 src_mass: Vec::new(),
-                centre,
-                half: 0.5 * (core_hi - core_lo).max_element() + a,
-                spacing: h / r_eff,
-                refine: r_eff,
-            };
+                centre: 0.5 * (core.lo + core.hi),
+                half: 0.5 * (core.hi - core.lo).max_element() + a,
+                spacing: h / core.refine,
+                refine: core.refine,
+            })
+            .collect();
+        let local = |x: DVec3, centre: DVec3| {
+            if periodic {
+                centre + domain.separation(x, centre)
+            } else {
+                x
+            }
+        };
+        let mut taken = vec![false; set.targets.len()];
+        if !children.is_empty() {
             for (k, &t) in set.targets.iter().enumerate() {
-                let x = local(set.tgt_pos[k]);
-                if !taken[k] && inside(x) {
-                    taken[k] = true;
-                    c.targets.push(t);
-                    c.tgt_pos.push(x);
+                for &c in chain.candidates(&core_lists, &every, set.tgt_pos[k]) {
+                    let (core, child) = (&children[c as usize], &mut child_sets[c as usize]);
+                    let x = local(set.tgt_pos[k], child.centre);
+                    if x.cmpge(core.lo).all() && x.cmplt(core.hi).all() {
+                        taken[k] = true;
+                        child.targets.push(t);
+                        child.tgt_pos.push(x);
+                        break;
+                    }
                 }
             }
-            let (blo, bhi) = (core_lo - DVec3::splat(a), core_hi + DVec3::splat(a));
             // periodic: every image inside the buffered core, not only the one nearest its
             // centre (a core wider than L - 2a needs a source near one face beyond the other)
             let shifts: &[f64] = if periodic { &[0.0, -1.0, 1.0] } else { &[0.0] };
-            for (k, &x) in set.src_pos.iter().enumerate() {
-                let x = local(x);
-                for &sx in shifts {
-                    for &sy in shifts {
-                        for &sz in shifts {
-                            let y = x + DVec3::new(sx, sy, sz) * domain.size;
-                            if y.cmpge(blo).all() && y.cmplt(bhi).all() {
-                                c.src_pos.push(y);
-                                c.src_mass.push(set.src_mass[k]);
+            for (k, &x0) in set.src_pos.iter().enumerate() {
+                for &c in chain.candidates(&buffer_lists, &every, x0) {
+                    let (core, child) = (&children[c as usize], &mut child_sets[c as usize]);
+                    let (blo, bhi) = (core.lo - DVec3::splat(a), core.hi + DVec3::splat(a));
+                    let x = local(x0, child.centre);
+                    for &sx in shifts {
+                        for &sy in shifts {
+                            for &sz in shifts {
+                                let y = x + DVec3::new(sx, sy, sz) * domain.size;
+                                if y.cmpge(blo).all() && y.cmplt(bhi).all() {
+                                    child.src_pos.push(y);
+                                    child.src_mass.push(set.src_mass[k]);
+                                }
                             }
                         }
                     }
                 }
             }
-            if !c.targets.is_empty() {
-                child_sets.push(c);
-            }
         }
+        child_sets.retain(|c| !c.targets.is_empty());
 
         self.stats.seconds.placement += clock.elapsed().as_secs_f64();
 
@@ -394,14 +492,15 @@ impl Ap3m {
         Ok(child_sets)
     }
 
-    /// Cores (lo, hi corners, in this level's coordinates) of the refinements to place.
+    /// The refinements to place: their cores (in this level's coordinates and in cells of
+    /// the chaining grid, which is returned too) and refinement factors.
     fn place_refinements(
         &self,
         set: &LevelSet,
         geom: &MeshGeometry,
         a: f64,
         periodic: Option<&Domain>,
-    ) -> Vec<(DVec3, DVec3, f64)> {
+    ) -> (Vec<Core>, Chain) {
         let cfg = &self.config;
         // a periodic mesh's n nodes span the whole box: its cells tile [0, L)
         let extent = geom.spacing
@@ -413,21 +512,14 @@ impl Ap3m {
         let origin = geom.origin;
         let nc = ((extent / a).floor() as usize).clamp(1, 256);
         let cell = extent / nc as f64;
-        let idx = |x: DVec3| -> Option<[usize; 3]> {
-            let s = (x - origin) / cell;
-            let c = |v: f64| {
-                let i = v.floor() as i64;
-                if periodic.is_some() {
-                    Some(i.rem_euclid(nc as i64) as usize)
-                } else if (0..nc as i64).contains(&i) {
-                    Some(i as usize)
-                } else {
-                    None
-                }
-            };
-            Some([c(s.x)?, c(s.y)?, c(s.z)?])
+        let chain = Chain {
+            origin,
+            cell,
+            nc,
+            periodic: periodic.is_some(),
         };
-        let flat = |c: [usize; 3]| (c[0] * nc + c[1]) * nc + c[2];
+        let idx = |x: DVec3| chain.idx(x);
+        let flat = |c: [usize; 3]| chain.flat(c);
         let mut n_src = vec![0u32; nc * nc * nc];
         let mut n_tgt = vec![0u32; nc * nc * nc];
         for &x in &set.src_pos {
@@ -605,14 +697,19 @@ impl Ap3m {
                     factor = ((factor / 2.0) * 2.0).floor() / 2.0;
                 }
             }
-            if let Some((_, lo, hi, r_eff)) = best {
+            if let Some((_, lo, hi, refine)) = best {
                 let c_lo = origin + DVec3::new(lo[0] as f64, lo[1] as f64, lo[2] as f64) * cell;
                 let c_hi = origin
                     + DVec3::new(hi[0] as f64 + 1.0, hi[1] as f64 + 1.0, hi[2] as f64 + 1.0) * cell;
-                cores.push((c_lo, c_hi, r_eff));
+                cores.push(Core {
+                    lo: c_lo,
+                    hi: c_hi,
+                    cells: (lo, hi),
+                    refine,
+                });
             }
         }
-        cores
+        (cores, chain)
     }
 }
 
