@@ -17,7 +17,7 @@
 //! scale (the parent's pairs / refine_factor^3), is below the parent's pair cost.
 
 use super::mesh::{self, Assignment, MeshGeometry, MARGIN};
-use super::pm::{Kernel, PmSolver};
+use super::pm::{Kernel, PmSolver, Workspace};
 use super::pp::PpKernel;
 use crate::backend::Backend;
 use crate::domain::Domain;
@@ -97,9 +97,16 @@ pub struct Ap3m {
     pub config: Ap3mConfig,
     /// The true softening eps (S2 scale) of the pair force.
     pub eps: f64,
-    solvers: HashMap<SolverKey, PmSolver>,
+    /// Cached solvers and the evaluation that last used each.
+    solvers: HashMap<SolverKey, (PmSolver, u64)>,
+    evaluations: u64,
+    work: Workspace,
     pub stats: Ap3mStats,
 }
+
+/// Evaluations a cached mesh kernel survives unused: refinements that come and go with
+/// the clustering do not pile up kernels (each holds two m^3 spectra).
+const KERNEL_KEEP: u64 = 8;
 
 /// One level's particles, in its own (unwrapped) coordinates.
 struct LevelSet {
@@ -217,6 +224,8 @@ impl Ap3m {
             config,
             eps,
             solvers: HashMap::new(),
+            evaluations: 0,
+            work: Workspace::default(),
             stats: Ap3mStats::default(),
         }
     }
@@ -234,9 +243,11 @@ impl Ap3m {
             coarse_bits: coarse.to_bits(),
         };
         let scheme = self.config.assignment;
+        let now = self.evaluations;
         self.solvers
             .entry(key)
-            .or_insert_with(|| PmSolver::new(n, periodic, scheme, kernel));
+            .or_insert_with(|| (PmSolver::new(n, periodic, scheme, kernel), now))
+            .1 = now;
         key
     }
 
@@ -283,6 +294,10 @@ impl Ap3m {
             *a *= g;
             *p *= g;
         }
+        let now = self.evaluations;
+        self.solvers
+            .retain(|_, (_, used)| now - *used < KERNEL_KEEP);
+        self.evaluations += 1;
         Ok((out.acc, out.phi))
     }
 
@@ -310,8 +325,10 @@ impl Ap3m {
         } else if depth == 0 {
             MeshGeometry::isolated(set.centre, set.half, base_mesh)
         } else {
-            let n =
-                refinement_size((2.0 * set.half / set.spacing).ceil() as usize + 1 + 2 * MARGIN);
+            let wanted = (2.0 * set.half / set.spacing).ceil() as usize + 1 + 2 * MARGIN;
+            // placement allowed a node of slack for rounding, so this always fits
+            let n = refinement_nodes(wanted, cfg.mesh_softening * set.refine)
+                .expect("placement keeps refinements within the largest mesh");
             let half = 0.5 * (n - 1 - 2 * MARGIN) as f64 * set.spacing;
             MeshGeometry::isolated(set.centre, half, n)
         };
@@ -336,7 +353,7 @@ impl Ap3m {
         self.stats.seconds.assign += clock.elapsed().as_secs_f64();
         let scheme = cfg.assignment;
         let key = self.solver(geom.n, periodic, kernel);
-        let solver = self.solvers.get_mut(&key).expect("solver was just cached");
+        let solver = &self.solvers.get(&key).expect("solver was just cached").0;
         self.stats.fft_nodes += (solver.m * solver.m * solver.m) as u64;
         let record = self.stats.meshes.len();
         self.stats.meshes.push(MeshRecord {
@@ -349,8 +366,7 @@ impl Ap3m {
             ..Default::default()
         });
         let clock = Instant::now();
-        let fields = solver.solve(&node_mass, h);
-        let solver = &*solver;
+        let fields = solver.solve(&node_mass, h, &mut self.work);
         self.stats.seconds.fft += clock.elapsed().as_secs_f64();
         let clock = Instant::now();
         let mesh_part: Vec<(DVec3, f64)> = set
@@ -621,7 +637,7 @@ impl Ap3m {
         // split clusters too large for the largest refinement mesh at factor 2 along their
         // longest axis, so every piece can be refined (a large clustered region becomes a
         // tiling of refinements rather than none)
-        let largest_side = (REFINEMENT_SIZES[REFINEMENT_SIZES.len() - 1] - 1 - 2 * MARGIN) as f64
+        let largest_side = (largest_refinement(cfg.mesh_softening * 2.0) - 2 - 2 * MARGIN) as f64
             * geom.spacing
             / 2.0;
         let mut pieces = Vec::new();
@@ -646,7 +662,6 @@ impl Ap3m {
         // flagged cells, or only those over 2, 4 or 8 times the threshold) and the factor
         // that save the most
         let r = cfg.refine_factor as f64;
-        let largest = REFINEMENT_SIZES[REFINEMENT_SIZES.len() - 1];
         let mut cores = Vec::new();
         for (lo, hi) in pieces {
             let cells = |lo: [usize; 3], hi: [usize; 3]| {
@@ -677,15 +692,20 @@ impl Ap3m {
                     .map(|d| (c_hi[d] + 1 - c_lo[d]) as f64 * cell)
                     .fold(0.0, f64::max)
                     + 2.0 * a;
-                // the factor from refine_factor down by halves to 1.5 (a lower one where
-                // the largest mesh cannot hold the region at a higher one), quantised to
-                // halves so the band kernels stay few and cached
-                let fits = (largest - 1 - 2 * MARGIN) as f64 * geom.spacing / side;
-                let mut factor = r.min((2.0 * fits).floor() / 2.0);
-                while factor >= 1.5 {
-                    let wanted = (side / (geom.spacing / factor)).ceil() as usize + 1 + 2 * MARGIN;
-                    let n_child = refinement_size(wanted) as f64;
-                    let m = n_child + (cfg.mesh_softening * factor).ceil() + 2.0;
+                // every factor from refine_factor down to 1.5 in steps of a half (so the
+                // band kernels stay few and cached) whose mesh the largest FFT can hold;
+                // one node of slack absorbs the rounding of the core's corners
+                let wanted = |f: f64| (side / (geom.spacing / f)).ceil() as usize + 2 + 2 * MARGIN;
+                let factors = (3..=(2.0 * r).floor() as usize)
+                    .rev()
+                    .map(|k| k as f64 / 2.0);
+                for factor in factors {
+                    let Some(n_child) =
+                        refinement_nodes(wanted(factor), cfg.mesh_softening * factor)
+                    else {
+                        continue;
+                    };
+                    let m = n_child as f64 + (cfg.mesh_softening * factor).ceil() + 2.0;
                     let nodes = m * m * m;
                     let cost = cfg.fft_cost * 3.0 * nodes * nodes.log2()
                         + LEVEL_COST_PER_PARTICLE * particles
@@ -694,7 +714,6 @@ impl Ap3m {
                     if saving > 0.0 && best.is_none_or(|b| saving > b.0) {
                         best = Some((saving, c_lo, c_hi, factor));
                     }
-                    factor = ((factor / 2.0) * 2.0).floor() / 2.0;
                 }
             }
             if let Some((_, lo, hi, refine)) = best {
@@ -743,16 +762,24 @@ pub fn auto_mesh(n_particles: usize) -> usize {
 /// 0.2 us per particle against 3 ns per unit.
 const LEVEL_COST_PER_PARTICLE: f64 = 60.0;
 
-/// Refinement meshes come in a few sizes, so their kernels are built once and reused from
-/// step to step (a refinement that needs more nodes than the largest gets a coarser mesh).
-const REFINEMENT_SIZES: [usize; 10] = [16, 24, 32, 40, 48, 64, 80, 96, 128, 160];
+/// The largest FFT of a refinement (its padded size): 192^3 complex values are 113 MB.
+const MAX_REFINEMENT_FFT: usize = 192;
+/// The fewest nodes per side a refinement gets.
+const MIN_REFINEMENT: usize = 16;
 
-fn refinement_size(n: usize) -> usize {
-    REFINEMENT_SIZES
-        .iter()
-        .copied()
-        .find(|&s| s >= n)
-        .unwrap_or(REFINEMENT_SIZES[REFINEMENT_SIZES.len() - 1])
+/// Nodes per side of a refinement that needs `wanted`, with band kernel reach `coarse`
+/// cells: the FFT size is the smallest 2,3,5-smooth m >= wanted + padding, and the mesh
+/// takes all of it (n = m - padding), so no FFT node is wasted and the sizes that occur
+/// are few enough for their kernels to be cached. None beyond [`MAX_REFINEMENT_FFT`].
+fn refinement_nodes(wanted: usize, coarse: f64) -> Option<usize> {
+    let pad = coarse.ceil() as usize + 2;
+    let m = super::fft3::good_size(wanted.max(MIN_REFINEMENT) + pad);
+    (m <= MAX_REFINEMENT_FFT).then(|| m - pad)
+}
+
+/// The most nodes per side a refinement with band reach `coarse` cells can have.
+fn largest_refinement(coarse: f64) -> usize {
+    MAX_REFINEMENT_FFT - (coarse.ceil() as usize + 2)
 }
 
 fn grow<T: Default + Clone>(v: &mut Vec<T>, depth: usize) {

@@ -118,9 +118,14 @@ pub struct PmSolver {
     /// axis: (a_x, a_y, a_z, phi) per unit mass, in units of H. Used to remove each
     /// particle's interaction with itself through the mesh.
     near: Vec<[f64; 4]>,
-    /// Work arrays kept between solves (m^3 each): no allocation in the step loop.
-    work_xy: Vec<Complex64>,
-    work_zp: Vec<Complex64>,
+}
+
+/// The two m^3 work arrays of a solve, shared by all the solvers of an evaluation so that
+/// memory holds one pair (of the largest mesh), not one per cached kernel.
+#[derive(Default)]
+pub struct Workspace {
+    xy: Vec<Complex64>,
+    zp: Vec<Complex64>,
 }
 
 /// Offsets kept in the near-origin kernel table: the reach of two TSC stencils.
@@ -221,8 +226,6 @@ impl PmSolver {
             k_zp: fft.line_order(&k_zp),
             fft,
             near,
-            work_xy: Vec::new(),
-            work_zp: Vec::new(),
         }
     }
 
@@ -273,11 +276,11 @@ impl PmSolver {
 
     /// Acceleration and potential per unit G at the n^3 physical nodes of a mesh with
     /// spacing h, from the node masses.
-    pub fn solve(&mut self, node_mass: &[f64], h: f64) -> Vec<[f64; 4]> {
+    pub fn solve(&self, node_mass: &[f64], h: f64, work: &mut Workspace) -> Vec<[f64; 4]> {
         let (n, m) = (self.n, self.m);
         let (fa, fp) = (1.0 / (h * h), 1.0 / h);
         // the rows (i, j < n), zero-padded to m: all the convolution reads
-        let rho = &mut self.work_xy;
+        let rho = &mut work.xy;
         rho.resize(m * m * m, Complex64::default());
         rho.par_chunks_mut(m * m)
             .enumerate()
@@ -295,10 +298,15 @@ impl PmSolver {
                     }
                 }
             });
-        self.work_zp.resize(m * m * m, Complex64::default());
-        self.fft
-            .convolve_pair(rho, &mut self.work_zp, &self.k_xy, &self.k_zp, n);
-        let (xy, zp) = (&self.work_xy, &self.work_zp);
+        work.zp.resize(m * m * m, Complex64::default());
+        self.fft.convolve_pair(
+            &mut rho[..m * m * m],
+            &mut work.zp[..m * m * m],
+            &self.k_xy,
+            &self.k_zp,
+            n,
+        );
+        let (xy, zp) = (&work.xy, &work.zp);
         let mut out = vec![[0.0; 4]; n * n * n];
         out.par_chunks_mut(n * n)
             .enumerate()
