@@ -11,10 +11,16 @@
 //!
 //! Placement rule: on a chaining grid of cell a_l, a cell is flagged when it holds targets
 //! and its 27-cell neighbourhood more than `refine_threshold` sources (the pairs each of its
-//! particles would sum). Flagged cells joined by a face, edge or corner form a cluster; its
-//! bounding box is the refinement's core. The refinement is kept when its estimated cost,
-//! `fft_cost` * 3 m^3 log2(m^3) for the sub-mesh's FFTs plus the pairs left at the finer
-//! scale (the parent's pairs / refine_factor^3), is below the parent's pair cost.
+//! particles would sum). Flagged cells joined by a face, edge or corner form a cluster;
+//! overlapping bounding boxes are merged and boxes too large for the largest mesh split.
+//! For each box, the candidate cores are the bounding boxes of its cells over 1, 2, 4 and 8
+//! times the threshold, and the candidate factors every half step from `refine_factor`
+//! down to 1.5. A candidate costs
+//!   `fft_cost` * 3 m^3 log2(m^3)                      (the sub-mesh's FFTs)
+//!   + LEVEL_COST_PER_PARTICLE * (targets + sources)   (assignment, interpolation)
+//!   + P / factor^3                                    (the pairs left at the finer scale)
+//! with P the pair cost of its core at this level; the candidate that saves most over P
+//! is placed, none if none saves. Sub-mesh sizes fill 2,3,5-smooth FFTs (n = m - padding).
 
 use super::mesh::{self, Assignment, MeshGeometry, MARGIN};
 use super::pm::{Kernel, PmSolver, Workspace};
