@@ -178,6 +178,18 @@ enum IcCommand {
 
 #[derive(Subcommand)]
 enum CompareCommand {
+    /// Two runs' energy curves: the largest difference of the kinetic, thermal, potential
+    /// and total energies up to each time, in units of |W(0)| of the first run (the second
+    /// run interpolated onto the first's times).
+    Energy {
+        /// The first run (its directory or energy.csv).
+        a: PathBuf,
+        /// The second run.
+        b: PathBuf,
+        /// Times to report up to, comma-separated (default: quarters of the first run).
+        #[arg(long, value_delimiter = ',')]
+        until: Vec<f64>,
+    },
     /// AP3M accelerations of a snapshot against direct summation: rms and 99.9th
     /// percentile relative error, and the refinements placed.
     Gravity {
@@ -598,6 +610,36 @@ fn execute(cli: Cli) -> anyhow::Result<()> {
                 s.mean_v_r_error,
                 s.relative_v_r_error
             );
+        }
+        Command::Compare {
+            which: CompareCommand::Energy { a, b, until },
+        } => {
+            use crate::analysis::energy_curves::{drift, EnergyCurves, COMPONENTS};
+            let (ca, cb) = (EnergyCurves::read(&a)?, EnergyCurves::read(&b)?);
+            let end = ca.time.last().copied().unwrap_or(0.0);
+            let until = if until.is_empty() {
+                (1..=4).map(|k| end * k as f64 / 4.0).collect()
+            } else {
+                until
+            };
+            println!(
+                "# {} against {}: largest |dE| / |W(0)| up to t (W(0) = {:.6e})",
+                b.display(),
+                a.display(),
+                ca.energy[0][2]
+            );
+            println!("# until {} worst", COMPONENTS.join(" "));
+            for d in drift(&ca, &cb, &until) {
+                println!(
+                    "{:.4} {:.3e} {:.3e} {:.3e} {:.3e} {:.3e}",
+                    d.until,
+                    d.max[0],
+                    d.max[1],
+                    d.max[2],
+                    d.max[3],
+                    d.worst()
+                );
+            }
         }
         Command::Compare {
             which:

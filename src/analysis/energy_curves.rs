@@ -1,0 +1,175 @@
+//! Two runs' energy curves side by side (`galmix compare energy`): how far apart the
+//! kinetic, thermal, potential and total energies of two `energy.csv` files drift, the
+//! figure used to compare runs that differ in one parameter (issue 3: AP3M against direct
+//! summation on the Evrard collapse). The second run is interpolated linearly onto the
+//! first run's times; differences are in units of |W(0)| of the first run.
+
+use crate::{Error, Result};
+use std::path::Path;
+
+/// One run's energies, one row per step.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct EnergyCurves {
+    pub time: Vec<f64>,
+    /// kinetic, thermal, potential, total.
+    pub energy: Vec<[f64; 4]>,
+}
+
+pub const COMPONENTS: [&str; 4] = ["kinetic", "thermal", "potential", "total"];
+
+impl EnergyCurves {
+    /// Read `energy.csv` (step,time,dt,kinetic,thermal,potential,total), or a run directory
+    /// holding one.
+    pub fn read(path: &Path) -> Result<EnergyCurves> {
+        let file = if path.is_dir() {
+            path.join("energy.csv")
+        } else {
+            path.to_path_buf()
+        };
+        let text = std::fs::read_to_string(&file).map_err(|e| Error::io(&file, e))?;
+        let bad = |line: usize, why: &str| {
+            Error::Invalid(format!("{}: line {line}: {why}", file.display()))
+        };
+        let mut lines = text.lines().enumerate();
+        let header = lines.next().map(|(_, l)| l.trim()).unwrap_or("");
+        if header != "step,time,dt,kinetic,thermal,potential,total" {
+            return Err(bad(1, "not an energy.csv header"));
+        }
+        let mut curves = EnergyCurves::default();
+        for (k, line) in lines {
+            if line.trim().is_empty() {
+                continue;
+            }
+            let v: Vec<f64> = line
+                .split(',')
+                .map(|f| f.trim().parse::<f64>())
+                .collect::<std::result::Result<_, _>>()
+                .map_err(|_| bad(k + 1, "a field is not a number"))?;
+            if v.len() != 7 {
+                return Err(bad(k + 1, "expected 7 fields"));
+            }
+            if v.iter().any(|x| !x.is_finite()) {
+                return Err(bad(k + 1, "a field is not finite"));
+            }
+            if curves.time.last().is_some_and(|&t| v[1] < t) {
+                return Err(bad(k + 1, "time goes backwards"));
+            }
+            curves.time.push(v[1]);
+            curves.energy.push([v[3], v[4], v[5], v[6]]);
+        }
+        if curves.time.is_empty() {
+            return Err(bad(2, "no rows"));
+        }
+        Ok(curves)
+    }
+
+    /// The energies at time t by linear interpolation (None outside the run).
+    pub fn at(&self, t: f64) -> Option<[f64; 4]> {
+        let (first, last) = (self.time[0], *self.time.last()?);
+        if t < first || t > last {
+            return None;
+        }
+        let k = self.time.partition_point(|&x| x < t);
+        if k == 0 || self.time[k] == t {
+            return Some(self.energy[k]);
+        }
+        let (t0, t1) = (self.time[k - 1], self.time[k]);
+        let w = (t - t0) / (t1 - t0);
+        let (a, b) = (self.energy[k - 1], self.energy[k]);
+        Some(std::array::from_fn(|c| a[c] + w * (b[c] - a[c])))
+    }
+}
+
+/// The largest |difference| of each component up to one time, in units of |W(0)|.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Drift {
+    pub until: f64,
+    pub max: [f64; 4],
+}
+
+impl Drift {
+    /// The largest over the components.
+    pub fn worst(&self) -> f64 {
+        self.max.iter().copied().fold(0.0, f64::max)
+    }
+}
+
+/// How far `b` drifts from `a` up to each time of `until` (over the times both runs
+/// cover), in units of |W(0)| of `a`.
+pub fn drift(a: &EnergyCurves, b: &EnergyCurves, until: &[f64]) -> Vec<Drift> {
+    let w0 = a.energy[0][2].abs().max(f64::MIN_POSITIVE);
+    let mut out: Vec<Drift> = until
+        .iter()
+        .map(|&t| Drift {
+            until: t,
+            max: [0.0; 4],
+        })
+        .collect();
+    for (&t, ea) in a.time.iter().zip(&a.energy) {
+        let Some(eb) = b.at(t) else { continue };
+        for d in out.iter_mut().filter(|d| t <= d.until) {
+            for c in 0..4 {
+                d.max[c] = d.max[c].max((ea[c] - eb[c]).abs() / w0);
+            }
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn curves(f: impl Fn(f64) -> [f64; 4], times: &[f64]) -> EnergyCurves {
+        EnergyCurves {
+            time: times.to_vec(),
+            energy: times.iter().map(|&t| f(t)).collect(),
+        }
+    }
+
+    #[test]
+    fn identical_runs_do_not_drift_and_an_offset_is_measured_exactly() {
+        let ta: Vec<f64> = (0..=300).map(|k| k as f64 * 0.01).collect();
+        // the second run on other, unevenly spaced steps: linear curves interpolate exactly
+        let tb: Vec<f64> = (0..=170)
+            .map(|k| (k as f64 / 170.0).powf(1.3) * 3.0)
+            .collect();
+        let f = |t: f64| [0.1 * t, 0.05 - 0.01 * t, -0.66 + 0.02 * t, -0.61 + 0.11 * t];
+        let a = curves(f, &ta);
+        let same = drift(&a, &curves(f, &tb), &[1.0, 3.0]);
+        assert!(same.iter().all(|d| d.worst() < 1e-12), "{same:?}");
+        // b's thermal energy departs linearly after t = 2 (on a's steps, so that the kink
+        // is sampled): 0.0066 = 1% of |W0| at t = 3
+        let g = |t: f64| {
+            let mut e = f(t);
+            e[1] += 0.0066 * (t - 2.0).max(0.0);
+            e
+        };
+        let d = drift(&a, &curves(g, &ta), &[2.0, 2.5, 3.0]);
+        let w0 = 0.66;
+        assert!(d[0].worst() < 1e-12);
+        assert!((d[1].max[1] - 0.0033 / w0).abs() < 1e-9, "{d:?}");
+        assert!((d[2].max[1] - 0.0066 / w0).abs() < 1e-9, "{d:?}");
+        assert_eq!(d[2].max[0], 0.0);
+    }
+
+    #[test]
+    fn malformed_files_are_named() {
+        let dir = std::env::temp_dir().join(format!("galmix_energy_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("energy.csv");
+        std::fs::write(
+            &file,
+            "step,time,dt,kinetic,thermal,potential,total\n0,0,0,0,1,-2\n",
+        )
+        .unwrap();
+        let err = EnergyCurves::read(&dir).unwrap_err().to_string();
+        assert!(err.contains("line 2") && err.contains("7 fields"), "{err}");
+        std::fs::write(&file, "step,time\n").unwrap();
+        assert!(EnergyCurves::read(&file)
+            .unwrap_err()
+            .to_string()
+            .contains("header"));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
