@@ -16,9 +16,11 @@
 //! For each box, the candidate cores are the bounding boxes of its cells over 1, 2, 4 and 8
 //! times the threshold, and the candidate factors every half step from `refine_factor`
 //! down to 1.5. A candidate costs
-//!   `fft_cost` * 3 m^3 log2(m^3)                      (the sub-mesh's FFTs)
-//!   + LEVEL_COST_PER_PARTICLE * (targets + sources)   (assignment, interpolation)
-//!   + P / factor^3                                    (the pairs left at the finer scale)
+//! ```text
+//!   fft_cost * 3 m^3 log2(m^3)                       (the sub-mesh's FFTs)
+//!   + LEVEL_COST_PER_PARTICLE * (targets + sources)  (assignment, interpolation)
+//!   + P / factor^3                                   (the pairs left at the finer scale)
+//! ```
 //! with P the pair cost of its core at this level; the candidate that saves most over P
 //! is placed, none if none saves. Sub-mesh sizes fill 2,3,5-smooth FFTs (n = m - padding).
 
