@@ -766,8 +766,9 @@ pub fn auto_mesh(n_particles: usize) -> usize {
 
 /// The cost of one more mesh level per particle it holds (assignment, interpolation and
 /// the removal of the self-field), in the units of the pair cost (the 27-cell source
-/// counts, about six per pair evaluated): measured with `galmix bench gravity` as about
-/// 0.2 us per particle against 3 ns per unit.
+/// counts, about six per pair evaluated). `galmix bench gravity` measured about 0.16 us per
+/// particle and level against 3-4 ns per unit, 40 to 55 units; 60 leans towards fewer
+/// levels, whose other costs (the grid for the pairs, the kernels) this does not count.
 const LEVEL_COST_PER_PARTICLE: f64 = 60.0;
 
 /// The largest FFT of a refinement (its padded size): 192^3 complex values are 113 MB.
