@@ -101,14 +101,7 @@ impl Fft3 {
                 ba.fill(Complex64::default());
                 // SAFETY: as in `x_pass`, this block alone owns the entries
                 // i * m^2 + c0 + l (l < lines) of `a` and of `b`.
-                unsafe {
-                    for i in 0..n {
-                        let row = pa.at(i * plane + c0);
-                        for l in 0..lines {
-                            ba[l * m + i] = *row.add(l);
-                        }
-                    }
-                }
+                unsafe { pa.gather(ba, m, c0, lines, n) };
                 fwd.process(ba);
                 let (la, lb) = (&ka[c0 * m..(c0 + lines) * m], &kb[c0 * m..(c0 + lines) * m]);
                 for ((x, y), (ga, gb)) in ba.iter_mut().zip(bb.iter_mut()).zip(la.iter().zip(lb)) {
@@ -118,13 +111,8 @@ impl Fft3 {
                 inv.process(ba);
                 inv.process(bb);
                 unsafe {
-                    for i in 0..n {
-                        let (ra, rb) = (pa.at(i * plane + c0), pb.at(i * plane + c0));
-                        for l in 0..lines {
-                            *ra.add(l) = ba[l * m + i];
-                            *rb.add(l) = bb[l * m + i];
-                        }
-                    }
+                    pa.scatter(ba, m, c0, lines, n);
+                    pb.scatter(bb, m, c0, lines, n);
                 }
             },
         );
@@ -192,14 +180,39 @@ fn y_pass(
 /// The array's base address, shared by tasks that touch disjoint entries.
 #[derive(Clone, Copy)]
 struct Shared(*mut Complex64);
-// SAFETY: only used by `x_pass`, whose tasks read and write disjoint sets of entries.
+// SAFETY: only used by `x_pass` and `convolve_pair`, whose tasks read and write disjoint
+// sets of entries.
 unsafe impl Send for Shared {}
 unsafe impl Sync for Shared {}
 
 impl Shared {
-    /// Through a method, so closures capture the whole (Sync) wrapper, not the raw field.
-    fn at(&self, offset: usize) -> *mut Complex64 {
-        self.0.wrapping_add(offset)
+    /// Copy the `lines` x lines starting at (j, k) offset c0, entries i < rows, into
+    /// `buf` as contiguous lines of m (line l at l m). Through `&self`, so closures capture
+    /// the whole (Sync) wrapper, not the raw field.
+    ///
+    /// # Safety
+    /// The entries i m^2 + c0 + l (i < rows, l < lines) lie in the array and no other
+    /// task touches them meanwhile.
+    unsafe fn gather(&self, buf: &mut [Complex64], m: usize, c0: usize, lines: usize, rows: usize) {
+        for i in 0..rows {
+            let row = self.0.add(i * m * m + c0);
+            for l in 0..lines {
+                buf[l * m + i] = *row.add(l);
+            }
+        }
+    }
+
+    /// The inverse of [`Shared::gather`]: write entries i < rows of the lines back.
+    ///
+    /// # Safety
+    /// As for [`Shared::gather`].
+    unsafe fn scatter(&self, buf: &[Complex64], m: usize, c0: usize, lines: usize, rows: usize) {
+        for i in 0..rows {
+            let row = self.0.add(i * m * m + c0);
+            for l in 0..lines {
+                *row.add(l) = buf[l * m + i];
+            }
+        }
     }
 }
 
@@ -225,21 +238,9 @@ fn x_pass(
             // SAFETY: block `block` owns the entries i * m^2 + c0 + b (b < lines) for all i,
             // which no other block touches, and all lie within `data` (c0 + b < m^2,
             // i < m); `data` itself is not used while the tasks run.
-            unsafe {
-                for i in 0..rows_in {
-                    let row = base.at(i * plane + c0);
-                    for b in 0..lines {
-                        buf[b * m + i] = *row.add(b);
-                    }
-                }
-                fft.process(buf);
-                for i in 0..rows_out {
-                    let row = base.at(i * plane + c0);
-                    for b in 0..lines {
-                        *row.add(b) = buf[b * m + i];
-                    }
-                }
-            }
+            unsafe { base.gather(buf, m, c0, lines, rows_in) };
+            fft.process(buf);
+            unsafe { base.scatter(buf, m, c0, lines, rows_out) };
         },
     );
 }
