@@ -25,7 +25,7 @@
 //! is placed, none if none saves. Sub-mesh sizes fill 2,3,5-smooth FFTs (n = m - padding).
 
 use super::mesh::{self, Assignment, MeshGeometry, MARGIN};
-use super::pm::{Kernel, PmSolver, Workspace};
+use super::pm::{band_padding, Kernel, PmSolver, Workspace};
 use super::pp::PpKernel;
 use crate::backend::Backend;
 use crate::domain::Domain;
@@ -136,9 +136,6 @@ struct LevelSet {
 
 /// A refinement chosen by the placement rule.
 struct Core {
-    /// Corners of the core in the parent level's coordinates.
-    lo: DVec3,
-    hi: DVec3,
     /// The core's first and last chaining cells.
     cells: ([usize; 3], [usize; 3]),
     /// Spacing of the parent over that of the refinement.
@@ -173,6 +170,15 @@ impl Chain {
 
     fn flat(&self, c: [usize; 3]) -> usize {
         (c[0] * self.nc + c[1]) * self.nc + c[2]
+    }
+
+    /// The lower and upper corners of a core, in the level's coordinates.
+    fn corners(&self, core: &Core) -> (DVec3, DVec3) {
+        let (lo, hi) = core.cells;
+        let at = |c: [usize; 3], o: f64| {
+            self.origin + DVec3::new(c[0] as f64 + o, c[1] as f64 + o, c[2] as f64 + o) * self.cell
+        };
+        (at(lo, 0.0), at(hi, 1.0))
     }
 
     /// The cores listed for the cell of x, or all of them when x is off the grid.
@@ -419,16 +425,18 @@ impl Ap3m {
         let core_lists = chain.lists(&children, 1);
         let buffer_lists = chain.lists(&children, 2);
         let every: Vec<u32> = (0..children.len() as u32).collect();
+        let corners: Vec<(DVec3, DVec3)> = children.iter().map(|c| chain.corners(c)).collect();
         let mut child_sets: Vec<LevelSet> = children
             .iter()
-            .map(|core| LevelSet {
+            .zip(&corners)
+            .map(|(core, &(lo, hi))| LevelSet {
                 depth: depth + 1,
                 targets: Vec::new(),
                 tgt_pos: Vec::new(),
                 src_pos: Vec::new(),
                 src_mass: Vec::new(),
-                centre: 0.5 * (core.lo + core.hi),
-                half: 0.5 * (core.hi - core.lo).max_element() + a,
+                centre: 0.5 * (lo + hi),
+                half: 0.5 * (hi - lo).max_element() + a,
                 spacing: h / core.refine,
                 refine: core.refine,
             })
@@ -444,9 +452,9 @@ impl Ap3m {
         if !children.is_empty() {
             for (k, &t) in set.targets.iter().enumerate() {
                 for &c in chain.candidates(&core_lists, &every, set.tgt_pos[k]) {
-                    let (core, child) = (&children[c as usize], &mut child_sets[c as usize]);
+                    let ((lo, hi), child) = (corners[c as usize], &mut child_sets[c as usize]);
                     let x = local(set.tgt_pos[k], child.centre);
-                    if x.cmpge(core.lo).all() && x.cmplt(core.hi).all() {
+                    if x.cmpge(lo).all() && x.cmplt(hi).all() {
                         taken[k] = true;
                         child.targets.push(t);
                         child.tgt_pos.push(x);
@@ -459,8 +467,8 @@ impl Ap3m {
             let shifts: &[f64] = if periodic { &[0.0, -1.0, 1.0] } else { &[0.0] };
             for (k, &x0) in set.src_pos.iter().enumerate() {
                 for &c in chain.candidates(&buffer_lists, &every, x0) {
-                    let (core, child) = (&children[c as usize], &mut child_sets[c as usize]);
-                    let (blo, bhi) = (core.lo - DVec3::splat(a), core.hi + DVec3::splat(a));
+                    let ((lo, hi), child) = (corners[c as usize], &mut child_sets[c as usize]);
+                    let (blo, bhi) = (lo - DVec3::splat(a), hi + DVec3::splat(a));
                     let x = local(x0, child.centre);
                     for &sx in shifts {
                         for &sy in shifts {
@@ -713,7 +721,7 @@ impl Ap3m {
                     else {
                         continue;
                     };
-                    let m = n_child as f64 + (cfg.mesh_softening * factor).ceil() + 2.0;
+                    let m = (n_child + band_padding(cfg.mesh_softening * factor)) as f64;
                     let nodes = m * m * m;
                     let cost = cfg.fft_cost * 3.0 * nodes * nodes.log2()
                         + LEVEL_COST_PER_PARTICLE * particles
@@ -725,12 +733,7 @@ impl Ap3m {
                 }
             }
             if let Some((_, lo, hi, refine)) = best {
-                let c_lo = origin + DVec3::new(lo[0] as f64, lo[1] as f64, lo[2] as f64) * cell;
-                let c_hi = origin
-                    + DVec3::new(hi[0] as f64 + 1.0, hi[1] as f64 + 1.0, hi[2] as f64 + 1.0) * cell;
                 cores.push(Core {
-                    lo: c_lo,
-                    hi: c_hi,
                     cells: (lo, hi),
                     refine,
                 });
@@ -781,14 +784,14 @@ const MIN_REFINEMENT: usize = 16;
 /// takes all of it (n = m - padding), so no FFT node is wasted and the sizes that occur
 /// are few enough for their kernels to be cached. None beyond [`MAX_REFINEMENT_FFT`].
 fn refinement_nodes(wanted: usize, coarse: f64) -> Option<usize> {
-    let pad = coarse.ceil() as usize + 2;
+    let pad = band_padding(coarse);
     let m = super::fft3::good_size(wanted.max(MIN_REFINEMENT) + pad);
     (m <= MAX_REFINEMENT_FFT).then(|| m - pad)
 }
 
 /// The most nodes per side a refinement with band reach `coarse` cells can have.
 fn largest_refinement(coarse: f64) -> usize {
-    MAX_REFINEMENT_FFT - (coarse.ceil() as usize + 2)
+    MAX_REFINEMENT_FFT - band_padding(coarse)
 }
 
 fn grow<T: Default + Clone>(v: &mut Vec<T>, depth: usize) {

@@ -42,12 +42,7 @@ impl Fft3 {
         let m = self.m;
         assert_eq!(data.len(), m * m * m);
         let fft = &self.forward;
-        // z: rows j < n of planes i < n
-        data.par_chunks_mut(m * m)
-            .take(n)
-            .for_each(|plane| fft.process(&mut plane[..n * m]));
-        // y: planes i < n, whose rows j >= n are still zero
-        y_pass(data, fft, m, n, n, m);
+        forward_zy(data, fft, m, n);
         // x: every (j, k) line, whose entries i >= n are zero
         x_pass(data, fft, m, n, m);
     }
@@ -59,12 +54,7 @@ impl Fft3 {
         assert_eq!(data.len(), m * m * m);
         let fft = &self.inverse;
         x_pass(data, fft, m, m, n);
-        y_pass(data, fft, m, n, m, n);
-        let s = 1.0 / (m * m * m) as f64;
-        data.par_chunks_mut(m * m).take(n).for_each(|plane| {
-            fft.process(&mut plane[..n * m]);
-            plane[..n * m].iter_mut().for_each(|v| *v *= s);
-        });
+        inverse_yz(data, fft, m, n, 1.0 / (m * m * m) as f64);
     }
 
     /// Two convolutions of one zero-padded mesh: `a` holds the input in the rows (i, j < n)
@@ -85,10 +75,7 @@ impl Fft3 {
         let len = m * m * m;
         assert!(a.len() == len && b.len() == len && ka.len() == len && kb.len() == len);
         let (fwd, inv) = (&self.forward, &self.inverse);
-        a.par_chunks_mut(m * m)
-            .take(n)
-            .for_each(|plane| fwd.process(&mut plane[..n * m]));
-        y_pass(a, fwd, m, n, n, m);
+        forward_zy(a, fwd, m, n);
         let plane = m * m;
         let (pa, pb) = (Shared(a.as_mut_ptr()), Shared(b.as_mut_ptr()));
         (0..plane.div_ceil(BLOCK)).into_par_iter().for_each_init(
@@ -117,10 +104,7 @@ impl Fft3 {
             },
         );
         for data in [a, b] {
-            y_pass(data, inv, m, n, m, n);
-            data.par_chunks_mut(m * m)
-                .take(n)
-                .for_each(|plane| inv.process(&mut plane[..n * m]));
+            inverse_yz(data, inv, m, n, 1.0);
         }
     }
 
@@ -142,6 +126,27 @@ impl Fft3 {
 /// adjacent in memory, so each gather and scatter moves whole cache lines, and the
 /// block's buffer stays in the L1 cache.
 const BLOCK: usize = 16;
+
+/// The first two stages of a forward transform of data zero outside the corner n^3:
+/// z on the rows (i, j < n), then y on the planes i < n, whose rows j >= n are zero.
+fn forward_zy(data: &mut [Complex64], fft: &Arc<dyn Fft<f64>>, m: usize, n: usize) {
+    data.par_chunks_mut(m * m)
+        .take(n)
+        .for_each(|plane| fft.process(&mut plane[..n * m]));
+    y_pass(data, fft, m, n, n, m);
+}
+
+/// The last two stages of an inverse transform wanted on the corner n^3 only: y on the
+/// planes i < n, then z on the rows (i, j < n), scaled by `scale`.
+fn inverse_yz(data: &mut [Complex64], fft: &Arc<dyn Fft<f64>>, m: usize, n: usize, scale: f64) {
+    y_pass(data, fft, m, n, m, n);
+    data.par_chunks_mut(m * m).take(n).for_each(|plane| {
+        fft.process(&mut plane[..n * m]);
+        if scale != 1.0 {
+            plane[..n * m].iter_mut().for_each(|v| *v *= scale);
+        }
+    });
+}
 
 /// The y axis of the planes i < `planes`: the columns (fixed k) of each plane, BLOCK
 /// adjacent columns at a time. Entries j >= `rows_in` are taken as zero; only j <

@@ -128,6 +128,13 @@ pub struct Workspace {
     zp: Vec<Complex64>,
 }
 
+/// Zero nodes an isolated band mesh needs beyond its n physical nodes so that no wrapped
+/// image of a kernel reaching `coarse` cells enters: the reach plus two nodes for the
+/// compensated kernel's tails.
+pub fn band_padding(coarse: f64) -> usize {
+    coarse.ceil() as usize + 2
+}
+
 /// Offsets kept in the near-origin kernel table: the reach of two TSC stencils.
 pub const NEAR: i64 = 2;
 
@@ -139,7 +146,7 @@ impl PmSolver {
         } else {
             match kernel {
                 Kernel::Full { .. } => good_size(2 * n),
-                Kernel::Band { coarse, .. } => good_size(n + (coarse / h).ceil() as usize + 2),
+                Kernel::Band { coarse, .. } => good_size(n + band_padding(coarse / h)),
             }
         };
         let fft = Fft3::new(m);
@@ -299,13 +306,8 @@ impl PmSolver {
                 }
             });
         work.zp.resize(m * m * m, Complex64::default());
-        self.fft.convolve_pair(
-            &mut rho[..m * m * m],
-            &mut work.zp[..m * m * m],
-            &self.k_xy,
-            &self.k_zp,
-            n,
-        );
+        self.fft
+            .convolve_pair(rho, &mut work.zp, &self.k_xy, &self.k_zp, n);
         let (xy, zp) = (&work.xy, &work.zp);
         let mut out = vec![[0.0; 4]; n * n * n];
         out.par_chunks_mut(n * n)
