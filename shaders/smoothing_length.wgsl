@@ -72,6 +72,14 @@ fn h_from_nearest(s: u32, x: vec3<f32>, radius: f32, count: u32) -> f32 {
     return max(h, sph.h_min);
 }
 
+// radius of the first gather for previous h0 > 0 (SmoothingLengthRule::first_radius):
+// 2 h0 when the rule may keep h0, a little beyond when h is set afresh
+const FRESH_MARGIN: f32 = 1.1;
+
+fn first_radius(h0: f32) -> f32 {
+    return select(FRESH_MARGIN * SUPPORT * h0, SUPPORT * h0, sph.tolerance > 0u);
+}
+
 struct Smoothed {
     h: f32,
     // neighbours within 2h (the point itself excluded)
@@ -84,7 +92,7 @@ struct Smoothed {
 // gas particles it can have as neighbours; with the density at x.
 fn smoothing_length(s: u32, x: vec3<f32>, h0: f32, others: u32) -> Smoothed {
     let n = sph.n_neighbours;
-    var radius = select(sph.start_radius, SUPPORT * h0, h0 > 0.0);
+    var radius = select(sph.start_radius, first_radius(h0), h0 > 0.0);
     var first = true;
     var h: f32;
     var found: Gathered;
@@ -93,7 +101,8 @@ fn smoothing_length(s: u32, x: vec3<f32>, h0: f32, others: u32) -> Smoothed {
         let r = min(radius, sph.max_radius);
         // the first gather, with the old h, gives the density too if the rule keeps h
         found = gather(s, x, r, select(0.5 * r, h0, h0 > 0.0));
-        if h0 > 0.0 && first && u32(abs(i32(found.count) - i32(n))) <= sph.tolerance {
+        if h0 > 0.0 && first && sph.tolerance > 0u
+            && u32(abs(i32(found.count) - i32(n))) <= sph.tolerance {
             h = max(h0, sph.h_min);
             have_density = h == h0 && r == radius;
             break;

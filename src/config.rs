@@ -290,7 +290,8 @@ impl Default for DomainParams {
 pub struct SphParams {
     /// Target number of neighbours within 2h (the particle itself not counted).
     pub n_neighbours: u32,
-    /// h is kept while the count stays within n_neighbours ± this.
+    /// h is kept while the count stays within n_neighbours ± this; 0 sets h afresh every
+    /// step (a continuous function of the positions).
     pub neighbour_tolerance: u32,
     /// Adiabatic index of the gamma-law equation of state.
     pub gamma: f64,
@@ -307,7 +308,7 @@ impl Default for SphParams {
     fn default() -> Self {
         SphParams {
             n_neighbours: 50,
-            neighbour_tolerance: 2,
+            neighbour_tolerance: 0,
             gamma: 5.0 / 3.0,
             alpha: 1.0,
             beta: 2.0,

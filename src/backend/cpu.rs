@@ -101,7 +101,7 @@ impl Search<'_> {
             });
         };
         let mut radius = if h_old > 0.0 {
-            SUPPORT * h_old
+            rule.first_radius(h_old)
         } else {
             self.start_radius
         };

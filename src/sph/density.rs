@@ -1,12 +1,20 @@
 //! Density (thesis eq. 1.6) and the smoothing-length rule of HYDRA: each gas particle has
 //! its own h chosen so that about `n_neighbours` neighbours lie within 2h.
 //!
-//! Rule (deterministic, no iteration tolerance on floats): if the previous h still counts
-//! within n_neighbours ± tolerance neighbours it is kept; otherwise h is put halfway between
-//! the N-th and (N+1)-th nearest neighbour distances, divided by the support 2, so exactly
-//! N neighbours lie inside 2h.
+//! Rule (deterministic, no iteration tolerance on floats): h is put halfway between the
+//! N-th and (N+1)-th nearest neighbour distances, divided by the support 2, so exactly N
+//! neighbours lie inside 2h. With a tolerance t > 0 the previous h is kept instead while it
+//! still counts within N ± t neighbours (HYDRA's hysteresis, fewer searches). With t = 0,
+//! the default, h is set afresh every step and so is a continuous function of the
+//! positions: kept h jumps by ~t/(3N) when it is reset, and such jumps amplify a change of
+//! one part in 10^4 in the timestep into 0.5% of |W(0)| in the Evrard energy curves by
+//! t = 3 (BENCHMARKS.md, "The smoothing-length rule").
 
 use crate::kernel::{self, SUPPORT};
+
+/// Radius of the first gather, in units of 2 h_old, when h is set afresh: 1.1^3 = 1.33
+/// times the volume, so about 66 candidates for 50 neighbours.
+pub const FRESH_MARGIN: f64 = 1.1;
 
 #[derive(Clone, Copy, Debug)]
 pub struct SmoothingLengthRule {
@@ -16,9 +24,20 @@ pub struct SmoothingLengthRule {
 }
 
 impl SmoothingLengthRule {
-    /// Is a neighbour count acceptable for keeping the old h?
+    /// Is a neighbour count acceptable for keeping the old h? Never with tolerance 0.
     pub fn accepts(&self, count: usize) -> bool {
-        count.abs_diff(self.n_neighbours) <= self.tolerance
+        self.tolerance > 0 && count.abs_diff(self.n_neighbours) <= self.tolerance
+    }
+
+    /// First search radius for a particle whose previous h is `h_old` (> 0): 2 h_old when
+    /// the rule may keep it, else a little beyond, so that one gather usually holds the
+    /// N + 1 nearest.
+    pub fn first_radius(&self, h_old: f64) -> f64 {
+        if self.tolerance > 0 {
+            SUPPORT * h_old
+        } else {
+            FRESH_MARGIN * SUPPORT * h_old
+        }
     }
 
     /// h from the squared distances of the gathered neighbours (self excluded): at least
