@@ -1,5 +1,6 @@
 //! AP3M accelerations against direct summation (the oracle) on a set of particles: rms and
-//! 99.9th-percentile relative error, as Couchman, Thomas & Pearce (1995) report them.
+//! 99.9th-percentile relative error, as Couchman, Thomas & Pearce (1995) report them, and
+//! the potential energy W = 1/2 sum m phi each gives (the W of the energy log).
 
 use crate::backend::cpu::CpuBackend;
 use crate::config::Params;
@@ -13,6 +14,11 @@ pub struct ForceAccuracy {
     pub rms: f64,
     pub p999: f64,
     pub max: f64,
+    /// W from the direct potentials and from the AP3M ones.
+    pub w_direct: f64,
+    pub w_ap3m: f64,
+    /// rms of (phi_ap3m - phi_direct) / |mean phi_direct|.
+    pub phi_rms: f64,
     pub stats: Ap3mStats,
 }
 
@@ -23,6 +29,14 @@ impl std::fmt::Display for ForceAccuracy {
             f,
             "  rms {:.3e}, 99.9th percentile {:.3e}, max {:.3e}",
             self.rms, self.p999, self.max
+        )?;
+        writeln!(
+            f,
+            "  W direct {:.6e}, AP3M {:.6e} (relative {:+.2e}); rms phi error {:.2e} of |mean phi|",
+            self.w_direct,
+            self.w_ap3m,
+            (self.w_ap3m - self.w_direct) / self.w_direct.abs(),
+            self.phi_rms
         )?;
         write!(
             f,
@@ -42,9 +56,10 @@ pub fn ap3m_against_direct(params: &Params, p: &Particles) -> ForceAccuracy {
     let pos: Vec<_> = idx.iter().map(|&i| p.pos[i]).collect();
     let mass: Vec<f64> = idx.iter().map(|&i| p.mass[i]).collect();
     let eps = params.gravity.softening;
-    let (exact, _) = direct::accelerations(1.0, eps, &direct::Sources::new(&pos, &mass), &pos);
+    let (exact, phi_exact) =
+        direct::accelerations(1.0, eps, &direct::Sources::new(&pos, &mass), &pos);
     let mut ap3m = Ap3m::new(params.gravity.ap3m_config(), eps);
-    let (acc, _) = ap3m
+    let (acc, phi) = ap3m
         .accelerations(
             &mut CpuBackend::new(),
             1.0,
@@ -55,6 +70,18 @@ pub fn ap3m_against_direct(params: &Params, p: &Particles) -> ForceAccuracy {
             &mass,
         )
         .expect("the CPU backend does not fail");
+    let potential_energy =
+        |phi: &[f64]| 0.5 * phi.iter().zip(&mass).map(|(f, m)| f * m).sum::<f64>();
+    let n = pos.len().max(1) as f64;
+    let phi_scale = (phi_exact.iter().sum::<f64>() / n).abs();
+    let phi_rms = (phi
+        .iter()
+        .zip(&phi_exact)
+        .map(|(a, e)| (a - e).powi(2))
+        .sum::<f64>()
+        / n)
+        .sqrt()
+        / phi_scale;
     let mut rel: Vec<f64> = acc
         .iter()
         .zip(&exact)
@@ -72,6 +99,9 @@ pub fn ap3m_against_direct(params: &Params, p: &Particles) -> ForceAccuracy {
         rms,
         p999: at(0.999),
         max: rel.last().copied().unwrap_or(0.0),
+        w_direct: potential_energy(&phi_exact),
+        w_ap3m: potential_energy(&phi),
+        phi_rms,
         stats: ap3m.stats,
     }
 }

@@ -99,6 +99,16 @@ fn window_compensation(scheme: Assignment, x: f64) -> f64 {
     u2 / (alias * alias)
 }
 
+/// Per-axis potential compensation 1 / U^2 at x = k H / 2: assignment and interpolation
+/// multiply the mean response by U^2, so this makes the mean potential the reference's.
+fn potential_compensation(scheme: Assignment, x: f64) -> f64 {
+    let sinc = if x.abs() < 1e-12 { 1.0 } else { x.sin() / x };
+    match scheme {
+        Assignment::Cic => sinc.powi(-4),
+        Assignment::Tsc => sinc.powi(-6),
+    }
+}
+
 /// A mesh solver in units of the node spacing H: its kernel's lengths are in cells, and
 /// `solve` rescales (forces by 1/H^2, potentials by 1/H, exact for S2 kernels whose scales
 /// are fixed in cells), so one solver serves every mesh of the same shape.
@@ -158,7 +168,9 @@ impl PmSolver {
             }
         };
         let mut k_xy = vec![Complex64::default(); m * m * m];
-        let mut k_zp = vec![Complex64::default(); m * m * m];
+        // the a_z and i phi parts of k_zp, apart until each has its compensation
+        let mut k_z = vec![Complex64::default(); m * m * m];
+        let mut k_p = vec![Complex64::default(); m * m * m];
         let offset = |i: usize, j: usize, l: usize| {
             DVec3::new(signed(i) as f64, signed(j) as f64, signed(l) as f64)
         };
@@ -169,7 +181,7 @@ impl PmSolver {
             };
             let dk = 2.0 * PI / (m as f64 * h);
             let nyq = |o: usize| m % 2 == 0 && o == m / 2;
-            for_each_node(&mut k_xy, &mut k_zp, m, |i, j, l, xy, zp| {
+            for_each_node(&mut k_xy, &mut k_z, m, |i, j, l, xy, z| {
                 if i == 0 && j == 0 && l == 0 {
                     return;
                 }
@@ -179,13 +191,22 @@ impl PmSolver {
                 let phi = -4.0 * PI * s * s / (k * k) / (h * h * h);
                 let d = |o: usize, kc: f64| if nyq(o) { 0.0 } else { kc };
                 let (kx, ky, kz) = (d(i, kv.x), d(j, kv.y), d(l, kv.z));
-                // a_x + i a_y = (-i kx + ky) phi ; a_z + i phi = (-i kz + i) phi
+                // a_x + i a_y = (-i kx + ky) phi ; a_z = -i kz phi
                 *xy = Complex64::new(ky * phi, -kx * phi);
-                *zp = Complex64::new(0.0, (1.0 - kz) * phi);
+                *z = Complex64::new(0.0, -kz * phi);
+            });
+            k_p.par_iter_mut().enumerate().for_each(|(idx, p)| {
+                let (i, j, l) = (idx / (m * m), idx / m % m, idx % m);
+                if idx > 0 {
+                    let k = offset(i, j, l).length() * dk;
+                    let s = s2_form_factor(0.5 * k * a);
+                    // i phi
+                    *p = Complex64::new(0.0, -4.0 * PI * s * s / (k * k) / (h * h * h));
+                }
             });
         } else {
             // real-space samples of the kernel at node offsets, wrapped
-            for_each_node(&mut k_xy, &mut k_zp, m, |i, j, l, xy, zp| {
+            for_each_node(&mut k_xy, &mut k_z, m, |i, j, l, xy, zp| {
                 let d = offset(i, j, l) * h;
                 let r = d.length();
                 let f = if r > 0.0 { kernel.force_over_r(r) } else { 0.0 };
@@ -194,16 +215,44 @@ impl PmSolver {
                 *zp = Complex64::new(g.z, kernel.potential(r));
             });
             fft.forward(&mut k_xy);
-            fft.forward(&mut k_zp);
+            fft.forward(&mut k_z);
+            // the transform Z of the real g_z plus i times the real phi: the parts are
+            // (Z(k) + conj Z(-k)) / 2 and (Z(k) - conj Z(-k)) / 2
+            let zp = std::mem::take(&mut k_z);
+            let minus = |o: usize| (m - o) % m;
+            let parts: Vec<(Complex64, Complex64)> = (0..m * m * m)
+                .into_par_iter()
+                .map(|idx| {
+                    let (i, j, l) = (idx / (m * m), idx / m % m, idx % m);
+                    let a = zp[idx];
+                    let b = zp[(minus(i) * m + minus(j)) * m + minus(l)].conj();
+                    (0.5 * (a + b), 0.5 * (a - b))
+                })
+                .collect();
+            (k_z, k_p) = parts.into_iter().unzip();
         }
-        // window compensation (separable, real, even)
+        // window compensation (separable, real, even): the forces take the optimal
+        // influence function's; the potential, which only the energy diagnostics use,
+        // takes 1/U^2, so that its mean over positions has no bias (the optimal one lowers
+        // |phi| at separations of a few cells by ~4e-4, a 4e-4 bias in W of a core)
         let w: Vec<f64> = (0..m)
             .map(|o| window_compensation(scheme, PI * signed(o) as f64 / m as f64))
             .collect();
-        for_each_node(&mut k_xy, &mut k_zp, m, |i, j, l, xy, zp| {
-            let c = w[i] * w[j] * w[l];
-            *xy *= c;
-            *zp *= c;
+        let wp: Vec<f64> = (0..m)
+            .map(|o| potential_compensation(scheme, PI * signed(o) as f64 / m as f64))
+            .collect();
+        let mut k_zp: Vec<Complex64> = k_z
+            .par_iter()
+            .zip(k_p.par_iter())
+            .enumerate()
+            .map(|(idx, (z, p))| {
+                let (i, j, l) = (idx / (m * m), idx / m % m, idx % m);
+                z * (w[i] * w[j] * w[l]) + p * (wp[i] * wp[j] * wp[l])
+            })
+            .collect();
+        drop((k_z, k_p));
+        for_each_node(&mut k_xy, &mut k_zp, m, |i, j, l, xy, _| {
+            *xy *= w[i] * w[j] * w[l];
         });
         let mut rxy = k_xy.clone();
         let mut rzp = k_zp.clone();
