@@ -320,3 +320,30 @@ fn cli_names_bad_parameters_and_keeps_existing_runs() {
     assert!(!ok && err.contains("already holds a run"), "{err}");
     assert_eq!(before, std::fs::read(out.join("energy.csv")).unwrap());
 }
+
+/// With h set afresh every step (the default) the SPH dynamics do not amplify a small
+/// change: two Evrard runs whose timesteps differ by one part in 10^4 stay within 2e-4 of
+/// |W(0)| through t = 3. HYDRA's hysteresis (tolerance 2) puts the same pair about 2% apart
+/// (BENCHMARKS.md, "The smoothing-length rule").
+#[test]
+fn evrard_energy_curves_insensitive_to_a_small_timestep_change() {
+    use galmix::analysis::energy_curves::{drift, EnergyCurves};
+    let curves = |dtnorm: &str| {
+        let d = tempfile::tempdir().unwrap();
+        run_in(
+            d.path(),
+            params(&[
+                "initial_conditions.evrard.n_side=12",
+                "gravity.solver=\"direct\"",
+                "output.snapshot_interval=0",
+                &format!("timestep.dtnorm={dtnorm}"),
+            ]),
+            2,
+        );
+        EnergyCurves::read(&d.path().join("energy.csv")).unwrap()
+    };
+    let (a, b) = (curves("1.0"), curves("0.9999"));
+    let worst = drift(&a, &b, &[3.0])[0].worst();
+    eprintln!("n_side 12, dtnorm 1 and 0.9999 to t = 3: curves {worst:.2e} of |W(0)| apart");
+    assert!(worst < 2e-4, "energy curves {worst:e} of |W(0)| apart");
+}
