@@ -14,6 +14,11 @@ pub struct ForceAccuracy {
     pub rms: f64,
     pub p999: f64,
     pub max: f64,
+    /// Mean of (a_ap3m - a_direct) . a_direct / |a_direct|^2: a signed bias (< 0: the
+    /// AP3M force is weaker along the true one).
+    pub along: f64,
+    /// rms relative error of the particles whose pair forces each depth computes.
+    pub rms_per_depth: Vec<f64>,
     /// W from the direct potentials and from the AP3M ones.
     pub w_direct: f64,
     pub w_ap3m: f64,
@@ -32,19 +37,34 @@ impl std::fmt::Display for ForceAccuracy {
         )?;
         writeln!(
             f,
+            "  mean error along a_direct {:+.2e}; rms per depth {}",
+            self.along,
+            self.rms_per_depth
+                .iter()
+                .map(|r| format!("{r:.2e}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        )?;
+        writeln!(
+            f,
             "  W direct {:.6e}, AP3M {:.6e} (relative {:+.2e}); rms phi error {:.2e} of |mean phi|",
             self.w_direct,
             self.w_ap3m,
             (self.w_ap3m - self.w_direct) / self.w_direct.abs(),
             self.phi_rms
         )?;
-        write!(
+        writeln!(
             f,
             "  meshes per depth {:?}, particles per depth {:?}, {} pairs, {} FFT nodes",
             self.stats.meshes_per_depth,
             self.stats.particles_per_depth,
             self.stats.pp_pairs,
             self.stats.fft_nodes
+        )?;
+        write!(
+            f,
+            "  meshes (depth:n(m)xrefine, targets kept/in): {}",
+            crate::gravity::ap3m::mesh_summary(&self.stats.meshes)
         )
     }
 }
@@ -82,10 +102,26 @@ pub fn ap3m_against_direct(params: &Params, p: &Particles) -> ForceAccuracy {
         / n)
         .sqrt()
         / phi_scale;
+    let along = acc
+        .iter()
+        .zip(&exact)
+        .map(|(a, e)| (*a - *e).dot(*e) / e.length_squared())
+        .sum::<f64>()
+        / n;
     let mut rel: Vec<f64> = acc
         .iter()
         .zip(&exact)
         .map(|(a, e)| (*a - *e).length() / e.length())
+        .collect();
+    let depths = ap3m.stats.particles_per_depth.len();
+    let mut sums = vec![(0.0, 0usize); depths];
+    for (r, &d) in rel.iter().zip(&ap3m.stats.depth_of) {
+        sums[d as usize].0 += r * r;
+        sums[d as usize].1 += 1;
+    }
+    let rms_per_depth = sums
+        .iter()
+        .map(|&(s, c)| (s / c.max(1) as f64).sqrt())
         .collect();
     let rms = (rel.iter().map(|x| x * x).sum::<f64>() / rel.len().max(1) as f64).sqrt();
     rel.sort_by(|a, b| a.total_cmp(b));
@@ -99,6 +135,8 @@ pub fn ap3m_against_direct(params: &Params, p: &Particles) -> ForceAccuracy {
         rms,
         p999: at(0.999),
         max: rel.last().copied().unwrap_or(0.0),
+        along,
+        rms_per_depth,
         w_direct: potential_energy(&phi_exact),
         w_ap3m: potential_energy(&phi),
         phi_rms,

@@ -355,34 +355,7 @@ impl GravityReport {
         );
         for c in &self.cases {
             let p = &c.phases;
-            // identical meshes at a depth are counted, not repeated
-            let mut groups: Vec<(&MeshRecord, usize, usize, usize)> = Vec::new();
-            for m in &c.meshes {
-                match groups.iter_mut().find(|g| {
-                    (g.0.depth, g.0.n, g.0.m, g.0.refine) == (m.depth, m.n, m.m, m.refine)
-                }) {
-                    Some(g) => {
-                        g.1 += 1;
-                        g.2 += m.kept;
-                        g.3 += m.targets;
-                    }
-                    None => groups.push((m, 1, m.kept, m.targets)),
-                }
-            }
-            let meshes: Vec<String> = groups
-                .iter()
-                .map(|(m, count, kept, targets)| {
-                    let times = if *count > 1 {
-                        format!("{count} x ")
-                    } else {
-                        String::new()
-                    };
-                    format!(
-                        "{times}{}:{}({})x{} {kept}/{targets}",
-                        m.depth, m.n, m.m, m.refine
-                    )
-                })
-                .collect();
+            let meshes = crate::gravity::ap3m::mesh_summary(&c.meshes);
             let _ = writeln!(
                 t,
                 "{:>9} {:>10}  {:.4} / {:.4} / {:.4} / {:.4} / {:.4}  {}",
@@ -393,7 +366,7 @@ impl GravityReport {
                 p.interpolate,
                 p.placement,
                 p.pairs,
-                meshes.join(", ")
+                meshes
             );
         }
         for s in &self.slopes {

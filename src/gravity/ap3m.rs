@@ -747,6 +747,40 @@ impl Ap3m {
 pub const MIN_BASE_MESH: usize = 16;
 pub const MAX_BASE_MESH: usize = 256;
 
+/// The meshes of an evaluation as `depth:n(m)xrefine kept/targets`, identical meshes at a
+/// depth counted once (`3 x ...`, kept and targets summed).
+pub fn mesh_summary(meshes: &[MeshRecord]) -> String {
+    let mut groups: Vec<(&MeshRecord, usize, usize, usize)> = Vec::new();
+    for m in meshes {
+        match groups
+            .iter_mut()
+            .find(|g| (g.0.depth, g.0.n, g.0.m, g.0.refine) == (m.depth, m.n, m.m, m.refine))
+        {
+            Some(g) => {
+                g.1 += 1;
+                g.2 += m.kept;
+                g.3 += m.targets;
+            }
+            None => groups.push((m, 1, m.kept, m.targets)),
+        }
+    }
+    groups
+        .iter()
+        .map(|(m, count, kept, targets)| {
+            let times = if *count > 1 {
+                format!("{count} x ")
+            } else {
+                String::new()
+            };
+            format!(
+                "{times}{}:{}({})x{} {kept}/{targets}",
+                m.depth, m.n, m.m, m.refine
+            )
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
 /// Nodes per side of the AP3M base mesh for N particles: the 2,3,5-smooth size nearest
 /// 1.4 N^(1/3) (ties to the smaller), clamped to [`MIN_BASE_MESH`, `MAX_BASE_MESH`]. For a
 /// filled volume that is about 0.36 particles per cell, where the doubled FFT mesh and the
