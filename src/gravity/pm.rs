@@ -233,8 +233,9 @@ impl PmSolver {
         }
         // window compensation (separable, real, even): the forces take the optimal
         // influence function's; the potential, which only the energy diagnostics use,
-        // takes 1/U^2, so that its mean over positions has no bias (the optimal one lowers
-        // |phi| at separations of a few cells by ~4e-4, a 4e-4 bias in W of a core)
+        // takes 1/U^2, which makes its mean response over positions the reference's up to
+        // aliases (on the collapsed Evrard sphere at t = 3 it cut W's error from 3.6e-4
+        // to 3.2e-4 and the rms phi error from 6.6e-4 to 6.3e-4; BENCHMARKS.md)
         let w: Vec<f64> = (0..m)
             .map(|o| window_compensation(scheme, PI * signed(o) as f64 / m as f64))
             .collect();
