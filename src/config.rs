@@ -353,8 +353,11 @@ pub struct GravityParams {
     pub solver: GravitySolver,
     /// S2 softening scale a [length unit]; Plummer-equivalent ≈ a / 2.97.
     pub softening: f64,
-    /// AP3M: nodes per side of the base mesh (0 = automatic: the FFT size nearest 1.4 N^(1/3)).
+    /// AP3M: nodes per side of the base mesh (0 = automatic: the FFT size nearest
+    /// mesh_factor N^(1/3)).
     pub mesh: usize,
+    /// AP3M: the automatic base mesh's nodes per side over N^(1/3).
+    pub mesh_factor: f64,
     /// AP3M: mass assignment, `cic` or `tsc`.
     pub assignment: Assignment,
     /// AP3M: the mesh force's S2 scale in mesh cells (the pair sum covers r < this).
@@ -374,6 +377,7 @@ impl Default for GravityParams {
             solver: GravitySolver::Ap3m,
             softening: 0.03,
             mesh: 0,
+            mesh_factor: crate::gravity::ap3m::DEFAULT_MESH_FACTOR,
             assignment: Assignment::Tsc,
             mesh_softening: 5.0,
             max_depth: 6,
@@ -388,6 +392,7 @@ impl GravityParams {
     pub fn ap3m_config(&self) -> crate::gravity::ap3m::Ap3mConfig {
         crate::gravity::ap3m::Ap3mConfig {
             mesh: self.mesh,
+            mesh_factor: self.mesh_factor,
             assignment: self.assignment,
             mesh_softening: self.mesh_softening,
             max_depth: self.max_depth,
@@ -867,6 +872,12 @@ impl Params {
             p.gravity.softening,
             "finite and > 0",
         )?;
+        check(
+            pos(p.gravity.mesh_factor),
+            "gravity.mesh_factor",
+            p.gravity.mesh_factor,
+            "finite and > 0",
+        )?;
         if p.domain.periodic && p.gravity.solver == GravitySolver::Direct {
             return Err("gravity.solver = \"direct\": direct summation has no periodic images; use \"none\" with domain.periodic = true".into());
         }
@@ -1011,7 +1022,10 @@ mod tests {
 
     #[test]
     fn embedded_default_equals_struct_default() {
-        assert_eq!(Params::evrard_default(&[]).unwrap(), Params::default());
+        // but for the one key the preset sets for its problem (params/evrard.toml)
+        let mut d = Params::default();
+        d.gravity.mesh_factor = 2.8;
+        assert_eq!(Params::evrard_default(&[]).unwrap(), d);
     }
 
     #[test]

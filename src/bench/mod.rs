@@ -191,7 +191,7 @@ pub fn gravity(opts: &GravityOptions) -> Result<GravityReport> {
             let (p, scale) = dist.particles(n, opts.seed);
             let eps = 0.01 * scale;
             let config = Ap3mConfig {
-                mesh: base_mesh_for(n),
+                mesh: base_mesh_for(n, base_config.mesh_factor),
                 ..base_config.clone()
             };
             let mut ap3m = Ap3m::new(config.clone(), eps);
@@ -409,13 +409,13 @@ mod tests {
     #[test]
     fn base_mesh_rule() {
         // 1.4 N^(1/3): 30.2 -> 30, 65.0 -> 64, 140 -> 144, 1400 -> capped, tiny -> floor
-        assert_eq!(base_mesh_for(10_000), 30);
-        assert_eq!(base_mesh_for(100_000), 64);
-        assert_eq!(base_mesh_for(1_000_000), 144);
-        assert_eq!(base_mesh_for(1_000_000_000), MAX_BASE_MESH);
-        assert_eq!(base_mesh_for(10), MIN_BASE_MESH);
+        assert_eq!(base_mesh_for(10_000, 1.4), 30);
+        assert_eq!(base_mesh_for(100_000, 1.4), 64);
+        assert_eq!(base_mesh_for(1_000_000, 1.4), 144);
+        assert_eq!(base_mesh_for(1_000_000_000, 1.4), MAX_BASE_MESH);
+        assert_eq!(base_mesh_for(10, 1.4), MIN_BASE_MESH);
         for n in [1, 77, 5000, 123_456, 3_000_000] {
-            let m = base_mesh_for(n);
+            let m = base_mesh_for(n, 1.4);
             assert_eq!(crate::gravity::fft3::good_size(m), m, "{n} -> {m}");
         }
     }

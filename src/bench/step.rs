@@ -152,10 +152,15 @@ fn run_case(
         StepDistribution::Evrard => evrard_count(n_side),
         StepDistribution::Uniform => target,
     };
+    // the Evrard sphere takes its preset's base-mesh rule; a filled cube the default one
+    let mesh_factor = match dist {
+        StepDistribution::Evrard => Params::evrard_default(&[])?.gravity.mesh_factor,
+        StepDistribution::Uniform => crate::gravity::ap3m::DEFAULT_MESH_FACTOR,
+    };
     let mut ov = vec![
         format!("initial_conditions.evrard.n_side={n_side}"),
         format!("gravity.solver=\"{}\"", opts.solver),
-        format!("gravity.mesh={}", base_mesh_for(n_est)),
+        format!("gravity.mesh={}", base_mesh_for(n_est, mesh_factor)),
         "run.name=\"bench-step\"".to_string(),
     ];
     ov.extend(opts.overrides.iter().cloned());

@@ -39,8 +39,9 @@ use std::time::Instant;
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Ap3mConfig {
-    /// Base mesh nodes per side (0 = automatic, [`auto_mesh`]).
+    /// Base mesh nodes per side (0 = automatic, [`auto_mesh`] with `mesh_factor`).
     pub mesh: usize,
+    pub mesh_factor: f64,
     pub assignment: Assignment,
     pub mesh_softening: f64,
     pub max_depth: usize,
@@ -330,7 +331,7 @@ impl Ap3m {
         let periodic = depth == 0 && domain.periodic;
         // geometry; gravity.mesh = 0 asks for the automatic base mesh
         let base_mesh = if cfg.mesh == 0 {
-            auto_mesh(set.src_pos.len())
+            auto_mesh(set.src_pos.len(), cfg.mesh_factor)
         } else {
             cfg.mesh
         };
@@ -781,13 +782,18 @@ pub fn mesh_summary(meshes: &[MeshRecord]) -> String {
         .join(", ")
 }
 
+/// The default of `gravity.mesh_factor`: for a filled volume 1.4 N^(1/3) nodes per side is
+/// about 0.36 particles per cell, where the doubled FFT mesh and the pair sum within
+/// a_0 = 5 cells cost about the same (measured with `galmix bench gravity`). A centrally
+/// concentrated system that fills little of its box (the Evrard sphere) gains from a finer
+/// one: params/evrard.toml sets 2.8 (BENCHMARKS.md, "Evrard runs to t = 3").
+pub const DEFAULT_MESH_FACTOR: f64 = 1.4;
+
 /// Nodes per side of the AP3M base mesh for N particles: the 2,3,5-smooth size nearest
-/// 1.4 N^(1/3) (ties to the smaller), clamped to [`MIN_BASE_MESH`, `MAX_BASE_MESH`]. For a
-/// filled volume that is about 0.36 particles per cell, where the doubled FFT mesh and the
-/// pair sum within a_0 = 5 cells cost about the same (measured with `galmix bench gravity`);
-/// the cap keeps the zero-padded FFT at most 512^3.
-pub fn auto_mesh(n_particles: usize) -> usize {
-    let target = 1.4 * (n_particles.max(1) as f64).cbrt();
+/// factor N^(1/3) (ties to the smaller), clamped to [`MIN_BASE_MESH`, `MAX_BASE_MESH`]; the
+/// cap keeps the zero-padded FFT at most 512^3.
+pub fn auto_mesh(n_particles: usize, factor: f64) -> usize {
+    let target = factor * (n_particles.max(1) as f64).cbrt();
     let above = super::fft3::good_size(target.ceil() as usize);
     let below = (1..=target.floor().max(1.0) as usize)
         .rev()
