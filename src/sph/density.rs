@@ -6,9 +6,9 @@
 //! neighbours lie inside 2h. With a tolerance t > 0 the previous h is kept instead while it
 //! still counts within N ± t neighbours (HYDRA's hysteresis, fewer searches). With t = 0,
 //! the default, h is set afresh every step and so is a continuous function of the
-//! positions: kept h jumps by ~t/(3N) when it is reset, and such jumps amplify a change of
-//! one part in 10^4 in the timestep into 0.5% of |W(0)| in the Evrard energy curves by
-//! t = 3 (BENCHMARKS.md, "The smoothing-length rule").
+//! positions. A kept h jumps by about t/(3N) when it is reset; with t = 2 these jumps turn
+//! a change of one part in 10^4 in the timestep into 0.5% of |W(0)| in the Evrard energy
+//! curves by t = 3, against 0.08% with t = 0 (BENCHMARKS.md, "The smoothing-length rule").
 
 use crate::kernel::{self, SUPPORT};
 
