@@ -68,6 +68,15 @@ pub(crate) fn cell_size(p: &Particles, gas: &[u32], setup: &SphSetup) -> f64 {
     (4.0 * volume / gas.len().max(1) as f64).cbrt()
 }
 
+/// One worker's buffers for [`Search::smoothing_length`]: the gathered (r^2, j) in grid
+/// order and the squared distances the rule selects from (kept across particles, so the
+/// every-step search allocates nothing but the neighbour list it returns).
+#[derive(Default)]
+struct Scratch {
+    gathered: Vec<(f64, u32)>,
+    r2: Vec<f64>,
+}
+
 /// HYDRA's smoothing-length rule (src/sph/density.rs) at a point, over the gas on a grid.
 struct Search<'a> {
     grid: &'a CellGrid,
@@ -88,8 +97,9 @@ impl Search<'_> {
         x: DVec3,
         h_old: f64,
         exclude: Option<usize>,
-        scratch: &mut Vec<(f64, u32)>,
+        scratch: &mut Scratch,
     ) -> (f64, Vec<(f64, u32)>) {
+        let Scratch { gathered, r2 } = scratch;
         let rule = self.rule;
         let max_radius = self.max_radius;
         let gather = |radius: f64, out: &mut Vec<(f64, u32)>| {
@@ -106,19 +116,20 @@ impl Search<'_> {
             self.start_radius
         };
         let h = loop {
-            gather(radius.min(max_radius), scratch);
-            let count = scratch.len();
+            gather(radius.min(max_radius), gathered);
+            let count = gathered.len();
             if h_old > 0.0 && radius == SUPPORT * h_old && rule.accepts(count) {
                 break h_old.max(rule.h_min);
             }
             if count > rule.n_neighbours || radius >= max_radius || count == self.others {
-                let mut r2: Vec<f64> = scratch.iter().map(|e| e.0).collect();
-                break rule.from_r2(&mut r2);
+                r2.clear();
+                r2.extend(gathered.iter().map(|e| e.0));
+                break rule.from_r2(r2);
             }
             radius *= 1.5;
         };
         let reach = SUPPORT * h;
-        let mut neighbours: Vec<(f64, u32)> = scratch
+        let mut neighbours: Vec<(f64, u32)> = gathered
             .iter()
             .copied()
             .filter(|e| e.0 < reach * reach)
@@ -171,7 +182,7 @@ impl Backend for CpuBackend {
         let results: Vec<(f64, f64, Vec<u32>)> = self
             .gas
             .par_iter()
-            .map_init(Vec::<(f64, u32)>::new, |scratch, &i| {
+            .map_init(Scratch::default, |scratch, &i| {
                 let i = i as usize;
                 let (h, neighbours) = search.smoothing_length(pos[i], h_old[i], Some(i), scratch);
                 let rho = density_sum(
@@ -364,7 +375,7 @@ impl Backend for CpuBackend {
         let pp = &*p;
         let results: Vec<TracerSample> = index
             .par_iter()
-            .map_init(Vec::<(f64, u32)>::new, |scratch, &t| {
+            .map_init(Scratch::default, |scratch, &t| {
                 let t = t as usize;
                 let x = pp.pos[t];
                 let (h, neighbours) = search.smoothing_length(x, pp.h[t], None, scratch);

@@ -181,14 +181,17 @@ impl PmSolver {
             };
             let dk = 2.0 * PI / (m as f64 * h);
             let nyq = |o: usize| m % 2 == 0 && o == m / 2;
+            let phi_hat = |i: usize, j: usize, l: usize| {
+                let k = offset(i, j, l).length() * dk;
+                let s = s2_form_factor(0.5 * k * a);
+                -4.0 * PI * s * s / (k * k) / (h * h * h)
+            };
             for_each_node(&mut k_xy, &mut k_z, m, |i, j, l, xy, z| {
                 if i == 0 && j == 0 && l == 0 {
                     return;
                 }
                 let kv = offset(i, j, l) * dk;
-                let k = kv.length();
-                let s = s2_form_factor(0.5 * k * a);
-                let phi = -4.0 * PI * s * s / (k * k) / (h * h * h);
+                let phi = phi_hat(i, j, l);
                 let d = |o: usize, kc: f64| if nyq(o) { 0.0 } else { kc };
                 let (kx, ky, kz) = (d(i, kv.x), d(j, kv.y), d(l, kv.z));
                 // a_x + i a_y = (-i kx + ky) phi ; a_z = -i kz phi
@@ -198,10 +201,8 @@ impl PmSolver {
             k_p.par_iter_mut().enumerate().for_each(|(idx, p)| {
                 let (i, j, l) = (idx / (m * m), idx / m % m, idx % m);
                 if idx > 0 {
-                    let k = offset(i, j, l).length() * dk;
-                    let s = s2_form_factor(0.5 * k * a);
                     // i phi
-                    *p = Complex64::new(0.0, -4.0 * PI * s * s / (k * k) / (h * h * h));
+                    *p = Complex64::new(0.0, phi_hat(i, j, l));
                 }
             });
         } else {
