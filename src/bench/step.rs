@@ -152,19 +152,24 @@ fn run_case(
         StepDistribution::Evrard => evrard_count(n_side),
         StepDistribution::Uniform => target,
     };
-    // the Evrard sphere takes its preset's base-mesh rule; a filled cube the default one
-    let mesh_factor = match dist {
-        StepDistribution::Evrard => Params::evrard_default(&[])?.gravity.mesh_factor,
-        StepDistribution::Uniform => crate::gravity::ap3m::DEFAULT_MESH_FACTOR,
-    };
     let mut ov = vec![
         format!("initial_conditions.evrard.n_side={n_side}"),
         format!("gravity.solver=\"{}\"", opts.solver),
-        format!("gravity.mesh={}", base_mesh_for(n_est, mesh_factor)),
         "run.name=\"bench-step\"".to_string(),
     ];
+    // the Evrard sphere takes its preset's base-mesh rule; a filled cube the default one
+    if dist == StepDistribution::Uniform {
+        ov.push(format!(
+            "gravity.mesh_factor={}",
+            crate::gravity::ap3m::DEFAULT_MESH_FACTOR
+        ));
+    }
     ov.extend(opts.overrides.iter().cloned());
-    let params = Params::evrard_default(&ov)?;
+    let mut params = Params::evrard_default(&ov)?;
+    // the automatic mesh fixed from the expected count, so the report can name it
+    if params.gravity.mesh == 0 {
+        params.gravity.mesh = base_mesh_for(n_est, params.gravity.mesh_factor);
+    }
     let particles = match dist {
         StepDistribution::Evrard => crate::ic::build(&params)?,
         StepDistribution::Uniform => {

@@ -168,9 +168,7 @@ impl PmSolver {
             }
         };
         let mut k_xy = vec![Complex64::default(); m * m * m];
-        // the a_z and i phi parts of k_zp, apart until each has its compensation
-        let mut k_z = vec![Complex64::default(); m * m * m];
-        let mut k_p = vec![Complex64::default(); m * m * m];
+        let mut k_zp = vec![Complex64::default(); m * m * m];
         let offset = |i: usize, j: usize, l: usize| {
             DVec3::new(signed(i) as f64, signed(j) as f64, signed(l) as f64)
         };
@@ -181,33 +179,23 @@ impl PmSolver {
             };
             let dk = 2.0 * PI / (m as f64 * h);
             let nyq = |o: usize| m % 2 == 0 && o == m / 2;
-            let phi_hat = |i: usize, j: usize, l: usize| {
-                let k = offset(i, j, l).length() * dk;
-                let s = s2_form_factor(0.5 * k * a);
-                -4.0 * PI * s * s / (k * k) / (h * h * h)
-            };
-            for_each_node(&mut k_xy, &mut k_z, m, |i, j, l, xy, z| {
+            for_each_node(&mut k_xy, &mut k_zp, m, |i, j, l, xy, zp| {
                 if i == 0 && j == 0 && l == 0 {
                     return;
                 }
                 let kv = offset(i, j, l) * dk;
-                let phi = phi_hat(i, j, l);
+                let k = kv.length();
+                let s = s2_form_factor(0.5 * k * a);
+                let phi = -4.0 * PI * s * s / (k * k) / (h * h * h);
                 let d = |o: usize, kc: f64| if nyq(o) { 0.0 } else { kc };
                 let (kx, ky, kz) = (d(i, kv.x), d(j, kv.y), d(l, kv.z));
-                // a_x + i a_y = (-i kx + ky) phi ; a_z = -i kz phi
+                // a_x + i a_y = (-i kx + ky) phi ; a_z + i phi = (-i kz + i) phi
                 *xy = Complex64::new(ky * phi, -kx * phi);
-                *z = Complex64::new(0.0, -kz * phi);
-            });
-            k_p.par_iter_mut().enumerate().for_each(|(idx, p)| {
-                let (i, j, l) = (idx / (m * m), idx / m % m, idx % m);
-                if idx > 0 {
-                    // i phi
-                    *p = Complex64::new(0.0, phi_hat(i, j, l));
-                }
+                *zp = Complex64::new(0.0, (1.0 - kz) * phi);
             });
         } else {
             // real-space samples of the kernel at node offsets, wrapped
-            for_each_node(&mut k_xy, &mut k_z, m, |i, j, l, xy, zp| {
+            for_each_node(&mut k_xy, &mut k_zp, m, |i, j, l, xy, zp| {
                 let d = offset(i, j, l) * h;
                 let r = d.length();
                 let f = if r > 0.0 { kernel.force_over_r(r) } else { 0.0 };
@@ -216,21 +204,7 @@ impl PmSolver {
                 *zp = Complex64::new(g.z, kernel.potential(r));
             });
             fft.forward(&mut k_xy);
-            fft.forward(&mut k_z);
-            // the transform Z of the real g_z plus i times the real phi: the parts are
-            // (Z(k) + conj Z(-k)) / 2 and (Z(k) - conj Z(-k)) / 2
-            let zp = std::mem::take(&mut k_z);
-            let minus = |o: usize| (m - o) % m;
-            let parts: Vec<(Complex64, Complex64)> = (0..m * m * m)
-                .into_par_iter()
-                .map(|idx| {
-                    let (i, j, l) = (idx / (m * m), idx / m % m, idx % m);
-                    let a = zp[idx];
-                    let b = zp[(minus(i) * m + minus(j)) * m + minus(l)].conj();
-                    (0.5 * (a + b), 0.5 * (a - b))
-                })
-                .collect();
-            (k_z, k_p) = parts.into_iter().unzip();
+            fft.forward(&mut k_zp);
         }
         // window compensation (separable, real, even): the forces take the optimal
         // influence function's; the potential, which only the energy diagnostics use,
@@ -243,16 +217,17 @@ impl PmSolver {
         let wp: Vec<f64> = (0..m)
             .map(|o| potential_compensation(scheme, PI * signed(o) as f64 / m as f64))
             .collect();
-        let mut k_zp: Vec<Complex64> = k_z
-            .par_iter()
-            .zip(k_p.par_iter())
-            .enumerate()
-            .map(|(idx, (z, p))| {
-                let (i, j, l) = (idx / (m * m), idx / m % m, idx % m);
-                z * (w[i] * w[j] * w[l]) + p * (wp[i] * wp[j] * wp[l])
-            })
-            .collect();
-        drop((k_z, k_p));
+        // k_zp = Z, the transform of the real a_z plus i times the real phi: its parts are
+        // (Z(k) + conj Z(-k)) / 2 and (Z(k) - conj Z(-k)) / 2, compensated apart
+        let z = k_zp.clone();
+        let minus = |o: usize| (m - o) % m;
+        k_zp.par_iter_mut().enumerate().for_each(|(idx, zp)| {
+            let (i, j, l) = (idx / (m * m), idx / m % m, idx % m);
+            let mirror = z[(minus(i) * m + minus(j)) * m + minus(l)].conj();
+            let (a_z, i_phi) = (0.5 * (z[idx] + mirror), 0.5 * (z[idx] - mirror));
+            *zp = a_z * (w[i] * w[j] * w[l]) + i_phi * (wp[i] * wp[j] * wp[l]);
+        });
+        drop(z);
         for_each_node(&mut k_xy, &mut k_zp, m, |i, j, l, xy, _| {
             *xy *= w[i] * w[j] * w[l];
         });
