@@ -5,9 +5,9 @@ use crate::analysis::{disk_profile, profiles, tracer_profiles};
 use crate::backend::{self, BackendKind};
 use crate::bench;
 use crate::config::Params;
+use crate::engine::run::{self, Observer, RunOptions, Start};
+use crate::engine::Simulation;
 use crate::io::tipsy;
-use crate::run::{self, Observer, RunOptions, Start};
-use crate::simulation::Simulation;
 use anyhow::{bail, Context};
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -500,7 +500,7 @@ fn execute(cli: Cli) -> anyhow::Result<()> {
                 qpath.display()
             );
             println!("{}", report.summary());
-            if let Some(row) = model.and_then(crate::ic::disk::model::table_row) {
+            if let Some(row) = model.and_then(crate::galaxy::table_row) {
                 println!(
                     "Table 3.1, model {}: h = {} kpc ({:+.2}%), Q = {}",
                     row.number,
@@ -526,8 +526,7 @@ fn execute(cli: Cli) -> anyhow::Result<()> {
             let gamma = params.sph.gamma;
             let p0 = tipsy::read(&reference, &units, gamma)?;
             let d = &params.initial_conditions.disk;
-            let galaxy =
-                crate::ic::disk::model::Galaxy::new(d.model(), d.scale_height, d.disk_cutoff);
+            let galaxy = crate::galaxy::Galaxy::new(d.model(), d.scale_height, d.disk_cutoff);
             let h = galaxy.scale_length();
             let edges = disk_profile::centred_edges(0.5 * h, to.max(1.0) * h);
             let (now, before) = (

@@ -119,6 +119,16 @@ impl Particles {
         filter(&mut self.mu_max, &mask);
     }
 
+    /// Remove the particles with these IDs, keeping the others' order.
+    pub fn remove_ids(&mut self, ids: &[u64]) {
+        if ids.is_empty() {
+            return;
+        }
+        let gone: std::collections::HashSet<u64> = ids.iter().copied().collect();
+        let id = self.id.clone();
+        self.retain(|i| !gone.contains(&id[i]));
+    }
+
     pub fn count(&self, kind: Kind) -> usize {
         self.kind.iter().filter(|&&k| k == kind).count()
     }

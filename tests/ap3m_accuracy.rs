@@ -8,9 +8,9 @@
 use galmix::backend::cpu::CpuBackend;
 use galmix::config::Params;
 use galmix::domain::Domain;
+use galmix::engine::Simulation;
 use galmix::gravity::ap3m::Ap3m;
 use galmix::gravity::direct;
-use galmix::simulation::Simulation;
 use glam::DVec3;
 
 /// HYDRA's published accuracy is 0.3% rms (Couchman, Thomas & Pearce 1995).

@@ -8,8 +8,8 @@ mod common;
 use common::params;
 
 use galmix::backend::cpu::CpuBackend;
-use galmix::cooling::Cooling;
-use galmix::simulation::Simulation;
+use galmix::engine::Simulation;
+use galmix::thermal::Cooling;
 
 /// T(t) by RK4 with steps of 1e-3 of the local cooling time, never below the floor.
 fn reference(c: &Cooling, t0: f64, rho: f64, t_end: f64, floor: f64) -> f64 {

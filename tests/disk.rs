@@ -8,8 +8,9 @@ mod common;
 use galmix::analysis::{disk_profile, toomre};
 use galmix::backend::cpu::CpuBackend;
 use galmix::config::{InitialVelocity, Params, TracerDynamics};
-use galmix::ic::disk::{self, model};
-use galmix::simulation::Simulation;
+use galmix::engine::Simulation;
+use galmix::galaxy as model;
+use galmix::ic::disk;
 use galmix::Kind;
 use std::f64::consts::PI;
 

@@ -6,9 +6,9 @@ use common::{files, params};
 
 use galmix::backend::cpu::CpuBackend;
 use galmix::config::Params;
+use galmix::engine::run::{self, RunOptions, Silent, Start};
+use galmix::engine::Simulation;
 use galmix::io::tipsy;
-use galmix::run::{self, RunOptions, Silent, Start};
-use galmix::simulation::Simulation;
 use glam::DVec3;
 use std::path::Path;
 

@@ -13,7 +13,7 @@
 
 use galmix::backend::cpu::CpuBackend;
 use galmix::config::Params;
-use galmix::simulation::Simulation;
+use galmix::engine::Simulation;
 use galmix::Kind;
 use std::path::Path;
 use std::time::Instant;

@@ -9,8 +9,8 @@ use common::{gpu, params, serial};
 use galmix::backend::cpu::CpuBackend;
 use galmix::backend::Backend;
 use galmix::config::{Params, TracerDynamics};
+use galmix::engine::Simulation;
 use galmix::particles::{Kind, Particles};
-use galmix::simulation::Simulation;
 use glam::DVec3;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -223,7 +223,7 @@ fn hot_tracers_are_sub_stepped_without_touching_the_gas() {
         }
         let mut plain = Simulation::new(p.clone(), gas, Box::new(CpuBackend::new())).unwrap();
         let mut traced = Simulation::new(p.clone(), hot, Box::new(CpuBackend::new())).unwrap();
-        let dt_t = galmix::timestep::tracer_timestep(
+        let dt_t = galmix::engine::timestep::tracer_timestep(
             &traced.particles,
             &p.timestep,
             &traced.setup.viscosity,

@@ -6,7 +6,7 @@
 //! (`disk_profile`), with κ from the model's potential, and predicted by the model itself.
 
 use super::disk_profile::Ring;
-use crate::ic::disk::model::Galaxy;
+use crate::galaxy::Galaxy;
 use crate::units::G_ASTRO;
 use std::f64::consts::PI;
 

@@ -11,9 +11,9 @@
 use super::{base_mesh_for, loglog_slope, SwiftReference, SWIFT_REFERENCE};
 use crate::backend::{self, BackendKind, BackendTimes};
 use crate::config::{IcGenerator, Params};
+use crate::engine::Simulation;
 use crate::ic::{evrard, uniform};
 use crate::particles::Kind;
-use crate::simulation::Simulation;
 use crate::{Error, Result};
 use serde::Serialize;
 use std::fmt::Write as _;
@@ -210,8 +210,8 @@ fn run_case(
     for _ in 0..opts.steps {
         let dt = sim.dt_next;
         sim.advance(dt)?;
-        if let Some(a) = &sim.ap3m {
-            let s = &a.stats.seconds;
+        if let Some(stats) = &sim.gravity_stats {
+            let s = &stats.seconds;
             host.fft += s.fft;
             host.interpolate += s.interpolate;
             host.placement += s.placement;

@@ -6,6 +6,13 @@
 
 use glam::DVec3;
 
+/// A fixed field every particle feels besides the particles' own gravity.
+pub trait ExternalField: Send + Sync {
+    fn acceleration(&self, x: DVec3) -> DVec3;
+    /// The potential, whose whole m Φ counts in a particle's energy.
+    fn potential(&self, x: DVec3) -> f64;
+}
+
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Hernquist {
     /// G M in internal units.
@@ -13,8 +20,8 @@ pub struct Hernquist {
     pub scale: f64,
 }
 
-impl Hernquist {
-    pub fn acceleration(&self, x: DVec3) -> DVec3 {
+impl ExternalField for Hernquist {
+    fn acceleration(&self, x: DVec3) -> DVec3 {
         let r = x.length();
         if r == 0.0 {
             return DVec3::ZERO;
@@ -22,7 +29,7 @@ impl Hernquist {
         -self.gm / (r * (r + self.scale).powi(2)) * x
     }
 
-    pub fn potential(&self, x: DVec3) -> f64 {
+    fn potential(&self, x: DVec3) -> f64 {
         -self.gm / (x.length() + self.scale)
     }
 }

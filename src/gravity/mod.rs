@@ -10,3 +10,7 @@ pub mod mesh;
 pub mod pm;
 pub mod pp;
 pub mod softening;
+pub mod solver;
+
+pub use external::ExternalField;
+pub use solver::GravitySolver;

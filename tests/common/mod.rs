@@ -6,7 +6,7 @@
 use galmix::backend::gpu::{describe, AdapterChoice, GpuBackend};
 use galmix::backend::Backend;
 use galmix::config::Params;
-use galmix::run::{self, RunOptions, Silent, Start};
+use galmix::engine::run::{self, RunOptions, Silent, Start};
 use std::path::{Path, PathBuf};
 
 pub fn params(overrides: &[&str]) -> Params {

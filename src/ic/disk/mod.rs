@@ -1,7 +1,7 @@
 //! Disk-galaxy initial conditions (Springel, Di Matteo & Hernquist 2005, §2; Springel &
 //! White 1999): a Hernquist dark halo, an exponential stellar disk with a sech² vertical
 //! profile, an optional Hernquist bulge and an exponential gas disk in vertical hydrostatic
-//! equilibrium, in the potential of `model::Galaxy`, for the models of thesis Table 3.1.
+//! equilibrium, in the potential of `crate::galaxy::Galaxy`, for the models of thesis Table 3.1.
 //!
 //! Velocities:
 //! - halo and bulge: isotropic Gaussians with σ_r from the spherical Jeans equation
@@ -19,15 +19,12 @@
 //! point-symmetric pairs, the gas and stellar disks are each moved to their own centre of
 //! mass and rest frame: every component is centred on the origin, at rest.
 
-pub mod model;
-
 use crate::config::{DiskParams, HaloKind};
-use crate::gravity::external::Hernquist;
+use crate::galaxy::{DiskModel, Galaxy};
 use crate::particles::{Kind, Particles};
 use crate::units::{Units, G_ASTRO};
 use crate::{Error, Result};
 use glam::DVec3;
-use model::{DiskModel, Galaxy};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
@@ -287,20 +284,6 @@ fn gas_disk(galaxy: &Galaxy, d: &DiskParams, c2: f64, n: usize, r: &mut ChaCha8R
             }
         })
         .collect()
-}
-
-/// The rigid halo of `halo = "static"` in internal units (the whole Hernquist halo,
-/// uncut), or None for a live one.
-pub fn static_halo(d: &DiskParams, units: &Units) -> Option<Hernquist> {
-    (d.halo == HaloKind::Static).then(|| {
-        // the scales alone: the rotation curve a Galaxy tabulates is not needed here
-        let m = d.model();
-        let s = model::scales(&m);
-        Hernquist {
-            gm: units.g * m.halo_fraction() * s.m200 / units.mass_msun,
-            scale: s.halo_scale / units.length_kpc,
-        }
-    })
 }
 
 /// The gas's isothermal sound speed squared c² = k T/(μ m_p) = (γ - 1) u [(km/s)²].

@@ -1,6 +1,7 @@
 //! Disk-galaxy models (Mo, Mao & White 1998; Springel, Di Matteo & Hernquist 2005): the
 //! halo and disk scales of a model from V200, c, λ, m_d, m_b (thesis Table 3.1), and the
-//! axisymmetric potential the generator (`super`) and the Toomre analysis use.
+//! axisymmetric potential the generator (src/ic/disk), the Toomre analysis and the run's
+//! static halo use.
 //!
 //! M200 = V200³/(10 G H0), R200 = V200/(10 H0), with H0 = 0.1 km/s/kpc (lengths in h⁻¹
 //! kpc, as Table 3.1's generator had them). Halo: a Hernquist profile of mass
@@ -10,7 +11,9 @@
 //! J_d = M_d h ∫ v_c(h x) x² e^(-x) dx equals j_d J, J = λ sqrt(2 G M200³ R200 / f_c),
 //! with j_d = m_d, starting from h = (√2/2)(λ/f_c) R200.
 
-use crate::units::G_ASTRO;
+use crate::config::{DiskParams, HaloKind};
+use crate::gravity::external::Hernquist;
+use crate::units::{Units, G_ASTRO};
 
 /// Hubble constant in km/s/kpc.
 pub const H0_KMS_PER_KPC: f64 = 0.1;
@@ -479,6 +482,20 @@ impl DiskCurve {
             + (-2.0 * t3 + 3.0 * t2) * y1
             + (t3 - t2) * w * slope(k + 1)
     }
+}
+
+/// The rigid halo of `halo = "static"` in internal units (the whole Hernquist halo,
+/// uncut), or None for a live one.
+pub fn static_halo(d: &DiskParams, units: &Units) -> Option<Hernquist> {
+    (d.halo == HaloKind::Static).then(|| {
+        // the scales alone: the rotation curve a Galaxy tabulates is not needed here
+        let m = d.model();
+        let s = scales(&m);
+        Hernquist {
+            gm: units.g * m.halo_fraction() * s.m200 / units.mass_msun,
+            scale: s.halo_scale / units.length_kpc,
+        }
+    })
 }
 
 #[cfg(test)]

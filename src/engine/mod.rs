@@ -1,0 +1,12 @@
+//! The engine: the simulation state (`state`), one step as a list of named passes
+//! (`step`), the kick-drift-kick integrator (`integrator`), the timestep criteria
+//! (`timestep`), and the run driver with its run directory (`run`, `run_dir`).
+
+pub mod integrator;
+pub mod run;
+pub mod run_dir;
+pub mod state;
+pub mod step;
+pub mod timestep;
+
+pub use state::{Energies, Simulation};

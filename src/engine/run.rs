@@ -1,0 +1,269 @@
+//! The run driver: a run from initial conditions or a checkpoint to `run.t_end`, the step
+//! loop and its output schedule (energy rows every step, snapshots at multiples of
+//! `output.snapshot_interval`, checkpoints every `output.checkpoint_every` steps and at
+//! the end). What is written where is `run_dir`.
+
+use super::run_dir::RunDir;
+use super::state::Simulation;
+use crate::backend::Backend;
+use crate::config::{IcGenerator, Params};
+use crate::io::checkpoint;
+use crate::Result;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+pub use super::run_dir::{CONTOUR_HEADER, ENERGY_HEADER, TRACKED_HEADER};
+
+/// Progress callbacks; the CLI turns them into a progress bar or plain lines.
+pub trait Observer {
+    fn started(&mut self, _sim: &Simulation, _t_end: f64) {}
+    fn stepped(&mut self, _sim: &Simulation, _dt: f64) {}
+}
+
+/// An observer that shows nothing.
+pub struct Silent;
+impl Observer for Silent {}
+
+pub enum Start {
+    Fresh(Box<Params>),
+    /// A checkpoint, with `--set` overrides to apply to its parameters.
+    Restart(PathBuf, Vec<String>),
+}
+
+pub struct RunOptions {
+    pub out_dir: Option<PathBuf>,
+    /// Overwrite a directory that already holds a run.
+    pub force: bool,
+}
+
+#[derive(Debug)]
+pub struct Summary {
+    pub out_dir: PathBuf,
+    pub steps: u64,
+    pub time: f64,
+    pub wall_seconds: f64,
+    pub initial_energy: f64,
+    pub final_energy: f64,
+    /// Largest |E(t) - E(0)| / |E(0)| over the run's rows (this session's rows).
+    pub max_energy_error: f64,
+}
+
+/// Run a simulation to `run.t_end`, writing its directory. On a non-finite state the run
+/// stops with the error, its last good checkpoint kept.
+pub fn run(
+    start: Start,
+    backend: Box<dyn Backend>,
+    opts: &RunOptions,
+    observer: &mut dyn Observer,
+) -> Result<Summary> {
+    let wall = Instant::now();
+    let (sim, dir, snapshot_index) = match start {
+        Start::Fresh(params) => start_fresh(*params, backend, opts)?,
+        Start::Restart(path, overrides) => start_restart(&path, &overrides, backend, opts)?,
+    };
+    step_loop(sim, dir, snapshot_index, observer, wall)
+}
+
+/// A new run directory and the simulation at t = 0, with its first rows, snapshot 0 and
+/// a checkpoint written.
+fn start_fresh(
+    params: Params,
+    backend: Box<dyn Backend>,
+    opts: &RunOptions,
+) -> Result<(Simulation, RunDir, u64)> {
+    let root = opts
+        .out_dir
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("runs").join(&params.run.name));
+    let mut dir = RunDir::create(root, &params, opts.force)?;
+    dir.say(&format!(
+        "galmix {} run `{}`",
+        env!("CARGO_PKG_VERSION"),
+        params.run.name
+    ));
+    dir.say(&format!("backend: {}", backend.name()));
+    let particles = if params.initial_conditions.generator == IcGenerator::Disk {
+        let (particles, report) = crate::ic::disk_with_report(&params)?;
+        dir.write_file("toomre.csv", &report.toomre_csv)?;
+        for line in report.summary().lines() {
+            dir.say(line);
+        }
+        particles
+    } else {
+        crate::ic::build(&params)?
+    };
+    dir.say(&format!(
+        "initial conditions: {:?}, {} particles ({} gas, {} dark, {} star, {} tracer)",
+        params.initial_conditions.generator,
+        particles.len(),
+        particles.count(crate::Kind::Gas),
+        particles.count(crate::Kind::Dark),
+        particles.count(crate::Kind::Star),
+        particles.count(crate::Kind::Tracer),
+    ));
+    let sim = Simulation::new(params, particles, backend)?;
+    dir.open_step_logs(&sim)?;
+    for c in &sim.contours {
+        dir.say(&format!(
+            "contour {}: {} members; insertion beyond {:.4e}, removal within {:.4e}",
+            c.id,
+            c.members.len(),
+            c.insert_spacing,
+            c.remove_spacing
+        ));
+    }
+    dir.log_initial_energies(&sim)?;
+    dir.write_snapshot(&sim, 0)?;
+    dir.write_checkpoint(&sim, 1)?;
+    Ok((sim, dir, 1))
+}
+
+/// The simulation of a checkpoint (its parameters with `overrides`), in the run
+/// directory above the checkpoint's folder or `--out`.
+fn start_restart(
+    path: &Path,
+    overrides: &[String],
+    backend: Box<dyn Backend>,
+    opts: &RunOptions,
+) -> Result<(Simulation, RunDir, u64)> {
+    let ck = checkpoint::read(path)?;
+    let params = if overrides.is_empty() {
+        ck.params
+    } else {
+        let text = ck.params.to_toml_string();
+        Params::from_toml_str(
+            &text,
+            &format!("{} (parameters)", path.display()),
+            overrides,
+        )?
+    };
+    let root = opts.out_dir.clone().unwrap_or_else(|| {
+        path.parent()
+            .and_then(|p| p.parent())
+            .map(Path::to_path_buf)
+            .unwrap_or_else(|| PathBuf::from("."))
+    });
+    let mut dir = RunDir::resume(root, &params, ck.step, !ck.contours.is_empty())?;
+    dir.say(&format!(
+        "restart from {} at step {}, t = {}",
+        path.display(),
+        ck.step,
+        ck.time
+    ));
+    if !overrides.is_empty() {
+        dir.say(&format!("overrides on restart: {}", overrides.join(" ")));
+        dir.write_file("params.toml", &params.to_toml_string())?;
+    }
+    dir.say(&format!("backend: {}", backend.name()));
+    let mut sim =
+        Simulation::assemble(params, ck.particles, backend, ck.time, ck.step, ck.dt_next)?;
+    sim.surgery = vec![Default::default(); ck.contours.len()];
+    sim.contours = ck.contours;
+    sim.next_id = ck.next_id;
+    Ok((sim, dir, ck.snapshot_index))
+}
+
+/// E(0) from the first row of energy.csv (a restart compares with the true start).
+fn initial_energy(dir: &RunDir, sim: &Simulation) -> f64 {
+    let text = std::fs::read_to_string(dir.root.join("energy.csv")).unwrap_or_default();
+    text.lines()
+        .nth(1)
+        .and_then(|l| l.rsplit(',').next())
+        .and_then(|s| s.parse::<f64>().ok())
+        .unwrap_or_else(|| sim.energies().total())
+}
+
+/// Times within this fraction of a step count as reached.
+fn reached(t: f64, target: f64) -> bool {
+    t >= target - 1e-9 * target.abs().max(1e-300)
+}
+
+/// Steps to `run.t_end` (or `run.max_steps`), each clipped to the next snapshot time,
+/// with the outputs each asks for.
+fn step_loop(
+    mut sim: Simulation,
+    mut dir: RunDir,
+    mut snapshot_index: u64,
+    observer: &mut dyn Observer,
+    wall: Instant,
+) -> Result<Summary> {
+    let t_end = sim.units.param_time_to_internal(sim.params.run.t_end);
+    let max_steps = sim.params.run.max_steps;
+    let every = sim.params.output.checkpoint_every;
+    let e0 = initial_energy(&dir, &sim);
+    let mut max_err: f64 = 0.0;
+    let mut steps = 0u64;
+    let mut cap_was_binding = false;
+    observer.started(&sim, t_end);
+    while !reached(sim.time, t_end) && (max_steps == 0 || sim.step < max_steps) {
+        let t_snap = snapshot_time(&sim.params, snapshot_index, t_end);
+        let next_event = if t_snap > sim.time {
+            t_end.min(t_snap)
+        } else {
+            t_end
+        };
+        let dt = sim.dt_next.min(next_event - sim.time);
+        if let Err(e) = sim.advance(dt) {
+            dir.say(&format!("stopped: {e}; the last good checkpoint is kept"));
+            return Err(e);
+        }
+        steps += 1;
+        let energies = sim.energies();
+        dir.log_step(&sim, &energies, dt)?;
+        if sim.cap_binding && !cap_was_binding {
+            dir.say(&format!(
+                "step {}: contours.max_tracers = {} reached; insertion stops while it binds",
+                sim.step, sim.params.contours.max_tracers
+            ));
+        }
+        cap_was_binding = sim.cap_binding;
+        let err = (energies.total() - e0).abs() / e0.abs().max(1e-300);
+        max_err = max_err.max(err);
+        observer.stepped(&sim, dt);
+        let done = reached(sim.time, t_end) || (max_steps > 0 && sim.step >= max_steps);
+        if done || reached(sim.time, snapshot_time(&sim.params, snapshot_index, t_end)) {
+            dir.write_snapshot(&sim, snapshot_index)?;
+            snapshot_index += 1;
+        }
+        if done || (every > 0 && sim.step.is_multiple_of(every)) {
+            dir.flush_logs()?;
+            dir.write_checkpoint(&sim, snapshot_index)?;
+        }
+    }
+    dir.flush_logs()?;
+    let secs = wall.elapsed().as_secs_f64();
+    let summary = Summary {
+        out_dir: dir.root.clone(),
+        steps,
+        time: sim.time,
+        wall_seconds: secs,
+        initial_energy: e0,
+        final_energy: sim.energies().total(),
+        max_energy_error: max_err,
+    };
+    dir.say(&format!(
+        "finished: step {}, t = {:.6} ({:.2} Myr), {} steps in {:.1} s ({:.1} steps/s, {:.3e} particle-steps/s); max |dE/E0| = {:.3e}",
+        sim.step,
+        sim.time,
+        sim.time * sim.units.time_myr,
+        steps,
+        secs,
+        steps as f64 / secs.max(1e-9),
+        steps as f64 * sim.particles.len() as f64 / secs.max(1e-9),
+        max_err
+    ));
+    Ok(summary)
+}
+
+/// Time of snapshot `index` (internal units).
+fn snapshot_time(params: &Params, index: u64, t_end: f64) -> f64 {
+    let units = params.units.resolve();
+    let interval = units.param_time_to_internal(params.output.snapshot_interval);
+    if interval > 0.0 {
+        (index as f64 * interval).min(t_end)
+    } else if index == 0 {
+        0.0
+    } else {
+        t_end
+    }
+}

@@ -1,0 +1,126 @@
+//! The run's gravity solver, chosen once at setup by `gravity.solver`: direct summation
+//! (the exact oracle, isolated boxes), adaptive P3M, or none. Every solver answers the same
+//! question: the accelerations and potentials (with G) at a set of targets from a set of
+//! sources. External fields (the static halo) are added apart (`super::external`).
+
+use super::ap3m::{Ap3m, Ap3mStats};
+use super::direct;
+use crate::backend::Backend;
+use crate::config::{GravityParams, GravitySolver as SolverKind};
+use crate::domain::Domain;
+use crate::Result;
+use glam::DVec3;
+
+/// The particles that source the field.
+#[derive(Clone, Copy, Debug)]
+pub struct Sources<'a> {
+    pub pos: &'a [DVec3],
+    pub mass: &'a [f64],
+}
+
+/// Where the field is wanted, and the mass each target contributes as a source (0 if
+/// none), so that a mesh solver can remove its self-interaction exactly.
+#[derive(Clone, Copy, Debug)]
+pub struct Targets<'a> {
+    pub pos: &'a [DVec3],
+    pub self_mass: &'a [f64],
+}
+
+/// Accelerations and potentials at the targets, in their order.
+pub type Field = (Vec<DVec3>, Vec<f64>);
+
+pub trait GravitySolver: Send {
+    /// The field of `sources` at `targets`; `mesh_ops` does the backend's share (mass
+    /// assignment and short-range pair sums) where the solver has one.
+    fn accelerations(
+        &mut self,
+        mesh_ops: &mut dyn Backend,
+        domain: &Domain,
+        sources: Sources,
+        targets: Targets,
+    ) -> Result<Field>;
+
+    /// What the last evaluation did (AP3M's meshes, pairs and phase times), taken from
+    /// the solver; None for solvers without statistics.
+    fn take_stats(&mut self) -> Option<Ap3mStats> {
+        None
+    }
+}
+
+/// The solver `gravity.solver` names, with the gravitational constant `g` of the run's
+/// units.
+pub fn from_params(gp: &GravityParams, g: f64) -> Box<dyn GravitySolver> {
+    match gp.solver {
+        SolverKind::None => Box::new(NoGravity),
+        SolverKind::Direct => Box::new(Direct {
+            g,
+            softening: gp.softening,
+        }),
+        SolverKind::Ap3m => Box::new(Ap3mSolver {
+            g,
+            ap3m: Ap3m::new(gp.ap3m_config(), gp.softening),
+        }),
+    }
+}
+
+/// `gravity.solver = "none"`: no self-gravity.
+struct NoGravity;
+
+impl GravitySolver for NoGravity {
+    fn accelerations(
+        &mut self,
+        _: &mut dyn Backend,
+        _: &Domain,
+        _: Sources,
+        t: Targets,
+    ) -> Result<Field> {
+        Ok((vec![DVec3::ZERO; t.pos.len()], vec![0.0; t.pos.len()]))
+    }
+}
+
+/// Direct summation with the S2 softening (src/gravity/direct.rs).
+struct Direct {
+    g: f64,
+    softening: f64,
+}
+
+impl GravitySolver for Direct {
+    fn accelerations(
+        &mut self,
+        _: &mut dyn Backend,
+        _: &Domain,
+        s: Sources,
+        t: Targets,
+    ) -> Result<Field> {
+        let sources = direct::Sources::new(s.pos, s.mass);
+        Ok(direct::accelerations(
+            self.g,
+            self.softening,
+            &sources,
+            t.pos,
+        ))
+    }
+}
+
+/// Adaptive P3M (src/gravity/ap3m.rs), its mesh kernels cached across evaluations.
+struct Ap3mSolver {
+    g: f64,
+    ap3m: Ap3m,
+}
+
+impl GravitySolver for Ap3mSolver {
+    fn accelerations(
+        &mut self,
+        mesh_ops: &mut dyn Backend,
+        domain: &Domain,
+        s: Sources,
+        t: Targets,
+    ) -> Result<Field> {
+        self.ap3m
+            .accelerations(mesh_ops, self.g, domain, s.pos, s.mass, t.pos, t.self_mass)
+    }
+
+    fn take_stats(&mut self) -> Option<Ap3mStats> {
+        Some(std::mem::take(&mut self.ap3m.stats))
+    }
+}
