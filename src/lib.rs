@@ -8,7 +8,6 @@ pub mod backend;
 pub mod bench;
 pub mod cli;
 pub mod config;
-pub mod contour;
 pub mod domain;
 pub mod engine;
 pub mod error;

@@ -22,7 +22,9 @@
 //! ceiling); then, if set, no rise above (1 + heating_cap) times the step's starting u, and
 //! no rise at all where the gas density at the tracer is below rho_limit.
 
+pub mod contour;
 pub mod dynamics;
+pub mod surgery;
 
 pub use dynamics::TracerRules;
 

@@ -7,11 +7,11 @@ mod common;
 use common::{params, run_in};
 
 use galmix::backend::cpu::CpuBackend;
-use galmix::contour::closed_length;
 use galmix::domain::Domain;
 use galmix::engine::run::{self, RunOptions, Silent, Start};
 use galmix::io::tipsy;
 use galmix::particles::Kind;
+use galmix::tracers::contour::closed_length;
 use std::collections::HashMap;
 use std::path::Path;
 

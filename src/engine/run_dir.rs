@@ -307,7 +307,7 @@ fn energy_row(sim: &Simulation, e: &Energies, dt: f64) -> String {
 
 /// contour.csv rows of the current step (this step's surgery counts).
 fn contour_rows(sim: &Simulation) -> String {
-    let index = crate::contour::index_of_ids(&sim.particles);
+    let index = crate::tracers::contour::index_of_ids(&sim.particles);
     let mut out = String::new();
     for (c, k) in sim.contours.iter().enumerate() {
         let s = sim.surgery.get(c).copied().unwrap_or_default();
@@ -329,7 +329,7 @@ fn contour_rows(sim: &Simulation) -> String {
 
 /// tracked.csv rows of the current step, in the order of output.track_ids.
 fn tracked_rows(sim: &Simulation) -> String {
-    let index = crate::contour::index_of_ids(&sim.particles);
+    let index = crate::tracers::contour::index_of_ids(&sim.particles);
     let p = &sim.particles;
     let mut out = String::new();
     for id in &sim.params.output.track_ids {

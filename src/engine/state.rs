@@ -6,13 +6,13 @@
 use super::integrator::HalfStep;
 use crate::backend::{Backend, SphSetup};
 use crate::config::{IcGenerator, Params, RingRadiusUnit};
-use crate::contour::{self, Contour, SurgeryCount};
 use crate::domain::Domain;
 use crate::gravity::ap3m::Ap3mStats;
 use crate::gravity::{solver, ExternalField, GravitySolver};
 use crate::particles::{Kind, Particles};
 use crate::sph::{SmoothingLengthRule, Viscosity};
 use crate::thermal::{Cooling, EnergyLimits};
+use crate::tracers::contour::{self, Contour, SurgeryCount};
 use crate::units::Units;
 use crate::{Error, Result};
 use glam::DVec3;
@@ -54,7 +54,7 @@ pub struct Simulation {
     pub external: Option<Box<dyn ExternalField>>,
     /// Radiative cooling (thermal.cooling).
     pub(super) cooling: Option<Cooling>,
-    /// The contours (src/contour.rs), their last step's surgery, and the next free
+    /// The contours (src/tracers/contour.rs), their last step's surgery, and the next free
     /// particle ID for inserted tracers.
     pub contours: Vec<Contour>,
     pub surgery: Vec<SurgeryCount>,

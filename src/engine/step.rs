@@ -15,9 +15,10 @@ use super::integrator::{self, HeunStart};
 use super::state::Simulation;
 use super::timestep;
 use crate::config::{InitialVelocity, TracerTimestep};
-use crate::contour::{self, SurgeryCount};
 use crate::gravity::solver::{Sources, Targets};
 use crate::particles::Kind;
+use crate::tracers::contour::SurgeryCount;
+use crate::tracers::surgery;
 use crate::tracers::{self, TracerRules};
 use crate::{Error, Result};
 use glam::DVec3;
@@ -259,7 +260,7 @@ impl Simulation {
         }
     }
 
-    /// Pass 7: contour surgery after a step (src/contour.rs): insert tracers into long gaps
+    /// Pass 7: contour surgery after a step (src/tracers/surgery.rs): insert tracers into long gaps
     /// (up to the cap) and give them their SPH terms, then remove crowded tracers and cut
     /// filaments. Removal comes last: it renumbers the particles, and the tracer pass
     /// reads the gas as the force pass left it.
@@ -272,7 +273,7 @@ impl Simulation {
         let cfg = &self.params.contours;
         if cfg.removal {
             let (gone, removed) =
-                contour::remove_crowded(&mut self.contours, &self.domain, &self.particles);
+                surgery::remove_crowded(&mut self.contours, &self.domain, &self.particles);
             self.particles.remove_ids(&gone);
             for (c, r) in removed.into_iter().enumerate() {
                 counts[c].removed = r.removed;
@@ -280,7 +281,7 @@ impl Simulation {
             }
         }
         if cfg.filament_cutoff > 0.0 {
-            let gone = contour::cut_filaments(
+            let gone = surgery::cut_filaments(
                 &mut self.contours,
                 cfg.filament_cutoff,
                 &self.domain,
@@ -301,13 +302,13 @@ impl Simulation {
         let tracers = self.particles.count(Kind::Tracer) as u64;
         let room = cfg.max_tracers.saturating_sub(tracers) as usize;
         let (plan, capped) =
-            contour::plan_insertions(&self.contours, cfg, &self.domain, &self.particles, room);
+            surgery::plan_insertions(&self.contours, cfg, &self.domain, &self.particles, room);
         self.cap_binding = capped;
         if plan.is_empty() {
             return Ok(());
         }
         let before: Vec<u64> = self.contours.iter().map(|c| c.inserted).collect();
-        let new = contour::insert(
+        let new = surgery::insert(
             &mut self.contours,
             &plan,
             &mut self.particles,
@@ -321,7 +322,7 @@ impl Simulation {
         let p = &mut self.particles;
         let mut fields = self.backend.tracers(p, &self.setup, q_ij)?;
         if cfg.initial_velocity == InitialVelocity::Velsmooth {
-            contour::apply_initial_velocity(cfg.initial_velocity, &new, &fields, p);
+            surgery::apply_initial_velocity(cfg.initial_velocity, &new, &fields, p);
             // the viscous and du/dt terms depend on the velocity just set
             fields = self.backend.tracers(p, &self.setup, q_ij)?;
         }

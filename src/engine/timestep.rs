@@ -7,7 +7,7 @@
 //!   dt = min(dtnorm * min_i dt_i, dt_max)
 //! Tracers take the gas criteria (with their own h, c, mu_max and a). With
 //! `tracers.timestep = "gas"` they are left out of the minimum and sub-stepped instead
-//! (src/simulation.rs); with "global" they enter it, as in the thesis.
+//! (src/engine/step.rs); with "global" they enter it, as in the thesis.
 
 use crate::config::TimestepParams;
 use crate::particles::{Kind, Particles};

@@ -4,8 +4,8 @@
 //! thresholds, totals) with the next free particle ID, and an FNV-1a checksum of all of it.
 
 use crate::config::Params;
-use crate::contour::Contour;
 use crate::particles::{Kind, Particles};
+use crate::tracers::contour::Contour;
 use crate::{Error, Result};
 use glam::DVec3;
 use std::path::Path;
