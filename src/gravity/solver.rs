@@ -124,3 +124,78 @@ impl GravitySolver for Ap3mSolver {
         Some(std::mem::take(&mut self.ap3m.stats))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::backend::cpu::CpuBackend;
+    use rand::{Rng, SeedableRng};
+
+    /// Every solver `gravity.solver` names against a pair sum written out here: direct
+    /// summation to round-off, AP3M to its force accuracy, none to zero.
+    #[test]
+    fn each_solver_answers_like_the_pair_sum() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let n = 400;
+        let pos: Vec<DVec3> = (0..n)
+            .map(|_| DVec3::new(rng.gen(), rng.gen(), rng.gen()) - 0.5)
+            .collect();
+        let mass = vec![1.0 / n as f64; n];
+        let g = 2.0;
+        // far beyond the softening, the field is Newton's
+        let eps = 1e-4;
+        let exact: Vec<DVec3> = (0..n)
+            .map(|i| {
+                (0..n)
+                    .filter(|&j| j != i)
+                    .map(|j| {
+                        let d = pos[j] - pos[i];
+                        g * mass[j] * d / d.length().powi(3)
+                    })
+                    .sum()
+            })
+            .collect();
+        let mut backend = CpuBackend::new();
+        let sources = Sources {
+            pos: &pos,
+            mass: &mass,
+        };
+        let targets = Targets {
+            pos: &pos,
+            self_mass: &mass,
+        };
+        let rms = |acc: &[DVec3]| {
+            let e: f64 = acc
+                .iter()
+                .zip(&exact)
+                .map(|(a, b)| (*a - *b).length_squared() / b.length_squared())
+                .sum();
+            (e / n as f64).sqrt()
+        };
+        for (kind, tolerance) in [
+            (SolverKind::Direct, 1e-9),
+            (SolverKind::Ap3m, 1e-2),
+            (SolverKind::None, 0.0),
+        ] {
+            let gp = GravityParams {
+                solver: kind,
+                softening: eps,
+                ..GravityParams::default()
+            };
+            let mut solver = from_params(&gp, g);
+            let (acc, phi) = solver
+                .accelerations(&mut backend, &Domain::isolated(), sources, targets)
+                .unwrap();
+            assert_eq!((acc.len(), phi.len()), (n, n));
+            if kind == SolverKind::None {
+                assert!(acc.iter().all(|a| *a == DVec3::ZERO) && phi.iter().all(|&p| p == 0.0));
+                assert!(solver.take_stats().is_none());
+                continue;
+            }
+            let e = rms(&acc);
+            println!("{kind:?}: rms relative force error {e:.2e}");
+            assert!(e < tolerance, "{kind:?}: {e}");
+            assert_eq!(solver.take_stats().is_some(), kind == SolverKind::Ap3m);
+        }
+    }
+}
