@@ -25,6 +25,8 @@
 //!
 //! Members are particle IDs, so the contour survives any reordering of the particle store.
 
+pub mod params;
+
 use crate::backend::TracerFields;
 use crate::config::{ContourParams, ContourSelection, InitialVelocity};
 use crate::domain::Domain;

@@ -12,6 +12,8 @@
 //! step may be any length compared with the cooling time, and it never limits the
 //! timestep (thesis §3.9). The temperature floor is never crossed.
 
+pub mod params;
+
 use crate::units::{Units, PROTON_MASS_OVER_KB};
 
 /// Hydrogen mass fraction.

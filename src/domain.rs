@@ -1,5 +1,7 @@
 //! The simulation volume: an isolated (open) region or a periodic box [0, L).
 
+pub mod params;
+
 use glam::DVec3;
 
 #[derive(Clone, Copy, Debug, PartialEq)]

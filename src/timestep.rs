@@ -9,6 +9,8 @@
 //! `tracers.timestep = "gas"` they are left out of the minimum and sub-stepped instead
 //! (src/simulation.rs); with "global" they enter it, as in the thesis.
 
+pub mod params;
+
 use crate::config::TimestepParams;
 use crate::particles::{Kind, Particles};
 use crate::sph::Viscosity;

@@ -4,6 +4,8 @@
 //! or a time in Myr still has a meaning); `astro` runs use kpc, M_sun and km/s directly, with
 //! G = 4.30091e-6 kpc (km/s)^2 / M_sun. All physics works in internal units.
 
+pub mod params;
+
 use serde::{Deserialize, Serialize};
 
 /// Gravitational constant in kpc (km/s)^2 / M_sun.

@@ -7,6 +7,8 @@ pub mod ewald;
 pub mod external;
 pub mod fft3;
 pub mod mesh;
+pub mod params;
+pub mod placement;
 pub mod pm;
 pub mod pp;
 pub mod softening;

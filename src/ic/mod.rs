@@ -3,6 +3,7 @@
 pub mod disk;
 pub mod evrard;
 pub mod lattice;
+pub mod params;
 pub mod plummer;
 pub mod sod;
 pub mod uniform;

@@ -5,6 +5,7 @@
 pub mod density;
 pub mod eos;
 pub mod force;
+pub mod params;
 pub mod viscosity;
 
 pub use density::{density_sum, SmoothingLengthRule};
