@@ -431,7 +431,8 @@ pub fn mesh_summary(meshes: &[MeshRecord]) -> String {
 
 /// The default of `gravity.mesh_factor`: for a filled volume 1.4 N^(1/3) nodes per side is
 /// about 0.36 particles per cell, where the doubled FFT mesh and the pair sum within
-/// a_0 = 5 cells cost about the same (measured with `galmix bench gravity`). A centrally
+/// a_0 = 5 cells cost about the same (BENCHMARKS.md, "Gravity: one AP3M force evaluation",
+/// the FFT and pair phases of the uniform cases). A centrally
 /// concentrated system that fills little of its box (the Evrard sphere) gains from a finer
 /// one: params/evrard.toml sets 2.8 (BENCHMARKS.md, "Evrard runs to t = 3").
 pub const DEFAULT_MESH_FACTOR: f64 = 1.4;

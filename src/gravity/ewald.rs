@@ -266,19 +266,39 @@ impl Ewald {
             softening >= 0.0 && softening <= 0.5 * self.box_size,
             "softening must be below L/2"
         );
-        let l = self.box_size;
-        let v = l * l * l;
+        let v = self.box_size * self.box_size * self.box_size;
         let alpha = self.alpha;
-        let h_max = self.h_max;
-        // structure factors A_k = sum m cos(k.x_j), B_k = sum m sin(k.x_j), in chunks of k
-        // (each k summed over the sources in order)
+        let structure = self.structure_factors(src_pos, src_mass);
+        let recip_self: f64 = self.kvecs.iter().map(|k| k.1).sum();
+        let m_total: f64 = src_mass.iter().sum();
+        // per unit mass: the Ewald background constant, and the shift that makes the
+        // softened kernel zero-mean
+        let per_mass_const =
+            PI / (alpha * alpha * v) - 2.0 * PI * softening * softening / (15.0 * v);
+        let res: Vec<(DVec3, f64)> = targets
+            .par_iter()
+            .map(|&x| {
+                let (mut acc, mut phi, m_coincident) =
+                    self.real_space(x, softening, src_pos, src_mass);
+                let (ak, pk) = self.reciprocal_space(x, &structure);
+                acc += ak;
+                // the coincident source is removed from the reciprocal sum too
+                phi += pk + m_coincident * recip_self + (m_total - m_coincident) * per_mass_const;
+                (acc * g, phi * g)
+            })
+            .collect();
+        res.into_iter().unzip()
+    }
+
+    /// The structure factors A_k = sum m cos(k.x_j), B_k = sum m sin(k.x_j) of every k
+    /// vector, in chunks of k (each k summed over the sources in order).
+    fn structure_factors(&self, src_pos: &[DVec3], src_mass: &[f64]) -> Vec<(f64, f64)> {
         let src_phases: Vec<Phases> = src_pos
             .par_iter()
-            .map(|&x| Phases::new(x, l, h_max))
+            .map(|&x| Phases::new(x, self.box_size, self.h_max))
             .collect();
         const CHUNK: usize = 128;
-        let structure: Vec<(f64, f64)> = self
-            .kvecs
+        self.kvecs
             .par_chunks(CHUNK)
             .flat_map_iter(|chunk| {
                 let mut ab = vec![(0.0, 0.0); chunk.len()];
@@ -291,88 +311,90 @@ impl Ewald {
                 }
                 ab
             })
-            .collect();
-        drop(src_phases);
-        let recip_self: f64 = self.kvecs.iter().map(|k| k.1).sum();
-        let m_total: f64 = src_mass.iter().sum();
-        // per unit mass: the Ewald background constant, and the shift that makes the
-        // softened kernel zero-mean
-        let per_mass_const =
-            PI / (alpha * alpha * v) - 2.0 * PI * softening * softening / (15.0 * v);
+            .collect()
+    }
+
+    /// The real-space sum at x over every source image within the cutoff, with the
+    /// softening's exact short-range difference on the minimum image: (acceleration,
+    /// potential, the mass of the sources coincident with x, which are skipped).
+    fn real_space(
+        &self,
+        x: DVec3,
+        softening: f64,
+        src_pos: &[DVec3],
+        src_mass: &[f64],
+    ) -> (DVec3, f64, f64) {
+        let l = self.box_size;
+        let alpha = self.alpha;
         let two_over_sqrt_pi = 2.0 / PI.sqrt();
         let r_cut2 = self.r_cut * self.r_cut;
-        let dk = 2.0 * PI / l;
-        let res: Vec<(DVec3, f64)> = targets
-            .par_iter()
-            .map(|&x| {
-                let mut acc = DVec3::ZERO;
-                let mut phi = 0.0;
-                let mut m_coincident = 0.0;
-                // real space
-                for (&y, &m) in src_pos.iter().zip(src_mass) {
-                    let d0 = x - y;
-                    let d0 = d0 - DVec3::splat(l) * (d0 / l).round();
-                    if d0 == DVec3::ZERO {
-                        m_coincident += m;
+        let mut acc = DVec3::ZERO;
+        let mut phi = 0.0;
+        let mut m_coincident = 0.0;
+        for (&y, &m) in src_pos.iter().zip(src_mass) {
+            let d0 = x - y;
+            let d0 = d0 - DVec3::splat(l) * (d0 / l).round();
+            if d0 == DVec3::ZERO {
+                m_coincident += m;
+                continue;
+            }
+            let range = |c: f64| {
+                (
+                    ((-self.r_cut - c) / l).ceil() as i64,
+                    ((self.r_cut - c) / l).floor() as i64,
+                )
+            };
+            let (ix0, ix1) = range(d0.x);
+            let (iy0, iy1) = range(d0.y);
+            let (iz0, iz1) = range(d0.z);
+            for i in ix0..=ix1 {
+                let dx = d0.x + i as f64 * l;
+                for j in iy0..=iy1 {
+                    let dy = d0.y + j as f64 * l;
+                    let rxy2 = dx * dx + dy * dy;
+                    if rxy2 >= r_cut2 {
                         continue;
                     }
-                    let range = |c: f64| {
-                        (
-                            ((-self.r_cut - c) / l).ceil() as i64,
-                            ((self.r_cut - c) / l).floor() as i64,
-                        )
-                    };
-                    let (ix0, ix1) = range(d0.x);
-                    let (iy0, iy1) = range(d0.y);
-                    let (iz0, iz1) = range(d0.z);
-                    for i in ix0..=ix1 {
-                        let dx = d0.x + i as f64 * l;
-                        for j in iy0..=iy1 {
-                            let dy = d0.y + j as f64 * l;
-                            let rxy2 = dx * dx + dy * dy;
-                            if rxy2 >= r_cut2 {
-                                continue;
-                            }
-                            for k in iz0..=iz1 {
-                                let dz = d0.z + k as f64 * l;
-                                let r2 = rxy2 + dz * dz;
-                                if r2 >= r_cut2 {
-                                    continue;
-                                }
-                                let r = r2.sqrt();
-                                let ar = alpha * r;
-                                let e = erfc(ar);
-                                let f = (e + two_over_sqrt_pi * ar * (-ar * ar).exp()) / (r2 * r);
-                                acc -= DVec3::new(dx, dy, dz) * (m * f);
-                                phi -= m * e / r;
-                            }
+                    for k in iz0..=iz1 {
+                        let dz = d0.z + k as f64 * l;
+                        let r2 = rxy2 + dz * dz;
+                        if r2 >= r_cut2 {
+                            continue;
                         }
-                    }
-                    // softening: the exact short-range difference on the minimum image
-                    let r = d0.length();
-                    if r < softening {
-                        let f = softening::force_over_r(r, softening) - 1.0 / (r * r * r);
-                        acc -= d0 * (m * f);
-                        phi += m * (softening::potential(r, softening) + 1.0 / r);
+                        let r = r2.sqrt();
+                        let ar = alpha * r;
+                        let e = erfc(ar);
+                        let f = (e + two_over_sqrt_pi * ar * (-ar * ar).exp()) / (r2 * r);
+                        acc -= DVec3::new(dx, dy, dz) * (m * f);
+                        phi -= m * e / r;
                     }
                 }
-                // reciprocal space
-                let ph = Phases::new(x, l, h_max);
-                let mut ak = DVec3::ZERO;
-                let mut pk = 0.0;
-                for (&(h, w), &(a, b)) in self.kvecs.iter().zip(&structure) {
-                    let (c, s) = ph.get(h);
-                    let kv = DVec3::new(h[0] as f64, h[1] as f64, h[2] as f64) * dk;
-                    ak -= kv * (w * (s * a - c * b));
-                    pk -= w * (c * a + s * b);
-                }
-                acc += ak;
-                // the coincident source is removed from the reciprocal sum too
-                phi += pk + m_coincident * recip_self + (m_total - m_coincident) * per_mass_const;
-                (acc * g, phi * g)
-            })
-            .collect();
-        res.into_iter().unzip()
+            }
+            // softening: the exact short-range difference on the minimum image
+            let r = d0.length();
+            if r < softening {
+                let f = softening::force_over_r(r, softening) - 1.0 / (r * r * r);
+                acc -= d0 * (m * f);
+                phi += m * (softening::potential(r, softening) + 1.0 / r);
+            }
+        }
+        (acc, phi, m_coincident)
+    }
+
+    /// The reciprocal-space sum at x from the sources' structure factors: (acceleration,
+    /// potential), the sources coincident with x not yet removed.
+    fn reciprocal_space(&self, x: DVec3, structure: &[(f64, f64)]) -> (DVec3, f64) {
+        let dk = 2.0 * PI / self.box_size;
+        let ph = Phases::new(x, self.box_size, self.h_max);
+        let mut ak = DVec3::ZERO;
+        let mut pk = 0.0;
+        for (&(h, w), &(a, b)) in self.kvecs.iter().zip(structure) {
+            let (c, s) = ph.get(h);
+            let kv = DVec3::new(h[0] as f64, h[1] as f64, h[2] as f64) * dk;
+            ak -= kv * (w * (s * a - c * b));
+            pk -= w * (c * a + s * b);
+        }
+        (ak, pk)
     }
 }
 

@@ -88,6 +88,118 @@ fn for_each_node(
         });
 }
 
+/// Node offset o of an m-point periodic axis as a signed offset in (-m/2, m/2].
+fn signed(o: usize, m: usize) -> i64 {
+    if o <= m / 2 {
+        o as i64
+    } else {
+        o as i64 - m as i64
+    }
+}
+
+/// The signed node offset (i, j, l) as a vector in cells.
+fn offset(i: usize, j: usize, l: usize, m: usize) -> DVec3 {
+    DVec3::new(
+        signed(i, m) as f64,
+        signed(j, m) as f64,
+        signed(l, m) as f64,
+    )
+}
+
+/// The periodic mesh's kernel in k-space, (a_x + i a_y, a_z + i phi): phi_hat =
+/// -4 pi S^2(k a)/k^2 / H^3 and a_hat = -i k phi_hat, the Nyquist planes' gradient zero.
+fn spectral_kernel(m: usize, kernel: Kernel) -> (Vec<Complex64>, Vec<Complex64>) {
+    let h = 1.0;
+    let Kernel::Full { a } = kernel else {
+        panic!("periodic meshes take the full kernel");
+    };
+    let mut k_xy = vec![Complex64::default(); m * m * m];
+    let mut k_zp = vec![Complex64::default(); m * m * m];
+    let dk = 2.0 * PI / (m as f64 * h);
+    let nyq = |o: usize| m % 2 == 0 && o == m / 2;
+    for_each_node(&mut k_xy, &mut k_zp, m, |i, j, l, xy, zp| {
+        if i == 0 && j == 0 && l == 0 {
+            return;
+        }
+        let kv = offset(i, j, l, m) * dk;
+        let k = kv.length();
+        let s = s2_form_factor(0.5 * k * a);
+        let phi = -4.0 * PI * s * s / (k * k) / (h * h * h);
+        let d = |o: usize, kc: f64| if nyq(o) { 0.0 } else { kc };
+        let (kx, ky, kz) = (d(i, kv.x), d(j, kv.y), d(l, kv.z));
+        // a_x + i a_y = (-i kx + ky) phi ; a_z + i phi = (-i kz + i) phi
+        *xy = Complex64::new(ky * phi, -kx * phi);
+        *zp = Complex64::new(0.0, (1.0 - kz) * phi);
+    });
+    (k_xy, k_zp)
+}
+
+/// An isolated mesh's kernel: the transforms of its real-space samples at the wrapped
+/// node offsets, (g_x + i g_y, g_z + i g_phi).
+fn sampled_kernel(m: usize, kernel: Kernel, fft: &Fft3) -> (Vec<Complex64>, Vec<Complex64>) {
+    let h = 1.0;
+    let mut k_xy = vec![Complex64::default(); m * m * m];
+    let mut k_zp = vec![Complex64::default(); m * m * m];
+    for_each_node(&mut k_xy, &mut k_zp, m, |i, j, l, xy, zp| {
+        let d = offset(i, j, l, m) * h;
+        let r = d.length();
+        let f = if r > 0.0 { kernel.force_over_r(r) } else { 0.0 };
+        let g = -d * f;
+        *xy = Complex64::new(g.x, g.y);
+        *zp = Complex64::new(g.z, kernel.potential(r));
+    });
+    fft.forward(&mut k_xy);
+    fft.forward(&mut k_zp);
+    (k_xy, k_zp)
+}
+
+/// Window compensation of the kernel transforms (separable, real, even): the forces take
+/// the optimal influence function's; the potential, which only the energy diagnostics use,
+/// takes 1/U^2, which makes its mean response over positions the reference's up to
+/// aliases (its effect on the Evrard energies is in BENCHMARKS.md, "Evrard runs to t = 3").
+fn compensate(scheme: Assignment, m: usize, k_xy: &mut [Complex64], k_zp: &mut [Complex64]) {
+    let w: Vec<f64> = (0..m)
+        .map(|o| window_compensation(scheme, PI * signed(o, m) as f64 / m as f64))
+        .collect();
+    let wp: Vec<f64> = (0..m)
+        .map(|o| potential_compensation(scheme, PI * signed(o, m) as f64 / m as f64))
+        .collect();
+    // k_zp = Z, the transform of the real a_z plus i times the real phi: its parts are
+    // (Z(k) + conj Z(-k)) / 2 and (Z(k) - conj Z(-k)) / 2, compensated apart
+    let z = k_zp.to_vec();
+    let minus = |o: usize| (m - o) % m;
+    k_zp.par_iter_mut().enumerate().for_each(|(idx, zp)| {
+        let (i, j, l) = (idx / (m * m), idx / m % m, idx % m);
+        let mirror = z[(minus(i) * m + minus(j)) * m + minus(l)].conj();
+        let (a_z, i_phi) = (0.5 * (z[idx] + mirror), 0.5 * (z[idx] - mirror));
+        *zp = a_z * (w[i] * w[j] * w[l]) + i_phi * (wp[i] * wp[j] * wp[l]);
+    });
+    drop(z);
+    for_each_node(k_xy, k_zp, m, |i, j, l, xy, _| {
+        *xy *= w[i] * w[j] * w[l];
+    });
+}
+
+/// The effective real-space kernel (compensated, before the 1/m^3 of the inverse) at the
+/// node offsets -NEAR..=NEAR per axis: (a_x, a_y, a_z, phi).
+fn near_table(fft: &Fft3, m: usize, k_xy: &[Complex64], k_zp: &[Complex64]) -> Vec<[f64; 4]> {
+    let mut rxy = k_xy.to_vec();
+    let mut rzp = k_zp.to_vec();
+    fft.inverse(&mut rxy);
+    fft.inverse(&mut rzp);
+    let wrap = |d: i64| d.rem_euclid(m as i64) as usize;
+    let mut near = Vec::with_capacity(125);
+    for a in -NEAR..=NEAR {
+        for b in -NEAR..=NEAR {
+            for c in -NEAR..=NEAR {
+                let idx = (wrap(a) * m + wrap(b)) * m + wrap(c);
+                near.push([rxy[idx].re, rxy[idx].im, rzp[idx].re, rzp[idx].im]);
+            }
+        }
+    }
+    near
+}
+
 /// Per-axis window compensation U^2 / (sum_n U^2(k_n))^2 at x = k H / 2.
 fn window_compensation(scheme: Assignment, x: f64) -> f64 {
     let s2 = x.sin().powi(2);
@@ -160,91 +272,13 @@ impl PmSolver {
             }
         };
         let fft = Fft3::new(m);
-        let signed = |o: usize| {
-            if o <= m / 2 {
-                o as i64
-            } else {
-                o as i64 - m as i64
-            }
-        };
-        let mut k_xy = vec![Complex64::default(); m * m * m];
-        let mut k_zp = vec![Complex64::default(); m * m * m];
-        let offset = |i: usize, j: usize, l: usize| {
-            DVec3::new(signed(i) as f64, signed(j) as f64, signed(l) as f64)
-        };
-        if periodic {
-            // k-space kernel: phi_hat = -4 pi S^2(k a)/k^2 / H^3, a_hat = -i k phi_hat
-            let Kernel::Full { a } = kernel else {
-                panic!("periodic meshes take the full kernel");
-            };
-            let dk = 2.0 * PI / (m as f64 * h);
-            let nyq = |o: usize| m % 2 == 0 && o == m / 2;
-            for_each_node(&mut k_xy, &mut k_zp, m, |i, j, l, xy, zp| {
-                if i == 0 && j == 0 && l == 0 {
-                    return;
-                }
-                let kv = offset(i, j, l) * dk;
-                let k = kv.length();
-                let s = s2_form_factor(0.5 * k * a);
-                let phi = -4.0 * PI * s * s / (k * k) / (h * h * h);
-                let d = |o: usize, kc: f64| if nyq(o) { 0.0 } else { kc };
-                let (kx, ky, kz) = (d(i, kv.x), d(j, kv.y), d(l, kv.z));
-                // a_x + i a_y = (-i kx + ky) phi ; a_z + i phi = (-i kz + i) phi
-                *xy = Complex64::new(ky * phi, -kx * phi);
-                *zp = Complex64::new(0.0, (1.0 - kz) * phi);
-            });
+        let (mut k_xy, mut k_zp) = if periodic {
+            spectral_kernel(m, kernel)
         } else {
-            // real-space samples of the kernel at node offsets, wrapped
-            for_each_node(&mut k_xy, &mut k_zp, m, |i, j, l, xy, zp| {
-                let d = offset(i, j, l) * h;
-                let r = d.length();
-                let f = if r > 0.0 { kernel.force_over_r(r) } else { 0.0 };
-                let g = -d * f;
-                *xy = Complex64::new(g.x, g.y);
-                *zp = Complex64::new(g.z, kernel.potential(r));
-            });
-            fft.forward(&mut k_xy);
-            fft.forward(&mut k_zp);
-        }
-        // window compensation (separable, real, even): the forces take the optimal
-        // influence function's; the potential, which only the energy diagnostics use,
-        // takes 1/U^2, which makes its mean response over positions the reference's up to
-        // aliases (on the collapsed Evrard sphere at t = 3 it cut W's error from 3.6e-4
-        // to 3.2e-4 and the rms phi error from 6.6e-4 to 6.3e-4; BENCHMARKS.md)
-        let w: Vec<f64> = (0..m)
-            .map(|o| window_compensation(scheme, PI * signed(o) as f64 / m as f64))
-            .collect();
-        let wp: Vec<f64> = (0..m)
-            .map(|o| potential_compensation(scheme, PI * signed(o) as f64 / m as f64))
-            .collect();
-        // k_zp = Z, the transform of the real a_z plus i times the real phi: its parts are
-        // (Z(k) + conj Z(-k)) / 2 and (Z(k) - conj Z(-k)) / 2, compensated apart
-        let z = k_zp.clone();
-        let minus = |o: usize| (m - o) % m;
-        k_zp.par_iter_mut().enumerate().for_each(|(idx, zp)| {
-            let (i, j, l) = (idx / (m * m), idx / m % m, idx % m);
-            let mirror = z[(minus(i) * m + minus(j)) * m + minus(l)].conj();
-            let (a_z, i_phi) = (0.5 * (z[idx] + mirror), 0.5 * (z[idx] - mirror));
-            *zp = a_z * (w[i] * w[j] * w[l]) + i_phi * (wp[i] * wp[j] * wp[l]);
-        });
-        drop(z);
-        for_each_node(&mut k_xy, &mut k_zp, m, |i, j, l, xy, _| {
-            *xy *= w[i] * w[j] * w[l];
-        });
-        let mut rxy = k_xy.clone();
-        let mut rzp = k_zp.clone();
-        fft.inverse(&mut rxy);
-        fft.inverse(&mut rzp);
-        let wrap = |d: i64| d.rem_euclid(m as i64) as usize;
-        let mut near = Vec::with_capacity(125);
-        for a in -NEAR..=NEAR {
-            for b in -NEAR..=NEAR {
-                for c in -NEAR..=NEAR {
-                    let idx = (wrap(a) * m + wrap(b)) * m + wrap(c);
-                    near.push([rxy[idx].re, rxy[idx].im, rzp[idx].re, rzp[idx].im]);
-                }
-            }
-        }
+            sampled_kernel(m, kernel, &fft)
+        };
+        compensate(scheme, m, &mut k_xy, &mut k_zp);
+        let near = near_table(&fft, m, &k_xy, &k_zp);
         let scale = 1.0 / (m * m * m) as f64;
         k_xy.iter_mut()
             .chain(k_zp.iter_mut())
