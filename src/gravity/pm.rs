@@ -116,7 +116,7 @@ fn spectral_kernel(m: usize, kernel: Kernel) -> (Vec<Complex64>, Vec<Complex64>)
     let mut k_xy = vec![Complex64::default(); m * m * m];
     let mut k_zp = vec![Complex64::default(); m * m * m];
     let dk = 2.0 * PI / (m as f64 * h);
-    let nyq = |o: usize| m % 2 == 0 && o == m / 2;
+    let nyq = |o: usize| m.is_multiple_of(2) && o == m / 2;
     for_each_node(&mut k_xy, &mut k_zp, m, |i, j, l, xy, zp| {
         if i == 0 && j == 0 && l == 0 {
             return;
