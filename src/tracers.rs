@@ -24,6 +24,7 @@
 
 pub mod contour;
 pub mod dynamics;
+pub mod params;
 pub mod surgery;
 
 pub use dynamics::TracerRules;

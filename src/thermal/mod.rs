@@ -2,6 +2,7 @@
 //! (`cooling`) and the temperature floor and ceiling e_min, e_max (thesis §3.8).
 
 pub mod cooling;
+pub mod params;
 
 pub use cooling::Cooling;
 

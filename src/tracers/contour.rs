@@ -8,6 +8,8 @@
 //! - Surgery keeps a contour resolved as it stretches: `super::surgery`.
 //!
 //! Members are particle IDs, so the contour survives any reordering of the particle store.
+pub mod params;
+
 use crate::config::{ContourParams, ContourSelection};
 use crate::domain::Domain;
 use crate::particles::{Kind, Particles};
