@@ -7,15 +7,15 @@
 
 use crate::{Error, Result};
 
-const COMMON: &str = include_str!("../../../shaders/common.wgsl");
-const KERNEL: &str = include_str!("../../../shaders/kernel.wgsl");
-const GRID: &str = include_str!("../../../shaders/grid.wgsl");
-const SMOOTHING_LENGTH: &str = include_str!("../../../shaders/smoothing_length.wgsl");
-const DENSITY: &str = include_str!("../../../shaders/density.wgsl");
-const TRACERS: &str = include_str!("../../../shaders/tracers.wgsl");
-const HYDRO: &str = include_str!("../../../shaders/hydro.wgsl");
-const GRAVITY_PP: &str = include_str!("../../../shaders/gravity_pp.wgsl");
-const MESH_ASSIGN: &str = include_str!("../../../shaders/mesh_assign.wgsl");
+const COMMON: &str = include_str!("../../../shaders/backend/gpu/layout.wgsl");
+const KERNEL: &str = include_str!("../../../shaders/sph/kernel.wgsl");
+const GRID: &str = include_str!("../../../shaders/neighbours.wgsl");
+const SMOOTHING_LENGTH: &str = include_str!("../../../shaders/sph/smoothing_length.wgsl");
+const DENSITY: &str = include_str!("../../../shaders/sph/density.wgsl");
+const TRACERS: &str = include_str!("../../../shaders/tracers/sampling.wgsl");
+const HYDRO: &str = include_str!("../../../shaders/sph/force.wgsl");
+const GRAVITY_PP: &str = include_str!("../../../shaders/gravity/pp.wgsl");
+const MESH_ASSIGN: &str = include_str!("../../../shaders/gravity/mesh.wgsl");
 
 /// Each kernel family's source: its file with the shared parts it needs, in order.
 const DENSITY_SRC: &[&str] = &[COMMON, KERNEL, GRID, SMOOTHING_LENGTH, DENSITY];

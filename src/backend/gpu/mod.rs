@@ -10,7 +10,7 @@
 //! in 64-bit fixed point, so a run is bit-identical on the same adapter.
 
 pub mod context;
-mod uniforms;
+mod layout;
 
 use super::{cpu, Backend, BackendTimes, SphSetup, TracerFields, TracerSample};
 use crate::gravity::mesh::{Assignment, MeshGeometry};
@@ -23,7 +23,7 @@ pub use context::{describe, AdapterChoice};
 use context::{read_back, DeviceArray, Gpu};
 use glam::DVec3;
 use std::time::Instant;
-use uniforms::{GridUniform, MeshUniform, PpUniform, SphUniform, TracerUniform};
+use layout::{GridUniform, MeshUniform, PpUniform, SphUniform, TracerUniform};
 
 /// Most neighbours the device's h rule can rank (MAX_KEPT - 1 in density.wgsl).
 pub const MAX_NEIGHBOURS: usize = 63;
