@@ -1,23 +1,8 @@
 // The neighbour grid as the device sees it: the WGSL copy of CellGrid's range query
-// (src/neighbours.rs). Particles are sorted by cell; `sorted[k]` holds (x, y, z, mass) of
-// the k-th, cell c owns k in cell_start[c]..cell_start[c + 1]. Positions are relative to
-// the grid origin, so f32 keeps the separations of near neighbours to ~1e-7 relative.
-
-struct Grid {
-    // cell side per axis
-    cell: vec3<f32>,
-    periodic: u32,
-    dims: vec3<i32>,
-    // members on the grid
-    n: u32,
-    // periodic box side per axis (unused when isolated)
-    box_size: vec3<f32>,
-    _pad: u32,
-}
-
-@group(0) @binding(0) var<uniform> grid: Grid;
-@group(0) @binding(1) var<storage, read> cell_start: array<u32>;
-@group(0) @binding(2) var<storage, read> sorted: array<vec4<f32>>;
+// (src/neighbours.rs). Particles are sorted by cell; `sorted[k]` is the k-th (a Body),
+// cell c owns k in cell_start[c]..cell_start[c + 1]; `grid` holds the Grid. Positions
+// are relative to the grid origin, so f32 keeps the separations of near neighbours to
+// ~1e-7 relative. Needs the bindings `grid`, `cell_start` and `sorted`.
 
 // x_a - x_b, by the minimum image in a periodic box (Domain::separation).
 fn separation(a: vec3<f32>, b: vec3<f32>) -> vec3<f32> {

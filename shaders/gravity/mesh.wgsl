@@ -1,30 +1,13 @@
 // Mesh mass assignment, CIC or TSC (Hockney & Eastwood 1988, §5-3): the WGSL copy of
 // Assignment::weights and MeshGeometry::index (src/gravity/mesh.rs).
-// Prepended: common.wgsl. One thread per particle.
+// One thread per particle.
 //
 // WGSL has only integer atomics, so each node accumulates a 64-bit fixed-point mass in
 // two u32 words with an explicit carry: integer addition is exact and commutative, so
 // the mesh does not depend on the order the threads run in.
 
-struct Mesh {
-    n: u32,
-    periodic: u32,
-    // 0: CIC, 1: TSC
-    scheme: u32,
-    n_sources: u32,
-    // 1 / spacing
-    inv_spacing: f32,
-    // fixed-point units per unit mass
-    scale: f32,
-    _pad0: u32,
-    _pad1: u32,
-}
-
-@group(0) @binding(0) var<uniform> mesh: Mesh;
-// (x, y, z) relative to the mesh origin, and mass
-@group(0) @binding(1) var<storage, read> sources: array<vec4<f32>>;
-@group(0) @binding(2) var<storage, read_write> mass_hi: array<atomic<u32>>;
-@group(0) @binding(3) var<storage, read_write> mass_lo: array<atomic<u32>>;
+// `mesh` holds the Mesh, `sources` the Bodies relative to the mesh origin; mass_hi and
+// mass_lo the high and low words per node.
 
 const TWO_32: f32 = 4294967296.0;
 
@@ -86,7 +69,7 @@ fn assign(
         return;
     }
     let src = sources[p];
-    let s = src.xyz * mesh.inv_spacing;
+    let s = src.pos * mesh.inv_spacing;
     let wx = weights(s.x);
     let wy = weights(s.y);
     let wz = weights(s.z);
@@ -96,7 +79,7 @@ fn assign(
             let wab = wx.w[a] * wy.w[b];
             for (var c = 0; c < width; c++) {
                 let node = node_index(wx.first + a, wy.first + b, wz.first + c);
-                add_mass(node, src.w * wab * wz.w[c]);
+                add_mass(node, src.mass * wab * wz.w[c]);
             }
         }
     }

@@ -1,29 +1,11 @@
 // Short-range pair gravity, the PP of P3M: the S2 force of softening eps minus the mesh's
 // reference S2(a_mesh), for pairs closer than max(eps, a_mesh); the WGSL copy of
-// pp::short_range and PpTable::at (src/gravity/pp.rs). Prepended: common.wgsl, grid.wgsl.
+// pp::short_range and PpTable::at (src/gravity/pp.rs). Prepended: neighbours.wgsl.
 // The S2 forms are tabulated in r^2 for both eps and a_mesh: their polynomials lose
 // ~1e-5 to cancellation in f32 near u = 2, the tables (built in f64) do not.
 
-struct Pp {
-    eps2: f32,
-    a2: f32,
-    range2: f32,
-    // table entries per unit r^2, for the eps and a_mesh tables
-    inv_dx_eps: f32,
-    inv_dx_a: f32,
-    n_targets: u32,
-    // intervals per table; entries 0..=table_len of each
-    table_len: u32,
-    _pad: u32,
-}
-
-@group(0) @binding(3) var<uniform> pp: Pp;
-@group(0) @binding(4) var<storage, read> targets: array<vec4<f32>>;
-// (F/r, phi) of S2(eps) at entries 0..=table_len, then of S2(a_mesh)
-@group(0) @binding(5) var<storage, read> table: array<vec2<f32>>;
-// (acceleration, potential) per unit G at each target
-@group(0) @binding(6) var<storage, read_write> field: array<vec4<f32>>;
-@group(0) @binding(7) var<storage, read_write> pairs: array<u32>;
+// `pp` holds the Pp; `table` the (F/r, phi) of S2(eps) at entries 0..=table_len, then
+// of S2(a_mesh).
 
 fn lookup(first: u32, x: f32, inv_dx: f32) -> vec2<f32> {
     let s = x * inv_dx;
@@ -63,23 +45,23 @@ fn short_range(
     if t >= pp.n_targets {
         return;
     }
-    let x = targets[t].xyz;
+    let x = targets[t].pos;
     var acc = vec3<f32>(0.0);
     var phi = 0.0;
     var count = 0u;
     var nb = walk_within(x, sqrt(pp.range2));
     while walk_next(&nb) {
         let k = nb.k;
-        let dx = separation(x, sorted[k].xyz);
+        let dx = separation(x, sorted[k].pos);
         let r2 = dot(dx, dx);
         if r2 > 0.0 && r2 < pp.range2 {
             let v = correction(r2);
-            let m = sorted[k].w;
+            let m = sorted[k].mass;
             acc -= dx * (m * v.x);
             phi += m * v.y;
             count++;
         }
     }
-    field[t] = vec4<f32>(acc, phi);
+    field[t] = PpField(acc, phi);
     pairs[t] = count;
 }

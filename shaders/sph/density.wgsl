@@ -1,18 +1,8 @@
 // Density and smoothing length (thesis eq. 1.6 and HYDRA's h rule), then the reverse
 // neighbour lists the force pass needs: the WGSL copy of CpuBackend::density
 // (src/backend/cpu.rs) and SmoothingLengthRule (src/sph/density.rs).
-// Prepended: common.wgsl, kernel.wgsl, grid.wgsl, smoothing_length.wgsl. One thread per
-// gas particle, in grid order.
-
-@group(0) @binding(4) var<storage, read> vel_u: array<vec4<f32>>;
-@group(0) @binding(5) var<storage, read> h_old: array<f32>;
-// (h, rho, P, c) per particle
-@group(0) @binding(6) var<storage, read_write> state: array<vec4<f32>>;
-@group(0) @binding(7) var<storage, read_write> n_nb: array<u32>;
-@group(0) @binding(8) var<storage, read_write> rev_count: array<atomic<u32>>;
-@group(0) @binding(9) var<storage, read> rev_start: array<u32>;
-@group(0) @binding(10) var<storage, read_write> rev_cursor: array<atomic<u32>>;
-@group(0) @binding(11) var<storage, read_write> rev: array<u32>;
+// Prepended: kernel.wgsl, neighbours.wgsl, smoothing_length.wgsl. One thread per gas
+// particle, in grid order, except the scan's passes.
 
 @compute @workgroup_size(WORKGROUP)
 fn density(
@@ -23,22 +13,22 @@ fn density(
     if s >= grid.n {
         return;
     }
-    let x = sorted[s].xyz;
+    let x = sorted[s].pos;
     let found = smoothing_length(s, x, h_old[s], grid.n - 1u);
     let h = found.h;
     let rho = found.rho;
     let count = found.count;
     // gamma-law equation of state (src/sph/eos.rs)
-    let pressure = (sph.gamma - 1.0) * rho * vel_u[s].w;
+    let pressure = (sph.gamma - 1.0) * rho * vel_u[s].u;
     let sound_speed = select(0.0, sqrt(max(sph.gamma * pressure / rho, 0.0)), rho > 0.0);
-    state[s] = vec4<f32>(h, rho, pressure, sound_speed);
+    state[s] = SphState(h, rho, pressure, sound_speed);
     n_nb[s] = count;
 }
 
 // The reverse lists: i belongs to rev(k) when k lies within 2h_i of i but i lies outside
 // 2h_k, so that the force pass sees every pair closer than 2 max(h_i, h_k) exactly once.
-// The counts and slots use integer atomics; `rev_sort` then orders each list by index,
-// so the sums stay independent of scheduling.
+// The counts and slots use integer atomics; the scan turns the counts into offsets and
+// `rev_sort` orders each list by index, so the sums stay independent of scheduling.
 @compute @workgroup_size(WORKGROUP)
 fn rev_count_pass(
     @builtin(global_invocation_id) gid: vec3<u32>,
@@ -49,6 +39,62 @@ fn rev_count_pass(
         return;
     }
     visit_reverse(s, false);
+}
+
+// rev_start = the exclusive prefix sum of rev_count (n + 1 offsets), in three passes over
+// chunks of SCAN_CHUNK counts: each chunk's total, the offsets of the chunks (one
+// thread), then each chunk's offsets. The chunk totals are kept after the n + 1 offsets,
+// in rev_start[n + 1 + c]. Integer sums are exact, so the order does not matter.
+@compute @workgroup_size(WORKGROUP)
+fn rev_scan_chunks(
+    @builtin(global_invocation_id) gid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+) {
+    let c = thread_index(gid, nwg);
+    let lo = c * SCAN_CHUNK;
+    if lo >= grid.n {
+        return;
+    }
+    var total = 0u;
+    for (var s = lo; s < min(lo + SCAN_CHUNK, grid.n); s++) {
+        total += atomicLoad(&rev_count[s]);
+    }
+    rev_start[grid.n + 1u + c] = total;
+}
+
+@compute @workgroup_size(WORKGROUP)
+fn rev_scan_totals(
+    @builtin(global_invocation_id) gid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+) {
+    if thread_index(gid, nwg) != 0u {
+        return;
+    }
+    let chunks = (grid.n + SCAN_CHUNK - 1u) / SCAN_CHUNK;
+    var offset = 0u;
+    for (var c = 0u; c < chunks; c++) {
+        let total = rev_start[grid.n + 1u + c];
+        rev_start[grid.n + 1u + c] = offset;
+        offset += total;
+    }
+    rev_start[grid.n] = offset;
+}
+
+@compute @workgroup_size(WORKGROUP)
+fn rev_scan_offsets(
+    @builtin(global_invocation_id) gid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+) {
+    let c = thread_index(gid, nwg);
+    let lo = c * SCAN_CHUNK;
+    if lo >= grid.n {
+        return;
+    }
+    var offset = rev_start[grid.n + 1u + c];
+    for (var s = lo; s < min(lo + SCAN_CHUNK, grid.n); s++) {
+        rev_start[s] = offset;
+        offset += atomicLoad(&rev_count[s]);
+    }
 }
 
 @compute @workgroup_size(WORKGROUP)
@@ -64,14 +110,14 @@ fn rev_fill_pass(
 }
 
 fn visit_reverse(s: u32, fill: bool) {
-    let x = sorted[s].xyz;
-    let reach = SUPPORT * state[s].x;
+    let x = sorted[s].pos;
+    let reach = SUPPORT * state[s].h;
     var nb = walk_within(x, reach);
     while walk_next(&nb) {
         let k = nb.k;
-        let dx = separation(sorted[k].xyz, x);
+        let dx = separation(sorted[k].pos, x);
         let r2 = dot(dx, dx);
-        let reach_k = SUPPORT * state[k].x;
+        let reach_k = SUPPORT * state[k].h;
         if k != s && r2 < reach * reach && r2 >= reach_k * reach_k {
             if fill {
                 let slot = atomicAdd(&rev_cursor[k], 1u);

@@ -1,15 +1,91 @@
-// Pressure force, Monaghan viscosity, du/dt and the signal speed for the timestep: the
-// WGSL copy of CpuBackend::hydro_forces (src/backend/cpu.rs), hydro_pair
-// (kernel.wgsl). Prepended: common.wgsl, kernel.wgsl, grid.wgsl. One thread per gas particle.
+// The hydro force (thesis eq. 2.1): the pair term with Monaghan viscosity, du/dt and the
+// signal speed (the WGSL copy of hydro_pair and SphParticle in src/sph/force.rs,
+// Viscosity in src/sph/viscosity.rs), then the force pass over the gas (the copy of
+// CpuBackend::hydro_forces, src/backend/cpu.rs). Prepended: kernel.wgsl,
+// neighbours.wgsl. The tracer family takes only the part before the first entry point.
 
-@group(0) @binding(4) var<storage, read> vel_u: array<vec4<f32>>;
-// (h, rho, P, c) per particle, from the density pass
-@group(0) @binding(5) var<storage, read> state: array<vec4<f32>>;
-@group(0) @binding(6) var<storage, read> rev_start: array<u32>;
-@group(0) @binding(7) var<storage, read> rev: array<u32>;
-// (dv/dt, du/dt) and (its viscous part, max(-mu_ij)) per particle
-@group(0) @binding(8) var<storage, read_write> acc_dudt: array<vec4<f32>>;
-@group(0) @binding(9) var<storage, read_write> visc_mu: array<vec4<f32>>;
+// What the pair sum needs of one particle (SphParticle).
+struct SphParticle {
+    mass: f32,
+    vel: vec3<f32>,
+    h: f32,
+    density: f32,
+    pressure: f32,
+    sound_speed: f32,
+}
+
+// Contribution of j to particle i (HydroPair).
+struct HydroPair {
+    acc_pressure: vec3<f32>,
+    acc_viscous: vec3<f32>,
+    dudt: f32,
+    // mu_ij (<= 0), for the Courant condition
+    mu: f32,
+}
+
+// Pair term for i from j, dx = x_i - x_j, r2 = |dx|^2 > 0 (hydro_pair, thesis eq. 2.1),
+// with the viscosity given (the gas's, or scaled by q_ij for tracers).
+fn hydro_pair(pi: SphParticle, pj: SphParticle, dx: vec3<f32>, r2: f32, visc: Viscosity) -> HydroPair {
+    let r = sqrt(r2);
+    // grad_i Wbar = dx ((1/r dW/dr)(h_i) + (1/r dW/dr)(h_j)) / 2
+    let grad = dx * (0.5 * (grad_over_r(r, pi.h) + grad_over_r(r, pj.h)));
+    let dv = pi.vel - pj.vel;
+    let h_bar = 0.5 * (pi.h + pj.h);
+    // mu_ij, eq. (3.2), for approaching pairs
+    let v_dot_r = dot(dv, dx);
+    var mu = 0.0;
+    if v_dot_r < 0.0 {
+        mu = h_bar * v_dot_r / (r2 + visc.nu2_factor * h_bar * h_bar);
+    }
+    // Pi_ij, eq. (3.1)
+    var pi_ij = 0.0;
+    if mu < 0.0 {
+        let c_bar = 0.5 * (pi.sound_speed + pj.sound_speed);
+        let rho_bar = 0.5 * (pi.density + pj.density);
+        pi_ij = (-visc.alpha * mu * c_bar + visc.beta * mu * mu) / rho_bar;
+    }
+    let p_i = pi.pressure / (pi.density * pi.density);
+    let p_j = pj.pressure / (pj.density * pj.density);
+    return HydroPair(
+        grad * (-pj.mass * (p_i + p_j)),
+        grad * (-pj.mass * pi_ij),
+        pj.mass * (p_i + 0.5 * pi_ij) * dot(dv, grad),
+        mu,
+    );
+}
+
+// The force pass, one thread per gas particle in grid order: the pairs within 2h_i, then
+// those only j's kernel reaches (the reverse lists of density.wgsl).
+@compute @workgroup_size(WORKGROUP)
+fn hydro_forces(
+    @builtin(global_invocation_id) gid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+) {
+    let i = thread_index(gid, nwg);
+    if i >= grid.n {
+        return;
+    }
+    let x = sorted[i].pos;
+    let reach = SUPPORT * state[i].h;
+    var sums = Sums(vec3<f32>(0.0), vec3<f32>(0.0), 0.0, 0.0);
+    // the pairs within 2h_i, in grid order
+    var nb = walk_within(x, reach);
+    while walk_next(&nb) {
+        let k = nb.k;
+        let dx = separation(x, sorted[k].pos);
+        let r2 = dot(dx, dx);
+        if k != i && r2 < reach * reach {
+            add_pair(i, k, dx, r2, &sums);
+        }
+    }
+    // the pairs only j's kernel reaches, by index
+    for (var a = rev_start[i]; a < rev_start[i + 1u]; a++) {
+        let j = rev[a];
+        let dx = separation(x, sorted[j].pos);
+        add_pair(i, j, dx, dot(dx, dx), &sums);
+    }
+    hydro_force[i] = HydroForce(sums.acc, sums.dudt, sums.acc_visc, sums.mu_max);
+}
 
 struct Sums {
     acc: vec3<f32>,
@@ -21,45 +97,13 @@ struct Sums {
 // One gas particle's state, in grid order.
 fn particle(i: u32) -> SphParticle {
     let s = state[i];
-    return SphParticle(sorted[i].w, vel_u[i].xyz, s.x, s.y, s.z, s.w);
+    return SphParticle(sorted[i].mass, vel_u[i].vel, s.h, s.density, s.pressure, s.sound_speed);
 }
 
 fn add_pair(i: u32, j: u32, dx: vec3<f32>, r2: f32, sums: ptr<function, Sums>) {
-    let pair = hydro_pair(particle(i), particle(j), dx, r2, sph.alpha, sph.beta);
+    let pair = hydro_pair(particle(i), particle(j), dx, r2, viscosity);
     (*sums).acc += pair.acc_pressure + pair.acc_viscous;
     (*sums).acc_visc += pair.acc_viscous;
     (*sums).dudt += pair.dudt;
     (*sums).mu_max = max((*sums).mu_max, -pair.mu);
-}
-
-@compute @workgroup_size(WORKGROUP)
-fn hydro_forces(
-    @builtin(global_invocation_id) gid: vec3<u32>,
-    @builtin(num_workgroups) nwg: vec3<u32>,
-) {
-    let i = thread_index(gid, nwg);
-    if i >= grid.n {
-        return;
-    }
-    let x = sorted[i].xyz;
-    let reach = SUPPORT * state[i].x;
-    var sums = Sums(vec3<f32>(0.0), vec3<f32>(0.0), 0.0, 0.0);
-    // the pairs within 2h_i, in grid order
-    var nb = walk_within(x, reach);
-    while walk_next(&nb) {
-        let k = nb.k;
-        let dx = separation(x, sorted[k].xyz);
-        let r2 = dot(dx, dx);
-        if k != i && r2 < reach * reach {
-            add_pair(i, k, dx, r2, &sums);
-        }
-    }
-    // the pairs only j's kernel reaches, by index
-    for (var a = rev_start[i]; a < rev_start[i + 1u]; a++) {
-        let j = rev[a];
-        let dx = separation(x, sorted[j].xyz);
-        add_pair(i, j, dx, dot(dx, dx), &sums);
-    }
-    acc_dudt[i] = vec4<f32>(sums.acc, sums.dudt);
-    visc_mu[i] = vec4<f32>(sums.acc_visc, sums.mu_max);
 }

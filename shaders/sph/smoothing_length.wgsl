@@ -1,10 +1,8 @@
 // HYDRA's smoothing-length rule at a point over the gas on the grid: the WGSL copy of
 // Search::smoothing_length (src/backend/cpu.rs) and SmoothingLengthRule
-// (src/sph/density.rs), shared by gas particles (density.wgsl) and tracers (tracers.wgsl).
-// Prepended: common.wgsl, kernel.wgsl, grid.wgsl.
-
-// smallest squared distances kept while choosing h: n_neighbours + 1 of them
-const MAX_KEPT: u32 = 64u;
+// (src/sph/density.rs), shared by gas particles (density.wgsl) and tracers
+// (tracers/sampling.wgsl). Prepended: kernel.wgsl, neighbours.wgsl. MAX_KEPT, the most
+// squared distances kept while choosing h (n_neighbours + 1 of them), is injected.
 
 // the slot of a point that is not on the grid (a tracer)
 const NO_SELF: u32 = 0xffffffffu;
@@ -20,16 +18,16 @@ fn gather(s: u32, x: vec3<f32>, radius: f32, h: f32) -> Gathered {
     let r2max = radius * radius;
     var g = Gathered(0u, 0.0);
     if s != NO_SELF {
-        g.rho = sorted[s].w * kernel_w(0.0, h);
+        g.rho = sorted[s].mass * kernel_w(0.0, h);
     }
     var nb = walk_within(x, radius);
     while walk_next(&nb) {
         let k = nb.k;
-        let dx = separation(x, sorted[k].xyz);
+        let dx = separation(x, sorted[k].pos);
         let r2 = dot(dx, dx);
         if k != s && r2 < r2max {
             g.count++;
-            g.rho += sorted[k].w * kernel_w(sqrt(r2), h);
+            g.rho += sorted[k].mass * kernel_w(sqrt(r2), h);
         }
     }
     return g;
@@ -46,7 +44,7 @@ fn h_from_nearest(s: u32, x: vec3<f32>, radius: f32, count: u32) -> f32 {
     var nb = walk_within(x, radius);
     while walk_next(&nb) {
         let k = nb.k;
-        let dx = separation(x, sorted[k].xyz);
+        let dx = separation(x, sorted[k].pos);
         let r2 = dot(dx, dx);
         if k == s || r2 >= r2max || (len == cap && r2 >= kept[cap - 1u]) {
             continue;
@@ -80,6 +78,11 @@ fn first_radius(h0: f32) -> f32 {
     return select(FRESH_MARGIN * SUPPORT * h0, SUPPORT * h0, sph.tolerance > 0u);
 }
 
+// radius of the first gather of a point without h: two cells of the grid
+fn start_radius() -> f32 {
+    return 2.0 * min(min(grid.cell.x, grid.cell.y), grid.cell.z);
+}
+
 struct Smoothed {
     h: f32,
     // neighbours within 2h (the point itself excluded)
@@ -92,7 +95,7 @@ struct Smoothed {
 // gas particles it can have as neighbours; with the density at x.
 fn smoothing_length(s: u32, x: vec3<f32>, h0: f32, others: u32) -> Smoothed {
     let n = sph.n_neighbours;
-    var radius = select(sph.start_radius, first_radius(h0), h0 > 0.0);
+    var radius = select(start_radius(), first_radius(h0), h0 > 0.0);
     var first = true;
     var h: f32;
     var found: Gathered;

@@ -1,8 +1,160 @@
-// Shared by every kernel family: the flat thread index of a 2D dispatch (grids of more
-// than 65535 workgroups are laid out in rows of `num_workgroups.x`).
+// The structs the host and the device share, byte for byte: the WGSL side of
+// src/backend/gpu/layout.rs (tests/gpu_layout.rs checks every size and field offset
+// against naga's reflection of this file). Prepended to every kernel family, after the
+// constants and `@group(0) @binding(n)` declarations that src/backend/gpu/pipelines.rs
+// and bindings.rs generate. vec3 fields are 16-aligned, so each is followed by one
+// 4-byte field.
 
-const WORKGROUP: u32 = 64u;
-
+// The flat thread index of a 2D dispatch (grids of more than 65535 workgroups are laid
+// out in rows of `num_workgroups.x`).
 fn thread_index(gid: vec3<u32>, nwg: vec3<u32>) -> u32 {
     return gid.y * nwg.x * WORKGROUP + gid.x;
+}
+
+// The neighbour grid (CellGrid) as the device sees it.
+struct Grid {
+    // cell side per axis
+    cell: vec3<f32>,
+    periodic: u32,
+    dims: vec3<i32>,
+    // members on the grid
+    n: u32,
+    // periodic box side per axis (unused when isolated)
+    box_size: vec3<f32>,
+    _pad: u32,
+}
+
+// The smoothing-length rule (SmoothingLengthRule) and the equation of state.
+struct Sph {
+    n_neighbours: u32,
+    tolerance: u32,
+    h_min: f32,
+    gamma: f32,
+    // largest search radius (half a periodic box), or a huge number
+    max_radius: f32,
+    _pad0: u32,
+    _pad1: u32,
+    _pad2: u32,
+}
+
+// The artificial viscosity (Viscosity): the gas's, or scaled by q_ij for tracers.
+struct Viscosity {
+    alpha: f32,
+    beta: f32,
+    nu2_factor: f32,
+    _pad: u32,
+}
+
+struct Tracers {
+    n: u32,
+    // 1: add the pairwise force (active tracers)
+    is_active: u32,
+    _pad0: u32,
+    _pad1: u32,
+    // alpha q_ij, beta q_ij
+    viscosity: Viscosity,
+}
+
+// Short-range pair gravity (PpKernel and its S2 tables).
+struct Pp {
+    eps2: f32,
+    a2: f32,
+    range2: f32,
+    // table entries per unit r^2, for the eps and a_mesh tables
+    inv_dx_eps: f32,
+    inv_dx_a: f32,
+    n_targets: u32,
+    // intervals per table; entries 0..=table_len of each
+    table_len: u32,
+    _pad: u32,
+}
+
+// Mesh mass assignment (MeshGeometry and Assignment).
+struct Mesh {
+    n: u32,
+    periodic: u32,
+    // 0: CIC, 1: TSC
+    scheme: u32,
+    n_sources: u32,
+    // 1 / spacing
+    inv_spacing: f32,
+    // fixed-point units per unit mass
+    scale: f32,
+    _pad0: u32,
+    _pad1: u32,
+}
+
+// A point mass: position relative to the grid (or mesh) origin, and mass.
+struct Body {
+    pos: vec3<f32>,
+    mass: f32,
+}
+
+struct VelU {
+    vel: vec3<f32>,
+    u: f32,
+}
+
+// A tracer's position relative to the grid origin, and its previous h.
+struct PosH {
+    pos: vec3<f32>,
+    h: f32,
+}
+
+struct AccDudt {
+    acc: vec3<f32>,
+    dudt: f32,
+}
+
+// A point where pair gravity is wanted, relative to the grid origin.
+struct PpTarget {
+    pos: vec3<f32>,
+    _pad: f32,
+}
+
+// Results: one row per gas particle, target or tracer.
+
+struct SphState {
+    h: f32,
+    density: f32,
+    pressure: f32,
+    sound_speed: f32,
+}
+
+struct HydroForce {
+    // pressure and viscous acceleration
+    acc: vec3<f32>,
+    dudt: f32,
+    // its viscous part
+    acc_visc: vec3<f32>,
+    // max(-mu_ij), for the Courant condition
+    mu_max: f32,
+}
+
+// acceleration and potential per unit G
+struct PpField {
+    acc: vec3<f32>,
+    phi: f32,
+}
+
+struct TracerResult {
+    h: f32,
+    density: f32,
+    pressure: f32,
+    sound_speed: f32,
+    // the SPH force of the gas (active tracers)
+    acc_hydro: vec3<f32>,
+    dudt_hydro: f32,
+    // the gas fields interpolated at the tracer
+    vel: vec3<f32>,
+    u: f32,
+    acc: vec3<f32>,
+    dudt: f32,
+    n_neighbours: u32,
+    mu_max: f32,
+    // the Shepard normaliser
+    norm: f32,
+    _pad0: u32,
+    acc_visc: vec3<f32>,
+    _pad1: u32,
 }

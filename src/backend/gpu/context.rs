@@ -1,5 +1,5 @@
-//! The device side of the GPU backend: choosing an adapter, the compute pipelines built
-//! from `shaders/`, grow-only device buffers and read-back.
+//! The device side of the GPU backend: choosing an adapter, running a family's kernels
+//! in one submission, grow-only device buffers and read-back.
 //!
 //! Buffers grow (never shrink) to the largest size a run has needed and are reused every
 //! step; `allocations` counts how often that happened, so a bench can show that the
@@ -7,25 +7,8 @@
 
 use crate::{Error, Result};
 
-const COMMON: &str = include_str!("../../../shaders/backend/gpu/layout.wgsl");
-const KERNEL: &str = include_str!("../../../shaders/sph/kernel.wgsl");
-const GRID: &str = include_str!("../../../shaders/neighbours.wgsl");
-const SMOOTHING_LENGTH: &str = include_str!("../../../shaders/sph/smoothing_length.wgsl");
-const DENSITY: &str = include_str!("../../../shaders/sph/density.wgsl");
-const TRACERS: &str = include_str!("../../../shaders/tracers/sampling.wgsl");
-const HYDRO: &str = include_str!("../../../shaders/sph/force.wgsl");
-const GRAVITY_PP: &str = include_str!("../../../shaders/gravity/pp.wgsl");
-const MESH_ASSIGN: &str = include_str!("../../../shaders/gravity/mesh.wgsl");
-
-/// Each kernel family's source: its file with the shared parts it needs, in order.
-const DENSITY_SRC: &[&str] = &[COMMON, KERNEL, GRID, SMOOTHING_LENGTH, DENSITY];
-const TRACERS_SRC: &[&str] = &[COMMON, KERNEL, GRID, SMOOTHING_LENGTH, TRACERS];
-const HYDRO_SRC: &[&str] = &[COMMON, KERNEL, GRID, HYDRO];
-const GRAVITY_PP_SRC: &[&str] = &[COMMON, GRID, GRAVITY_PP];
-const MESH_ASSIGN_SRC: &[&str] = &[COMMON, MESH_ASSIGN];
-
-/// Threads per workgroup, WORKGROUP in common.wgsl.
-pub const WORKGROUP: u32 = 64;
+use super::bindings;
+use super::pipelines::{Family, Pipelines, WORKGROUP};
 
 /// Which adapters a caller accepts.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -127,7 +110,7 @@ impl Gpu {
         if let Some(b) = max_binding {
             limits.max_storage_buffer_binding_size = limits.max_storage_buffer_binding_size.min(b);
         }
-        let needed = 10;
+        let needed = bindings::most_storage_bindings();
         if limits.max_storage_buffers_per_shader_stage < needed {
             return Err(format!(
                 "adapter {} allows {} storage buffers per shader stage, the SPH kernels need {needed}",
@@ -162,25 +145,28 @@ impl Gpu {
             .map_err(|e| Error::Invalid(format!("GPU: {e}")))
     }
 
-    /// Zero `clears` (buffer, bytes), then run the `entries` of `family` in turn over
-    /// `threads` invocations each with `bind`, in one submission, and wait for it.
+    /// In one submission and inside the debug group named after the family's pass: zero
+    /// `clears` (buffer, bytes), then run each (entry, threads) of `family` in turn with
+    /// its bind group over `buffers`; wait for it.
     pub fn run(
         &self,
         family: &Family,
-        entries: &[&str],
-        bind: &wgpu::BindGroup,
-        threads: usize,
+        buffers: &bindings::Buffers,
         clears: &[(&wgpu::Buffer, u64)],
+        steps: &[(&str, usize)],
     ) -> Result<()> {
+        let bind = family.bind_group(&self.device, buffers);
         let mut encoder = self
             .device
             .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: None });
+        encoder.push_debug_group(family.label);
         for &(buffer, bytes) in clears {
             encoder.clear_buffer(buffer, 0, Some(bytes));
         }
-        for entry in entries {
-            self.dispatch(&mut encoder, family.pipeline(entry), bind, threads);
+        for &(entry, threads) in steps {
+            self.dispatch(&mut encoder, family.pipeline(entry), &bind, threads);
         }
+        encoder.pop_debug_group();
         self.queue.submit([encoder.finish()]);
         self.wait()
     }
@@ -213,168 +199,6 @@ impl Gpu {
     }
 }
 
-/// How a shader binding is used.
-#[derive(Clone, Copy)]
-enum Slot {
-    Uniform,
-    Read,
-    Write,
-}
-
-fn layout(device: &wgpu::Device, label: &str, slots: &[Slot]) -> wgpu::BindGroupLayout {
-    let entries: Vec<wgpu::BindGroupLayoutEntry> = slots
-        .iter()
-        .enumerate()
-        .map(|(k, slot)| wgpu::BindGroupLayoutEntry {
-            binding: k as u32,
-            visibility: wgpu::ShaderStages::COMPUTE,
-            ty: wgpu::BindingType::Buffer {
-                ty: match slot {
-                    Slot::Uniform => wgpu::BufferBindingType::Uniform,
-                    Slot::Read => wgpu::BufferBindingType::Storage { read_only: true },
-                    Slot::Write => wgpu::BufferBindingType::Storage { read_only: false },
-                },
-                has_dynamic_offset: false,
-                min_binding_size: None,
-            },
-            count: None,
-        })
-        .collect();
-    device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-        label: Some(label),
-        entries: &entries,
-    })
-}
-
-/// One WGSL module (its shared parts prepended) with its bind group layout and entries.
-pub struct Family {
-    pub layout: wgpu::BindGroupLayout,
-    pipelines: Vec<(&'static str, wgpu::ComputePipeline)>,
-}
-
-impl Family {
-    fn new(
-        device: &wgpu::Device,
-        label: &str,
-        parts: &[&str],
-        slots: &[Slot],
-        entries: &[&'static str],
-    ) -> Family {
-        let source: String = parts.concat();
-        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some(label),
-            source: wgpu::ShaderSource::Wgsl(source.into()),
-        });
-        let layout = layout(device, label, slots);
-        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some(label),
-            bind_group_layouts: &[Some(&layout)],
-            immediate_size: 0,
-        });
-        let pipelines = entries
-            .iter()
-            .map(|&entry| {
-                let p = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                    label: Some(entry),
-                    layout: Some(&pipeline_layout),
-                    module: &module,
-                    entry_point: Some(entry),
-                    compilation_options: Default::default(),
-                    cache: None,
-                });
-                (entry, p)
-            })
-            .collect();
-        Family { layout, pipelines }
-    }
-
-    pub fn pipeline(&self, entry: &str) -> &wgpu::ComputePipeline {
-        &self
-            .pipelines
-            .iter()
-            .find(|p| p.0 == entry)
-            .expect("entry point of this family")
-            .1
-    }
-
-    /// A bind group of `buffers`, binding k = buffers[k].
-    pub fn bind(&self, device: &wgpu::Device, buffers: &[&wgpu::Buffer]) -> wgpu::BindGroup {
-        let entries: Vec<wgpu::BindGroupEntry> = buffers
-            .iter()
-            .enumerate()
-            .map(|(k, b)| wgpu::BindGroupEntry {
-                binding: k as u32,
-                resource: b.as_entire_binding(),
-            })
-            .collect();
-        device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: None,
-            layout: &self.layout,
-            entries: &entries,
-        })
-    }
-}
-
-pub struct Pipelines {
-    pub density: Family,
-    pub tracers: Family,
-    pub hydro: Family,
-    pub gravity_pp: Family,
-    pub mesh_assign: Family,
-}
-
-impl Pipelines {
-    fn new(device: &wgpu::Device) -> Pipelines {
-        use Slot::*;
-        let grid = [Uniform, Read, Read];
-        Pipelines {
-            density: Family::new(
-                device,
-                "density.wgsl",
-                DENSITY_SRC,
-                &[
-                    &grid[..],
-                    &[Uniform, Read, Read, Write, Write, Write, Read, Write, Write],
-                ]
-                .concat(),
-                &["density", "rev_count_pass", "rev_fill_pass", "rev_sort"],
-            ),
-            tracers: Family::new(
-                device,
-                "tracers.wgsl",
-                TRACERS_SRC,
-                &[
-                    &grid[..],
-                    &[Uniform, Read, Read, Read, Uniform, Read, Read, Write],
-                ]
-                .concat(),
-                &["tracer_pass"],
-            ),
-            hydro: Family::new(
-                device,
-                "hydro.wgsl",
-                HYDRO_SRC,
-                &[&grid[..], &[Uniform, Read, Read, Read, Read, Write, Write]].concat(),
-                &["hydro_forces"],
-            ),
-            gravity_pp: Family::new(
-                device,
-                "gravity_pp.wgsl",
-                GRAVITY_PP_SRC,
-                &[&grid[..], &[Uniform, Read, Read, Write, Write]].concat(),
-                &["short_range"],
-            ),
-            mesh_assign: Family::new(
-                device,
-                "mesh_assign.wgsl",
-                MESH_ASSIGN_SRC,
-                &[Uniform, Read, Write, Write],
-                &["assign"],
-            ),
-        }
-    }
-}
-
 /// "12.3 MiB" and the like.
 pub fn human_bytes(bytes: u64) -> String {
     let b = bytes as f64;
@@ -393,6 +217,8 @@ pub struct DeviceArray {
     usage: wgpu::BufferUsages,
     buffer: Option<wgpu::Buffer>,
     capacity: u64,
+    /// Allocations of this array so far.
+    generation: u64,
 }
 
 impl DeviceArray {
@@ -425,6 +251,7 @@ impl DeviceArray {
             usage,
             buffer: None,
             capacity: 0,
+            generation: 0,
         }
     }
 
@@ -462,6 +289,7 @@ impl DeviceArray {
             mapped_at_creation: false,
         }));
         self.capacity = capacity;
+        self.generation += 1;
         *allocations += 1;
         Ok(())
     }
@@ -474,6 +302,12 @@ impl DeviceArray {
 
     pub fn capacity(&self) -> u64 {
         self.capacity
+    }
+
+    /// How often the buffer has been (re)allocated: a bind group built over it is stale
+    /// once this changes.
+    pub fn generation(&self) -> u64 {
+        self.generation
     }
 
     /// Upload `data` (growing first).
@@ -492,23 +326,24 @@ impl DeviceArray {
     }
 }
 
-/// Copy the first bytes of each source into `staging` and read them back, in one map.
+/// Copy each source range (buffer, first byte, bytes) into `staging` and read them back,
+/// in one map.
 pub fn read_back(
     gpu: &Gpu,
     staging: &mut DeviceArray,
-    sources: &[(&wgpu::Buffer, u64)],
+    sources: &[(&wgpu::Buffer, u64, u64)],
     allocations: &mut u64,
 ) -> Result<Vec<Vec<u8>>> {
-    let sizes: Vec<u64> = sources.iter().map(|s| s.1.next_multiple_of(4)).collect();
+    let sizes: Vec<u64> = sources.iter().map(|s| s.2.next_multiple_of(4)).collect();
     let total: u64 = sizes.iter().sum();
     staging.ensure(gpu, total, allocations)?;
     let mut encoder = gpu
         .device
         .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: None });
     let mut offset = 0;
-    for ((buffer, _), &size) in sources.iter().zip(&sizes) {
+    for (&(buffer, first, _), &size) in sources.iter().zip(&sizes) {
         if size > 0 {
-            encoder.copy_buffer_to_buffer(buffer, 0, staging.buffer(), offset, size);
+            encoder.copy_buffer_to_buffer(buffer, first, staging.buffer(), offset, size);
         }
         offset += size;
     }
@@ -529,39 +364,11 @@ pub fn read_back(
         let mut out = Vec::with_capacity(sources.len());
         let mut offset = 0usize;
         for (s, &size) in sources.iter().zip(&sizes) {
-            out.push(view[offset..offset + s.1 as usize].to_vec());
+            out.push(view[offset..offset + s.2 as usize].to_vec());
             offset += size as usize;
         }
         out
     };
     staging.buffer().unmap();
     Ok(out)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// Every kernel family parses and validates as wgpu would (naga), with no adapter.
-    #[test]
-    fn shaders_validate() {
-        use wgpu::naga;
-        for (name, parts) in [
-            ("density", DENSITY_SRC),
-            ("tracers", TRACERS_SRC),
-            ("hydro", HYDRO_SRC),
-            ("gravity_pp", GRAVITY_PP_SRC),
-            ("mesh_assign", MESH_ASSIGN_SRC),
-        ] {
-            let source = parts.concat();
-            let module = naga::front::wgsl::parse_str(&source)
-                .unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(&source)));
-            naga::valid::Validator::new(
-                naga::valid::ValidationFlags::all(),
-                naga::valid::Capabilities::empty(),
-            )
-            .validate(&module)
-            .unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(&source)));
-        }
-    }
 }

@@ -1,9 +1,26 @@
-//! Host copies of the WGSL uniform structs, byte for byte (vec3 fields are 16-aligned in
-//! WGSL, so each is followed by one 4-byte field).
+//! The structs the host and the device share, byte for byte: each is the Rust twin of the
+//! WGSL struct of the same role in `shaders/backend/gpu/layout.wgsl` (tests/gpu_layout.rs
+//! checks sizes and field offsets against naga's reflection). Uniforms are built from the
+//! domain types here; rows are uploaded per particle and results read back per particle.
+//! A `[f32; 3]` stands for a 16-aligned `vec3<f32>`, so each is followed by one 4-byte
+//! field.
 
+use super::super::SphSetup;
+use crate::gravity::mesh::{Assignment, MeshGeometry};
+use crate::neighbours::CellGrid;
+use crate::sph::Viscosity;
 use bytemuck::{Pod, Zeroable};
+use glam::DVec3;
 
-/// `Grid` in shaders/grid.wgsl.
+pub fn f32x3(v: DVec3) -> [f32; 3] {
+    [v.x as f32, v.y as f32, v.z as f32]
+}
+
+fn dvec3(v: [f32; 3]) -> DVec3 {
+    DVec3::new(v[0] as f64, v[1] as f64, v[2] as f64)
+}
+
+/// `Grid`.
 #[repr(C)]
 #[derive(Clone, Copy, Pod, Zeroable)]
 pub struct GridUniform {
@@ -15,7 +32,21 @@ pub struct GridUniform {
     pub _pad: u32,
 }
 
-/// `Sph` in shaders/kernel.wgsl.
+impl GridUniform {
+    pub fn new(grid: &CellGrid) -> GridUniform {
+        let dims = grid.dims();
+        GridUniform {
+            cell: f32x3(grid.cell_size()),
+            periodic: grid.periodic_size().is_some() as u32,
+            dims: [dims[0] as i32, dims[1] as i32, dims[2] as i32],
+            n: grid.members().len() as u32,
+            box_size: f32x3(grid.periodic_size().unwrap_or(DVec3::ONE)),
+            _pad: 0,
+        }
+    }
+}
+
+/// `Sph`: the smoothing-length rule and the equation of state.
 #[repr(C)]
 #[derive(Clone, Copy, Pod, Zeroable)]
 pub struct SphUniform {
@@ -23,25 +54,74 @@ pub struct SphUniform {
     pub tolerance: u32,
     pub h_min: f32,
     pub gamma: f32,
+    pub max_radius: f32,
+    pub _pad0: u32,
+    pub _pad1: u32,
+    pub _pad2: u32,
+}
+
+impl SphUniform {
+    pub fn new(setup: &SphSetup) -> SphUniform {
+        let max_radius = if setup.domain.periodic {
+            0.5 * setup.domain.size.min_element()
+        } else {
+            f32::MAX as f64
+        };
+        SphUniform {
+            n_neighbours: setup.rule.n_neighbours as u32,
+            tolerance: setup.rule.tolerance as u32,
+            h_min: setup.rule.h_min as f32,
+            gamma: setup.gamma as f32,
+            max_radius: max_radius as f32,
+            _pad0: 0,
+            _pad1: 0,
+            _pad2: 0,
+        }
+    }
+}
+
+/// `Viscosity`: alpha and beta scaled by `scale` (1 for the gas, q_ij for tracers).
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+pub struct ViscosityUniform {
     pub alpha: f32,
     pub beta: f32,
     pub nu2_factor: f32,
-    pub max_radius: f32,
-    pub start_radius: f32,
-    pub _pad: [u32; 3],
+    pub _pad: u32,
 }
 
-/// `Tracers` in shaders/tracers.wgsl.
+impl ViscosityUniform {
+    pub fn new(viscosity: &Viscosity) -> ViscosityUniform {
+        ViscosityUniform::scaled(viscosity, None)
+    }
+
+    /// With `scale`, alpha and beta times it (in f64, then rounded once).
+    pub fn scaled(viscosity: &Viscosity, scale: Option<f64>) -> ViscosityUniform {
+        let (alpha, beta) = match scale {
+            Some(q) => (viscosity.alpha * q, viscosity.beta * q),
+            None => (viscosity.alpha, viscosity.beta),
+        };
+        ViscosityUniform {
+            alpha: alpha as f32,
+            beta: beta as f32,
+            nu2_factor: viscosity.nu2_factor as f32,
+            _pad: 0,
+        }
+    }
+}
+
+/// `Tracers`.
 #[repr(C)]
 #[derive(Clone, Copy, Pod, Zeroable)]
 pub struct TracerUniform {
     pub n: u32,
-    pub active: u32,
-    pub alpha: f32,
-    pub beta: f32,
+    pub is_active: u32,
+    pub _pad0: u32,
+    pub _pad1: u32,
+    pub viscosity: ViscosityUniform,
 }
 
-/// `Pp` in shaders/gravity_pp.wgsl.
+/// `Pp`.
 #[repr(C)]
 #[derive(Clone, Copy, Pod, Zeroable)]
 pub struct PpUniform {
@@ -55,7 +135,7 @@ pub struct PpUniform {
     pub _pad: u32,
 }
 
-/// `Mesh` in shaders/mesh_assign.wgsl.
+/// `Mesh`.
 #[repr(C)]
 #[derive(Clone, Copy, Pod, Zeroable)]
 pub struct MeshUniform {
@@ -65,20 +145,169 @@ pub struct MeshUniform {
     pub n_sources: u32,
     pub inv_spacing: f32,
     pub scale: f32,
-    pub _pad: [u32; 2],
+    pub _pad0: u32,
+    pub _pad1: u32,
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
+impl MeshUniform {
+    pub fn new(geom: &MeshGeometry, scheme: Assignment, n_sources: usize, scale: f32) -> Self {
+        MeshUniform {
+            n: geom.n as u32,
+            periodic: geom.periodic as u32,
+            scheme: match scheme {
+                Assignment::Cic => 0,
+                Assignment::Tsc => 1,
+            },
+            n_sources: n_sources as u32,
+            inv_spacing: (1.0 / geom.spacing) as f32,
+            scale,
+            _pad0: 0,
+            _pad1: 0,
+        }
+    }
+}
 
-    /// Sizes as WGSL lays the structs out.
-    #[test]
-    fn sizes_match_wgsl() {
-        assert_eq!(std::mem::size_of::<GridUniform>(), 48);
-        assert_eq!(std::mem::size_of::<SphUniform>(), 48);
-        assert_eq!(std::mem::size_of::<PpUniform>(), 32);
-        assert_eq!(std::mem::size_of::<TracerUniform>(), 16);
-        assert_eq!(std::mem::size_of::<MeshUniform>(), 32);
+/// `Body`: a position relative to the grid or mesh origin, and a mass.
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+pub struct Body {
+    pub pos: [f32; 3],
+    pub mass: f32,
+}
+
+impl Body {
+    pub fn new(x: DVec3, origin: DVec3, mass: f64) -> Body {
+        Body {
+            pos: f32x3(x - origin),
+            mass: mass as f32,
+        }
+    }
+}
+
+/// `VelU`.
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+pub struct VelU {
+    pub vel: [f32; 3],
+    pub u: f32,
+}
+
+impl VelU {
+    pub fn new(vel: DVec3, u: f64) -> VelU {
+        VelU {
+            vel: f32x3(vel),
+            u: u as f32,
+        }
+    }
+}
+
+/// `PosH`: a tracer's position relative to the grid origin and its previous h.
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+pub struct PosH {
+    pub pos: [f32; 3],
+    pub h: f32,
+}
+
+/// `AccDudt`.
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+pub struct AccDudt {
+    pub acc: [f32; 3],
+    pub dudt: f32,
+}
+
+/// `PpTarget`.
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+pub struct PpTarget {
+    pub pos: [f32; 3],
+    pub _pad: f32,
+}
+
+/// `SphState`: the density pass's result per gas particle.
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+pub struct SphState {
+    pub h: f32,
+    pub density: f32,
+    pub pressure: f32,
+    pub sound_speed: f32,
+}
+
+/// `HydroForce`: the force pass's result per gas particle.
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+pub struct HydroForce {
+    pub acc: [f32; 3],
+    pub dudt: f32,
+    pub acc_visc: [f32; 3],
+    pub mu_max: f32,
+}
+
+impl HydroForce {
+    pub fn acc(&self) -> DVec3 {
+        dvec3(self.acc)
+    }
+
+    pub fn acc_visc(&self) -> DVec3 {
+        dvec3(self.acc_visc)
+    }
+}
+
+/// `PpField`: acceleration and potential per unit G at a target.
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+pub struct PpField {
+    pub acc: [f32; 3],
+    pub phi: f32,
+}
+
+impl PpField {
+    pub fn acc(&self) -> DVec3 {
+        dvec3(self.acc)
+    }
+}
+
+/// `TracerResult`: the tracer pass's result per tracer.
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+pub struct TracerResult {
+    pub h: f32,
+    pub density: f32,
+    pub pressure: f32,
+    pub sound_speed: f32,
+    pub acc_hydro: [f32; 3],
+    pub dudt_hydro: f32,
+    pub vel: [f32; 3],
+    pub u: f32,
+    pub acc: [f32; 3],
+    pub dudt: f32,
+    pub n_neighbours: u32,
+    pub mu_max: f32,
+    pub norm: f32,
+    pub _pad0: u32,
+    pub acc_visc: [f32; 3],
+    pub _pad1: u32,
+}
+
+impl TracerResult {
+    pub(crate) fn sample(&self) -> super::super::TracerSample {
+        super::super::TracerSample {
+            h: self.h as f64,
+            density: self.density as f64,
+            pressure: self.pressure as f64,
+            sound_speed: self.sound_speed as f64,
+            n_neighbours: self.n_neighbours,
+            vel: dvec3(self.vel),
+            acc: dvec3(self.acc),
+            u: self.u as f64,
+            dudt: self.dudt as f64,
+            norm: self.norm as f64,
+            acc_hydro: dvec3(self.acc_hydro),
+            acc_visc: dvec3(self.acc_visc),
+            dudt_hydro: self.dudt_hydro as f64,
+            mu_max: self.mu_max as f64,
+        }
     }
 }

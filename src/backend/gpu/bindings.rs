@@ -1,0 +1,288 @@
+//! The device buffers and, once per kernel family, its bindings by name: from each table
+//! come the WGSL `@group(0) @binding(n)` declarations, the bind group layout and the bind
+//! group, so a binding's number, type and buffer are written in one place.
+
+use super::context::DeviceArray;
+
+/// The SPH, tracer, pair-gravity and mesh buffers, each grown to the largest size needed.
+pub struct Buffers {
+    // SPH, in grid order
+    pub grid_u: DeviceArray,
+    pub sph_u: DeviceArray,
+    pub cell_start: DeviceArray,
+    pub sorted: DeviceArray,
+    pub vel_u: DeviceArray,
+    pub h_old: DeviceArray,
+    pub state: DeviceArray,
+    pub n_nb: DeviceArray,
+    pub rev_count: DeviceArray,
+    pub rev_start: DeviceArray,
+    pub rev_cursor: DeviceArray,
+    pub rev: DeviceArray,
+    pub viscosity_u: DeviceArray,
+    pub hydro_force: DeviceArray,
+    // tracers
+    pub gas_acc_dudt: DeviceArray,
+    pub tracer_u: DeviceArray,
+    pub tracer_pos_h: DeviceArray,
+    pub tracer_vel_u: DeviceArray,
+    pub tracer_out: DeviceArray,
+    // pair gravity
+    pub pp_grid_u: DeviceArray,
+    pub pp_u: DeviceArray,
+    pub pp_cell_start: DeviceArray,
+    pub pp_sorted: DeviceArray,
+    pub pp_targets: DeviceArray,
+    pub pp_table: DeviceArray,
+    pub pp_field: DeviceArray,
+    pub pp_pairs: DeviceArray,
+    // mesh assignment
+    pub mesh_u: DeviceArray,
+    pub mesh_sources: DeviceArray,
+    pub mass_hi: DeviceArray,
+    pub mass_lo: DeviceArray,
+}
+
+impl Buffers {
+    pub fn new() -> Buffers {
+        let s = DeviceArray::storage;
+        let u = DeviceArray::uniform;
+        Buffers {
+            grid_u: u("grid uniform"),
+            sph_u: u("sph uniform"),
+            cell_start: s("cell_start"),
+            sorted: s("sorted positions"),
+            vel_u: s("velocities and u"),
+            h_old: s("previous h"),
+            state: s("h, rho, P, c"),
+            n_nb: s("neighbour counts"),
+            rev_count: s("reverse-list counts"),
+            rev_start: s("reverse-list starts"),
+            rev_cursor: s("reverse-list cursors"),
+            rev: s("reverse lists"),
+            viscosity_u: u("viscosity uniform"),
+            hydro_force: s("hydro accelerations, du/dt and signal speeds"),
+            gas_acc_dudt: s("gas accelerations and du/dt"),
+            tracer_u: u("tracer uniform"),
+            tracer_pos_h: s("tracer positions and h"),
+            tracer_vel_u: s("tracer velocities and u"),
+            tracer_out: s("tracer results"),
+            pp_grid_u: u("pair grid uniform"),
+            pp_u: u("pair uniform"),
+            pp_cell_start: s("pair cell_start"),
+            pp_sorted: s("pair sources"),
+            pp_targets: s("pair targets"),
+            pp_table: s("pair tables"),
+            pp_field: s("pair field"),
+            pp_pairs: s("pair counts"),
+            mesh_u: u("mesh uniform"),
+            mesh_sources: s("mesh sources"),
+            mass_hi: s("mesh mass (high words)"),
+            mass_lo: s("mesh mass (low words)"),
+        }
+    }
+
+    /// Bytes held on the device by the buffers the kernels bind.
+    pub fn capacity(&self) -> u64 {
+        let fields = [
+            &self.grid_u,
+            &self.sph_u,
+            &self.cell_start,
+            &self.sorted,
+            &self.vel_u,
+            &self.h_old,
+            &self.state,
+            &self.n_nb,
+            &self.rev_count,
+            &self.rev_start,
+            &self.rev_cursor,
+            &self.rev,
+            &self.viscosity_u,
+            &self.hydro_force,
+            &self.gas_acc_dudt,
+            &self.tracer_u,
+            &self.tracer_pos_h,
+            &self.tracer_vel_u,
+            &self.tracer_out,
+            &self.pp_grid_u,
+            &self.pp_u,
+            &self.pp_cell_start,
+            &self.pp_sorted,
+            &self.pp_targets,
+            &self.pp_table,
+            &self.pp_field,
+            &self.pp_pairs,
+            &self.mesh_u,
+            &self.mesh_sources,
+            &self.mass_hi,
+            &self.mass_lo,
+        ];
+        fields.iter().map(|b| b.capacity()).sum()
+    }
+}
+
+/// How a kernel uses a binding.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Access {
+    Uniform,
+    Read,
+    ReadWrite,
+}
+
+/// One binding of a kernel family: the WGSL variable `name` of type `ty`, and the buffer
+/// bound to it.
+#[derive(Clone, Copy)]
+pub struct Binding {
+    pub name: &'static str,
+    pub access: Access,
+    pub ty: &'static str,
+    pub buffer: fn(&Buffers) -> &DeviceArray,
+}
+
+use Access::{Read, ReadWrite, Uniform};
+
+const fn bind(
+    name: &'static str,
+    access: Access,
+    ty: &'static str,
+    buffer: fn(&Buffers) -> &DeviceArray,
+) -> Binding {
+    Binding {
+        name,
+        access,
+        ty,
+        buffer,
+    }
+}
+
+// the gas's neighbour grid (neighbours.wgsl)
+const GRID: Binding = bind("grid", Uniform, "Grid", |b| &b.grid_u);
+const CELL_START: Binding = bind("cell_start", Read, "array<u32>", |b| &b.cell_start);
+const SORTED: Binding = bind("sorted", Read, "array<Body>", |b| &b.sorted);
+// the gas in grid order
+const SPH: Binding = bind("sph", Uniform, "Sph", |b| &b.sph_u);
+const VEL_U: Binding = bind("vel_u", Read, "array<VelU>", |b| &b.vel_u);
+const STATE: Binding = bind("state", Read, "array<SphState>", |b| &b.state);
+
+/// density.wgsl: density and h, the reverse lists and their offsets (the last
+/// `n / SCAN_CHUNK + 1` entries of `rev_start` hold the scan's chunk totals).
+pub const DENSITY: &[Binding] = &[
+    GRID,
+    CELL_START,
+    SORTED,
+    SPH,
+    VEL_U,
+    bind("h_old", Read, "array<f32>", |b| &b.h_old),
+    bind("state", ReadWrite, "array<SphState>", |b| &b.state),
+    bind("n_nb", ReadWrite, "array<u32>", |b| &b.n_nb),
+    bind("rev_count", ReadWrite, "array<atomic<u32>>", |b| {
+        &b.rev_count
+    }),
+    bind("rev_start", ReadWrite, "array<u32>", |b| &b.rev_start),
+    bind("rev_cursor", ReadWrite, "array<atomic<u32>>", |b| {
+        &b.rev_cursor
+    }),
+    bind("rev", ReadWrite, "array<u32>", |b| &b.rev),
+];
+
+/// sph/force.wgsl: the hydro force of the gas.
+pub const HYDRO: &[Binding] = &[
+    GRID,
+    CELL_START,
+    SORTED,
+    bind("viscosity", Uniform, "Viscosity", |b| &b.viscosity_u),
+    VEL_U,
+    STATE,
+    bind("rev_start", Read, "array<u32>", |b| &b.rev_start),
+    bind("rev", Read, "array<u32>", |b| &b.rev),
+    bind("hydro_force", ReadWrite, "array<HydroForce>", |b| {
+        &b.hydro_force
+    }),
+];
+
+/// tracers/sampling.wgsl: the gas at the tracers.
+pub const TRACERS: &[Binding] = &[
+    GRID,
+    CELL_START,
+    SORTED,
+    SPH,
+    VEL_U,
+    STATE,
+    bind("gas_acc_dudt", Read, "array<AccDudt>", |b| &b.gas_acc_dudt),
+    bind("tr", Uniform, "Tracers", |b| &b.tracer_u),
+    bind("tracer_pos_h", Read, "array<PosH>", |b| &b.tracer_pos_h),
+    bind("tracer_vel_u", Read, "array<VelU>", |b| &b.tracer_vel_u),
+    bind("tracer_out", ReadWrite, "array<TracerResult>", |b| {
+        &b.tracer_out
+    }),
+];
+
+/// gravity/pp.wgsl: short-range pair gravity, on the sources' own grid.
+pub const GRAVITY_PP: &[Binding] = &[
+    bind("grid", Uniform, "Grid", |b| &b.pp_grid_u),
+    bind("cell_start", Read, "array<u32>", |b| &b.pp_cell_start),
+    bind("sorted", Read, "array<Body>", |b| &b.pp_sorted),
+    bind("pp", Uniform, "Pp", |b| &b.pp_u),
+    bind("targets", Read, "array<PpTarget>", |b| &b.pp_targets),
+    bind("table", Read, "array<vec2<f32>>", |b| &b.pp_table),
+    bind("field", ReadWrite, "array<PpField>", |b| &b.pp_field),
+    bind("pairs", ReadWrite, "array<u32>", |b| &b.pp_pairs),
+];
+
+/// gravity/mesh.wgsl: mesh mass assignment.
+pub const MESH_ASSIGN: &[Binding] = &[
+    bind("mesh", Uniform, "Mesh", |b| &b.mesh_u),
+    bind("sources", Read, "array<Body>", |b| &b.mesh_sources),
+    bind("mass_hi", ReadWrite, "array<atomic<u32>>", |b| &b.mass_hi),
+    bind("mass_lo", ReadWrite, "array<atomic<u32>>", |b| &b.mass_lo),
+];
+
+/// The WGSL declarations of `bindings`, binding n = bindings[n].
+pub fn declarations(bindings: &[Binding]) -> String {
+    bindings
+        .iter()
+        .enumerate()
+        .map(|(n, b)| {
+            let space = match b.access {
+                Uniform => "uniform",
+                Read => "storage, read",
+                ReadWrite => "storage, read_write",
+            };
+            format!(
+                "@group(0) @binding({n}) var<{space}> {}: {};\n",
+                b.name, b.ty
+            )
+        })
+        .collect()
+}
+
+/// The bind group layout entries of `bindings`.
+pub fn layout_entries(bindings: &[Binding]) -> Vec<wgpu::BindGroupLayoutEntry> {
+    bindings
+        .iter()
+        .enumerate()
+        .map(|(n, b)| wgpu::BindGroupLayoutEntry {
+            binding: n as u32,
+            visibility: wgpu::ShaderStages::COMPUTE,
+            ty: wgpu::BindingType::Buffer {
+                ty: match b.access {
+                    Uniform => wgpu::BufferBindingType::Uniform,
+                    Read => wgpu::BufferBindingType::Storage { read_only: true },
+                    ReadWrite => wgpu::BufferBindingType::Storage { read_only: false },
+                },
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        })
+        .collect()
+}
+
+/// Storage bindings of the family that has the most.
+pub fn most_storage_bindings() -> u32 {
+    [DENSITY, HYDRO, TRACERS, GRAVITY_PP, MESH_ASSIGN]
+        .iter()
+        .map(|f| f.iter().filter(|b| b.access != Uniform).count() as u32)
+        .max()
+        .unwrap_or(0)
+}

@@ -1,0 +1,258 @@
+//! The kernel families: each WGSL source composed from `shaders/` (the constants defined
+//! here injected, then the bindings of its table, the shared structs of
+//! `shaders/backend/gpu/layout.wgsl` and its files in order), its compute pipelines, and
+//! its bind group, built once and rebuilt only when one of its buffers has grown.
+
+use super::bindings::{self, Binding, Buffers};
+use super::MAX_NEIGHBOURS;
+use std::cell::RefCell;
+
+/// Threads per workgroup of every kernel.
+pub const WORKGROUP: u32 = 64;
+
+/// Counts summed per thread by the reverse-list scan (density.wgsl).
+pub const SCAN_CHUNK: u32 = 256;
+
+const LAYOUT: &str = include_str!("../../../shaders/backend/gpu/layout.wgsl");
+const KERNEL: &str = include_str!("../../../shaders/sph/kernel.wgsl");
+const NEIGHBOURS: &str = include_str!("../../../shaders/neighbours.wgsl");
+const SMOOTHING_LENGTH: &str = include_str!("../../../shaders/sph/smoothing_length.wgsl");
+const DENSITY: &str = include_str!("../../../shaders/sph/density.wgsl");
+const FORCE: &str = include_str!("../../../shaders/sph/force.wgsl");
+const SAMPLING: &str = include_str!("../../../shaders/tracers/sampling.wgsl");
+const PP: &str = include_str!("../../../shaders/gravity/pp.wgsl");
+const MESH: &str = include_str!("../../../shaders/gravity/mesh.wgsl");
+
+/// A shader file in a family's source.
+#[derive(Clone, Copy)]
+enum Part {
+    Whole(&'static str),
+    /// The part before the first entry point: the functions another family's file shares.
+    Shared(&'static str),
+}
+
+impl Part {
+    fn text(self) -> &'static str {
+        match self {
+            Part::Whole(s) => s,
+            Part::Shared(s) => s.find("\n@compute").map_or(s, |k| &s[..k + 1]),
+        }
+    }
+}
+
+/// One kernel family: a label, its files in order, its bindings and entry points.
+struct Spec {
+    label: &'static str,
+    parts: &'static [Part],
+    bindings: &'static [Binding],
+    entries: &'static [&'static str],
+}
+
+use Part::{Shared, Whole};
+
+const DENSITY_SPEC: Spec = Spec {
+    label: "density",
+    parts: &[
+        Whole(KERNEL),
+        Whole(NEIGHBOURS),
+        Whole(SMOOTHING_LENGTH),
+        Whole(DENSITY),
+    ],
+    bindings: bindings::DENSITY,
+    entries: &[
+        "density",
+        "rev_count_pass",
+        "rev_scan_chunks",
+        "rev_scan_totals",
+        "rev_scan_offsets",
+        "rev_fill_pass",
+        "rev_sort",
+    ],
+};
+const HYDRO_SPEC: Spec = Spec {
+    label: "hydro forces",
+    parts: &[Whole(KERNEL), Whole(NEIGHBOURS), Whole(FORCE)],
+    bindings: bindings::HYDRO,
+    entries: &["hydro_forces"],
+};
+const TRACERS_SPEC: Spec = Spec {
+    label: "tracers",
+    parts: &[
+        Whole(KERNEL),
+        Whole(NEIGHBOURS),
+        Whole(SMOOTHING_LENGTH),
+        Shared(FORCE),
+        Whole(SAMPLING),
+    ],
+    bindings: bindings::TRACERS,
+    entries: &["tracer_pass"],
+};
+const GRAVITY_PP_SPEC: Spec = Spec {
+    label: "gravity: short-range pairs",
+    parts: &[Whole(NEIGHBOURS), Whole(PP)],
+    bindings: bindings::GRAVITY_PP,
+    entries: &["short_range"],
+};
+const MESH_ASSIGN_SPEC: Spec = Spec {
+    label: "gravity: mesh assignment",
+    parts: &[Whole(MESH)],
+    bindings: bindings::MESH_ASSIGN,
+    entries: &["assign"],
+};
+const SPECS: [&Spec; 5] = [
+    &DENSITY_SPEC,
+    &HYDRO_SPEC,
+    &TRACERS_SPEC,
+    &GRAVITY_PP_SPEC,
+    &MESH_ASSIGN_SPEC,
+];
+
+impl Spec {
+    /// The composed WGSL source.
+    fn source(&self) -> String {
+        let constants = format!(
+            "// injected by src/backend/gpu/pipelines.rs\n\
+             const WORKGROUP: u32 = {WORKGROUP}u;\n\
+             const SCAN_CHUNK: u32 = {SCAN_CHUNK}u;\n\
+             const MAX_KEPT: u32 = {}u;\n\n",
+            MAX_NEIGHBOURS + 1
+        );
+        let mut source = constants + &bindings::declarations(self.bindings) + "\n" + LAYOUT;
+        for part in self.parts {
+            source.push_str(part.text());
+        }
+        source
+    }
+}
+
+/// Each kernel family's label and composed WGSL source, as the device compiles them.
+pub fn shader_sources() -> Vec<(&'static str, String)> {
+    SPECS.iter().map(|s| (s.label, s.source())).collect()
+}
+
+/// One WGSL module with its bind group layout, pipelines and bind group.
+pub struct Family {
+    pub label: &'static str,
+    bindings: &'static [Binding],
+    layout: wgpu::BindGroupLayout,
+    pipelines: Vec<(&'static str, wgpu::ComputePipeline)>,
+    /// The bind group and the sum of its buffers' allocation counts when it was built.
+    bind_group: RefCell<Option<(u64, wgpu::BindGroup)>>,
+}
+
+impl Family {
+    fn new(device: &wgpu::Device, spec: &Spec) -> Family {
+        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some(spec.label),
+            source: wgpu::ShaderSource::Wgsl(spec.source().into()),
+        });
+        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some(spec.label),
+            entries: &bindings::layout_entries(spec.bindings),
+        });
+        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some(spec.label),
+            bind_group_layouts: &[Some(&layout)],
+            immediate_size: 0,
+        });
+        let pipelines = spec
+            .entries
+            .iter()
+            .map(|&entry| {
+                let p = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                    label: Some(entry),
+                    layout: Some(&pipeline_layout),
+                    module: &module,
+                    entry_point: Some(entry),
+                    compilation_options: Default::default(),
+                    cache: None,
+                });
+                (entry, p)
+            })
+            .collect();
+        Family {
+            label: spec.label,
+            bindings: spec.bindings,
+            layout,
+            pipelines,
+            bind_group: RefCell::new(None),
+        }
+    }
+
+    pub fn pipeline(&self, entry: &str) -> &wgpu::ComputePipeline {
+        &self
+            .pipelines
+            .iter()
+            .find(|p| p.0 == entry)
+            .expect("entry point of this family")
+            .1
+    }
+
+    /// The bind group of the family's table over `buffers`, rebuilt when one of them has
+    /// been reallocated since it was built.
+    pub fn bind_group(&self, device: &wgpu::Device, buffers: &Buffers) -> wgpu::BindGroup {
+        let arrays = self.bindings.iter().map(|b| (b.buffer)(buffers));
+        let key: u64 = arrays.clone().map(|a| a.generation()).sum();
+        let mut cached = self.bind_group.borrow_mut();
+        if let Some((built, group)) = cached.as_ref() {
+            if *built == key {
+                return group.clone();
+            }
+        }
+        let entries: Vec<wgpu::BindGroupEntry> = arrays
+            .enumerate()
+            .map(|(n, a)| wgpu::BindGroupEntry {
+                binding: n as u32,
+                resource: a.buffer().as_entire_binding(),
+            })
+            .collect();
+        let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some(self.label),
+            layout: &self.layout,
+            entries: &entries,
+        });
+        *cached = Some((key, group.clone()));
+        group
+    }
+}
+
+pub struct Pipelines {
+    pub density: Family,
+    pub hydro: Family,
+    pub tracers: Family,
+    pub gravity_pp: Family,
+    pub mesh_assign: Family,
+}
+
+impl Pipelines {
+    pub fn new(device: &wgpu::Device) -> Pipelines {
+        Pipelines {
+            density: Family::new(device, &DENSITY_SPEC),
+            hydro: Family::new(device, &HYDRO_SPEC),
+            tracers: Family::new(device, &TRACERS_SPEC),
+            gravity_pp: Family::new(device, &GRAVITY_PP_SPEC),
+            mesh_assign: Family::new(device, &MESH_ASSIGN_SPEC),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every kernel family parses and validates as wgpu would (naga), with no adapter.
+    #[test]
+    fn shaders_validate() {
+        use wgpu::naga;
+        for (name, source) in shader_sources() {
+            let module = naga::front::wgsl::parse_str(&source)
+                .unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(&source)));
+            naga::valid::Validator::new(
+                naga::valid::ValidationFlags::all(),
+                naga::valid::Capabilities::empty(),
+            )
+            .validate(&module)
+            .unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(&source)));
+        }
+    }
+}

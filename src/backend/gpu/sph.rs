@@ -1,0 +1,183 @@
+//! The SPH passes on the device: the gas's neighbour grid (built on the host), density
+//! and h with the reverse neighbour lists (sph/density.wgsl), and the hydro force
+//! (sph/force.wgsl).
+
+use super::layout::{Body, GridUniform, HydroForce, SphState, SphUniform, VelU, ViscosityUniform};
+use super::{rows, GpuBackend, Pass, MAX_NEIGHBOURS, SCAN_CHUNK};
+use crate::backend::{cpu, SphSetup};
+use crate::neighbours::CellGrid;
+use crate::particles::{Kind, Particles};
+use crate::{Error, Result};
+use glam::DVec3;
+use std::time::Instant;
+
+/// Refuses a gas set the device's h rule cannot serve.
+fn check_neighbours(n_gas: usize, setup: &SphSetup) -> Result<()> {
+    let rule = setup.rule;
+    if n_gas <= rule.n_neighbours {
+        return Err(Error::Invalid(format!(
+            "SPH needs more than sph.n_neighbours = {} gas particles, the run has {}",
+            rule.n_neighbours, n_gas
+        )));
+    }
+    if rule.n_neighbours > MAX_NEIGHBOURS || rule.n_neighbours == 0 {
+        return Err(Error::Invalid(format!(
+            "the GPU backend takes sph.n_neighbours from 1 to {MAX_NEIGHBOURS}, not {}; use --backend cpu",
+            rule.n_neighbours
+        )));
+    }
+    Ok(())
+}
+
+/// In a periodic box, refuses an h whose kernel exceeds half the box.
+fn check_periodic_h(p: &Particles, gas_sorted: &[u32], setup: &SphSetup) -> Result<()> {
+    if !setup.domain.periodic {
+        return Ok(());
+    }
+    let limit = 0.25 * setup.domain.size.min_element();
+    if let Some(&i) = gas_sorted.iter().find(|&&i| p.h[i as usize] > limit) {
+        let i = i as usize;
+        return Err(Error::Invalid(format!(
+            "particle {} (id {}): 2h = {} exceeds half the periodic box; the box holds too few particles for sph.n_neighbours",
+            i, p.id[i], 2.0 * p.h[i]
+        )));
+    }
+    Ok(())
+}
+
+impl GpuBackend {
+    /// The neighbour grid of the gas: sets the device's order and origin.
+    fn gas_grid(&mut self, p: &Particles, setup: &SphSetup) -> Result<CellGrid> {
+        let gas: Vec<u32> = (0..p.len() as u32)
+            .filter(|&i| p.kind[i as usize] == Kind::Gas)
+            .collect();
+        check_neighbours(gas.len(), setup)?;
+        let cell = cpu::cell_size(p, &gas, setup);
+        let gas_pos: Vec<DVec3> = gas.iter().map(|&i| p.pos[i as usize]).collect();
+        let slots: Vec<u32> = (0..gas.len() as u32).collect();
+        let grid = CellGrid::build(&setup.domain, &gas_pos, &slots, cell);
+        self.grid_origin = grid.origin();
+        self.gas_sorted = grid.members().iter().map(|&k| gas[k as usize]).collect();
+        Ok(grid)
+    }
+
+    /// Density, h, P, c and the neighbour count of every gas particle; then the reverse
+    /// lists the force pass needs (counted, scanned into offsets, filled, sorted).
+    pub(super) fn density_pass(&mut self, p: &mut Particles, setup: &SphSetup) -> Result<()> {
+        let clock = Instant::now();
+        let grid = self.gas_grid(p, setup)?;
+        let origin = self.grid_origin;
+        let gas = &self.gas_sorted;
+        let sorted: Vec<Body> = gas
+            .iter()
+            .map(|&i| Body::new(p.pos[i as usize], origin, p.mass[i as usize]))
+            .collect();
+        let vel_u: Vec<VelU> = gas
+            .iter()
+            .map(|&i| VelU::new(p.vel[i as usize], p.u[i as usize]))
+            .collect();
+        let h_old: Vec<f32> = gas.iter().map(|&i| p.h[i as usize] as f32).collect();
+        self.gas_acc_uploaded = false;
+        self.times.grid += clock.elapsed().as_secs_f64();
+
+        let n = gas.len();
+        let bytes = n as u64 * 4;
+        let chunks = n.div_ceil(SCAN_CHUNK as usize);
+        let out = self.pass(
+            Pass {
+                family: |f| &f.density,
+                clears: &[(|b| &b.rev_count, bytes)],
+                steps: &[
+                    ("density", n),
+                    ("rev_count_pass", n),
+                    ("rev_scan_chunks", chunks),
+                    ("rev_scan_totals", 1),
+                    ("rev_scan_offsets", chunks),
+                ],
+                reads: &[
+                    (|b| &b.state, 0, 4 * bytes),
+                    (|b| &b.n_nb, 0, bytes),
+                    // rev_start[n]: the length of all lists together
+                    (|b| &b.rev_start, bytes, 4),
+                ],
+                phase: |t| &mut t.density,
+            },
+            |gpu, b, al| {
+                b.grid_u.write(gpu, &[GridUniform::new(&grid)], al)?;
+                b.sph_u.write(gpu, &[SphUniform::new(setup)], al)?;
+                b.cell_start.write(gpu, grid.cell_start(), al)?;
+                b.sorted.write(gpu, &sorted, al)?;
+                b.vel_u.write(gpu, &vel_u, al)?;
+                b.h_old.write(gpu, &h_old, al)?;
+                b.state.ensure(gpu, 4 * bytes, al)?;
+                b.n_nb.ensure(gpu, bytes, al)?;
+                b.rev_count.ensure(gpu, bytes, al)?;
+                b.rev_start.ensure(gpu, 4 * (n + 1 + chunks) as u64, al)?;
+                b.rev_cursor.ensure(gpu, bytes, al)?;
+                b.rev.ensure(gpu, 4, al)
+            },
+        )?;
+
+        let clock = Instant::now();
+        let state: Vec<SphState> = rows(&out[0]);
+        let n_nb: Vec<u32> = rows(&out[1]);
+        let total: u32 = rows(&out[2])[0];
+        for ((&i, s), &count) in self.gas_sorted.iter().zip(&state).zip(&n_nb) {
+            let i = i as usize;
+            p.h[i] = s.h as f64;
+            p.density[i] = s.density as f64;
+            p.pressure[i] = s.pressure as f64;
+            p.sound_speed[i] = s.sound_speed as f64;
+            p.n_neighbours[i] = count;
+        }
+        self.times.host += clock.elapsed().as_secs_f64();
+        check_periodic_h(p, &self.gas_sorted, setup)?;
+
+        self.pass(
+            Pass {
+                family: |f| &f.density,
+                clears: &[(|b| &b.rev_cursor, bytes)],
+                steps: &[("rev_fill_pass", n), ("rev_sort", n)],
+                reads: &[],
+                phase: |t| &mut t.density,
+            },
+            |gpu, b, al| b.rev.ensure(gpu, total as u64 * 4, al),
+        )?;
+        Ok(())
+    }
+
+    /// acc_hydro, acc_visc, du/dt and mu_max of every gas particle from the state the last
+    /// density pass left, with the viscosity of `setup`.
+    pub(super) fn hydro_pass(&mut self, p: &mut Particles, setup: &SphSetup) -> Result<()> {
+        let n = self.gas_sorted.len();
+        let bytes = (n * std::mem::size_of::<HydroForce>()) as u64;
+        let viscosity = ViscosityUniform::new(&setup.viscosity);
+        let out = self.pass(
+            Pass {
+                family: |f| &f.hydro,
+                clears: &[],
+                steps: &[("hydro_forces", n)],
+                reads: &[(|b| &b.hydro_force, 0, bytes)],
+                phase: |t| &mut t.forces,
+            },
+            |gpu, b, al| {
+                b.viscosity_u.write(gpu, &[viscosity], al)?;
+                b.hydro_force.ensure(gpu, bytes, al)
+            },
+        )?;
+
+        let clock = Instant::now();
+        let force: Vec<HydroForce> = rows(&out[0]);
+        p.acc_hydro.iter_mut().for_each(|a| *a = DVec3::ZERO);
+        p.acc_visc.iter_mut().for_each(|a| *a = DVec3::ZERO);
+        for (&i, f) in self.gas_sorted.iter().zip(&force) {
+            let i = i as usize;
+            p.acc_hydro[i] = f.acc();
+            p.acc_visc[i] = f.acc_visc();
+            p.dudt[i] = f.dudt as f64;
+            p.mu_max[i] = f.mu_max as f64;
+        }
+        self.times.host += clock.elapsed().as_secs_f64();
+        Ok(())
+    }
+}
