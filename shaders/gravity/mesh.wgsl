@@ -60,14 +60,9 @@ fn add_mass(node: u32, m: f32) {
 }
 
 @compute @workgroup_size(WORKGROUP)
-fn assign(
-    @builtin(global_invocation_id) gid: vec3<u32>,
-    @builtin(num_workgroups) nwg: vec3<u32>,
-) {
-    let p = thread_index(gid, nwg);
-    if p >= mesh.n_sources {
-        return;
-    }
+fn assign(inv: Invocation) {
+    let p = thread_index(inv);
+    if p >= mesh.n_sources { return; }
     let src = sources[p];
     let s = src.pos * mesh.inv_spacing;
     let wx = weights(s.x);

@@ -37,14 +37,9 @@ fn correction(x: f32) -> vec2<f32> {
 }
 
 @compute @workgroup_size(WORKGROUP)
-fn short_range(
-    @builtin(global_invocation_id) gid: vec3<u32>,
-    @builtin(num_workgroups) nwg: vec3<u32>,
-) {
-    let t = thread_index(gid, nwg);
-    if t >= pp.n_targets {
-        return;
-    }
+fn short_range(inv: Invocation) {
+    let t = thread_index(inv);
+    if t >= pp.n_targets { return; }
     let x = targets[t].pos;
     var acc = vec3<f32>(0.0);
     var phi = 0.0;

@@ -5,14 +5,9 @@
 // particle, in grid order, except the scan's passes.
 
 @compute @workgroup_size(WORKGROUP)
-fn density(
-    @builtin(global_invocation_id) gid: vec3<u32>,
-    @builtin(num_workgroups) nwg: vec3<u32>,
-) {
-    let s = thread_index(gid, nwg);
-    if s >= grid.n {
-        return;
-    }
+fn density(inv: Invocation) {
+    let s = thread_index(inv);
+    if s >= grid.n { return; }
     let x = sorted[s].pos;
     let found = smoothing_length(s, x, h_old[s], grid.n - 1u);
     let h = found.h;
@@ -30,14 +25,9 @@ fn density(
 // The counts and slots use integer atomics; the scan turns the counts into offsets and
 // `rev_sort` orders each list by index, so the sums stay independent of scheduling.
 @compute @workgroup_size(WORKGROUP)
-fn rev_count_pass(
-    @builtin(global_invocation_id) gid: vec3<u32>,
-    @builtin(num_workgroups) nwg: vec3<u32>,
-) {
-    let s = thread_index(gid, nwg);
-    if s >= grid.n {
-        return;
-    }
+fn rev_count_pass(inv: Invocation) {
+    let s = thread_index(inv);
+    if s >= grid.n { return; }
     visit_reverse(s, false);
 }
 
@@ -46,30 +36,20 @@ fn rev_count_pass(
 // thread), then each chunk's offsets. The chunk totals are kept after the n + 1 offsets,
 // in rev_start[n + 1 + c]. Integer sums are exact, so the order does not matter.
 @compute @workgroup_size(WORKGROUP)
-fn rev_scan_chunks(
-    @builtin(global_invocation_id) gid: vec3<u32>,
-    @builtin(num_workgroups) nwg: vec3<u32>,
-) {
-    let c = thread_index(gid, nwg);
-    let lo = c * SCAN_CHUNK;
-    if lo >= grid.n {
-        return;
-    }
+fn rev_scan_chunks(inv: Invocation) {
+    let c = thread_index(inv);
+    let counts = scan_chunk(c);
+    if counts.x >= grid.n { return; }
     var total = 0u;
-    for (var s = lo; s < min(lo + SCAN_CHUNK, grid.n); s++) {
+    for (var s = counts.x; s < counts.y; s++) {
         total += atomicLoad(&rev_count[s]);
     }
     rev_start[grid.n + 1u + c] = total;
 }
 
 @compute @workgroup_size(WORKGROUP)
-fn rev_scan_totals(
-    @builtin(global_invocation_id) gid: vec3<u32>,
-    @builtin(num_workgroups) nwg: vec3<u32>,
-) {
-    if thread_index(gid, nwg) != 0u {
-        return;
-    }
+fn rev_scan_totals(inv: Invocation) {
+    if thread_index(inv) != 0u { return; }
     let chunks = (grid.n + SCAN_CHUNK - 1u) / SCAN_CHUNK;
     var offset = 0u;
     for (var c = 0u; c < chunks; c++) {
@@ -81,31 +61,27 @@ fn rev_scan_totals(
 }
 
 @compute @workgroup_size(WORKGROUP)
-fn rev_scan_offsets(
-    @builtin(global_invocation_id) gid: vec3<u32>,
-    @builtin(num_workgroups) nwg: vec3<u32>,
-) {
-    let c = thread_index(gid, nwg);
-    let lo = c * SCAN_CHUNK;
-    if lo >= grid.n {
-        return;
-    }
+fn rev_scan_offsets(inv: Invocation) {
+    let c = thread_index(inv);
+    let counts = scan_chunk(c);
+    if counts.x >= grid.n { return; }
     var offset = rev_start[grid.n + 1u + c];
-    for (var s = lo; s < min(lo + SCAN_CHUNK, grid.n); s++) {
+    for (var s = counts.x; s < counts.y; s++) {
         rev_start[s] = offset;
         offset += atomicLoad(&rev_count[s]);
     }
 }
 
+// The first and one past the last count of scan chunk c.
+fn scan_chunk(c: u32) -> vec2<u32> {
+    let lo = c * SCAN_CHUNK;
+    return vec2<u32>(lo, min(lo + SCAN_CHUNK, grid.n));
+}
+
 @compute @workgroup_size(WORKGROUP)
-fn rev_fill_pass(
-    @builtin(global_invocation_id) gid: vec3<u32>,
-    @builtin(num_workgroups) nwg: vec3<u32>,
-) {
-    let s = thread_index(gid, nwg);
-    if s >= grid.n {
-        return;
-    }
+fn rev_fill_pass(inv: Invocation) {
+    let s = thread_index(inv);
+    if s >= grid.n { return; }
     visit_reverse(s, true);
 }
 
@@ -130,14 +106,9 @@ fn visit_reverse(s: u32, fill: bool) {
 }
 
 @compute @workgroup_size(WORKGROUP)
-fn rev_sort(
-    @builtin(global_invocation_id) gid: vec3<u32>,
-    @builtin(num_workgroups) nwg: vec3<u32>,
-) {
-    let s = thread_index(gid, nwg);
-    if s >= grid.n {
-        return;
-    }
+fn rev_sort(inv: Invocation) {
+    let s = thread_index(inv);
+    if s >= grid.n { return; }
     let lo = rev_start[s];
     let hi = rev_start[s + 1u];
     for (var a = lo + 1u; a < hi; a++) {

@@ -57,14 +57,9 @@ fn hydro_pair(pi: SphParticle, pj: SphParticle, dx: vec3<f32>, r2: f32, visc: Vi
 // The force pass, one thread per gas particle in grid order: the pairs within 2h_i, then
 // those only j's kernel reaches (the reverse lists of density.wgsl).
 @compute @workgroup_size(WORKGROUP)
-fn hydro_forces(
-    @builtin(global_invocation_id) gid: vec3<u32>,
-    @builtin(num_workgroups) nwg: vec3<u32>,
-) {
-    let i = thread_index(gid, nwg);
-    if i >= grid.n {
-        return;
-    }
+fn hydro_forces(inv: Invocation) {
+    let i = thread_index(inv);
+    if i >= grid.n { return; }
     let x = sorted[i].pos;
     let reach = SUPPORT * state[i].h;
     var sums = Sums(vec3<f32>(0.0), vec3<f32>(0.0), 0.0, 0.0);

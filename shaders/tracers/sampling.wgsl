@@ -7,14 +7,9 @@
 // total acceleration and du/dt.
 
 @compute @workgroup_size(WORKGROUP)
-fn tracer_pass(
-    @builtin(global_invocation_id) gid: vec3<u32>,
-    @builtin(num_workgroups) nwg: vec3<u32>,
-) {
-    let t = thread_index(gid, nwg);
-    if t >= tr.n {
-        return;
-    }
+fn tracer_pass(inv: Invocation) {
+    let t = thread_index(inv);
+    if t >= tr.n { return; }
     let x = tracer_pos_h[t].pos;
     let v_t = tracer_vel_u[t].vel;
     let found = smoothing_length(NO_SELF, x, tracer_pos_h[t].h, grid.n);

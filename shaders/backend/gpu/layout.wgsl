@@ -5,10 +5,16 @@
 // and bindings.rs generate. vec3 fields are 16-aligned, so each is followed by one
 // 4-byte field.
 
+// What every entry point is given: where its thread lies in a 2D dispatch.
+struct Invocation {
+    @builtin(global_invocation_id) gid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+}
+
 // The flat thread index of a 2D dispatch (grids of more than 65535 workgroups are laid
 // out in rows of `num_workgroups.x`).
-fn thread_index(gid: vec3<u32>, nwg: vec3<u32>) -> u32 {
-    return gid.y * nwg.x * WORKGROUP + gid.x;
+fn thread_index(inv: Invocation) -> u32 {
+    return inv.gid.y * inv.nwg.x * WORKGROUP + inv.gid.x;
 }
 
 // The neighbour grid (CellGrid) as the device sees it.

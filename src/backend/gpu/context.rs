@@ -145,20 +145,19 @@ impl Gpu {
             .map_err(|e| Error::Invalid(format!("GPU: {e}")))
     }
 
-    /// In one submission and inside the debug group named after the family's pass: zero
-    /// `clears` (buffer, bytes), then run each (entry, threads) of `family` in turn with
-    /// its bind group over `buffers`; wait for it.
+    /// Finish `encoder` (which holds the pass's uploads) with the pass's kernels, inside
+    /// the debug group named after the family's pass: zero `clears` (buffer, bytes), then
+    /// run each (entry, threads) of `family` in turn with its bind group over `buffers`.
+    /// Submit it and wait.
     pub fn run(
         &self,
+        mut encoder: wgpu::CommandEncoder,
         family: &Family,
         buffers: &bindings::Buffers,
         clears: &[(&wgpu::Buffer, u64)],
         steps: &[(&str, usize)],
     ) -> Result<()> {
         let bind = family.bind_group(&self.device, buffers);
-        let mut encoder = self
-            .device
-            .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: None });
         encoder.push_debug_group(family.label);
         for &(buffer, bytes) in clears {
             encoder.clear_buffer(buffer, 0, Some(bytes));
@@ -313,17 +312,27 @@ impl DeviceArray {
     /// Upload `data` (growing first).
     pub fn write<T: bytemuck::Pod>(
         &mut self,
-        gpu: &Gpu,
+        up: &mut Upload,
         data: &[T],
         allocations: &mut u64,
     ) -> Result<()> {
         let bytes: &[u8] = bytemuck::cast_slice(data);
-        self.ensure(gpu, bytes.len() as u64, allocations)?;
-        if !bytes.is_empty() {
-            gpu.queue.write_buffer(self.buffer(), 0, bytes);
+        self.ensure(up.gpu, bytes.len() as u64, allocations)?;
+        if let Some(size) = wgpu::BufferSize::new(bytes.len() as u64) {
+            up.belt
+                .write_buffer(up.encoder, self.buffer(), 0, size)
+                .copy_from_slice(bytes);
         }
         Ok(())
     }
+}
+
+/// A pass's uploads, recorded into its command encoder through a staging belt so that
+/// they run inside the pass's debug group, before its kernels.
+pub struct Upload<'a> {
+    pub gpu: &'a Gpu,
+    pub encoder: &'a mut wgpu::CommandEncoder,
+    pub belt: &'a mut wgpu::util::StagingBelt,
 }
 
 /// Copy each source range (buffer, first byte, bytes) into `staging` and read them back,

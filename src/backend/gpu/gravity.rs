@@ -66,21 +66,22 @@ impl GpuBackend {
         let out = self.pass(
             Pass {
                 family: |f| &f.mesh_assign,
+                upload_group: None,
                 clears: &[(|b| &b.mass_hi, bytes), (|b| &b.mass_lo, bytes)],
                 steps: &[("assign", pos.len())],
                 reads: &[(|b| &b.mass_hi, 0, bytes), (|b| &b.mass_lo, 0, bytes)],
                 phase: |t| &mut t.assign,
             },
-            |gpu, b, al| {
+            |up, b, al| {
                 let sources: Vec<Body> = pos
                     .iter()
                     .zip(mass)
                     .map(|(&x, &m)| Body::new(x, geom.origin, m))
                     .collect();
-                b.mesh_u.write(gpu, &[uniform], al)?;
-                b.mesh_sources.write(gpu, &sources, al)?;
-                b.mass_hi.ensure(gpu, bytes, al)?;
-                b.mass_lo.ensure(gpu, bytes, al)
+                b.mesh_u.write(up, &[uniform], al)?;
+                b.mesh_sources.write(up, &sources, al)?;
+                b.mass_hi.ensure(up.gpu, bytes, al)?;
+                b.mass_lo.ensure(up.gpu, bytes, al)
             },
         )?;
         let inv_scale = 1.0 / scale as f64;
@@ -107,6 +108,7 @@ impl GpuBackend {
         let out = self.pass(
             Pass {
                 family: |f| &f.gravity_pp,
+                upload_group: None,
                 clears: &[],
                 steps: &[("short_range", targets.len())],
                 reads: &[
@@ -115,7 +117,7 @@ impl GpuBackend {
                 ],
                 phase: |t| &mut t.pp,
             },
-            |gpu, b, al| {
+            |up, b, al| {
                 let origin = grid.origin();
                 let sorted: Vec<Body> = grid
                     .sorted_pos()
@@ -131,16 +133,16 @@ impl GpuBackend {
                     })
                     .collect();
                 if new_table {
-                    b.pp_table.write(gpu, &pp_table(&kernel), al)?;
+                    b.pp_table.write(up, &pp_table(&kernel), al)?;
                 }
-                b.pp_grid_u.write(gpu, &[GridUniform::new(grid)], al)?;
+                b.pp_grid_u.write(up, &[GridUniform::new(grid)], al)?;
                 b.pp_u
-                    .write(gpu, &[pp_uniform(&kernel, targets.len())], al)?;
-                b.pp_cell_start.write(gpu, grid.cell_start(), al)?;
-                b.pp_sorted.write(gpu, &sorted, al)?;
-                b.pp_targets.write(gpu, &tgt, al)?;
-                b.pp_field.ensure(gpu, field_bytes, al)?;
-                b.pp_pairs.ensure(gpu, 4 * nt, al)
+                    .write(up, &[pp_uniform(&kernel, targets.len())], al)?;
+                b.pp_cell_start.write(up, grid.cell_start(), al)?;
+                b.pp_sorted.write(up, &sorted, al)?;
+                b.pp_targets.write(up, &tgt, al)?;
+                b.pp_field.ensure(up.gpu, field_bytes, al)?;
+                b.pp_pairs.ensure(up.gpu, 4 * nt, al)
             },
         )?;
         self.pp_kernel = Some(kernel);

@@ -28,7 +28,7 @@ use crate::particles::Particles;
 use crate::Result;
 use bindings::Buffers;
 pub use context::{describe, AdapterChoice};
-use context::{read_back, DeviceArray, Gpu};
+use context::{read_back, DeviceArray, Gpu, Upload};
 use glam::DVec3;
 pub use pipelines::{shader_sources, SCAN_CHUNK, WORKGROUP};
 use pipelines::{Family, Pipelines};
@@ -43,6 +43,8 @@ pub struct GpuBackend {
     buffers: Buffers,
     /// Where read-backs land.
     staging: DeviceArray,
+    /// Where uploads are staged.
+    belt: wgpu::util::StagingBelt,
     /// Particle index of each gas particle in grid order (the device's order).
     gas_sorted: Vec<u32>,
     /// Corner of the gas grid (device positions are relative to it).
@@ -56,14 +58,22 @@ pub struct GpuBackend {
     times: BackendTimes,
 }
 
+/// Bytes per staging-belt buffer (larger uploads get a buffer of their own, reused).
+const UPLOAD_CHUNK: u64 = 1 << 20;
+
+/// One of the buffers, as a `Binding` names it.
+type Array = fn(&Buffers) -> &DeviceArray;
+
 /// A range of a device buffer: the buffer, its first byte and the bytes.
-type Range = (fn(&Buffers) -> &DeviceArray, u64, u64);
+type Range = (Array, u64, u64);
 
 /// One pass on the device, once its inputs are uploaded.
 struct Pass<'a> {
     family: fn(&Pipelines) -> &Family,
+    /// The debug group of the uploads, where it is not the family's pass.
+    upload_group: Option<&'static str>,
     /// Buffers zeroed first: (buffer, bytes).
-    clears: &'a [(fn(&Buffers) -> &DeviceArray, u64)],
+    clears: &'a [(Array, u64)],
     /// Entry points dispatched in turn, with their thread counts.
     steps: &'a [(&'static str, usize)],
     /// What comes back to the host.
@@ -92,8 +102,10 @@ impl GpuBackend {
         choice: AdapterChoice,
         max_binding: Option<u64>,
     ) -> std::result::Result<GpuBackend, String> {
+        let gpu = Gpu::open(choice, max_binding)?;
         Ok(GpuBackend {
-            gpu: Gpu::open(choice, max_binding)?,
+            belt: wgpu::util::StagingBelt::new(gpu.device.clone(), UPLOAD_CHUNK),
+            gpu,
             buffers: Buffers::new(),
             staging: DeviceArray::staging("staging"),
             gas_sorted: Vec::new(),
@@ -115,10 +127,23 @@ impl GpuBackend {
     fn pass(
         &mut self,
         pass: Pass,
-        upload: impl FnOnce(&Gpu, &mut Buffers, &mut u64) -> Result<()>,
+        upload: impl FnOnce(&mut Upload, &mut Buffers, &mut u64) -> Result<()>,
     ) -> Result<Vec<Vec<u8>>> {
         let clock = Instant::now();
-        upload(&self.gpu, &mut self.buffers, &mut self.allocations)?;
+        let family = (pass.family)(&self.gpu.pipelines);
+        let mut encoder = self
+            .gpu
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: None });
+        encoder.push_debug_group(pass.upload_group.unwrap_or(family.label));
+        let mut up = Upload {
+            gpu: &self.gpu,
+            encoder: &mut encoder,
+            belt: &mut self.belt,
+        };
+        upload(&mut up, &mut self.buffers, &mut self.allocations)?;
+        encoder.pop_debug_group();
+        self.belt.finish();
         self.times.upload += clock.elapsed().as_secs_f64();
 
         let clock = Instant::now();
@@ -128,8 +153,9 @@ impl GpuBackend {
             .iter()
             .map(|&(array, bytes)| (array(b).buffer(), bytes))
             .collect();
-        let family = (pass.family)(&self.gpu.pipelines);
-        self.gpu.run(family, b, &clears, pass.steps)?;
+        let ran = self.gpu.run(encoder, family, b, &clears, pass.steps);
+        self.belt.recall();
+        ran?;
         *(pass.phase)(&mut self.times) += clock.elapsed().as_secs_f64();
         if pass.reads.is_empty() {
             return Ok(Vec::new());

@@ -86,6 +86,8 @@ impl GpuBackend {
         let out = self.pass(
             Pass {
                 family: |f| &f.density,
+                // the gas's grid and the gas in grid order
+                upload_group: Some("neighbour grid"),
                 clears: &[(|b| &b.rev_count, bytes)],
                 steps: &[
                     ("density", n),
@@ -102,19 +104,20 @@ impl GpuBackend {
                 ],
                 phase: |t| &mut t.density,
             },
-            |gpu, b, al| {
-                b.grid_u.write(gpu, &[GridUniform::new(&grid)], al)?;
-                b.sph_u.write(gpu, &[SphUniform::new(setup)], al)?;
-                b.cell_start.write(gpu, grid.cell_start(), al)?;
-                b.sorted.write(gpu, &sorted, al)?;
-                b.vel_u.write(gpu, &vel_u, al)?;
-                b.h_old.write(gpu, &h_old, al)?;
-                b.state.ensure(gpu, 4 * bytes, al)?;
-                b.n_nb.ensure(gpu, bytes, al)?;
-                b.rev_count.ensure(gpu, bytes, al)?;
-                b.rev_start.ensure(gpu, 4 * (n + 1 + chunks) as u64, al)?;
-                b.rev_cursor.ensure(gpu, bytes, al)?;
-                b.rev.ensure(gpu, 4, al)
+            |up, b, al| {
+                b.grid_u.write(up, &[GridUniform::new(&grid)], al)?;
+                b.sph_u.write(up, &[SphUniform::new(setup)], al)?;
+                b.cell_start.write(up, grid.cell_start(), al)?;
+                b.sorted.write(up, &sorted, al)?;
+                b.vel_u.write(up, &vel_u, al)?;
+                b.h_old.write(up, &h_old, al)?;
+                b.state.ensure(up.gpu, 4 * bytes, al)?;
+                b.n_nb.ensure(up.gpu, bytes, al)?;
+                b.rev_count.ensure(up.gpu, bytes, al)?;
+                b.rev_start
+                    .ensure(up.gpu, 4 * (n + 1 + chunks) as u64, al)?;
+                b.rev_cursor.ensure(up.gpu, bytes, al)?;
+                b.rev.ensure(up.gpu, 4, al)
             },
         )?;
 
@@ -136,12 +139,13 @@ impl GpuBackend {
         self.pass(
             Pass {
                 family: |f| &f.density,
+                upload_group: None,
                 clears: &[(|b| &b.rev_cursor, bytes)],
                 steps: &[("rev_fill_pass", n), ("rev_sort", n)],
                 reads: &[],
                 phase: |t| &mut t.density,
             },
-            |gpu, b, al| b.rev.ensure(gpu, total as u64 * 4, al),
+            |up, b, al| b.rev.ensure(up.gpu, total as u64 * 4, al),
         )?;
         Ok(())
     }
@@ -155,14 +159,15 @@ impl GpuBackend {
         let out = self.pass(
             Pass {
                 family: |f| &f.hydro,
+                upload_group: None,
                 clears: &[],
                 steps: &[("hydro_forces", n)],
                 reads: &[(|b| &b.hydro_force, 0, bytes)],
                 phase: |t| &mut t.forces,
             },
-            |gpu, b, al| {
-                b.viscosity_u.write(gpu, &[viscosity], al)?;
-                b.hydro_force.ensure(gpu, bytes, al)
+            |up, b, al| {
+                b.viscosity_u.write(up, &[viscosity], al)?;
+                b.hydro_force.ensure(up.gpu, bytes, al)
             },
         )?;
 

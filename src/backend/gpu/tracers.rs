@@ -55,12 +55,13 @@ impl GpuBackend {
         let out = self.pass(
             Pass {
                 family: |f| &f.tracers,
+                upload_group: None,
                 clears: &[],
                 steps: &[("tracer_pass", index.len())],
                 reads: &[(|b| &b.tracer_out, 0, bytes)],
                 phase: |t| &mut t.tracers,
             },
-            |gpu, b, al| {
+            |up, b, al| {
                 let pos_h: Vec<PosH> = index
                     .iter()
                     .map(|&t| PosH {
@@ -73,13 +74,13 @@ impl GpuBackend {
                     .map(|&t| VelU::new(p.vel[t as usize], p.u[t as usize]))
                     .collect();
                 if let Some(gas_acc) = &gas_acc {
-                    b.gas_acc_dudt.write(gpu, gas_acc, al)?;
+                    b.gas_acc_dudt.write(up, gas_acc, al)?;
                 }
-                b.sph_u.write(gpu, &[SphUniform::new(setup)], al)?;
-                b.tracer_u.write(gpu, &[uniform], al)?;
-                b.tracer_pos_h.write(gpu, &pos_h, al)?;
-                b.tracer_vel_u.write(gpu, &vel_u, al)?;
-                b.tracer_out.ensure(gpu, bytes, al)
+                b.sph_u.write(up, &[SphUniform::new(setup)], al)?;
+                b.tracer_u.write(up, &[uniform], al)?;
+                b.tracer_pos_h.write(up, &pos_h, al)?;
+                b.tracer_vel_u.write(up, &vel_u, al)?;
+                b.tracer_out.ensure(up.gpu, bytes, al)
             },
         )?;
         self.gas_acc_uploaded = true;
