@@ -45,6 +45,32 @@ fn check_periodic_h(p: &Particles, gas_sorted: &[u32], setup: &SphSetup) -> Resu
     Ok(())
 }
 
+/// Positions and masses, velocities and u, and the previous h of the gas in grid order.
+fn gas_rows(p: &Particles, gas_sorted: &[u32], origin: DVec3) -> (Vec<Body>, Vec<VelU>, Vec<f32>) {
+    let sorted = gas_sorted
+        .iter()
+        .map(|&i| Body::new(p.pos[i as usize], origin, p.mass[i as usize]))
+        .collect();
+    let vel_u = gas_sorted
+        .iter()
+        .map(|&i| VelU::new(p.vel[i as usize], p.u[i as usize]))
+        .collect();
+    let h_old = gas_sorted.iter().map(|&i| p.h[i as usize] as f32).collect();
+    (sorted, vel_u, h_old)
+}
+
+/// The density pass's results into the gas particles.
+fn store_state(p: &mut Particles, gas_sorted: &[u32], state: &[SphState], n_nb: &[u32]) {
+    for ((&i, s), &count) in gas_sorted.iter().zip(state).zip(n_nb) {
+        let i = i as usize;
+        p.h[i] = s.h as f64;
+        p.density[i] = s.density as f64;
+        p.pressure[i] = s.pressure as f64;
+        p.sound_speed[i] = s.sound_speed as f64;
+        p.n_neighbours[i] = count;
+    }
+}
+
 impl GpuBackend {
     /// The neighbour grid of the gas: sets the device's order and origin.
     fn gas_grid(&mut self, p: &Particles, setup: &SphSetup) -> Result<CellGrid> {
@@ -66,21 +92,11 @@ impl GpuBackend {
     pub(super) fn density_pass(&mut self, p: &mut Particles, setup: &SphSetup) -> Result<()> {
         let clock = Instant::now();
         let grid = self.gas_grid(p, setup)?;
-        let origin = self.grid_origin;
-        let gas = &self.gas_sorted;
-        let sorted: Vec<Body> = gas
-            .iter()
-            .map(|&i| Body::new(p.pos[i as usize], origin, p.mass[i as usize]))
-            .collect();
-        let vel_u: Vec<VelU> = gas
-            .iter()
-            .map(|&i| VelU::new(p.vel[i as usize], p.u[i as usize]))
-            .collect();
-        let h_old: Vec<f32> = gas.iter().map(|&i| p.h[i as usize] as f32).collect();
+        let (sorted, vel_u, h_old) = gas_rows(p, &self.gas_sorted, self.grid_origin);
         self.gas_acc_uploaded = false;
         self.times.grid += clock.elapsed().as_secs_f64();
 
-        let n = gas.len();
+        let n = self.gas_sorted.len();
         let bytes = n as u64 * 4;
         let chunks = n.div_ceil(SCAN_CHUNK as usize);
         let out = self.pass(
@@ -122,17 +138,8 @@ impl GpuBackend {
         )?;
 
         let clock = Instant::now();
-        let state: Vec<SphState> = rows(&out[0]);
-        let n_nb: Vec<u32> = rows(&out[1]);
+        store_state(p, &self.gas_sorted, &rows(&out[0]), &rows(&out[1]));
         let total: u32 = rows(&out[2])[0];
-        for ((&i, s), &count) in self.gas_sorted.iter().zip(&state).zip(&n_nb) {
-            let i = i as usize;
-            p.h[i] = s.h as f64;
-            p.density[i] = s.density as f64;
-            p.pressure[i] = s.pressure as f64;
-            p.sound_speed[i] = s.sound_speed as f64;
-            p.n_neighbours[i] = count;
-        }
         self.times.host += clock.elapsed().as_secs_f64();
         check_periodic_h(p, &self.gas_sorted, setup)?;
 

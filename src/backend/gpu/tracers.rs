@@ -9,7 +9,47 @@ use super::{rows, GpuBackend, Pass};
 use crate::backend::{SphSetup, TracerFields};
 use crate::particles::{Kind, Particles};
 use crate::{Error, Result};
+use glam::DVec3;
 use std::time::Instant;
+
+/// Positions relative to the grid origin with the previous h, and velocities with u, of
+/// the tracers `index`.
+fn tracer_rows(p: &Particles, index: &[u32], origin: DVec3) -> (Vec<PosH>, Vec<VelU>) {
+    let pos_h = index
+        .iter()
+        .map(|&t| PosH {
+            pos: f32x3(p.pos[t as usize] - origin),
+            h: p.h[t as usize] as f32,
+        })
+        .collect();
+    let vel_u = index
+        .iter()
+        .map(|&t| VelU::new(p.vel[t as usize], p.u[t as usize]))
+        .collect();
+    (pos_h, vel_u)
+}
+
+/// The tracer pass's results into the tracers (`active`: with their SPH force), and the
+/// interpolated gas fields.
+fn store_results(
+    p: &mut Particles,
+    index: Vec<u32>,
+    results: &[TracerResult],
+    active: bool,
+) -> TracerFields {
+    let mut fields = TracerFields::default();
+    for (&t, result) in index.iter().zip(results) {
+        let sample = result.sample();
+        sample.store(p, t as usize, active);
+        fields.vel.push(sample.vel);
+        fields.acc.push(sample.acc);
+        fields.u.push(sample.u);
+        fields.dudt.push(sample.dudt);
+        fields.norm.push(sample.norm);
+    }
+    fields.index = index;
+    fields
+}
 
 impl GpuBackend {
     /// The tracer pass over the gas the last density pass left on the device, with the
@@ -62,17 +102,7 @@ impl GpuBackend {
                 phase: |t| &mut t.tracers,
             },
             |up, b, al| {
-                let pos_h: Vec<PosH> = index
-                    .iter()
-                    .map(|&t| PosH {
-                        pos: f32x3(p.pos[t as usize] - origin),
-                        h: p.h[t as usize] as f32,
-                    })
-                    .collect();
-                let vel_u: Vec<VelU> = index
-                    .iter()
-                    .map(|&t| VelU::new(p.vel[t as usize], p.u[t as usize]))
-                    .collect();
+                let (pos_h, vel_u) = tracer_rows(p, &index, origin);
                 if let Some(gas_acc) = &gas_acc {
                     b.gas_acc_dudt.write(up, gas_acc, al)?;
                 }
@@ -86,19 +116,7 @@ impl GpuBackend {
         self.gas_acc_uploaded = true;
 
         let clock = Instant::now();
-        let mut fields = TracerFields {
-            index: index.clone(),
-            ..Default::default()
-        };
-        for (&t, result) in index.iter().zip(rows::<TracerResult>(&out[0])) {
-            let sample = result.sample();
-            sample.store(p, t as usize, q_ij.is_some());
-            fields.vel.push(sample.vel);
-            fields.acc.push(sample.acc);
-            fields.u.push(sample.u);
-            fields.dudt.push(sample.dudt);
-            fields.norm.push(sample.norm);
-        }
+        let fields = store_results(p, index, &rows(&out[0]), q_ij.is_some());
         self.times.host += clock.elapsed().as_secs_f64();
         Ok(fields)
     }
