@@ -1,0 +1,123 @@
+// Density and smoothing length (thesis eq. 1.6 and HYDRA's h rule), then the reverse
+// neighbour lists the force pass needs: the WGSL copy of CpuBackend::density
+// (src/backend/cpu.rs) and SmoothingLengthRule (src/sph/density.rs).
+// Prepended: kernel.wgsl, neighbours.wgsl, smoothing_length.wgsl. One thread per gas
+// particle, in grid order, except the scan's passes.
+
+@compute @workgroup_size(WORKGROUP)
+fn density(inv: Invocation) {
+    let s = thread_index(inv);
+    if s >= grid.n { return; }
+    let x = sorted[s].pos;
+    let found = smoothing_length(s, x, h_old[s], grid.n - 1u);
+    let h = found.h;
+    let rho = found.rho;
+    let count = found.count;
+    // gamma-law equation of state (src/sph/eos.rs)
+    let pressure = (sph.gamma - 1.0) * rho * vel_u[s].u;
+    let sound_speed = select(0.0, sqrt(max(sph.gamma * pressure / rho, 0.0)), rho > 0.0);
+    state[s] = SphState(h, rho, pressure, sound_speed);
+    n_nb[s] = count;
+}
+
+// The reverse lists: i belongs to rev(k) when k lies within 2h_i of i but i lies outside
+// 2h_k, so that the force pass sees every pair closer than 2 max(h_i, h_k) exactly once.
+// The counts and slots use integer atomics; the scan turns the counts into offsets and
+// `rev_sort` orders each list by index, so the sums stay independent of scheduling.
+@compute @workgroup_size(WORKGROUP)
+fn rev_count_pass(inv: Invocation) {
+    let s = thread_index(inv);
+    if s >= grid.n { return; }
+    visit_reverse(s, false);
+}
+
+// rev_start = the exclusive prefix sum of rev_count (n + 1 offsets), in three passes over
+// chunks of SCAN_CHUNK counts: each chunk's total, the offsets of the chunks (one
+// thread), then each chunk's offsets. The chunk totals are kept after the n + 1 offsets,
+// in rev_start[n + 1 + c]. Integer sums are exact, so the order does not matter.
+@compute @workgroup_size(WORKGROUP)
+fn rev_scan_chunks(inv: Invocation) {
+    let c = thread_index(inv);
+    let counts = scan_chunk(c);
+    if counts.x >= grid.n { return; }
+    var total = 0u;
+    for (var s = counts.x; s < counts.y; s++) {
+        total += atomicLoad(&rev_count[s]);
+    }
+    rev_start[grid.n + 1u + c] = total;
+}
+
+@compute @workgroup_size(WORKGROUP)
+fn rev_scan_totals(inv: Invocation) {
+    if thread_index(inv) != 0u { return; }
+    let chunks = (grid.n + SCAN_CHUNK - 1u) / SCAN_CHUNK;
+    var offset = 0u;
+    for (var c = 0u; c < chunks; c++) {
+        let total = rev_start[grid.n + 1u + c];
+        rev_start[grid.n + 1u + c] = offset;
+        offset += total;
+    }
+    rev_start[grid.n] = offset;
+}
+
+@compute @workgroup_size(WORKGROUP)
+fn rev_scan_offsets(inv: Invocation) {
+    let c = thread_index(inv);
+    let counts = scan_chunk(c);
+    if counts.x >= grid.n { return; }
+    var offset = rev_start[grid.n + 1u + c];
+    for (var s = counts.x; s < counts.y; s++) {
+        rev_start[s] = offset;
+        offset += atomicLoad(&rev_count[s]);
+    }
+}
+
+// The first and one past the last count of scan chunk c.
+fn scan_chunk(c: u32) -> vec2<u32> {
+    let lo = c * SCAN_CHUNK;
+    return vec2<u32>(lo, min(lo + SCAN_CHUNK, grid.n));
+}
+
+@compute @workgroup_size(WORKGROUP)
+fn rev_fill_pass(inv: Invocation) {
+    let s = thread_index(inv);
+    if s >= grid.n { return; }
+    visit_reverse(s, true);
+}
+
+fn visit_reverse(s: u32, fill: bool) {
+    let x = sorted[s].pos;
+    let reach = SUPPORT * state[s].h;
+    var nb = walk_within(x, reach);
+    while walk_next(&nb) {
+        let k = nb.k;
+        let dx = separation(sorted[k].pos, x);
+        let r2 = dot(dx, dx);
+        let reach_k = SUPPORT * state[k].h;
+        if k != s && r2 < reach * reach && r2 >= reach_k * reach_k {
+            if fill {
+                let slot = atomicAdd(&rev_cursor[k], 1u);
+                rev[rev_start[k] + slot] = s;
+            } else {
+                atomicAdd(&rev_count[k], 1u);
+            }
+        }
+    }
+}
+
+@compute @workgroup_size(WORKGROUP)
+fn rev_sort(inv: Invocation) {
+    let s = thread_index(inv);
+    if s >= grid.n { return; }
+    let lo = rev_start[s];
+    let hi = rev_start[s + 1u];
+    for (var a = lo + 1u; a < hi; a++) {
+        let v = rev[a];
+        var b = a;
+        while b > lo && rev[b - 1u] > v {
+            rev[b] = rev[b - 1u];
+            b--;
+        }
+        rev[b] = v;
+    }
+}
