@@ -4,9 +4,8 @@
 //! the same passes as WGSL kernels.
 
 pub mod analysis;
+pub mod app;
 pub mod backend;
-pub mod bench;
-pub mod cli;
 pub mod config;
 pub mod contour;
 pub mod cooling;
@@ -18,7 +17,6 @@ pub mod io;
 pub mod kernel;
 pub mod neighbours;
 pub mod particles;
-pub mod plot;
 pub mod run;
 pub mod simulation;
 pub mod sph;

@@ -1,3 +1,3 @@
 fn main() -> std::process::ExitCode {
-    galmix::cli::main()
+    galmix::app::cli::main()
 }

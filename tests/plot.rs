@@ -1,12 +1,12 @@
-//! `galmix plot density` (src/plot.rs) on an exponential gas disk of known mass and scale
+//! `galmix plot density` (src/app/plot.rs) on an exponential gas disk of known mass and scale
 //! length, with dark, star and tracer particles beside it that must not be drawn: the PNG
 //! decodes to the size reported, Σ × pixel area over each panel is the gas mass inside
 //! it to round-off, and the face-on Σ follows Σ0 e^(-R/h) between 1 and 3 scale lengths
 //! within 10%, by cloud-in-cell (h = 0) and by kernel footprints (h > 0).
 
+use galmix::app::plot::{density_map, DensityMapOptions, DensityMapSummary};
 use galmix::io::tipsy;
 use galmix::particles::{Kind, Particles};
-use galmix::plot::{density_map, DensityMapOptions, DensityMapSummary};
 use galmix::units::{System, Units};
 use glam::DVec3;
 use rand::{Rng, SeedableRng};

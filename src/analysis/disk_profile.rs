@@ -198,3 +198,110 @@ pub fn stellar_drift(
     }
     d
 }
+
+/// A disk snapshot's annuli against a reference snapshot's (`galmix compare disk`): per
+/// annulus of width h/2 the stellar count, Σ*, median |z| and their ratios to the
+/// reference, σ_R, the rotation, Σ_gas and the combined Toomre Q, then the stellar drift
+/// between `from` h and `to` h.
+pub struct DiskComparison {
+    /// What the header names the two snapshots.
+    pub snapshot: String,
+    pub reference: String,
+    /// The disk scale length h [kpc].
+    pub scale_length: f64,
+    /// Radii of the drift, in scale lengths.
+    pub from: f64,
+    pub to: f64,
+    pub now: Vec<Ring>,
+    pub before: Vec<Ring>,
+    /// The combined Toomre Q of each annulus now.
+    pub q: Vec<f64>,
+    pub drift: StellarDrift,
+}
+
+impl DiskComparison {
+    /// Compare disk particles `p` with the reference `p0` in annuli of h/2 out to
+    /// max(`to`, 1) h, the drift between `from` h and `to` h.
+    pub fn new(
+        (snapshot, p): (String, &Particles),
+        (reference, p0): (String, &Particles),
+        units: &Units,
+        gamma: f64,
+        galaxy: &crate::ic::disk::model::Galaxy,
+        from: f64,
+        to: f64,
+    ) -> DiskComparison {
+        let h = galaxy.scale_length();
+        let edges = centred_edges(0.5 * h, to.max(1.0) * h);
+        let (now, before) = (
+            rings(p, units, gamma, &edges),
+            rings(p0, units, gamma, &edges),
+        );
+        let q = now
+            .iter()
+            .map(|a| super::toomre::measured(a, galaxy).combined)
+            .collect();
+        let heights = (
+            stellar_median_height(p, units, from * h, to * h),
+            stellar_median_height(p0, units, from * h, to * h),
+        );
+        let drift = stellar_drift(&now, &before, from * h, to * h, heights);
+        DiskComparison {
+            snapshot,
+            reference,
+            scale_length: h,
+            from,
+            to,
+            now,
+            before,
+            q,
+            drift,
+        }
+    }
+}
+
+impl std::fmt::Display for DiskComparison {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let h = self.scale_length;
+        writeln!(
+            f,
+            "# {} against {} (h = {h:.3} kpc)",
+            self.snapshot, self.reference
+        )?;
+        writeln!(
+            f,
+            "# R/h  n_star  Sigma_star  ref  ratio  median|z|  ref  ratio  sigma_R  v_phi  Sigma_gas  Q"
+        )?;
+        for ((a, b), q) in self.now.iter().zip(&self.before).zip(&self.q) {
+            writeln!(
+                f,
+                "{:5.2} {:7} {:.4e} {:.4e} {:6.3} {:7.4} {:7.4} {:6.3} {:7.2} {:7.2} {:.4e} {:6.3}",
+                a.centre() / h,
+                a.stars.count,
+                a.stars.surface_density,
+                b.stars.surface_density,
+                a.stars.surface_density / b.stars.surface_density,
+                a.stars.median_abs_z,
+                b.stars.median_abs_z,
+                a.stars.median_abs_z / b.stars.median_abs_z,
+                a.stars.sigma_r,
+                a.stars.mean_v_phi,
+                a.gas.surface_density,
+                q
+            )?;
+        }
+        let d = &self.drift;
+        writeln!(
+            f,
+            "{} h to {} h: largest |ΔΣ*/Σ*| = {:.3}, largest |Δ median|z| / median|z|| = {:.3}; \
+             stellar median |z| {:.4} -> {:.4} kpc ({:+.1}%)",
+            self.from,
+            self.to,
+            d.max_surface_density_change,
+            d.max_height_change,
+            d.median_abs_z_reference,
+            d.median_abs_z,
+            100.0 * d.height_change()
+        )
+    }
+}

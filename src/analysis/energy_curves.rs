@@ -1,7 +1,7 @@
 //! Two runs' energy curves side by side (`galmix compare energy`): how far apart the
 //! kinetic, thermal, potential and total energies of two `energy.csv` files drift, the
-//! figure used to compare runs that differ in one parameter (issue 3: AP3M against direct
-//! summation on the Evrard collapse). The second run is interpolated linearly onto the
+//! figure used to compare runs that differ in one parameter (AP3M against direct
+//! summation on the Evrard collapse, say). The second run is interpolated linearly onto the
 //! first run's times; differences are in units of |W(0)| of the first run.
 
 use crate::{Error, Result};
@@ -114,6 +114,61 @@ pub fn drift(a: &EnergyCurves, b: &EnergyCurves, until: &[f64]) -> Vec<Drift> {
         }
     }
     out
+}
+
+/// Two runs' energy curves compared (`galmix compare energy`): the drift of the second
+/// from the first up to each time.
+pub struct EnergyComparison {
+    /// What the header names the two runs.
+    pub a: String,
+    pub b: String,
+    /// W(0) of the first run, the unit of the drifts.
+    pub w0: f64,
+    pub drifts: Vec<Drift>,
+}
+
+impl EnergyComparison {
+    /// Read both runs (directories or `energy.csv` files) and compare them up to each time
+    /// of `until`; none: the quarters of the first run.
+    pub fn new(a: &Path, b: &Path, until: &[f64]) -> Result<EnergyComparison> {
+        let (ca, cb) = (EnergyCurves::read(a)?, EnergyCurves::read(b)?);
+        let end = ca.time.last().copied().unwrap_or(0.0);
+        let until: Vec<f64> = if until.is_empty() {
+            (1..=4).map(|k| end * k as f64 / 4.0).collect()
+        } else {
+            until.to_vec()
+        };
+        Ok(EnergyComparison {
+            a: a.display().to_string(),
+            b: b.display().to_string(),
+            w0: ca.energy[0][2],
+            drifts: drift(&ca, &cb, &until),
+        })
+    }
+}
+
+impl std::fmt::Display for EnergyComparison {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(
+            f,
+            "# {} against {}: largest |dE| / |W(0)| up to t (W(0) = {:.6e})",
+            self.b, self.a, self.w0
+        )?;
+        writeln!(f, "# until {} worst", COMPONENTS.join(" "))?;
+        for d in &self.drifts {
+            writeln!(
+                f,
+                "{:.4} {:.3e} {:.3e} {:.3e} {:.3e} {:.3e}",
+                d.until,
+                d.max[0],
+                d.max[1],
+                d.max[2],
+                d.max[3],
+                d.worst()
+            )?;
+        }
+        Ok(())
+    }
 }
 
 #[cfg(test)]

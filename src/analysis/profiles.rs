@@ -141,3 +141,62 @@ pub fn compare(bins: &[Bin], reference: &Reference, r_lo: f64, r_hi: f64) -> (f6
         / n;
     (drho, dv, sel.len())
 }
+
+/// An Evrard snapshot's gas profile against the reference (`galmix compare evrard`): per
+/// bin in log radius over 0.01 < r < 1, the mean log10 density and radial velocity beside
+/// the reference's at the bin's radius, then the mean differences over 0.2 < r < 0.7
+/// (between the shock and the core) and over all bins.
+pub struct EvrardComparison {
+    pub bins: Vec<Bin>,
+    /// log10 of the reference density and the reference v_r at each bin's radius.
+    pub reference: Vec<(f64, f64)>,
+    /// (r_lo, r_hi, mean |Δ log10 rho|, mean |Δ v_r|, bins) per range.
+    pub ranges: Vec<(f64, f64, f64, f64, usize)>,
+}
+
+impl EvrardComparison {
+    pub fn new(p: &Particles, reference: &Reference, n_bins: usize) -> EvrardComparison {
+        let bins = radial_bins(p, 0.01, 1.0, n_bins);
+        let at_bins = bins
+            .iter()
+            .map(|b| {
+                (
+                    reference.at(&reference.density, b.radius).log10(),
+                    reference.at(&reference.v_r, b.radius),
+                )
+            })
+            .collect();
+        let ranges = [(0.2, 0.7), (0.01, 1.0)]
+            .into_iter()
+            .map(|(lo, hi)| {
+                let (drho, dv, n) = compare(&bins, reference, lo, hi);
+                (lo, hi, drho, dv, n)
+            })
+            .collect();
+        EvrardComparison {
+            bins,
+            reference: at_bins,
+            ranges,
+        }
+    }
+}
+
+impl std::fmt::Display for EvrardComparison {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(f, "# radius count log10_rho log10_rho_ref v_r v_r_ref")?;
+        for (bin, (log_rho_ref, v_r_ref)) in self.bins.iter().zip(&self.reference) {
+            writeln!(
+                f,
+                "{:.5} {:6} {:+.4} {:+.4} {:+.4} {:+.4}",
+                bin.radius, bin.count, bin.log_density, log_rho_ref, bin.v_r, v_r_ref
+            )?;
+        }
+        for &(lo, hi, drho, dv, n) in &self.ranges {
+            writeln!(
+                f,
+                "{lo} < r < {hi}: mean |dlog10 rho| = {drho:.4}, mean |dv_r| = {dv:.4} ({n} bins)"
+            )?;
+        }
+        Ok(())
+    }
+}

@@ -120,6 +120,61 @@ pub fn summarise(bins: &[TracerBin]) -> TracerSummary {
     }
 }
 
+/// Tracer against gas profiles of a snapshot (`galmix compare tracers`): the bins and
+/// their summary beyond `r_min`.
+pub struct TracerComparison {
+    pub r_min: f64,
+    pub bins: Vec<TracerBin>,
+    pub summary: TracerSummary,
+}
+
+impl TracerComparison {
+    /// `n_bins` bins of equal gas count beyond `r_min` (see [`tracer_bins`]).
+    pub fn new(p: &Particles, n_bins: usize, r_min: f64) -> Result<TracerComparison> {
+        let bins = tracer_bins(p, n_bins, r_min)?;
+        let summary = summarise(&bins);
+        Ok(TracerComparison {
+            r_min,
+            bins,
+            summary,
+        })
+    }
+}
+
+impl std::fmt::Display for TracerComparison {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(
+            f,
+            "# r_lo r_hi gas tracers density_ratio v_r_gas v_r_tracer"
+        )?;
+        for bin in &self.bins {
+            writeln!(
+                f,
+                "{:.5} {:.5} {:6} {:6} {:.4} {:+.4} {:+.4}",
+                bin.r_lo,
+                bin.r_hi,
+                bin.gas_count,
+                bin.tracer_count,
+                bin.density_ratio,
+                bin.v_r_gas,
+                bin.v_r_tracer
+            )?;
+        }
+        let s = &self.summary;
+        writeln!(
+            f,
+            "{} bins beyond r = {}: tracer/gas density ratio mean |1 - ratio| = {:.4}, max {:.4}; \
+             mean |v_r,tracer - v_r,gas| = {:.4} ({:.4} of max |v_r,gas|)",
+            s.bins,
+            self.r_min,
+            s.mean_density_error,
+            s.max_density_error,
+            s.mean_v_r_error,
+            s.relative_v_r_error
+        )
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

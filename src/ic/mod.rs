@@ -1,4 +1,4 @@
-//! Initial conditions: the generators named in `[initial_conditions]`, or a TIPSY file.
+//! Initial conditions: the generators named in `[initial_conditions]`, or a snapshot file.
 
 pub mod disk;
 pub mod evrard;
@@ -31,7 +31,8 @@ pub fn build(params: &Params) -> Result<Particles> {
         IcGenerator::Disk => disk::disk_galaxy(&ic.disk, &units, params.sph.gamma)?.particles,
         IcGenerator::Sod => sod::shock_tube(&ic.sod, params.domain.box_size, params.sph.gamma)?,
         IcGenerator::File => {
-            crate::io::tipsy::read(std::path::Path::new(&ic.file), &units, params.sph.gamma)?
+            let path = std::path::Path::new(&ic.file);
+            crate::io::snapshot::read(path, &units, params.sph.gamma)?.particles
         }
     };
     p.validate()?;

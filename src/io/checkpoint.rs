@@ -144,6 +144,131 @@ impl In<'_> {
     }
 }
 
+/// One particle array of a checkpoint after the IDs and kinds.
+enum Column<'a> {
+    Scalars(&'a mut Vec<f64>),
+    Vectors(&'a mut Vec<DVec3>),
+    /// Stored as u64.
+    Counts(&'a mut Vec<u32>),
+}
+
+/// The particle arrays after the IDs and kinds in file order (that of [`write`]), each with
+/// the name a truncated file's message gives it.
+fn columns(p: &mut Particles) -> [(&'static str, Column<'_>); 16] {
+    use Column::{Counts, Scalars, Vectors};
+    [
+        ("masses", Scalars(&mut p.mass)),
+        ("positions", Vectors(&mut p.pos)),
+        ("velocities", Vectors(&mut p.vel)),
+        ("internal energies", Scalars(&mut p.u)),
+        ("smoothing lengths", Scalars(&mut p.h)),
+        ("densities", Scalars(&mut p.density)),
+        ("pressures", Scalars(&mut p.pressure)),
+        ("sound speeds", Scalars(&mut p.sound_speed)),
+        ("neighbour counts", Counts(&mut p.n_neighbours)),
+        ("accelerations", Vectors(&mut p.acc)),
+        ("accelerations", Vectors(&mut p.acc_hydro)),
+        ("accelerations", Vectors(&mut p.acc_visc)),
+        ("accelerations", Vectors(&mut p.acc_grav)),
+        ("potentials", Scalars(&mut p.potential)),
+        ("du/dt", Scalars(&mut p.dudt)),
+        ("mu_max", Scalars(&mut p.mu_max)),
+    ]
+}
+
+impl In<'_> {
+    fn fail(&self, message: String) -> Error {
+        Error::format(self.path, message)
+    }
+
+    /// A count that cannot exceed the file's length (a corrupt one would allocate).
+    fn count(&mut self, what: &str, corrupt: impl Fn(usize) -> String) -> Result<usize> {
+        let n = self.u64(what)? as usize;
+        if n > self.b.len() {
+            return Err(self.fail(corrupt(n)));
+        }
+        Ok(n)
+    }
+
+    fn parameters(&mut self) -> Result<Params> {
+        let len = self.u64("parameters")? as usize;
+        let path = self.path;
+        let text = std::str::from_utf8(self.take(len, "parameters")?)
+            .map_err(|_| Error::format(path, "parameters are not UTF-8"))?
+            .to_string();
+        let source = format!("{} (parameters)", path.display());
+        Params::from_toml_str(&text, &source, &[])
+    }
+
+    fn particles(&mut self) -> Result<Particles> {
+        let n = self.count("particle count", |n| {
+            format!("corrupt checkpoint: particle count {n}")
+        })?;
+        let mut p = Particles {
+            id: (0..n).map(|_| self.u64("ids")).collect::<Result<_>>()?,
+            ..Default::default()
+        };
+        p.kind = self
+            .take(n, "kinds")?
+            .iter()
+            .map(|&k| Kind::from_u8(k).ok_or(k))
+            .collect::<std::result::Result<_, u8>>()
+            .map_err(|k| self.fail(format!("unknown particle kind {k}")))?;
+        for (what, column) in columns(&mut p) {
+            match column {
+                Column::Scalars(v) => *v = self.f64s(n, what)?,
+                Column::Vectors(v) => *v = self.vecs(n, what)?,
+                Column::Counts(v) => {
+                    *v = (0..n)
+                        .map(|_| self.u64(what).map(|c| c as u32))
+                        .collect::<Result<_>>()?
+                }
+            }
+        }
+        Ok(p)
+    }
+
+    fn contour(&mut self) -> Result<Contour> {
+        let id = self.u64("contours")? as u32;
+        let insert_spacing = self.f64("contours")?;
+        let remove_spacing = self.f64("contours")?;
+        let inserted = self.u64("contours")?;
+        let removed = self.u64("contours")?;
+        let length_removed = self.f64("contours")?;
+        let m = self.count("contours", |m| {
+            format!("corrupt checkpoint: contour of {m} members")
+        })?;
+        let members = (0..m)
+            .map(|_| self.u64("contour members"))
+            .collect::<Result<_>>()?;
+        Ok(Contour {
+            id,
+            members,
+            insert_spacing,
+            remove_spacing,
+            inserted,
+            removed,
+            length_removed,
+        })
+    }
+
+    /// The checksum of everything before it, and nothing after it.
+    fn checksum(&mut self) -> Result<()> {
+        let body_end = self.at;
+        let sum = self.u64("checksum")?;
+        if self.at != self.b.len() {
+            return Err(self.fail(format!(
+                "{} trailing bytes after the checksum",
+                self.b.len() - self.at
+            )));
+        }
+        if sum != fnv1a(&self.b[..body_end]) {
+            return Err(self.fail("checksum mismatch: the checkpoint is corrupt".into()));
+        }
+        Ok(())
+    }
+}
+
 pub fn read(path: &Path) -> Result<Checkpoint> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
     let fail = |m: String| Error::format(path, m);
@@ -161,96 +286,27 @@ pub fn read(path: &Path) -> Result<Checkpoint> {
         at: 12,
         path,
     };
-    let len = r.u64("parameters")? as usize;
-    let text = std::str::from_utf8(r.take(len, "parameters")?)
-        .map_err(|_| fail("parameters are not UTF-8".into()))?
-        .to_string();
-    let params = Params::from_toml_str(&text, &format!("{} (parameters)", path.display()), &[])?;
+    let params = r.parameters()?;
     let time = r.f64("clock")?;
     let step = r.u64("clock")?;
     let dt_next = r.f64("clock")?;
     let snapshot_index = r.u64("counters")?;
-    let n = r.u64("particle count")? as usize;
-    if n > bytes.len() {
-        return Err(fail(format!("corrupt checkpoint: particle count {n}")));
-    }
-    let mut p = Particles {
-        id: (0..n).map(|_| r.u64("ids")).collect::<Result<_>>()?,
-        ..Default::default()
-    };
-    p.kind = r
-        .take(n, "kinds")?
-        .iter()
-        .map(|&k| Kind::from_u8(k).ok_or_else(|| fail(format!("unknown particle kind {k}"))))
-        .collect::<Result<_>>()?;
-    p.mass = r.f64s(n, "masses")?;
-    p.pos = r.vecs(n, "positions")?;
-    p.vel = r.vecs(n, "velocities")?;
-    p.u = r.f64s(n, "internal energies")?;
-    p.h = r.f64s(n, "smoothing lengths")?;
-    p.density = r.f64s(n, "densities")?;
-    p.pressure = r.f64s(n, "pressures")?;
-    p.sound_speed = r.f64s(n, "sound speeds")?;
-    p.n_neighbours = (0..n)
-        .map(|_| r.u64("neighbour counts").map(|v| v as u32))
-        .collect::<Result<_>>()?;
-    p.acc = r.vecs(n, "accelerations")?;
-    p.acc_hydro = r.vecs(n, "accelerations")?;
-    p.acc_visc = r.vecs(n, "accelerations")?;
-    p.acc_grav = r.vecs(n, "accelerations")?;
-    p.potential = r.f64s(n, "potentials")?;
-    p.dudt = r.f64s(n, "du/dt")?;
-    p.mu_max = r.f64s(n, "mu_max")?;
+    let particles = r.particles()?;
     let next_id = r.u64("next particle id")?;
-    let n_contours = r.u64("contour count")? as usize;
-    if n_contours > bytes.len() {
-        return Err(fail(format!(
-            "corrupt checkpoint: contour count {n_contours}"
-        )));
-    }
-    let mut contours = Vec::with_capacity(n_contours);
-    for _ in 0..n_contours {
-        let id = r.u64("contours")? as u32;
-        let insert_spacing = r.f64("contours")?;
-        let remove_spacing = r.f64("contours")?;
-        let inserted = r.u64("contours")?;
-        let removed = r.u64("contours")?;
-        let length_removed = r.f64("contours")?;
-        let m = r.u64("contours")? as usize;
-        if m > bytes.len() {
-            return Err(fail(format!("corrupt checkpoint: contour of {m} members")));
-        }
-        let members = (0..m)
-            .map(|_| r.u64("contour members"))
-            .collect::<Result<_>>()?;
-        contours.push(Contour {
-            id,
-            members,
-            insert_spacing,
-            remove_spacing,
-            inserted,
-            removed,
-            length_removed,
-        });
-    }
-    let body_end = r.at;
-    let sum = r.u64("checksum")?;
-    if r.at != bytes.len() {
-        return Err(fail(format!(
-            "{} trailing bytes after the checksum",
-            bytes.len() - r.at
-        )));
-    }
-    if sum != fnv1a(&bytes[..body_end]) {
-        return Err(fail("checksum mismatch: the checkpoint is corrupt".into()));
-    }
+    let n_contours = r.count("contour count", |n| {
+        format!("corrupt checkpoint: contour count {n}")
+    })?;
+    let contours = (0..n_contours)
+        .map(|_| r.contour())
+        .collect::<Result<Vec<_>>>()?;
+    r.checksum()?;
     Ok(Checkpoint {
         params,
         time,
         step,
         dt_next,
         snapshot_index,
-        particles: p,
+        particles,
         contours,
         next_id,
     })

@@ -9,6 +9,8 @@
 //! Temperatures are in K; everything else in internal units; eps = a/2 (S2 force is
 //! Newtonian beyond a = 2 eps, as a Gasoline spline softening is beyond 2 eps).
 
+pub use super::snapshot::SnapshotInfo;
+use super::snapshot::{Snapshot, SnapshotFormat};
 use crate::particles::{Kind, Particles};
 use crate::units::Units;
 use crate::{Error, Result};
@@ -21,12 +23,22 @@ const GAS: usize = 48;
 const DARK: usize = 36;
 const STAR: usize = 44;
 
-/// What a snapshot needs beyond the particles.
-pub struct SnapshotInfo {
-    pub time: f64,
-    pub units: Units,
-    pub gamma: f64,
-    pub softening: f64,
+/// The TIPSY implementation of the snapshot seam.
+pub struct Tipsy;
+
+impl SnapshotFormat for Tipsy {
+    fn extension(&self) -> &'static str {
+        "tipsy"
+    }
+    fn write(&self, path: &Path, particles: &Particles, info: &SnapshotInfo) -> Result<()> {
+        write(path, particles, info)
+    }
+    fn read(&self, path: &Path, units: &Units, gamma: f64) -> Result<Snapshot> {
+        read_snapshot(path, units, gamma)
+    }
+    fn read_time(&self, path: &Path) -> Result<f64> {
+        read_time(path)
+    }
 }
 
 /// File order: gas, tracers (in the gas block), dark, stars; storage order within a kind.
@@ -38,6 +50,7 @@ pub fn file_order(p: &Particles) -> Vec<usize> {
     order
 }
 
+/// Write the snapshot and its auxiliary arrays (IDs; kinds where there are tracers).
 pub fn write(path: &Path, p: &Particles, info: &SnapshotInfo) -> Result<()> {
     let order = file_order(p);
     let nsph = p.count(Kind::Gas) + p.count(Kind::Tracer);
@@ -95,11 +108,9 @@ pub fn write(path: &Path, p: &Particles, info: &SnapshotInfo) -> Result<()> {
     Ok(())
 }
 
+/// pynbody's name for an auxiliary array beside a snapshot: `<file>.<array>`.
 pub fn aux_path(path: &Path, array: &str) -> std::path::PathBuf {
-    let mut name = path.file_name().unwrap_or_default().to_os_string();
-    name.push(".");
-    name.push(array);
-    path.with_file_name(name)
+    super::snapshot::beside(path, array)
 }
 
 /// pynbody's ASCII auxiliary array: the count, then one value per line.
@@ -116,70 +127,32 @@ fn write_aux(path: &Path, values: impl ExactSizeIterator<Item = u64>) -> Result<
 /// Read a TIPSY file (either byte order, with or without the header pad) into particles,
 /// with IDs from `<file>.iord` when it exists. Temperatures are converted to u.
 pub fn read(path: &Path, units: &Units, gamma: f64) -> Result<Particles> {
+    Ok(read_snapshot(path, units, gamma)?.particles)
+}
+
+/// [`read`], with the time of the header.
+pub fn read_snapshot(path: &Path, units: &Units, gamma: f64) -> Result<Snapshot> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    let fail = |m: String| Error::format(path, m);
-    if bytes.len() < 28 {
-        return Err(fail(format!(
-            "not a TIPSY file: {} bytes, shorter than a header (28)",
-            bytes.len()
-        )));
-    }
-    let i32_at = |o: usize, be: bool| {
-        let b: [u8; 4] = bytes[o..o + 4].try_into().unwrap();
-        if be {
-            i32::from_be_bytes(b)
-        } else {
-            i32::from_le_bytes(b)
-        }
-    };
-    let Some(be) = big_endian(&bytes) else {
-        return Err(fail(
-            "not a TIPSY file: ndim is not 3 in either byte order".into(),
-        ));
-    };
-    let counts = [
-        i32_at(8, be),
-        i32_at(16, be),
-        i32_at(20, be),
-        i32_at(24, be),
-    ];
-    if counts.iter().any(|&c| c < 0) || counts[0] != counts[1] + counts[2] + counts[3] {
-        return Err(fail(format!(
-            "TIPSY header is inconsistent: nbodies {} nsph {} ndark {} nstar {}",
-            counts[0], counts[1], counts[2], counts[3]
-        )));
-    }
-    let (nsph, ndark, nstar) = (counts[1] as usize, counts[2] as usize, counts[3] as usize);
-    let body = nsph * GAS + ndark * DARK + nstar * STAR;
-    let header = if bytes.len() == HEADER + body {
-        HEADER
-    } else if bytes.len() == 28 + body {
-        28
-    } else {
-        return Err(fail(format!(
-            "truncated or corrupt TIPSY file: the header promises {nsph} gas, {ndark} dark and {nstar} star particles ({} bytes), the file has {} bytes",
-            HEADER + body,
-            bytes.len()
-        )));
-    };
+    let header = Header::parse(path, &bytes)?;
+    let n = header.nsph + header.ndark + header.nstar;
+    let ids = read_aux(path, "iord", n)?;
+    // tracers are flagged in the gas block (kind 3)
+    let kinds = read_aux(path, "galmix_kind", n)?;
     let f32_at = |o: usize| {
         let b: [u8; 4] = bytes[o..o + 4].try_into().unwrap();
-        if be {
+        if header.big_endian {
             f32::from_be_bytes(b)
         } else {
             f32::from_le_bytes(b)
         }
     };
-    let ids = read_aux(path, "iord", counts[0] as usize)?;
-    // tracers are flagged in the gas block (kind 3)
-    let kinds = read_aux(path, "galmix_kind", counts[0] as usize)?;
     let mut p = Particles::default();
-    let mut off = header;
+    let mut off = header.start;
     let mut k = 0usize;
     for (kind, n, size) in [
-        (Kind::Gas, nsph, GAS),
-        (Kind::Dark, ndark, DARK),
-        (Kind::Star, nstar, STAR),
+        (Kind::Gas, header.nsph, GAS),
+        (Kind::Dark, header.ndark, DARK),
+        (Kind::Star, header.nstar, STAR),
     ] {
         for _ in 0..n {
             let f = |j: usize| f32_at(off + 4 * j) as f64;
@@ -192,17 +165,7 @@ pub fn read(path: &Path, units: &Units, gamma: f64) -> Result<Particles> {
                 0.0
             };
             let id = ids.as_ref().map_or(k as u64, |v| v[k]);
-            let kind = match kinds.as_ref().map(|v| v[k]) {
-                Some(3) if kind == Kind::Gas => Kind::Tracer,
-                Some(v) if v == kind as u64 => kind,
-                None => kind,
-                Some(v) => {
-                    return Err(Error::format(
-                        aux_path(path, "galmix_kind"),
-                        format!("particle {k}: kind {v} in the {kind:?} block"),
-                    ))
-                }
-            };
+            let kind = stored_kind(path, k, kind, kinds.as_ref().map(|v| v[k]))?;
             p.push(id, kind, f(0), pos, vel, u);
             if kind == Kind::Gas || kind == Kind::Tracer {
                 p.density[k] = f(7);
@@ -213,7 +176,89 @@ pub fn read(path: &Path, units: &Units, gamma: f64) -> Result<Particles> {
             k += 1;
         }
     }
-    Ok(p)
+    Ok(Snapshot {
+        particles: p,
+        time: header.time,
+    })
+}
+
+/// The kind of particle `k` of a `block` (gas, dark, star), given its flag in
+/// `<file>.galmix_kind` if there is one: tracers (3) sit in the gas block.
+fn stored_kind(path: &Path, k: usize, block: Kind, flag: Option<u64>) -> Result<Kind> {
+    match flag {
+        Some(3) if block == Kind::Gas => Ok(Kind::Tracer),
+        Some(v) if v == block as u64 => Ok(block),
+        None => Ok(block),
+        Some(v) => Err(Error::format(
+            aux_path(path, "galmix_kind"),
+            format!("particle {k}: kind {v} in the {block:?} block"),
+        )),
+    }
+}
+
+/// A checked TIPSY header: byte order, time, counts, and where the particles start.
+struct Header {
+    big_endian: bool,
+    time: f64,
+    nsph: usize,
+    ndark: usize,
+    nstar: usize,
+    /// 32 with the pad, 28 without.
+    start: usize,
+}
+
+impl Header {
+    /// The header of a whole file's `bytes`, checked against the file's length.
+    fn parse(path: &Path, bytes: &[u8]) -> Result<Header> {
+        let fail = |m: String| Error::format(path, m);
+        if bytes.len() < 28 {
+            return Err(fail(format!(
+                "not a TIPSY file: {} bytes, shorter than a header (28)",
+                bytes.len()
+            )));
+        }
+        let Some(be) = big_endian(bytes) else {
+            return Err(fail(
+                "not a TIPSY file: ndim is not 3 in either byte order".into(),
+            ));
+        };
+        let i32_at = |o: usize| {
+            let b: [u8; 4] = bytes[o..o + 4].try_into().unwrap();
+            if be {
+                i32::from_be_bytes(b)
+            } else {
+                i32::from_le_bytes(b)
+            }
+        };
+        let counts = [i32_at(8), i32_at(16), i32_at(20), i32_at(24)];
+        if counts.iter().any(|&c| c < 0) || counts[0] != counts[1] + counts[2] + counts[3] {
+            return Err(fail(format!(
+                "TIPSY header is inconsistent: nbodies {} nsph {} ndark {} nstar {}",
+                counts[0], counts[1], counts[2], counts[3]
+            )));
+        }
+        let (nsph, ndark, nstar) = (counts[1] as usize, counts[2] as usize, counts[3] as usize);
+        let body = nsph * GAS + ndark * DARK + nstar * STAR;
+        let start = if bytes.len() == HEADER + body {
+            HEADER
+        } else if bytes.len() == 28 + body {
+            28
+        } else {
+            return Err(fail(format!(
+                "truncated or corrupt TIPSY file: the header promises {nsph} gas, {ndark} dark and {nstar} star particles ({} bytes), the file has {} bytes",
+                HEADER + body,
+                bytes.len()
+            )));
+        };
+        Ok(Header {
+            big_endian: be,
+            time: time_in(bytes, be),
+            nsph,
+            ndark,
+            nstar,
+            start,
+        })
+    }
 }
 
 /// The byte order of a TIPSY header (at least 16 bytes): big-endian if ndim (bytes 12..16)
@@ -229,6 +274,16 @@ fn big_endian(header: &[u8]) -> Option<bool> {
     }
 }
 
+/// The f64 time at the start of a header (at least 8 bytes) in its byte order.
+fn time_in(header: &[u8], big_endian: bool) -> f64 {
+    let time: [u8; 8] = header[..8].try_into().unwrap();
+    if big_endian {
+        f64::from_be_bytes(time)
+    } else {
+        f64::from_le_bytes(time)
+    }
+}
+
 /// The time in a TIPSY header (internal units), without reading the particles.
 pub fn read_time(path: &Path) -> Result<f64> {
     use std::io::Read;
@@ -239,12 +294,7 @@ pub fn read_time(path: &Path) -> Result<f64> {
     let be = big_endian(&header).ok_or_else(|| {
         Error::format(path, "not a TIPSY file: ndim is not 3 in either byte order")
     })?;
-    let time: [u8; 8] = header[..8].try_into().unwrap();
-    Ok(if be {
-        f64::from_be_bytes(time)
-    } else {
-        f64::from_le_bytes(time)
-    })
+    Ok(time_in(&header, be))
 }
 
 /// An ASCII auxiliary array of `n` unsigned values beside the snapshot, if present.

@@ -14,7 +14,7 @@ use plotters::style::text_anchor::{HPos, Pos, VPos};
 use std::path::Path;
 
 /// DejaVu Sans (assets/DejaVuSans-LICENSE.txt), registered as plotters' "sans-serif".
-static FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
+static FONT: &[u8] = include_bytes!("../../assets/DejaVuSans.ttf");
 
 /// Fraction of the gas mass inside the automatic half-width (before rounding up).
 const AUTO_MASS_FRACTION: f64 = 0.95;

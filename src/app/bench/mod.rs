@@ -14,7 +14,7 @@
 //! target) is run first to build and cache the mesh kernels, then the best of `repeat`
 //! evaluations is reported.
 //!
-//! `step` (src/bench/step.rs): whole steps per size, distribution and backend, with the
+//! `step` (src/app/bench/step.rs): whole steps per size, distribution and backend, with the
 //! time of each phase.
 
 use crate::config::GravityParams;
@@ -24,7 +24,6 @@ use crate::ic::{plummer, uniform};
 use crate::particles::{Kind, Particles};
 use crate::{Error, Result};
 use serde::Serialize;
-use std::fmt::Write as _;
 use std::path::Path;
 use std::time::Instant;
 
@@ -188,66 +187,8 @@ pub fn gravity(opts: &GravityOptions) -> Result<GravityReport> {
     let mut device = String::new();
     for &n in &opts.sizes {
         for dist in Distribution::ALL {
-            let (p, scale) = dist.particles(n, opts.seed);
-            let eps = 0.01 * scale;
-            let config = Ap3mConfig {
-                mesh: base_mesh_for(n, base_config.mesh_factor),
-                ..base_config.clone()
-            };
-            let mut ap3m = Ap3m::new(config.clone(), eps);
-            let (mut backend, note) = crate::backend::open(opts.backend)?;
-            if let Some(note) = note {
-                log::info!("{note}");
-            }
-            device = backend.name();
-            let domain = Domain::isolated();
-            let mut evaluate = || {
-                let t = Instant::now();
-                let out = ap3m.accelerations(
-                    backend.as_mut(),
-                    1.0,
-                    &domain,
-                    &p.pos,
-                    &p.mass,
-                    &p.pos,
-                    &p.mass,
-                );
-                let s = t.elapsed().as_secs_f64();
-                std::hint::black_box(out?);
-                Ok::<(f64, PhaseTimes), crate::Error>((s, ap3m.stats.seconds.clone()))
-            };
-            let (first, _) = evaluate()?;
-            let timed = (0..repeat)
-                .map(|_| evaluate())
-                .collect::<std::result::Result<Vec<_>, _>>()?;
-            let all: Vec<f64> = timed.iter().map(|t| t.0).collect();
-            let (best, phases) = timed
-                .into_iter()
-                .min_by(|a, b| a.0.total_cmp(&b.0))
-                .expect("at least one timed evaluation");
-            let st = &ap3m.stats;
-            let case = GravityCase {
-                n,
-                distribution: dist,
-                base_mesh: config.mesh,
-                softening: eps,
-                first_seconds: first,
-                seconds: best,
-                all_seconds: all,
-                ns_per_particle: best / n as f64 * 1e9,
-                pp_pairs: st.pp_pairs,
-                meshes_per_depth: st.meshes_per_depth.clone(),
-                particles_per_depth: st.particles_per_depth.clone(),
-                fft_nodes: st.fft_nodes,
-                phases,
-                meshes: st.meshes.clone(),
-            };
-            log::info!(
-                "bench gravity: N = {n} {}: {:.4} s (first {:.4} s)",
-                dist.name(),
-                best,
-                first
-            );
+            let (case, name) = gravity_case(opts, n, dist, &base_config, repeat)?;
+            device = name;
             cases.push(case);
         }
     }
@@ -265,22 +206,7 @@ pub fn gravity(opts: &GravityOptions) -> Result<GravityReport> {
             }
         })
         .collect();
-    let ratios = opts
-        .sizes
-        .iter()
-        .filter_map(|&n| {
-            let t = |d| {
-                cases
-                    .iter()
-                    .find(|c| c.n == n && c.distribution == d)
-                    .map(|c| c.seconds)
-            };
-            Some(Ratio {
-                n,
-                clustered_over_uniform: t(Distribution::Clustered)? / t(Distribution::Uniform)?,
-            })
-        })
-        .collect();
+    let ratios = gravity_ratios(&opts.sizes, &cases);
     Ok(GravityReport {
         threads: rayon::current_num_threads(),
         device,
@@ -295,6 +221,97 @@ pub fn gravity(opts: &GravityOptions) -> Result<GravityReport> {
     })
 }
 
+/// One size and distribution: a warm-up evaluation, then the best of `repeat`; with the
+/// name of the backend that ran it.
+fn gravity_case(
+    opts: &GravityOptions,
+    n: usize,
+    dist: Distribution,
+    base_config: &Ap3mConfig,
+    repeat: usize,
+) -> Result<(GravityCase, String)> {
+    let (p, scale) = dist.particles(n, opts.seed);
+    let eps = 0.01 * scale;
+    let config = Ap3mConfig {
+        mesh: base_mesh_for(n, base_config.mesh_factor),
+        ..base_config.clone()
+    };
+    let mut ap3m = Ap3m::new(config.clone(), eps);
+    let (mut backend, note) = crate::backend::open(opts.backend)?;
+    if let Some(note) = note {
+        log::info!("{note}");
+    }
+    let device = backend.name();
+    let domain = Domain::isolated();
+    let mut evaluate = || {
+        let t = Instant::now();
+        let out = ap3m.accelerations(
+            backend.as_mut(),
+            1.0,
+            &domain,
+            &p.pos,
+            &p.mass,
+            &p.pos,
+            &p.mass,
+        );
+        let s = t.elapsed().as_secs_f64();
+        std::hint::black_box(out?);
+        Ok::<(f64, PhaseTimes), crate::Error>((s, ap3m.stats.seconds.clone()))
+    };
+    let (first, _) = evaluate()?;
+    let timed = (0..repeat)
+        .map(|_| evaluate())
+        .collect::<std::result::Result<Vec<_>, _>>()?;
+    let all: Vec<f64> = timed.iter().map(|t| t.0).collect();
+    let (best, phases) = timed
+        .into_iter()
+        .min_by(|a, b| a.0.total_cmp(&b.0))
+        .expect("at least one timed evaluation");
+    let st = &ap3m.stats;
+    let case = GravityCase {
+        n,
+        distribution: dist,
+        base_mesh: config.mesh,
+        softening: eps,
+        first_seconds: first,
+        seconds: best,
+        all_seconds: all,
+        ns_per_particle: best / n as f64 * 1e9,
+        pp_pairs: st.pp_pairs,
+        meshes_per_depth: st.meshes_per_depth.clone(),
+        particles_per_depth: st.particles_per_depth.clone(),
+        fft_nodes: st.fft_nodes,
+        phases,
+        meshes: st.meshes.clone(),
+    };
+    log::info!(
+        "bench gravity: N = {n} {}: {:.4} s (first {:.4} s)",
+        dist.name(),
+        best,
+        first
+    );
+    Ok((case, device))
+}
+
+/// Clustered over uniform time per size that has both.
+fn gravity_ratios(sizes: &[usize], cases: &[GravityCase]) -> Vec<Ratio> {
+    sizes
+        .iter()
+        .filter_map(|&n| {
+            let t = |d| {
+                cases
+                    .iter()
+                    .find(|c| c.n == n && c.distribution == d)
+                    .map(|c| c.seconds)
+            };
+            Some(Ratio {
+                n,
+                clustered_over_uniform: t(Distribution::Clustered)? / t(Distribution::Uniform)?,
+            })
+        })
+        .collect()
+}
+
 fn joined(v: &[usize]) -> String {
     v.iter()
         .map(|x| x.to_string())
@@ -306,20 +323,21 @@ fn slope_text(s: Option<f64>) -> String {
     s.map_or("n/a (needs two sizes)".into(), |s| format!("{s:.3}"))
 }
 
-impl GravityReport {
-    pub fn table(&self) -> String {
-        let mut t = String::new();
-        let _ = writeln!(
+/// The report as `galmix bench gravity` prints it: the settings, a row per case, the
+/// seconds by phase, the slopes and the clustered/uniform ratios.
+impl std::fmt::Display for GravityReport {
+    fn fmt(&self, t: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(
             t,
             "AP3M force evaluation, isolated, G = 1, {} thread(s), best of {} after one warm-up; backend {}",
             self.threads, self.repeat, self.device
-        );
-        let _ = writeln!(
+        )?;
+        writeln!(
             t,
             "base mesh: {}; softening: {}",
             self.base_mesh_rule, self.softening_rule
-        );
-        let _ = writeln!(
+        )?;
+        writeln!(
             t,
             "{:>9} {:>10} {:>5} {:>10} {:>10} {:>10} {:>14} {:>14} {:>24} {:>12}",
             "N",
@@ -332,9 +350,9 @@ impl GravityReport {
             "meshes/depth",
             "particles/depth",
             "FFT nodes"
-        );
+        )?;
         for c in &self.cases {
-            let _ = writeln!(
+            writeln!(
                 t,
                 "{:>9} {:>10} {:>5} {:>10.4} {:>10.4} {:>10.1} {:>14} {:>14} {:>24} {:>12}",
                 c.n,
@@ -347,16 +365,16 @@ impl GravityReport {
                 joined(&c.meshes_per_depth),
                 joined(&c.particles_per_depth),
                 c.fft_nodes
-            );
+            )?;
         }
-        let _ = writeln!(
+        writeln!(
             t,
             "seconds by phase (fastest evaluation): assign / FFT / interpolate / placement / pairs; meshes: depth:n(m) x refine, targets kept"
-        );
+        )?;
         for c in &self.cases {
             let p = &c.phases;
             let meshes = crate::gravity::ap3m::mesh_summary(&c.meshes);
-            let _ = writeln!(
+            writeln!(
                 t,
                 "{:>9} {:>10}  {:.4} / {:.4} / {:.4} / {:.4} / {:.4}  {}",
                 c.n,
@@ -367,24 +385,24 @@ impl GravityReport {
                 p.placement,
                 p.pairs,
                 meshes
-            );
+            )?;
         }
         for s in &self.slopes {
-            let _ = writeln!(
+            writeln!(
                 t,
                 "slope d ln t / d ln N, {:>9}: {}",
                 s.distribution.name(),
                 slope_text(s.slope)
-            );
+            )?;
         }
         for r in &self.ratios {
-            let _ = writeln!(
+            writeln!(
                 t,
                 "clustered / uniform time at N = {:>9}: {:.3}",
                 r.n, r.clustered_over_uniform
-            );
+            )?;
         }
-        t
+        Ok(())
     }
 }
 

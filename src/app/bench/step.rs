@@ -12,11 +12,10 @@ use super::{base_mesh_for, loglog_slope, SwiftReference, SWIFT_REFERENCE};
 use crate::backend::{self, BackendKind, BackendTimes};
 use crate::config::{IcGenerator, Params};
 use crate::ic::{evrard, uniform};
-use crate::particles::Kind;
+use crate::particles::{Kind, Particles};
 use crate::simulation::Simulation;
 use crate::{Error, Result};
 use serde::Serialize;
-use std::fmt::Write as _;
 use std::time::Instant;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, clap::ValueEnum)]
@@ -141,12 +140,9 @@ fn minus(a: BackendTimes, b: BackendTimes) -> BackendTimes {
     }
 }
 
-fn run_case(
-    opts: &StepOptions,
-    target: usize,
-    dist: StepDistribution,
-    kind: BackendKind,
-) -> Result<StepCase> {
+/// The parameters of one case: the embedded Evrard run with the case's `n_side`, solver
+/// and overrides, the automatic base mesh resolved from the expected particle count.
+fn case_params(opts: &StepOptions, target: usize, dist: StepDistribution) -> Result<Params> {
     let n_side = evrard_n_side_for(target);
     let n_est = match dist {
         StepDistribution::Evrard => evrard_count(n_side),
@@ -170,44 +166,35 @@ fn run_case(
     if params.gravity.mesh == 0 {
         params.gravity.mesh = base_mesh_for(n_est, params.gravity.mesh_factor);
     }
-    let particles = match dist {
-        StepDistribution::Evrard => crate::ic::build(&params)?,
-        StepDistribution::Uniform => {
-            if params.initial_conditions.generator != IcGenerator::Evrard {
-                return Err(Error::Invalid(
-                    "bench step: the uniform distribution takes the Evrard parameters".into(),
-                ));
-            }
-            let e = &params.initial_conditions.evrard;
-            let mut p = uniform::uniform_cube(target, 2.0 * e.radius, e.mass, 1, Kind::Gas);
-            let u = e.u0 * params.units.resolve().g * e.mass / e.radius;
-            p.u.iter_mut().for_each(|x| *x = u);
-            p.pos
-                .iter_mut()
-                .for_each(|x| *x -= glam::DVec3::splat(e.radius));
-            p
-        }
-    };
-    let n = particles.len();
-    let solver = format!("{:?}", params.gravity.solver).to_lowercase();
-    let mesh = (params.gravity.solver == crate::config::GravitySolver::Ap3m)
-        .then_some(params.gravity.mesh);
-    let (backend, note) = backend::open(kind)?;
-    if let Some(note) = note {
-        log::info!("{note}");
-    }
-    let device = backend.name();
-    let t0 = Instant::now();
-    let mut sim = Simulation::new(params, particles, backend)?;
-    let dt = sim.dt_next;
-    sim.advance(dt)?;
-    let setup = t0.elapsed().as_secs_f64();
+    Ok(params)
+}
 
-    let before = sim.backend.times();
-    let alloc_before = sim.backend.allocations();
+/// The case's gas: the Evrard sphere, or a uniform cube of side 2 R about the origin with
+/// the sphere's mass and u.
+fn case_particles(params: &Params, target: usize, dist: StepDistribution) -> Result<Particles> {
+    if dist == StepDistribution::Evrard {
+        return crate::ic::build(params);
+    }
+    if params.initial_conditions.generator != IcGenerator::Evrard {
+        return Err(Error::Invalid(
+            "bench step: the uniform distribution takes the Evrard parameters".into(),
+        ));
+    }
+    let e = &params.initial_conditions.evrard;
+    let mut p = uniform::uniform_cube(target, 2.0 * e.radius, e.mass, 1, Kind::Gas);
+    let u = e.u0 * params.units.resolve().g * e.mass / e.radius;
+    p.u.iter_mut().for_each(|x| *x = u);
+    p.pos
+        .iter_mut()
+        .for_each(|x| *x -= glam::DVec3::splat(e.radius));
+    Ok(p)
+}
+
+/// The timed steps: wall seconds, and the host's AP3M phases summed over them.
+fn timed_steps(sim: &mut Simulation, steps: usize) -> Result<(f64, StepPhases)> {
     let mut host = StepPhases::default();
     let t1 = Instant::now();
-    for _ in 0..opts.steps {
+    for _ in 0..steps {
         let dt = sim.dt_next;
         sim.advance(dt)?;
         if let Some(a) = &sim.ap3m {
@@ -217,8 +204,12 @@ fn run_case(
             host.placement += s.placement;
         }
     }
-    let secs = t1.elapsed().as_secs_f64();
-    let bt = minus(sim.backend.times(), before);
+    Ok((t1.elapsed().as_secs_f64(), host))
+}
+
+/// The phases of `secs` of steps: the backend's times `bt`, the host's AP3M phases, and
+/// what neither accounts for.
+fn phases(bt: BackendTimes, host: StepPhases, secs: f64) -> StepPhases {
     let mut phases = StepPhases {
         neighbour_grid: bt.grid,
         density: bt.density,
@@ -242,6 +233,36 @@ fn run_case(
         + phases.download
         + phases.host_reorder;
     phases.other = (secs - accounted).max(0.0);
+    phases
+}
+
+fn run_case(
+    opts: &StepOptions,
+    target: usize,
+    dist: StepDistribution,
+    kind: BackendKind,
+) -> Result<StepCase> {
+    let params = case_params(opts, target, dist)?;
+    let particles = case_particles(&params, target, dist)?;
+    let n = particles.len();
+    let solver = format!("{:?}", params.gravity.solver).to_lowercase();
+    let mesh = (params.gravity.solver == crate::config::GravitySolver::Ap3m)
+        .then_some(params.gravity.mesh);
+    let (backend, note) = backend::open(kind)?;
+    if let Some(note) = note {
+        log::info!("{note}");
+    }
+    let device = backend.name();
+    let t0 = Instant::now();
+    let mut sim = Simulation::new(params, particles, backend)?;
+    let dt = sim.dt_next;
+    sim.advance(dt)?;
+    let setup = t0.elapsed().as_secs_f64();
+
+    let before = sim.backend.times();
+    let alloc_before = sim.backend.allocations();
+    let (secs, host) = timed_steps(&mut sim, opts.steps)?;
+    let bt = minus(sim.backend.times(), before);
     let kernels = bt.density + bt.forces + bt.assign + bt.pp;
     let k = opts.steps;
     let rate = |s: f64| {
@@ -265,7 +286,7 @@ fn run_case(
         seconds_per_step: if k > 0 { secs / k as f64 } else { 0.0 },
         particle_steps_per_second: rate(secs),
         kernel_particle_steps_per_second: rate(kernels),
-        phases,
+        phases: phases(bt, host, secs),
         device_bytes: sim.backend.device_bytes(),
         allocations_in_steps: sim.backend.allocations() - alloc_before,
         sim_time: sim.time,
@@ -332,10 +353,11 @@ pub fn step(opts: &StepOptions) -> Result<StepReport> {
     })
 }
 
-impl StepReport {
-    pub fn table(&self) -> String {
-        let mut t = String::new();
-        let _ = writeln!(
+/// The report as `galmix bench step` prints it: the settings and devices, a row per case,
+/// the seconds per step by phase, the ratios and slopes, and the reference.
+impl std::fmt::Display for StepReport {
+    fn fmt(&self, t: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(
             t,
             "whole steps, {} CPU thread(s){}",
             self.threads,
@@ -344,7 +366,7 @@ impl StepReport {
             } else {
                 format!(", --set {}", self.overrides.join(" "))
             }
-        );
+        )?;
         let mut devices: Vec<&str> = Vec::new();
         for c in &self.cases {
             if !devices.contains(&c.device.as_str()) {
@@ -352,9 +374,35 @@ impl StepReport {
             }
         }
         for d in devices {
-            let _ = writeln!(t, "  device: {d}");
+            writeln!(t, "  device: {d}")?;
         }
-        let _ = writeln!(
+        self.write_cases(t)?;
+        self.write_phases(t)?;
+        for r in &self.ratios {
+            writeln!(
+                t,
+                "gpu/cpu particle-steps/s at N = {} ({:?}): {:.3}",
+                r.n, r.distribution, r.gpu_over_cpu
+            )?;
+        }
+        for (kind, dist, s) in &self.slopes {
+            if let Some(s) = s {
+                writeln!(t, "slope d ln(s/step) / d ln N, {kind:?} {dist:?}: {s:.3}")?;
+            }
+        }
+        let r = &self.reference;
+        writeln!(
+            t,
+            "reference: {:.0e} particle-steps/s at N = {:.0e} with {} threads ({})",
+            r.particle_steps_per_second, r.n as f64, r.threads, r.note
+        )
+    }
+}
+
+impl StepReport {
+    /// A row per case: size, setup, speed, device memory and allocations.
+    fn write_cases(&self, t: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(
             t,
             "{:>8} {:>8} {:>4} {:>6} {:>5} {:>8} {:>9} {:>12} {:>12} {:>8} {:>6}",
             "N",
@@ -368,9 +416,9 @@ impl StepReport {
             "kernels p-s/s",
             "dev MiB",
             "alloc"
-        );
+        )?;
         for c in &self.cases {
-            let _ = writeln!(
+            writeln!(
                 t,
                 "{:>8} {:>8} {:>4} {:>6} {:>5} {:>8.2} {:>9.4} {:>12.4e} {:>12.4e} {:>8.1} {:>6}",
                 c.n,
@@ -384,22 +432,27 @@ impl StepReport {
                 c.kernel_particle_steps_per_second,
                 c.device_bytes as f64 / 1048576.0,
                 c.allocations_in_steps
-            );
+            )?;
         }
-        let _ = writeln!(
+        Ok(())
+    }
+
+    /// A row per case: seconds per step in each phase.
+    fn write_phases(&self, t: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(
             t,
             "seconds per step by phase (grid = SPH neighbour grid, host = reordering on the host):"
-        );
-        let _ = writeln!(
+        )?;
+        writeln!(
             t,
             "{:>8} {:>8} {:>4} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7}",
             "N", "dist", "be", "grid", "density", "forces", "assign", "pairs", "fft", "interp",
             "place", "upload", "downld", "host", "other"
-        );
+        )?;
         for c in &self.cases {
             let k = c.steps.max(1) as f64;
             let p = &c.phases;
-            let _ = writeln!(
+            writeln!(
                 t,
                 "{:>8} {:>8} {:>4} {:>7.4} {:>7.4} {:>7.4} {:>7.4} {:>7.4} {:>7.4} {:>7.4} {:>7.4} {:>7.4} {:>7.4} {:>7.4} {:>7.4}",
                 c.n,
@@ -417,27 +470,9 @@ impl StepReport {
                 p.download / k,
                 p.host_reorder / k,
                 p.other / k
-            );
+            )?;
         }
-        for r in &self.ratios {
-            let _ = writeln!(
-                t,
-                "gpu/cpu particle-steps/s at N = {} ({:?}): {:.3}",
-                r.n, r.distribution, r.gpu_over_cpu
-            );
-        }
-        for (kind, dist, s) in &self.slopes {
-            if let Some(s) = s {
-                let _ = writeln!(t, "slope d ln(s/step) / d ln N, {kind:?} {dist:?}: {s:.3}");
-            }
-        }
-        let r = &self.reference;
-        let _ = writeln!(
-            t,
-            "reference: {:.0e} particle-steps/s at N = {:.0e} with {} threads ({})",
-            r.particle_steps_per_second, r.n as f64, r.threads, r.note
-        );
-        t
+        Ok(())
     }
 }
 

@@ -1,0 +1,99 @@
+//! `galmix bench gravity | step`: the benchmarks of src/app/bench/, printed as tables and
+//! optionally written as JSON.
+
+use crate::app::bench;
+use crate::backend::BackendKind;
+use clap::Subcommand;
+use std::path::PathBuf;
+
+#[derive(Subcommand)]
+pub(super) enum BenchCommand {
+    /// One AP3M force evaluation on a uniform cube and a Plummer sphere per N.
+    Gravity {
+        /// Particle counts, comma-separated.
+        #[arg(long, value_delimiter = ',', default_value = "10000,100000,1000000")]
+        sizes: Vec<usize>,
+        /// Timed evaluations per case after one warm-up; the best is reported.
+        #[arg(long, default_value_t = 3)]
+        repeat: usize,
+        /// Seed of the initial conditions.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Backend of the mesh assignment and pair forces: cpu, gpu, auto.
+        #[arg(long, value_enum, default_value = "cpu")]
+        backend: BackendKind,
+        /// Also write the report as JSON to this file.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
+    /// Whole steps on the Evrard sphere of about N particles.
+    Step {
+        /// Target particle counts, comma-separated.
+        #[arg(long, value_delimiter = ',', default_value = "10000")]
+        sizes: Vec<usize>,
+        /// Timed steps per size.
+        #[arg(long, default_value_t = 10)]
+        steps: usize,
+        /// Distributions, comma-separated: evrard, uniform.
+        #[arg(long, value_enum, value_delimiter = ',', default_value = "evrard")]
+        distributions: Vec<bench::StepDistribution>,
+        /// Backends, comma-separated: cpu, gpu, auto.
+        #[arg(long, value_enum, value_delimiter = ',', default_value = "cpu")]
+        backend: Vec<BackendKind>,
+        /// gravity.solver: ap3m, direct or none.
+        #[arg(long, default_value = "ap3m")]
+        solver: String,
+        /// Override a parameter, e.g. --set gravity.mesh=64 (repeatable, applied last).
+        #[arg(long = "set", value_name = "SECTION.KEY=VALUE")]
+        overrides: Vec<String>,
+        /// Also write the report as JSON to this file.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
+}
+
+pub(super) fn execute(which: BenchCommand) -> anyhow::Result<()> {
+    match which {
+        BenchCommand::Gravity {
+            sizes,
+            repeat,
+            seed,
+            backend,
+            json,
+        } => {
+            let report = bench::gravity(&bench::GravityOptions {
+                sizes,
+                repeat,
+                seed,
+                backend,
+            })?;
+            print!("{report}");
+            if let Some(path) = json {
+                bench::write_json(&path, &report)?;
+            }
+        }
+        BenchCommand::Step {
+            sizes,
+            distributions,
+            backend,
+            steps,
+            solver,
+            overrides,
+            json,
+        } => {
+            let report = bench::step(&bench::StepOptions {
+                sizes,
+                distributions,
+                backends: backend,
+                steps,
+                solver,
+                overrides,
+            })?;
+            print!("{report}");
+            if let Some(path) = json {
+                bench::write_json(&path, &report)?;
+            }
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,47 @@
+//! `galmix compare ...`: a snapshot or a run against a reference solution, another
+//! snapshot or another run, one module per comparison. Each builds its report in
+//! src/analysis/ and prints it.
+
+mod disk;
+mod energy;
+mod evrard;
+mod gravity;
+mod sod;
+mod tracers;
+
+use clap::Subcommand;
+
+#[derive(Subcommand)]
+pub(super) enum CompareCommand {
+    /// Two runs' energy curves: the largest difference of the kinetic, thermal, potential
+    /// and total energies up to each time, in units of |W(0)| of the first run (the second
+    /// run interpolated onto the first's times).
+    Energy(energy::Args),
+    /// AP3M accelerations of a snapshot against direct summation: rms and 99.9th
+    /// percentile relative error, and the refinements placed.
+    Gravity(gravity::Args),
+    /// Density and radial-velocity profiles of an Evrard snapshot against the reference.
+    Evrard(evrard::Args),
+    /// A disk snapshot's stellar and gas profiles in annuli of h/2 against a reference
+    /// snapshot (usually the run's first): Σ, median |z|, σ_R, rotation and Toomre Q, and
+    /// the largest changes of Σ* and of the stellar height between 0.5 h and 4 h.
+    Disk(disk::Args),
+    /// Tracer against gas radial profiles of a snapshot (thesis fig. 2.6): per bin of equal
+    /// gas count, the tracer/gas number-density ratio and both mean radial velocities.
+    Tracers(tracers::Args),
+    /// A Sod shock-tube snapshot (params/sod.toml) against the exact Riemann solution: L1
+    /// errors of density, velocity and pressure, the shock position, the star pressures
+    /// and the post-shock density.
+    Sod(sod::Args),
+}
+
+pub(super) fn execute(which: CompareCommand) -> anyhow::Result<()> {
+    match which {
+        CompareCommand::Energy(args) => energy::execute(args),
+        CompareCommand::Gravity(args) => gravity::execute(args),
+        CompareCommand::Evrard(args) => evrard::execute(args),
+        CompareCommand::Disk(args) => disk::execute(args),
+        CompareCommand::Tracers(args) => tracers::execute(args),
+        CompareCommand::Sod(args) => sod::execute(args),
+    }
+}

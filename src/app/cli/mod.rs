@@ -1,0 +1,123 @@
+//! The command line: `galmix run | ic | compare | bench | plot`. Parses arguments, sets up
+//! logging, and hands each subcommand to its module (one per subcommand, `compare` one per
+//! comparison), which calls into the library and prints the report it gets back through
+//! the report's `Display`. The parameters and snapshots the commands share are found here.
+
+mod bench;
+mod compare;
+mod ic;
+mod logging;
+mod plot;
+mod run;
+
+use crate::config::Params;
+use crate::io::snapshot::{self, Snapshot};
+use anyhow::Context;
+use clap::{Parser, Subcommand};
+use std::path::{Path, PathBuf};
+
+#[derive(Parser)]
+#[command(
+    name = "galmix",
+    version,
+    about = "SPH + gravity simulator with contour-advection tracers"
+)]
+struct Cli {
+    /// Worker threads (default: all cores).
+    #[arg(long, global = true)]
+    threads: Option<usize>,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run a simulation from a parameter file (default: the embedded Evrard collapse).
+    Run(run::RunArgs),
+    /// Write initial conditions to a TIPSY file.
+    Ic {
+        #[command(subcommand)]
+        which: ic::IcCommand,
+    },
+    /// Compare a snapshot with a reference solution.
+    Compare {
+        #[command(subcommand)]
+        which: compare::CompareCommand,
+    },
+    /// Time the gravity solver or whole steps (see src/app/bench/).
+    Bench {
+        #[command(subcommand)]
+        which: bench::BenchCommand,
+    },
+    /// Draw a snapshot as a PNG (see src/app/plot.rs).
+    Plot {
+        #[command(subcommand)]
+        which: plot::PlotCommand,
+    },
+}
+
+fn execute(cli: Cli) -> anyhow::Result<()> {
+    if let Some(n) = cli.threads {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global()
+            .context("setting the thread count")?;
+    }
+    match cli.command {
+        Command::Run(args) => run::execute(args),
+        Command::Ic { which } => ic::execute(which),
+        Command::Compare { which } => compare::execute(which),
+        Command::Bench { which } => bench::execute(which),
+        Command::Plot { which } => plot::execute(which),
+    }
+}
+
+pub fn main() -> std::process::ExitCode {
+    logging::install();
+    match execute(Cli::parse()) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            for cause in e.chain().skip(1) {
+                eprintln!("  caused by: {cause}");
+            }
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+/// A parameter file with `overrides`; without one, the embedded Evrard run.
+fn load_params(file: Option<&Path>, overrides: &[String]) -> crate::Result<Params> {
+    match file {
+        Some(path) => Params::from_file(path, overrides),
+        None => Params::evrard_default(overrides),
+    }
+}
+
+/// `params` with `overrides` applied on top, validated again; `source` names them in an
+/// error. (What `Params::with_overrides` in src/config.rs would be.)
+fn with_overrides(params: &Params, source: &str, overrides: &[String]) -> crate::Result<Params> {
+    Params::from_toml_str(&params.to_toml_string(), source, overrides)
+}
+
+/// A snapshot and the parameters of its run (`params`, or the run's params.toml beside it,
+/// or the embedded defaults), with `overrides`.
+fn snapshot_and_params(
+    snapshot: &Path,
+    params: Option<PathBuf>,
+    overrides: &[String],
+) -> anyhow::Result<(Params, Snapshot)> {
+    let path = params.unwrap_or_else(|| run_params_beside(snapshot));
+    let params = load_params(path.exists().then_some(path.as_path()), overrides)?;
+    let s = snapshot::read(snapshot, &params.units.resolve(), params.sph.gamma)?;
+    Ok((params, s))
+}
+
+/// `params.toml` of the run a snapshot belongs to (`RUN/snapshots/snap_N.tipsy`).
+fn run_params_beside(snapshot: &Path) -> PathBuf {
+    snapshot
+        .parent()
+        .and_then(|p| p.parent())
+        .map(|p| p.join("params.toml"))
+        .unwrap_or_else(|| PathBuf::from("params.toml"))
+}

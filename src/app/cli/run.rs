@@ -1,0 +1,164 @@
+//! `galmix run`: a simulation from a parameter file or a checkpoint, with a progress bar on
+//! a terminal (plain periodic lines otherwise) and a summary line at the end.
+
+use super::logging::BAR;
+use crate::backend::{self, BackendKind};
+use crate::run::{self, Observer, RunOptions, Start, Summary};
+use crate::simulation::Simulation;
+use anyhow::bail;
+use indicatif::{ProgressBar, ProgressStyle};
+use std::fmt;
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::time::Instant;
+
+#[derive(clap::Args)]
+pub(super) struct RunArgs {
+    /// Parameter file (TOML); omitted, the embedded params/evrard.toml.
+    params: Option<PathBuf>,
+    /// Override a parameter, e.g. --set sph.alpha=0.5 (repeatable).
+    #[arg(long = "set", value_name = "SECTION.KEY=VALUE")]
+    overrides: Vec<String>,
+    /// Run directory (default: runs/<run.name>).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Continue from a checkpoint (its parameters, plus any --set).
+    #[arg(long, value_name = "CHECKPOINT")]
+    restart: Option<PathBuf>,
+    /// Overwrite a run directory that already holds a run.
+    #[arg(long)]
+    force: bool,
+    /// cpu, gpu (any wgpu adapter, lavapipe included) or auto (a hardware GPU if
+    /// there is one, else the CPU).
+    #[arg(long, value_enum, default_value = "cpu")]
+    backend: BackendKind,
+}
+
+pub(super) fn execute(args: RunArgs) -> anyhow::Result<()> {
+    let (backend, note) = backend::open(args.backend)?;
+    if let Some(note) = note {
+        log::info!("{note}");
+    }
+    let start = match (args.restart, &args.params) {
+        (Some(ck), None) => Start::Restart(ck, args.overrides),
+        (Some(_), Some(_)) => bail!("give either a parameter file or --restart, not both"),
+        (None, file) => Start::Fresh(Box::new(super::load_params(
+            file.as_deref(),
+            &args.overrides,
+        )?)),
+    };
+    let mut progress = Progress {
+        start: Instant::now(),
+        t_end: 1.0,
+        bar: None,
+        every: 50,
+        first_step: 0,
+    };
+    let options = RunOptions {
+        out_dir: args.out,
+        force: args.force,
+    };
+    let summary = run::run(start, backend, &options, &mut progress)?;
+    drop(progress);
+    println!("{}", Finished(&summary));
+    Ok(())
+}
+
+/// The line `galmix run` ends with.
+struct Finished<'a>(&'a Summary);
+
+impl fmt::Display for Finished<'_> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let s = self.0;
+        write!(
+            f,
+            "run finished in {}: {} steps to t = {:.6} in {:.1} s; energy {:.6e} -> {:.6e}, max |dE/E0| = {:.3e}",
+            s.out_dir.display(),
+            s.steps,
+            s.time,
+            s.wall_seconds,
+            s.initial_energy,
+            s.final_energy,
+            s.max_energy_error
+        )
+    }
+}
+
+/// A progress bar on a terminal, plain periodic lines otherwise.
+struct Progress {
+    start: Instant,
+    t_end: f64,
+    bar: Option<ProgressBar>,
+    every: u64,
+    first_step: u64,
+}
+
+impl Observer for Progress {
+    fn started(&mut self, sim: &Simulation, t_end: f64) {
+        self.t_end = t_end;
+        self.every = sim.params.output.log_every;
+        self.first_step = sim.step;
+        if std::io::stderr().is_terminal() {
+            let bar = ProgressBar::new(1000);
+            bar.set_style(
+                ProgressStyle::with_template("{bar:30} {msg} [{elapsed_precise}, ETA {eta}]")
+                    .expect("valid template"),
+            );
+            *BAR.lock().unwrap() = Some(bar.clone());
+            self.bar = Some(bar);
+        }
+    }
+    fn stepped(&mut self, sim: &Simulation, dt: f64) {
+        let secs = self.start.elapsed().as_secs_f64();
+        let rate = (sim.step - self.first_step) as f64 / secs.max(1e-9);
+        let frac = (sim.time / self.t_end.max(1e-300)).clamp(0.0, 1.0);
+        let msg = format!(
+            "step {} t = {:.5} ({:.1} Myr) dt = {:.3e}{} {:.2} steps/s",
+            sim.step,
+            sim.time,
+            sim.time * sim.units.time_myr,
+            dt,
+            limiter(sim),
+            rate
+        );
+        match &self.bar {
+            Some(bar) => {
+                bar.set_position((frac * 1000.0) as u64);
+                bar.set_message(msg);
+            }
+            None if sim.step.is_multiple_of(self.every) => {
+                let eta = if frac > 0.0 {
+                    secs * (1.0 - frac) / frac
+                } else {
+                    0.0
+                };
+                log::info!("{msg}, ETA {eta:.0} s");
+            }
+            None => {}
+        }
+    }
+}
+
+/// Which particle limits the step: what a user needs when a run slows down.
+fn limiter(sim: &Simulation) -> String {
+    match sim
+        .dt_limiter
+        .and_then(|id| sim.particles.id.iter().position(|&j| j == id))
+    {
+        Some(i) => format!(
+            " (set by {:?} {})",
+            sim.particles.kind[i], sim.particles.id[i]
+        )
+        .to_lowercase(),
+        None => String::new(),
+    }
+}
+
+impl Drop for Progress {
+    fn drop(&mut self) {
+        if let Some(bar) = self.bar.take() {
+            bar.finish_and_clear();
+        }
+        *BAR.lock().unwrap() = None;
+    }
+}

@@ -1,0 +1,107 @@
+//! The snapshot-format seam: what every snapshot format reads and writes (the particles,
+//! the time, and what they need to be stored: units, gamma, softening), the formats there
+//! are ([`Format`]), and the choice of format for a path. TIPSY (src/io/tipsy.rs) is the
+//! one implementation today; a second (HDF5) adds a variant to [`Format`] and an
+//! implementation of [`SnapshotFormat`].
+//!
+//! A run driver writes with `Format::default().write(&path, &particles, &info)` and names
+//! its files with `Format::default().extension()`; a reader takes `snapshot::read(path,
+//! ...)`, which picks the format from the path.
+
+use crate::particles::Particles;
+use crate::units::Units;
+use crate::Result;
+use std::path::{Path, PathBuf};
+
+/// What a snapshot stores beyond the particle arrays, or needs to store them: the time,
+/// and the units, gamma and softening that turn u into temperatures and the softening
+/// into the formats' per-particle eps.
+#[derive(Clone, Copy, Debug)]
+pub struct SnapshotInfo {
+    pub time: f64,
+    pub units: Units,
+    pub gamma: f64,
+    pub softening: f64,
+}
+
+/// A snapshot read back: its particles and its time (internal units).
+#[derive(Clone, Debug)]
+pub struct Snapshot {
+    pub particles: Particles,
+    pub time: f64,
+}
+
+/// A snapshot file format. Readers convert what the format stores (temperatures for TIPSY)
+/// back to internal units with the run's `units` and `gamma`.
+pub trait SnapshotFormat {
+    /// The file extension, without the dot, that a run gives this format's snapshots.
+    fn extension(&self) -> &'static str;
+    fn write(&self, path: &Path, particles: &Particles, info: &SnapshotInfo) -> Result<()>;
+    fn read(&self, path: &Path, units: &Units, gamma: f64) -> Result<Snapshot>;
+    /// The time in the file, without reading the particles.
+    fn read_time(&self, path: &Path) -> Result<f64>;
+}
+
+/// The snapshot formats galmix writes and reads.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Format {
+    /// TIPSY binary (Gasoline, ChaNGa; read by pynbody), src/io/tipsy.rs.
+    #[default]
+    Tipsy,
+}
+
+impl Format {
+    /// The format of the snapshot at `path`. TIPSY files carry no fixed extension (runs
+    /// name theirs `.tipsy`, other codes `.000100`), so every path is TIPSY until a second
+    /// format claims its own extensions here.
+    pub fn of_path(_path: &Path) -> Format {
+        Format::Tipsy
+    }
+
+    /// The implementation of the format.
+    pub fn implementation(self) -> &'static dyn SnapshotFormat {
+        match self {
+            Format::Tipsy => &super::tipsy::Tipsy,
+        }
+    }
+
+    pub fn extension(self) -> &'static str {
+        self.implementation().extension()
+    }
+
+    pub fn write(self, path: &Path, particles: &Particles, info: &SnapshotInfo) -> Result<()> {
+        self.implementation().write(path, particles, info)
+    }
+
+    pub fn read(self, path: &Path, units: &Units, gamma: f64) -> Result<Snapshot> {
+        self.implementation().read(path, units, gamma)
+    }
+
+    pub fn read_time(self, path: &Path) -> Result<f64> {
+        self.implementation().read_time(path)
+    }
+}
+
+/// Read the snapshot at `path` in the format its path names.
+pub fn read(path: &Path, units: &Units, gamma: f64) -> Result<Snapshot> {
+    Format::of_path(path).read(path, units, gamma)
+}
+
+/// Write a snapshot in the format its path names.
+pub fn write(path: &Path, particles: &Particles, info: &SnapshotInfo) -> Result<()> {
+    Format::of_path(path).write(path, particles, info)
+}
+
+/// The time of the snapshot at `path`, without reading its particles.
+pub fn read_time(path: &Path) -> Result<f64> {
+    Format::of_path(path).read_time(path)
+}
+
+/// A file beside a snapshot: `<snapshot>.<suffix>` (pynbody's auxiliary arrays, the
+/// contour membership, a picture of it).
+pub fn beside(path: &Path, suffix: &str) -> PathBuf {
+    let mut name = path.file_name().unwrap_or_default().to_os_string();
+    name.push(".");
+    name.push(suffix);
+    path.with_file_name(name)
+}
