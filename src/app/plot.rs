@@ -75,6 +75,25 @@ impl DensityMapSummary {
     }
 }
 
+impl DensityMapOptions {
+    /// The pixel count and the colour range in their bounds.
+    fn check(&self) -> Result<()> {
+        if self.pixels < 16 || self.pixels > 4096 {
+            return Err(Error::Invalid(format!(
+                "density map: {} pixels per side; give 16 to 4096",
+                self.pixels
+            )));
+        }
+        if !(self.range_dex.is_finite() && self.range_dex > 0.0) {
+            return Err(Error::Invalid(format!(
+                "density map: the colour range must be a positive number of decades, got {}",
+                self.range_dex
+            )));
+        }
+        Ok(())
+    }
+}
+
 /// Project the gas of `p` and write the two-panel PNG to `out` (under a temporary name,
 /// then renamed). `time_myr` goes into the title.
 pub fn density_map(
@@ -84,18 +103,7 @@ pub fn density_map(
     opts: &DensityMapOptions,
     out: &Path,
 ) -> Result<DensityMapSummary> {
-    if opts.pixels < 16 || opts.pixels > 4096 {
-        return Err(Error::Invalid(format!(
-            "density map: {} pixels per side; give 16 to 4096",
-            opts.pixels
-        )));
-    }
-    if !(opts.range_dex.is_finite() && opts.range_dex > 0.0) {
-        return Err(Error::Invalid(format!(
-            "density map: the colour range must be a positive number of decades, got {}",
-            opts.range_dex
-        )));
-    }
+    opts.check()?;
     let gas = p.indices_of(Kind::Gas);
     if gas.is_empty() {
         return Err(Error::Invalid(format!(
@@ -407,8 +415,12 @@ fn draw(root: &Area, s: &DensityMapSummary, title: &str, side: u32, panel_w: u32
         }
     }
 
-    // colour bar: same height as the panels, log10 Σ on the right-hand axis
-    let mut chart = ChartBuilder::on(&bar)
+    draw_colour_bar(&bar, (lo, hi), side)
+}
+
+/// The colour bar: the panels' height, log10 Σ from `lo` to `hi` on the right-hand axis.
+fn draw_colour_bar(bar: &Area, (lo, hi): (f64, f64), side: u32) -> DrawResult {
+    let mut chart = ChartBuilder::on(bar)
         .margin(MARGIN)
         .x_label_area_size(X_AXIS_H)
         .right_y_label_area_size(BAR_AXIS_W)

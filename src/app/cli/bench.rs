@@ -67,10 +67,7 @@ pub(super) fn execute(which: BenchCommand) -> anyhow::Result<()> {
                 seed,
                 backend,
             })?;
-            print!("{report}");
-            if let Some(path) = json {
-                bench::write_json(&path, &report)?;
-            }
+            show(&report, json)
         }
         BenchCommand::Step {
             sizes,
@@ -89,11 +86,19 @@ pub(super) fn execute(which: BenchCommand) -> anyhow::Result<()> {
                 solver,
                 overrides,
             })?;
-            print!("{report}");
-            if let Some(path) = json {
-                bench::write_json(&path, &report)?;
-            }
+            show(&report, json)
         }
+    }
+}
+
+/// Print a report, and write it as JSON where asked.
+fn show<T: std::fmt::Display + serde::Serialize>(
+    report: &T,
+    json: Option<PathBuf>,
+) -> anyhow::Result<()> {
+    print!("{report}");
+    if let Some(path) = json {
+        bench::write_json(&path, report)?;
     }
     Ok(())
 }
