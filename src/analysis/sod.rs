@@ -82,10 +82,16 @@ pub fn measure(
     regions: &Regions,
     bin: f64,
 ) -> Result<SodErrors> {
-    let positive = t > 0.0 && bin > 0.0;
-    if !positive {
+    let started = t > 0.0;
+    if !started {
         return Err(Error::Invalid(format!(
-            "sod: measured at t = {t} with slabs of {bin}: both must be > 0"
+            "sod: the tube is at t = {t}; its errors are measured once it has started (t > 0)"
+        )));
+    }
+    let sized = bin > 0.0;
+    if !sized {
+        return Err(Error::Invalid(format!(
+            "sod: slabs of {bin} for the shock search; give a width > 0"
         )));
     }
     let exact = Riemann::solve(gamma, left, right)?;

@@ -105,3 +105,59 @@ pub fn beside(path: &Path, suffix: &str) -> PathBuf {
     name.push(suffix);
     path.with_file_name(name)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::particles::Kind;
+    use glam::DVec3;
+
+    /// The seam writes and reads back what TIPSY stores: positions and velocities to f32,
+    /// the time exactly, IDs and kinds from the auxiliary arrays.
+    #[test]
+    fn tipsy_round_trip_through_the_seam() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("snap.tipsy");
+        let units = crate::units::Units::new(crate::units::System::Natural, 1.0, 1.0, 0.6);
+        let mut p = Particles::default();
+        p.push(7, Kind::Gas, 0.5, DVec3::new(0.1, 0.2, 0.3), DVec3::X, 1.5);
+        p.push(
+            9,
+            Kind::Tracer,
+            0.0,
+            DVec3::new(-0.1, 0.0, 0.2),
+            DVec3::Y,
+            1.5,
+        );
+        p.push(
+            3,
+            Kind::Dark,
+            2.0,
+            DVec3::new(1.0, -1.0, 0.5),
+            DVec3::Z,
+            0.0,
+        );
+        let info = SnapshotInfo {
+            time: 0.123_456_789,
+            units,
+            gamma: 5.0 / 3.0,
+            softening: 0.01,
+        };
+        let format = Format::of_path(&path);
+        assert_eq!(format, Format::Tipsy);
+        assert_eq!(format.extension(), "tipsy");
+        format.write(&path, &p, &info).unwrap();
+        let back = read(&path, &units, info.gamma).unwrap();
+        assert_eq!(back.time, info.time);
+        assert_eq!(read_time(&path).unwrap(), info.time);
+        assert_eq!(back.particles.id, vec![7, 9, 3]);
+        assert_eq!(
+            back.particles.kind,
+            vec![Kind::Gas, Kind::Tracer, Kind::Dark]
+        );
+        for (a, b) in back.particles.pos.iter().zip(&p.pos) {
+            assert!((*a - *b).length() < 1e-7);
+        }
+        assert!(beside(&path, "iord").exists());
+    }
+}
