@@ -68,22 +68,13 @@ pub fn write(path: &Path, c: &Checkpoint) -> Result<()> {
     o.u64(p.len() as u64);
     p.id.iter().for_each(|&v| o.u64(v));
     o.0.extend(p.kind.iter().map(|&k| k as u8));
-    o.f64s(&p.mass);
-    o.vecs(&p.pos);
-    o.vecs(&p.vel);
-    o.f64s(&p.u);
-    o.f64s(&p.h);
-    o.f64s(&p.density);
-    o.f64s(&p.pressure);
-    o.f64s(&p.sound_speed);
-    p.n_neighbours.iter().for_each(|&v| o.u64(v as u64));
-    o.vecs(&p.acc);
-    o.vecs(&p.acc_hydro);
-    o.vecs(&p.acc_visc);
-    o.vecs(&p.acc_grav);
-    o.f64s(&p.potential);
-    o.f64s(&p.dudt);
-    o.f64s(&p.mu_max);
+    for (_, column) in COLUMNS {
+        match column {
+            Column::Scalars(get, _) => o.f64s(get(p)),
+            Column::Vectors(get, _) => o.vecs(get(p)),
+            Column::Counts(get, _) => get(p).iter().for_each(|&v| o.u64(v as u64)),
+        }
+    }
     o.u64(c.next_id);
     o.u64(c.contours.len() as u64);
     for k in &c.contours {
@@ -144,37 +135,66 @@ impl In<'_> {
     }
 }
 
-/// One particle array of a checkpoint after the IDs and kinds.
-enum Column<'a> {
-    Scalars(&'a mut Vec<f64>),
-    Vectors(&'a mut Vec<DVec3>),
+/// One particle array of a checkpoint after the IDs and kinds: how to read it from the
+/// particles and how to fill it.
+#[derive(Clone, Copy)]
+enum Column {
+    Scalars(
+        fn(&Particles) -> &Vec<f64>,
+        fn(&mut Particles) -> &mut Vec<f64>,
+    ),
+    Vectors(
+        fn(&Particles) -> &Vec<DVec3>,
+        fn(&mut Particles) -> &mut Vec<DVec3>,
+    ),
     /// Stored as u64.
-    Counts(&'a mut Vec<u32>),
+    Counts(
+        fn(&Particles) -> &Vec<u32>,
+        fn(&mut Particles) -> &mut Vec<u32>,
+    ),
 }
 
-/// The particle arrays after the IDs and kinds in file order (that of [`write`]), each with
-/// the name a truncated file's message gives it.
-fn columns(p: &mut Particles) -> [(&'static str, Column<'_>); 16] {
+/// The particle arrays after the IDs and kinds in file order, each with the name a
+/// truncated file's message gives it.
+const COLUMNS: [(&str, Column); 16] = {
     use Column::{Counts, Scalars, Vectors};
     [
-        ("masses", Scalars(&mut p.mass)),
-        ("positions", Vectors(&mut p.pos)),
-        ("velocities", Vectors(&mut p.vel)),
-        ("internal energies", Scalars(&mut p.u)),
-        ("smoothing lengths", Scalars(&mut p.h)),
-        ("densities", Scalars(&mut p.density)),
-        ("pressures", Scalars(&mut p.pressure)),
-        ("sound speeds", Scalars(&mut p.sound_speed)),
-        ("neighbour counts", Counts(&mut p.n_neighbours)),
-        ("accelerations", Vectors(&mut p.acc)),
-        ("accelerations", Vectors(&mut p.acc_hydro)),
-        ("accelerations", Vectors(&mut p.acc_visc)),
-        ("accelerations", Vectors(&mut p.acc_grav)),
-        ("potentials", Scalars(&mut p.potential)),
-        ("du/dt", Scalars(&mut p.dudt)),
-        ("mu_max", Scalars(&mut p.mu_max)),
+        ("masses", Scalars(|p| &p.mass, |p| &mut p.mass)),
+        ("positions", Vectors(|p| &p.pos, |p| &mut p.pos)),
+        ("velocities", Vectors(|p| &p.vel, |p| &mut p.vel)),
+        ("internal energies", Scalars(|p| &p.u, |p| &mut p.u)),
+        ("smoothing lengths", Scalars(|p| &p.h, |p| &mut p.h)),
+        ("densities", Scalars(|p| &p.density, |p| &mut p.density)),
+        ("pressures", Scalars(|p| &p.pressure, |p| &mut p.pressure)),
+        (
+            "sound speeds",
+            Scalars(|p| &p.sound_speed, |p| &mut p.sound_speed),
+        ),
+        (
+            "neighbour counts",
+            Counts(|p| &p.n_neighbours, |p| &mut p.n_neighbours),
+        ),
+        ("accelerations", Vectors(|p| &p.acc, |p| &mut p.acc)),
+        (
+            "accelerations",
+            Vectors(|p| &p.acc_hydro, |p| &mut p.acc_hydro),
+        ),
+        (
+            "accelerations",
+            Vectors(|p| &p.acc_visc, |p| &mut p.acc_visc),
+        ),
+        (
+            "accelerations",
+            Vectors(|p| &p.acc_grav, |p| &mut p.acc_grav),
+        ),
+        (
+            "potentials",
+            Scalars(|p| &p.potential, |p| &mut p.potential),
+        ),
+        ("du/dt", Scalars(|p| &p.dudt, |p| &mut p.dudt)),
+        ("mu_max", Scalars(|p| &p.mu_max, |p| &mut p.mu_max)),
     ]
-}
+};
 
 impl In<'_> {
     fn fail(&self, message: String) -> Error {
@@ -214,12 +234,12 @@ impl In<'_> {
             .map(|&k| Kind::from_u8(k).ok_or(k))
             .collect::<std::result::Result<_, u8>>()
             .map_err(|k| self.fail(format!("unknown particle kind {k}")))?;
-        for (what, column) in columns(&mut p) {
+        for (what, column) in COLUMNS {
             match column {
-                Column::Scalars(v) => *v = self.f64s(n, what)?,
-                Column::Vectors(v) => *v = self.vecs(n, what)?,
-                Column::Counts(v) => {
-                    *v = (0..n)
+                Column::Scalars(_, column) => *column(&mut p) = self.f64s(n, what)?,
+                Column::Vectors(_, column) => *column(&mut p) = self.vecs(n, what)?,
+                Column::Counts(_, column) => {
+                    *column(&mut p) = (0..n)
                         .map(|_| self.u64(what).map(|c| c as u32))
                         .collect::<Result<_>>()?
                 }
