@@ -147,6 +147,12 @@ impl OutputParams {
 }
 
 impl Params {
+    /// These parameters with `overrides` applied on top, validated again; `source` names
+    /// them in an error.
+    pub fn with_overrides(&self, source: &str, overrides: &[String]) -> Result<Params> {
+        Params::from_toml_str(&self.to_toml_string(), source, overrides)
+    }
+
     /// Parse a parameter file's text, apply `section.key=value` overrides, validate.
     pub fn from_toml_str(text: &str, source: &str, overrides: &[String]) -> Result<Params> {
         let perr = |message: String| Error::Params {

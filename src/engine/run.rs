@@ -130,12 +130,8 @@ fn start_restart(
     let params = if overrides.is_empty() {
         ck.params
     } else {
-        let text = ck.params.to_toml_string();
-        Params::from_toml_str(
-            &text,
-            &format!("{} (parameters)", path.display()),
-            overrides,
-        )?
+        ck.params
+            .with_overrides(&format!("{} (parameters)", path.display()), overrides)?
     };
     let root = opts.out_dir.clone().unwrap_or_else(|| {
         path.parent()

@@ -16,7 +16,8 @@
 use super::state::{Energies, Simulation};
 use crate::config::Params;
 use crate::io::atomic::write_atomic;
-use crate::io::{checkpoint, tipsy};
+use crate::io::checkpoint;
+use crate::io::snapshot::{self, Format, SnapshotInfo};
 use crate::{Error, Result};
 use glam::DVec3;
 use std::fs::{File, OpenOptions};
@@ -183,22 +184,23 @@ impl RunDir {
         Ok(())
     }
 
-    fn snapshot_path(&self, index: u64) -> PathBuf {
+    fn snapshot_path(&self, index: u64, format: Format) -> PathBuf {
         self.root
             .join("snapshots")
-            .join(format!("snap_{index:04}.tipsy"))
+            .join(format!("snap_{index:04}.{}", format.extension()))
     }
 
     /// Snapshot `index` (and the contours' membership beside it).
     pub fn write_snapshot(&mut self, sim: &Simulation, index: u64) -> Result<()> {
-        let path = self.snapshot_path(index);
-        let info = tipsy::SnapshotInfo {
+        let format = Format::default();
+        let path = self.snapshot_path(index, format);
+        let info = SnapshotInfo {
             time: sim.time,
             units: sim.units,
             gamma: sim.params.sph.gamma,
             softening: sim.params.gravity.softening,
         };
-        tipsy::write(&path, &sim.particles, &info)?;
+        format.write(&path, &sim.particles, &info)?;
         if !sim.contours.is_empty() {
             // membership and order: one line per contour, its id then its member IDs
             let text: String = sim
@@ -209,7 +211,7 @@ impl RunDir {
                     format!("{} {}\n", c.id, ids.join(" "))
                 })
                 .collect();
-            write_atomic(&tipsy::aux_path(&path, "contours"), |w| {
+            write_atomic(&snapshot::beside(&path, "contours"), |w| {
                 w.write_all(text.as_bytes())
             })?;
         }

@@ -96,7 +96,7 @@ fn disk(args: DiskArgs) -> anyhow::Result<()> {
             let scaled = (n as f64 * resolution).round().max(1.0) as u32;
             overrides.push(format!("initial_conditions.disk.{k}={scaled}"));
         }
-        base = super::with_overrides(&base, "parameters", &overrides)?;
+        base = base.with_overrides("parameters", &overrides)?;
     }
     let out = out.unwrap_or_else(|| match (&params, model) {
         (Some(_), _) => PathBuf::from("disk.tipsy"),

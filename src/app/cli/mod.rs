@@ -94,12 +94,6 @@ fn load_params(file: Option<&Path>, overrides: &[String]) -> crate::Result<Param
     }
 }
 
-/// `params` with `overrides` applied on top, validated again; `source` names them in an
-/// error. (What `Params::with_overrides` in src/config.rs would be.)
-fn with_overrides(params: &Params, source: &str, overrides: &[String]) -> crate::Result<Params> {
-    Params::from_toml_str(&params.to_toml_string(), source, overrides)
-}
-
 /// A snapshot and the parameters of its run (`params`, or the run's params.toml beside it,
 /// or the embedded defaults), with `overrides`.
 fn snapshot_and_params(
