@@ -2,9 +2,10 @@
 //! must see the positions, velocities, masses and `.iord` IDs the writer meant, and a
 //! truncated snapshot must be refused with an error naming the file.
 //!
-//! The pynbody check runs `tests/python/check_tipsy.py`; it is skipped (the test passes,
-//! with a "SKIPPED: ..." line on stderr) when python3 or pynbody is missing. Set
-//! GALMIX_TEST_PYTHON to use another interpreter.
+//! The pynbody check runs `tests/python/check_tipsy.py`. When python3 or pynbody is
+//! missing it is skipped (the test passes, with a "SKIPPED: ..." line on stderr), unless
+//! GALMIX_REQUIRE_PYNBODY is set, as .ci/run does, when it fails. Set GALMIX_TEST_PYTHON
+//! to use another interpreter.
 
 use galmix::config::Params;
 use galmix::io::tipsy::{self, SnapshotInfo};
@@ -86,6 +87,14 @@ fn python() -> String {
     std::env::var("GALMIX_TEST_PYTHON").unwrap_or_else(|_| "python3".into())
 }
 
+/// Skip the pynbody check for `reason`, or fail where GALMIX_REQUIRE_PYNBODY asks for it.
+fn skip(reason: &str) {
+    if std::env::var_os("GALMIX_REQUIRE_PYNBODY").is_some() {
+        panic!("GALMIX_REQUIRE_PYNBODY is set but the pynbody check cannot run: {reason}");
+    }
+    eprintln!("SKIPPED: pynbody check: {reason}");
+}
+
 #[test]
 fn pynbody_reads_what_the_writer_wrote() {
     let params = params();
@@ -116,10 +125,7 @@ fn pynbody_reads_what_the_writer_wrote() {
         .output()
     {
         Ok(out) => out,
-        Err(e) => {
-            eprintln!("SKIPPED: pynbody check: cannot run `{python}`: {e}");
-            return;
-        }
+        Err(e) => return skip(&format!("cannot run `{python}`: {e}")),
     };
     let text = format!(
         "{}{}",
@@ -133,7 +139,7 @@ fn pynbody_reads_what_the_writer_wrote() {
                 .lines()
                 .find(|l| l.starts_with("pynbody unavailable"))
                 .unwrap_or("pynbody unavailable");
-            eprintln!("SKIPPED: pynbody check: {reason}");
+            skip(reason);
         }
         _ => panic!(
             "{} {} {} {} failed ({}):\n{text}",
