@@ -15,7 +15,6 @@ pub mod error;
 pub mod gravity;
 pub mod ic;
 pub mod io;
-pub mod kernel;
 pub mod neighbours;
 pub mod particles;
 pub mod plot;

@@ -4,8 +4,8 @@
 //! This module owns the projection (the mass each particle leaves on the grid), the
 //! layout, and the font embedded for the text: CI machines have no fonts installed.
 
-use crate::kernel;
 use crate::particles::{Kind, Particles};
+use crate::sph::kernel;
 use crate::units::Units;
 use crate::{Error, Result};
 use glam::DVec3;

@@ -11,6 +11,7 @@ use crate::gravity::pp::PpKernel;
 use crate::neighbours::CellGrid;
 use crate::particles::Particles;
 use crate::sph::{SmoothingLengthRule, Viscosity};
+pub(crate) use crate::tracers::sampling::TracerSample;
 use crate::Result;
 use glam::DVec3;
 
@@ -113,46 +114,6 @@ pub struct TracerFields {
     /// discretisation error), to normalise an interpolation where a uniform field must be
     /// reproduced exactly.
     pub norm: Vec<f64>,
-}
-
-/// One tracer's results in a backend's tracer pass.
-#[derive(Clone, Copy, Debug, Default)]
-pub(crate) struct TracerSample {
-    pub h: f64,
-    pub density: f64,
-    pub pressure: f64,
-    pub sound_speed: f64,
-    pub n_neighbours: u32,
-    pub vel: DVec3,
-    pub acc: DVec3,
-    pub u: f64,
-    pub dudt: f64,
-    pub norm: f64,
-    pub acc_hydro: DVec3,
-    pub acc_visc: DVec3,
-    pub dudt_hydro: f64,
-    pub mu_max: f64,
-}
-
-impl TracerSample {
-    /// Write the tracer's own state (and with `active` its SPH force) into `p`.
-    pub(crate) fn store(&self, p: &mut Particles, t: usize, active: bool) {
-        p.h[t] = self.h;
-        p.density[t] = self.density;
-        p.pressure[t] = self.pressure;
-        p.sound_speed[t] = self.sound_speed;
-        p.n_neighbours[t] = self.n_neighbours;
-        if active {
-            p.acc_hydro[t] = self.acc_hydro;
-            p.acc_visc[t] = self.acc_visc;
-            p.dudt[t] = self.dudt_hydro;
-            p.mu_max[t] = self.mu_max;
-        } else {
-            p.acc_hydro[t] = DVec3::ZERO;
-            p.acc_visc[t] = DVec3::ZERO;
-            p.mu_max[t] = 0.0;
-        }
-    }
 }
 
 /// Which backend a run or bench asks for (`--backend`).

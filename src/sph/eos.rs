@@ -13,3 +13,18 @@ pub fn sound_speed(gamma: f64, density: f64, pressure: f64) -> f64 {
         0.0
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A monatomic gas: P = 2/3 rho u, c^2 = 5/3 P / rho = 10/9 u.
+    #[test]
+    fn monatomic_gas() {
+        let gamma = 5.0 / 3.0;
+        let p = pressure(gamma, 2.0, 1.5);
+        assert!((p - 2.0).abs() < 1e-15);
+        assert!((sound_speed(gamma, 2.0, p) - (10.0f64 / 9.0 * 1.5).sqrt()).abs() < 1e-15);
+        assert_eq!(sound_speed(gamma, 0.0, p), 0.0);
+    }
+}

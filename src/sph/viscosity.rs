@@ -28,3 +28,25 @@ impl Viscosity {
         (-self.alpha * mu * c_bar + self.beta * mu * mu) / rho_bar
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Eqs. (3.1)-(3.2) by hand: hbar = 0.5, v·r = -0.2, r^2 = 0.09, nu^2 = 0.01 * 0.25.
+    #[test]
+    fn by_hand() {
+        let v = Viscosity {
+            alpha: 1.0,
+            beta: 2.0,
+            nu2_factor: 0.01,
+        };
+        let mu = v.mu(0.5, -0.2, 0.09);
+        assert!((mu - (-0.1 / 0.0925)).abs() < 1e-15);
+        let pi = v.pi(mu, 1.5, 2.0);
+        assert!((pi - (-1.5 * mu + 2.0 * mu * mu) / 2.0).abs() < 1e-15);
+        assert!(pi > 0.0);
+        // receding pairs feel none
+        assert_eq!(v.mu(0.5, 0.2, 0.09), 0.0);
+    }
+}

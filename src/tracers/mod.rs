@@ -22,6 +22,8 @@
 //! ceiling); then, if set, no rise above (1 + heating_cap) times the step's starting u, and
 //! no rise at all where the gas density at the tracer is below rho_limit.
 
+pub mod sampling;
+
 use crate::backend::TracerFields;
 use crate::config::{TracerDynamics, TracerParams, TracerTemperature};
 use crate::particles::Particles;

@@ -1,0 +1,283 @@
+//! The CPU backend: it drives the SPH sums of src/sph and src/tracers over the neighbour
+//! pairs (src/backend/cpu/pairs.rs), parallel over particles with rayon, and the mesh and
+//! pair-gravity sums of src/gravity. Each particle's sum runs over its neighbours in a
+//! fixed order, so results do not depend on the thread count.
+
+mod pairs;
+
+use super::{Backend, BackendTimes, SphSetup, TracerFields, TracerSample};
+use crate::gravity::mesh::{self, Assignment, MeshGeometry};
+use crate::gravity::pp::{self, PpKernel};
+use crate::neighbours::CellGrid;
+use crate::particles::{Kind, Particles};
+use crate::sph::kernel::SUPPORT;
+use crate::sph::smoothing_length::Search;
+use crate::sph::{density_at, density_sum, eos, hydro_pair, HydroSum, SphParticle, Viscosity};
+use crate::{Error, Result};
+use glam::DVec3;
+use pairs::{NeighbourLists, Pair};
+use std::time::Instant;
+
+#[derive(Default)]
+pub struct CpuBackend {
+    gas: Vec<u32>,
+    /// The density pass's gather lists and their transpose, for the hydro pass.
+    lists: NeighbourLists,
+    /// The gas grid of the last density pass and its search limits, for the tracers.
+    grid: Option<CellGrid>,
+    start_radius: f64,
+    max_radius: f64,
+    times: BackendTimes,
+}
+
+impl CpuBackend {
+    pub fn new() -> Self {
+        Self::default()
+    }
+}
+
+/// Initial cell size: about four gas particles per cell for the bounding volume, or the
+/// median smoothing length once there is one.
+pub(crate) fn cell_size(p: &Particles, gas: &[u32], setup: &SphSetup) -> f64 {
+    let mut hs: Vec<f64> = gas
+        .iter()
+        .map(|&i| p.h[i as usize])
+        .filter(|&h| h > 0.0)
+        .collect();
+    if hs.len() == gas.len() && !hs.is_empty() {
+        let mid = hs.len() / 2;
+        let (_, m, _) = hs.select_nth_unstable_by(mid, |a, b| a.total_cmp(b));
+        return *m;
+    }
+    let volume = if setup.domain.periodic {
+        setup.domain.size.x * setup.domain.size.y * setup.domain.size.z
+    } else {
+        let mut lo = DVec3::splat(f64::INFINITY);
+        let mut hi = DVec3::splat(f64::NEG_INFINITY);
+        for &i in gas {
+            lo = lo.min(p.pos[i as usize]);
+            hi = hi.max(p.pos[i as usize]);
+        }
+        ((hi - lo).max(DVec3::splat(1e-12))).element_product()
+    };
+    (4.0 * volume / gas.len().max(1) as f64).cbrt()
+}
+
+/// The (m_j, r_ij) of a gather list (r^2, j), the terms of the density sum.
+fn gather_terms<'a>(
+    mass: &'a [f64],
+    gather: &'a [(f64, u32)],
+) -> impl Iterator<Item = (f64, f64)> + 'a {
+    gather.iter().map(|&(r2, j)| (mass[j as usize], r2.sqrt()))
+}
+
+/// The hydro force on `si` (thesis eq. 2.1 with the viscosity) summed over its pairs.
+fn hydro_sum(
+    p: &Particles,
+    si: &SphParticle,
+    pairs: impl IntoIterator<Item = Pair>,
+    visc: &Viscosity,
+) -> HydroSum {
+    let mut sum = HydroSum::default();
+    for Pair { j, dx, r2 } in pairs {
+        sum.add(hydro_pair(si, &SphParticle::of(p, j), dx, r2, visc));
+    }
+    sum
+}
+
+/// Tracer t's sample from its h and gather set (r^2, j): the gas density over the gather
+/// set, then over the symmetric pairs on `grid` the interpolated gas fields and, with
+/// `visc` (an active tracer, viscosity scaled by q_ij), the SPH force.
+fn sample_tracer(
+    p: &Particles,
+    t: usize,
+    h: f64,
+    gather: &[(f64, u32)],
+    grid: &CellGrid,
+    gamma: f64,
+    visc: Option<&Viscosity>,
+) -> TracerSample {
+    let density = density_at(h, gather_terms(&p.mass, gather));
+    let mut s = TracerSample::new(h, gather.len() as u32, density, gamma, p.u[t]);
+    let pairs = pairs::pairs_at(grid, p.pos[t], h, &p.h);
+    for pair in &pairs {
+        s.interpolate(p, pair.j, pair.r2.sqrt());
+    }
+    if let Some(visc) = visc {
+        let st = s.as_particle(p.mass[t], p.vel[t]);
+        s.set_force(hydro_sum(p, &st, pairs, visc));
+    }
+    s
+}
+
+impl Backend for CpuBackend {
+    fn name(&self) -> String {
+        format!("cpu ({} threads)", rayon::current_num_threads())
+    }
+
+    fn density(&mut self, p: &mut Particles, setup: &SphSetup) -> Result<()> {
+        let clock = Instant::now();
+        self.gas = (0..p.len() as u32)
+            .filter(|&i| p.kind[i as usize] == Kind::Gas)
+            .collect();
+        let rule = setup.rule;
+        if self.gas.len() <= rule.n_neighbours {
+            return Err(Error::Invalid(format!(
+                "SPH needs more than sph.n_neighbours = {} gas particles, the run has {}",
+                rule.n_neighbours,
+                self.gas.len()
+            )));
+        }
+        let cell = cell_size(p, &self.gas, setup);
+        let grid = CellGrid::build(&setup.domain, &p.pos, &self.gas, cell);
+        self.times.grid += clock.elapsed().as_secs_f64();
+        let clock = Instant::now();
+        let max_radius = if setup.domain.periodic {
+            0.5 * setup.domain.size.min_element()
+        } else {
+            f64::INFINITY
+        };
+        let search = Search {
+            grid: &grid,
+            rule,
+            start_radius: 2.0 * cell,
+            max_radius,
+            others: self.gas.len() - 1,
+        };
+        let (pos, mass, h_old) = (&p.pos, &p.mass, &p.h);
+        let (state, lists): (Vec<(f64, f64)>, Vec<Vec<u32>>) =
+            pairs::each_target(&self.gas, |scratch, i| {
+                let (h, gather) = search.smoothing_length(pos[i], h_old[i], Some(i), scratch);
+                let rho = density_sum(mass[i], h, gather_terms(mass, &gather));
+                ((h, rho), gather.into_iter().map(|e| e.1).collect())
+            })
+            .into_iter()
+            .unzip();
+        self.check_periodic_reach(p, setup, &state)?;
+        self.lists.build(p.len(), &self.gas, &lists);
+        for ((&i, &(h, rho)), nb) in self.gas.iter().zip(&state).zip(&lists) {
+            let i = i as usize;
+            p.h[i] = h;
+            p.density[i] = rho;
+            p.n_neighbours[i] = nb.len() as u32;
+            p.pressure[i] = eos::pressure(setup.gamma, rho, p.u[i]);
+            p.sound_speed[i] = eos::sound_speed(setup.gamma, rho, p.pressure[i]);
+        }
+        self.grid = Some(grid);
+        self.start_radius = 2.0 * cell;
+        self.max_radius = max_radius;
+        self.times.density += clock.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    fn hydro_forces(&mut self, p: &mut Particles, setup: &SphSetup) -> Result<()> {
+        let clock = Instant::now();
+        let pp = &*p;
+        let sums = pairs::each_target(&self.gas, |_, i| {
+            let si = SphParticle::of(pp, i);
+            let pairs = self.lists.pairs(i, &pp.pos, &setup.domain, SUPPORT * si.h);
+            hydro_sum(pp, &si, pairs, &setup.viscosity)
+        });
+        HydroSum::store_all(p, self.gas.iter().map(|&i| i as usize).zip(sums));
+        self.times.forces += clock.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    fn assign_mass(
+        &mut self,
+        geom: &MeshGeometry,
+        scheme: Assignment,
+        pos: &[DVec3],
+        mass: &[f64],
+    ) -> Result<Vec<f64>> {
+        let clock = Instant::now();
+        let mesh = mesh::assign(geom, scheme, pos, mass);
+        self.times.assign += clock.elapsed().as_secs_f64();
+        Ok(mesh)
+    }
+
+    fn short_range_gravity(
+        &mut self,
+        kernel: PpKernel,
+        grid: &CellGrid,
+        mass: &[f64],
+        targets: &[DVec3],
+    ) -> Result<(Vec<(DVec3, f64)>, u64)> {
+        let clock = Instant::now();
+        let res = pp::short_range(kernel, grid, mass, targets);
+        self.times.pp += clock.elapsed().as_secs_f64();
+        Ok(res)
+    }
+
+    fn tracers(
+        &mut self,
+        p: &mut Particles,
+        setup: &SphSetup,
+        q_ij: Option<f64>,
+    ) -> Result<TracerFields> {
+        let clock = Instant::now();
+        let index: Vec<u32> = (0..p.len() as u32)
+            .filter(|&i| p.kind[i as usize] == Kind::Tracer)
+            .collect();
+        if index.is_empty() {
+            return Ok(TracerFields::default());
+        }
+        let grid = self.grid.as_ref().ok_or_else(|| {
+            Error::Invalid("tracers need gas: the run has tracers but no gas".into())
+        })?;
+        let search = Search {
+            grid,
+            rule: setup.rule,
+            start_radius: self.start_radius,
+            max_radius: self.max_radius,
+            others: self.gas.len(),
+        };
+        let visc = q_ij.map(|q| Viscosity {
+            alpha: setup.viscosity.alpha * q,
+            beta: setup.viscosity.beta * q,
+            ..setup.viscosity
+        });
+        let pp = &*p;
+        let samples = pairs::each_target(&index, |scratch, t| {
+            let (h, gather) = search.smoothing_length(pp.pos[t], pp.h[t], None, scratch);
+            sample_tracer(pp, t, h, &gather, grid, setup.gamma, visc.as_ref())
+        });
+        let out = TracerFields::store_samples(p, index, samples, q_ij.is_some());
+        self.times.tracers += clock.elapsed().as_secs_f64();
+        Ok(out)
+    }
+
+    fn times(&self) -> BackendTimes {
+        self.times
+    }
+
+    fn reset_times(&mut self) {
+        self.times = BackendTimes::default();
+    }
+}
+
+impl CpuBackend {
+    /// In a periodic box 2h must stay within half the box (`state` holds (h, rho) of each
+    /// gas particle), else the minimum image would miss neighbours.
+    fn check_periodic_reach(
+        &self,
+        p: &Particles,
+        setup: &SphSetup,
+        state: &[(f64, f64)],
+    ) -> Result<()> {
+        if !setup.domain.periodic {
+            return Ok(());
+        }
+        let limit = 0.25 * setup.domain.size.min_element();
+        match state.iter().enumerate().find(|(_, r)| r.0 > limit) {
+            Some((k, r)) => {
+                let i = self.gas[k] as usize;
+                Err(Error::Invalid(format!(
+                    "particle {} (id {}): 2h = {} exceeds half the periodic box; the box holds too few particles for sph.n_neighbours",
+                    i, p.id[i], 2.0 * r.0
+                )))
+            }
+            None => Ok(()),
+        }
+    }
+}

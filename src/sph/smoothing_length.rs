@@ -1,0 +1,204 @@
+//! The smoothing-length rule of HYDRA: each gas particle (and each tracer) has its own h,
+//! chosen so that about `n_neighbours` gas particles lie within 2h; and the search that
+//! applies it at a point over the gas on a neighbour grid.
+//!
+//! Rule (deterministic, no iteration tolerance on floats): h is put halfway between the
+//! N-th and (N+1)-th nearest neighbour distances, divided by the support 2, so exactly N
+//! neighbours lie inside 2h. With a tolerance t > 0 the previous h is kept instead while it
+//! still counts within N ± t neighbours (HYDRA's hysteresis, fewer searches). With t = 0,
+//! the default, h is set afresh every step and so is a continuous function of the
+//! positions. A kept h jumps by about t/(3N) when it is reset, which shows in the energy
+//! curves (BENCHMARKS.md, "The smoothing-length rule").
+
+use super::kernel::SUPPORT;
+use crate::neighbours::CellGrid;
+use glam::DVec3;
+
+/// Radius of the first gather, in units of 2 h_old, when h is set afresh: 1.1^3 = 1.33
+/// times the volume, so about 66 candidates for 50 neighbours.
+pub const FRESH_MARGIN: f64 = 1.1;
+
+#[derive(Clone, Copy, Debug)]
+pub struct SmoothingLengthRule {
+    pub n_neighbours: usize,
+    pub tolerance: usize,
+    pub h_min: f64,
+}
+
+impl SmoothingLengthRule {
+    /// Is a neighbour count acceptable for keeping the old h? Never with tolerance 0.
+    pub fn accepts(&self, count: usize) -> bool {
+        self.tolerance > 0 && count.abs_diff(self.n_neighbours) <= self.tolerance
+    }
+
+    /// First search radius for a particle whose previous h is `h_old` (> 0): 2 h_old when
+    /// the rule may keep it, else a little beyond, so that one gather usually holds the
+    /// N + 1 nearest.
+    pub fn first_radius(&self, h_old: f64) -> f64 {
+        if self.tolerance > 0 {
+            SUPPORT * h_old
+        } else {
+            FRESH_MARGIN * SUPPORT * h_old
+        }
+    }
+
+    /// h from the squared distances of the gathered neighbours (self excluded): at least
+    /// N+1 of them, or every other particle when there are fewer. Reorders `r2`.
+    pub fn from_r2(&self, r2: &mut [f64]) -> f64 {
+        let n = self.n_neighbours;
+        let h = if r2.len() > n {
+            // the N-th and (N+1)-th smallest distances
+            r2.select_nth_unstable_by(n, |a, b| a.total_cmp(b));
+            let d_n1 = r2[n].sqrt();
+            let d_n = r2[..n].iter().copied().fold(0.0, f64::max).sqrt();
+            0.5 * (d_n + d_n1) / SUPPORT
+        } else {
+            // everything in the set fits inside the kernel
+            let last = r2.iter().copied().fold(0.0, f64::max).sqrt();
+            1.01 * last / SUPPORT
+        };
+        h.max(self.h_min)
+    }
+}
+
+/// One worker's buffers for [`Search::smoothing_length`]: the gathered (r^2, j) in grid
+/// order and the squared distances the rule selects from (kept across particles, so the
+/// every-step search allocates nothing but the neighbour list it returns).
+#[derive(Default)]
+pub struct Scratch {
+    gathered: Vec<(f64, u32)>,
+    r2: Vec<f64>,
+}
+
+/// The rule applied at a point over the gas on a grid: gathers within a growing radius
+/// until the N + 1 nearest are in hand (or the rule keeps the old h).
+pub struct Search<'a> {
+    pub grid: &'a CellGrid,
+    pub rule: SmoothingLengthRule,
+    /// First radius for a point without h.
+    pub start_radius: f64,
+    /// Half a periodic box, or infinity.
+    pub max_radius: f64,
+    /// Gas particles the point can have as neighbours (all of them, less itself).
+    pub others: usize,
+}
+
+impl Search<'_> {
+    /// h at x (previous h `h_old`, 0 if none; `exclude` the point's own index), and the
+    /// neighbours (r^2, j) within 2h, in grid order.
+    pub fn smoothing_length(
+        &self,
+        x: DVec3,
+        h_old: f64,
+        exclude: Option<usize>,
+        scratch: &mut Scratch,
+    ) -> (f64, Vec<(f64, u32)>) {
+        let Scratch { gathered, r2 } = scratch;
+        let rule = self.rule;
+        let max_radius = self.max_radius;
+        let gather = |radius: f64, out: &mut Vec<(f64, u32)>| {
+            out.clear();
+            self.grid.for_each_within(x, radius, |j, _, r2| {
+                if Some(j as usize) != exclude {
+                    out.push((r2, j));
+                }
+            });
+        };
+        let mut radius = if h_old > 0.0 {
+            rule.first_radius(h_old)
+        } else {
+            self.start_radius
+        };
+        let h = loop {
+            gather(radius.min(max_radius), gathered);
+            let count = gathered.len();
+            if h_old > 0.0 && radius == SUPPORT * h_old && rule.accepts(count) {
+                break h_old.max(rule.h_min);
+            }
+            if count > rule.n_neighbours || radius >= max_radius || count == self.others {
+                r2.clear();
+                r2.extend(gathered.iter().map(|e| e.0));
+                break rule.from_r2(r2);
+            }
+            radius *= 1.5;
+        };
+        let reach = SUPPORT * h;
+        let mut neighbours: Vec<(f64, u32)> = gathered
+            .iter()
+            .copied()
+            .filter(|e| e.0 < reach * reach)
+            .collect();
+        if reach > radius.min(max_radius) {
+            // h_min pushed the kernel beyond what was gathered
+            gather(reach, &mut neighbours);
+        }
+        (h, neighbours)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::domain::Domain;
+
+    fn lcg(seed: &mut u64) -> f64 {
+        *seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (*seed >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    /// The search against sorting all distances by brute force: h halfway between the
+    /// N-th and (N+1)-th nearest over the support, exactly N gas within 2h, and the
+    /// neighbours returned are those N; with a tolerance an old h that still counts
+    /// N ± t is kept.
+    #[test]
+    fn matches_brute_force() {
+        let mut s = 3u64;
+        let pos: Vec<DVec3> = (0..3000)
+            .map(|_| DVec3::new(lcg(&mut s), lcg(&mut s), lcg(&mut s)))
+            .collect();
+        let members: Vec<u32> = (0..pos.len() as u32).collect();
+        let grid = CellGrid::build(&Domain::isolated(), &pos, &members, 0.05);
+        let rule = SmoothingLengthRule {
+            n_neighbours: 40,
+            tolerance: 0,
+            h_min: 0.0,
+        };
+        let mut scratch = Scratch::default();
+        for i in (0..pos.len()).step_by(97) {
+            let mut d: Vec<f64> = (0..pos.len())
+                .filter(|&j| j != i)
+                .map(|j| (pos[i] - pos[j]).length())
+                .collect();
+            d.sort_by(f64::total_cmp);
+            let expect = 0.5 * (d[39] + d[40]) / SUPPORT;
+            let search = Search {
+                grid: &grid,
+                rule,
+                start_radius: 0.05,
+                max_radius: f64::INFINITY,
+                others: pos.len() - 1,
+            };
+            for h_old in [0.0, 0.5 * d[39], 0.7 * d[40]] {
+                let (h, nb) = search.smoothing_length(pos[i], h_old, Some(i), &mut scratch);
+                assert!((h - expect).abs() < 1e-15 * expect, "i={i}: {h} {expect}");
+                assert_eq!(nb.len(), 40);
+                assert!(nb
+                    .iter()
+                    .all(|&(r2, j)| j as usize != i && r2.sqrt() <= d[39]));
+            }
+            // an old h with 40 + 1 inside 2h is kept by a tolerance of 3
+            let keep = Search {
+                rule: SmoothingLengthRule {
+                    tolerance: 3,
+                    ..rule
+                },
+                ..search
+            };
+            let h_keep = 0.5 * (d[40] + d[41]) / SUPPORT;
+            let (h, nb) = keep.smoothing_length(pos[i], h_keep, Some(i), &mut scratch);
+            assert_eq!((h, nb.len()), (h_keep, 41));
+        }
+    }
+}
