@@ -210,14 +210,23 @@ impl CellGrid {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
-    fn lcg(seed: &mut u64) -> f64 {
+    /// A uniform deviate in [0, 1) from a 64-bit linear congruential generator, for test
+    /// particle sets that need no external crate.
+    pub(crate) fn lcg(seed: &mut u64) -> f64 {
         *seed = seed
             .wrapping_mul(6364136223846793005)
             .wrapping_add(1442695040888963407);
         (*seed >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    /// n points uniform in the box [0, side).
+    pub(crate) fn random_points(seed: &mut u64, n: usize, side: DVec3) -> Vec<DVec3> {
+        (0..n)
+            .map(|_| DVec3::new(lcg(seed), lcg(seed), lcg(seed)) * side)
+            .collect()
     }
 
     /// The grid query finds exactly what a brute-force loop finds (the naive oracle).
@@ -229,10 +238,7 @@ mod tests {
             } else {
                 Domain::isolated()
             };
-            let mut s = 7u64;
-            let pos: Vec<DVec3> = (0..2000)
-                .map(|_| DVec3::new(lcg(&mut s), 2.0 * lcg(&mut s), 1.5 * lcg(&mut s)))
-                .collect();
+            let pos = random_points(&mut 7, 2000, DVec3::new(1.0, 2.0, 1.5));
             let members: Vec<u32> = (0..pos.len() as u32).collect();
             let grid = CellGrid::build(&dom, &pos, &members, 0.1);
             for i in (0..pos.len()).step_by(37) {

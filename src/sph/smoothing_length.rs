@@ -140,13 +140,7 @@ impl Search<'_> {
 mod tests {
     use super::*;
     use crate::domain::Domain;
-
-    fn lcg(seed: &mut u64) -> f64 {
-        *seed = seed
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (*seed >> 11) as f64 / (1u64 << 53) as f64
-    }
+    use crate::neighbours::tests::random_points;
 
     /// The search against sorting all distances by brute force: h halfway between the
     /// N-th and (N+1)-th nearest over the support, exactly N gas within 2h, and the
@@ -154,10 +148,7 @@ mod tests {
     /// N ± t is kept.
     #[test]
     fn matches_brute_force() {
-        let mut s = 3u64;
-        let pos: Vec<DVec3> = (0..3000)
-            .map(|_| DVec3::new(lcg(&mut s), lcg(&mut s), lcg(&mut s)))
-            .collect();
+        let pos = random_points(&mut 3, 3000, DVec3::ONE);
         let members: Vec<u32> = (0..pos.len() as u32).collect();
         let grid = CellGrid::build(&Domain::isolated(), &pos, &members, 0.05);
         let rule = SmoothingLengthRule {

@@ -63,6 +63,14 @@ pub(crate) fn cell_size(p: &Particles, gas: &[u32], setup: &SphSetup) -> f64 {
     (4.0 * volume / gas.len().max(1) as f64).cbrt()
 }
 
+/// `f()`, its wall time added to `seconds`.
+fn timed<T>(seconds: &mut f64, f: impl FnOnce() -> T) -> T {
+    let clock = Instant::now();
+    let out = f();
+    *seconds += clock.elapsed().as_secs_f64();
+    out
+}
+
 /// The (m_j, r_ij) of a gather list (r^2, j), the terms of the density sum.
 fn gather_terms<'a>(
     mass: &'a [f64],
@@ -190,9 +198,9 @@ impl Backend for CpuBackend {
         pos: &[DVec3],
         mass: &[f64],
     ) -> Result<Vec<f64>> {
-        let clock = Instant::now();
-        let mesh = mesh::assign(geom, scheme, pos, mass);
-        self.times.assign += clock.elapsed().as_secs_f64();
+        let mesh = timed(&mut self.times.assign, || {
+            mesh::assign(geom, scheme, pos, mass)
+        });
         Ok(mesh)
     }
 
@@ -203,10 +211,10 @@ impl Backend for CpuBackend {
         mass: &[f64],
         targets: &[DVec3],
     ) -> Result<(Vec<(DVec3, f64)>, u64)> {
-        let clock = Instant::now();
-        let res = pp::short_range(kernel, grid, mass, targets);
-        self.times.pp += clock.elapsed().as_secs_f64();
-        Ok(res)
+        let sums = timed(&mut self.times.pp, || {
+            pp::short_range(kernel, grid, mass, targets)
+        });
+        Ok(sums)
     }
 
     fn tracers(

@@ -152,13 +152,7 @@ pub fn pairs_at(grid: &CellGrid, x: DVec3, h: f64, h_gas: &[f64]) -> Vec<Pair> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn lcg(seed: &mut u64) -> f64 {
-        *seed = seed
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (*seed >> 11) as f64 / (1u64 << 53) as f64
-    }
+    use crate::neighbours::tests::{lcg, random_points};
 
     /// The symmetric pairs of the lists and of the grid search against brute-force loops
     /// over every pair (the naive oracle): each j with r < 2 max(h_i, h_j) exactly once
@@ -168,9 +162,7 @@ mod tests {
         for domain in [Domain::isolated(), Domain::periodic(DVec3::ONE)] {
             let mut s = 11u64;
             let n = 1500;
-            let pos: Vec<DVec3> = (0..n)
-                .map(|_| DVec3::new(lcg(&mut s), lcg(&mut s), lcg(&mut s)))
-                .collect();
+            let pos = random_points(&mut s, n, DVec3::ONE);
             let h: Vec<f64> = (0..n).map(|_| 0.02 + 0.06 * lcg(&mut s)).collect();
             let owners: Vec<u32> = (0..n as u32).collect();
             let near = |i: usize, j: usize, reach: f64| {
