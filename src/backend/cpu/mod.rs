@@ -15,7 +15,7 @@ use crate::sph::smoothing_length::Search;
 use crate::sph::{density_at, density_sum, eos, hydro_pair, HydroSum, SphParticle, Viscosity};
 use crate::{Error, Result};
 use glam::DVec3;
-use pairs::{NeighbourLists, Pair};
+use pairs::{NeighbourLists, Pair, PairSet};
 use std::time::Instant;
 
 #[derive(Default)]
@@ -80,16 +80,11 @@ fn gather_terms<'a>(
 }
 
 /// The hydro force on `si` (thesis eq. 2.1 with the viscosity) summed over its pairs.
-fn hydro_sum(
-    p: &Particles,
-    si: &SphParticle,
-    pairs: impl IntoIterator<Item = Pair>,
-    visc: &Viscosity,
-) -> HydroSum {
+fn hydro_sum(p: &Particles, si: &SphParticle, pairs: impl PairSet, visc: &Viscosity) -> HydroSum {
     let mut sum = HydroSum::default();
-    for Pair { j, dx, r2 } in pairs {
+    pairs.for_each(|Pair { j, dx, r2 }| {
         sum.add(hydro_pair(si, &SphParticle::of(p, j), dx, r2, visc));
-    }
+    });
     sum
 }
 
@@ -108,12 +103,10 @@ fn sample_tracer(
     let density = density_at(h, gather_terms(&p.mass, gather));
     let mut s = TracerSample::new(h, gather.len() as u32, density, gamma, p.u[t]);
     let pairs = pairs::pairs_at(grid, p.pos[t], h, &p.h);
-    for pair in &pairs {
-        s.interpolate(p, pair.j, pair.r2.sqrt());
-    }
+    pairs[..].for_each(|Pair { j, r2, .. }| s.interpolate(p, j, r2.sqrt()));
     if let Some(visc) = visc {
         let st = s.as_particle(p.mass[t], p.vel[t]);
-        s.set_force(hydro_sum(p, &st, pairs, visc));
+        s.set_force(hydro_sum(p, &st, &pairs[..], visc));
     }
     s
 }
@@ -180,11 +173,11 @@ impl Backend for CpuBackend {
 
     fn hydro_forces(&mut self, p: &mut Particles, setup: &SphSetup) -> Result<()> {
         let clock = Instant::now();
-        let pp = &*p;
+        let (pp, domain, visc) = (&*p, setup.domain, setup.viscosity);
         let sums = pairs::each_target(&self.gas, |_, i| {
             let si = SphParticle::of(pp, i);
-            let pairs = self.lists.pairs(i, &pp.pos, &setup.domain, SUPPORT * si.h);
-            hydro_sum(pp, &si, pairs, &setup.viscosity)
+            let pairs = self.lists.pairs(i, &pp.pos, domain, SUPPORT * si.h);
+            hydro_sum(pp, &si, pairs, &visc)
         });
         HydroSum::store_all(p, self.gas.iter().map(|&i| i as usize).zip(sums));
         self.times.forces += clock.elapsed().as_secs_f64();

@@ -98,26 +98,62 @@ impl NeighbourLists {
         &'a self,
         i: usize,
         pos: &'a [DVec3],
-        domain: &'a Domain,
+        domain: Domain,
         reach: f64,
-    ) -> impl Iterator<Item = Pair> + 'a {
-        let reach2 = reach.powi(2);
-        let pair = move |j: u32| {
-            let dx = domain.separation(pos[i], pos[j as usize]);
+    ) -> GasPairs<'a> {
+        GasPairs {
+            own: self.gather(i),
+            transpose: &self.rev[self.rev_start[i] as usize..self.rev_start[i + 1] as usize],
+            x: pos[i],
+            pos,
+            domain,
+            reach2: reach.powi(2),
+        }
+    }
+}
+
+/// A particle's pairs, visited in a fixed order.
+pub trait PairSet {
+    fn for_each(self, f: impl FnMut(Pair));
+}
+
+impl PairSet for &[Pair] {
+    #[inline]
+    fn for_each(self, f: impl FnMut(Pair)) {
+        self.iter().copied().for_each(f);
+    }
+}
+
+/// The symmetric pairs of a gas particle at x, from [`NeighbourLists::pairs`].
+pub struct GasPairs<'a> {
+    own: &'a [u32],
+    transpose: &'a [u32],
+    x: DVec3,
+    pos: &'a [DVec3],
+    domain: Domain,
+    reach2: f64,
+}
+
+impl PairSet for GasPairs<'_> {
+    #[inline]
+    fn for_each(self, mut f: impl FnMut(Pair)) {
+        let pair = |j: u32| {
+            let dx = self.domain.separation(self.x, self.pos[j as usize]);
             Pair {
                 j: j as usize,
                 dx,
                 r2: dx.length_squared(),
             }
         };
-        let transpose = &self.rev[self.rev_start[i] as usize..self.rev_start[i + 1] as usize];
-        let own = self.gather(i).iter().map(move |&j| pair(j));
-        own.chain(
-            transpose
-                .iter()
-                .map(move |&j| pair(j))
-                .filter(move |p| p.r2 >= reach2),
-        )
+        for &j in self.own {
+            f(pair(j));
+        }
+        for &j in self.transpose {
+            let p = pair(j);
+            if p.r2 >= self.reach2 {
+                f(p);
+            }
+        }
     }
 }
 
@@ -191,10 +227,10 @@ mod tests {
                     let found: Vec<usize> = pairs.iter().map(|p| p.j).collect();
                     assert_eq!(found, expect, "i={i}");
                 };
-                check(
-                    nl.pairs(i, &pos, &domain, SUPPORT * h[i]).collect(),
-                    &expect,
-                );
+                let mut found = Vec::new();
+                nl.pairs(i, &pos, domain, SUPPORT * h[i])
+                    .for_each(|p| found.push(p));
+                check(found, &expect);
                 // the reach of the search at x_i by brute force
                 let mut reach = SUPPORT * h[i];
                 loop {
