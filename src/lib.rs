@@ -14,7 +14,6 @@ pub mod galaxy;
 pub mod gravity;
 pub mod ic;
 pub mod io;
-pub mod kernel;
 pub mod neighbours;
 pub mod particles;
 pub mod sph;

@@ -25,6 +25,7 @@
 pub mod contour;
 pub mod dynamics;
 pub mod params;
+pub mod sampling;
 pub mod surgery;
 
 pub use dynamics::TracerRules;
