@@ -15,6 +15,7 @@ use galmix::domain::Domain;
 use galmix::engine::Simulation;
 use galmix::gravity::mesh::{Assignment, MeshGeometry};
 use galmix::gravity::pp::PpKernel;
+use galmix::gravity::MeshOps;
 use galmix::neighbours::CellGrid;
 use galmix::particles::{Kind, Particles};
 use glam::DVec3;

@@ -6,9 +6,7 @@ pub mod cpu;
 pub mod gpu;
 
 use crate::domain::Domain;
-use crate::gravity::mesh::{Assignment, MeshGeometry};
-use crate::gravity::pp::PpKernel;
-use crate::neighbours::CellGrid;
+pub use crate::gravity::MeshOps;
 use crate::particles::Particles;
 use crate::sph::{SmoothingLengthRule, Viscosity};
 pub(crate) use crate::tracers::sampling::TracerSample;
@@ -24,7 +22,9 @@ pub struct SphSetup {
     pub gamma: f64,
 }
 
-pub trait Backend: Send {
+/// The SPH passes; the mesh operations gravity asks for are the supertrait
+/// (`gravity::MeshOps`).
+pub trait Backend: MeshOps + Send {
     /// Human-readable name (the adapter, for a GPU).
     fn name(&self) -> String;
 
@@ -35,25 +35,6 @@ pub trait Backend: Send {
     /// acc_hydro (and its viscous part acc_visc), dudt and mu_max of every gas particle, from the state left by `density`
     /// (positions, velocities and u as `density` saw them).
     fn hydro_forces(&mut self, p: &mut Particles, setup: &SphSetup) -> Result<()>;
-
-    /// Mass per mesh node by the assignment scheme (deterministic).
-    fn assign_mass(
-        &mut self,
-        geom: &MeshGeometry,
-        scheme: Assignment,
-        pos: &[DVec3],
-        mass: &[f64],
-    ) -> Result<Vec<f64>>;
-
-    /// Short-range pair gravity (per unit G) at `targets` from the sources on `grid`
-    /// (`mass` indexed like its members), and the number of pairs summed.
-    fn short_range_gravity(
-        &mut self,
-        kernel: PpKernel,
-        grid: &CellGrid,
-        mass: &[f64],
-        targets: &[DVec3],
-    ) -> Result<(Vec<(DVec3, f64)>, u64)>;
 
     /// The tracer pass, after the gas passes and gravity. For each tracer: h by the gas's
     /// rule and the gas density at it (its own mass not counted), P and c from its own u,

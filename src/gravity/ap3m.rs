@@ -12,10 +12,10 @@
 //! Where the refinements go and which particles each takes: [`super::placement`].
 
 use super::mesh::{self, MeshGeometry, MARGIN};
+use super::mesh_ops::MeshOps;
 use super::placement::{self, Chain};
 use super::pm::{Kernel, PmSolver, Workspace};
 use super::pp::PpKernel;
-use crate::backend::Backend;
 use crate::domain::Domain;
 use crate::neighbours::CellGrid;
 use crate::Result;
@@ -159,7 +159,7 @@ impl Ap3m {
     #[allow(clippy::too_many_arguments)] // sources and targets are separate sets by design
     pub fn accelerations(
         &mut self,
-        backend: &mut dyn Backend,
+        backend: &mut dyn MeshOps,
         g: f64,
         domain: &Domain,
         src_pos: &[DVec3],
@@ -207,7 +207,7 @@ impl Ap3m {
     /// pair forces of the targets that no refinement takes. Returns the refinements.
     fn level(
         &mut self,
-        backend: &mut dyn Backend,
+        backend: &mut dyn MeshOps,
         domain: &Domain,
         set: LevelSet,
         self_mass: &[f64],
@@ -253,7 +253,7 @@ impl Ap3m {
     #[allow(clippy::too_many_arguments)] // one level's geometry, kernel and particle sets
     fn mesh_forces(
         &mut self,
-        backend: &mut dyn Backend,
+        backend: &mut dyn MeshOps,
         geom: &MeshGeometry,
         periodic: bool,
         kernel: Kernel,
@@ -317,7 +317,7 @@ impl Ap3m {
     #[allow(clippy::too_many_arguments)] // one level's geometry and particle sets
     fn pair_forces(
         &mut self,
-        backend: &mut dyn Backend,
+        backend: &mut dyn MeshOps,
         domain: &Domain,
         periodic: bool,
         a: f64,

@@ -7,6 +7,7 @@ pub mod ewald;
 pub mod external;
 pub mod fft3;
 pub mod mesh;
+pub mod mesh_ops;
 pub mod params;
 pub mod placement;
 pub mod pm;
@@ -15,4 +16,5 @@ pub mod softening;
 pub mod solver;
 
 pub use external::ExternalField;
+pub use mesh_ops::MeshOps;
 pub use solver::GravitySolver;

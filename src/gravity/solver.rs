@@ -5,7 +5,7 @@
 
 use super::ap3m::{Ap3m, Ap3mStats};
 use super::direct;
-use crate::backend::Backend;
+use super::mesh_ops::MeshOps;
 use crate::config::{GravityParams, GravitySolver as SolverKind};
 use crate::domain::Domain;
 use crate::Result;
@@ -34,7 +34,7 @@ pub trait GravitySolver: Send {
     /// assignment and short-range pair sums) where the solver has one.
     fn accelerations(
         &mut self,
-        mesh_ops: &mut dyn Backend,
+        mesh_ops: &mut dyn MeshOps,
         domain: &Domain,
         sources: Sources,
         targets: Targets,
@@ -69,7 +69,7 @@ struct NoGravity;
 impl GravitySolver for NoGravity {
     fn accelerations(
         &mut self,
-        _: &mut dyn Backend,
+        _: &mut dyn MeshOps,
         _: &Domain,
         _: Sources,
         t: Targets,
@@ -87,7 +87,7 @@ struct Direct {
 impl GravitySolver for Direct {
     fn accelerations(
         &mut self,
-        _: &mut dyn Backend,
+        _: &mut dyn MeshOps,
         _: &Domain,
         s: Sources,
         t: Targets,
@@ -111,7 +111,7 @@ struct Ap3mSolver {
 impl GravitySolver for Ap3mSolver {
     fn accelerations(
         &mut self,
-        mesh_ops: &mut dyn Backend,
+        mesh_ops: &mut dyn MeshOps,
         domain: &Domain,
         s: Sources,
         t: Targets,

@@ -5,7 +5,7 @@
 
 mod pairs;
 
-use super::{Backend, BackendTimes, SphSetup, TracerFields, TracerSample};
+use super::{Backend, BackendTimes, MeshOps, SphSetup, TracerFields, TracerSample};
 use crate::gravity::mesh::{self, Assignment, MeshGeometry};
 use crate::gravity::pp::{self, PpKernel};
 use crate::neighbours::CellGrid;
@@ -184,32 +184,6 @@ impl Backend for CpuBackend {
         Ok(())
     }
 
-    fn assign_mass(
-        &mut self,
-        geom: &MeshGeometry,
-        scheme: Assignment,
-        pos: &[DVec3],
-        mass: &[f64],
-    ) -> Result<Vec<f64>> {
-        let mesh = timed(&mut self.times.assign, || {
-            mesh::assign(geom, scheme, pos, mass)
-        });
-        Ok(mesh)
-    }
-
-    fn short_range_gravity(
-        &mut self,
-        kernel: PpKernel,
-        grid: &CellGrid,
-        mass: &[f64],
-        targets: &[DVec3],
-    ) -> Result<(Vec<(DVec3, f64)>, u64)> {
-        let sums = timed(&mut self.times.pp, || {
-            pp::short_range(kernel, grid, mass, targets)
-        });
-        Ok(sums)
-    }
-
     fn tracers(
         &mut self,
         p: &mut Particles,
@@ -254,6 +228,34 @@ impl Backend for CpuBackend {
 
     fn reset_times(&mut self) {
         self.times = BackendTimes::default();
+    }
+}
+
+impl MeshOps for CpuBackend {
+    fn assign_mass(
+        &mut self,
+        geom: &MeshGeometry,
+        scheme: Assignment,
+        pos: &[DVec3],
+        mass: &[f64],
+    ) -> Result<Vec<f64>> {
+        let mesh = timed(&mut self.times.assign, || {
+            mesh::assign(geom, scheme, pos, mass)
+        });
+        Ok(mesh)
+    }
+
+    fn short_range_gravity(
+        &mut self,
+        kernel: PpKernel,
+        grid: &CellGrid,
+        mass: &[f64],
+        targets: &[DVec3],
+    ) -> Result<(Vec<(DVec3, f64)>, u64)> {
+        let sums = timed(&mut self.times.pp, || {
+            pp::short_range(kernel, grid, mass, targets)
+        });
+        Ok(sums)
     }
 }
 
