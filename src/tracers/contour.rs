@@ -171,10 +171,11 @@ fn ring(p: &Particles, r0: f64, members: usize) -> Result<Vec<u64>> {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
-    fn circle(n: usize, r: f64) -> Particles {
+    /// `n` gas particles on a circle of radius r, a little off the plane.
+    pub(crate) fn circle(n: usize, r: f64) -> Particles {
         let mut p = Particles::default();
         for k in 0..n {
             let a = std::f64::consts::TAU * (k as f64 + 0.3) / n as f64;

@@ -288,24 +288,8 @@ mod tests {
     use super::*;
     use crate::config::ContourSelection;
     use crate::tracers::contour::select;
+    use crate::tracers::contour::tests::circle;
     use glam::DVec3;
-
-    fn circle(n: usize, r: f64) -> Particles {
-        let mut p = Particles::default();
-        for k in 0..n {
-            let a = std::f64::consts::TAU * (k as f64 + 0.3) / n as f64;
-            let x = DVec3::new(r * a.cos(), r * a.sin(), 0.01 * (k % 3) as f64);
-            p.push(
-                k as u64,
-                Kind::Gas,
-                1.0,
-                x,
-                DVec3::new(0.0, 0.0, k as f64),
-                2.0,
-            );
-        }
-        p
-    }
 
     /// Insertion splits every long gap at its midpoint and keeps the chain closed and in
     /// order; removal takes a crowded tracer out and accounts for the length.

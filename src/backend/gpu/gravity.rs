@@ -6,6 +6,7 @@ use super::{rows, GpuBackend, Pass};
 use crate::gravity::mesh::{Assignment, MeshGeometry};
 use crate::gravity::pp::PpKernel;
 use crate::gravity::softening;
+use crate::gravity::MeshOps;
 use crate::neighbours::CellGrid;
 use crate::Result;
 use glam::DVec3;
@@ -44,9 +45,9 @@ fn pp_uniform(kernel: &PpKernel, n_targets: usize) -> PpUniform {
     }
 }
 
-impl GpuBackend {
+impl MeshOps for GpuBackend {
     /// Mass per mesh node, accumulated in 64-bit fixed point (exact, in any order).
-    pub(super) fn mesh_assignment_pass(
+    fn assign_mass(
         &mut self,
         geom: &MeshGeometry,
         scheme: Assignment,
@@ -95,7 +96,7 @@ impl GpuBackend {
 
     /// Short-range pair gravity per unit G at `targets` from the sources on `grid`, and
     /// the number of pairs summed.
-    pub(super) fn short_range_pass(
+    fn short_range_gravity(
         &mut self,
         kernel: PpKernel,
         grid: &CellGrid,

@@ -20,10 +20,8 @@ mod pipelines;
 mod sph;
 mod tracers;
 
-use super::{Backend, BackendTimes, MeshOps, SphSetup, TracerFields};
-use crate::gravity::mesh::{Assignment, MeshGeometry};
+use super::{Backend, BackendTimes, SphSetup, TracerFields};
 use crate::gravity::pp::PpKernel;
-use crate::neighbours::CellGrid;
 use crate::particles::Particles;
 use crate::Result;
 use bindings::Buffers;
@@ -214,27 +212,5 @@ impl Backend for GpuBackend {
 
     fn allocations(&self) -> u64 {
         self.allocations
-    }
-}
-
-impl MeshOps for GpuBackend {
-    fn assign_mass(
-        &mut self,
-        geom: &MeshGeometry,
-        scheme: Assignment,
-        pos: &[DVec3],
-        mass: &[f64],
-    ) -> Result<Vec<f64>> {
-        self.mesh_assignment_pass(geom, scheme, pos, mass)
-    }
-
-    fn short_range_gravity(
-        &mut self,
-        kernel: PpKernel,
-        grid: &CellGrid,
-        mass: &[f64],
-        targets: &[DVec3],
-    ) -> Result<(Vec<(DVec3, f64)>, u64)> {
-        self.short_range_pass(kernel, grid, mass, targets)
     }
 }

@@ -29,28 +29,6 @@ fn tracer_rows(p: &Particles, index: &[u32], origin: DVec3) -> (Vec<PosH>, Vec<V
     (pos_h, vel_u)
 }
 
-/// The tracer pass's results into the tracers (`active`: with their SPH force), and the
-/// interpolated gas fields.
-fn store_results(
-    p: &mut Particles,
-    index: Vec<u32>,
-    results: &[TracerResult],
-    active: bool,
-) -> TracerFields {
-    let mut fields = TracerFields::default();
-    for (&t, result) in index.iter().zip(results) {
-        let sample = result.sample();
-        sample.store(p, t as usize, active);
-        fields.vel.push(sample.vel);
-        fields.acc.push(sample.acc);
-        fields.u.push(sample.u);
-        fields.dudt.push(sample.dudt);
-        fields.norm.push(sample.norm);
-    }
-    fields.index = index;
-    fields
-}
-
 impl GpuBackend {
     /// The tracer pass over the gas the last density pass left on the device, with the
     /// rule and viscosity of `setup`.
@@ -116,7 +94,10 @@ impl GpuBackend {
         self.gas_acc_uploaded = true;
 
         let clock = Instant::now();
-        let fields = store_results(p, index, &rows(&out[0]), q_ij.is_some());
+        let samples = rows::<TracerResult>(&out[0])
+            .into_iter()
+            .map(|r| r.sample());
+        let fields = TracerFields::store_samples(p, index, samples, q_ij.is_some());
         self.times.host += clock.elapsed().as_secs_f64();
         Ok(fields)
     }
