@@ -253,6 +253,16 @@ impl HydroForce {
     pub fn acc_visc(&self) -> DVec3 {
         dvec3(self.acc_visc)
     }
+
+    /// The sums in the CPU's form (f64).
+    pub fn sum(&self) -> crate::sph::HydroSum {
+        crate::sph::HydroSum {
+            acc: self.acc(),
+            acc_visc: self.acc_visc(),
+            dudt: self.dudt as f64,
+            mu_max: self.mu_max as f64,
+        }
+    }
 }
 
 /// `PpField`: acceleration and potential per unit G at a target.

@@ -7,6 +7,7 @@ use super::{rows, GpuBackend, Pass, MAX_NEIGHBOURS, SCAN_CHUNK};
 use crate::backend::{cpu, SphSetup};
 use crate::neighbours::CellGrid;
 use crate::particles::{Kind, Particles};
+use crate::sph::HydroSum;
 use crate::{Error, Result};
 use glam::DVec3;
 use std::time::Instant;
@@ -180,15 +181,8 @@ impl GpuBackend {
 
         let clock = Instant::now();
         let force: Vec<HydroForce> = rows(&out[0]);
-        p.acc_hydro.iter_mut().for_each(|a| *a = DVec3::ZERO);
-        p.acc_visc.iter_mut().for_each(|a| *a = DVec3::ZERO);
-        for (&i, f) in self.gas_sorted.iter().zip(&force) {
-            let i = i as usize;
-            p.acc_hydro[i] = f.acc();
-            p.acc_visc[i] = f.acc_visc();
-            p.dudt[i] = f.dudt as f64;
-            p.mu_max[i] = f.mu_max as f64;
-        }
+        let sums = force.iter().map(HydroForce::sum);
+        HydroSum::store_all(p, self.gas_sorted.iter().map(|&i| i as usize).zip(sums));
         self.times.host += clock.elapsed().as_secs_f64();
         Ok(())
     }
