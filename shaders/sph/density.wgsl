@@ -1,8 +1,8 @@
 // Density and smoothing length (thesis eq. 1.6 and HYDRA's h rule), then the reverse
-// neighbour lists the force pass needs: the WGSL copy of CpuBackend::density
-// (src/backend/cpu.rs) and SmoothingLengthRule (src/sph/density.rs).
-// Prepended: kernel.wgsl, neighbours.wgsl, smoothing_length.wgsl. One thread per gas
-// particle, in grid order, except the scan's passes.
+// neighbour lists the force pass needs: the WGSL copy of density_sum (src/sph/density.rs)
+// as CpuBackend::density (src/backend/cpu/mod.rs) drives it.
+// Prepended: kernel.wgsl, neighbours.wgsl, smoothing_length.wgsl, eos.wgsl. One thread
+// per gas particle, in grid order, except the scan's passes.
 
 @compute @workgroup_size(WORKGROUP)
 fn density(inv: Invocation) {
@@ -13,10 +13,8 @@ fn density(inv: Invocation) {
     let h = found.h;
     let rho = found.rho;
     let count = found.count;
-    // gamma-law equation of state (src/sph/eos.rs)
-    let pressure = (sph.gamma - 1.0) * rho * vel_u[s].u;
-    let sound_speed = select(0.0, sqrt(max(sph.gamma * pressure / rho, 0.0)), rho > 0.0);
-    state[s] = SphState(h, rho, pressure, sound_speed);
+    let p = pressure(sph.gamma, rho, vel_u[s].u);
+    state[s] = SphState(h, rho, p, sound_speed(sph.gamma, rho, p));
     n_nb[s] = count;
 }
 

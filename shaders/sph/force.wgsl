@@ -1,8 +1,8 @@
 // The hydro force (thesis eq. 2.1): the pair term with Monaghan viscosity, du/dt and the
-// signal speed (the WGSL copy of hydro_pair and SphParticle in src/sph/force.rs,
-// Viscosity in src/sph/viscosity.rs), then the force pass over the gas (the copy of
-// CpuBackend::hydro_forces, src/backend/cpu.rs). Prepended: kernel.wgsl,
-// neighbours.wgsl. The tracer family takes only the part before the first entry point.
+// signal speed (the WGSL copy of hydro_pair and SphParticle in src/sph/force.rs), then
+// the force pass over the gas (CpuBackend::hydro_forces, src/backend/cpu/mod.rs).
+// Prepended: kernel.wgsl, neighbours.wgsl, viscosity.wgsl. The tracer family takes only
+// the part before the first entry point.
 
 // What the pair sum needs of one particle (SphParticle).
 struct SphParticle {
@@ -31,18 +31,12 @@ fn hydro_pair(pi: SphParticle, pj: SphParticle, dx: vec3<f32>, r2: f32, visc: Vi
     let grad = dx * (0.5 * (grad_over_r(r, pi.h) + grad_over_r(r, pj.h)));
     let dv = pi.vel - pj.vel;
     let h_bar = 0.5 * (pi.h + pj.h);
-    // mu_ij, eq. (3.2), for approaching pairs
-    let v_dot_r = dot(dv, dx);
-    var mu = 0.0;
-    if v_dot_r < 0.0 {
-        mu = h_bar * v_dot_r / (r2 + visc.nu2_factor * h_bar * h_bar);
-    }
-    // Pi_ij, eq. (3.1)
+    let mu = viscosity_mu(visc, h_bar, dot(dv, dx), r2);
     var pi_ij = 0.0;
     if mu < 0.0 {
         let c_bar = 0.5 * (pi.sound_speed + pj.sound_speed);
         let rho_bar = 0.5 * (pi.density + pj.density);
-        pi_ij = (-visc.alpha * mu * c_bar + visc.beta * mu * mu) / rho_bar;
+        pi_ij = viscosity_pi(visc, mu, c_bar, rho_bar);
     }
     let p_i = pi.pressure / (pi.density * pi.density);
     let p_j = pj.pressure / (pj.density * pj.density);

@@ -1,6 +1,6 @@
 // HYDRA's smoothing-length rule at a point over the gas on the grid: the WGSL copy of
-// Search::smoothing_length (src/backend/cpu.rs) and SmoothingLengthRule
-// (src/sph/density.rs), shared by gas particles (density.wgsl) and tracers
+// Search::smoothing_length and SmoothingLengthRule (src/sph/smoothing_length.rs),
+// shared by gas particles (density.wgsl) and tracers
 // (tracers/sampling.wgsl). Prepended: kernel.wgsl, neighbours.wgsl. MAX_KEPT, the most
 // squared distances kept while choosing h (n_neighbours + 1 of them), is injected.
 

@@ -1,9 +1,10 @@
 // The tracer pass: h and the gas density at each tracer, the gas fields interpolated
 // there (thesis eqs. 2.4-2.5) and, for active tracers, the pairwise SPH force from the
-// gas with the viscosity scaled by q_ij: the WGSL copy of CpuBackend::tracers
-// (src/backend/cpu.rs). Tracers are not on the grid, so no gas sum ever sees them.
-// Prepended: kernel.wgsl, neighbours.wgsl, smoothing_length.wgsl and the pair term of
-// force.wgsl. One thread per tracer; `tr` holds the Tracers, `gas_acc_dudt` the gas's
+// gas with the viscosity scaled by q_ij: the WGSL copy of TracerSample
+// (src/tracers/sampling.rs) as CpuBackend::tracers (src/backend/cpu/mod.rs) drives it.
+// Tracers are not on the grid, so no gas sum ever sees them.
+// Prepended: kernel.wgsl, neighbours.wgsl, smoothing_length.wgsl, eos.wgsl,
+// viscosity.wgsl and the pair term of force.wgsl. One thread per tracer; `tr` holds the Tracers, `gas_acc_dudt` the gas's
 // total acceleration and du/dt.
 
 @compute @workgroup_size(WORKGROUP)
@@ -16,9 +17,9 @@ fn tracer_pass(inv: Invocation) {
     let h = found.h;
     // the gas density at the tracer; its own mass is not counted
     let rho = found.rho;
-    let pressure = (sph.gamma - 1.0) * rho * tracer_vel_u[t].u;
-    let sound_speed = select(0.0, sqrt(max(sph.gamma * pressure / rho, 0.0)), rho > 0.0);
-    let tracer = SphParticle(0.0, v_t, h, rho, pressure, sound_speed);
+    let p = pressure(sph.gamma, rho, tracer_vel_u[t].u);
+    let c = sound_speed(sph.gamma, rho, p);
+    let tracer = SphParticle(0.0, v_t, h, rho, p, c);
 
     var vel_s = vec3<f32>(0.0);
     var u_s = 0.0;
@@ -78,7 +79,7 @@ fn tracer_pass(inv: Invocation) {
         mu_max = max(mu_max, -pair.mu);
     }
     tracer_out[t] = TracerResult(
-        h, rho, pressure, sound_speed,
+        h, rho, p, c,
         acc, dudt,
         vel_s, u_s,
         acc_s, dudt_s,

@@ -9,7 +9,7 @@
 //! 7. contour surgery
 //! 8. the next timestep
 //!
-//! Tracers feel the gas and gravity; the gas never feels them (src/tracers.rs).
+//! Tracers feel the gas and gravity; the gas never feels them (src/tracers/mod.rs).
 
 use super::integrator::{self, HeunStart};
 use super::state::Simulation;
@@ -242,7 +242,7 @@ impl Simulation {
     }
 
     /// Pass 6: the temperature floor and ceiling on the gas, and the tracers' temperature
-    /// policy (src/tracers.rs) against their u at the step's start.
+    /// policy (src/tracers/mod.rs) against their u at the step's start.
     pub(super) fn thermal_limits(&mut self, u_start: &[f64]) {
         let p = &mut self.particles;
         let tp = &self.params.tracers;

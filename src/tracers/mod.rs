@@ -4,10 +4,10 @@
 //!   tracer pass (`Backend::tracers`) writes nothing of a non-tracer;
 //! - tracers feel gravity but add to it only with `tracers.gravity_source`; their field
 //!   is evaluated apart from the other particles', so they never change the mesh
-//!   geometry or the refinements (src/simulation.rs);
-//! - with `tracers.timestep = "gas"` they do not enter the global step (src/timestep.rs);
+//!   geometry or the refinements (src/engine/step.rs);
+//! - with `tracers.timestep = "gas"` they do not enter the global step (src/engine/timestep.rs);
 //!   where they need a shorter one they are sub-stepped through the gas as the step's
-//!   force pass left it, with their gravity held for the step (src/simulation.rs).
+//!   force pass left it, with their gravity held for the step (src/engine/step.rs).
 //!
 //! What moves a tracer is `tracers.dynamics`:
 //! - `active`: the pairwise SPH force from the gas (viscosity × q_ij) plus gravity;

@@ -4,7 +4,7 @@
 use crate::config::{check, Checked};
 use serde::{Deserialize, Serialize};
 
-/// How tracer particles move (thesis §2.2, §3.4; src/tracers.rs).
+/// How tracer particles move (thesis §2.2, §3.4; src/tracers/mod.rs).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum TracerDynamics {

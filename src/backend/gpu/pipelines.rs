@@ -18,6 +18,8 @@ const KERNEL: &str = include_str!("../../../shaders/sph/kernel.wgsl");
 const NEIGHBOURS: &str = include_str!("../../../shaders/neighbours.wgsl");
 const SMOOTHING_LENGTH: &str = include_str!("../../../shaders/sph/smoothing_length.wgsl");
 const DENSITY: &str = include_str!("../../../shaders/sph/density.wgsl");
+const EOS: &str = include_str!("../../../shaders/sph/eos.wgsl");
+const VISCOSITY: &str = include_str!("../../../shaders/sph/viscosity.wgsl");
 const FORCE: &str = include_str!("../../../shaders/sph/force.wgsl");
 const SAMPLING: &str = include_str!("../../../shaders/tracers/sampling.wgsl");
 const PP: &str = include_str!("../../../shaders/gravity/pp.wgsl");
@@ -56,6 +58,7 @@ const DENSITY_SPEC: Spec = Spec {
         Whole(KERNEL),
         Whole(NEIGHBOURS),
         Whole(SMOOTHING_LENGTH),
+        Whole(EOS),
         Whole(DENSITY),
     ],
     bindings: bindings::DENSITY,
@@ -71,7 +74,12 @@ const DENSITY_SPEC: Spec = Spec {
 };
 const HYDRO_SPEC: Spec = Spec {
     label: "hydro forces",
-    parts: &[Whole(KERNEL), Whole(NEIGHBOURS), Whole(FORCE)],
+    parts: &[
+        Whole(KERNEL),
+        Whole(NEIGHBOURS),
+        Whole(VISCOSITY),
+        Whole(FORCE),
+    ],
     bindings: bindings::HYDRO,
     entries: &["hydro_forces"],
 };
@@ -81,6 +89,8 @@ const TRACERS_SPEC: Spec = Spec {
         Whole(KERNEL),
         Whole(NEIGHBOURS),
         Whole(SMOOTHING_LENGTH),
+        Whole(EOS),
+        Whole(VISCOSITY),
         Shared(FORCE),
         Whole(SAMPLING),
     ],
