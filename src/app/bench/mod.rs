@@ -36,12 +36,15 @@ pub use crate::gravity::ap3m::{auto_mesh as base_mesh_for, MAX_BASE_MESH, MIN_BA
 pub const BASE_MESH_RULE: &str =
     "nearest 2,3,5-smooth integer to 1.4 N^(1/3) (ties to the smaller), clamped to [16, 256]";
 
-/// SWIFT's whole-step speed on this machine kind, for comparison with `bench step`.
+/// SWIFT's whole-step speed on its own Evrard example on this machine kind (2 cores), for
+/// comparison with `bench step`; how it was measured is in BENCHMARKS.md ("SWIFT on its
+/// Evrard example").
 pub const SWIFT_REFERENCE: SwiftReference = SwiftReference {
-    particle_steps_per_second: 4.0e4,
+    particle_steps_per_second: 1.0e5,
     n: 10_000,
     threads: 2,
-    note: "SWIFT, measured on this machine kind by a colleague",
+    note: "SWIFT v2026.04-57-g8a8f0d79, ./configure --disable-mpi, \
+           examples/HydroTests/EvrardCollapse_3D, steps 1-201",
 };
 
 /// Least-squares slope of ln y against ln x: the exponent p of y ∝ x^p. None with fewer
