@@ -155,10 +155,16 @@ fn restart_continues_bit_for_bit() {
         files(whole.path(), "snapshots"),
         files(split.path(), "snapshots")
     );
-    // the newest two checkpoints are kept, and are identical
+    // the newest two checkpoints are kept, and are identical; the restart also keeps the
+    // checkpoint it started from
     let ck_whole = files(whole.path(), "checkpoints");
     assert_eq!(ck_whole.len(), 2);
-    assert_eq!(ck_whole, files(split.path(), "checkpoints"));
+    let mut ck_split = files(split.path(), "checkpoints");
+    let start = ck_split
+        .iter()
+        .position(|(p, _)| p.ends_with("ckpt_00000010.bin"));
+    ck_split.remove(start.expect("the checkpoint restarted from is kept"));
+    assert_eq!(ck_whole, ck_split);
 }
 
 #[test]

@@ -3,12 +3,12 @@
 //! `output.snapshot_interval`, checkpoints every `output.checkpoint_every` steps and at
 //! the end). What is written where is `run_dir`.
 
-use super::run_dir::RunDir;
+use super::run_dir::{ResumePoint, RunDir};
 use super::state::Simulation;
 use crate::backend::Backend;
 use crate::config::{IcGenerator, Params};
 use crate::io::checkpoint;
-use crate::Result;
+use crate::{Error, Result};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -44,7 +44,7 @@ pub struct Summary {
     pub wall_seconds: f64,
     pub initial_energy: f64,
     pub final_energy: f64,
-    /// Largest |E(t) - E(0)| / |E(0)| over the run's rows (this session's rows).
+    /// Largest |E(t) - E(0)| / |E(0)| over the run's rows (a restarted run's included).
     pub max_energy_error: f64,
 }
 
@@ -75,12 +75,18 @@ fn start_fresh(
         .out_dir
         .clone()
         .unwrap_or_else(|| PathBuf::from("runs").join(&params.run.name));
-    let mut dir = RunDir::create(root, &params, opts.force)?;
+    let (mut dir, replaced) = RunDir::create(root, &params, opts.force)?;
     dir.say(&format!(
         "galmix {} run `{}`",
         env!("CARGO_PKG_VERSION"),
         params.run.name
     ));
+    if let Some(aside) = replaced {
+        dir.say(&format!(
+            "--force: the run that was here moved to {}",
+            aside.display()
+        ));
+    }
     dir.say(&format!("backend: {}", backend.name()));
     let particles = if params.initial_conditions.generator == IcGenerator::Disk {
         let (particles, report) = crate::ic::disk_with_report(&params)?;
@@ -133,19 +139,26 @@ fn start_restart(
         ck.params
             .with_overrides(&format!("{} (parameters)", path.display()), overrides)?
     };
-    let root = opts.out_dir.clone().unwrap_or_else(|| {
-        path.parent()
-            .and_then(|p| p.parent())
-            .map(Path::to_path_buf)
-            .unwrap_or_else(|| PathBuf::from("."))
-    });
-    let mut dir = RunDir::resume(root, &params, ck.step, !ck.contours.is_empty())?;
+    let root = match &opts.out_dir {
+        Some(out) => out.clone(),
+        None => run_dir_of(path)?,
+    };
+    let at = ResumePoint {
+        checkpoint: path,
+        step: ck.step,
+        snapshot_index: ck.snapshot_index,
+        has_contours: !ck.contours.is_empty(),
+    };
+    let (mut dir, notes) = RunDir::resume(root, &params, &at)?;
     dir.say(&format!(
         "restart from {} at step {}, t = {}",
         path.display(),
         ck.step,
         ck.time
     ));
+    for note in &notes {
+        dir.say(note);
+    }
     if !overrides.is_empty() {
         dir.say(&format!("overrides on restart: {}", overrides.join(" ")));
         dir.write_file("params.toml", &params.to_toml_string())?;
@@ -156,17 +169,60 @@ fn start_restart(
     sim.surgery = vec![Default::default(); ck.contours.len()];
     sim.contours = ck.contours;
     sim.next_id = ck.next_id;
+    if !overrides.is_empty() {
+        // the overrides take effect from the first resumed step
+        let stored = sim.dt_next;
+        (sim.dt_next, sim.dt_limiter) = sim.timestep();
+        dir.say(&format!(
+            "the next step from the overridden parameters: dt = {:e} (the checkpoint's: {stored:e})",
+            sim.dt_next
+        ));
+    }
     Ok((sim, dir, ck.snapshot_index))
 }
 
-/// E(0) from the first row of energy.csv (a restart compares with the true start).
-fn initial_energy(dir: &RunDir, sim: &Simulation) -> f64 {
+/// The run directory a checkpoint belongs to: the folder above its `checkpoints/`, which
+/// holds the run's params.toml. Elsewhere the restart must be told where to write.
+fn run_dir_of(checkpoint: &Path) -> Result<PathBuf> {
+    let folder = checkpoint.parent();
+    let root = folder.and_then(Path::parent).map(Path::to_path_buf);
+    let in_run = folder
+        .and_then(Path::file_name)
+        .is_some_and(|n| n == "checkpoints")
+        && root
+            .as_ref()
+            .is_some_and(|r| r.join("params.toml").exists());
+    match root {
+        Some(root) if in_run => Ok(if root.as_os_str().is_empty() {
+            PathBuf::from(".")
+        } else {
+            root
+        }),
+        _ => Err(Error::Invalid(format!(
+            "{} is not in a run directory's checkpoints/ folder; pass --out DIR to say which run directory the restart writes into",
+            checkpoint.display()
+        ))),
+    }
+}
+
+/// E(0) from the first row of energy.csv (a restart compares with the true start), and
+/// the largest |E - E(0)| / |E(0)| of its rows so far.
+fn energy_history(dir: &RunDir, sim: &Simulation) -> (f64, f64) {
     let text = std::fs::read_to_string(dir.root.join("energy.csv")).unwrap_or_default();
-    text.lines()
-        .nth(1)
-        .and_then(|l| l.rsplit(',').next())
-        .and_then(|s| s.parse::<f64>().ok())
-        .unwrap_or_else(|| sim.energies().total())
+    let totals: Vec<f64> = text
+        .lines()
+        .skip(1)
+        .filter_map(|l| l.rsplit(',').next()?.parse::<f64>().ok())
+        .collect();
+    let e0 = totals
+        .first()
+        .copied()
+        .unwrap_or_else(|| sim.energies().total());
+    let max_err = totals
+        .iter()
+        .map(|e| (e - e0).abs() / e0.abs().max(1e-300))
+        .fold(0.0, f64::max);
+    (e0, max_err)
 }
 
 /// Times within this fraction of a step count as reached.
@@ -186,8 +242,7 @@ fn step_loop(
     let t_end = sim.units.param_time_to_internal(sim.params.run.t_end);
     let max_steps = sim.params.run.max_steps;
     let every = sim.params.output.checkpoint_every;
-    let e0 = initial_energy(&dir, &sim);
-    let mut max_err: f64 = 0.0;
+    let (e0, mut max_err) = energy_history(&dir, &sim);
     let mut steps = 0u64;
     let mut cap_was_binding = false;
     observer.started(&sim, t_end);

@@ -29,6 +29,16 @@ pub const CONTOUR_HEADER: &str =
     "step,time,contour,length,members,tracers,inserted,removed,length_removed";
 pub const TRACKED_HEADER: &str = "step,time,id,kind,x,y,z,vx,vy,vz,temperature_k,h,density,n_neighbours,ax_pressure,ay_pressure,az_pressure,ax_viscous,ay_viscous,az_viscous,ax,ay,az";
 
+/// Where a restart continues its run.
+pub struct ResumePoint<'a> {
+    /// The checkpoint (as found in the run's checkpoints/), never pruned afterwards.
+    pub checkpoint: &'a Path,
+    pub step: u64,
+    /// The next snapshot the run writes.
+    pub snapshot_index: u64,
+    pub has_contours: bool,
+}
+
 /// A per-step CSV log: its path and the open file rows are appended to.
 struct CsvLog {
     path: PathBuf,
@@ -43,11 +53,18 @@ impl CsvLog {
         Ok(CsvLog { path, file })
     }
 
-    /// The log of a restart at `step`: its rows after `step` dropped (an abandoned
-    /// trajectory's), or a new log with only its header.
-    fn resume(path: PathBuf, header: &str, step: u64) -> Result<CsvLog> {
+    /// The log of a restart at `step`: its rows after `step` (an abandoned trajectory's)
+    /// moved to `abandoned`, damaged rows dropped; or a new log with only its header. What
+    /// was done, and any steps missing before `step`, go into `notes`.
+    fn resume(
+        path: PathBuf,
+        header: &str,
+        step: u64,
+        abandoned: &Path,
+        notes: &mut Vec<String>,
+    ) -> Result<CsvLog> {
         if path.exists() {
-            truncate_rows(&path, step)?;
+            cut_rows(&path, header, step, abandoned, notes)?;
         } else {
             std::fs::write(&path, format!("{header}\n")).map_err(|e| Error::io(&path, e))?;
         }
@@ -70,6 +87,8 @@ impl CsvLog {
 
 pub struct RunDir {
     pub root: PathBuf,
+    /// The checkpoint a restart started from: never pruned.
+    keep: Option<PathBuf>,
     log: File,
     energy: CsvLog,
     /// contour.csv, when the run has contours.
@@ -80,13 +99,22 @@ pub struct RunDir {
 
 impl RunDir {
     /// A new run directory at `root` for `params`: refuses one that holds a run unless
-    /// `force`; writes params.toml and energy.csv's header.
-    pub fn create(root: PathBuf, params: &Params, force: bool) -> Result<RunDir> {
-        if root.join("energy.csv").exists() && !force {
-            return Err(Error::Invalid(format!(
-                "{} already holds a run; choose another --out, restart it with --restart, or pass --force to overwrite",
-                root.display()
-            )));
+    /// `force`, which first moves the older run aside whole (its path is returned); writes
+    /// params.toml and energy.csv's header.
+    pub fn create(
+        root: PathBuf,
+        params: &Params,
+        force: bool,
+    ) -> Result<(RunDir, Option<PathBuf>)> {
+        let mut replaced = None;
+        if holds_run(&root) {
+            if !force {
+                return Err(Error::Invalid(format!(
+                    "{} already holds a run; choose another --out, restart it with --restart, or pass --force to replace it (the old run is moved aside)",
+                    root.display()
+                )));
+            }
+            replaced = Some(move_aside(&root)?);
         }
         for sub in ["", "snapshots", "checkpoints"] {
             let d = root.join(sub);
@@ -97,36 +125,52 @@ impl RunDir {
         let log =
             File::create(root.join("log.txt")).map_err(|e| Error::io(root.join("log.txt"), e))?;
         let energy = CsvLog::create(root.join("energy.csv"), ENERGY_HEADER, "")?;
-        Ok(RunDir {
+        let dir = RunDir {
             root,
+            keep: None,
             log,
             energy,
             contour: None,
             tracked: None,
-        })
+        };
+        Ok((dir, replaced))
     }
 
-    /// The directory `root` of a run restarted at `step`, its logs cut back to that step.
-    pub fn resume(root: PathBuf, params: &Params, step: u64, has_contours: bool) -> Result<RunDir> {
+    /// The directory `root` of a run restarted `at` a checkpoint: the abandoned
+    /// trajectory's later checkpoints, snapshots and rows moved to `abandoned/STEP/`, the
+    /// logs cut back to the checkpoint's step. Returns what was done, for the log.
+    pub fn resume(
+        root: PathBuf,
+        params: &Params,
+        at: &ResumePoint,
+    ) -> Result<(RunDir, Vec<String>)> {
         for sub in ["snapshots", "checkpoints"] {
             let d = root.join(sub);
             std::fs::create_dir_all(&d).map_err(|e| Error::io(&d, e))?;
         }
-        let energy = CsvLog::resume(root.join("energy.csv"), ENERGY_HEADER, step)?;
-        let log = open_append(&root.join("log.txt"))?;
-        let contour = has_contours
-            .then(|| CsvLog::resume(root.join("contour.csv"), CONTOUR_HEADER, step))
+        let abandoned = root.join("abandoned").join(format!("{:08}", at.step));
+        let mut notes = Vec::new();
+        move_later_outputs(&root, at, &abandoned, &mut notes)?;
+        let mut resume = |name: &str, header: &str| {
+            CsvLog::resume(root.join(name), header, at.step, &abandoned, &mut notes)
+        };
+        let energy = resume("energy.csv", ENERGY_HEADER)?;
+        let contour = at
+            .has_contours
+            .then(|| resume("contour.csv", CONTOUR_HEADER))
             .transpose()?;
         let tracked = (!params.output.track_ids.is_empty())
-            .then(|| CsvLog::resume(root.join("tracked.csv"), TRACKED_HEADER, step))
+            .then(|| resume("tracked.csv", TRACKED_HEADER))
             .transpose()?;
-        Ok(RunDir {
+        let dir = RunDir {
+            log: open_append(&root.join("log.txt"))?,
             root,
-            log,
+            keep: Some(at.checkpoint.to_path_buf()),
             energy,
             contour,
             tracked,
-        })
+        };
+        Ok((dir, notes))
     }
 
     /// A line for the human log (and the terminal's log).
@@ -248,7 +292,9 @@ impl RunDir {
             .collect();
         all.sort();
         for old in all.iter().rev().skip(2) {
-            let _ = std::fs::remove_file(old);
+            if self.keep.as_deref() != Some(old.as_path()) {
+                let _ = std::fs::remove_file(old);
+            }
         }
         Ok(())
     }
@@ -262,21 +308,158 @@ fn open_append(path: &Path) -> Result<File> {
         .map_err(|e| Error::io(path, e))
 }
 
-/// Keep only the rows of a CSV log up to and including `step` (for a restart).
-fn truncate_rows(path: &Path, step: u64) -> Result<()> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-    let mut kept = String::new();
-    for (k, line) in text.lines().enumerate() {
-        let keep = k == 0
-            || line
-                .split(',')
-                .next()
-                .and_then(|s| s.parse::<u64>().ok())
-                .is_some_and(|s| s <= step);
-        if keep {
-            kept.push_str(line);
-            kept.push('\n');
+/// Whether `root` holds a run.
+fn holds_run(root: &Path) -> bool {
+    root.join("energy.csv").exists() || root.join("params.toml").exists()
+}
+
+/// Move the run in `root` aside whole, to the first free `ROOT.replaced-N` beside it, and
+/// leave `root` empty. Returns where it went.
+fn move_aside(root: &Path) -> Result<PathBuf> {
+    let root = std::fs::canonicalize(root).map_err(|e| Error::io(root, e))?;
+    let name = root
+        .file_name()
+        .unwrap_or_default()
+        .to_string_lossy()
+        .into_owned();
+    let aside = (1..)
+        .map(|n| root.with_file_name(format!("{name}.replaced-{n}")))
+        .find(|p| !p.exists())
+        .expect("some N is free");
+    std::fs::rename(&root, &aside).map_err(|e| Error::io(&root, e))?;
+    std::fs::create_dir_all(&root).map_err(|e| Error::io(&root, e))?;
+    Ok(aside)
+}
+
+/// Move a file into `dir` (created on first use).
+fn move_into(file: &Path, dir: &Path) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    let to = dir.join(file.file_name().unwrap_or_default());
+    std::fs::rename(file, &to).map_err(|e| Error::io(file, e))
+}
+
+/// The files of `sub` whose names `number` reads a number from.
+fn numbered(sub: &Path, number: impl Fn(&str) -> Option<u64>) -> Result<Vec<(u64, PathBuf)>> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir(sub).map_err(|e| Error::io(sub, e))? {
+        let path = e.map_err(|e| Error::io(sub, e))?.path();
+        let name = path
+            .file_name()
+            .unwrap_or_default()
+            .to_string_lossy()
+            .into_owned();
+        if let Some(n) = number(&name) {
+            out.push((n, path));
         }
+    }
+    out.sort();
+    Ok(out)
+}
+
+/// The checkpoints after the restart's step and the snapshots from its next index on
+/// (the abandoned trajectory's) into `abandoned`.
+fn move_later_outputs(
+    root: &Path,
+    at: &ResumePoint,
+    abandoned: &Path,
+    notes: &mut Vec<String>,
+) -> Result<()> {
+    let step_of = |n: &str| n.strip_prefix("ckpt_")?.strip_suffix(".bin")?.parse().ok();
+    let index_of = |n: &str| n.strip_prefix("snap_")?.get(..4)?.parse().ok();
+    let later_checkpoints: Vec<PathBuf> = numbered(&root.join("checkpoints"), step_of)?
+        .into_iter()
+        .filter(|&(s, _)| s > at.step)
+        .map(|(_, p)| p)
+        .collect();
+    let later_snapshots: Vec<PathBuf> = numbered(&root.join("snapshots"), index_of)?
+        .into_iter()
+        .filter(|&(i, _)| i >= at.snapshot_index)
+        .map(|(_, p)| p)
+        .collect();
+    for (files, sub) in [
+        (&later_checkpoints, "checkpoints"),
+        (&later_snapshots, "snapshots"),
+    ] {
+        for f in files {
+            move_into(f, &abandoned.join(sub))?;
+        }
+        if !files.is_empty() {
+            notes.push(format!(
+                "{} {sub} files of the abandoned trajectory after step {} moved to {}",
+                files.len(),
+                at.step,
+                abandoned.join(sub).display()
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Whether a CSV row is whole: as many fields as the header, a step first and a number
+/// last (every log's last column is numeric).
+fn row_is_whole(line: &str, fields: usize) -> bool {
+    let parts: Vec<&str> = line.split(',').collect();
+    parts.len() == fields
+        && parts[0].parse::<u64>().is_ok()
+        && parts[fields - 1].parse::<f64>().is_ok()
+}
+
+/// Cut a CSV log back to the rows of steps up to and including `step` (for a restart): the
+/// later rows go to `abandoned/NAME`, damaged rows (a write cut short) are dropped, and
+/// both, like a log that stops short of `step`, are reported in `notes`.
+fn cut_rows(
+    path: &Path,
+    header: &str,
+    step: u64,
+    abandoned: &Path,
+    notes: &mut Vec<String>,
+) -> Result<()> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let name = path
+        .file_name()
+        .unwrap_or_default()
+        .to_string_lossy()
+        .into_owned();
+    let fields = header.split(',').count();
+    let lines: Vec<&str> = text.lines().collect();
+    let (mut kept, mut later) = (format!("{header}\n"), String::new());
+    let mut last_step = None;
+    for (k, line) in lines.iter().enumerate().skip(1) {
+        let unfinished = k + 1 == lines.len() && !text.ends_with('\n');
+        if unfinished || !row_is_whole(line, fields) {
+            let shown: String = line.chars().take(60).collect();
+            notes.push(format!(
+                "{name}: line {} is damaged and dropped: `{shown}`",
+                k + 1
+            ));
+            continue;
+        }
+        let s: u64 = line
+            .split(',')
+            .next()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(0);
+        let to = if s <= step { &mut kept } else { &mut later };
+        to.push_str(line);
+        to.push('\n');
+        if s <= step {
+            last_step = Some(s);
+        }
+    }
+    if last_step != Some(step) {
+        let ends = last_step.map_or("has no rows".to_string(), |s| format!("ends at step {s}"));
+        notes.push(format!(
+            "{name} {ends} but the checkpoint is at step {step}: the rows in between are missing"
+        ));
+    }
+    if !later.is_empty() {
+        let moved = abandoned.join(&name);
+        std::fs::create_dir_all(abandoned).map_err(|e| Error::io(abandoned, e))?;
+        write_atomic(&moved, |w| write!(w, "{header}\n{later}"))?;
+        notes.push(format!(
+            "{name}: the rows after step {step} moved to {}",
+            moved.display()
+        ));
     }
     write_atomic(path, |w| w.write_all(kept.as_bytes()))
 }

@@ -1,0 +1,226 @@
+//! Run directories that cannot lose or mix runs: `--force` over an older run, restarts
+//! from older checkpoints, from checkpoints outside a run, with overrides, and over damaged
+//! logs.
+
+mod common;
+
+use common::params;
+use galmix::backend::cpu::CpuBackend;
+use galmix::config::Params;
+use galmix::engine::run::{self, RunOptions, Silent, Start};
+use std::path::{Path, PathBuf};
+
+const SMALL: &[&str] = &[
+    "initial_conditions.evrard.n_side=8",
+    "run.t_end=0.3",
+    "output.snapshot_interval=0.05",
+    "output.checkpoint_every=2",
+];
+
+fn with(extra: &[&str]) -> Params {
+    let mut o = SMALL.to_vec();
+    o.extend_from_slice(extra);
+    params(&o)
+}
+
+fn fresh(dir: &Path, p: Params, force: bool) -> galmix::Result<run::Summary> {
+    run::run(
+        Start::Fresh(Box::new(p)),
+        Box::new(CpuBackend::new()),
+        &RunOptions {
+            out_dir: Some(dir.to_path_buf()),
+            force,
+        },
+        &mut Silent,
+    )
+}
+
+fn restart(ckpt: &Path, overrides: &[&str], out: Option<&Path>) -> galmix::Result<run::Summary> {
+    run::run(
+        Start::Restart(
+            ckpt.to_path_buf(),
+            overrides.iter().map(|s| s.to_string()).collect(),
+        ),
+        Box::new(CpuBackend::new()),
+        &RunOptions {
+            out_dir: out.map(Path::to_path_buf),
+            force: false,
+        },
+        &mut Silent,
+    )
+}
+
+fn names(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .map(|r| {
+            r.map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+                .collect()
+        })
+        .unwrap_or_default();
+    v.sort();
+    v
+}
+
+fn rows(dir: &Path) -> Vec<(u64, f64, String)> {
+    std::fs::read_to_string(dir.join("energy.csv"))
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            (f[0].parse().unwrap(), f[2].parse().unwrap(), l.to_string())
+        })
+        .collect()
+}
+
+fn log(dir: &Path) -> String {
+    std::fs::read_to_string(dir.join("log.txt")).unwrap()
+}
+
+/// `--force` over an older, longer run moves that run aside whole: the new run's directory
+/// holds only its own snapshots and checkpoints, and the old run is intact beside it.
+#[test]
+fn force_moves_the_older_run_aside_whole() {
+    let tmp = tempfile::tempdir().unwrap();
+    let root = tmp.path().join("R");
+    fresh(&root, with(&[]), false).unwrap();
+    let old_snaps = names(&root.join("snapshots"));
+    let old_rows = rows(&root);
+    let err = fresh(&root, with(&["run.t_end=0.05"]), false).unwrap_err();
+    assert!(err.to_string().contains("--force"), "{err}");
+    fresh(&root, with(&["run.t_end=0.05"]), true).unwrap();
+    let aside = tmp.path().join("R.replaced-1");
+    assert_eq!(names(&aside.join("snapshots")), old_snaps);
+    assert_eq!(rows(&aside), old_rows);
+    let new_snaps = names(&root.join("snapshots"));
+    assert!(new_snaps.len() < old_snaps.len(), "{new_snaps:?}");
+    let last = rows(&root).last().unwrap().0;
+    for c in names(&root.join("checkpoints")) {
+        let step: u64 = c[5..13].parse().unwrap();
+        assert!(
+            step <= last,
+            "checkpoint {c} of another run beside rows to step {last}"
+        );
+    }
+    assert!(log(&root).contains("moved to"), "{}", log(&root));
+}
+
+/// Overrides on restart take effect from the first resumed step.
+#[test]
+fn restart_overrides_set_the_first_resumed_step() {
+    let tmp = tempfile::tempdir().unwrap();
+    let root = tmp.path().join("R");
+    fresh(&root, with(&["run.max_steps=6"]), false).unwrap();
+    let ckpt = root.join("checkpoints/ckpt_00000006.bin");
+    let stored_dt = rows(&root)[6].1;
+    let dt_max = stored_dt / 10.0;
+    restart(
+        &ckpt,
+        &["run.max_steps=8", &format!("timestep.dt_max={dt_max:e}")],
+        None,
+    )
+    .unwrap();
+    let r = rows(&root);
+    assert_eq!(r[7].0, 7);
+    assert!(
+        r[7].1 <= dt_max * (1.0 + 1e-12),
+        "first resumed dt {} > {dt_max}",
+        r[7].1
+    );
+}
+
+/// A restart from an older checkpoint moves the abandoned trajectory's later checkpoints,
+/// snapshots and rows to abandoned/STEP/, keeps the checkpoint it started from, and leaves
+/// energy.csv with one row per step up to the new end.
+#[test]
+fn restart_from_an_older_checkpoint_sets_the_abandoned_trajectory_aside() {
+    let tmp = tempfile::tempdir().unwrap();
+    let root = tmp.path().join("R");
+    fresh(&root, with(&["run.max_steps=10"]), false).unwrap();
+    assert_eq!(
+        names(&root.join("checkpoints")),
+        ["ckpt_00000008.bin", "ckpt_00000010.bin"]
+    );
+    let ckpt = root.join("checkpoints/ckpt_00000008.bin");
+    restart(&ckpt, &["run.max_steps=9"], None).unwrap();
+    let abandoned = root.join("abandoned/00000008");
+    assert_eq!(names(&abandoned.join("checkpoints")), ["ckpt_00000010.bin"]);
+    assert!(ckpt.exists(), "the checkpoint restarted from was pruned");
+    assert_eq!(
+        names(&root.join("checkpoints")),
+        ["ckpt_00000008.bin", "ckpt_00000009.bin"]
+    );
+    let steps: Vec<u64> = rows(&root).iter().map(|r| r.0).collect();
+    assert_eq!(steps, (0..=9).collect::<Vec<_>>());
+    let cut = std::fs::read_to_string(abandoned.join("energy.csv")).unwrap();
+    assert_eq!(
+        cut.lines().count(),
+        3,
+        "header and the rows of steps 9 and 10:\n{cut}"
+    );
+    // the newest checkpoint is now this trajectory's
+    restart(
+        &root.join("checkpoints/ckpt_00000009.bin"),
+        &["run.max_steps=10"],
+        None,
+    )
+    .unwrap();
+    assert_eq!(rows(&root).len(), 11);
+}
+
+/// A checkpoint outside a run directory's checkpoints/ says what to pass, and writes
+/// nothing.
+#[test]
+fn restart_from_a_checkpoint_elsewhere_asks_for_out() {
+    let tmp = tempfile::tempdir().unwrap();
+    let root = tmp.path().join("R");
+    fresh(&root, with(&["run.max_steps=4"]), false).unwrap();
+    let saved: PathBuf = root.join("saved");
+    std::fs::create_dir(&saved).unwrap();
+    let copy = saved.join("ckpt_00000004.bin");
+    std::fs::copy(root.join("checkpoints/ckpt_00000004.bin"), &copy).unwrap();
+    let before = std::fs::read(root.join("energy.csv")).unwrap();
+    let err = restart(&copy, &["run.max_steps=6"], None).unwrap_err();
+    assert!(err.to_string().contains("--out"), "{err}");
+    assert_eq!(std::fs::read(root.join("energy.csv")).unwrap(), before);
+    let out = tmp.path().join("elsewhere");
+    restart(&copy, &["run.max_steps=6"], Some(&out)).unwrap();
+    assert_eq!(rows(&out).last().unwrap().0, 6);
+}
+
+/// A half-written last row and a gap in energy.csv are dropped and reported at restart;
+/// the final summary's energy error spans the whole run.
+#[test]
+fn damaged_energy_rows_are_reported_and_the_summary_covers_the_whole_run() {
+    let tmp = tempfile::tempdir().unwrap();
+    let root = tmp.path().join("R");
+    let first = fresh(&root, with(&["run.max_steps=6"]), false).unwrap();
+    let path = root.join("energy.csv");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let (head, last) = text.trim_end().rsplit_once('\n').unwrap();
+    // a gap (the row of step 3 lost) and a row cut short by a crash
+    let damaged: String = head
+        .lines()
+        .filter(|l| !l.starts_with("3,"))
+        .map(|l| format!("{l}\n"))
+        .collect::<String>()
+        + &last[..last.len() / 2];
+    std::fs::write(&path, damaged).unwrap();
+    let resumed = restart(
+        &root.join("checkpoints/ckpt_00000006.bin"),
+        &["run.max_steps=8"],
+        None,
+    )
+    .unwrap();
+    let log = log(&root);
+    assert!(log.contains("line 7 is damaged"), "{log}");
+    assert!(log.contains("ends at step 5"), "{log}");
+    let steps: Vec<u64> = rows(&root).iter().map(|r| r.0).collect();
+    assert_eq!(steps, [0, 1, 2, 4, 5, 7, 8]);
+    assert!(
+        resumed.max_energy_error >= first.max_energy_error,
+        "{} < {}",
+        resumed.max_energy_error,
+        first.max_energy_error
+    );
+}
