@@ -54,6 +54,9 @@ pub(crate) fn check(ok: bool, key: &str, value: impl std::fmt::Display, allowed:
     }
 }
 
+/// The most snapshots a run may ask for (`run.t_end / output.snapshot_interval`).
+pub const MAX_SNAPSHOTS: u64 = 100_000;
+
 /// Finite and > 0.
 pub(crate) fn positive(x: f64) -> bool {
     x.is_finite() && x > 0.0
@@ -102,6 +105,17 @@ impl RunParams {
             "run.t_end",
             self.t_end,
             "finite and >= 0",
+        )?;
+        // the default run directory is runs/<name>: one folder name, never a path out
+        let folder = !self.name.is_empty()
+            && self.name != "."
+            && self.name != ".."
+            && !self.name.contains(['/', '\\', '\0']);
+        check(
+            folder,
+            "run.name",
+            format!("{:?}", self.name),
+            "one folder name under runs/ (not empty, no '/' or '\\', not '.' or '..')",
         )
     }
 }
@@ -216,7 +230,23 @@ impl Params {
         self.timestep.validate()?;
         self.tracers.validate()?;
         self.contours.validate()?;
-        self.output.validate()
+        self.output.validate()?;
+        let interval = self.output.snapshot_interval;
+        let snapshots = if interval > 0.0 {
+            self.run.t_end / interval
+        } else {
+            0.0
+        };
+        check(
+            snapshots <= MAX_SNAPSHOTS as f64,
+            "output.snapshot_interval",
+            interval,
+            &format!(
+                "at least run.t_end / {MAX_SNAPSHOTS} = {:e}: run.t_end = {} would take {snapshots:.3e} snapshots",
+                self.run.t_end / MAX_SNAPSHOTS as f64,
+                self.run.t_end
+            ),
+        )
     }
 }
 

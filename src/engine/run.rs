@@ -75,6 +75,15 @@ fn start_fresh(
         .out_dir
         .clone()
         .unwrap_or_else(|| PathBuf::from("runs").join(&params.run.name));
+    // the initial conditions first, so that bad ones leave no run directory behind
+    let (particles, disk_report) = if params.initial_conditions.generator == IcGenerator::Disk {
+        let (particles, report) = crate::ic::disk_with_report(&params)?;
+        (particles, Some(report))
+    } else {
+        (crate::ic::build(&params)?, None)
+    };
+    super::state::check_not_degenerate(&particles)?;
+    particles.validate()?;
     let (mut dir, replaced) = RunDir::create(root, &params, opts.force)?;
     dir.say(&format!(
         "galmix {} run `{}`",
@@ -88,16 +97,12 @@ fn start_fresh(
         ));
     }
     dir.say(&format!("backend: {}", backend.name()));
-    let particles = if params.initial_conditions.generator == IcGenerator::Disk {
-        let (particles, report) = crate::ic::disk_with_report(&params)?;
+    if let Some(report) = disk_report {
         dir.write_file("toomre.csv", &report.toomre_csv)?;
         for line in report.summary().lines() {
             dir.say(line);
         }
-        particles
-    } else {
-        crate::ic::build(&params)?
-    };
+    }
     dir.say(&format!(
         "initial conditions: {:?}, {} particles ({} gas, {} dark, {} star, {} tracer)",
         params.initial_conditions.generator,

@@ -69,6 +69,7 @@ impl Simulation {
     /// A simulation at t = 0 from initial conditions: validates them and computes the
     /// first forces and timestep.
     pub fn new(params: Params, particles: Particles, backend: Box<dyn Backend>) -> Result<Self> {
+        check_not_degenerate(&particles)?;
         particles.validate()?;
         let mut sim = Simulation::assemble(params, particles, backend, 0.0, 0, 0.0)?;
         sim.check_inside_periodic_box()?;
@@ -210,6 +211,24 @@ impl Simulation {
         self.units
             .temperature_k(self.particles.u[i], self.params.sph.gamma)
     }
+}
+
+/// Initial conditions a run cannot start from: none at all, or several particles all at
+/// one point (no smoothing length, no density, no potential).
+pub(super) fn check_not_degenerate(p: &Particles) -> Result<()> {
+    if p.is_empty() {
+        return Err(Error::Invalid(
+            "the initial conditions hold no particles".into(),
+        ));
+    }
+    if p.len() > 1 && p.pos.iter().all(|&x| x == p.pos[0]) {
+        return Err(Error::Invalid(format!(
+            "all {} particles of the initial conditions are at one point, {:?}",
+            p.len(),
+            p.pos[0]
+        )));
+    }
+    Ok(())
 }
 
 /// The SPH passes' setup from the `[sph]` table.
