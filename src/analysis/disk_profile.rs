@@ -7,6 +7,7 @@
 
 use crate::particles::{Kind, Particles};
 use crate::units::Units;
+use crate::{Error, Result};
 use glam::DVec3;
 
 /// One kind's numbers in one annulus.
@@ -221,7 +222,8 @@ pub struct DiskComparison {
 
 impl DiskComparison {
     /// Compare disk particles `p` with the reference `p0` in annuli of h/2 out to
-    /// max(`to`, 1) h, the drift between `from` h and `to` h.
+    /// max(`to`, 1) h, the drift between `from` h and `to` h (0 <= `from` < `to`, finite).
+    /// Refused when either snapshot holds no stars: every ratio would be 0/0.
     pub fn new(
         (snapshot, p): (String, &Particles),
         (reference, p0): (String, &Particles),
@@ -230,7 +232,22 @@ impl DiskComparison {
         galaxy: &crate::galaxy::Galaxy,
         from: f64,
         to: f64,
-    ) -> DiskComparison {
+    ) -> Result<DiskComparison> {
+        if !(from.is_finite() && to.is_finite() && 0.0 <= from && from < to) {
+            return Err(Error::Invalid(format!(
+                "the radii of the comparison, {from} h to {to} h, must be finite with 0 <= from < to"
+            )));
+        }
+        for (name, particles) in [(&snapshot, p), (&reference, p0)] {
+            if particles.count(Kind::Star) == 0 {
+                return Err(Error::Invalid(format!(
+                    "{name} holds no star particles ({} gas, {} dark): not a disk galaxy \
+                     snapshot (compare disk needs one from `galmix ic disk` or a disk run)",
+                    particles.count(Kind::Gas),
+                    particles.count(Kind::Dark)
+                )));
+            }
+        }
         let h = galaxy.scale_length();
         let edges = centred_edges(0.5 * h, to.max(1.0) * h);
         let (now, before) = (
@@ -246,7 +263,7 @@ impl DiskComparison {
             stellar_median_height(p0, units, from * h, to * h),
         );
         let drift = stellar_drift(&now, &before, from * h, to * h, heights);
-        DiskComparison {
+        Ok(DiskComparison {
             snapshot,
             reference,
             scale_length: h,
@@ -256,7 +273,7 @@ impl DiskComparison {
             before,
             q,
             drift,
-        }
+        })
     }
 }
 

@@ -2,7 +2,8 @@
 //! kinetic, thermal, potential and total energies of two `energy.csv` files drift, the
 //! figure used to compare runs that differ in one parameter (AP3M against direct
 //! summation on the Evrard collapse, say). The second run is interpolated linearly onto the
-//! first run's times; differences are in units of |W(0)| of the first run.
+//! first run's times; differences are in units of |W(0)| of the first run, or, when that
+//! run has no potential energy (no gravity, W(0) = 0), of its total energy |E(0)|.
 
 use crate::{Error, Result};
 use std::path::Path;
@@ -94,10 +95,44 @@ impl Drift {
     }
 }
 
+/// The energy the drifts are measured in: |W(0)| of the first run, or its |E(0)| where
+/// W(0) is 0 or negligible (below 1e-12 of the kinetic plus thermal energy: a run without
+/// gravity), so that the differences stay of order one.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EnergyUnit {
+    /// "W(0)" or "E(0)".
+    pub name: &'static str,
+    /// Its value (signed, as in energy.csv).
+    pub value: f64,
+}
+
+impl EnergyUnit {
+    /// The unit of run `a`; None when both W(0) and E(0) are 0.
+    pub fn of(a: &EnergyCurves) -> Option<EnergyUnit> {
+        let [kinetic, thermal, potential, total] = a.energy[0];
+        let unit = if potential.abs() > 1e-12 * (kinetic.abs() + thermal.abs()) {
+            EnergyUnit {
+                name: "W(0)",
+                value: potential,
+            }
+        } else {
+            EnergyUnit {
+                name: "E(0)",
+                value: total,
+            }
+        };
+        (unit.value != 0.0).then_some(unit)
+    }
+}
+
 /// How far `b` drifts from `a` up to each time of `until` (over the times both runs
 /// cover), in units of |W(0)| of `a`.
 pub fn drift(a: &EnergyCurves, b: &EnergyCurves, until: &[f64]) -> Vec<Drift> {
-    let w0 = a.energy[0][2].abs().max(f64::MIN_POSITIVE);
+    drift_in(a, b, until, a.energy[0][2].abs().max(f64::MIN_POSITIVE))
+}
+
+/// [`drift`] in units of `unit` (> 0).
+pub fn drift_in(a: &EnergyCurves, b: &EnergyCurves, until: &[f64], unit: f64) -> Vec<Drift> {
     let mut out: Vec<Drift> = until
         .iter()
         .map(|&t| Drift {
@@ -109,7 +144,7 @@ pub fn drift(a: &EnergyCurves, b: &EnergyCurves, until: &[f64]) -> Vec<Drift> {
         let Some(eb) = b.at(t) else { continue };
         for d in out.iter_mut().filter(|d| t <= d.until) {
             for c in 0..4 {
-                d.max[c] = d.max[c].max((ea[c] - eb[c]).abs() / w0);
+                d.max[c] = d.max[c].max((ea[c] - eb[c]).abs() / unit);
             }
         }
     }
@@ -122,8 +157,8 @@ pub struct EnergyComparison {
     /// What the header names the two runs.
     pub a: String,
     pub b: String,
-    /// W(0) of the first run, the unit of the drifts.
-    pub w0: f64,
+    /// The unit of the drifts: W(0) of the first run, or its E(0) without gravity.
+    pub unit: EnergyUnit,
     pub drifts: Vec<Drift>,
 }
 
@@ -132,6 +167,13 @@ impl EnergyComparison {
     /// of `until`; none: the quarters of the first run.
     pub fn new(a: &Path, b: &Path, until: &[f64]) -> Result<EnergyComparison> {
         let (ca, cb) = (EnergyCurves::read(a)?, EnergyCurves::read(b)?);
+        let unit = EnergyUnit::of(&ca).ok_or_else(|| {
+            Error::Invalid(format!(
+                "{}: W(0) and E(0) are both 0 at its first row, so there is no energy to \
+                 measure the differences in",
+                a.display()
+            ))
+        })?;
         let end = ca.time.last().copied().unwrap_or(0.0);
         let until: Vec<f64> = if until.is_empty() {
             (1..=4).map(|k| end * k as f64 / 4.0).collect()
@@ -141,19 +183,24 @@ impl EnergyComparison {
         Ok(EnergyComparison {
             a: a.display().to_string(),
             b: b.display().to_string(),
-            w0: ca.energy[0][2],
-            drifts: drift(&ca, &cb, &until),
+            unit,
+            drifts: drift_in(&ca, &cb, &until, unit.value.abs()),
         })
     }
 }
 
 impl std::fmt::Display for EnergyComparison {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        writeln!(
+        let u = self.unit;
+        write!(
             f,
-            "# {} against {}: largest |dE| / |W(0)| up to t (W(0) = {:.6e})",
-            self.b, self.a, self.w0
+            "# {} against {}: largest |dE| / |{}| up to t ({} = {:.6e}",
+            self.b, self.a, u.name, u.name, u.value
         )?;
+        if u.name == "E(0)" {
+            write!(f, ", the total energy of {} at t = 0: W(0) = 0", self.a)?;
+        }
+        writeln!(f, ")")?;
         writeln!(f, "# until {} worst", COMPONENTS.join(" "))?;
         for d in &self.drifts {
             writeln!(
@@ -206,6 +253,20 @@ mod tests {
         assert!((d[1].max[1] - 0.0033 / w0).abs() < 1e-9, "{d:?}");
         assert!((d[2].max[1] - 0.0066 / w0).abs() < 1e-9, "{d:?}");
         assert_eq!(d[2].max[0], 0.0);
+    }
+
+    #[test]
+    fn runs_without_gravity_are_measured_in_their_total_energy() {
+        let t = [0.0, 1.0];
+        let with_gravity = curves(|_| [0.0, 0.05, -0.66, -0.61], &t);
+        assert_eq!(EnergyUnit::of(&with_gravity).unwrap().name, "W(0)");
+        let a = curves(|t| [0.01 * t, 0.05 - 0.01 * t, 0.0, 0.05], &t);
+        let unit = EnergyUnit::of(&a).unwrap();
+        assert_eq!((unit.name, unit.value), ("E(0)", 0.05));
+        let b = curves(|t| [0.02 * t, 0.05 - 0.02 * t, 0.0, 0.05], &t);
+        let d = drift_in(&a, &b, &[1.0], unit.value.abs());
+        assert!((d[0].max[0] - 0.2).abs() < 1e-12, "{d:?}");
+        assert_eq!(EnergyUnit::of(&curves(|_| [0.0; 4], &t)), None);
     }
 
     #[test]

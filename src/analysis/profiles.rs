@@ -19,6 +19,11 @@ pub struct Reference {
 impl Reference {
     pub fn read(path: &Path) -> Result<Reference> {
         let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        Reference::parse(&text, path)
+    }
+
+    /// The rows of a reference table (`#` lines are comments); `path` names it in errors.
+    pub fn parse(text: &str, path: &Path) -> Result<Reference> {
         let mut r = Reference {
             radius: vec![],
             density: vec![],
@@ -92,8 +97,12 @@ pub fn gas_centre(p: &Particles) -> DVec3 {
     c / m
 }
 
-/// Log-spaced bins between r_min and r_max of the gas's SPH density and radial velocity.
+/// Log-spaced bins between r_min and r_max of the gas's SPH density and radial velocity
+/// (none for `n_bins` = 0).
 pub fn radial_bins(p: &Particles, r_min: f64, r_max: f64, n_bins: usize) -> Vec<Bin> {
+    if n_bins == 0 {
+        return vec![];
+    }
     let c = gas_centre(p);
     let mut acc = vec![(0.0, 0usize, 0.0, 0.0); n_bins];
     let (l0, l1) = (r_min.ln(), r_max.ln());
@@ -142,6 +151,9 @@ pub fn compare(bins: &[Bin], reference: &Reference, r_lo: f64, r_hi: f64) -> (f6
     (drho, dv, sel.len())
 }
 
+/// The most bins of `compare evrard` (and of the tracer profiles).
+pub const MAX_BINS: usize = 100_000;
+
 /// An Evrard snapshot's gas profile against the reference (`galmix compare evrard`): per
 /// bin in log radius over 0.01 < r < 1, the mean log10 density and radial velocity beside
 /// the reference's at the bin's radius, then the mean differences over 0.2 < r < 0.7
@@ -155,7 +167,18 @@ pub struct EvrardComparison {
 }
 
 impl EvrardComparison {
-    pub fn new(p: &Particles, reference: &Reference, n_bins: usize) -> EvrardComparison {
+    /// The comparison in `n_bins` bins (1 to [`MAX_BINS`]) of a snapshot holding gas.
+    pub fn new(p: &Particles, reference: &Reference, n_bins: usize) -> Result<EvrardComparison> {
+        if !(1..=MAX_BINS).contains(&n_bins) {
+            return Err(Error::Invalid(format!(
+                "{n_bins} bins: give 1 to {MAX_BINS}"
+            )));
+        }
+        if p.count(Kind::Gas) == 0 {
+            return Err(Error::Invalid(
+                "the snapshot holds no gas particles to bin".into(),
+            ));
+        }
         let bins = radial_bins(p, 0.01, 1.0, n_bins);
         let at_bins = bins
             .iter()
@@ -173,11 +196,11 @@ impl EvrardComparison {
                 (lo, hi, drho, dv, n)
             })
             .collect();
-        EvrardComparison {
+        Ok(EvrardComparison {
             bins,
             reference: at_bins,
             ranges,
-        }
+        })
     }
 }
 

@@ -52,9 +52,12 @@ pub fn tracer_bins(p: &Particles, n_bins: usize, r_min: f64) -> Result<Vec<Trace
     };
     let (gas, tracers) = (radial(Kind::Gas), radial(Kind::Tracer));
     if tracers.is_empty() || gas.is_empty() || n_bins == 0 {
-        return Err(Error::Invalid(
-            "tracer profiles need gas and tracers in the snapshot, and at least one bin".into(),
-        ));
+        return Err(Error::Invalid(format!(
+            "tracer profiles need gas and tracers in the snapshot, and at least one bin \
+             (it holds {} gas and {} tracer particles; {n_bins} bins asked)",
+            gas.len(),
+            tracers.len()
+        )));
     }
     let (n_gas, n_tr) = (gas.len() as f64, tracers.len() as f64);
     let outer: Vec<f64> = gas.iter().map(|x| x.0).filter(|&r| r > r_min).collect();

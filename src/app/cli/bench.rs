@@ -3,6 +3,7 @@
 
 use crate::app::bench;
 use crate::backend::BackendKind;
+use anyhow::bail;
 use clap::Subcommand;
 use std::path::PathBuf;
 
@@ -61,6 +62,7 @@ pub(super) fn execute(which: BenchCommand) -> anyhow::Result<()> {
             backend,
             json,
         } => {
+            at_least_one("--repeat", repeat)?;
             let report = bench::gravity(&bench::GravityOptions {
                 sizes,
                 repeat,
@@ -78,6 +80,7 @@ pub(super) fn execute(which: BenchCommand) -> anyhow::Result<()> {
             overrides,
             json,
         } => {
+            at_least_one("--steps", steps)?;
             let report = bench::step(&bench::StepOptions {
                 sizes,
                 distributions,
@@ -89,6 +92,14 @@ pub(super) fn execute(which: BenchCommand) -> anyhow::Result<()> {
             show(&report, json)
         }
     }
+}
+
+/// A count option that must be 1 or more.
+fn at_least_one(option: &str, n: usize) -> anyhow::Result<()> {
+    if n == 0 {
+        bail!("{option} 0: give 1 or more");
+    }
+    Ok(())
 }
 
 /// Print a report, and write it as JSON where asked.

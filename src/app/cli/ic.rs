@@ -4,6 +4,7 @@
 use crate::config::Params;
 use crate::galaxy;
 use crate::ic::disk::DiskReport;
+use crate::io::atomic::check_target;
 use crate::io::snapshot::{self, SnapshotInfo};
 use crate::particles::{Kind, Particles};
 use anyhow::bail;
@@ -64,6 +65,7 @@ fn info_at_start(params: &Params) -> SnapshotInfo {
 }
 
 fn evrard(n_side: u32, out: &Path) -> anyhow::Result<()> {
+    check_target(out)?;
     let params = Params::evrard_default(&[format!("initial_conditions.evrard.n_side={n_side}")])?;
     let p = crate::ic::build(&params)?;
     snapshot::write(out, &p, &info_at_start(&params))?;
@@ -102,10 +104,12 @@ fn disk(args: DiskArgs) -> anyhow::Result<()> {
         (Some(_), _) => PathBuf::from("disk.tipsy"),
         (None, m) => PathBuf::from(format!("model{}.tipsy", m.unwrap_or(63))),
     });
+    let toomre = snapshot::beside(&out, "toomre.csv");
+    check_target(&out)?;
+    check_target(&toomre)?;
     let started = Instant::now();
     let (p, report) = crate::ic::disk_with_report(&base)?;
     snapshot::write(&out, &p, &info_at_start(&base))?;
-    let toomre = snapshot::beside(&out, "toomre.csv");
     crate::io::atomic::write_atomic(&toomre, |w| {
         std::io::Write::write_all(w, report.toomre_csv.as_bytes())
     })?;

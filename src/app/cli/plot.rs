@@ -40,10 +40,11 @@ pub(super) fn execute(which: PlotCommand) -> anyhow::Result<()> {
         pixels,
         range,
     } = which;
+    let out = out.unwrap_or_else(|| snapshot::beside(&snapshot, "png"));
+    crate::io::atomic::check_target(&out)?;
     let (params, s) = super::snapshot_and_params(&snapshot, params, &[])?;
     let units = params.units.resolve();
     let time_myr = s.time * units.time_myr;
-    let out = out.unwrap_or_else(|| snapshot::beside(&snapshot, "png"));
     let opts = DensityMapOptions {
         pixels,
         half_width_kpc: extent,

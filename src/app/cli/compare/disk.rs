@@ -40,7 +40,7 @@ pub(super) fn execute(args: Args) -> anyhow::Result<()> {
         &galaxy,
         args.from,
         args.to,
-    );
+    )?;
     print!("{comparison}");
     Ok(())
 }

@@ -15,6 +15,9 @@ pub(crate) struct Args {
 }
 
 pub(super) fn execute(args: Args) -> anyhow::Result<()> {
+    for &t in &args.until {
+        super::check_non_negative("--until", t)?;
+    }
     print!("{}", EnergyComparison::new(&args.a, &args.b, &args.until)?);
     Ok(())
 }

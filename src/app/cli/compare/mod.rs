@@ -9,13 +9,16 @@ mod gravity;
 mod sod;
 mod tracers;
 
+use crate::analysis::profiles::MAX_BINS;
+use anyhow::bail;
 use clap::Subcommand;
 
 #[derive(Subcommand)]
 pub(super) enum CompareCommand {
     /// Two runs' energy curves: the largest difference of the kinetic, thermal, potential
-    /// and total energies up to each time, in units of |W(0)| of the first run (the second
-    /// run interpolated onto the first's times).
+    /// and total energies up to each time, in units of |W(0)| of the first run (of its
+    /// total energy |E(0)| when it has no gravity, W(0) = 0; the second run interpolated
+    /// onto the first's times).
     Energy(energy::Args),
     /// AP3M accelerations of a snapshot against direct summation: rms and 99.9th
     /// percentile relative error, and the refinements placed.
@@ -44,4 +47,20 @@ pub(super) fn execute(which: CompareCommand) -> anyhow::Result<()> {
         CompareCommand::Tracers(args) => tracers::execute(args),
         CompareCommand::Sod(args) => sod::execute(args),
     }
+}
+
+/// `--bins`: 1 to [`MAX_BINS`].
+fn check_bins(bins: usize) -> anyhow::Result<()> {
+    if !(1..=MAX_BINS).contains(&bins) {
+        bail!("--bins {bins}: give 1 to {MAX_BINS}");
+    }
+    Ok(())
+}
+
+/// A numeric option that must be a finite number >= 0.
+fn check_non_negative(option: &str, value: f64) -> anyhow::Result<()> {
+    if !(value.is_finite() && value >= 0.0) {
+        bail!("{option} {value}: must be a finite number >= 0");
+    }
+    Ok(())
 }

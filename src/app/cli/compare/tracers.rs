@@ -18,6 +18,8 @@ pub(crate) struct Args {
 }
 
 pub(super) fn execute(args: Args) -> anyhow::Result<()> {
+    super::check_bins(args.bins)?;
+    super::check_non_negative("--inner-softenings", args.inner_softenings)?;
     let (params, s) = super::super::snapshot_and_params(&args.snapshot, args.params, &[])?;
     let r_min = args.inner_softenings * params.gravity.softening;
     print!("{}", TracerComparison::new(&s.particles, args.bins, r_min)?);
