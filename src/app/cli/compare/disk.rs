@@ -2,8 +2,10 @@
 //! (src/analysis/disk_profile.rs).
 
 use crate::analysis::disk_profile::DiskComparison;
+use crate::config::IcGenerator;
 use crate::galaxy::Galaxy;
 use crate::io::snapshot;
+use anyhow::bail;
 use std::path::PathBuf;
 
 #[derive(clap::Args)]
@@ -12,7 +14,8 @@ pub(crate) struct Args {
     /// Reference snapshot (default: snap_0000.tipsy beside the snapshot).
     #[arg(long)]
     reference: Option<PathBuf>,
-    /// The run's params.toml (generator = "disk"); default: beside the snapshot's run.
+    /// The run's params.toml (generator = "disk"); default: beside the snapshot's run
+    /// (required for a snapshot outside a run directory).
     #[arg(long)]
     params: Option<PathBuf>,
     /// Inner and outer radius of the comparison, in scale lengths.
@@ -23,7 +26,40 @@ pub(crate) struct Args {
 }
 
 pub(super) fn execute(args: Args) -> anyhow::Result<()> {
-    let (params, s) = super::super::snapshot_and_params(&args.snapshot, args.params, &[])?;
+    super::check_non_negative("--from", args.from)?;
+    super::check_non_negative("--to", args.to)?;
+    if args.from >= args.to {
+        bail!(
+            "--from {} --to {}: the radii of the comparison, {} h to {} h, must increase",
+            args.from,
+            args.to,
+            args.from,
+            args.to
+        );
+    }
+    // the embedded defaults are the Evrard run's: their units would misread a disk
+    let Some(params_file) = args.params.or_else(|| {
+        let beside = super::super::run_params_beside(&args.snapshot);
+        beside.exists().then_some(beside)
+    }) else {
+        bail!(
+            "{}: no params.toml of its run beside it (RUN/params.toml for RUN/snapshots/); \
+             give --params, e.g. params/model63.toml for the output of `ic disk --model 63`",
+            args.snapshot.display()
+        );
+    };
+    let (params, s) =
+        super::super::snapshot_and_params(&args.snapshot, Some(params_file.clone()), &[])?;
+    let generator = params.initial_conditions.generator;
+    if !matches!(generator, IcGenerator::Disk | IcGenerator::File) {
+        bail!(
+            "{}: not a disk run (initial_conditions.generator is {} in {}; \
+             give --params with a disk's parameters)",
+            args.snapshot.display(),
+            format!("{generator:?}").to_lowercase(),
+            params_file.display()
+        );
+    }
     let reference = args
         .reference
         .unwrap_or_else(|| args.snapshot.with_file_name("snap_0000.tipsy"));
