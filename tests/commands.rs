@@ -288,10 +288,7 @@ fn threads_and_backend_auto() {
 /// The newest checkpoint of a run.
 fn newest_checkpoint(run: &Path) -> PathBuf {
     let dir = run.join("checkpoints");
-    let last = names(&dir)
-        .into_iter()
-        .filter(|n| n.ends_with(".bin"))
-        .next_back();
+    let last = names(&dir).into_iter().rfind(|n| n.ends_with(".bin"));
     dir.join(last.expect("a checkpoint"))
 }
 
