@@ -111,10 +111,8 @@ fn scratch() -> tempfile::TempDir {
 #[test]
 fn ic_evrard_writes_its_sphere() {
     let d = scratch();
-    let stdout = ok(
-        d.path(),
-        &["ic", "evrard", "--n-side", "8", "-o", "ic.tipsy"],
-    );
+    let args = ["ic", "evrard", "--n-side", "8", "-o", "ic.tipsy"];
+    let stdout = ok(d.path(), &args);
     assert_eq!(stdout.trim(), "wrote 280 gas particles to ic.tipsy");
     // TIPSY: a 32-byte header and 12 four-byte fields per gas particle
     assert_eq!(read(&d.path().join("ic.tipsy")).len(), 32 + 280 * 48);
