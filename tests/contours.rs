@@ -1,10 +1,11 @@
-//! Contours and surgery (issue 5 item 3): insertion keeps a contour ordered and closed,
-//! the logged length is the polyline length of the snapshot's members, removal and the
-//! cap bound the tracer count, and a restart continues contour.csv (and tracked.csv) bit
-//! for bit.
+//! Contours and surgery: insertion keeps a contour ordered and closed, the logged length
+//! is the polyline length of the snapshot's members, the logged counts add up to the
+//! members, removal and the cap bound the tracer count, and a restart continues
+//! contour.csv, tracked.csv, energy.csv and the snapshots (with their .contours files)
+//! byte for byte.
 
 mod common;
-use common::{params, run_in};
+use common::{files, params, run_in};
 
 use galmix::backend::cpu::CpuBackend;
 use galmix::domain::Domain;
@@ -28,6 +29,21 @@ const CONTOUR_RUN: &[&str] = &[
     "output.track_ids=[5, 912, 930]",
 ];
 
+/// The same rings, uncapped, through the collapse to t = 0.8: the outer ring's length
+/// halves, so its inserted tracers crowd and some must be removed (8 here).
+const COLLAPSE_RUN: &[&str] = &[
+    "initial_conditions.evrard.n_side=12",
+    "run.t_end=0.8",
+    "output.snapshot_interval=0.2",
+    "contours.selection=\"ring\"",
+    "contours.ring_radius=[0.6, 0.35]",
+    "contours.ring_members=16",
+    "contours.insert_spacing=0.09",
+    "contours.max_tracers=10000",
+];
+const RING_MEMBERS: usize = 16;
+const INSERT_SPACING: f64 = 0.09;
+
 /// contour.csv as rows of fields.
 fn rows(dir: &Path) -> Vec<Vec<String>> {
     std::fs::read_to_string(dir.join("contour.csv"))
@@ -38,22 +54,38 @@ fn rows(dir: &Path) -> Vec<Vec<String>> {
         .collect()
 }
 
-#[test]
-fn surgery_keeps_contours_closed_ordered_and_logged() {
-    let d = tempfile::tempdir().unwrap();
-    let p = params(CONTOUR_RUN);
+/// What the last snapshot and contour.csv say of a run's contours.
+struct Outcome {
+    inserted: u64,
+    removed: u64,
+    tracers: usize,
+    /// The longest link of each contour in the last snapshot.
+    longest: Vec<f64>,
+    /// The smallest azimuth turn of a link, in the chain's direction [rad] (< 0: a member
+    /// behind its predecessor).
+    smallest_turn: f64,
+    log: String,
+}
+
+/// Checks the run in `dir` against its last snapshot: per contour the logged member count
+/// and length are the snapshot's, no member appears twice, the chain winds once around
+/// the z axis (ring members were picked by azimuth and insertion puts a tracer between
+/// its neighbours), and the members are the
+/// ring's plus the inserted less the removed tracers (contour.csv's counts); the
+/// snapshot's tracers are the inserted less the removed.
+fn check_run(dir: &Path, p: &galmix::config::Params, steps: u64) -> Outcome {
     let units = p.units.resolve();
-    let s = run_in(d.path(), &p, Box::new(CpuBackend::new()));
-    let rows = rows(d.path());
-    let last_step = s.steps.to_string();
+    let rows = rows(dir);
+    let last_step = steps.to_string();
     let last: Vec<&Vec<String>> = rows.iter().filter(|r| r[0] == last_step).collect();
     assert_eq!(last.len(), 2, "one row per contour per step");
-    let inserted: u64 = rows.iter().map(|r| r[6].parse::<u64>().unwrap()).sum();
-    let removed: u64 = rows.iter().map(|r| r[7].parse::<u64>().unwrap()).sum();
-    assert!(inserted > 0, "the test should insert tracers");
-
-    // the final snapshot: members, order and length
-    let snaps: Vec<_> = std::fs::read_dir(d.path().join("snapshots"))
+    let count = |c: &str, col: usize| -> u64 {
+        rows.iter()
+            .filter(|r| r[2] == c)
+            .map(|r| r[col].parse::<u64>().unwrap())
+            .sum()
+    };
+    let snaps: Vec<_> = std::fs::read_dir(dir.join("snapshots"))
         .unwrap()
         .map(|e| e.unwrap().path())
         .filter(|p| p.extension().is_some_and(|e| e == "tipsy"))
@@ -67,17 +99,39 @@ fn surgery_keeps_contours_closed_ordered_and_logged() {
         .map(|(i, &id)| (id, i))
         .collect();
     let membership = std::fs::read_to_string(tipsy::aux_path(snap, "contours")).unwrap();
-    let tracers = parts.count(Kind::Tracer);
-    assert!(tracers <= 50, "the cap binds: {tracers} tracers");
-    let log = std::fs::read_to_string(d.path().join("log.txt")).unwrap();
+    assert_eq!(membership.lines().count(), last.len());
+    let mut out = Outcome {
+        inserted: 0,
+        removed: 0,
+        tracers: parts.count(Kind::Tracer),
+        longest: Vec::new(),
+        smallest_turn: f64::INFINITY,
+        log: std::fs::read_to_string(dir.join("log.txt")).unwrap(),
+    };
     for (line, row) in membership.lines().zip(&last) {
         let v: Vec<u64> = line.split(' ').map(|x| x.parse().unwrap()).collect();
+        assert_eq!(v[0].to_string(), row[2], "contour order");
         let members = &v[1..];
         assert_eq!(members.len().to_string(), row[4]);
         let mut unique = members.to_vec();
         unique.sort_unstable();
         unique.dedup();
         assert_eq!(unique.len(), members.len(), "a member appears twice");
+        let (inserted, removed) = (count(&row[2], 6), count(&row[2], 7));
+        assert_eq!(
+            members.len() as u64,
+            RING_MEMBERS as u64 + inserted - removed,
+            "contour {}: members are not the ring's + inserted - removed",
+            v[0]
+        );
+        let tracers = members
+            .iter()
+            .filter(|id| parts.kind[index[id]] == Kind::Tracer)
+            .count();
+        assert_eq!(tracers.to_string(), row[5]);
+        assert_eq!(tracers as u64, inserted - removed, "contour {}", v[0]);
+        out.inserted += inserted;
+        out.removed += removed;
         let pos: Vec<_> = members.iter().map(|id| parts.pos[index[id]]).collect();
         // the snapshot's positions are f32
         let length = closed_length(&Domain::isolated(), &pos);
@@ -86,26 +140,84 @@ fn surgery_keeps_contours_closed_ordered_and_logged() {
             (length - logged).abs() < 1e-6 * logged,
             "{length} vs {logged}"
         );
-        // closed and ordered: no step along the chain is long (the insertion spacing
-        // bounds it, but for what the last step stretched)
+        // one loop: the links' azimuth turns (each within half a turn) add up to one turn
         let n = pos.len();
+        let turn = |k: usize| {
+            let (a, b) = (pos[k], pos[(k + 1) % n]);
+            let d = b.y.atan2(b.x) - a.y.atan2(a.x);
+            d - std::f64::consts::TAU * (d / std::f64::consts::TAU).round()
+        };
+        let turns: Vec<f64> = (0..n).map(turn).collect();
+        let winding = turns.iter().sum::<f64>() / std::f64::consts::TAU;
+        let forward = turns
+            .iter()
+            .map(|t| t * winding.signum())
+            .fold(f64::INFINITY, f64::min);
+        out.smallest_turn = out.smallest_turn.min(forward);
+        assert!(
+            (winding.abs() - 1.0).abs() < 1e-9,
+            "contour {} winds {winding} times",
+            v[0]
+        );
         let longest = (0..n)
             .map(|k| (pos[(k + 1) % n] - pos[k]).length())
             .fold(0.0, f64::max);
         eprintln!(
-            "contour {}: {} members, length {logged:.4} (snapshot {length:.4}), longest link {longest:.4}",
+            "contour {}: {} members ({inserted} inserted, {removed} removed), length {logged:.4} \
+             (snapshot {length:.4}), longest link {longest:.4}",
             v[0],
             members.len()
         );
-        if !log.contains("max_tracers = 50 reached") {
-            assert!(longest < 2.0 * 0.09, "a gap was left open: {longest}");
-        }
+        out.longest.push(longest);
     }
-    eprintln!("{inserted} tracers inserted, {removed} removed; {tracers} in the last snapshot");
-    assert!(
-        log.contains("max_tracers = 50 reached"),
-        "the cap never bound"
+    assert_eq!(
+        out.tracers as u64,
+        out.inserted - out.removed,
+        "the snapshot's tracers are not the inserted less the removed"
     );
+    out
+}
+
+/// With the cap binding (50 tracers): the chains stay in azimuth order (the rings barely
+/// move by t = 0.25) and their counts add up, insertion stops at the cap, and nothing is
+/// removed (no inserted tracer comes within remove_spacing of both its neighbours).
+#[test]
+fn surgery_keeps_contours_ordered_and_logged_under_the_cap() {
+    let d = tempfile::tempdir().unwrap();
+    let p = params(CONTOUR_RUN);
+    let s = run_in(d.path(), &p, Box::new(CpuBackend::new()));
+    let o = check_run(d.path(), &p, s.steps);
+    eprintln!(
+        "{} tracers inserted, {} removed; {} in the last snapshot",
+        o.inserted, o.removed, o.tracers
+    );
+    assert!(o.log.contains("max_tracers = 50 reached"), "the cap never bound");
+    assert!(o.smallest_turn > 0.0, "a member is out of azimuth order");
+    assert_eq!((o.inserted, o.removed, o.tracers), (50, 0, 50));
+}
+
+/// Uncapped through the collapse: every gap is closed (no link longer than the insertion
+/// spacing after the last step's surgery, but for f32 rounding), and the crowded tracers
+/// of the shrinking outer ring are removed. (The lattice's gas members drift in azimuth
+/// by up to a fifth of a link here, so azimuth order is checked only under the cap.)
+#[test]
+fn surgery_keeps_contours_closed_and_removes_crowded_tracers() {
+    let d = tempfile::tempdir().unwrap();
+    let p = params(COLLAPSE_RUN);
+    let s = run_in(d.path(), &p, Box::new(CpuBackend::new()));
+    let o = check_run(d.path(), &p, s.steps);
+    eprintln!(
+        "{} tracers inserted, {} removed; {} in the last snapshot; smallest azimuth turn {:.3}",
+        o.inserted, o.removed, o.tracers, o.smallest_turn
+    );
+    assert!(!o.log.contains("reached"), "the cap bound");
+    for (c, &longest) in o.longest.iter().enumerate() {
+        assert!(
+            longest <= INSERT_SPACING * (1.0 + 1e-6),
+            "contour {c}: a gap was left open: {longest}"
+        );
+    }
+    assert!(o.removed > 0, "no crowded tracer was removed");
 }
 
 #[test]
@@ -131,13 +243,27 @@ fn restart_continues_contour_csv_bit_for_bit() {
         &mut Silent,
     )
     .unwrap();
-    let text = |d: &Path, f: &str| std::fs::read_to_string(d.join(f)).unwrap();
-    assert_eq!(
-        text(whole.path(), "contour.csv"),
-        text(split.path(), "contour.csv")
+    for f in ["contour.csv", "tracked.csv", "energy.csv"] {
+        let (a, b) = (
+            std::fs::read(whole.path().join(f)).unwrap(),
+            std::fs::read(split.path().join(f)).unwrap(),
+        );
+        assert!(a.len() > 200, "{f} holds {} bytes", a.len());
+        assert!(a == b, "{f} differs after the restart");
+    }
+    // the snapshots with their .contours, .iord and kind files
+    let (a, b) = (
+        files(whole.path(), "snapshots"),
+        files(split.path(), "snapshots"),
     );
-    assert_eq!(
-        text(whole.path(), "energy.csv"),
-        text(split.path(), "energy.csv")
+    assert!(a.iter().any(|(f, _)| f.to_string_lossy().ends_with(".contours")));
+    assert_eq!(a.len(), b.len(), "snapshot file count");
+    for ((fa, ca), (fb, cb)) in a.iter().zip(&b) {
+        assert_eq!(fa, fb);
+        assert!(ca == cb, "{} differs after the restart", fa.display());
+    }
+    eprintln!(
+        "contour.csv, tracked.csv, energy.csv and {} snapshot files identical",
+        a.len()
     );
 }

@@ -54,6 +54,20 @@ fn uniform_lattice_density_within_one_percent() {
     }
 }
 
+/// The keep-h branch of the smoothing-length rule (`sph.neighbour_tolerance` > 0): a
+/// previous h whose 2h holds N ± 2 gas is kept with that count, one holding N ± 3 is set
+/// afresh (N inside 2h); with tolerance 0 every one is set afresh.
+#[test]
+fn smoothing_length_kept_inside_the_tolerance_reset_outside() {
+    let mut cpu = CpuBackend::new();
+    let (kept, reset) = common::check_keep_h(&mut cpu, common::KEEP_H_TOLERANCE, 1e-12);
+    eprintln!("tolerance {}: {kept} h kept, {reset} reset", common::KEEP_H_TOLERANCE);
+    assert!(kept > 1000 && reset > 500, "{kept} kept, {reset} reset");
+    let (kept, reset) = common::check_keep_h(&mut cpu, 0, 1e-12);
+    eprintln!("tolerance 0: {kept} h kept, {reset} reset");
+    assert!(kept == 0 && reset > 1500, "{kept} kept, {reset} reset");
+}
+
 #[test]
 fn momentum_conserved_to_round_off() {
     // pairwise-antisymmetric forces: SPH and direct-sum gravity (a mesh is not exactly so)

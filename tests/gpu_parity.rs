@@ -3,7 +3,7 @@
 //! random periodic box; and bit-identical repeats on one adapter.
 //!
 //! Runs on whatever adapter wgpu finds (lavapipe in CI). Without one the tests print why
-//! and pass, unless GALMIX_REQUIRE_GPU is set (as .ci/run does), when they fail.
+//! and pass, unless GALMIX_REQUIRE_GPU is on (set, and not "0", as .ci/run sets it), when they fail.
 
 mod common;
 use common::{gpu, params, serial};
@@ -133,6 +133,27 @@ fn sph_matches_cpu_in_a_random_periodic_box() {
     sph_parity("periodic box", p, setup, &mut g);
 }
 
+/// The keep-h branch (`sph.neighbour_tolerance` = 2) on the GPU: the h and neighbour counts
+/// the CPU gives (tests/engine.rs), to f32 round-off in h.
+#[test]
+fn keep_h_branch_matches_cpu() {
+    let _serial = serial();
+    let Some(mut g) = gpu() else { return };
+    for tolerance in [common::KEEP_H_TOLERANCE, 0] {
+        let (kept, reset) = common::check_keep_h(&mut g, tolerance, 1e-6);
+        eprintln!("gpu, tolerance {tolerance}: {kept} h kept, {reset} reset");
+        assert!(reset > 500 && (kept > 1000) == (tolerance > 0));
+    }
+}
+
+/// Mass assignment parity: a node's GPU mass within NODE_TOL of its CPU mass, where nodes
+/// holding less than MASS_FLOOR of the mean occupied node's mass are measured against that
+/// floor (their mass is a few particles' far kernel tails, where f32 positions move the
+/// weights by ~1e-7 of a cell); the total within TOTAL_TOL.
+const NODE_TOL: f64 = 1e-5;
+const MASS_FLOOR: f64 = 1e-3;
+const TOTAL_TOL: f64 = 1e-6;
+
 #[test]
 fn mass_assignment_matches_cpu() {
     let _serial = serial();
@@ -163,19 +184,25 @@ fn mass_assignment_matches_cpu() {
             let b = g
                 .assign_mass(&geom, scheme, &parts.pos, &parts.mass)
                 .unwrap();
+            // per node, relative to the node's own (CPU) mass, floored at MASS_FLOOR of
+            // the mean occupied node so that nearly empty edge nodes count absolutely
+            let occupied = a.iter().filter(|&&x| x > 0.0).count();
+            let floor = MASS_FLOOR * total / occupied as f64;
             let worst = a
                 .iter()
                 .zip(&b)
-                .map(|(x, y)| (x - y).abs())
-                .fold(0.0, f64::max)
-                / total;
-            let sum_b: f64 = b.iter().sum();
+                .map(|(x, y)| (x - y).abs() / x.abs().max(floor))
+                .fold(0.0, f64::max);
+            let (sum_a, sum_b): (f64, f64) = (a.iter().sum(), b.iter().sum());
+            let (off_a, off_b) = ((sum_a - total).abs() / total, (sum_b - total).abs() / total);
             eprintln!(
-                "{name} {scheme:?}: max |mesh_gpu - mesh_cpu| = {worst:.2e} of the total mass; \
-                 total on the GPU mesh off by {:.1e}",
-                (sum_b - total).abs() / total
+                "{name} {scheme:?}: {occupied} nodes occupied; max |mesh_gpu - mesh_cpu| / \
+                 max(mesh_cpu, {MASS_FLOOR:e} of the mean node) = {worst:.2e}; total mass on \
+                 the CPU mesh off by {off_a:.1e}, on the GPU mesh {off_b:.1e}"
             );
-            assert!(worst <= 1e-6, "{name} {scheme:?}: {worst:e}");
+            assert!(worst <= NODE_TOL, "{name} {scheme:?}: node mass off by {worst:e}");
+            assert!(off_a <= 1e-12, "{name} {scheme:?}: CPU total off by {off_a:e}");
+            assert!(off_b <= TOTAL_TOL, "{name} {scheme:?}: GPU total off by {off_b:e}");
             let again = g
                 .assign_mass(&geom, scheme, &parts.pos, &parts.mass)
                 .unwrap();

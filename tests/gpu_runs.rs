@@ -2,7 +2,7 @@
 //! backend with energies that agree within 1e-3, and two GPU runs that are byte-identical.
 //!
 //! Like tests/gpu_parity.rs these pass with a printed reason where wgpu finds no adapter,
-//! unless GALMIX_REQUIRE_GPU is set.
+//! unless GALMIX_REQUIRE_GPU is on (set, and not "0").
 
 mod common;
 use common::{files, gpu, params, run_in, serial};

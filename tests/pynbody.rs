@@ -4,8 +4,10 @@
 //!
 //! The pynbody check runs `tests/python/check_tipsy.py`. When python3 or pynbody is
 //! missing it is skipped (the test passes, with a "SKIPPED: ..." line on stderr), unless
-//! GALMIX_REQUIRE_PYNBODY is set, as .ci/run does, when it fails. Set GALMIX_TEST_PYTHON
+//! GALMIX_REQUIRE_PYNBODY is on (set, and not "0"), as .ci/run sets it, when it fails. Set GALMIX_TEST_PYTHON
 //! to use another interpreter.
+
+mod common;
 
 use galmix::config::Params;
 use galmix::io::tipsy::{self, SnapshotInfo};
@@ -89,8 +91,8 @@ fn python() -> String {
 
 /// Skip the pynbody check for `reason`, or fail where GALMIX_REQUIRE_PYNBODY asks for it.
 fn skip(reason: &str) {
-    if std::env::var_os("GALMIX_REQUIRE_PYNBODY").is_some() {
-        panic!("GALMIX_REQUIRE_PYNBODY is set but the pynbody check cannot run: {reason}");
+    if common::switch_on("GALMIX_REQUIRE_PYNBODY") {
+        panic!("GALMIX_REQUIRE_PYNBODY is on but the pynbody check cannot run: {reason}");
     }
     eprintln!("SKIPPED: pynbody check: {reason}");
 }

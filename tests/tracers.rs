@@ -8,7 +8,7 @@ use common::{gpu, params, serial};
 
 use galmix::backend::cpu::CpuBackend;
 use galmix::backend::Backend;
-use galmix::config::{Params, TracerDynamics};
+use galmix::config::{Params, TracerDynamics, TracerTimestep};
 use galmix::engine::Simulation;
 use galmix::particles::{Kind, Particles};
 use glam::DVec3;
@@ -63,23 +63,33 @@ fn evrard(dynamics: TracerDynamics) -> Params {
     p
 }
 
-/// The gas's state, bit for bit.
-fn gas_bits(p: &Particles) -> Vec<[u64; 10]> {
+/// The gas's state, bit for bit: position, velocity, u, density, h, pressure, sound speed,
+/// neighbour count, every component of acc, acc_hydro, acc_visc and acc_grav, potential,
+/// du/dt and mu_max.
+fn gas_bits(p: &Particles) -> Vec<Vec<u64>> {
+    let v3 = |v: DVec3| [v.x.to_bits(), v.y.to_bits(), v.z.to_bits()];
     (0..p.len())
         .filter(|&i| p.kind[i] == Kind::Gas)
         .map(|i| {
-            [
-                p.pos[i].x.to_bits(),
-                p.pos[i].y.to_bits(),
-                p.pos[i].z.to_bits(),
-                p.vel[i].x.to_bits(),
-                p.vel[i].y.to_bits(),
-                p.vel[i].z.to_bits(),
-                p.u[i].to_bits(),
-                p.density[i].to_bits(),
-                p.h[i].to_bits(),
-                p.acc[i].length().to_bits(),
-            ]
+            let mut bits = Vec::with_capacity(25);
+            for v in [p.pos[i], p.vel[i], p.acc[i], p.acc_hydro[i], p.acc_visc[i]] {
+                bits.extend(v3(v));
+            }
+            bits.extend(v3(p.acc_grav[i]));
+            for x in [
+                p.u[i],
+                p.density[i],
+                p.h[i],
+                p.pressure[i],
+                p.sound_speed[i],
+                p.potential[i],
+                p.dudt[i],
+                p.mu_max[i],
+            ] {
+                bits.push(x.to_bits());
+            }
+            bits.push(u64::from(p.n_neighbours[i]));
+            bits
         })
         .collect()
 }
@@ -207,8 +217,11 @@ fn tracer_in_a_uniformly_moving_lattice() {
     }
 }
 
-/// Tracers that need a shorter step than the gas (hot ones here) are sub-stepped: the
-/// gas's step and trajectories stay those of the run without them.
+/// Tracers that need a shorter step than the gas (hot ones here) are sub-stepped: each
+/// step takes the smallest power of two of sub-steps that brings dt to their limit, their
+/// trajectories differ from those of the same tracers crossing each step whole
+/// (`tracers.timestep = "global"` fed the same dt: one sub-step), and the gas's step and
+/// trajectory stay those of the run without tracers in both.
 #[test]
 fn hot_tracers_are_sub_stepped_without_touching_the_gas() {
     let _serial = serial();
@@ -221,35 +234,51 @@ fn hot_tracers_are_sub_stepped_without_touching_the_gas() {
         for &i in &tr {
             hot.u[i] = 2000.0 * gas.u[0];
         }
-        let mut plain = Simulation::new(p.clone(), gas, Box::new(CpuBackend::new())).unwrap();
-        let mut traced = Simulation::new(p.clone(), hot, Box::new(CpuBackend::new())).unwrap();
-        let dt_t = galmix::engine::timestep::tracer_timestep(
-            &traced.particles,
-            &p.timestep,
-            &traced.setup.viscosity,
-            p.gravity.softening,
-        );
-        assert!(
-            dt_t < 0.25 * plain.dt_next,
-            "the tracers should need sub-steps"
-        );
-        for _ in 0..5 {
+        let mut whole_steps = p.clone();
+        whole_steps.tracers.timestep = TracerTimestep::Global;
+        let cpu = || Box::new(CpuBackend::new());
+        let mut plain = Simulation::new(p.clone(), gas, cpu()).unwrap();
+        let mut traced = Simulation::new(p.clone(), hot.clone(), cpu()).unwrap();
+        let mut single = Simulation::new(whole_steps, hot, cpu()).unwrap();
+        let mut counts = Vec::new();
+        for _ in 0..3 {
             let dt = plain.dt_next;
+            assert_eq!(dt.to_bits(), traced.dt_next.to_bits(), "{mode:?}");
+            let dt_t = galmix::engine::timestep::tracer_timestep(
+                &traced.particles,
+                &p.timestep,
+                &traced.setup.viscosity,
+                p.gravity.softening,
+            );
+            let n = traced.tracer_substeps(dt);
+            assert!(
+                n >= 4 && dt / n as f64 <= dt_t && dt / (n / 2) as f64 > dt_t,
+                "{mode:?}: {n} sub-steps of a step {dt:.3e} for a tracer limit {dt_t:.3e}"
+            );
+            assert_eq!(single.tracer_substeps(dt), 1, "{mode:?}");
+            counts.push(n);
             plain.advance(dt).unwrap();
             traced.advance(dt).unwrap();
+            single.advance(dt).unwrap();
         }
-        assert_eq!(
-            gas_bits(&plain.particles),
-            gas_bits(&traced.particles),
-            "{mode:?}"
-        );
-        let tp = &traced.particles;
+        let gas_plain = gas_bits(&plain.particles);
+        assert!(gas_plain == gas_bits(&traced.particles), "{mode:?}: sub-stepped");
+        assert!(gas_plain == gas_bits(&single.particles), "{mode:?}: whole steps");
+        let (tp, sp) = (&traced.particles, &single.particles);
         assert!(tr
             .iter()
             .all(|&i| tp.pos[i].is_finite() && tp.vel[i].is_finite()));
+        let apart = tr
+            .iter()
+            .map(|&i| (tp.pos[i] - sp.pos[i]).length())
+            .fold(0.0, f64::max);
         eprintln!(
-            "{mode:?}: gas step {:.3e}, tracer limit {dt_t:.3e}: sub-stepped, gas bit-identical",
-            plain.dt_next
+            "{mode:?}: sub-steps {counts:?}; tracers up to {apart:.3e} from their whole-step \
+             positions; gas bit-identical"
+        );
+        assert!(
+            apart > 1e-6,
+            "{mode:?}: sub-stepped tracers moved as whole-step ones"
         );
     }
 }

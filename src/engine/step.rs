@@ -172,8 +172,9 @@ impl Simulation {
     }
 
     /// Sub-steps per step for the tracers: the power of two that brings the step to the
-    /// tracers' own limit (1 when they set the global step, or need no shorter one).
-    fn tracer_substeps(&self, dt: f64) -> usize {
+    /// tracers' own limit (1 when they set the global step, or need no shorter one). Read
+    /// only; `advance(dt)` takes this many from the state it starts from.
+    pub fn tracer_substeps(&self, dt: f64) -> usize {
         let tp = &self.params.tracers;
         if tp.timestep == TracerTimestep::Global || !self.particles.kind.contains(&Kind::Tracer) {
             return 1;
