@@ -4,7 +4,10 @@
 //! (src/analysis/riemann.rs, src/analysis/sod.rs); its own tests check it against Toro's
 //! tables and the conservation laws.
 //!
-//! The simulation test runs the tube at two resolutions and prints the L1 errors; run
+//! The simulation test runs the tube at two resolutions. What must hold against the exact
+//! solution: the star pressures and the post-shock density within a few per cent, the
+//! shock within half a smoothing length, and the L1 errors falling with resolution; the L1
+//! errors' upper bounds are regression bounds (this code's own output plus 30%). Run
 //!   cargo test --release --test sod -- --nocapture
 //! to see the table.
 
@@ -113,14 +116,18 @@ fn params_file_starts() {
     assert!(sim.dt_next > 0.0 && sim.dt_next < 0.01);
 }
 
-/// Upper bounds on the n = 64 L1 errors in 0.6 < x < 1.4: the measured 1.65e-2, 2.97e-2
-/// and 1.87e-2 plus ~30%. Without artificial viscosity (alpha = beta = 0) the velocity
-/// error is 6.1e-2 (post-shock ringing), with alpha = 0.1, beta = 0.2 it is 5.0e-2; an
-/// unstaggered cubic lattice (src/ic/sod.rs) gives 4.1e-2, 7.3e-2 and 4.6e-2.
-const L1_BOUND_RHO: f64 = 0.021;
-const L1_BOUND_U: f64 = 0.039;
-const L1_BOUND_P: f64 = 0.024;
-/// Relative tolerance on the star pressures and the post-shock density at n = 64
+/// Regression bounds, not accuracy criteria: this code's own n = 64 L1 errors in
+/// 0.6 < x < 1.4 (measured 1.64e-2, 3.00e-2 and 1.86e-2) plus ~30%, so that a change that
+/// makes the tube worse shows. What must hold against the exact solution is below: the
+/// star pressures, the post-shock density, the shock position, and the L1 errors falling
+/// with resolution. (Without artificial viscosity, alpha = beta = 0, the velocity error is
+/// 6.1e-2 from post-shock ringing, with alpha = 0.1, beta = 0.2 it is 5.0e-2; an
+/// unstaggered cubic lattice, src/ic/sod.rs, gives 4.1e-2, 7.3e-2 and 4.6e-2.)
+const L1_REGRESSION_RHO: f64 = 0.021;
+const L1_REGRESSION_U: f64 = 0.039;
+const L1_REGRESSION_P: f64 = 0.024;
+/// Against the exact solver: relative tolerance on the star pressures and the post-shock
+/// density at n = 64
 /// (measured: -1.1%, -0.4%, -1.9%; without viscosity the post-shock pressure and density
 /// are 8% and 11% high, with alpha = 0.1 7% and 7%; on the unstaggered lattice p* is +40%
 /// left and -13% right of the contact).
@@ -174,19 +181,23 @@ fn sod_shock_tube_converges_to_exact_solution() {
     let (coarse, fine) = (&runs[0].errors, &runs[1].errors);
     let fine_n = runs[1].n;
     for (what, c, f, bound) in [
-        ("density", coarse.l1_density, fine.l1_density, L1_BOUND_RHO),
-        ("velocity", coarse.l1_velocity, fine.l1_velocity, L1_BOUND_U),
-        ("pressure", coarse.l1_pressure, fine.l1_pressure, L1_BOUND_P),
+        ("density", coarse.l1_density, fine.l1_density, L1_REGRESSION_RHO),
+        ("velocity", coarse.l1_velocity, fine.l1_velocity, L1_REGRESSION_U),
+        ("pressure", coarse.l1_pressure, fine.l1_pressure, L1_REGRESSION_P),
     ] {
+        // must hold: convergence towards the exact solution
         assert!(
             f < c,
             "L1 {what} error does not fall with resolution: {c} -> {f}"
         );
+        // regression: no worse than this code was
         assert!(
             f < bound,
-            "L1 {what} error at n = {fine_n} is {f}, above {bound}"
+            "regression: L1 {what} error at n = {fine_n} is {f}, above {bound} (this \
+             code's own error plus ~30%)"
         );
     }
+    // must hold: the star state and the shock against the exact solver
     let rel = |a: f64, b: f64| (a - b).abs() / b;
     for (what, value, exact_value, tol) in [
         (
