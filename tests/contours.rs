@@ -54,13 +54,48 @@ fn rows(dir: &Path) -> Vec<Vec<String>> {
         .collect()
 }
 
+/// The snapshots of the run in `dir`, in order.
+fn snapshots(dir: &Path) -> Vec<std::path::PathBuf> {
+    let mut v: Vec<_> = std::fs::read_dir(dir.join("snapshots"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "tipsy"))
+        .collect();
+    v.sort();
+    v
+}
+
+/// The longest link of each contour in the snapshot `snap` (its .contours file's chains).
+fn longest_links(snap: &Path, p: &galmix::config::Params) -> Vec<f64> {
+    let parts = tipsy::read(snap, &p.units.resolve(), p.sph.gamma).unwrap();
+    let index: HashMap<u64, usize> = parts
+        .id
+        .iter()
+        .enumerate()
+        .map(|(i, &id)| (id, i))
+        .collect();
+    let membership = std::fs::read_to_string(tipsy::aux_path(snap, "contours")).unwrap();
+    membership
+        .lines()
+        .map(|line| {
+            let pos: Vec<_> = line
+                .split(' ')
+                .skip(1)
+                .map(|x| parts.pos[index[&x.parse::<u64>().unwrap()]])
+                .collect();
+            let n = pos.len();
+            (0..n)
+                .map(|k| (pos[(k + 1) % n] - pos[k]).length())
+                .fold(0.0, f64::max)
+        })
+        .collect()
+}
+
 /// What the last snapshot and contour.csv say of a run's contours.
 struct Outcome {
     inserted: u64,
     removed: u64,
     tracers: usize,
-    /// The longest link of each contour in the last snapshot.
-    longest: Vec<f64>,
     /// The smallest azimuth turn of a link, in the chain's direction [rad] (< 0: a member
     /// behind its predecessor).
     smallest_turn: f64,
@@ -85,12 +120,8 @@ fn check_run(dir: &Path, p: &galmix::config::Params, steps: u64) -> Outcome {
             .map(|r| r[col].parse::<u64>().unwrap())
             .sum()
     };
-    let snaps: Vec<_> = std::fs::read_dir(dir.join("snapshots"))
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.extension().is_some_and(|e| e == "tipsy"))
-        .collect();
-    let snap = snaps.iter().max().unwrap();
+    let snaps = snapshots(dir);
+    let snap = snaps.last().unwrap();
     let parts = tipsy::read(snap, &units, p.sph.gamma).unwrap();
     let index: HashMap<u64, usize> = parts
         .id
@@ -104,7 +135,6 @@ fn check_run(dir: &Path, p: &galmix::config::Params, steps: u64) -> Outcome {
         inserted: 0,
         removed: 0,
         tracers: parts.count(Kind::Tracer),
-        longest: Vec::new(),
         smallest_turn: f64::INFINITY,
         log: std::fs::read_to_string(dir.join("log.txt")).unwrap(),
     };
@@ -159,16 +189,12 @@ fn check_run(dir: &Path, p: &galmix::config::Params, steps: u64) -> Outcome {
             "contour {} winds {winding} times",
             v[0]
         );
-        let longest = (0..n)
-            .map(|k| (pos[(k + 1) % n] - pos[k]).length())
-            .fold(0.0, f64::max);
         eprintln!(
             "contour {}: {} members ({inserted} inserted, {removed} removed), length {logged:.4} \
-             (snapshot {length:.4}), longest link {longest:.4}",
+             (snapshot {length:.4})",
             v[0],
             members.len()
         );
-        out.longest.push(longest);
     }
     assert_eq!(
         out.tracers as u64,
@@ -191,15 +217,19 @@ fn surgery_keeps_contours_ordered_and_logged_under_the_cap() {
         "{} tracers inserted, {} removed; {} in the last snapshot",
         o.inserted, o.removed, o.tracers
     );
-    assert!(o.log.contains("max_tracers = 50 reached"), "the cap never bound");
+    assert!(
+        o.log.contains("max_tracers = 50 reached"),
+        "the cap never bound"
+    );
     assert!(o.smallest_turn > 0.0, "a member is out of azimuth order");
     assert_eq!((o.inserted, o.removed, o.tracers), (50, 0, 50));
 }
 
-/// Uncapped through the collapse: every gap is closed (no link longer than the insertion
-/// spacing after the last step's surgery, but for f32 rounding), and the crowded tracers
-/// of the shrinking outer ring are removed. (The lattice's gas members drift in azimuth
-/// by up to a fifth of a link here, so azimuth order is checked only under the cap.)
+/// Uncapped through the collapse: every gap is closed (in each snapshot after the first,
+/// no link is longer than the insertion spacing after that step's surgery, but for f32
+/// rounding), and the crowded tracers of the shrinking outer ring are removed. (The
+/// lattice's gas members drift in azimuth by up to a fifth of a link here, so azimuth
+/// order is checked only under the cap.)
 #[test]
 fn surgery_keeps_contours_closed_and_removes_crowded_tracers() {
     let d = tempfile::tempdir().unwrap();
@@ -211,11 +241,18 @@ fn surgery_keeps_contours_closed_and_removes_crowded_tracers() {
         o.inserted, o.removed, o.tracers, o.smallest_turn
     );
     assert!(!o.log.contains("reached"), "the cap bound");
-    for (c, &longest) in o.longest.iter().enumerate() {
-        assert!(
-            longest <= INSERT_SPACING * (1.0 + 1e-6),
-            "contour {c}: a gap was left open: {longest}"
-        );
+    let snaps = snapshots(d.path());
+    assert!(snaps.len() >= 4);
+    for snap in &snaps[1..] {
+        let longest = longest_links(snap, &p);
+        eprintln!("{}: longest links {longest:.4?}", snap.display());
+        for (c, &l) in longest.iter().enumerate() {
+            assert!(
+                l <= INSERT_SPACING * (1.0 + 1e-6),
+                "{}, contour {c}: a gap was left open: {l}",
+                snap.display()
+            );
+        }
     }
     assert!(o.removed > 0, "no crowded tracer was removed");
 }
@@ -256,7 +293,9 @@ fn restart_continues_contour_csv_bit_for_bit() {
         files(whole.path(), "snapshots"),
         files(split.path(), "snapshots"),
     );
-    assert!(a.iter().any(|(f, _)| f.to_string_lossy().ends_with(".contours")));
+    assert!(a
+        .iter()
+        .any(|(f, _)| f.to_string_lossy().ends_with(".contours")));
     assert_eq!(a.len(), b.len(), "snapshot file count");
     for ((fa, ca), (fb, cb)) in a.iter().zip(&b) {
         assert_eq!(fa, fb);

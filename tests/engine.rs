@@ -61,7 +61,10 @@ fn uniform_lattice_density_within_one_percent() {
 fn smoothing_length_kept_inside_the_tolerance_reset_outside() {
     let mut cpu = CpuBackend::new();
     let (kept, reset) = common::check_keep_h(&mut cpu, common::KEEP_H_TOLERANCE, 1e-12);
-    eprintln!("tolerance {}: {kept} h kept, {reset} reset", common::KEEP_H_TOLERANCE);
+    eprintln!(
+        "tolerance {}: {kept} h kept, {reset} reset",
+        common::KEEP_H_TOLERANCE
+    );
     assert!(kept > 1000 && reset > 500, "{kept} kept, {reset} reset");
     let (kept, reset) = common::check_keep_h(&mut cpu, 0, 1e-12);
     eprintln!("tolerance 0: {kept} h kept, {reset} reset");

@@ -202,9 +202,18 @@ fn mass_assignment_matches_cpu() {
                  max(mesh_cpu, {MASS_FLOOR:e} of the mean node) = {worst:.2e}; total mass on \
                  the CPU mesh off by {off_a:.1e}, on the GPU mesh {off_b:.1e}"
             );
-            assert!(worst <= NODE_TOL, "{name} {scheme:?}: node mass off by {worst:e}");
-            assert!(off_a <= 1e-12, "{name} {scheme:?}: CPU total off by {off_a:e}");
-            assert!(off_b <= TOTAL_TOL, "{name} {scheme:?}: GPU total off by {off_b:e}");
+            assert!(
+                worst <= NODE_TOL,
+                "{name} {scheme:?}: node mass off by {worst:e}"
+            );
+            assert!(
+                off_a <= 1e-12,
+                "{name} {scheme:?}: CPU total off by {off_a:e}"
+            );
+            assert!(
+                off_b <= TOTAL_TOL,
+                "{name} {scheme:?}: GPU total off by {off_b:e}"
+            );
             let again = g
                 .assign_mass(&geom, scheme, &parts.pos, &parts.mass)
                 .unwrap();

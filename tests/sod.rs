@@ -180,23 +180,6 @@ fn sod_shock_tube_converges_to_exact_solution() {
 
     let (coarse, fine) = (&runs[0].errors, &runs[1].errors);
     let fine_n = runs[1].n;
-    for (what, c, f, bound) in [
-        ("density", coarse.l1_density, fine.l1_density, L1_REGRESSION_RHO),
-        ("velocity", coarse.l1_velocity, fine.l1_velocity, L1_REGRESSION_U),
-        ("pressure", coarse.l1_pressure, fine.l1_pressure, L1_REGRESSION_P),
-    ] {
-        // must hold: convergence towards the exact solution
-        assert!(
-            f < c,
-            "L1 {what} error does not fall with resolution: {c} -> {f}"
-        );
-        // regression: no worse than this code was
-        assert!(
-            f < bound,
-            "regression: L1 {what} error at n = {fine_n} is {f}, above {bound} (this \
-             code's own error plus ~30%)"
-        );
-    }
     // must hold: the star state and the shock against the exact solver
     let rel = |a: f64, b: f64| (a - b).abs() / b;
     for (what, value, exact_value, tol) in [
@@ -232,6 +215,39 @@ fn sod_shock_tube_converges_to_exact_solution() {
             r.n,
             e.shock_x,
             e.h_post_shock
+        );
+    }
+    // after what must hold: the L1 errors
+    for (what, c, f, bound) in [
+        (
+            "density",
+            coarse.l1_density,
+            fine.l1_density,
+            L1_REGRESSION_RHO,
+        ),
+        (
+            "velocity",
+            coarse.l1_velocity,
+            fine.l1_velocity,
+            L1_REGRESSION_U,
+        ),
+        (
+            "pressure",
+            coarse.l1_pressure,
+            fine.l1_pressure,
+            L1_REGRESSION_P,
+        ),
+    ] {
+        // must hold: convergence towards the exact solution
+        assert!(
+            f < c,
+            "L1 {what} error does not fall with resolution: {c} -> {f}"
+        );
+        // regression: no worse than this code was
+        assert!(
+            f < bound,
+            "regression: L1 {what} error at n = {fine_n} is {f}, above {bound} (this \
+             code's own error plus ~30%)"
         );
     }
 }

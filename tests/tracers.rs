@@ -267,8 +267,14 @@ fn hot_tracers_are_sub_stepped_without_touching_the_gas() {
         // the gas's u there, and cool to it)
         assert!(counts[0] >= 4, "{mode:?}: sub-steps {counts:?}");
         let gas_plain = gas_bits(&plain.particles);
-        assert!(gas_plain == gas_bits(&traced.particles), "{mode:?}: sub-stepped");
-        assert!(gas_plain == gas_bits(&single.particles), "{mode:?}: whole steps");
+        assert!(
+            gas_plain == gas_bits(&traced.particles),
+            "{mode:?}: sub-stepped"
+        );
+        assert!(
+            gas_plain == gas_bits(&single.particles),
+            "{mode:?}: whole steps"
+        );
         let (tp, sp) = (&traced.particles, &single.particles);
         assert!(tr
             .iter()

@@ -3,8 +3,8 @@
 //! GALMIX_REQUIRE_GPU is on, as .ci/run sets it, when its absence fails the test).
 #![allow(dead_code)] // each test crate uses its own part
 
-use galmix::backend::gpu::{describe, AdapterChoice, GpuBackend};
 use galmix::backend::cpu::CpuBackend;
+use galmix::backend::gpu::{describe, AdapterChoice, GpuBackend};
 use galmix::backend::{Backend, SphSetup};
 use galmix::config::Params;
 use galmix::engine::run::{self, RunOptions, Silent, Start};
@@ -116,7 +116,10 @@ pub fn keep_h_case(tolerance: u32) -> (Particles, SphSetup, Vec<Option<KeepH>>) 
     let setup = Simulation::new(pr, p.clone(), Box::new(CpuBackend::new()))
         .unwrap()
         .setup;
-    assert_eq!(setup.rule.tolerance, tolerance as usize, "the parameter reaches the rule");
+    assert_eq!(
+        setup.rule.tolerance, tolerance as usize,
+        "the parameter reaches the rule"
+    );
     let n = setup.rule.n_neighbours;
     let mut expect = Vec::with_capacity(p.len());
     for i in 0..p.len() {
