@@ -12,8 +12,7 @@ use galmix::domain::Domain;
 use galmix::engine::run::{self, RunOptions, Silent, Start};
 use galmix::io::tipsy;
 use galmix::particles::Kind;
-use galmix::tracers::contour::closed_length;
-use std::collections::HashMap;
+use galmix::tracers::contour::{closed_length, index_of_ids};
 use std::path::Path;
 
 const CONTOUR_RUN: &[&str] = &[
@@ -68,12 +67,7 @@ fn snapshots(dir: &Path) -> Vec<std::path::PathBuf> {
 /// The longest link of each contour in the snapshot `snap` (its .contours file's chains).
 fn longest_links(snap: &Path, p: &galmix::config::Params) -> Vec<f64> {
     let parts = tipsy::read(snap, &p.units.resolve(), p.sph.gamma).unwrap();
-    let index: HashMap<u64, usize> = parts
-        .id
-        .iter()
-        .enumerate()
-        .map(|(i, &id)| (id, i))
-        .collect();
+    let index = index_of_ids(&parts);
     let membership = std::fs::read_to_string(tipsy::aux_path(snap, "contours")).unwrap();
     membership
         .lines()
@@ -123,12 +117,7 @@ fn check_run(dir: &Path, p: &galmix::config::Params, steps: u64) -> Outcome {
     let snaps = snapshots(dir);
     let snap = snaps.last().unwrap();
     let parts = tipsy::read(snap, &units, p.sph.gamma).unwrap();
-    let index: HashMap<u64, usize> = parts
-        .id
-        .iter()
-        .enumerate()
-        .map(|(i, &id)| (id, i))
-        .collect();
+    let index = index_of_ids(&parts);
     let membership = std::fs::read_to_string(tipsy::aux_path(snap, "contours")).unwrap();
     assert_eq!(membership.lines().count(), last.len());
     let mut out = Outcome {
@@ -204,19 +193,25 @@ fn check_run(dir: &Path, p: &galmix::config::Params, steps: u64) -> Outcome {
     out
 }
 
+/// Runs `overrides` on the CPU and checks it (`check_run`).
+fn surgery_run(overrides: &[&str]) -> (tempfile::TempDir, galmix::config::Params, Outcome) {
+    let d = tempfile::tempdir().unwrap();
+    let p = params(overrides);
+    let s = run_in(d.path(), &p, Box::new(CpuBackend::new()));
+    let o = check_run(d.path(), &p, s.steps);
+    eprintln!(
+        "{} tracers inserted, {} removed; {} in the last snapshot; smallest azimuth turn {:.3}",
+        o.inserted, o.removed, o.tracers, o.smallest_turn
+    );
+    (d, p, o)
+}
+
 /// With the cap binding (50 tracers): the chains stay in azimuth order (the rings barely
 /// move by t = 0.25) and their counts add up, insertion stops at the cap, and nothing is
 /// removed (no inserted tracer comes within remove_spacing of both its neighbours).
 #[test]
 fn surgery_keeps_contours_ordered_and_logged_under_the_cap() {
-    let d = tempfile::tempdir().unwrap();
-    let p = params(CONTOUR_RUN);
-    let s = run_in(d.path(), &p, Box::new(CpuBackend::new()));
-    let o = check_run(d.path(), &p, s.steps);
-    eprintln!(
-        "{} tracers inserted, {} removed; {} in the last snapshot",
-        o.inserted, o.removed, o.tracers
-    );
+    let (_d, _, o) = surgery_run(CONTOUR_RUN);
     assert!(
         o.log.contains("max_tracers = 50 reached"),
         "the cap never bound"
@@ -232,14 +227,7 @@ fn surgery_keeps_contours_ordered_and_logged_under_the_cap() {
 /// order is checked only under the cap.)
 #[test]
 fn surgery_keeps_contours_closed_and_removes_crowded_tracers() {
-    let d = tempfile::tempdir().unwrap();
-    let p = params(COLLAPSE_RUN);
-    let s = run_in(d.path(), &p, Box::new(CpuBackend::new()));
-    let o = check_run(d.path(), &p, s.steps);
-    eprintln!(
-        "{} tracers inserted, {} removed; {} in the last snapshot; smallest azimuth turn {:.3}",
-        o.inserted, o.removed, o.tracers, o.smallest_turn
-    );
+    let (d, p, o) = surgery_run(COLLAPSE_RUN);
     assert!(!o.log.contains("reached"), "the cap bound");
     let snaps = snapshots(d.path());
     assert!(snaps.len() >= 4);
