@@ -417,6 +417,28 @@ fn bad_compare_and_bench_options_are_refused() {
         &["bench", "gravity", "--sizes", "1000", "--repeat", "0"],
         &["--repeat 0"],
     );
+    let huge = [
+        "ic",
+        "disk",
+        "--model",
+        "63",
+        "--set",
+        "initial_conditions.disk.n_gas=4000000000",
+    ];
+    fails(d.path(), &huge, &["4000108001 particles", "GB available"]);
+    for n in ["0", "4294967296"] {
+        let threads = [
+            "--threads",
+            n,
+            "ic",
+            "evrard",
+            "--n-side",
+            "6",
+            "-o",
+            "t.tipsy",
+        ];
+        fails(d.path(), &threads, &[&format!("--threads {n}"), "per core"]);
+    }
     fails(
         d.path(),
         &["bench", "step", "--sizes", "500", "--steps", "0"],

@@ -75,6 +75,7 @@ fn start_fresh(
         .out_dir
         .clone()
         .unwrap_or_else(|| PathBuf::from("runs").join(&params.run.name));
+    super::budget::check(&params, super::budget::available_bytes())?;
     // the initial conditions first, so that bad ones leave no run directory behind
     let (particles, disk_report) = if params.initial_conditions.generator == IcGenerator::Disk {
         let (particles, report) = crate::ic::disk_with_report(&params)?;

@@ -108,6 +108,7 @@ fn disk(args: DiskArgs) -> anyhow::Result<()> {
     check_target(&out)?;
     check_target(&toomre)?;
     let started = Instant::now();
+    crate::engine::budget::check(&base, crate::engine::budget::available_bytes())?;
     let (p, report) = crate::ic::disk_with_report(&base)?;
     snapshot::write(&out, &p, &info_at_start(&base))?;
     crate::io::atomic::write_atomic(&toomre, |w| {

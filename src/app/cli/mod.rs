@@ -12,7 +12,7 @@ mod run;
 
 use crate::config::Params;
 use crate::io::snapshot::{self, Snapshot};
-use anyhow::Context;
+use anyhow::{bail, Context};
 use clap::{Parser, Subcommand};
 use std::path::{Path, PathBuf};
 
@@ -56,8 +56,22 @@ enum Command {
     },
 }
 
+/// The most worker threads `--threads` may ask for, per core of the machine.
+const MAX_THREADS_PER_CORE: usize = 8;
+
+/// `--threads n`, when the machine can run that many.
+fn check_threads(n: usize) -> anyhow::Result<()> {
+    let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
+    let max = MAX_THREADS_PER_CORE * cores;
+    if n == 0 || n > max {
+        bail!("--threads {n}: give 1 to {max} ({MAX_THREADS_PER_CORE} per core; this machine has {cores} cores)");
+    }
+    Ok(())
+}
+
 fn execute(cli: Cli) -> anyhow::Result<()> {
     if let Some(n) = cli.threads {
+        check_threads(n)?;
         rayon::ThreadPoolBuilder::new()
             .num_threads(n)
             .build_global()
