@@ -5,6 +5,7 @@
 //! first run's times; differences are in units of |W(0)| of the first run, or, when that
 //! run has no potential energy (no gravity, W(0) = 0), of its total energy |E(0)|.
 
+use crate::engine::run_dir::ENERGY_HEADER;
 use crate::{Error, Result};
 use std::path::Path;
 
@@ -33,7 +34,7 @@ impl EnergyCurves {
         };
         let mut lines = text.lines().enumerate();
         let header = lines.next().map(|(_, l)| l.trim()).unwrap_or("");
-        if header != "step,time,dt,kinetic,thermal,potential,total" {
+        if header != ENERGY_HEADER {
             return Err(bad(1, "not an energy.csv header"));
         }
         let mut curves = EnergyCurves::default();

@@ -5,6 +5,7 @@
 
 use super::run_dir::{ResumePoint, RunDir};
 use super::state::Simulation;
+use crate::analysis::energy_curves::EnergyCurves;
 use crate::backend::Backend;
 use crate::config::{IcGenerator, Params};
 use crate::io::checkpoint;
@@ -214,12 +215,9 @@ fn run_dir_of(checkpoint: &Path) -> Result<PathBuf> {
 /// E(0) from the first row of energy.csv (a restart compares with the true start), and
 /// the largest |E - E(0)| / |E(0)| of its rows so far.
 fn energy_history(dir: &RunDir, sim: &Simulation) -> (f64, f64) {
-    let text = std::fs::read_to_string(dir.root.join("energy.csv")).unwrap_or_default();
-    let totals: Vec<f64> = text
-        .lines()
-        .skip(1)
-        .filter_map(|l| l.rsplit(',').next()?.parse::<f64>().ok())
-        .collect();
+    let totals: Vec<f64> = EnergyCurves::read(&dir.root.join("energy.csv"))
+        .map(|c| c.energy.iter().map(|e| e[3]).collect())
+        .unwrap_or_default();
     let e0 = totals
         .first()
         .copied()
