@@ -12,7 +12,7 @@ use crate::{Error, Result};
 use serde::{Deserialize, Serialize};
 
 pub use crate::domain::params::DomainParams;
-pub use crate::engine::timestep::params::TimestepParams;
+pub use crate::engine::timestep::params::{Scheme as TimestepScheme, TimestepParams};
 pub use crate::gravity::params::{GravityParams, GravitySolver};
 pub use crate::ic::params::{
     DiskParams, EvrardParams, HaloKind, IcGenerator, IcParams, LatticeParams, SodParams,

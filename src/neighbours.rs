@@ -1,8 +1,11 @@
-//! The neighbour grid: particles sorted by cell (a counting sort, O(N)), rebuilt every step,
+//! The neighbour grid (and, in `smoothing_tree`, the tree that finds the pairs within
+//! 2 max(h_i, h_j) exactly): particles sorted by cell (a counting sort, O(N)), rebuilt every step,
 //! and the fixed-order range query every SPH pass is written once on top of.
 //!
 //! The visiting order of a query depends only on positions, never on thread scheduling,
 //! which keeps every sum built on it deterministic.
+
+pub mod smoothing_tree;
 
 use crate::domain::Domain;
 use glam::DVec3;

@@ -50,6 +50,49 @@ pub trait Backend: MeshOps + Send {
         q_ij: Option<f64>,
     ) -> Result<TracerFields>;
 
+    /// The density pass of a hierarchical step: h, density and neighbour count of the
+    /// `active` gas particles (ascending indices) at the current positions, over all the
+    /// gas; pressure and sound speed of every gas particle from its density and its
+    /// current (predicted) u. The inactive gas keeps the h and density of its last active
+    /// step.
+    fn density_of(&mut self, p: &mut Particles, setup: &SphSetup, active: &[u32]) -> Result<()> {
+        let _ = (p, setup, active);
+        Err(self.no_active_passes())
+    }
+
+    /// The hydro pass of a hierarchical step for the `active` gas, after `density_of`:
+    /// the pairs within 2 max(h_i, h_j) over all the gas, each j as it stands (its
+    /// predicted v and u, its last h and density).
+    fn hydro_forces_of(
+        &mut self,
+        p: &mut Particles,
+        setup: &SphSetup,
+        active: &[u32],
+    ) -> Result<()> {
+        let _ = (p, setup, active);
+        Err(self.no_active_passes())
+    }
+
+    /// The tracer pass (`tracers`) for the `active` tracers only.
+    fn tracers_of(
+        &mut self,
+        p: &mut Particles,
+        setup: &SphSetup,
+        q_ij: Option<f64>,
+        active: &[u32],
+    ) -> Result<TracerFields> {
+        let _ = (p, setup, q_ij, active);
+        Err(self.no_active_passes())
+    }
+
+    /// Why a backend without the active-set passes cannot run hierarchical steps.
+    fn no_active_passes(&self) -> crate::Error {
+        crate::Error::Invalid(format!(
+            "timestep.scheme = \"hierarchical\" needs the active-set SPH passes, which the {} backend lacks; run it with --backend cpu",
+            self.name()
+        ))
+    }
+
     /// Seconds spent in each phase since the last `reset_times`.
     fn times(&self) -> BackendTimes;
     fn reset_times(&mut self);

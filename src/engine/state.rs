@@ -61,6 +61,10 @@ pub struct Simulation {
     pub next_id: u64,
     /// Set when the tracer cap stopped an insertion this step (for the log).
     pub cap_binding: bool,
+    /// Particle updates (force evaluations of one particle) since the run began or
+    /// resumed, and the bins' occupancy at the last hierarchical block's start.
+    pub updates: u64,
+    pub bin_occupancy: Vec<u64>,
     /// Scratch of the step in progress.
     pub(super) half: HalfStep,
 }
@@ -126,6 +130,8 @@ impl Simulation {
             surgery: Vec::new(),
             next_id: 0,
             cap_binding: false,
+            updates: 0,
+            bin_occupancy: Vec::new(),
             half: HalfStep::default(),
         })
     }

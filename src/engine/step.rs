@@ -14,8 +14,8 @@
 use super::integrator::{self, HeunStart};
 use super::state::Simulation;
 use super::timestep;
-use crate::config::{InitialVelocity, TracerTimestep};
-use crate::gravity::solver::{Sources, Targets};
+use crate::config::{InitialVelocity, TimestepScheme, TracerTimestep};
+use crate::gravity::solver::{Part, Sources, Targets};
 use crate::particles::Kind;
 use crate::tracers::contour::SurgeryCount;
 use crate::tracers::surgery;
@@ -28,7 +28,12 @@ pub const MAX_TRACER_SUBSTEPS: usize = 1024;
 
 impl Simulation {
     /// One kick-drift-kick step of length dt.
+    /// With `timestep.scheme = "hierarchical"`, one block of length dt in bins
+    /// (src/engine/hierarchical.rs).
     pub fn advance(&mut self, dt: f64) -> Result<()> {
+        if self.params.timestep.scheme == TimestepScheme::Hierarchical {
+            return self.advance_block(dt);
+        }
         let rules = TracerRules::new(&self.params.tracers, self.tracer_substeps(dt));
         let heun_start = HeunStart::collect(&self.particles, &rules);
         let u_start = self.particles.u.clone();
@@ -58,6 +63,7 @@ impl Simulation {
         self.thermal_limits(&u_start);
         self.time += dt;
         self.step += 1;
+        self.updates += self.particles.len() as u64;
         self.contour_surgery()?;
         self.check_finite()?;
         (self.dt_next, self.dt_limiter) = self.timestep();
@@ -108,7 +114,27 @@ impl Simulation {
     /// the tracers' apart, so tracers never change the mesh geometry or refinements the
     /// other particles see. The statistics kept are those of the non-tracers' evaluation.
     fn gravity_pass(&mut self, rules: &TracerRules) -> Result<()> {
+        let field = self.gravity_field(rules, None, Part::Whole)?;
         let p = &mut self.particles;
+        for (i, acc, phi) in field {
+            p.acc_grav[i] = acc;
+            p.potential[i] = phi;
+            if let Some(field) = &self.external {
+                p.acc_grav[i] += field.acceleration(p.pos[i]);
+            }
+        }
+        Ok(())
+    }
+
+    /// One part of the self-gravity (`Part`) at the targets (`active`, or all), as
+    /// (particle, acceleration, potential): every gravitating particle a source.
+    pub(super) fn gravity_field(
+        &mut self,
+        rules: &TracerRules,
+        active: Option<&[bool]>,
+        part: Part,
+    ) -> Result<Vec<(usize, DVec3, f64)>> {
+        let p = &self.particles;
         let src: Vec<usize> = (0..p.len())
             .filter(|&i| rules.sources_gravity(p.kind[i]))
             .collect();
@@ -118,8 +144,10 @@ impl Simulation {
             pos: &src_pos,
             mass: &src_mass,
         };
-        let (tracers, others): (Vec<usize>, Vec<usize>) =
-            (0..p.len()).partition(|&i| p.kind[i] == Kind::Tracer);
+        let (tracers, others): (Vec<usize>, Vec<usize>) = (0..p.len())
+            .filter(|&i| active.is_none_or(|a| a[i]))
+            .partition(|&i| p.kind[i] == Kind::Tracer);
+        let mut out = Vec::with_capacity(tracers.len() + others.len());
         for (targets, are_tracers) in [(&others, false), (&tracers, true)] {
             if targets.is_empty() {
                 continue;
@@ -139,24 +167,24 @@ impl Simulation {
                 pos: &pos,
                 self_mass: &self_mass,
             };
-            let (acc, phi) = self.gravity.accelerations(
+            let (acc, phi) = self.gravity.field_part(
                 self.backend.as_mut(),
                 &self.domain,
                 sources,
                 targets_of,
+                part,
             )?;
-            if !are_tracers {
+            if !are_tracers && part != Part::Long {
                 self.gravity_stats = self.gravity.take_stats();
             }
-            for (k, &i) in targets.iter().enumerate() {
-                p.acc_grav[i] = acc[k];
-                p.potential[i] = phi[k];
-                if let Some(field) = &self.external {
-                    p.acc_grav[i] += field.acceleration(p.pos[i]);
-                }
-            }
+            out.extend(
+                targets
+                    .iter()
+                    .enumerate()
+                    .map(|(k, &i)| (i, acc[k], phi[k])),
+            );
         }
-        Ok(())
+        Ok(out)
     }
 
     /// Pass 4: the tracer pass (the gas fields at the tracers and, for active tracers,
@@ -265,7 +293,7 @@ impl Simulation {
     /// (up to the cap) and give them their SPH terms, then remove crowded tracers and cut
     /// filaments. Removal comes last: it renumbers the particles, and the tracer pass
     /// reads the gas as the force pass left it.
-    fn contour_surgery(&mut self) -> Result<()> {
+    pub(super) fn contour_surgery(&mut self) -> Result<()> {
         if self.contours.is_empty() {
             return Ok(());
         }
@@ -332,7 +360,7 @@ impl Simulation {
     }
 
     /// A step that left a non-finite value stops the run (its last checkpoint is kept).
-    fn check_finite(&self) -> Result<()> {
+    pub(super) fn check_finite(&self) -> Result<()> {
         match self.particles.first_non_finite() {
             None => Ok(()),
             Some((i, what)) => Err(Error::NonFinite {
@@ -348,7 +376,11 @@ impl Simulation {
 
     /// Pass 8: the step the current state allows (thesis §2.3.3), and the ID of the
     /// particle that sets it (None: dt_max does).
+    /// A hierarchical run's step is the block, dt_max.
     pub(super) fn timestep(&self) -> (f64, Option<u64>) {
+        if self.params.timestep.scheme == TimestepScheme::Hierarchical {
+            return (self.params.timestep.dt_max, None);
+        }
         let (dt, who) = timestep::global_timestep(
             &self.particles,
             &self.params.timestep,

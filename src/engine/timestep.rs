@@ -49,35 +49,60 @@ fn smallest_step(
         if !include(p.kind[i]) {
             continue;
         }
-        let a = p.acc[i].length();
-        // tracers with an h take the gas's conditions
-        let sph = p.kind[i] == Kind::Gas || (p.kind[i] == Kind::Tracer && p.h[i] > 0.0);
-        let dt = if sph {
-            let h = p.h[i];
-            let c = p.sound_speed[i];
-            let signal = c + 1.2 * (visc.alpha * c + visc.beta * p.mu_max[i]);
-            let courant = if signal > 0.0 {
-                ts.courant * h / signal
-            } else {
-                f64::INFINITY
-            };
-            let accel = if a > 0.0 {
-                ts.accel * (h / a).sqrt()
-            } else {
-                f64::INFINITY
-            };
-            courant.min(accel)
-        } else if a > 0.0 {
-            ts.accel * (softening / a).sqrt()
-        } else {
-            f64::INFINITY
-        };
+        let dt = criterion(p, i, ts, visc, softening);
         if dt < best {
             best = dt;
             who = Some(i);
         }
     }
     (best, who)
+}
+
+/// Particle i's own criterion (before dtnorm): the Courant and acceleration conditions
+/// for the gas and for tracers with an h, the acceleration condition over the softening
+/// for the collisionless particles.
+pub fn criterion(
+    p: &Particles,
+    i: usize,
+    ts: &TimestepParams,
+    visc: &Viscosity,
+    softening: f64,
+) -> f64 {
+    criterion_with(p, i, p.acc[i].length(), ts, visc, softening)
+}
+
+/// [`criterion`] with the acceleration's magnitude `a` given (a hierarchical step holds
+/// the long-range part apart from `acc`).
+pub fn criterion_with(
+    p: &Particles,
+    i: usize,
+    a: f64,
+    ts: &TimestepParams,
+    visc: &Viscosity,
+    softening: f64,
+) -> f64 {
+    // tracers with an h take the gas's conditions
+    let sph = p.kind[i] == Kind::Gas || (p.kind[i] == Kind::Tracer && p.h[i] > 0.0);
+    if sph {
+        let h = p.h[i];
+        let c = p.sound_speed[i];
+        let signal = c + 1.2 * (visc.alpha * c + visc.beta * p.mu_max[i]);
+        let courant = if signal > 0.0 {
+            ts.courant * h / signal
+        } else {
+            f64::INFINITY
+        };
+        let accel = if a > 0.0 {
+            ts.accel * (h / a).sqrt()
+        } else {
+            f64::INFINITY
+        };
+        courant.min(accel)
+    } else if a > 0.0 {
+        ts.accel * (softening / a).sqrt()
+    } else {
+        f64::INFINITY
+    }
 }
 
 /// The tracers' own step limit (the same criteria, × dtnorm, no dt_max), for

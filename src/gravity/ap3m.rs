@@ -16,6 +16,7 @@ use super::mesh_ops::MeshOps;
 use super::placement::{self, Chain};
 use super::pm::{Kernel, PmSolver, Workspace};
 use super::pp::PpKernel;
+use super::solver::Part;
 use crate::domain::Domain;
 use crate::neighbours::CellGrid;
 use crate::Result;
@@ -90,6 +91,9 @@ pub struct Ap3m {
     evaluations: u64,
     work: Workspace,
     pub stats: Ap3mStats,
+    /// The part of the field the next evaluation computes (`Part::Long`: the base mesh's;
+    /// `Part::Short`: the refinements and pair corrections).
+    pub part: Part,
 }
 
 /// Evaluations a cached mesh kernel survives unused: refinements that come and go with
@@ -129,6 +133,7 @@ impl Ap3m {
             evaluations: 0,
             work: Workspace::default(),
             stats: Ap3mStats::default(),
+            part: Part::Whole,
         }
     }
 
@@ -231,7 +236,14 @@ impl Ap3m {
         };
         grow(&mut self.stats.meshes_per_depth, depth);
         self.stats.meshes_per_depth[depth] += 1;
-        let record = self.mesh_forces(backend, &geom, periodic, kernel, &set, self_mass, out)?;
+        let record = if depth == 0 && self.part == Part::Short {
+            self.skip_mesh(&geom, &set)
+        } else {
+            self.mesh_forces(backend, &geom, periodic, kernel, &set, self_mass, out)?
+        };
+        if depth == 0 && self.part == Part::Long {
+            return Ok(Vec::new());
+        }
 
         let clock = Instant::now();
         let (cores, chain) = if depth < cfg.max_depth && a / r >= 0.5 * self.eps {
@@ -310,6 +322,18 @@ impl Ap3m {
         }
         self.stats.seconds.interpolate += clock.elapsed().as_secs_f64();
         Ok(record)
+    }
+
+    /// The stats record of a base mesh the short-range part leaves out.
+    fn skip_mesh(&mut self, geom: &MeshGeometry, set: &LevelSet) -> usize {
+        self.stats.meshes.push(MeshRecord {
+            depth: set.depth,
+            n: geom.n,
+            targets: set.targets.len(),
+            sources: set.src_pos.len(),
+            ..Default::default()
+        });
+        self.stats.meshes.len() - 1
     }
 
     /// The pair correction S2(eps) - S2(a) for the targets of `set` that no refinement

@@ -29,6 +29,18 @@ pub struct Targets<'a> {
 /// Accelerations and potentials at the targets, in their order.
 pub type Field = (Vec<DVec3>, Vec<f64>);
 
+/// The part of the field an evaluation computes, for a step that kicks the long-range
+/// force on the block step and the short-range force on each particle's own (Springel
+/// 2005 §3, as GADGET-2 does with its PM force). Long + Short = Whole.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Part {
+    Whole,
+    /// The base mesh's field (AP3M level 0); none for a solver without a mesh.
+    Long,
+    /// Everything else: the refinements and pair corrections (all of a meshless field).
+    Short,
+}
+
 pub trait GravitySolver: Send {
     /// The field of `sources` at `targets`; `mesh_ops` does the backend's share (mass
     /// assignment and short-range pair sums) where the solver has one.
@@ -39,6 +51,24 @@ pub trait GravitySolver: Send {
         sources: Sources,
         targets: Targets,
     ) -> Result<Field>;
+
+    /// One part of the field (`Part`); a solver without a mesh has no long-range part.
+    fn field_part(
+        &mut self,
+        mesh_ops: &mut dyn MeshOps,
+        domain: &Domain,
+        sources: Sources,
+        targets: Targets,
+        part: Part,
+    ) -> Result<Field> {
+        match part {
+            Part::Long => Ok((
+                vec![DVec3::ZERO; targets.pos.len()],
+                vec![0.0; targets.pos.len()],
+            )),
+            Part::Whole | Part::Short => self.accelerations(mesh_ops, domain, sources, targets),
+        }
+    }
 
     /// What the last evaluation did (AP3M's meshes, pairs and phase times), taken from
     /// the solver; None for solvers without statistics.
@@ -120,6 +150,20 @@ impl GravitySolver for Ap3mSolver {
             .accelerations(mesh_ops, self.g, domain, s.pos, s.mass, t.pos, t.self_mass)
     }
 
+    fn field_part(
+        &mut self,
+        mesh_ops: &mut dyn MeshOps,
+        domain: &Domain,
+        s: Sources,
+        t: Targets,
+        part: Part,
+    ) -> Result<Field> {
+        self.ap3m.part = part;
+        let field = self.accelerations(mesh_ops, domain, s, t);
+        self.ap3m.part = Part::Whole;
+        field
+    }
+
     fn take_stats(&mut self) -> Option<Ap3mStats> {
         Some(std::mem::take(&mut self.ap3m.stats))
     }
@@ -196,6 +240,70 @@ mod tests {
             println!("{kind:?}: rms relative force error {e:.2e}");
             assert!(e < tolerance, "{kind:?}: {e}");
             assert_eq!(solver.take_stats().is_some(), kind == SolverKind::Ap3m);
+        }
+    }
+
+    /// The long- and short-range parts add up to the whole field, target by target, and
+    /// AP3M's long part is a smooth field (its base mesh), not the whole.
+    #[test]
+    fn the_parts_add_up_to_the_whole() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+        let n = 600;
+        // a clump inside a uniform cloud, so AP3M places refinements
+        let pos: Vec<DVec3> = (0..n)
+            .map(|i| {
+                let x = DVec3::new(rng.gen(), rng.gen(), rng.gen()) - 0.5;
+                if i % 3 == 0 {
+                    0.05 * x + 0.2
+                } else {
+                    x
+                }
+            })
+            .collect();
+        let mass = vec![1.0 / n as f64; n];
+        let mut backend = CpuBackend::new();
+        let sources = Sources {
+            pos: &pos,
+            mass: &mass,
+        };
+        let targets = Targets {
+            pos: &pos,
+            self_mass: &mass,
+        };
+        for kind in [SolverKind::Direct, SolverKind::Ap3m, SolverKind::None] {
+            let gp = GravityParams {
+                solver: kind,
+                softening: 1e-3,
+                ..GravityParams::default()
+            };
+            let mut solver = from_params(&gp, 1.0);
+            let mut part = |part| {
+                solver
+                    .field_part(&mut backend, &Domain::isolated(), sources, targets, part)
+                    .unwrap()
+            };
+            let whole = part(Part::Whole);
+            let long = part(Part::Long);
+            let short = part(Part::Short);
+            let scale = whole.0.iter().map(|a| a.length()).fold(0.0, f64::max);
+            let mut worst: f64 = 0.0;
+            for i in 0..n {
+                worst = worst.max((long.0[i] + short.0[i] - whole.0[i]).length() / scale);
+                let phi = long.1[i] + short.1[i] - whole.1[i];
+                assert!(
+                    phi.abs() <= 1e-9 * whole.1[i].abs().max(1e-300),
+                    "{kind:?} phi {i}"
+                );
+            }
+            assert!(
+                worst < 1e-9,
+                "{kind:?}: long + short - whole = {worst:e} of max |a|"
+            );
+            let long_size = long.0.iter().map(|a| a.length()).fold(0.0, f64::max);
+            match kind {
+                SolverKind::Ap3m => assert!(long_size > 0.0 && long_size < 0.9 * scale),
+                _ => assert_eq!(long_size, 0.0),
+            }
         }
     }
 }

@@ -103,6 +103,11 @@ impl HydroSum {
     pub fn store_all(p: &mut Particles, sums: impl IntoIterator<Item = (usize, HydroSum)>) {
         p.acc_hydro.iter_mut().for_each(|a| *a = DVec3::ZERO);
         p.acc_visc.iter_mut().for_each(|a| *a = DVec3::ZERO);
+        Self::store(p, sums);
+    }
+
+    /// Write the sums `(i, sum)` of some gas particles; the others' are untouched.
+    pub fn store(p: &mut Particles, sums: impl IntoIterator<Item = (usize, HydroSum)>) {
         for (i, s) in sums {
             p.acc_hydro[i] = s.acc;
             p.acc_visc[i] = s.acc_visc;

@@ -8,6 +8,7 @@ mod pairs;
 use super::{Backend, BackendTimes, MeshOps, SphSetup, TracerFields, TracerSample};
 use crate::gravity::mesh::{self, Assignment, MeshGeometry};
 use crate::gravity::pp::{self, PpKernel};
+use crate::neighbours::smoothing_tree::SmoothingTree;
 use crate::neighbours::CellGrid;
 use crate::particles::{Kind, Particles};
 use crate::sph::kernel::SUPPORT;
@@ -23,6 +24,8 @@ pub struct CpuBackend {
     gas: Vec<u32>,
     /// The density pass's gather lists and their transpose, for the hydro pass.
     lists: NeighbourLists,
+    /// The gas tree of the last active-set density pass, for its hydro pass.
+    tree: Option<SmoothingTree>,
     /// The gas grid of the last density pass and its search limits, for the tracers.
     grid: Option<CellGrid>,
     start_radius: f64,
@@ -79,6 +82,24 @@ fn gather_terms<'a>(
     gather.iter().map(|&(r2, j)| (mass[j as usize], r2.sqrt()))
 }
 
+/// The density pass's results for `targets`: h, density, neighbour count, P and c.
+fn store_density(
+    p: &mut Particles,
+    setup: &SphSetup,
+    targets: &[u32],
+    state: &[(f64, f64)],
+    lists: &[Vec<u32>],
+) {
+    for ((&i, &(h, rho)), nb) in targets.iter().zip(state).zip(lists) {
+        let i = i as usize;
+        p.h[i] = h;
+        p.density[i] = rho;
+        p.n_neighbours[i] = nb.len() as u32;
+        p.pressure[i] = eos::pressure(setup.gamma, rho, p.u[i]);
+        p.sound_speed[i] = eos::sound_speed(setup.gamma, rho, p.pressure[i]);
+    }
+}
+
 /// The hydro force on `si` (thesis eq. 2.1 with the viscosity) summed over its pairs.
 fn hydro_sum(p: &Particles, si: &SphParticle, pairs: impl PairSet, visc: &Viscosity) -> HydroSum {
     let mut sum = HydroSum::default();
@@ -117,56 +138,33 @@ impl Backend for CpuBackend {
     }
 
     fn density(&mut self, p: &mut Particles, setup: &SphSetup) -> Result<()> {
+        let grid = self.gas_grid(p, setup)?;
         let clock = Instant::now();
-        self.gas = (0..p.len() as u32)
-            .filter(|&i| p.kind[i as usize] == Kind::Gas)
-            .collect();
-        let rule = setup.rule;
-        if self.gas.len() <= rule.n_neighbours {
-            return Err(Error::Invalid(format!(
-                "SPH needs more than sph.n_neighbours = {} gas particles, the run has {}",
-                rule.n_neighbours,
-                self.gas.len()
-            )));
-        }
-        let cell = cell_size(p, &self.gas, setup);
-        let grid = CellGrid::build(&setup.domain, &p.pos, &self.gas, cell);
-        self.times.grid += clock.elapsed().as_secs_f64();
-        let clock = Instant::now();
-        let max_radius = if setup.domain.periodic {
-            0.5 * setup.domain.size.min_element()
-        } else {
-            f64::INFINITY
-        };
-        let search = Search {
-            grid: &grid,
-            rule,
-            start_radius: 2.0 * cell,
-            max_radius,
-            others: self.gas.len() - 1,
-        };
-        let (pos, mass, h_old) = (&p.pos, &p.mass, &p.h);
-        let (state, lists): (Vec<(f64, f64)>, Vec<Vec<u32>>) =
-            pairs::each_target(&self.gas, |scratch, i| {
-                let (h, gather) = search.smoothing_length(pos[i], h_old[i], Some(i), scratch);
-                let rho = density_sum(mass[i], h, gather_terms(mass, &gather));
-                ((h, rho), gather.into_iter().map(|e| e.1).collect())
-            })
-            .into_iter()
-            .unzip();
-        self.check_periodic_reach(p, setup, &state)?;
-        self.lists.build(p.len(), &self.gas, &lists);
-        for ((&i, &(h, rho)), nb) in self.gas.iter().zip(&state).zip(&lists) {
-            let i = i as usize;
-            p.h[i] = h;
-            p.density[i] = rho;
-            p.n_neighbours[i] = nb.len() as u32;
-            p.pressure[i] = eos::pressure(setup.gamma, rho, p.u[i]);
-            p.sound_speed[i] = eos::sound_speed(setup.gamma, rho, p.pressure[i]);
-        }
+        let gas = &self.gas;
+        let (state, lists) = self.density_sums(p, setup, &grid, gas);
+        self.check_periodic_reach(p, setup, gas, &state)?;
+        self.lists.build(p.len(), gas, &lists);
+        store_density(p, setup, gas, &state, &lists);
         self.grid = Some(grid);
-        self.start_radius = 2.0 * cell;
-        self.max_radius = max_radius;
+        self.times.density += clock.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    fn density_of(&mut self, p: &mut Particles, setup: &SphSetup, active: &[u32]) -> Result<()> {
+        let grid = self.gas_grid(p, setup)?;
+        let clock = Instant::now();
+        let (state, lists) = self.density_sums(p, setup, &grid, active);
+        self.check_periodic_reach(p, setup, active, &state)?;
+        // the lists of the whole-gas pass no longer describe the gas
+        self.lists = NeighbourLists::default();
+        store_density(p, setup, active, &state, &lists);
+        for &i in &self.gas {
+            let i = i as usize;
+            p.pressure[i] = eos::pressure(setup.gamma, p.density[i], p.u[i]);
+            p.sound_speed[i] = eos::sound_speed(setup.gamma, p.density[i], p.pressure[i]);
+        }
+        self.tree = Some(SmoothingTree::build(&setup.domain, &p.pos, &p.h, &self.gas));
+        self.grid = Some(grid);
         self.times.density += clock.elapsed().as_secs_f64();
         Ok(())
     }
@@ -190,36 +188,51 @@ impl Backend for CpuBackend {
         setup: &SphSetup,
         q_ij: Option<f64>,
     ) -> Result<TracerFields> {
-        let clock = Instant::now();
         let index: Vec<u32> = (0..p.len() as u32)
             .filter(|&i| p.kind[i as usize] == Kind::Tracer)
             .collect();
-        if index.is_empty() {
-            return Ok(TracerFields::default());
-        }
-        let grid = self.grid.as_ref().ok_or_else(|| {
-            Error::Invalid("tracers need gas: the run has tracers but no gas".into())
-        })?;
-        let search = Search {
-            grid,
-            rule: setup.rule,
-            start_radius: self.start_radius,
-            max_radius: self.max_radius,
-            others: self.gas.len(),
-        };
-        let visc = q_ij.map(|q| Viscosity {
-            alpha: setup.viscosity.alpha * q,
-            beta: setup.viscosity.beta * q,
-            ..setup.viscosity
+        self.tracer_samples(p, setup, q_ij, index)
+    }
+
+    fn hydro_forces_of(
+        &mut self,
+        p: &mut Particles,
+        setup: &SphSetup,
+        active: &[u32],
+    ) -> Result<()> {
+        let clock = Instant::now();
+        let tree = self
+            .tree
+            .as_ref()
+            .ok_or_else(|| Error::Invalid("hydro_forces_of before density_of".into()))?;
+        let (pp, visc) = (&*p, setup.viscosity);
+        let sums = pairs::each_target(active, |_, i| {
+            let si = SphParticle::of(pp, i);
+            let pairs: Vec<Pair> = tree
+                .pairs(pp.pos[i], si.h, &pp.pos, &pp.h)
+                .into_iter()
+                .filter(|pair| pair.j != i)
+                .map(|t| Pair {
+                    j: t.j,
+                    dx: t.dx,
+                    r2: t.r2,
+                })
+                .collect();
+            hydro_sum(pp, &si, &pairs[..], &visc)
         });
-        let pp = &*p;
-        let samples = pairs::each_target(&index, |scratch, t| {
-            let (h, gather) = search.smoothing_length(pp.pos[t], pp.h[t], None, scratch);
-            sample_tracer(pp, t, h, &gather, grid, setup.gamma, visc.as_ref())
-        });
-        let out = TracerFields::store_samples(p, index, samples, q_ij.is_some());
-        self.times.tracers += clock.elapsed().as_secs_f64();
-        Ok(out)
+        HydroSum::store(p, active.iter().map(|&i| i as usize).zip(sums));
+        self.times.forces += clock.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    fn tracers_of(
+        &mut self,
+        p: &mut Particles,
+        setup: &SphSetup,
+        q_ij: Option<f64>,
+        active: &[u32],
+    ) -> Result<TracerFields> {
+        self.tracer_samples(p, setup, q_ij, active.to_vec())
     }
 
     fn times(&self) -> BackendTimes {
@@ -260,12 +273,103 @@ impl MeshOps for CpuBackend {
 }
 
 impl CpuBackend {
+    /// The gas's indices and its neighbour grid at the current positions; the search
+    /// limits are kept for the tracers.
+    fn gas_grid(&mut self, p: &Particles, setup: &SphSetup) -> Result<CellGrid> {
+        let clock = Instant::now();
+        self.gas = (0..p.len() as u32)
+            .filter(|&i| p.kind[i as usize] == Kind::Gas)
+            .collect();
+        let rule = setup.rule;
+        if self.gas.len() <= rule.n_neighbours {
+            return Err(Error::Invalid(format!(
+                "SPH needs more than sph.n_neighbours = {} gas particles, the run has {}",
+                rule.n_neighbours,
+                self.gas.len()
+            )));
+        }
+        let cell = cell_size(p, &self.gas, setup);
+        let grid = CellGrid::build(&setup.domain, &p.pos, &self.gas, cell);
+        self.start_radius = 2.0 * cell;
+        self.max_radius = if setup.domain.periodic {
+            0.5 * setup.domain.size.min_element()
+        } else {
+            f64::INFINITY
+        };
+        self.times.grid += clock.elapsed().as_secs_f64();
+        Ok(grid)
+    }
+
+    /// (h, density) and the gather list of each of `targets` (gas indices) on `grid`.
+    fn density_sums(
+        &self,
+        p: &Particles,
+        setup: &SphSetup,
+        grid: &CellGrid,
+        targets: &[u32],
+    ) -> (Vec<(f64, f64)>, Vec<Vec<u32>>) {
+        let search = Search {
+            grid,
+            rule: setup.rule,
+            start_radius: self.start_radius,
+            max_radius: self.max_radius,
+            others: self.gas.len() - 1,
+        };
+        let (pos, mass, h_old) = (&p.pos, &p.mass, &p.h);
+        pairs::each_target(targets, |scratch, i| {
+            let (h, gather) = search.smoothing_length(pos[i], h_old[i], Some(i), scratch);
+            let rho = density_sum(mass[i], h, gather_terms(mass, &gather));
+            ((h, rho), gather.into_iter().map(|e| e.1).collect())
+        })
+        .into_iter()
+        .unzip()
+    }
+
+    /// The tracer pass for the tracers `index` (ascending) over the grid of the last
+    /// density pass.
+    fn tracer_samples(
+        &mut self,
+        p: &mut Particles,
+        setup: &SphSetup,
+        q_ij: Option<f64>,
+        index: Vec<u32>,
+    ) -> Result<TracerFields> {
+        let clock = Instant::now();
+        if index.is_empty() {
+            return Ok(TracerFields::default());
+        }
+        let grid = self.grid.as_ref().ok_or_else(|| {
+            Error::Invalid("tracers need gas: the run has tracers but no gas".into())
+        })?;
+        let search = Search {
+            grid,
+            rule: setup.rule,
+            start_radius: self.start_radius,
+            max_radius: self.max_radius,
+            others: self.gas.len(),
+        };
+        let visc = q_ij.map(|q| Viscosity {
+            alpha: setup.viscosity.alpha * q,
+            beta: setup.viscosity.beta * q,
+            ..setup.viscosity
+        });
+        let pp = &*p;
+        let samples = pairs::each_target(&index, |scratch, t| {
+            let (h, gather) = search.smoothing_length(pp.pos[t], pp.h[t], None, scratch);
+            sample_tracer(pp, t, h, &gather, grid, setup.gamma, visc.as_ref())
+        });
+        let out = TracerFields::store_samples(p, index, samples, q_ij.is_some());
+        self.times.tracers += clock.elapsed().as_secs_f64();
+        Ok(out)
+    }
+
     /// In a periodic box 2h must stay within half the box (`state` holds (h, rho) of each
-    /// gas particle), else the minimum image would miss neighbours.
+    /// of `targets`), else the minimum image would miss neighbours.
     fn check_periodic_reach(
         &self,
         p: &Particles,
         setup: &SphSetup,
+        targets: &[u32],
         state: &[(f64, f64)],
     ) -> Result<()> {
         if !setup.domain.periodic {
@@ -274,7 +378,7 @@ impl CpuBackend {
         let limit = 0.25 * setup.domain.size.min_element();
         match state.iter().enumerate().find(|(_, r)| r.0 > limit) {
             Some((k, r)) => {
-                let i = self.gas[k] as usize;
+                let i = targets[k] as usize;
                 Err(Error::Invalid(format!(
                     "particle {} (id {}): 2h = {} exceeds half the periodic box; the box holds too few particles for sph.n_neighbours",
                     i, p.id[i], 2.0 * r.0

@@ -1,0 +1,413 @@
+//! Hierarchical (block) steps, `timestep.scheme = "hierarchical"`: `advance_block`
+//! carries every particle from a synchronised time t to t + block in power-of-two bins
+//! (src/engine/timebins.rs), kick-drift-kick per bin, as SWIFT and GADGET-4 do.
+//!
+//! - Gravity is split (Springel 2005 §3, GADGET-2's PM step): the long-range part (AP3M's
+//!   base mesh, `Part::Long`) kicks every particle by half the block at each end; the
+//!   short-range part (refinements, pair corrections; all of a meshless solver), the
+//!   external field and the hydro forces kick each particle on its own step. During a
+//!   block `acc` holds that inner acceleration; at its end `acc` is whole again.
+//! - At each tick where some steps end, every particle is drifted there (x by its
+//!   half-step velocity; v and u predicted as v_half + a (t - t_mid), GADGET-2's
+//!   prediction); the particles whose steps end there, the active set, get h, density,
+//!   hydro forces, short-range gravity and the tracer pass over all their neighbours as
+//!   those stand (an inactive neighbour has its predicted v and u, its last h and
+//!   density); then their closing kick, cooling, thermal limits, next bin and opening kick.
+//! - Tracers have bins of their own by the gas's criteria; they never limit the gas's.
+//!   Velocity-field tracers move by Heun's method over each of their steps and take no
+//!   long-range kick (they follow the gas's velocity, which has it).
+//! - The block ends with every particle synchronised: energies, outputs, checkpoints and
+//!   contour surgery happen there only, and the bins are recomputed from the state at
+//!   the next block's start, so a checkpoint needs no bins to restart bit for bit.
+
+use super::integrator::HeunStart;
+use super::state::Simulation;
+use super::timebins::{self, Bins, GasNeighbours, LIMITER_BINS};
+use super::timestep;
+use crate::gravity::solver::Part;
+use crate::neighbours::smoothing_tree::SmoothingTree;
+use crate::particles::Kind;
+use crate::tracers::{self, TracerRules};
+use crate::{Error, Result};
+use glam::DVec3;
+
+/// A block in progress.
+struct Block {
+    bins: Bins,
+    /// Seconds per tick, and the block's start time.
+    tick: f64,
+    t0: f64,
+    /// The long-range acceleration of the block's start, per particle (zero for
+    /// velocity-field tracers).
+    a_long: Vec<DVec3>,
+    /// Each particle's u at its step's start (the tracers' energy policy), and the start
+    /// of each velocity-field tracer's step (Heun's method).
+    u_start: Vec<f64>,
+    heun: Vec<Option<HeunStart>>,
+}
+
+impl Block {
+    /// Seconds of particle i's current step.
+    fn dt(&self, i: usize) -> f64 {
+        (self.bins.end[i] - self.bins.begin[i]) as f64 * self.tick
+    }
+
+    /// Seconds from the middle of particle i's step to tick `now`.
+    fn since_middle(&self, i: usize, now: u64) -> f64 {
+        (now as f64 - 0.5 * (self.bins.begin[i] + self.bins.end[i]) as f64) * self.tick
+    }
+
+    /// The next tick where some step ends.
+    fn next_tick(&self) -> u64 {
+        self.bins
+            .end
+            .iter()
+            .copied()
+            .min()
+            .unwrap_or(self.bins.block())
+    }
+}
+
+impl Simulation {
+    /// One block of length `block` in hierarchical steps (module doc).
+    pub(super) fn advance_block(&mut self, block: f64) -> Result<()> {
+        let rules = TracerRules::new(&self.params.tracers, 1);
+        let mut b = self.begin_block(block, &rules)?;
+        let mut now = 0;
+        while now < b.bins.block() {
+            let next = b.next_tick();
+            self.drift(&b, now, next);
+            now = next;
+            let active: Vec<usize> = (0..self.particles.len())
+                .filter(|&i| b.bins.end[i] == now)
+                .collect();
+            self.active_forces(&active, &rules)?;
+            self.close_active(&mut b, &active, &rules);
+            self.updates += active.len() as u64;
+            if now < b.bins.block() {
+                self.next_steps(&mut b, &active, now, &rules)?;
+            }
+        }
+        self.end_block(block, &rules)?;
+        self.time = b.t0 + block;
+        self.step += 1;
+        self.contour_surgery()?;
+        self.check_finite()?;
+        (self.dt_next, self.dt_limiter) = self.timestep();
+        Ok(())
+    }
+
+    /// The block's start: the long-range field and its half kick, every particle's bin
+    /// (criterion, then the limiter), and every particle's opening kick.
+    fn begin_block(&mut self, block: f64, rules: &TracerRules) -> Result<Block> {
+        let n = self.particles.len();
+        let depth = self.params.timestep.max_depth;
+        let mut b = Block {
+            bins: Bins {
+                depth,
+                bin: vec![0; n],
+                begin: vec![0; n],
+                end: vec![0; n],
+            },
+            tick: block / (1u64 << depth) as f64,
+            t0: self.time,
+            a_long: vec![DVec3::ZERO; n],
+            u_start: self.particles.u.clone(),
+            heun: vec![None; n],
+        };
+        for (i, a, _) in self.gravity_field(rules, None, Part::Long)? {
+            if !rules.follows_velocity_field(self.particles.kind[i]) {
+                b.a_long[i] = a;
+            }
+        }
+        self.half.resize(n);
+        let p = &mut self.particles;
+        for i in 0..n {
+            p.acc[i] -= b.a_long[i];
+            p.vel[i] += b.a_long[i] * (0.5 * block);
+        }
+        for i in 0..n {
+            let k = self.wanted_bin(&b, i, block)?;
+            b.bins.bin[i] = k;
+        }
+        if self.params.timestep.limiter {
+            let gas = self.particles.indices_of(Kind::Gas);
+            let gas: Vec<u32> = gas.into_iter().map(|i| i as u32).collect();
+            let tree = self.gas_tree(&gas);
+            let near = GasNeighbours {
+                tree: &tree,
+                pos: &self.particles.pos,
+                h: &self.particles.h,
+            };
+            timebins::limit_all(&mut b.bins.bin, &gas, &near);
+        }
+        self.bin_occupancy = b.bins.occupancy();
+        for i in 0..n {
+            let k = b.bins.bin[i];
+            b.bins.start(i, k, 0);
+            self.open_kick(&mut b, i, rules);
+        }
+        Ok(b)
+    }
+
+    /// The bin particle i's criterion × dtnorm asks for (its acceleration whole: inner
+    /// plus long-range).
+    fn wanted_bin(&self, b: &Block, i: usize, block: f64) -> Result<u8> {
+        let p = &self.particles;
+        let ts = &self.params.timestep;
+        let a = (p.acc[i] + b.a_long[i]).length();
+        let visc = &self.setup.viscosity;
+        let dt =
+            ts.dtnorm * timestep::criterion_with(p, i, a, ts, visc, self.params.gravity.softening);
+        b.bins.bin_for(dt / block).ok_or_else(|| Error::NonFinite {
+            step: self.step,
+            time: self.time,
+            message: format!(
+                "particle {i} (id {}) needs a step of {dt:e}, below dt_max / 2^{} (timestep.max_depth)",
+                p.id[i], ts.max_depth
+            ),
+        })
+    }
+
+    /// Particle i's opening kick for the step the bins just gave it.
+    fn open_kick(&mut self, b: &mut Block, i: usize, rules: &TracerRules) {
+        let p = &mut self.particles;
+        let half = 0.5 * b.dt(i);
+        let floor = rules.u_floor(p.kind[i], self.limits.u_min);
+        self.half.v[i] = p.vel[i] + p.acc[i] * half;
+        self.half.u[i] = (p.u[i] + p.dudt[i] * half).max(floor);
+        b.u_start[i] = p.u[i];
+        if rules.follows_velocity_field(p.kind[i]) {
+            b.heun[i] = Some(HeunStart {
+                index: i,
+                pos: p.pos[i],
+                vel: p.vel[i],
+            });
+        }
+    }
+
+    /// Every particle from tick `from` to `to`: x by its half-step velocity, v and u
+    /// predicted at `to` (v with the long-range acceleration as if kicked over the
+    /// block's step).
+    fn drift(&mut self, b: &Block, from: u64, to: u64) {
+        let dt = (to - from) as f64 * b.tick;
+        let (u_min, u_max) = (self.limits.u_min, self.limits.u_max);
+        let rules = TracerRules::new(&self.params.tracers, 1);
+        let p = &mut self.particles;
+        for i in 0..p.len() {
+            p.pos[i] = self.domain.wrap(p.pos[i] + self.half.v[i] * dt);
+            let since = b.since_middle(i, to);
+            // the long-range kick's share is predicted over the block's own step
+            let since_long = (to as f64 - 0.5 * b.bins.block() as f64) * b.tick;
+            p.vel[i] = self.half.v[i] + p.acc[i] * since + b.a_long[i] * since_long;
+            let floor = rules.u_floor(p.kind[i], u_min);
+            p.u[i] = (self.half.u[i] + p.dudt[i] * since).clamp(floor, u_max.max(floor));
+        }
+    }
+
+    /// The force passes for the active set: density and h, hydro, short-range gravity
+    /// plus the external field, and the tracer pass.
+    fn active_forces(&mut self, active: &[usize], rules: &TracerRules) -> Result<()> {
+        let p = &self.particles;
+        let of = |kind: Kind| -> Vec<u32> {
+            active
+                .iter()
+                .filter(|&&i| p.kind[i] == kind)
+                .map(|&i| i as u32)
+                .collect()
+        };
+        let (gas, tracers) = (of(Kind::Gas), of(Kind::Tracer));
+        if p.kind.contains(&Kind::Gas) {
+            self.backend
+                .density_of(&mut self.particles, &self.setup, &gas)?;
+            self.backend
+                .hydro_forces_of(&mut self.particles, &self.setup, &gas)?;
+        }
+        let mut mask = vec![false; self.particles.len()];
+        active.iter().for_each(|&i| mask[i] = true);
+        let field = self.gravity_field(rules, Some(&mask), Part::Short)?;
+        let p = &mut self.particles;
+        for (i, acc, phi) in field {
+            p.acc_grav[i] = acc;
+            p.potential[i] = phi;
+            if let Some(field) = &self.external {
+                p.acc_grav[i] += field.acceleration(p.pos[i]);
+            }
+            if p.kind[i] != Kind::Tracer {
+                p.acc[i] = p.acc_hydro[i] + p.acc_grav[i];
+            }
+        }
+        if !tracers.is_empty() {
+            let tp = &self.params.tracers;
+            let q_ij = TracerRules::q_ij(tp);
+            let fields =
+                self.backend
+                    .tracers_of(&mut self.particles, &self.setup, q_ij, &tracers)?;
+            tracers::apply_dynamics(tp.dynamics, &mut self.particles, &fields);
+        }
+        Ok(())
+    }
+
+    /// The active set's closing kick (Heun's corrector for velocity-field tracers),
+    /// cooling over its own step and the thermal limits.
+    fn close_active(&mut self, b: &mut Block, active: &[usize], rules: &TracerRules) {
+        let tp = &self.params.tracers;
+        let l = self.limits;
+        for &i in active {
+            let dt = b.dt(i);
+            let p = &mut self.particles;
+            match b.heun[i].take() {
+                Some(start) => start.correct(p, dt, &self.domain),
+                None => self.half.close(p, i, dt),
+            }
+            if let Some(cooling) = &self.cooling {
+                if rules.cools(p.kind[i]) {
+                    p.u[i] = cooling.cool(p.u[i], p.density[i], dt);
+                }
+            }
+            p.u[i] = match p.kind[i] {
+                Kind::Gas => l.clamp(p.u[i]),
+                Kind::Tracer => {
+                    tracers::limit_energy(tp, p.u[i], b.u_start[i], p.density[i], l.u_min, l.u_max)
+                }
+                _ => p.u[i],
+            };
+        }
+    }
+
+    /// The active set's next bins (criterion, rising only where synchronised, the
+    /// limiter), the wake-up of their gas neighbours, and their opening kicks.
+    fn next_steps(
+        &mut self,
+        b: &mut Block,
+        active: &[usize],
+        now: u64,
+        rules: &TracerRules,
+    ) -> Result<()> {
+        let block = b.bins.block() as f64 * b.tick;
+        let mut wanted = Vec::with_capacity(active.len());
+        for &i in active {
+            let k = self.wanted_bin(b, i, block)?;
+            wanted.push(b.bins.next_bin(now, b.bins.bin[i], k));
+        }
+        let ts = &self.params.timestep;
+        if ts.limiter || ts.wakeup {
+            self.limit_and_wake(b, active, &mut wanted, now, rules);
+        }
+        for (&i, &k) in active.iter().zip(&wanted) {
+            b.bins.start(i, k, now);
+            self.open_kick(b, i, rules);
+        }
+        Ok(())
+    }
+
+    /// The limiter on the active gas's next bins (`wanted`, in `active`'s order) against
+    /// every gas neighbour's bin, then the wake-up of inactive gas neighbours left more
+    /// than `LIMITER_BINS` above an active particle's bin.
+    fn limit_and_wake(
+        &mut self,
+        b: &mut Block,
+        active: &[usize],
+        wanted: &mut [u8],
+        now: u64,
+        rules: &TracerRules,
+    ) {
+        let gas: Vec<u32> = self
+            .particles
+            .indices_of(Kind::Gas)
+            .into_iter()
+            .map(|i| i as u32)
+            .collect();
+        let tree = self.gas_tree(&gas);
+        let p = &self.particles;
+        let near = GasNeighbours {
+            tree: &tree,
+            pos: &p.pos,
+            h: &p.h,
+        };
+        let is_active: Vec<bool> = {
+            let mut m = vec![false; p.len()];
+            active.iter().for_each(|&i| m[i] = true);
+            m
+        };
+        let mut bins = b.bins.bin.clone();
+        for (&i, &k) in active.iter().zip(wanted.iter()) {
+            bins[i] = k;
+        }
+        if self.params.timestep.limiter {
+            let active_gas: Vec<u32> = active
+                .iter()
+                .filter(|&&i| p.kind[i] == Kind::Gas)
+                .map(|&i| i as u32)
+                .collect();
+            timebins::limit_all(&mut bins, &active_gas, &near);
+            for (&i, k) in active.iter().zip(wanted.iter_mut()) {
+                *k = bins[i];
+            }
+        }
+        if !self.params.timestep.wakeup {
+            return;
+        }
+        let mut woken: Vec<(usize, u8)> = Vec::new();
+        for &i in active {
+            if p.kind[i] != Kind::Gas {
+                continue;
+            }
+            near.each(i, |j| {
+                if !is_active[j] && bins[j] + LIMITER_BINS < bins[i] {
+                    woken.push((j, bins[i] - LIMITER_BINS));
+                }
+            });
+        }
+        woken.sort_unstable();
+        for (j, k) in woken {
+            self.wake(b, j, k, now, rules);
+        }
+    }
+
+    /// Cut particle j's step short to end at the first tick after `now` on bin k's
+    /// multiples (Durier & Dalla Vecchia 2012): its opening kick and the drift since are
+    /// corrected to the shorter step.
+    fn wake(&mut self, b: &mut Block, j: usize, k: u8, now: u64, rules: &TracerRules) {
+        if k <= b.bins.bin[j] {
+            return;
+        }
+        let step = b.bins.ticks(k);
+        let end = (now / step + 1) * step;
+        if end >= b.bins.end[j] {
+            return;
+        }
+        let p = &mut self.particles;
+        let cut = (end as f64 - b.bins.end[j] as f64) * b.tick;
+        let since_begin = (now - b.bins.begin[j]) as f64 * b.tick;
+        let kick = p.acc[j] * (0.5 * cut);
+        self.half.v[j] += kick;
+        p.pos[j] = self.domain.wrap(p.pos[j] + kick * since_begin);
+        let floor = rules.u_floor(p.kind[j], self.limits.u_min);
+        self.half.u[j] = (self.half.u[j] + p.dudt[j] * (0.5 * cut)).max(floor);
+        b.bins.bin[j] = k;
+        b.bins.end[j] = end;
+    }
+
+    /// The block's end: the long-range field there and its half kick; `acc`, `acc_grav`
+    /// and the potential whole again.
+    fn end_block(&mut self, block: f64, rules: &TracerRules) -> Result<()> {
+        let field = self.gravity_field(rules, None, Part::Long)?;
+        let p = &mut self.particles;
+        for (i, a, phi) in field {
+            p.acc_grav[i] += a;
+            p.potential[i] += phi;
+            if !rules.follows_velocity_field(p.kind[i]) {
+                p.acc[i] += a;
+                p.vel[i] += a * (0.5 * block);
+            }
+        }
+        Ok(())
+    }
+
+    /// The gas's smoothing tree at the current positions, for the limiter.
+    fn gas_tree(&self, gas: &[u32]) -> SmoothingTree {
+        let p = &self.particles;
+        SmoothingTree::build(&self.domain, &p.pos, &p.h, gas)
+    }
+}

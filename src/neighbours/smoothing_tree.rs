@@ -1,0 +1,187 @@
+//! A k-d tree over the gas whose nodes carry the largest smoothing length below them (as
+//! GADGET's tree carries h_max), so one query finds every j with r_ij < 2 max(h_i, h_j):
+//! the pairs the SPH force sums over, even where a j far from x has an h large enough to
+//! reach it (a grid search widened by the h it meets can miss those).
+//!
+//! Built by median splits along each node's widest axis, leaves of at most `LEAF`
+//! particles. A query visits the nodes in a fixed order, so a sum over its pairs does not
+//! depend on the thread count.
+
+use crate::domain::Domain;
+use crate::sph::kernel::SUPPORT;
+use glam::DVec3;
+
+/// Most particles in a leaf.
+const LEAF: usize = 8;
+
+#[derive(Clone, Copy, Debug)]
+struct Node {
+    lo: DVec3,
+    hi: DVec3,
+    h_max: f64,
+    /// members[start..end] lie below this node.
+    start: u32,
+    end: u32,
+    /// Children (0: a leaf; the root is node 0, so 0 is never a child).
+    left: u32,
+    right: u32,
+}
+
+pub struct SmoothingTree {
+    domain: Domain,
+    nodes: Vec<Node>,
+    members: Vec<u32>,
+}
+
+/// A pair found by a query: j, dx = x - x_j (minimum image) and r2 = |dx|^2.
+#[derive(Clone, Copy, Debug)]
+pub struct TreePair {
+    pub j: usize,
+    pub dx: DVec3,
+    pub r2: f64,
+}
+
+impl SmoothingTree {
+    /// The tree over `members` (indices into `pos` and `h`).
+    pub fn build(domain: &Domain, pos: &[DVec3], h: &[f64], members: &[u32]) -> SmoothingTree {
+        let mut tree = SmoothingTree {
+            domain: *domain,
+            nodes: Vec::with_capacity(2 * members.len() / LEAF + 1),
+            members: members.to_vec(),
+        };
+        if !members.is_empty() {
+            tree.split(pos, h, 0, members.len());
+        }
+        tree
+    }
+
+    /// Node over members[start..end]; returns its index.
+    fn split(&mut self, pos: &[DVec3], h: &[f64], start: usize, end: usize) -> u32 {
+        let mut lo = DVec3::splat(f64::INFINITY);
+        let mut hi = DVec3::splat(f64::NEG_INFINITY);
+        let mut h_max: f64 = 0.0;
+        for &m in &self.members[start..end] {
+            lo = lo.min(pos[m as usize]);
+            hi = hi.max(pos[m as usize]);
+            h_max = h_max.max(h[m as usize]);
+        }
+        let index = self.nodes.len() as u32;
+        self.nodes.push(Node {
+            lo,
+            hi,
+            h_max,
+            start: start as u32,
+            end: end as u32,
+            left: 0,
+            right: 0,
+        });
+        if end - start > LEAF {
+            let extent = hi - lo;
+            let axis = if extent.x >= extent.y && extent.x >= extent.z {
+                0
+            } else if extent.y >= extent.z {
+                1
+            } else {
+                2
+            };
+            let mid = (start + end) / 2;
+            // ties broken by index, so the tree depends on positions alone
+            self.members[start..end].select_nth_unstable_by(mid - start, |&a, &b| {
+                pos[a as usize][axis]
+                    .total_cmp(&pos[b as usize][axis])
+                    .then(a.cmp(&b))
+            });
+            let left = self.split(pos, h, start, mid);
+            let right = self.split(pos, h, mid, end);
+            let node = &mut self.nodes[index as usize];
+            node.left = left;
+            node.right = right;
+        }
+        index
+    }
+
+    /// Squared distance from x to node n's box (minimum image in a periodic box).
+    fn box_distance2(&self, n: &Node, x: DVec3) -> f64 {
+        let centre = 0.5 * (n.lo + n.hi);
+        let half = 0.5 * (n.hi - n.lo);
+        let d = self.domain.separation(x, centre).abs() - half;
+        d.max(DVec3::ZERO).length_squared()
+    }
+
+    /// Every member j with r < 2 max(h, h_j) from x (`pos`, `h` as at the build), in tree
+    /// order.
+    pub fn pairs(&self, x: DVec3, h: f64, pos: &[DVec3], h_of: &[f64]) -> Vec<TreePair> {
+        let mut out = Vec::new();
+        if self.nodes.is_empty() {
+            return out;
+        }
+        let mut stack = vec![0u32];
+        while let Some(k) = stack.pop() {
+            let n = &self.nodes[k as usize];
+            let reach = SUPPORT * h.max(n.h_max);
+            if self.box_distance2(n, x) >= reach * reach {
+                continue;
+            }
+            if n.left == 0 {
+                for &j in &self.members[n.start as usize..n.end as usize] {
+                    let dx = self.domain.separation(x, pos[j as usize]);
+                    let r2 = dx.length_squared();
+                    let reach = SUPPORT * h.max(h_of[j as usize]);
+                    if r2 < reach * reach {
+                        out.push(TreePair {
+                            j: j as usize,
+                            dx,
+                            r2,
+                        });
+                    }
+                }
+            } else {
+                stack.push(n.right);
+                stack.push(n.left);
+            }
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::neighbours::tests::{lcg, random_points};
+
+    /// Against a brute-force loop over every pair, in an isolated and a periodic box, with
+    /// a few particles of very large h far from the rest (the case a widened grid search
+    /// misses).
+    #[test]
+    fn finds_every_pair_within_twice_the_larger_h() {
+        for domain in [Domain::isolated(), Domain::periodic(DVec3::ONE)] {
+            let mut s = 17u64;
+            let n = 1200;
+            let pos = random_points(&mut s, n, DVec3::ONE);
+            let mut h: Vec<f64> = (0..n).map(|_| 0.01 + 0.04 * lcg(&mut s)).collect();
+            for k in (0..n).step_by(150) {
+                h[k] = 0.2;
+            }
+            let members: Vec<u32> = (0..n as u32).collect();
+            let tree = SmoothingTree::build(&domain, &pos, &h, &members);
+            for i in (0..n).step_by(13) {
+                let mut found: Vec<usize> = tree
+                    .pairs(pos[i], h[i], &pos, &h)
+                    .iter()
+                    .map(|p| {
+                        let dx = domain.separation(pos[i], pos[p.j]);
+                        assert!((p.dx - dx).length() < 1e-15 && p.r2 == p.dx.length_squared());
+                        p.j
+                    })
+                    .collect();
+                found.sort_unstable();
+                let expect: Vec<usize> = (0..n)
+                    .filter(|&j| {
+                        domain.separation(pos[i], pos[j]).length() < SUPPORT * h[i].max(h[j])
+                    })
+                    .collect();
+                assert_eq!(found, expect, "i = {i}");
+            }
+        }
+    }
+}

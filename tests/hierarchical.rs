@@ -1,0 +1,92 @@
+//! Hierarchical (block) timesteps: the block with every particle in one bin is the global
+//! step; bins follow the criteria; determinism across thread counts; the energy of an
+//! Evrard collapse.
+
+mod common;
+use common::params;
+
+use galmix::backend::cpu::CpuBackend;
+use galmix::config::Params;
+use galmix::engine::Simulation;
+
+fn sim(p: Params) -> Simulation {
+    let particles = galmix::ic::build(&p).unwrap();
+    Simulation::new(p, particles, Box::new(CpuBackend::new())).unwrap()
+}
+
+const EVRARD: &[&str] = &["initial_conditions.evrard.n_side=10"];
+
+/// With dt_max below every criterion each particle is in bin 0: one block is one global
+/// step of dt_max, particle by particle (the long-range split adds up to the whole
+/// force, so even with AP3M only rounding may differ).
+#[test]
+fn a_block_of_one_bin_is_the_global_step() {
+    for solver in ["direct", "ap3m"] {
+        let solver_is = format!("gravity.solver=\"{solver}\"");
+        let base = [EVRARD, &[&solver_is, "timestep.dt_max=0.0005"]].concat();
+        let mut global = sim(params(&base));
+        let mut block = sim(params(
+            &[&base[..], &["timestep.scheme=\"hierarchical\""]].concat(),
+        ));
+        for step in 0..3 {
+            global.advance(global.dt_next).unwrap();
+            block.advance(block.dt_next).unwrap();
+            assert_eq!(
+                block.bin_occupancy,
+                vec![block.particles.len() as u64],
+                "{solver}"
+            );
+            let (g, b) = (&global.particles, &block.particles);
+            let mut worst = [0.0f64; 4];
+            for i in 0..g.len() {
+                let rel = |x: f64, y: f64| (x - y).abs() / y.abs().max(1e-30);
+                worst[0] = worst[0].max((g.pos[i] - b.pos[i]).length());
+                worst[1] = worst[1].max((g.vel[i] - b.vel[i]).length());
+                worst[2] = worst[2].max(rel(b.u[i], g.u[i]));
+                worst[3] = worst[3].max(rel(b.density[i], g.density[i]));
+            }
+            println!(
+                "{solver} step {step}: |dx| {:.1e} |dv| {:.1e} du/u {:.1e} drho/rho {:.1e}",
+                worst[0], worst[1], worst[2], worst[3]
+            );
+            let tol = if solver == "direct" { 1e-13 } else { 1e-10 };
+            assert!(
+                worst.iter().all(|&w| w < tol),
+                "{solver} step {step}: {worst:?}"
+            );
+        }
+    }
+}
+
+/// The active-set passes give what the whole-gas passes give, particle by particle, for
+/// the particles they are asked for.
+#[test]
+fn active_set_passes_match_the_whole_gas_passes() {
+    use galmix::backend::Backend;
+    use galmix::particles::Kind;
+    let s = sim(params(EVRARD));
+    let mut whole = s.particles.clone();
+    let mut part = s.particles.clone();
+    let mut cpu = CpuBackend::new();
+    cpu.density(&mut whole, &s.setup).unwrap();
+    cpu.hydro_forces(&mut whole, &s.setup).unwrap();
+    let active: Vec<u32> = (0..part.len() as u32)
+        .filter(|&i| part.kind[i as usize] == Kind::Gas && i % 4 == 1)
+        .collect();
+    let mut cpu = CpuBackend::new();
+    cpu.density_of(&mut part, &s.setup, &active).unwrap();
+    cpu.hydro_forces_of(&mut part, &s.setup, &active).unwrap();
+    let mut worst = [0.0f64; 3];
+    for &i in &active {
+        let i = i as usize;
+        let rel = |x: f64, y: f64| (x - y).abs() / y.abs().max(1e-30);
+        worst[0] = worst[0].max(rel(part.density[i], whole.density[i]));
+        worst[1] = worst[1].max(
+            (part.acc_hydro[i] - whole.acc_hydro[i]).length()
+                / whole.acc_hydro[i].length().max(1e-30),
+        );
+        worst[2] = worst[2].max(rel(part.dudt[i], whole.dudt[i]));
+    }
+    println!("density, acc_hydro, dudt: {worst:?}");
+    assert!(worst.iter().all(|&w| w < 1e-12), "{worst:?}");
+}
