@@ -31,11 +31,23 @@ pub fn build(params: &Params) -> Result<Particles> {
         IcGenerator::Lattice => lattice::uniform_lattice(&ic.lattice, params.domain.box_size),
         IcGenerator::Disk => disk::disk_galaxy(&ic.disk, &units, params.sph.gamma)?.particles,
         IcGenerator::Sod => sod::shock_tube(&ic.sod, params.domain.box_size, params.sph.gamma)?,
-        IcGenerator::File => {
-            let path = std::path::Path::new(&ic.file);
-            crate::io::snapshot::read(path, &units, params.sph.gamma)?.particles
-        }
+        IcGenerator::File => return from_file(std::path::Path::new(&ic.file), &units, params),
     };
     p.validate()?;
+    Ok(p)
+}
+
+/// The particles of a snapshot file, validated; a refusal names the file.
+fn from_file(
+    path: &std::path::Path,
+    units: &crate::units::Units,
+    params: &Params,
+) -> Result<Particles> {
+    let p = crate::io::snapshot::read(path, units, params.sph.gamma)?.particles;
+    if p.is_empty() {
+        return Err(crate::Error::format(path, "holds no particles"));
+    }
+    p.validate()
+        .map_err(|e| crate::Error::format(path, e.to_string()))?;
     Ok(p)
 }

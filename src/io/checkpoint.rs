@@ -99,7 +99,7 @@ struct In<'a> {
 }
 impl In<'_> {
     fn take(&mut self, n: usize, what: &str) -> Result<&[u8]> {
-        if self.at + n > self.b.len() {
+        if n > self.b.len() - self.at {
             return Err(Error::format(
                 self.path,
                 format!(
@@ -196,18 +196,42 @@ const COLUMNS: [(&str, Column); 16] = {
     ]
 };
 
+/// The bytes of one particle: its ID, its kind and every column.
+const PARTICLE_BYTES: usize = {
+    let mut bytes = 8 + 1;
+    let mut i = 0;
+    while i < COLUMNS.len() {
+        bytes += match COLUMNS[i].1 {
+            Column::Vectors(..) => 24,
+            Column::Scalars(..) | Column::Counts(..) => 8,
+        };
+        i += 1;
+    }
+    bytes
+};
+
+/// The bytes of a contour without members: ID, spacings, totals and the member count.
+const CONTOUR_BYTES: usize = 7 * 8;
+
 impl In<'_> {
     fn fail(&self, message: String) -> Error {
         Error::format(self.path, message)
     }
 
-    /// A count that cannot exceed the file's length (a corrupt one would allocate).
-    fn count(&mut self, what: &str, corrupt: impl Fn(usize) -> String) -> Result<usize> {
-        let n = self.u64(what)? as usize;
-        if n > self.b.len() {
-            return Err(self.fail(corrupt(n)));
+    /// A count of records of at least `bytes_each` that the rest of the file can hold (a
+    /// corrupt one would allocate before the checksum is reached).
+    fn count(
+        &mut self,
+        what: &str,
+        bytes_each: usize,
+        corrupt: impl Fn(u64) -> String,
+    ) -> Result<usize> {
+        let n = self.u64(what)?;
+        let left = (self.b.len() - self.at) as u64;
+        if n > left / bytes_each as u64 {
+            return Err(self.fail(format!("{}: {left} bytes are left in the file", corrupt(n))));
         }
-        Ok(n)
+        Ok(n as usize)
     }
 
     fn parameters(&mut self) -> Result<Params> {
@@ -221,7 +245,7 @@ impl In<'_> {
     }
 
     fn particles(&mut self) -> Result<Particles> {
-        let n = self.count("particle count", |n| {
+        let n = self.count("particle count", PARTICLE_BYTES, |n| {
             format!("corrupt checkpoint: particle count {n}")
         })?;
         let mut p = Particles {
@@ -255,7 +279,7 @@ impl In<'_> {
         let inserted = self.u64("contours")?;
         let removed = self.u64("contours")?;
         let length_removed = self.f64("contours")?;
-        let m = self.count("contours", |m| {
+        let m = self.count("contours", 8, |m| {
             format!("corrupt checkpoint: contour of {m} members")
         })?;
         let members = (0..m)
@@ -313,7 +337,7 @@ pub fn read(path: &Path) -> Result<Checkpoint> {
     let snapshot_index = r.u64("counters")?;
     let particles = r.particles()?;
     let next_id = r.u64("next particle id")?;
-    let n_contours = r.count("contour count", |n| {
+    let n_contours = r.count("contour count", CONTOUR_BYTES, |n| {
         format!("corrupt checkpoint: contour count {n}")
     })?;
     let contours = (0..n_contours)
