@@ -61,6 +61,17 @@ fn quiet_panics_while_fuzzing() {
     });
 }
 
+/// A folder for the inputs, in memory where the system has one: each input is a file
+/// written anew, and on a disk the writes take longer than the reading.
+fn scratch() -> tempfile::TempDir {
+    let shm = Path::new("/dev/shm");
+    match shm.is_dir() {
+        true => tempfile::tempdir_in(shm).or_else(|_| tempfile::tempdir()),
+        false => tempfile::tempdir(),
+    }
+    .unwrap()
+}
+
 /// What happened to the inputs of one reader.
 #[derive(Default)]
 struct Tally {
@@ -300,7 +311,7 @@ fn validate_params(params: &Params, source: &str) -> galmix::Result<()> {
 #[test]
 fn parameter_reader_refuses_mutated_files_and_overrides() {
     quiet_panics_while_fuzzing();
-    let dir = tempfile::tempdir().unwrap();
+    let dir = scratch();
     let mut bases: Vec<String> = std::fs::read_dir("params")
         .unwrap()
         .map(|e| e.unwrap().path())
@@ -313,13 +324,14 @@ fn parameter_reader_refuses_mutated_files_and_overrides() {
     let mut tally = Tally::default();
     let path = dir.path().join("fuzzed.toml");
     let source = path.display().to_string();
-    for n in 0..3000 {
+    for n in 0..5000 {
         let base = &bases[n % bases.len()];
         let (text, what) = if rng.gen_bool(0.4) {
-            let (b, what) = mutate_bytes(&mut rng, base.as_bytes());
-            (String::from_utf8_lossy(&b).into_owned(), what)
+            // raw bytes: a flipped bit may leave the file not UTF-8
+            mutate_bytes(&mut rng, base.as_bytes())
         } else {
-            edit_params(&mut rng, base, &keys)
+            let (text, what) = edit_params(&mut rng, base, &keys);
+            (text.into_bytes(), what)
         };
         let overrides: Vec<String> = (0..rng.gen_range(0..3))
             .map(|_| random_override(&mut rng, &keys))
@@ -443,7 +455,7 @@ fn edit_aux(rng: &mut ChaCha8Rng, text: &str) -> (String, String) {
 #[test]
 fn tipsy_reader_refuses_mutated_files() {
     quiet_panics_while_fuzzing();
-    let dir = tempfile::tempdir().unwrap();
+    let dir = scratch();
     let (base, iord, kinds) = tiny_tipsy(dir.path());
     let path = dir.path().join("fuzzed.tipsy");
     let mut params = common::params(&[]);
@@ -451,7 +463,7 @@ fn tipsy_reader_refuses_mutated_files() {
     params.initial_conditions.file = path.display().to_string();
     let mut rng = ChaCha8Rng::seed_from_u64(15);
     let mut tally = Tally::default();
-    for n in 0..3000 {
+    for n in 0..5000 {
         let (bytes, mut what) = match rng.gen_range(0..3) {
             0 => mutate_bytes(&mut rng, &base),
             _ => edit_tipsy(&mut rng, &base),
@@ -572,12 +584,12 @@ fn edit_checkpoint(rng: &mut ChaCha8Rng, base: &[u8]) -> (Vec<u8>, String) {
 #[test]
 fn checkpoint_reader_refuses_mutated_files() {
     quiet_panics_while_fuzzing();
-    let dir = tempfile::tempdir().unwrap();
+    let dir = scratch();
     let bases = tiny_checkpoints(dir.path());
     let path = dir.path().join("fuzzed.bin");
     let mut rng = ChaCha8Rng::seed_from_u64(16);
     let mut tally = Tally::default();
-    for n in 0..3000 {
+    for n in 0..5000 {
         let base = &bases[n % 2];
         let (mut bytes, mut what) = match rng.gen_range(0..2) {
             0 => mutate_bytes(&mut rng, base),

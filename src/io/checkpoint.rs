@@ -105,7 +105,8 @@ impl In<'_> {
                 format!(
                     "truncated checkpoint: ends inside {what} (byte {} of {})",
                     self.b.len(),
-                    self.at + n
+                    // a corrupt length can be near u64::MAX
+                    self.at as u128 + n as u128
                 ),
             ));
         }
@@ -344,7 +345,7 @@ pub fn read(path: &Path) -> Result<Checkpoint> {
         .map(|_| r.contour())
         .collect::<Result<Vec<_>>>()?;
     r.checksum()?;
-    Ok(Checkpoint {
+    let ck = Checkpoint {
         params,
         time,
         step,
@@ -353,5 +354,51 @@ pub fn read(path: &Path) -> Result<Checkpoint> {
         particles,
         contours,
         next_id,
-    })
+    };
+    check_state(&ck).map_err(fail)?;
+    Ok(ck)
+}
+
+/// What a run continues from: a finite clock, finite particles with masses and energies
+/// >= 0, distinct IDs below the next free one, and contours of particles that exist. A
+/// checkpoint that galmix wrote always passes; one that fails was edited under a right
+/// checksum.
+fn check_state(ck: &Checkpoint) -> std::result::Result<(), String> {
+    let finite = |x: f64| x.is_finite() && x >= 0.0;
+    if !finite(ck.time) || !finite(ck.dt_next) {
+        return Err(format!(
+            "the clock must be finite and >= 0: t = {}, dt = {}",
+            ck.time, ck.dt_next
+        ));
+    }
+    let p = &ck.particles;
+    if let Some((i, field)) = p.first_non_finite() {
+        return Err(format!(
+            "particle {i} (id {}): {field} is not finite",
+            p.id[i]
+        ));
+    }
+    let bad = (0..p.len()).find(|&i| !finite(p.mass[i]) || !finite(p.u[i]) || !finite(p.h[i]));
+    if let Some(i) = bad {
+        return Err(format!(
+            "particle {i} (id {}): mass {}, internal energy {} and smoothing length {} must be finite and >= 0",
+            p.id[i], p.mass[i], p.u[i], p.h[i]
+        ));
+    }
+    let ids: std::collections::HashSet<u64> = p.id.iter().copied().collect();
+    if ids.len() != p.len() {
+        return Err("a particle ID appears twice".into());
+    }
+    if let Some(id) = p.id.iter().find(|&&id| id >= ck.next_id) {
+        return Err(format!(
+            "particle id {id} is not below the next free id {}",
+            ck.next_id
+        ));
+    }
+    for c in &ck.contours {
+        if let Some(m) = c.members.iter().find(|m| !ids.contains(m)) {
+            return Err(format!("contour {}: member {m} is no particle", c.id));
+        }
+    }
+    Ok(())
 }

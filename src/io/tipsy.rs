@@ -231,7 +231,9 @@ impl Header {
             }
         };
         let counts = [i32_at(8), i32_at(16), i32_at(20), i32_at(24)];
-        if counts.iter().any(|&c| c < 0) || counts[0] != counts[1] + counts[2] + counts[3] {
+        // summed in i64: three i32 counts near i32::MAX would wrap round to a small nbodies
+        let sum: i64 = counts[1..].iter().map(|&c| i64::from(c)).sum();
+        if counts.iter().any(|&c| c < 0) || i64::from(counts[0]) != sum {
             return Err(fail(format!(
                 "TIPSY header is inconsistent: nbodies {} nsph {} ndark {} nstar {}",
                 counts[0], counts[1], counts[2], counts[3]
