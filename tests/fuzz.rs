@@ -289,7 +289,7 @@ fn edit_params(rng: &mut ChaCha8Rng, text: &str, keys: &[String]) -> (String, St
 fn random_override(rng: &mut ChaCha8Rng, keys: &[String]) -> String {
     let key = &keys[rng.gen_range(0..keys.len())];
     match rng.gen_range(0..8) {
-        0 => format!("{key}"),
+        0 => key.clone(),
         1 => format!("{key}.deeper=1"),
         2 => format!("no_such.{key}=1"),
         3 => format!("={}", random_value(rng)),

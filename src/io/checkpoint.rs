@@ -359,10 +359,10 @@ pub fn read(path: &Path) -> Result<Checkpoint> {
     Ok(ck)
 }
 
-/// What a run continues from: a finite clock, finite particles with masses and energies
-/// >= 0, distinct IDs below the next free one, and contours of particles that exist. A
-/// checkpoint that galmix wrote always passes; one that fails was edited under a right
-/// checksum.
+/// What a run continues from: a finite clock, finite particles with non-negative masses
+/// and energies, distinct IDs below the next free one, and contours of particles that
+/// exist. A checkpoint that galmix wrote always passes; one that fails was edited under a
+/// right checksum.
 fn check_state(ck: &Checkpoint) -> std::result::Result<(), String> {
     let finite = |x: f64| x.is_finite() && x >= 0.0;
     if !finite(ck.time) || !finite(ck.dt_next) {
