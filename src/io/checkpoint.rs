@@ -230,7 +230,10 @@ impl In<'_> {
         let n = self.u64(what)?;
         let left = (self.b.len() - self.at) as u64;
         if n > left / bytes_each as u64 {
-            return Err(self.fail(format!("{}: {left} bytes are left in the file", corrupt(n))));
+            return Err(self.fail(format!(
+                "truncated or corrupt checkpoint: {} needs at least {bytes_each} bytes each, {left} bytes are left",
+                corrupt(n)
+            )));
         }
         Ok(n as usize)
     }
@@ -247,7 +250,7 @@ impl In<'_> {
 
     fn particles(&mut self) -> Result<Particles> {
         let n = self.count("particle count", PARTICLE_BYTES, |n| {
-            format!("corrupt checkpoint: particle count {n}")
+            format!("particle count {n}")
         })?;
         let mut p = Particles {
             id: (0..n).map(|_| self.u64("ids")).collect::<Result<_>>()?,
@@ -280,9 +283,7 @@ impl In<'_> {
         let inserted = self.u64("contours")?;
         let removed = self.u64("contours")?;
         let length_removed = self.f64("contours")?;
-        let m = self.count("contours", 8, |m| {
-            format!("corrupt checkpoint: contour of {m} members")
-        })?;
+        let m = self.count("contours", 8, |m| format!("a contour of {m} members"))?;
         let members = (0..m)
             .map(|_| self.u64("contour members"))
             .collect::<Result<_>>()?;
@@ -339,7 +340,7 @@ pub fn read(path: &Path) -> Result<Checkpoint> {
     let particles = r.particles()?;
     let next_id = r.u64("next particle id")?;
     let n_contours = r.count("contour count", CONTOUR_BYTES, |n| {
-        format!("corrupt checkpoint: contour count {n}")
+        format!("contour count {n}")
     })?;
     let contours = (0..n_contours)
         .map(|_| r.contour())
