@@ -99,13 +99,14 @@ struct In<'a> {
 }
 impl In<'_> {
     fn take(&mut self, n: usize, what: &str) -> Result<&[u8]> {
-        if self.at + n > self.b.len() {
+        if n > self.b.len() - self.at {
             return Err(Error::format(
                 self.path,
                 format!(
                     "truncated checkpoint: ends inside {what} (byte {} of {})",
                     self.b.len(),
-                    self.at + n
+                    // a corrupt length can be near u64::MAX
+                    self.at as u128 + n as u128
                 ),
             ));
         }
@@ -196,18 +197,45 @@ const COLUMNS: [(&str, Column); 16] = {
     ]
 };
 
+/// The bytes of one particle: its ID, its kind and every column.
+const PARTICLE_BYTES: usize = {
+    let mut bytes = 8 + 1;
+    let mut i = 0;
+    while i < COLUMNS.len() {
+        bytes += match COLUMNS[i].1 {
+            Column::Vectors(..) => 24,
+            Column::Scalars(..) | Column::Counts(..) => 8,
+        };
+        i += 1;
+    }
+    bytes
+};
+
+/// The bytes of a contour without members: ID, spacings, totals and the member count.
+const CONTOUR_BYTES: usize = 7 * 8;
+
 impl In<'_> {
     fn fail(&self, message: String) -> Error {
         Error::format(self.path, message)
     }
 
-    /// A count that cannot exceed the file's length (a corrupt one would allocate).
-    fn count(&mut self, what: &str, corrupt: impl Fn(usize) -> String) -> Result<usize> {
-        let n = self.u64(what)? as usize;
-        if n > self.b.len() {
-            return Err(self.fail(corrupt(n)));
+    /// A count of records of at least `bytes_each` that the rest of the file can hold (a
+    /// corrupt one would allocate before the checksum is reached).
+    fn count(
+        &mut self,
+        what: &str,
+        bytes_each: usize,
+        corrupt: impl Fn(u64) -> String,
+    ) -> Result<usize> {
+        let n = self.u64(what)?;
+        let left = (self.b.len() - self.at) as u64;
+        if n > left / bytes_each as u64 {
+            return Err(self.fail(format!(
+                "truncated or corrupt checkpoint: {} needs at least {bytes_each} bytes each, {left} bytes are left",
+                corrupt(n)
+            )));
         }
-        Ok(n)
+        Ok(n as usize)
     }
 
     fn parameters(&mut self) -> Result<Params> {
@@ -221,8 +249,8 @@ impl In<'_> {
     }
 
     fn particles(&mut self) -> Result<Particles> {
-        let n = self.count("particle count", |n| {
-            format!("corrupt checkpoint: particle count {n}")
+        let n = self.count("particle count", PARTICLE_BYTES, |n| {
+            format!("particle count {n}")
         })?;
         let mut p = Particles {
             id: (0..n).map(|_| self.u64("ids")).collect::<Result<_>>()?,
@@ -255,9 +283,7 @@ impl In<'_> {
         let inserted = self.u64("contours")?;
         let removed = self.u64("contours")?;
         let length_removed = self.f64("contours")?;
-        let m = self.count("contours", |m| {
-            format!("corrupt checkpoint: contour of {m} members")
-        })?;
+        let m = self.count("contours", 8, |m| format!("a contour of {m} members"))?;
         let members = (0..m)
             .map(|_| self.u64("contour members"))
             .collect::<Result<_>>()?;
@@ -313,14 +339,14 @@ pub fn read(path: &Path) -> Result<Checkpoint> {
     let snapshot_index = r.u64("counters")?;
     let particles = r.particles()?;
     let next_id = r.u64("next particle id")?;
-    let n_contours = r.count("contour count", |n| {
-        format!("corrupt checkpoint: contour count {n}")
+    let n_contours = r.count("contour count", CONTOUR_BYTES, |n| {
+        format!("contour count {n}")
     })?;
     let contours = (0..n_contours)
         .map(|_| r.contour())
         .collect::<Result<Vec<_>>>()?;
     r.checksum()?;
-    Ok(Checkpoint {
+    let ck = Checkpoint {
         params,
         time,
         step,
@@ -329,5 +355,51 @@ pub fn read(path: &Path) -> Result<Checkpoint> {
         particles,
         contours,
         next_id,
-    })
+    };
+    check_state(&ck).map_err(fail)?;
+    Ok(ck)
+}
+
+/// What a run continues from: a finite clock, finite particles with non-negative masses
+/// and energies, distinct IDs below the next free one, and contours of particles that
+/// exist. A checkpoint that galmix wrote always passes; one that fails was edited under a
+/// right checksum.
+fn check_state(ck: &Checkpoint) -> std::result::Result<(), String> {
+    let finite = |x: f64| x.is_finite() && x >= 0.0;
+    if !finite(ck.time) || !finite(ck.dt_next) {
+        return Err(format!(
+            "the clock must be finite and >= 0: t = {}, dt = {}",
+            ck.time, ck.dt_next
+        ));
+    }
+    let p = &ck.particles;
+    if let Some((i, field)) = p.first_non_finite() {
+        return Err(format!(
+            "particle {i} (id {}): {field} is not finite",
+            p.id[i]
+        ));
+    }
+    let bad = (0..p.len()).find(|&i| !finite(p.mass[i]) || !finite(p.u[i]) || !finite(p.h[i]));
+    if let Some(i) = bad {
+        return Err(format!(
+            "particle {i} (id {}): mass {}, internal energy {} and smoothing length {} must be finite and >= 0",
+            p.id[i], p.mass[i], p.u[i], p.h[i]
+        ));
+    }
+    let ids: std::collections::HashSet<u64> = p.id.iter().copied().collect();
+    if ids.len() != p.len() {
+        return Err("a particle ID appears twice".into());
+    }
+    if let Some(id) = p.id.iter().find(|&&id| id >= ck.next_id) {
+        return Err(format!(
+            "particle id {id} is not below the next free id {}",
+            ck.next_id
+        ));
+    }
+    for c in &ck.contours {
+        if let Some(m) = c.members.iter().find(|m| !ids.contains(m)) {
+            return Err(format!("contour {}: member {m} is no particle", c.id));
+        }
+    }
+    Ok(())
 }
