@@ -1,10 +1,11 @@
 //! The engine: the simulation state (`state`), one step as a list of named passes
 //! (`step`), the kick-drift-kick integrator (`integrator`), the timestep criteria
-//! (`timestep`), and the run driver with its run directory (`run`, `run_dir`) and its
+//! (`timestep`), and the run driver with its run directory (`run`, `run_dir`, `manifest`) and its
 //! memory budget (`budget`).
 
 pub mod budget;
 pub mod integrator;
+pub mod manifest;
 pub mod run;
 pub mod run_dir;
 pub mod state;

@@ -3,6 +3,7 @@
 //! `output.snapshot_interval`, checkpoints every `output.checkpoint_every` steps and at
 //! the end). What is written where is `run_dir`.
 
+use super::manifest::{self, Manifest};
 use super::run_dir::{ResumePoint, RunDir};
 use super::state::Simulation;
 use crate::analysis::energy_curves::EnergyCurves;
@@ -132,7 +133,7 @@ fn start_fresh(
 }
 
 /// The simulation of a checkpoint (its parameters with `overrides`), in the run
-/// directory above the checkpoint's folder or `--out`.
+/// directory that owns the checkpoint or `--out`.
 fn start_restart(
     path: &Path,
     overrides: &[String],
@@ -140,15 +141,12 @@ fn start_restart(
     opts: &RunOptions,
 ) -> Result<(Simulation, RunDir, u64)> {
     let ck = checkpoint::read(path)?;
+    let (root, manifest, replaced) = restart_dir(path, &ck, opts)?;
     let params = if overrides.is_empty() {
         ck.params
     } else {
         ck.params
             .with_overrides(&format!("{} (parameters)", path.display()), overrides)?
-    };
-    let root = match &opts.out_dir {
-        Some(out) => out.clone(),
-        None => run_dir_of(path)?,
     };
     let at = ResumePoint {
         checkpoint: path,
@@ -156,13 +154,19 @@ fn start_restart(
         snapshot_index: ck.snapshot_index,
         has_contours: !ck.contours.is_empty(),
     };
-    let (mut dir, notes) = RunDir::resume(root, &params, &at)?;
+    let (mut dir, notes) = RunDir::resume(root, manifest, &params, &at)?;
     dir.say(&format!(
         "restart from {} at step {}, t = {}",
         path.display(),
         ck.step,
         ck.time
     ));
+    if let Some(aside) = replaced {
+        dir.say(&format!(
+            "--force: what was in the run directory moved to {}",
+            aside.display()
+        ));
+    }
     for note in &notes {
         dir.say(note);
     }
@@ -188,28 +192,36 @@ fn start_restart(
     Ok((sim, dir, ck.snapshot_index))
 }
 
-/// The run directory a checkpoint belongs to: the folder above its `checkpoints/`, which
-/// holds the run's params.toml. Elsewhere the restart must be told where to write.
-fn run_dir_of(checkpoint: &Path) -> Result<PathBuf> {
-    let folder = checkpoint.parent();
-    let root = folder.and_then(Path::parent).map(Path::to_path_buf);
-    let in_run = folder
-        .and_then(Path::file_name)
-        .is_some_and(|n| n == "checkpoints")
-        && root
-            .as_ref()
-            .is_some_and(|r| r.join("params.toml").exists());
-    match root {
-        Some(root) if in_run => Ok(if root.as_os_str().is_empty() {
-            PathBuf::from(".")
-        } else {
-            root
-        }),
-        _ => Err(Error::Invalid(format!(
-            "{} is not in a run directory's checkpoints/ folder; pass --out DIR to say which run directory the restart writes into",
-            checkpoint.display()
-        ))),
+/// The run directory a restart from the checkpoint `path` writes into, with its manifest
+/// and where `--force` moved what was there: the directory whose manifest owns the
+/// checkpoint (the folder above its `checkpoints/`), or `--out`, which must be that
+/// directory, or empty, or replaced with `--force`.
+fn restart_dir(
+    path: &Path,
+    ck: &checkpoint::Checkpoint,
+    opts: &RunOptions,
+) -> Result<(PathBuf, Manifest, Option<PathBuf>)> {
+    let owner = manifest::owner_of(path, ck.step, &ck.params);
+    let Some(out) = &opts.out_dir else {
+        return owner.map(|(root, m)| (root, m, None)).ok_or_else(|| {
+            Error::Invalid(format!(
+                "{} is not listed in the manifest of a run directory above it (the run's own checkpoints are, in its checkpoints/ folder); pass --out DIR to say which run directory the restart writes into",
+                path.display()
+            ))
+        });
+    };
+    if let Ok(Some(m)) = Manifest::read(out) {
+        if m.owns(out, path, ck.step, &ck.params) {
+            return Ok((out.clone(), m, None));
+        }
     }
+    let replaced = manifest::claim(out, opts.force)?;
+    let run_id = owner.map(|(_, m)| m.run_id);
+    Ok((
+        out.clone(),
+        Manifest::new(run_id, &ck.params, ck.step),
+        replaced,
+    ))
 }
 
 /// E(0) from the first row of energy.csv (a restart compares with the true start), and

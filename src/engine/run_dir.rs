@@ -2,6 +2,7 @@
 //! per-step CSV logs, snapshots and checkpoints.
 //!
 //! Layout:
+//!   manifest.json          the run's id, parameters' hash and the files it owns (`manifest`)
 //!   params.toml            the resolved parameters (every key, defaults filled in)
 //!   log.txt                the human log
 //!   energy.csv             ENERGY_HEADER — one row per step
@@ -13,6 +14,7 @@
 //!   checkpoints/ckpt_SSSSSSSS.bin         every output.checkpoint_every steps and at the end;
 //!                                         the newest two are kept
 
+use super::manifest::{self, Manifest};
 use super::state::{Energies, Simulation};
 use crate::config::Params;
 use crate::io::atomic::write_atomic;
@@ -31,7 +33,7 @@ pub const TRACKED_HEADER: &str = "step,time,id,kind,x,y,z,vx,vy,vz,temperature_k
 
 /// Where a restart continues its run.
 pub struct ResumePoint<'a> {
-    /// The checkpoint (as found in the run's checkpoints/), never pruned afterwards.
+    /// The checkpoint; never pruned afterwards when it is in the run's checkpoints/.
     pub checkpoint: &'a Path,
     pub step: u64,
     /// The next snapshot the run writes.
@@ -87,8 +89,10 @@ impl CsvLog {
 
 pub struct RunDir {
     pub root: PathBuf,
-    /// The checkpoint a restart started from: never pruned.
-    keep: Option<PathBuf>,
+    /// What the directory's manifest.json says: kept written as files come and go.
+    manifest: Manifest,
+    /// The file name of the checkpoint a restart started from: never pruned.
+    keep: Option<String>,
     log: File,
     energy: CsvLog,
     /// contour.csv, when the run has contours.
@@ -98,28 +102,18 @@ pub struct RunDir {
 }
 
 impl RunDir {
-    /// A new run directory at `root` for `params`: refuses one that holds a run unless
-    /// `force`, which first moves the older run aside whole (its path is returned); writes
-    /// params.toml and energy.csv's header.
+    /// A new run directory at `root` for `params`: refuses one that holds files unless
+    /// `force`, which first moves them aside whole (where to is returned); writes the
+    /// manifest, params.toml and energy.csv's header.
     pub fn create(
         root: PathBuf,
         params: &Params,
         force: bool,
     ) -> Result<(RunDir, Option<PathBuf>)> {
-        let mut replaced = None;
-        if holds_run(&root) {
-            if !force {
-                return Err(Error::Invalid(format!(
-                    "{} already holds a run; choose another --out, restart it with --restart, or pass --force to replace it (the old run is moved aside)",
-                    root.display()
-                )));
-            }
-            replaced = Some(move_aside(&root)?);
-        }
-        for sub in ["", "snapshots", "checkpoints"] {
-            let d = root.join(sub);
-            std::fs::create_dir_all(&d).map_err(|e| Error::io(&d, e))?;
-        }
+        let replaced = manifest::claim(&root, force)?;
+        let manifest = Manifest::new(None, params, 0);
+        make_dirs(&root)?;
+        manifest.write(&root)?;
         let ptext = params.to_toml_string();
         write_atomic(&root.join("params.toml"), |w| w.write_all(ptext.as_bytes()))?;
         let log =
@@ -127,6 +121,7 @@ impl RunDir {
         let energy = CsvLog::create(root.join("energy.csv"), ENERGY_HEADER, "")?;
         let dir = RunDir {
             root,
+            manifest,
             keep: None,
             log,
             energy,
@@ -136,21 +131,32 @@ impl RunDir {
         Ok((dir, replaced))
     }
 
-    /// The directory `root` of a run restarted `at` a checkpoint: the abandoned
-    /// trajectory's later checkpoints, snapshots and rows moved to `abandoned/STEP/`, the
-    /// logs cut back to the checkpoint's step. Returns what was done, for the log.
+    /// The directory `root` of a run restarted `at` a checkpoint, described by `manifest`
+    /// (the directory's own, or a new one for a directory `manifest::claim`ed): the
+    /// abandoned trajectory's later checkpoints, snapshots and rows moved to
+    /// `abandoned/STEP/`, files left half-written by a crash removed, the logs cut back to
+    /// the checkpoint's step. Returns what was done, for the log.
     pub fn resume(
         root: PathBuf,
+        mut manifest: Manifest,
         params: &Params,
         at: &ResumePoint,
     ) -> Result<(RunDir, Vec<String>)> {
-        for sub in ["snapshots", "checkpoints"] {
-            let d = root.join(sub);
-            std::fs::create_dir_all(&d).map_err(|e| Error::io(&d, e))?;
-        }
+        make_dirs(&root)?;
+        manifest.set_params(params, at.step);
+        manifest.write(&root)?;
         let abandoned = root.join("abandoned").join(format!("{:08}", at.step));
         let mut notes = Vec::new();
-        move_later_outputs(&root, at, &abandoned, &mut notes)?;
+        remove_unfinished(&root, &mut notes)?;
+        let moved = move_later_outputs(&root, at, &abandoned, &mut notes)?;
+        let moved = moved
+            .into_iter()
+            .filter_map(|p| p.strip_prefix(&root).ok().map(Path::to_path_buf));
+        manifest.abandon(&root, moved);
+        manifest.write(&root)?;
+        let keep = at.checkpoint.parent().is_some_and(|dir| {
+            std::fs::canonicalize(dir).ok() == std::fs::canonicalize(root.join("checkpoints")).ok()
+        });
         let mut resume = |name: &str, header: &str| {
             CsvLog::resume(root.join(name), header, at.step, &abandoned, &mut notes)
         };
@@ -165,7 +171,8 @@ impl RunDir {
         let dir = RunDir {
             log: open_append(&root.join("log.txt"))?,
             root,
-            keep: Some(at.checkpoint.to_path_buf()),
+            manifest,
+            keep: keep.then(|| file_name(at.checkpoint)),
             energy,
             contour,
             tracked,
@@ -259,6 +266,9 @@ impl RunDir {
                 w.write_all(text.as_bytes())
             })?;
         }
+        self.manifest
+            .add_snapshot_files(&self.root, &format!("snap_{index:04}."))?;
+        self.manifest.write(&self.root)?;
         self.say(&format!(
             "snapshot {} at t = {:.6} ({:.2} Myr) -> {}",
             index,
@@ -276,28 +286,61 @@ impl RunDir {
     }
 
     /// A checkpoint of the state (the next snapshot to write is `snapshot_index`); the
-    /// newest two are kept.
+    /// newest two are kept. The manifest lists it before it is written, and stops listing
+    /// a pruned one after it is gone.
     pub fn write_checkpoint(&mut self, sim: &Simulation, snapshot_index: u64) -> Result<()> {
         let cdir = self.root.join("checkpoints");
-        let path = cdir.join(format!("ckpt_{:08}.bin", sim.step));
-        checkpoint::write(&path, &checkpoint_state(sim, snapshot_index))?;
-        let mut all: Vec<PathBuf> = std::fs::read_dir(&cdir)
-            .map_err(|e| Error::io(&cdir, e))?
-            .filter_map(|e| e.ok().map(|e| e.path()))
-            .filter(|p| {
-                p.file_name()
-                    .and_then(|n| n.to_str())
-                    .is_some_and(|n| n.starts_with("ckpt_") && n.ends_with(".bin"))
-            })
-            .collect();
-        all.sort();
-        for old in all.iter().rev().skip(2) {
-            if self.keep.as_deref() != Some(old.as_path()) {
+        let name = format!("ckpt_{:08}.bin", sim.step);
+        self.manifest.add_checkpoint(&name, sim.step);
+        self.manifest.write(&self.root)?;
+        checkpoint::write(&cdir.join(&name), &checkpoint_state(sim, snapshot_index))?;
+        let all = numbered(&cdir, checkpoint_step)?;
+        for (_, old) in all.iter().rev().skip(2) {
+            if self.keep.as_deref() != Some(file_name(old).as_str()) {
                 let _ = std::fs::remove_file(old);
             }
         }
-        Ok(())
+        self.manifest.retain_existing(&self.root);
+        self.manifest.write(&self.root)
     }
+}
+
+fn make_dirs(root: &Path) -> Result<()> {
+    for sub in ["", "snapshots", "checkpoints"] {
+        let d = root.join(sub);
+        std::fs::create_dir_all(&d).map_err(|e| Error::io(&d, e))?;
+    }
+    Ok(())
+}
+
+fn file_name(path: &Path) -> String {
+    path.file_name()
+        .unwrap_or_default()
+        .to_string_lossy()
+        .into_owned()
+}
+
+/// The step of a checkpoint's file name, `ckpt_SSSSSSSS.bin`.
+fn checkpoint_step(name: &str) -> Option<u64> {
+    name.strip_prefix("ckpt_")?
+        .strip_suffix(".bin")?
+        .parse()
+        .ok()
+}
+
+/// Remove the temporary files of writes a crash cut short (never renamed to their names)
+/// from `checkpoints/` and `snapshots/`.
+fn remove_unfinished(root: &Path, notes: &mut Vec<String>) -> Result<()> {
+    for sub in ["checkpoints", "snapshots"] {
+        for name in manifest::file_names(&root.join(sub))? {
+            if name.ends_with(".tmp") {
+                let path = root.join(sub).join(&name);
+                std::fs::remove_file(&path).map_err(|e| Error::io(&path, e))?;
+                notes.push(format!("{}: an unfinished write, removed", path.display()));
+            }
+        }
+    }
+    Ok(())
 }
 
 fn open_append(path: &Path) -> Result<File> {
@@ -308,34 +351,12 @@ fn open_append(path: &Path) -> Result<File> {
         .map_err(|e| Error::io(path, e))
 }
 
-/// Whether `root` holds a run.
-fn holds_run(root: &Path) -> bool {
-    root.join("energy.csv").exists() || root.join("params.toml").exists()
-}
-
-/// Move the run in `root` aside whole, to the first free `ROOT.replaced-N` beside it, and
-/// leave `root` empty. Returns where it went.
-fn move_aside(root: &Path) -> Result<PathBuf> {
-    let root = std::fs::canonicalize(root).map_err(|e| Error::io(root, e))?;
-    let name = root
-        .file_name()
-        .unwrap_or_default()
-        .to_string_lossy()
-        .into_owned();
-    let aside = (1..)
-        .map(|n| root.with_file_name(format!("{name}.replaced-{n}")))
-        .find(|p| !p.exists())
-        .expect("some N is free");
-    std::fs::rename(&root, &aside).map_err(|e| Error::io(&root, e))?;
-    std::fs::create_dir_all(&root).map_err(|e| Error::io(&root, e))?;
-    Ok(aside)
-}
-
-/// Move a file into `dir` (created on first use).
-fn move_into(file: &Path, dir: &Path) -> Result<()> {
+/// Move a file into `dir` (created on first use); where it went.
+fn move_into(file: &Path, dir: &Path) -> Result<PathBuf> {
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     let to = dir.join(file.file_name().unwrap_or_default());
-    std::fs::rename(file, &to).map_err(|e| Error::io(file, e))
+    std::fs::rename(file, &to).map_err(|e| Error::io(file, e))?;
+    Ok(to)
 }
 
 /// The files of `sub` whose names `number` reads a number from.
@@ -357,16 +378,16 @@ fn numbered(sub: &Path, number: impl Fn(&str) -> Option<u64>) -> Result<Vec<(u64
 }
 
 /// The checkpoints after the restart's step and the snapshots from its next index on
-/// (the abandoned trajectory's) into `abandoned`.
+/// (the abandoned trajectory's) into `abandoned`; where they went.
 fn move_later_outputs(
     root: &Path,
     at: &ResumePoint,
     abandoned: &Path,
     notes: &mut Vec<String>,
-) -> Result<()> {
-    let step_of = |n: &str| n.strip_prefix("ckpt_")?.strip_suffix(".bin")?.parse().ok();
+) -> Result<Vec<PathBuf>> {
+    let mut moved = Vec::new();
     let index_of = |n: &str| n.strip_prefix("snap_")?.get(..4)?.parse().ok();
-    let later_checkpoints: Vec<PathBuf> = numbered(&root.join("checkpoints"), step_of)?
+    let later_checkpoints: Vec<PathBuf> = numbered(&root.join("checkpoints"), checkpoint_step)?
         .into_iter()
         .filter(|&(s, _)| s > at.step)
         .map(|(_, p)| p)
@@ -381,7 +402,7 @@ fn move_later_outputs(
         (&later_snapshots, "snapshots"),
     ] {
         for f in files {
-            move_into(f, &abandoned.join(sub))?;
+            moved.push(move_into(f, &abandoned.join(sub))?);
         }
         if !files.is_empty() {
             notes.push(format!(
@@ -392,7 +413,7 @@ fn move_later_outputs(
             ));
         }
     }
-    Ok(())
+    Ok(moved)
 }
 
 /// Whether a CSV row is whole: as many fields as the header, a step first and a number
