@@ -1,12 +1,13 @@
 //! Run directories that cannot lose or mix runs: `--force` over an older run, restarts
-//! from older checkpoints, from checkpoints outside a run, with overrides, and over damaged
-//! logs.
+//! from older checkpoints, from checkpoints outside a run or of another run, with
+//! overrides, and over damaged logs; the manifest listing exactly the run's files.
 
 mod common;
 
 use common::params;
 use galmix::backend::cpu::CpuBackend;
 use galmix::config::Params;
+use galmix::engine::manifest::Manifest;
 use galmix::engine::run::{self, RunOptions, Silent, Start};
 use std::path::{Path, PathBuf};
 
@@ -223,4 +224,85 @@ fn damaged_energy_rows_are_reported_and_the_summary_covers_the_whole_run() {
         resumed.max_energy_error,
         first.max_energy_error
     );
+}
+
+/// The run's manifest, which must list exactly the checkpoints, snapshots and abandoned
+/// checkpoints and snapshots on disk.
+fn manifest_matching_disk(root: &Path) -> Manifest {
+    let m = Manifest::read(root).unwrap().expect("a manifest");
+    let listed: Vec<String> = m.checkpoints.iter().map(|c| c.file.clone()).collect();
+    assert_eq!(listed, names(&root.join("checkpoints")), "checkpoints");
+    assert_eq!(m.snapshots, names(&root.join("snapshots")), "snapshots");
+    let mut abandoned = Vec::new();
+    for step in names(&root.join("abandoned")) {
+        for sub in ["checkpoints", "snapshots"] {
+            let rel = format!("abandoned/{step}/{sub}");
+            abandoned.extend(names(&root.join(&rel)).iter().map(|n| format!("{rel}/{n}")));
+        }
+    }
+    abandoned.sort();
+    assert_eq!(m.abandoned, abandoned, "abandoned");
+    m
+}
+
+/// The manifest lists exactly the files on disk after a run, after a restart from an older
+/// checkpoint with overrides (the run id kept, the new parameters' hash in its history),
+/// and after `--force` (a new run id; the old run's manifest moved aside with it).
+#[test]
+fn the_manifest_lists_exactly_the_files_of_its_run() {
+    let tmp = tempfile::tempdir().unwrap();
+    let root = tmp.path().join("R");
+    fresh(&root, with(&["run.max_steps=10"]), false).unwrap();
+    let first = manifest_matching_disk(&root);
+    assert!(first.snapshots.iter().any(|s| s.ends_with(".iord")));
+    assert_eq!(first.params_history.len(), 1);
+    let ckpt = root.join("checkpoints/ckpt_00000008.bin");
+    restart(&ckpt, &["run.max_steps=9"], None).unwrap();
+    let resumed = manifest_matching_disk(&root);
+    assert!(!resumed.abandoned.is_empty());
+    assert_eq!(resumed.run_id, first.run_id);
+    let hashes: Vec<&str> = resumed
+        .params_history
+        .iter()
+        .map(|e| e.params_hash.as_str())
+        .collect();
+    assert_eq!(hashes, [&first.params_hash, &resumed.params_hash]);
+    assert_ne!(resumed.params_hash, first.params_hash);
+    assert_eq!(resumed.params_history[1].from_step, 8);
+    fresh(&root, with(&["run.t_end=0.05"]), true).unwrap();
+    let replaced = manifest_matching_disk(&root);
+    assert_ne!(replaced.run_id, first.run_id);
+    let aside = manifest_matching_disk(&tmp.path().join("R.replaced-1"));
+    assert_eq!(aside, resumed);
+}
+
+/// A checkpoint of run A copied into run B's checkpoints/ is not B's: a restart from it
+/// is refused (whether B's manifest lists no file of that name or one of B's own), and B
+/// is left as it was. So is writing into a directory with files but no manifest.
+#[test]
+fn a_checkpoint_of_another_run_is_refused() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (a, b) = (tmp.path().join("A"), tmp.path().join("B"));
+    fresh(&a, with(&["run.max_steps=4"]), false).unwrap();
+    fresh(&b, with(&["run.max_steps=6", "run.t_end=0.25"]), false).unwrap();
+    let before = std::fs::read(b.join("energy.csv")).unwrap();
+    for name in ["ckpt_00000002.bin", "ckpt_00000004.bin"] {
+        let copy = b.join("checkpoints").join(name);
+        std::fs::copy(a.join("checkpoints").join(name), &copy).unwrap();
+        let err = restart(&copy, &["run.max_steps=8"], None).unwrap_err();
+        assert!(err.to_string().contains("--out DIR"), "{name}: {err}");
+        let err = restart(&copy, &["run.max_steps=8"], Some(&b)).unwrap_err();
+        assert!(err.to_string().contains("--force"), "{name}: {err}");
+        assert_eq!(std::fs::read(b.join("energy.csv")).unwrap(), before);
+    }
+    // a directory with files but no manifest: neither a fresh run nor a restart writes there
+    let stray = tmp.path().join("stray");
+    std::fs::create_dir(&stray).unwrap();
+    std::fs::write(stray.join("notes.txt"), "mine").unwrap();
+    let err = fresh(&stray, with(&["run.max_steps=2"]), false).unwrap_err();
+    assert!(err.to_string().contains("no run manifest"), "{err}");
+    let ckpt = a.join("checkpoints/ckpt_00000004.bin");
+    let err = restart(&ckpt, &["run.max_steps=6"], Some(&stray)).unwrap_err();
+    assert!(err.to_string().contains("no run manifest"), "{err}");
+    assert_eq!(names(&stray), ["notes.txt"]);
 }
