@@ -178,6 +178,14 @@ fn new_run_id() -> String {
     format!("{nanos:x}-{:x}", std::process::id())
 }
 
+/// The last component of `path`, as text.
+pub fn file_name(path: &Path) -> String {
+    path.file_name()
+        .unwrap_or_default()
+        .to_string_lossy()
+        .into_owned()
+}
+
 /// The names of the plain files in `dir` (none if it does not exist).
 pub fn file_names(dir: &Path) -> Result<Vec<String>> {
     if !dir.exists() {
@@ -229,11 +237,7 @@ pub fn claim(root: &Path, force: bool) -> Result<Option<PathBuf>> {
 /// leave `root` empty. Returns where it went.
 fn move_aside(root: &Path) -> Result<PathBuf> {
     let root = std::fs::canonicalize(root).map_err(|e| Error::io(root, e))?;
-    let name = root
-        .file_name()
-        .unwrap_or_default()
-        .to_string_lossy()
-        .into_owned();
+    let name = file_name(&root);
     let aside = (1..)
         .map(|n| root.with_file_name(format!("{name}.replaced-{n}")))
         .find(|p| !p.exists())

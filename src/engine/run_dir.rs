@@ -14,7 +14,7 @@
 //!   checkpoints/ckpt_SSSSSSSS.bin         every output.checkpoint_every steps and at the end;
 //!                                         the newest two are kept
 
-use super::manifest::{self, Manifest};
+use super::manifest::{self, file_name, Manifest};
 use super::state::{Energies, Simulation};
 use crate::config::Params;
 use crate::io::atomic::write_atomic;
@@ -313,13 +313,6 @@ fn make_dirs(root: &Path) -> Result<()> {
     Ok(())
 }
 
-fn file_name(path: &Path) -> String {
-    path.file_name()
-        .unwrap_or_default()
-        .to_string_lossy()
-        .into_owned()
-}
-
 /// The step of a checkpoint's file name, `ckpt_SSSSSSSS.bin`.
 fn checkpoint_step(name: &str) -> Option<u64> {
     name.strip_prefix("ckpt_")?
@@ -364,12 +357,7 @@ fn numbered(sub: &Path, number: impl Fn(&str) -> Option<u64>) -> Result<Vec<(u64
     let mut out = Vec::new();
     for e in std::fs::read_dir(sub).map_err(|e| Error::io(sub, e))? {
         let path = e.map_err(|e| Error::io(sub, e))?.path();
-        let name = path
-            .file_name()
-            .unwrap_or_default()
-            .to_string_lossy()
-            .into_owned();
-        if let Some(n) = number(&name) {
+        if let Some(n) = number(&file_name(&path)) {
             out.push((n, path));
         }
     }
@@ -436,11 +424,7 @@ fn cut_rows(
     notes: &mut Vec<String>,
 ) -> Result<()> {
     let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-    let name = path
-        .file_name()
-        .unwrap_or_default()
-        .to_string_lossy()
-        .into_owned();
+    let name = file_name(path);
     let fields = header.split(',').count();
     let lines: Vec<&str> = text.lines().collect();
     let (mut kept, mut later) = (format!("{header}\n"), String::new());
