@@ -34,7 +34,8 @@ pub enum Start {
 
 pub struct RunOptions {
     pub out_dir: Option<PathBuf>,
-    /// Overwrite a directory that already holds a run.
+    /// Write into a directory that holds a run, or files without a manifest (a restart's
+    /// `--out` that does not own its checkpoint): what is there is moved aside first.
     pub force: bool,
 }
 
