@@ -90,3 +90,91 @@ fn active_set_passes_match_the_whole_gas_passes() {
     println!("density, acc_hydro, dudt: {worst:?}");
     assert!(worst.iter().all(|&w| w < 1e-12), "{worst:?}");
 }
+
+fn run_in(dir: &std::path::Path, p: &Params, threads: usize) -> galmix::engine::run::Summary {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    pool.install(|| common::run_in(dir, p, Box::new(CpuBackend::new())))
+}
+
+/// Particle updates in a run's energy.csv (its last column).
+fn updates(dir: &std::path::Path) -> u64 {
+    let text = std::fs::read_to_string(dir.join("energy.csv")).unwrap();
+    text.lines()
+        .skip(1)
+        .map(|l| l.rsplit(',').next().unwrap().parse::<u64>().unwrap())
+        .sum()
+}
+
+const HIERARCHICAL_EVRARD: &[&str] = &[
+    "initial_conditions.evrard.n_side=12",
+    "run.t_end=0.8",
+    "output.snapshot_interval=0.2",
+    "output.checkpoint_every=20",
+    "timestep.scheme=\"hierarchical\"",
+];
+
+/// The Evrard collapse to t = 0.8 in bins: total energy kept within 0.2% (the global
+/// scheme keeps 0.02% at this resolution), with fewer particle updates than the global
+/// scheme takes.
+#[test]
+fn evrard_collapse_keeps_its_energy_with_fewer_updates() {
+    let h = tempfile::tempdir().unwrap();
+    let g = tempfile::tempdir().unwrap();
+    let hier = run_in(h.path(), &params(HIERARCHICAL_EVRARD), 2);
+    let global = run_in(g.path(), &params(&HIERARCHICAL_EVRARD[..4]), 2);
+    let (uh, ug) = (updates(h.path()), updates(g.path()));
+    println!(
+        "hierarchical: |dE/E0| {:.2e}, {uh} updates; global: {:.2e}, {ug} updates",
+        hier.max_energy_error, global.max_energy_error
+    );
+    assert!(hier.max_energy_error < 2e-3, "{}", hier.max_energy_error);
+    assert!(uh < ug, "hierarchical {uh} updates, global {ug}");
+}
+
+/// Bins and blocks do not depend on the thread count, and a restart from a checkpoint
+/// (a block boundary) continues bit for bit.
+#[test]
+fn hierarchical_runs_are_deterministic_and_restart_exactly() {
+    use galmix::engine::run::{self, RunOptions, Silent, Start};
+    let one = tempfile::tempdir().unwrap();
+    let two = tempfile::tempdir().unwrap();
+    let p = params(HIERARCHICAL_EVRARD);
+    run_in(one.path(), &p, 1);
+    let summary = run_in(two.path(), &p, 2);
+    assert!(summary.steps > 40, "{} blocks", summary.steps);
+    let energy = |d: &std::path::Path| std::fs::read(d.join("energy.csv")).unwrap();
+    assert_eq!(energy(one.path()), energy(two.path()), "1 and 2 threads");
+    assert_eq!(
+        common::files(one.path(), "snapshots"),
+        common::files(two.path(), "snapshots")
+    );
+    // continue from an older checkpoint than the last: the rest is redone
+    let split = tempfile::tempdir().unwrap();
+    let mut stop = HIERARCHICAL_EVRARD.to_vec();
+    stop.push("run.max_steps=50");
+    run_in(split.path(), &params(&stop), 2);
+    let ckpt_split = split.path().join("checkpoints/ckpt_00000040.bin");
+    assert!(ckpt_split.exists());
+    run::run(
+        Start::Restart(ckpt_split, vec!["run.max_steps=0".into()]),
+        Box::new(CpuBackend::new()),
+        &RunOptions {
+            out_dir: None,
+            force: false,
+        },
+        &mut Silent,
+    )
+    .unwrap();
+    assert_eq!(
+        energy(split.path()),
+        energy(two.path()),
+        "after the restart"
+    );
+    assert_eq!(
+        common::files(split.path(), "snapshots"),
+        common::files(two.path(), "snapshots")
+    );
+}

@@ -6,6 +6,9 @@
 //! run has no potential energy (no gravity, W(0) = 0), of its total energy |E(0)|.
 
 use crate::engine::run_dir::ENERGY_HEADER;
+
+/// energy.csv's header before it counted particle updates.
+const OLD_ENERGY_HEADER: &str = "step,time,dt,kinetic,thermal,potential,total";
 use crate::{Error, Result};
 use std::path::Path;
 
@@ -34,9 +37,12 @@ impl EnergyCurves {
         };
         let mut lines = text.lines().enumerate();
         let header = lines.next().map(|(_, l)| l.trim()).unwrap_or("");
-        if header != ENERGY_HEADER {
-            return Err(bad(1, "not an energy.csv header"));
-        }
+        // runs written before the `updates` column have one field fewer
+        let fields = match header {
+            ENERGY_HEADER => 8,
+            OLD_ENERGY_HEADER => 7,
+            _ => return Err(bad(1, "not an energy.csv header")),
+        };
         let mut curves = EnergyCurves::default();
         for (k, line) in lines {
             if line.trim().is_empty() {
@@ -47,8 +53,8 @@ impl EnergyCurves {
                 .map(|f| f.trim().parse::<f64>())
                 .collect::<std::result::Result<_, _>>()
                 .map_err(|_| bad(k + 1, "a field is not a number"))?;
-            if v.len() != 7 {
-                return Err(bad(k + 1, "expected 7 fields"));
+            if v.len() != fields {
+                return Err(bad(k + 1, &format!("expected {fields} fields")));
             }
             if v.iter().any(|x| !x.is_finite()) {
                 return Err(bad(k + 1, "a field is not finite"));

@@ -74,6 +74,7 @@ impl Simulation {
         let rules = TracerRules::new(&self.params.tracers, 1);
         let mut b = self.begin_block(block, &rules)?;
         let mut now = 0;
+        self.step_updates = 0;
         while now < b.bins.block() {
             let next = b.next_tick();
             self.drift(&b, now, next);
@@ -83,12 +84,13 @@ impl Simulation {
                 .collect();
             self.active_forces(&active, &rules)?;
             self.close_active(&mut b, &active, &rules);
-            self.updates += active.len() as u64;
+            self.step_updates += active.len() as u64;
             if now < b.bins.block() {
                 self.next_steps(&mut b, &active, now, &rules)?;
             }
         }
         self.end_block(block, &rules)?;
+        self.updates += self.step_updates;
         self.time = b.t0 + block;
         self.step += 1;
         self.contour_surgery()?;

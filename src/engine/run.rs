@@ -6,6 +6,7 @@
 use super::manifest::{self, Manifest};
 use super::run_dir::{ResumePoint, RunDir};
 use super::state::Simulation;
+use super::timebins::occupancy_line;
 use crate::analysis::energy_curves::EnergyCurves;
 use crate::backend::Backend;
 use crate::config::{IcGenerator, Params};
@@ -291,6 +292,12 @@ fn step_loop(
         let done = reached(sim.time, t_end) || (max_steps > 0 && sim.step >= max_steps);
         if done || reached(sim.time, snapshot_time(&sim.params, snapshot_index, t_end)) {
             dir.write_snapshot(&sim, snapshot_index)?;
+            if !sim.bin_occupancy.is_empty() {
+                dir.say(&format!(
+                    "snapshot {snapshot_index}: particles per time bin (bin:count, step dt_max/2^bin) {}",
+                    occupancy_line(&sim.bin_occupancy)
+                ));
+            }
             snapshot_index += 1;
         }
         if done || (every > 0 && sim.step.is_multiple_of(every)) {
@@ -310,14 +317,15 @@ fn step_loop(
         max_energy_error: max_err,
     };
     dir.say(&format!(
-        "finished: step {}, t = {:.6} ({:.2} Myr), {} steps in {:.1} s ({:.1} steps/s, {:.3e} particle-steps/s); max |dE/E0| = {:.3e}",
+        "finished: step {}, t = {:.6} ({:.2} Myr), {} steps in {:.1} s ({:.1} steps/s, {} particle updates, {:.3e} per s); max |dE/E0| = {:.3e}",
         sim.step,
         sim.time,
         sim.time * sim.units.time_myr,
         steps,
         secs,
         steps as f64 / secs.max(1e-9),
-        steps as f64 * sim.particles.len() as f64 / secs.max(1e-9),
+        sim.updates,
+        sim.updates as f64 / secs.max(1e-9),
         max_err
     ));
     Ok(summary)

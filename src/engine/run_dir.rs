@@ -5,7 +5,8 @@
 //!   manifest.json          the run's id, parameters' hash and the files it owns (`manifest`)
 //!   params.toml            the resolved parameters (every key, defaults filled in)
 //!   log.txt                the human log
-//!   energy.csv             ENERGY_HEADER — one row per step
+//!   energy.csv             ENERGY_HEADER — one row per step (a hierarchical run's step is
+//!                          its block); `updates`: particle force evaluations in it
 //!   contour.csv            CONTOUR_HEADER — one row per contour per step (with contours)
 //!   tracked.csv            TRACKED_HEADER — one row per tracked particle per step
 //!                          (with output.track_ids)
@@ -26,7 +27,7 @@ use std::fs::{File, OpenOptions};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-pub const ENERGY_HEADER: &str = "step,time,dt,kinetic,thermal,potential,total";
+pub const ENERGY_HEADER: &str = "step,time,dt,kinetic,thermal,potential,total,updates";
 pub const CONTOUR_HEADER: &str =
     "step,time,contour,length,members,tracers,inserted,removed,length_removed";
 pub const TRACKED_HEADER: &str = "step,time,id,kind,x,y,z,vx,vy,vz,temperature_k,h,density,n_neighbours,ax_pressure,ay_pressure,az_pressure,ax_viscous,ay_viscous,az_viscous,ax,ay,az";
@@ -484,14 +485,15 @@ fn checkpoint_state(sim: &Simulation, snapshot_index: u64) -> checkpoint::Checkp
 
 fn energy_row(sim: &Simulation, e: &Energies, dt: f64) -> String {
     format!(
-        "{},{:e},{:e},{:e},{:e},{:e},{:e}",
+        "{},{:e},{:e},{:e},{:e},{:e},{:e},{}",
         sim.step,
         sim.time,
         dt,
         e.kinetic,
         e.thermal,
         e.potential,
-        e.total()
+        e.total(),
+        sim.step_updates
     )
 }
 

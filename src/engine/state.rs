@@ -64,6 +64,8 @@ pub struct Simulation {
     /// Particle updates (force evaluations of one particle) since the run began or
     /// resumed, and the bins' occupancy at the last hierarchical block's start.
     pub updates: u64,
+    /// Particle updates in the last step (a hierarchical run's block).
+    pub step_updates: u64,
     pub bin_occupancy: Vec<u64>,
     /// Scratch of the step in progress.
     pub(super) half: HalfStep,
@@ -131,6 +133,7 @@ impl Simulation {
             next_id: 0,
             cap_binding: false,
             updates: 0,
+            step_updates: 0,
             bin_occupancy: Vec::new(),
             half: HalfStep::default(),
         })

@@ -63,7 +63,8 @@ impl Simulation {
         self.thermal_limits(&u_start);
         self.time += dt;
         self.step += 1;
-        self.updates += self.particles.len() as u64;
+        self.step_updates = self.particles.len() as u64;
+        self.updates += self.step_updates;
         self.contour_surgery()?;
         self.check_finite()?;
         (self.dt_next, self.dt_limiter) = self.timestep();

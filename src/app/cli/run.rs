@@ -25,7 +25,8 @@ pub(super) struct RunArgs {
     /// Continue from a checkpoint (its parameters, plus any --set).
     #[arg(long, value_name = "CHECKPOINT")]
     restart: Option<PathBuf>,
-    /// Overwrite a run directory that already holds a run.
+    /// Start in (or restart into, with --out) a directory that already holds files: what
+    /// is there is moved aside whole, to DIR.replaced-N.
     #[arg(long)]
     force: bool,
     /// cpu, gpu (any wgpu adapter, lavapipe included) or auto (a hardware GPU if
@@ -112,7 +113,7 @@ impl Observer for Progress {
         let secs = self.start.elapsed().as_secs_f64();
         let rate = (sim.step - self.first_step) as f64 / secs.max(1e-9);
         let frac = (sim.time / self.t_end.max(1e-300)).clamp(0.0, 1.0);
-        let msg = format!(
+        let mut msg = format!(
             "step {} t = {:.5} ({:.1} Myr) dt = {:.3e}{} {:.2} steps/s",
             sim.step,
             sim.time,
@@ -121,6 +122,12 @@ impl Observer for Progress {
             limiter(sim),
             rate
         );
+        if !sim.bin_occupancy.is_empty() {
+            msg += &format!(
+                ", bins {}",
+                crate::engine::timebins::occupancy_line(&sim.bin_occupancy)
+            );
+        }
         match &self.bar {
             Some(bar) => {
                 bar.set_position((frac * 1000.0) as u64);
