@@ -27,7 +27,7 @@ fn errors(
     o.push("gravity.solver=\"ap3m\"".into());
     let params = Params::evrard_default(&o).unwrap();
     let eps = params.gravity.softening;
-    let (exact, _) = direct::accelerations(1.0, eps, &direct::Sources::new(pos, mass), pos);
+    let (exact, _) = direct::accelerations(1.0, eps, &direct::Sources::new(pos, mass), pos, mass);
     let mut ap3m = Ap3m::new(params.gravity.ap3m_config(), eps);
     let mut backend = CpuBackend::new();
     let (acc, _) = ap3m
@@ -307,7 +307,14 @@ fn plummer_sphere_1e5() {
         .unwrap();
     let subset: Vec<usize> = (0..2000).map(|k| (k * 7919) % pos.len()).collect();
     let targets: Vec<DVec3> = subset.iter().map(|&i| pos[i]).collect();
-    let (exact, _) = direct::accelerations(1.0, eps, &direct::Sources::new(pos, mass), &targets);
+    let self_mass: Vec<f64> = subset.iter().map(|&i| mass[i]).collect();
+    let (exact, _) = direct::accelerations(
+        1.0,
+        eps,
+        &direct::Sources::new(pos, mass),
+        &targets,
+        &self_mass,
+    );
     let mut rel: Vec<f64> = subset
         .iter()
         .zip(&exact)

@@ -77,7 +77,7 @@ fn mirrors() -> Vec<Mirror> {
         mirror!("VelU", VelU, [vel, u]),
         mirror!("PosH", PosH, [pos, h]),
         mirror!("AccDudt", AccDudt, [acc, dudt]),
-        mirror!("PpTarget", PpTarget, [pos, _pad]),
+        mirror!("PpTarget", PpTarget, [pos, self_mass]),
         mirror!("SphState", SphState, [h, density, pressure, sound_speed]),
         mirror!("HydroForce", HydroForce, [acc, dudt, acc_visc, mu_max]),
         mirror!("PpField", PpField, [acc, phi]),

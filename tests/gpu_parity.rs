@@ -253,9 +253,11 @@ fn pair_gravity_matches_cpu() {
     ] {
         let grid = CellGrid::build(&Domain::isolated(), &pos, &members, 0.5 * kernel.range());
         let (c, pairs_c) = CpuBackend::new()
-            .short_range_gravity(kernel, &grid, &mass, &pos)
+            .short_range_gravity(kernel, &grid, &mass, &pos, &mass)
             .unwrap();
-        let (d, pairs_d) = g.short_range_gravity(kernel, &grid, &mass, &pos).unwrap();
+        let (d, pairs_d) = g
+            .short_range_gravity(kernel, &grid, &mass, &pos, &mass)
+            .unwrap();
         let ca: Vec<DVec3> = c.iter().map(|r| r.0).collect();
         let da: Vec<DVec3> = d.iter().map(|r| r.0).collect();
         let err = max_over_rms(&da, &ca);
@@ -276,6 +278,50 @@ fn pair_gravity_matches_cpu() {
         assert!(pairs_c.abs_diff(pairs_d) as f64 <= 1e-5 * pairs_c as f64);
         assert!(err <= 1e-4 && err_phi <= 1e-4);
     }
+}
+
+/// Two coincident particles and a third through AP3M with the device's pair sums: the
+/// potential energy against the pair sum of the S2 pair potential
+/// (src/gravity/softening.rs), whose value at r = 0 is -(104/35)/a per unit G m_i m_j.
+#[test]
+fn coincident_pair_keeps_its_softened_potential() {
+    let _serial = serial();
+    let Some(mut g) = gpu() else { return };
+    let a = 0.05;
+    let pos = [
+        DVec3::new(0.1, 0.2, 0.3),
+        DVec3::new(0.1, 0.2, 0.3),
+        DVec3::new(0.13, 0.18, 0.31),
+    ];
+    let mass = [1.0, 2.0, 0.5];
+    let mut exact = -mass[0] * mass[1] * 104.0 / 35.0 / a;
+    for (i, j) in [(0, 2), (1, 2)] {
+        let r = (pos[i] - pos[j]).length();
+        exact += mass[i] * mass[j] * galmix::gravity::softening::potential(r, a);
+    }
+    let gp = galmix::config::GravityParams {
+        solver: galmix::config::GravitySolver::Ap3m,
+        softening: a,
+        ..Default::default()
+    };
+    let (_, phi) = galmix::gravity::solver::from_params(&gp, 1.0)
+        .accelerations(
+            &mut g,
+            &Domain::isolated(),
+            galmix::gravity::solver::Sources {
+                pos: &pos,
+                mass: &mass,
+            },
+            galmix::gravity::solver::Targets {
+                pos: &pos,
+                self_mass: &mass,
+            },
+        )
+        .unwrap();
+    let w: f64 = 0.5 * (0..3).map(|i| mass[i] * phi[i]).sum::<f64>();
+    eprintln!("coincident pair on the device: W {w:.7e}, pair sum {exact:.7e}");
+    // AP3M's accuracy, as on the CPU (the lost pair would be three quarters of W)
+    assert!((w - exact).abs() < 1e-2 * exact.abs(), "W {w} vs {exact}");
 }
 
 #[test]

@@ -44,18 +44,26 @@ fn short_range(inv: Invocation) {
     var acc = vec3<f32>(0.0);
     var phi = 0.0;
     var count = 0u;
+    var coincident = 0.0;
     var nb = walk_within(x, sqrt(pp.range2));
     while walk_next(&nb) {
         let k = nb.k;
         let dx = separation(x, sorted[k].pos);
         let r2 = dot(dx, dx);
+        let m = sorted[k].mass;
         if r2 > 0.0 && r2 < pp.range2 {
             let v = correction(r2);
-            let m = sorted[k].mass;
             acc -= dx * (m * v.x);
             phi += m * v.y;
             count++;
+        } else if r2 == 0.0 {
+            coincident += m;
         }
+    }
+    // the sources at r = 0, less the target itself, add the correction's potential there
+    let others = coincident - targets[t].self_mass;
+    if others > 0.0 {
+        phi += others * (table[0].y - table[pp.table_len + 1u].y);
     }
     field[t] = PpField(acc, phi);
     pairs[t] = count;

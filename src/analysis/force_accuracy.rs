@@ -77,7 +77,7 @@ pub fn ap3m_against_direct(params: &Params, p: &Particles) -> ForceAccuracy {
     let mass: Vec<f64> = idx.iter().map(|&i| p.mass[i]).collect();
     let eps = params.gravity.softening;
     let (exact, phi_exact) =
-        direct::accelerations(1.0, eps, &direct::Sources::new(&pos, &mass), &pos);
+        direct::accelerations(1.0, eps, &direct::Sources::new(&pos, &mass), &pos, &mass);
     let mut ap3m = Ap3m::new(params.gravity.ap3m_config(), eps);
     let (acc, phi) = ap3m
         .accelerations(

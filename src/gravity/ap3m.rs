@@ -243,7 +243,9 @@ impl Ap3m {
             placement::route(&set, &cores, &chain, a, h, periodic.then_some(domain));
         self.stats.seconds.placement += clock.elapsed().as_secs_f64();
 
-        self.pair_forces(backend, domain, periodic, a, &set, &taken, record, out)?;
+        self.pair_forces(
+            backend, domain, periodic, a, &set, &taken, self_mass, record, out,
+        )?;
         Ok(children)
     }
 
@@ -323,6 +325,7 @@ impl Ap3m {
         a: f64,
         set: &LevelSet,
         taken: &[bool],
+        self_mass: &[f64],
         record: usize,
         out: &mut Accum,
     ) -> Result<()> {
@@ -349,7 +352,11 @@ impl Ap3m {
             // cells of half the range: the 5^3-cell search block wastes less than 3^3 would
             let grid = CellGrid::build(&grid_domain, &set.src_pos, &members, 0.5 * pp.range());
             let pos: Vec<DVec3> = keep.iter().map(|&k| set.tgt_pos[k]).collect();
-            let (res, pairs) = backend.short_range_gravity(pp, &grid, &set.src_mass, &pos)?;
+            let own: Vec<f64> = keep
+                .iter()
+                .map(|&k| self_mass[set.targets[k] as usize])
+                .collect();
+            let (res, pairs) = backend.short_range_gravity(pp, &grid, &set.src_mass, &pos, &own)?;
             self.stats.pp_pairs += pairs;
             self.stats.meshes[record].pairs = pairs;
             for (j, &k) in keep.iter().enumerate() {

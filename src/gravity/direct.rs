@@ -117,32 +117,42 @@ fn newton_sum_body(s: &Sources, x: DVec3) -> (DVec3, f64) {
 }
 
 /// Acceleration and potential at each target from all sources, with G and the S2 softening
-/// scale `a`. A source at exactly a target's position (the particle itself) adds nothing.
+/// scale `a`. `self_mass[t]` is the mass target t contributes as a source (0 if none): the
+/// sources at exactly a target's position add their S2 potential at r = 0, finite (no
+/// force), less the target's own mass, so a particle coincident with another keeps that
+/// pair's potential and a particle alone adds nothing of its own.
 pub fn accelerations(
     g: f64,
     a: f64,
     sources: &Sources,
     targets: &[DVec3],
+    self_mass: &[f64],
 ) -> (Vec<DVec3>, Vec<f64>) {
     let members: Vec<u32> = (0..sources.len() as u32).collect();
     let grid = CellGrid::build(&Domain::isolated(), &sources.pos, &members, a);
     targets
         .par_iter()
-        .map(|&x| {
+        .zip(self_mass)
+        .map(|(&x, &m_self)| {
             let (mut acc, mut phi) = newton_sum(sources, x);
+            let mut coincident = 0.0;
             // S2 correction inside the softening scale, in grid order
             grid.for_each_within(x, a, |j, dx, r2| {
+                let m = sources.m[j as usize];
                 if r2 == 0.0 {
-                    // the particle itself (Newton skipped it too); a coincident distinct
-                    // source is indistinguishable and likewise skipped
+                    // Newton skipped it; the S2 potential at r = 0 is added below
+                    coincident += m;
                     return;
                 }
                 let r = r2.sqrt();
-                let m = sources.m[j as usize];
                 let newton = 1.0 / (r2 * r);
                 acc -= dx * (m * (softening::force_over_r(r, a) - newton));
                 phi += m * (softening::potential(r, a) + 1.0 / r);
             });
+            let others = coincident - m_self;
+            if others > 0.0 {
+                phi += others * softening::potential(0.0, a);
+            }
             (acc * g, phi * g)
         })
         .unzip()
@@ -177,7 +187,7 @@ mod tests {
             DVec3::new(0.0, 0.0, 1.5),
             DVec3::new(2.0, -1.0, 0.5),
         ];
-        let (acc, phi) = accelerations(1.0, 0.02, &sources, &targets);
+        let (acc, phi) = accelerations(1.0, 0.02, &sources, &targets, &[0.0; 4]);
         for (t, x) in targets.iter().enumerate() {
             let r = x.length();
             let (phi_exact, a_exact) = if r < 1.0 {
@@ -215,7 +225,7 @@ mod tests {
             .collect();
         let mass: Vec<f64> = (0..500).map(|_| 0.5 + rnd()).collect();
         let a = 0.05;
-        let (acc, phi) = accelerations(2.0, a, &Sources::new(&pos, &mass), &pos);
+        let (acc, phi) = accelerations(2.0, a, &Sources::new(&pos, &mass), &pos, &mass);
         for i in (0..500).step_by(7) {
             let mut ea = DVec3::ZERO;
             let mut ep = 0.0;

@@ -19,12 +19,15 @@ pub trait MeshOps {
     ) -> Result<Vec<f64>>;
 
     /// Short-range pair gravity (per unit G) at `targets` from the sources on `grid`
-    /// (`mass` indexed like its members), and the number of pairs summed.
+    /// (`mass` indexed like its members), and the number of pairs summed. `self_mass[t]`
+    /// is the mass target t contributes as a source (0 if none): the sources at r = 0 add
+    /// the correction's potential at r = 0 less the target's own (as `pp::short_range`).
     fn short_range_gravity(
         &mut self,
         kernel: PpKernel,
         grid: &CellGrid,
         mass: &[f64],
         targets: &[DVec3],
+        self_mass: &[f64],
     ) -> Result<(Vec<(DVec3, f64)>, u64)>;
 }

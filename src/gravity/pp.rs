@@ -95,7 +95,10 @@ impl PpTable {
 }
 
 /// PP acceleration and potential (per unit G) at each target from the sources on `grid`
-/// (`mass` indexed like the grid's members). The target itself (r = 0) is skipped.
+/// (`mass` indexed like the grid's members). `self_mass[t]` is the mass target t
+/// contributes as a source (0 if none): the sources at r = 0 add the correction's finite
+/// potential there (no force) less the target's own, so a coincident pair keeps its
+/// potential and the target alone adds nothing of its own.
 /// Returns also the number of pairs evaluated. Targets are visited in the grid's cell
 /// order and the masses read in its slot order, so neighbouring targets walk the same
 /// cells while they are in cache; each target's sum is the same whatever the order.
@@ -104,6 +107,7 @@ pub fn short_range(
     grid: &CellGrid,
     mass: &[f64],
     targets: &[DVec3],
+    self_mass: &[f64],
 ) -> (Vec<(DVec3, f64)>, u64) {
     let range = kernel.range();
     let table = PpTable::new(kernel);
@@ -121,15 +125,22 @@ pub fn short_range(
             let mut acc = DVec3::ZERO;
             let mut phi = 0.0;
             let mut pairs = 0u64;
+            let mut coincident = 0.0;
             grid.for_each_slot_within(x, range, |k, dx, r2| {
+                let m = slot_mass[k];
                 if r2 > 0.0 {
                     let (f, p) = table.at(r2);
-                    let m = slot_mass[k];
                     acc -= dx * (m * f);
                     phi += m * p;
                     pairs += 1;
+                } else {
+                    coincident += m;
                 }
             });
+            let others = coincident - self_mass[t as usize];
+            if others > 0.0 {
+                phi += others * kernel.pair(0.0).1;
+            }
             ((acc, phi), pairs)
         })
         .collect();

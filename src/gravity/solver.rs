@@ -98,6 +98,7 @@ impl GravitySolver for Direct {
             self.softening,
             &sources,
             t.pos,
+            t.self_mass,
         ))
     }
 }
@@ -196,6 +197,62 @@ mod tests {
             println!("{kind:?}: rms relative force error {e:.2e}");
             assert!(e < tolerance, "{kind:?}: {e}");
             assert_eq!(solver.take_stats().is_some(), kind == SolverKind::Ap3m);
+        }
+    }
+
+    /// Two coincident particles and a third: each solver's potential energy W = sum m phi / 2
+    /// against the pair sum of the S2 pair potential (src/gravity/softening.rs), whose value
+    /// at r = 0 is finite, phi(0) = -(104/35)/a per unit G m_i m_j: the coincident pair
+    /// must contribute -G m_1 m_2 (104/35)/a, three quarters of W here (its force is zero).
+    #[test]
+    fn coincident_pair_keeps_its_softened_potential() {
+        let (a, g) = (0.05, 1.5);
+        let pos = [
+            DVec3::new(0.1, 0.2, 0.3),
+            DVec3::new(0.1, 0.2, 0.3),
+            DVec3::new(0.13, 0.18, 0.31),
+        ];
+        let mass = [1.0, 2.0, 0.5];
+        let mut exact = 0.0;
+        for (i, j) in [(0, 1), (0, 2), (1, 2)] {
+            let r = (pos[i] - pos[j]).length();
+            exact += g * mass[i] * mass[j] * crate::gravity::softening::potential(r, a);
+        }
+        let mut backend = CpuBackend::new();
+        // AP3M to its accuracy: with the pair 1e-3 apart instead W is 0.8% off as well, and
+        // the mesh's self-force (removed per target's own mass) leaves 1% between 0 and 1
+        for (kind, tolerance, acc_tolerance) in [
+            (SolverKind::Direct, 1e-12, 1e-12),
+            (SolverKind::Ap3m, 1e-2, 3e-2),
+        ] {
+            let gp = GravityParams {
+                solver: kind,
+                softening: a,
+                ..GravityParams::default()
+            };
+            let (acc, phi) = from_params(&gp, g)
+                .accelerations(
+                    &mut backend,
+                    &Domain::isolated(),
+                    Sources {
+                        pos: &pos,
+                        mass: &mass,
+                    },
+                    Targets {
+                        pos: &pos,
+                        self_mass: &mass,
+                    },
+                )
+                .unwrap();
+            let w: f64 = 0.5 * (0..3).map(|i| mass[i] * phi[i]).sum::<f64>();
+            println!("{kind:?}: W {w:.9e}, pair sum {exact:.9e}");
+            assert!(
+                (w - exact).abs() < tolerance * exact.abs(),
+                "{kind:?}: W {w} vs {exact}"
+            );
+            // the pair's mutual force vanishes: 0 and 1 feel only particle 2, alike
+            let da = (acc[0] - acc[1]).length() / acc[1].length();
+            assert!(da < acc_tolerance, "{kind:?}: {acc:?}");
         }
     }
 }

@@ -135,7 +135,7 @@ mod tests {
         let p = plummer_sphere(5000, 1.5, 0.7, 3, Kind::Dark, g);
         let sources = direct::Sources::new(&p.pos, &p.mass);
         // S2 scale 1e-4 a: negligible against the mean separation
-        let (_, phi) = direct::accelerations(g, 0.7e-4, &sources, &p.pos);
+        let (_, phi) = direct::accelerations(g, 0.7e-4, &sources, &p.pos, &p.mass);
         let w: f64 = 0.5 * (0..p.len()).map(|i| p.mass[i] * phi[i]).sum::<f64>();
         let k: f64 = 0.5
             * (0..p.len())

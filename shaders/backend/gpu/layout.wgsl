@@ -112,10 +112,11 @@ struct AccDudt {
     dudt: f32,
 }
 
-// A point where pair gravity is wanted, relative to the grid origin.
+// A point where pair gravity is wanted, relative to the grid origin, and the mass it
+// contributes as a source (0 if none).
 struct PpTarget {
     pos: vec3<f32>,
-    _pad: f32,
+    self_mass: f32,
 }
 
 // Results: one row per gas particle, target or tracer.

@@ -251,9 +251,10 @@ impl MeshOps for CpuBackend {
         grid: &CellGrid,
         mass: &[f64],
         targets: &[DVec3],
+        self_mass: &[f64],
     ) -> Result<(Vec<(DVec3, f64)>, u64)> {
         let sums = timed(&mut self.times.pp, || {
-            pp::short_range(kernel, grid, mass, targets)
+            pp::short_range(kernel, grid, mass, targets, self_mass)
         });
         Ok(sums)
     }

@@ -102,6 +102,7 @@ impl MeshOps for GpuBackend {
         grid: &CellGrid,
         mass: &[f64],
         targets: &[DVec3],
+        self_mass: &[f64],
     ) -> Result<(Vec<(DVec3, f64)>, u64)> {
         let new_table = self.pp_kernel != Some(kernel);
         let nt = targets.len() as u64;
@@ -128,9 +129,10 @@ impl MeshOps for GpuBackend {
                     .collect();
                 let tgt: Vec<PpTarget> = targets
                     .iter()
-                    .map(|&x| PpTarget {
+                    .zip(self_mass)
+                    .map(|(&x, &m)| PpTarget {
                         pos: f32x3(x - origin),
-                        _pad: 0.0,
+                        self_mass: m as f32,
                     })
                     .collect();
                 if new_table {

@@ -222,7 +222,7 @@ pub struct AccDudt {
 #[derive(Clone, Copy, Pod, Zeroable)]
 pub struct PpTarget {
     pub pos: [f32; 3],
-    pub _pad: f32,
+    pub self_mass: f32,
 }
 
 /// `SphState`: the density pass's result per gas particle.
