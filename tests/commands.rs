@@ -476,3 +476,62 @@ fn outputs_naming_a_directory_are_refused_and_leave_nothing() {
     fails(d.path(), &missing, &["nowhere", "does not exist"]);
     assert_eq!(names(d.path()), before);
 }
+
+/// A softening that cannot work is refused before the run starts: not a positive normal
+/// number, or (1e-300 with the sphere's close pairs) far below the interparticle spacing.
+#[test]
+fn a_softening_that_cannot_work_is_refused() {
+    let dir = scratch();
+    for (eps, needle) in [
+        ("0", "positive normal number"),
+        ("-0.01", "positive normal number"),
+        ("1e-310", "positive normal number"),
+        ("nan", "positive normal number"),
+        ("1e-300", "interparticle spacing"),
+    ] {
+        let set = format!("gravity.softening={eps}");
+        let args = with(&["run", "--out", "s", "--set", &set], EVRARD);
+        fails(dir.path(), &strs(&args), &["gravity.softening", needle]);
+        // the spacing is known once the initial conditions are built, in the run directory
+        if needle != "interparticle spacing" {
+            assert!(
+                !dir.path().join("s").exists(),
+                "softening {eps} left a run behind"
+            );
+        }
+    }
+}
+
+/// A run whose energy is not conserved says so at its end (stderr and log.txt), naming the
+/// usual causes; a run that conserves it does not.
+#[test]
+fn a_run_that_loses_its_energy_ends_with_a_warning() {
+    let dir = scratch();
+    let warning = "warning: max |dE/E0|";
+    let good = galmix(dir.path(), &strs(&with(&["run", "--out", "good"], EVRARD)));
+    assert!(good.status.success());
+    assert!(!String::from_utf8_lossy(&good.stderr).contains(warning));
+    // steps 20 times too long for the sphere's collapse
+    let long = [
+        "run",
+        "--out",
+        "bad",
+        "--set",
+        "initial_conditions.evrard.n_side=8",
+        "--set",
+        "run.t_end=1",
+        "--set",
+        "timestep.dtnorm=20",
+        "--set",
+        "timestep.dt_max=0.2",
+    ];
+    let bad = galmix(dir.path(), &long);
+    assert!(bad.status.success());
+    let stderr = String::from_utf8_lossy(&bad.stderr);
+    assert!(
+        stderr.contains(warning) && stderr.contains("timestep.dtnorm"),
+        "{stderr}"
+    );
+    let log = String::from_utf8(read(&dir.path().join("bad/log.txt"))).unwrap();
+    assert!(log.contains(warning));
+}

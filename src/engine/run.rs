@@ -307,7 +307,25 @@ fn step_loop(
         steps as f64 * sim.particles.len() as f64 / secs.max(1e-9),
         max_err
     ));
+    if let Some(warning) = energy_warning(max_err) {
+        dir.say(&warning);
+    }
     Ok(summary)
+}
+
+/// A run whose max |dE/E0| exceeds this is not to be trusted: the warning its summary ends with.
+pub const ENERGY_WARNING: f64 = 0.1;
+
+/// The warning for a max |dE/E0| above [`ENERGY_WARNING`], naming the usual causes.
+pub fn energy_warning(max_energy_error: f64) -> Option<String> {
+    (max_energy_error > ENERGY_WARNING).then(|| {
+        format!(
+            "warning: max |dE/E0| = {max_energy_error:.3e} exceeds {ENERGY_WARNING}: energy is \
+             not conserved; the usual causes are a timestep too long for the closest pairs \
+             (lower timestep.dtnorm or timestep.dt_max) or a gravity.softening far below the \
+             interparticle spacing"
+        )
+    })
 }
 
 /// Time of snapshot `index` (internal units).

@@ -71,6 +71,14 @@ impl Simulation {
     pub fn new(params: Params, particles: Particles, backend: Box<dyn Backend>) -> Result<Self> {
         check_not_degenerate(&particles)?;
         particles.validate()?;
+        let gravitating: Vec<DVec3> = (0..particles.len())
+            .filter(|&i| particles.kind[i].gravitates())
+            .map(|i| particles.pos[i])
+            .collect();
+        params
+            .gravity
+            .check_against_spacing(&gravitating)
+            .map_err(Error::Invalid)?;
         let mut sim = Simulation::assemble(params, particles, backend, 0.0, 0, 0.0)?;
         sim.check_inside_periodic_box()?;
         sim.thermal_limits(&[]);

@@ -5,7 +5,12 @@
 use super::ap3m::DEFAULT_MESH_FACTOR;
 use super::mesh::Assignment;
 use crate::config::{check, positive, Checked};
+use glam::DVec3;
 use serde::{Deserialize, Serialize};
+
+/// The smallest softening a run accepts, per mean interparticle spacing
+/// ([`GravityParams::check_against_spacing`]).
+pub const MIN_SOFTENING_PER_SPACING: f64 = 1e-6;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -63,13 +68,40 @@ impl GravityParams {
         self.clone()
     }
 
+    /// The softening against the mean interparticle spacing d = L / N^(1/3) of the `pos`
+    /// that gravitate (L their largest extent): at least [`MIN_SOFTENING_PER_SPACING`] d.
+    /// Production runs soften at d/50 to d/20; far below, the softening smooths nothing a
+    /// run resolves, and a close pair's orbit at that scale is (eps/d)^(3/2) of the
+    /// dynamical time at d, more steps than any run takes, so energy is lost without bound.
+    pub fn check_against_spacing(&self, pos: &[DVec3]) -> Checked {
+        if self.solver == GravitySolver::None || pos.len() < 2 {
+            return Ok(());
+        }
+        let (lo, hi) = pos.iter().fold(
+            (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
+            |(lo, hi), &x| (lo.min(x), hi.max(x)),
+        );
+        let spacing = (hi - lo).max_element() / (pos.len() as f64).cbrt();
+        let least = MIN_SOFTENING_PER_SPACING * spacing;
+        check(
+            self.softening >= least,
+            "gravity.softening",
+            format!("{:e}", self.softening),
+            &format!(
+                "at least {MIN_SOFTENING_PER_SPACING:e} of the mean interparticle spacing \
+                 {spacing:.3e} (i.e. >= {least:.3e}); softenings are usually 1/50 to 1/20 of it"
+            ),
+        )
+    }
+
     /// Range checks, each naming its key and the allowed range.
     pub fn validate(&self) -> Checked {
+        // subnormal scales square and cube to zero or infinity in the pair law
         check(
-            positive(self.softening),
+            self.softening.is_normal() && self.softening > 0.0,
             "gravity.softening",
-            self.softening,
-            "finite and > 0",
+            format!("{:e}", self.softening),
+            "a positive normal number (finite, > 0, not subnormal)",
         )?;
         check(
             positive(self.mesh_factor),
