@@ -71,3 +71,44 @@ fn uniform_box_cools_as_the_ode_says() {
         assert!(worst < 0.01, "dt = {factor} t_cool: {worst}");
     }
 }
+
+/// Λ(T)/n_H² against Sutherland & Dopita (1993)'s zero-metal collisional-ionisation-equilibrium
+/// table (assets/reference/sd93_mzero_cie.txt, its column `log(lambda net)`: the net rate at
+/// n_H = 1 cm^-3, so Λ/n_H², the code's normalisation; their Λ_N = Λ/(n_e n_t) is the next
+/// column) at every tabulated T from 10^4.3 to 10^8 K.
+///
+/// From 10^5 K up (free-free, He+ and H recombination) the two agree within 10%, plus the
+/// table's rounding to 0.01 dex (1.2%). Below, KWH96's rates are Cen (1992)'s fits, whose
+/// collisional-excitation cooling of H (the 10^4.3-10^4.7 K peak) runs to 1.8 times SD93's
+/// atomic data and whose He+ peak sits lower and slightly hotter (0.84 of SD93 at 10^4.85),
+/// with He/H = 0.079 here against SD93's 0.064: a difference of the model, not of a rate
+/// copied wrong (each rate is KWH96 Table 1's), bounded there by a factor 2.
+#[test]
+fn cooling_curve_matches_sutherland_dopita() {
+    let table = include_str!("../assets/reference/sd93_mzero_cie.txt");
+    let (mut worst_hot, mut worst_peaks) = (1.0f64, 1.0f64);
+    for line in table.lines().filter(|l| !l.starts_with('#')) {
+        let col: Vec<f64> = line
+            .split_whitespace()
+            .map(|x| x.parse().unwrap())
+            .collect();
+        let (log_t, log_net) = (col[0], col[4]);
+        if !(4.3..=8.0).contains(&log_t) {
+            continue;
+        }
+        let ours = galmix::thermal::cooling::lambda_hat(10f64.powf(log_t));
+        let ratio = ours / 10f64.powf(log_net);
+        println!("log T {log_t:.2}: ours / SD93 = {ratio:.3}");
+        let worst = if log_t >= 5.0 {
+            &mut worst_hot
+        } else {
+            &mut worst_peaks
+        };
+        if (ratio.ln()).abs() > (worst.ln()).abs() {
+            *worst = ratio;
+        }
+    }
+    println!("worst ratio: {worst_hot:.3} from 10^5 K, {worst_peaks:.3} below");
+    assert!((worst_hot - 1.0).abs() < 0.10 + 0.012, "{worst_hot}");
+    assert!((0.5..2.0).contains(&worst_peaks), "{worst_peaks}");
+}
