@@ -535,3 +535,37 @@ fn a_run_that_loses_its_energy_ends_with_a_warning() {
     let log = String::from_utf8(read(&dir.path().join("bad/log.txt"))).unwrap();
     assert!(log.contains(warning));
 }
+
+/// With Vulkan hidden (its loader pointed at no driver) wgpu would offer only an OpenGL
+/// adapter, through which the kernels give wrong results: `--backend gpu` refuses it,
+/// naming it and `--backend cpu`, and `--backend auto` runs on the CPU.
+#[test]
+fn an_opengl_adapter_is_refused() {
+    let dir = scratch();
+    let run = |backend: &str, out: &str| {
+        let args = with(&["run", "--out", out, "--backend", backend], EVRARD);
+        let output = Command::new(env!("CARGO_BIN_EXE_galmix"))
+            .args(&args)
+            .current_dir(dir.path())
+            .env("VK_ICD_FILENAMES", dir.path().join("no-such-driver.json"))
+            .output()
+            .expect("the galmix binary starts");
+        let text = format!(
+            "{}{}",
+            String::from_utf8_lossy(&output.stdout),
+            String::from_utf8_lossy(&output.stderr)
+        );
+        eprintln!("$ galmix {} (Vulkan hidden)\n{text}", args.join(" "));
+        (output.status.code(), text)
+    };
+    let (code, text) = run("gpu", "gpu");
+    assert!(
+        !text.contains("(Gl,") || text.contains("use --backend cpu"),
+        "{text}"
+    );
+    assert_eq!(code, Some(1), "{text}");
+    assert!(!text.contains("panicked"));
+    let (code, text) = run("auto", "auto");
+    assert_eq!(code, Some(0), "{text}");
+    assert!(text.contains("backend: cpu"), "{text}");
+}

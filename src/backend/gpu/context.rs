@@ -52,6 +52,36 @@ pub fn describe(info: &wgpu::AdapterInfo) -> String {
     )
 }
 
+/// Why no adapter is usable: only GL ones (named), or wgpu's reason for every backend.
+fn no_adapter() -> String {
+    let inst = wgpu::Instance::new(wgpu::InstanceDescriptor {
+        backends: wgpu::Backends::SECONDARY,
+        ..wgpu::InstanceDescriptor::new_without_display_handle()
+    });
+    let gl = pollster::block_on(inst.enumerate_adapters(wgpu::Backends::SECONDARY));
+    if let Some(a) = gl.first() {
+        return format!(
+            "no Vulkan, Metal or DX12 adapter, only the OpenGL adapter {}: galmix's compute \
+             kernels give wrong results through wgpu's GL backend; use --backend cpu",
+            describe(&a.get_info())
+        );
+    }
+    let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle());
+    let options = wgpu::RequestAdapterOptions {
+        power_preference: wgpu::PowerPreference::HighPerformance,
+        force_fallback_adapter: false,
+        compatible_surface: None,
+        apply_limit_buckets: false,
+    };
+    match pollster::block_on(instance.request_adapter(&options)) {
+        Err(e) => format!("no GPU adapter: {e}"),
+        Ok(a) => format!(
+            "no hardware GPU adapter, only the software adapter {}",
+            describe(&a.get_info())
+        ),
+    }
+}
+
 pub struct Gpu {
     pub device: wgpu::Device,
     pub queue: wgpu::Queue,
@@ -69,41 +99,19 @@ impl Gpu {
         choice: AdapterChoice,
         max_binding: Option<u64>,
     ) -> std::result::Result<Gpu, String> {
-        // GL only where Vulkan, Metal and DX12 offer nothing (and without its EGL noise)
-        let mut adapters = Vec::new();
-        for backends in [wgpu::Backends::PRIMARY, wgpu::Backends::SECONDARY] {
-            let inst = wgpu::Instance::new(wgpu::InstanceDescriptor {
-                backends,
-                ..wgpu::InstanceDescriptor::new_without_display_handle()
-            });
-            adapters = pollster::block_on(inst.enumerate_adapters(backends));
-            adapters.retain(|a| {
-                let info = a.get_info();
-                info.device_type != wgpu::DeviceType::Cpu || choice == AdapterChoice::Any
-            });
-            if !adapters.is_empty() {
-                break;
-            }
-        }
+        // Vulkan, Metal or DX12 only: through wgpu's GL backend the kernels' results are wrong
+        let inst = wgpu::Instance::new(wgpu::InstanceDescriptor {
+            backends: wgpu::Backends::PRIMARY,
+            ..wgpu::InstanceDescriptor::new_without_display_handle()
+        });
+        let mut adapters = pollster::block_on(inst.enumerate_adapters(wgpu::Backends::PRIMARY));
+        adapters.retain(|a| {
+            let info = a.get_info();
+            info.device_type != wgpu::DeviceType::Cpu || choice == AdapterChoice::Any
+        });
         adapters.sort_by_key(|a| rank(&a.get_info()));
         let Some(adapter) = adapters.into_iter().next() else {
-            let instance =
-                wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle());
-            let options = wgpu::RequestAdapterOptions {
-                power_preference: wgpu::PowerPreference::HighPerformance,
-                force_fallback_adapter: false,
-                compatible_surface: None,
-                apply_limit_buckets: false,
-            };
-            return Err(
-                match pollster::block_on(instance.request_adapter(&options)) {
-                    Err(e) => format!("no GPU adapter: {e}"),
-                    Ok(a) => format!(
-                        "no hardware GPU adapter, only the software adapter {}",
-                        describe(&a.get_info())
-                    ),
-                },
-            );
+            return Err(no_adapter());
         };
         let info = adapter.get_info();
         let mut limits = adapter.limits();
