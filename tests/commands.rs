@@ -492,13 +492,11 @@ fn a_softening_that_cannot_work_is_refused() {
         let set = format!("gravity.softening={eps}");
         let args = with(&["run", "--out", "s", "--set", &set], EVRARD);
         fails(dir.path(), &strs(&args), &["gravity.softening", needle]);
-        // the spacing is known once the initial conditions are built, in the run directory
-        if needle != "interparticle spacing" {
-            assert!(
-                !dir.path().join("s").exists(),
-                "softening {eps} left a run behind"
-            );
-        }
+        // refused before the run directory is made
+        assert!(
+            !dir.path().join("s").exists(),
+            "softening {eps} left a run behind"
+        );
     }
 }
 

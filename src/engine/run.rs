@@ -87,8 +87,7 @@ fn start_fresh(
     } else {
         (crate::ic::build(&params)?, None)
     };
-    super::state::check_not_degenerate(&particles)?;
-    particles.validate()?;
+    super::state::check_initial_conditions(&params, &particles)?;
     let (mut dir, replaced) = RunDir::create(root, &params, opts.force)?;
     dir.say(&format!(
         "galmix {} run `{}`",

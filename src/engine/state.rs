@@ -75,16 +75,7 @@ impl Simulation {
     /// A simulation at t = 0 from initial conditions: validates them and computes the
     /// first forces and timestep.
     pub fn new(params: Params, particles: Particles, backend: Box<dyn Backend>) -> Result<Self> {
-        check_not_degenerate(&particles)?;
-        particles.validate()?;
-        let gravitating: Vec<DVec3> = (0..particles.len())
-            .filter(|&i| particles.kind[i].gravitates())
-            .map(|i| particles.pos[i])
-            .collect();
-        params
-            .gravity
-            .check_against_spacing(&gravitating)
-            .map_err(Error::Invalid)?;
+        check_initial_conditions(&params, &particles)?;
         let mut sim = Simulation::assemble(params, particles, backend, 0.0, 0, 0.0)?;
         sim.check_inside_periodic_box()?;
         sim.thermal_limits(&[]);
@@ -228,6 +219,23 @@ impl Simulation {
         self.units
             .temperature_k(self.particles.u[i], self.params.sph.gamma)
     }
+}
+
+/// The checks initial conditions pass before a run starts (before its directory is
+/// made): particles there, not all at one point, valid, and a softening the particles'
+/// spacing allows.
+pub(super) fn check_initial_conditions(params: &Params, particles: &Particles) -> Result<()> {
+    check_not_degenerate(particles)?;
+    particles.validate()?;
+    let gravitating: Vec<DVec3> = (0..particles.len())
+        .filter(|&i| particles.kind[i].gravitates())
+        .map(|i| particles.pos[i])
+        .collect();
+    params
+        .gravity
+        .check_against_spacing(&gravitating)
+        .map_err(Error::Invalid)?;
+    Ok(())
 }
 
 /// Initial conditions a run cannot start from: none at all, or several particles all at
