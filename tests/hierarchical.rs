@@ -178,3 +178,42 @@ fn hierarchical_runs_are_deterministic_and_restart_exactly() {
         common::files(two.path(), "snapshots")
     );
 }
+
+/// `timestep.dt_max` is in the run's time unit (Myr for a disk's astro units) for both
+/// schemes: the global step is clipped to it, and a hierarchical block is that long.
+#[test]
+fn dt_max_is_in_the_runs_time_unit() {
+    let small = |scheme: &str| {
+        let o: Vec<String> = [
+            "initial_conditions.disk.n_dark=300",
+            "initial_conditions.disk.n_star=300",
+            "initial_conditions.disk.n_gas=300",
+            "timestep.dt_max=0.002",
+            &format!("timestep.scheme=\"{scheme}\""),
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        Params::disk_preset(63, &o).unwrap()
+    };
+    for scheme in ["global", "hierarchical"] {
+        let mut s = sim(small(scheme));
+        let myr = 1.0 / s.units.time_myr;
+        for _ in 0..2 {
+            let dt = s.dt_next;
+            assert!(
+                dt <= 0.002 * myr * (1.0 + 1e-12),
+                "{scheme}: dt {} Myr",
+                dt / myr
+            );
+            s.advance(dt).unwrap();
+        }
+        if scheme == "hierarchical" {
+            assert!(
+                (s.dt_next / myr - 0.002).abs() < 1e-12,
+                "{}",
+                s.dt_next / myr
+            );
+        }
+    }
+}

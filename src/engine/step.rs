@@ -360,6 +360,13 @@ impl Simulation {
         Ok(())
     }
 
+    /// `timestep.dt_max` in internal units (the parameter is in the run's time unit, Myr
+    /// for astro units).
+    pub fn dt_max(&self) -> f64 {
+        self.units
+            .param_time_to_internal(self.params.timestep.dt_max)
+    }
+
     /// A step that left a non-finite value stops the run (its last checkpoint is kept).
     pub(super) fn check_finite(&self) -> Result<()> {
         match self.particles.first_non_finite() {
@@ -380,11 +387,12 @@ impl Simulation {
     /// A hierarchical run's step is the block, dt_max.
     pub(super) fn timestep(&self) -> (f64, Option<u64>) {
         if self.params.timestep.scheme == TimestepScheme::Hierarchical {
-            return (self.params.timestep.dt_max, None);
+            return (self.dt_max(), None);
         }
         let (dt, who) = timestep::global_timestep(
             &self.particles,
             &self.params.timestep,
+            self.dt_max(),
             &self.setup.viscosity,
             self.params.gravity.softening,
             self.params.tracers.timestep == TracerTimestep::Global,

@@ -15,11 +15,13 @@ use crate::config::TimestepParams;
 use crate::particles::{Kind, Particles};
 use crate::sph::Viscosity;
 
-/// The global step and the particle that set it; tracers take part only with
-/// `with_tracers` (the thesis's coupling; otherwise they never shorten the gas's step).
+/// The global step and the particle that set it, at most `dt_max` (internal units);
+/// tracers take part only with `with_tracers` (the thesis's coupling; otherwise they never
+/// shorten the gas's step).
 pub fn global_timestep(
     p: &Particles,
     ts: &TimestepParams,
+    dt_max: f64,
     visc: &Viscosity,
     softening: f64,
     with_tracers: bool,
@@ -28,10 +30,10 @@ pub fn global_timestep(
         k != Kind::Tracer || with_tracers
     });
     let dt = ts.dtnorm * best;
-    if dt < ts.dt_max {
+    if dt < dt_max {
         (dt, who)
     } else {
-        (ts.dt_max, None)
+        (dt_max, None)
     }
 }
 
