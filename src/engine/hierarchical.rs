@@ -84,6 +84,7 @@ impl Simulation {
             self.active_forces(&active, &rules)?;
             self.close_active(&mut b, &active, &rules);
             self.updates += active.len() as u64;
+            self.substeps += 1;
             if now < b.bins.block() {
                 self.next_steps(&mut b, &active, now, &rules)?;
             }

@@ -64,6 +64,9 @@ pub struct Simulation {
     /// Particle updates (force evaluations of one particle) since the run began or
     /// resumed, and the bins' occupancy at the last hierarchical block's start.
     pub updates: u64,
+    /// Hierarchical sub-steps (ticks of a block where some steps end) since the run
+    /// began or resumed.
+    pub substeps: u64,
     pub bin_occupancy: Vec<u64>,
     /// Scratch of the step in progress.
     pub(super) half: HalfStep,
@@ -131,6 +134,7 @@ impl Simulation {
             next_id: 0,
             cap_binding: false,
             updates: 0,
+            substeps: 0,
             bin_occupancy: Vec::new(),
             half: HalfStep::default(),
         })

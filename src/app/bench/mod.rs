@@ -15,7 +15,8 @@
 //! evaluations is reported.
 //!
 //! `step` (src/app/bench/step.rs): whole steps per size, distribution and backend, with the
-//! time of each phase.
+//! time of each phase. `disk` (src/app/bench/disk.rs): a disk preset run to T Myr once per
+//! timestep scheme, side by side.
 
 use crate::config::GravityParams;
 use crate::domain::Domain;
@@ -27,7 +28,9 @@ use serde::Serialize;
 use std::path::Path;
 use std::time::Instant;
 
+pub mod disk;
 pub mod step;
+pub use disk::{disk, DiskOptions, DiskReport, DiskScheme};
 pub use step::{step, StepDistribution, StepOptions, StepReport};
 
 pub use crate::gravity::ap3m::{auto_mesh as base_mesh_for, MAX_BASE_MESH, MIN_BASE_MESH};

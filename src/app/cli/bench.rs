@@ -1,4 +1,4 @@
-//! `galmix bench gravity | step`: the benchmarks of src/app/bench/, printed as tables and
+//! `galmix bench gravity | step | disk`: the benchmarks of src/app/bench/, printed as tables and
 //! optionally written as JSON.
 
 use crate::app::bench;
@@ -51,6 +51,39 @@ pub(super) enum BenchCommand {
         #[arg(long)]
         json: Option<PathBuf>,
     },
+    /// A disk preset run to T Myr once per timestep scheme, side by side.
+    Disk {
+        /// The disk model (params/modelN.toml, thesis Table 3.1).
+        #[arg(long, default_value_t = 63)]
+        model: u32,
+        /// Factor on the preset's n_dark, n_star and n_gas.
+        #[arg(long, default_value_t = 0.1)]
+        resolution: f64,
+        /// End time [Myr].
+        #[arg(long, default_value_t = 5.0)]
+        until: f64,
+        /// Timestep schemes, comma-separated: global, hierarchical.
+        #[arg(
+            long,
+            value_enum,
+            value_delimiter = ',',
+            default_value = "global,hierarchical"
+        )]
+        scheme: Vec<bench::DiskScheme>,
+        /// cpu, gpu or auto.
+        #[arg(long, value_enum, default_value = "cpu")]
+        backend: BackendKind,
+        /// Override a parameter, e.g. --set thermal.cooling=false (repeatable; the counts,
+        /// run.t_end and timestep.scheme are the bench's).
+        #[arg(long = "set", value_name = "SECTION.KEY=VALUE")]
+        overrides: Vec<String>,
+        /// Keep each run's directory as DIR/<scheme> (default: temporary, removed).
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
+        /// Also write the report as JSON to this file.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
 }
 
 pub(super) fn execute(which: BenchCommand) -> anyhow::Result<()> {
@@ -88,6 +121,27 @@ pub(super) fn execute(which: BenchCommand) -> anyhow::Result<()> {
                 steps,
                 solver,
                 overrides,
+            })?;
+            show(&report, json)
+        }
+        BenchCommand::Disk {
+            model,
+            resolution,
+            until,
+            scheme,
+            backend,
+            overrides,
+            out,
+            json,
+        } => {
+            let report = bench::disk(&bench::DiskOptions {
+                model,
+                resolution,
+                until_myr: until,
+                schemes: scheme,
+                backend,
+                overrides,
+                out,
             })?;
             show(&report, json)
         }

@@ -44,7 +44,8 @@ enum Command {
         #[command(subcommand)]
         which: compare::CompareCommand,
     },
-    /// Time the gravity solver or whole steps (see src/app/bench/).
+    /// Time the gravity solver, whole steps, or a disk run per timestep scheme (see
+    /// src/app/bench/).
     Bench {
         #[command(subcommand)]
         which: bench::BenchCommand,
