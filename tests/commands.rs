@@ -1,7 +1,7 @@
 //! The commands themselves, run through the built binary in a temporary directory (the
 //! working directory of each command, so nothing depends on where the tests run from):
 //! `ic evrard | disk`, a small `run` and every `compare` on its output, `bench step |
-//! gravity` at a tiny size, `--threads`, `--backend auto`, `--force` and `--restart`, and
+//! gravity | disk` at a tiny size, `--threads`, `--backend auto`, `--force` and `--restart`, and
 //! the bad inputs that must end in an error naming the problem: a nonzero exit status, no
 //! panic, nothing left behind.
 
@@ -352,6 +352,84 @@ fn bench_step_and_gravity_at_a_tiny_size() {
     );
     let json: serde_json::Value = serde_json::from_slice(&read(&d.path().join("g.json"))).unwrap();
     assert!(json.is_object(), "{json}");
+}
+
+/// `bench disk`'s row for `scheme`: N, wall s, loop s, updates, steps, sub-steps,
+/// max |dE/E0|, t Myr.
+fn disk_row(report: &str, scheme: &str) -> Vec<f64> {
+    let line = report
+        .lines()
+        .find(|l| l.split_whitespace().next() == Some(scheme))
+        .unwrap_or_else(|| panic!("no {scheme} row in {report}"));
+    line.split_whitespace()
+        .skip(1)
+        .take(8)
+        .map(|x| x.parse().unwrap())
+        .collect()
+}
+
+#[test]
+fn bench_disk_runs_both_schemes_side_by_side() {
+    let d = scratch();
+    let args = [
+        "bench",
+        "disk",
+        "--model",
+        "63",
+        "--resolution",
+        "0.01",
+        "--until",
+        "1",
+        "--scheme",
+        "global,hierarchical",
+        "--set",
+        "thermal.cooling=false",
+        "--threads",
+        "1",
+        "--out",
+        "runs",
+        "--json",
+        "disk.json",
+    ];
+    let report = ok(d.path(), &args);
+    assert!(report.contains("(480 dark, 600 star, 400 gas)"), "{report}");
+    assert!(report.contains("--set thermal.cooling=false"), "{report}");
+    assert!(report.contains("global / hierarchical:"), "{report}");
+    for scheme in ["global", "hierarchical"] {
+        let r = disk_row(&report, scheme);
+        let (n, updates, steps, substeps) = (r[0], r[3], r[4], r[5]);
+        assert!(n >= 1480.0, "{scheme}: {r:?}");
+        assert!(steps >= 1.0 && updates >= steps, "{scheme}: {r:?}");
+        // every step or tick moves at least one particle, and at most all of them
+        assert!(
+            substeps >= steps && updates <= substeps * n,
+            "{scheme}: {r:?}"
+        );
+        assert!(r[6].is_finite() && r[6] >= 0.0, "{scheme}: {r:?}");
+        assert!((r[7] - 1.0).abs() < 1e-6, "{scheme}: {r:?}");
+        assert!(d
+            .path()
+            .join("runs")
+            .join(scheme)
+            .join("energy.csv")
+            .exists());
+    }
+    // a global step is one force pass over every particle
+    let g = disk_row(&report, "global");
+    assert_eq!(g[4], g[5], "{report}");
+    let json: serde_json::Value =
+        serde_json::from_slice(&read(&d.path().join("disk.json"))).unwrap();
+    assert_eq!(json["cases"].as_array().map(Vec::len), Some(2), "{json}");
+    fails(
+        d.path(),
+        &["bench", "disk", "--resolution", "0", "--until", "1"],
+        &["--resolution 0"],
+    );
+    fails(
+        d.path(),
+        &["bench", "disk", "--model", "99"],
+        &["no disk model 99"],
+    );
 }
 
 #[test]
