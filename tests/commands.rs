@@ -371,26 +371,11 @@ fn disk_row(report: &str, scheme: &str) -> Vec<f64> {
 #[test]
 fn bench_disk_runs_both_schemes_side_by_side() {
     let d = scratch();
-    let args = [
-        "bench",
-        "disk",
-        "--model",
-        "63",
-        "--resolution",
-        "0.01",
-        "--until",
-        "1",
-        "--scheme",
-        "global,hierarchical",
-        "--set",
-        "thermal.cooling=false",
-        "--threads",
-        "1",
-        "--out",
-        "runs",
-        "--json",
-        "disk.json",
-    ];
+    let args: Vec<&str> = "bench disk --model 63 --resolution 0.01 --until 1 \
+        --scheme global,hierarchical --set thermal.cooling=false --threads 1 --out runs \
+        --json disk.json"
+        .split_whitespace()
+        .collect();
     let report = ok(d.path(), &args);
     assert!(report.contains("(480 dark, 600 star, 400 gas)"), "{report}");
     assert!(report.contains("--set thermal.cooling=false"), "{report}");

@@ -271,11 +271,7 @@ impl std::fmt::Display for DiskReport {
             self.n_gas,
             self.until_myr,
             self.threads,
-            if self.overrides.is_empty() {
-                String::new()
-            } else {
-                format!(", --set {}", self.overrides.join(" "))
-            }
+            super::set_suffix(&self.overrides)
         )?;
         writeln!(
             t,

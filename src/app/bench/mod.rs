@@ -69,6 +69,15 @@ pub fn loglog_slope(x: &[f64], y: &[f64]) -> Option<f64> {
     Some(sxy / sxx)
 }
 
+/// `, --set a b` for a report's heading line; empty without overrides.
+pub(crate) fn set_suffix(overrides: &[String]) -> String {
+    if overrides.is_empty() {
+        String::new()
+    } else {
+        format!(", --set {}", overrides.join(" "))
+    }
+}
+
 /// Write a report as pretty-printed JSON.
 pub fn write_json<T: Serialize>(path: &Path, report: &T) -> Result<()> {
     let text = serde_json::to_string_pretty(report)

@@ -361,11 +361,7 @@ impl std::fmt::Display for StepReport {
             t,
             "whole steps, {} CPU thread(s){}",
             self.threads,
-            if self.overrides.is_empty() {
-                String::new()
-            } else {
-                format!(", --set {}", self.overrides.join(" "))
-            }
+            super::set_suffix(&self.overrides)
         )?;
         let mut devices: Vec<&str> = Vec::new();
         for c in &self.cases {
