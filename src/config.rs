@@ -15,7 +15,8 @@ pub use crate::domain::params::DomainParams;
 pub use crate::engine::timestep::params::{Scheme as TimestepScheme, TimestepParams};
 pub use crate::gravity::params::{GravityParams, GravitySolver};
 pub use crate::ic::params::{
-    DiskParams, EvrardParams, HaloKind, IcGenerator, IcParams, LatticeParams, SodParams,
+    DiskParams, EvrardParams, HaloKind, IcGenerator, IcParams, LatticeParams, SedovParams,
+    SodParams,
 };
 pub use crate::sph::params::SphParams;
 pub use crate::thermal::params::ThermalParams;
@@ -27,6 +28,9 @@ pub use crate::units::params::UnitParams;
 
 /// The embedded default run.
 pub const EVRARD_TOML: &str = include_str!("../params/evrard.toml");
+
+/// The embedded Sedov-Taylor blast (`galmix ic sedov`).
+pub const SEDOV_TOML: &str = include_str!("../params/sedov.toml");
 
 /// The embedded presets of the nine disk models of thesis Table 3.1 (params/modelN.toml).
 pub const DISK_PRESETS: [(u32, &str); 9] = [
@@ -192,6 +196,11 @@ impl Params {
     /// The embedded default run.
     pub fn evrard_default(overrides: &[String]) -> Result<Params> {
         Params::from_toml_str(EVRARD_TOML, "params/evrard.toml (embedded)", overrides)
+    }
+
+    /// The embedded Sedov-Taylor blast, params/sedov.toml.
+    pub fn sedov_default(overrides: &[String]) -> Result<Params> {
+        Params::from_toml_str(SEDOV_TOML, "params/sedov.toml (embedded)", overrides)
     }
 
     /// The embedded preset of disk model `model` (thesis Table 3.1), with `overrides`.

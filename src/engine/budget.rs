@@ -23,6 +23,7 @@ pub fn particle_count(params: &Params) -> Option<u64> {
             Some(if ic.evrard.tracers { 2 * cube } else { cube })
         }
         IcGenerator::Lattice => Some(u64::from(ic.lattice.n_side).pow(3)),
+        IcGenerator::Sedov => Some(u64::from(ic.sedov.n_side).pow(3)),
         IcGenerator::Disk => {
             let d = &ic.disk;
             Some(u64::from(d.n_gas) + u64::from(d.n_dark) + u64::from(d.n_star))

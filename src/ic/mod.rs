@@ -5,6 +5,7 @@ pub mod evrard;
 pub mod lattice;
 pub mod params;
 pub mod plummer;
+pub mod sedov;
 pub mod sod;
 pub mod uniform;
 
@@ -31,6 +32,7 @@ pub fn build(params: &Params) -> Result<Particles> {
         IcGenerator::Lattice => lattice::uniform_lattice(&ic.lattice, params.domain.box_size),
         IcGenerator::Disk => disk::disk_galaxy(&ic.disk, &units, params.sph.gamma)?.particles,
         IcGenerator::Sod => sod::shock_tube(&ic.sod, params.domain.box_size, params.sph.gamma)?,
+        IcGenerator::Sedov => sedov::blast(&ic.sedov, params.domain.box_size),
         IcGenerator::File => return from_file(std::path::Path::new(&ic.file), &units, params),
     };
     p.validate()?;

@@ -9,6 +9,7 @@ use serde::{Deserialize, Serialize};
 pub enum IcGenerator {
     Evrard,
     Sod,
+    Sedov,
     Lattice,
     Disk,
     File,
@@ -17,12 +18,13 @@ pub enum IcGenerator {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct IcParams {
-    /// `evrard`, `sod`, `lattice`, `disk` or `file`.
+    /// `evrard`, `sod`, `sedov`, `lattice`, `disk` or `file`.
     pub generator: IcGenerator,
     /// TIPSY file to start from when generator = "file".
     pub file: String,
     pub evrard: EvrardParams,
     pub sod: SodParams,
+    pub sedov: SedovParams,
     pub lattice: LatticeParams,
     pub disk: DiskParams,
 }
@@ -33,6 +35,7 @@ impl Default for IcParams {
             file: String::new(),
             evrard: EvrardParams::default(),
             sod: SodParams::default(),
+            sedov: SedovParams::default(),
             lattice: LatticeParams::default(),
             disk: DiskParams::default(),
         }
@@ -45,6 +48,7 @@ impl IcParams {
     pub fn validate(&self) -> Checked {
         self.evrard.validate()?;
         self.sod.validate()?;
+        self.sedov.validate()?;
         self.lattice.validate()?;
         self.disk.validate()?;
         if self.generator == IcGenerator::File {
@@ -170,6 +174,67 @@ impl SodParams {
             )?;
         }
         Ok(())
+    }
+}
+
+/// A Sedov-Taylor blast (src/ic/sedov.rs): a uniform lattice filling the periodic box,
+/// with `energy` deposited as heat in the `n_hot` particles nearest the box's centre.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SedovParams {
+    /// Lattice points per side of the box.
+    pub n_side: u32,
+    /// Ambient density rho0 [mass unit / length unit^3].
+    pub density: f64,
+    /// Blast energy E [mass unit length unit^2 / time unit^2].
+    pub energy: f64,
+    /// Specific internal energy of the ambient gas (tiny: the blast is strong).
+    pub u_background: f64,
+    /// How many particles nearest the centre share E equally (lattice shells about the
+    /// centre of an even lattice close at 8, 32, 56, 80, ...).
+    pub n_hot: u32,
+}
+impl Default for SedovParams {
+    fn default() -> Self {
+        SedovParams {
+            n_side: 32,
+            density: 1.0,
+            energy: 1.0,
+            u_background: 1.0e-6,
+            n_hot: 32,
+        }
+    }
+}
+
+impl SedovParams {
+    /// Range checks, each naming its key and the allowed range.
+    pub fn validate(&self) -> Checked {
+        check(
+            (4..=512).contains(&self.n_side),
+            "initial_conditions.sedov.n_side",
+            self.n_side,
+            "in 4..=512",
+        )?;
+        for (k, v) in [("density", self.density), ("energy", self.energy)] {
+            check(
+                positive(v),
+                &format!("initial_conditions.sedov.{k}"),
+                v,
+                "finite and > 0",
+            )?;
+        }
+        check(
+            self.u_background.is_finite() && self.u_background >= 0.0,
+            "initial_conditions.sedov.u_background",
+            self.u_background,
+            "finite and >= 0",
+        )?;
+        check(
+            self.n_hot >= 1 && u64::from(self.n_hot) <= u64::from(self.n_side).pow(3),
+            "initial_conditions.sedov.n_hot",
+            self.n_hot,
+            "in 1..=n_side^3",
+        )
     }
 }
 

@@ -1,4 +1,4 @@
-//! `galmix ic evrard | disk`: initial conditions written as a snapshot (TIPSY), and what
+//! `galmix ic evrard | sedov | disk`: initial conditions written as a snapshot (TIPSY), and what
 //! was written said in a line (for a disk, with its scales and Toomre Q).
 
 use crate::config::Params;
@@ -20,6 +20,13 @@ pub(super) enum IcCommand {
         #[arg(long, default_value_t = 32)]
         n_side: u32,
         #[arg(long, short, default_value = "evrard_ic.tipsy")]
+        out: PathBuf,
+    },
+    /// A Sedov-Taylor blast (params/sedov.toml): n_side^3 lattice, E in the central n_hot.
+    Sedov {
+        #[arg(long, default_value_t = 32)]
+        n_side: u32,
+        #[arg(long, short, default_value = "sedov_ic.tipsy")]
         out: PathBuf,
     },
     /// A disk galaxy of thesis Table 3.1 (its preset params/modelN.toml) or of a parameter
@@ -50,6 +57,7 @@ pub(super) struct DiskArgs {
 pub(super) fn execute(which: IcCommand) -> anyhow::Result<()> {
     match which {
         IcCommand::Evrard { n_side, out } => evrard(n_side, &out),
+        IcCommand::Sedov { n_side, out } => sedov(n_side, &out),
         IcCommand::Disk(args) => disk(args),
     }
 }
@@ -65,10 +73,20 @@ fn info_at_start(params: &Params) -> SnapshotInfo {
 }
 
 fn evrard(n_side: u32, out: &Path) -> anyhow::Result<()> {
-    check_target(out)?;
     let params = Params::evrard_default(&[format!("initial_conditions.evrard.n_side={n_side}")])?;
-    let p = crate::ic::build(&params)?;
-    snapshot::write(out, &p, &info_at_start(&params))?;
+    write_gas(&params, out)
+}
+
+fn sedov(n_side: u32, out: &Path) -> anyhow::Result<()> {
+    let params = Params::sedov_default(&[format!("initial_conditions.sedov.n_side={n_side}")])?;
+    write_gas(&params, out)
+}
+
+/// The initial conditions `params` build, written to `out`.
+fn write_gas(params: &Params, out: &Path) -> anyhow::Result<()> {
+    check_target(out)?;
+    let p = crate::ic::build(params)?;
+    snapshot::write(out, &p, &info_at_start(params))?;
     println!("wrote {} gas particles to {}", p.len(), out.display());
     Ok(())
 }

@@ -6,6 +6,7 @@ mod disk;
 mod energy;
 mod evrard;
 mod gravity;
+mod sedov;
 mod sod;
 mod tracers;
 
@@ -36,6 +37,9 @@ pub(super) enum CompareCommand {
     /// errors of density, velocity and pressure, the shock position, the star pressures
     /// and the post-shock density.
     Sod(sod::Args),
+    /// A Sedov-Taylor blast snapshot (params/sedov.toml): the shock radius against the
+    /// self-similar R(t) = 1.15167 (E t^2 / rho0)^(1/5), and the peak density.
+    Sedov(sedov::Args),
 }
 
 pub(super) fn execute(which: CompareCommand) -> anyhow::Result<()> {
@@ -46,6 +50,7 @@ pub(super) fn execute(which: CompareCommand) -> anyhow::Result<()> {
         CompareCommand::Disk(args) => disk::execute(args),
         CompareCommand::Tracers(args) => tracers::execute(args),
         CompareCommand::Sod(args) => sod::execute(args),
+        CompareCommand::Sedov(args) => sedov::execute(args),
     }
 }
 
