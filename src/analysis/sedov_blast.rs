@@ -4,13 +4,17 @@
 //!
 //! The shock is found in the spherically averaged density (shells about the blast's
 //! centre): scanning inward from the undisturbed gas, where the density first rises
-//! through halfway between rho0 and the profile's peak. SPH spreads the jump over about a
-//! smoothing length either side, and halfway up that smoothed front is the
-//! discontinuity's place to well within h. The peak itself lies about h behind the shock
-//! (the post-shock density falls steeply inward) and its height, 4 rho0 for a strong
-//! shock, is reached only at high resolution, so a fixed threshold such as 2 rho0 would
-//! fail to cross at coarse resolution; both are reported. `galmix compare sedov` prints
-//! the report for a snapshot; tests/sedov.rs bounds it.
+//! through halfway between rho0 and the profile's peak, as for Sod's shock
+//! (src/analysis/sod.rs). The exact post-shock density is a spike, 4 rho0 at R falling to
+//! half that within about 0.1 R inward; SPH's kernel (2h = 0.34 R at 20^3) turns it into
+//! a bump whose outer flank leads R by a fraction of h and whose top (found by a parabola
+//! through the highest shell and its neighbours) lags it. The halfway point converges on
+//! R steadily as h falls (ratio 1.109, 1.075, 1.045 at 20^3, 24^3, 32^3), the top only
+//! irregularly (0.956, 0.930, 0.950: the lattice's shells alias with the bins), so the
+//! halfway point is the shock radius and the top is reported as a lower bracket. A fixed
+//! threshold, 2 rho0 halfway up the exact jump, is never crossed while the bump is lower
+//! (1.5 rho0 at 20^3, 1.9 at 32^3). `galmix compare sedov` prints the report for a
+//! snapshot; tests/sedov.rs bounds it.
 
 use crate::config::Params;
 use crate::particles::{Kind, Particles};
@@ -44,11 +48,12 @@ pub struct SedovReport {
     pub blast: Blast,
     /// (mean radius, mean density) of the gas in each non-empty shell, inside out.
     pub profile: Vec<(f64, f64)>,
-    /// The profile's highest shell and its radius.
+    /// The profile's highest shell's density, and the radius of the top of the bump
+    /// (module doc).
     pub peak_density: f64,
     pub peak_radius: f64,
     /// Where the density rises through halfway between rho0 and the peak, scanning inward
-    /// (interpolated between shells); NaN where it does not.
+    /// (interpolated between shells); NaN where it does not. The shock radius.
     pub shock_radius: f64,
     pub self_similar_radius: f64,
     /// Median h of the gas in the shells within 10% of the self-similar radius.
@@ -102,16 +107,10 @@ pub fn measure(
         .filter(|s| s.2 > 0)
         .map(|s| (s.0 / s.2 as f64, s.1 / s.2 as f64))
         .collect();
-    let (peak_radius, peak_density) = profile
-        .iter()
-        .copied()
-        .fold((f64::NAN, f64::NEG_INFINITY), |best, s| {
-            if s.1 > best.1 {
-                s
-            } else {
-                best
-            }
-        });
+    let peak = (0..profile.len())
+        .max_by(|&a, &b| profile[a].1.total_cmp(&profile[b].1))
+        .ok_or_else(|| Error::Invalid("sedov: no gas within r_max of the centre".into()))?;
+    let peak_density = profile[peak].1;
     let exact = self_similar_radius(blast.energy, blast.density, t);
     let mut near: Vec<f64> = gas
         .iter()
@@ -123,10 +122,10 @@ pub fn measure(
         time: t,
         particles: gas.len(),
         blast: *blast,
+        peak_radius: vertex(&profile, peak),
         shock_radius: front(&profile, 0.5 * (blast.density + peak_density)),
         profile,
         peak_density,
-        peak_radius,
         self_similar_radius: exact,
         h_at_shock: near.get(near.len() / 2).copied().unwrap_or(f64::NAN),
     })
@@ -146,6 +145,26 @@ pub fn of_run(params: &Params, p: &Particles, t: f64) -> Result<SedovReport> {
     };
     let shell = 0.5 * size.x / ic.n_side as f64;
     measure(p, t, &blast, shell, 0.5 * size.min_element())
+}
+
+/// The radius of the top of the parabola through shell `k` of `profile` and its two
+/// neighbours; shell k's own radius at either end or where the three do not bend down.
+fn vertex(profile: &[(f64, f64)], k: usize) -> f64 {
+    if k == 0 || k + 1 >= profile.len() {
+        return profile[k].0;
+    }
+    let [(x0, y0), (x1, y1), (x2, y2)] = [profile[k - 1], profile[k], profile[k + 1]];
+    // Lagrange form: y = a x^2 + b x + c through the three points
+    let d0 = y0 / ((x0 - x1) * (x0 - x2));
+    let d1 = y1 / ((x1 - x0) * (x1 - x2));
+    let d2 = y2 / ((x2 - x0) * (x2 - x1));
+    let a = d0 + d1 + d2;
+    let b = -(d0 * (x1 + x2) + d1 * (x0 + x2) + d2 * (x0 + x1));
+    if a < 0.0 {
+        (-b / (2.0 * a)).clamp(x0, x2)
+    } else {
+        x1
+    }
 }
 
 /// The outermost radius where `profile` rises through `threshold` going inward,
@@ -184,9 +203,10 @@ impl fmt::Display for SedovReport {
         )?;
         writeln!(
             f,
-            "peak density {:.3} rho0 (strong shock: 4) at r = {:.4}",
+            "peak density {:.3} rho0 (strong shock: 4) at r = {:.4} (ratio {:.4})",
             self.peak_density / b.density,
-            self.peak_radius
+            self.peak_radius,
+            self.peak_radius / self.self_similar_radius
         )
     }
 }
@@ -195,7 +215,8 @@ impl fmt::Display for SedovReport {
 mod tests {
     use super::*;
 
-    /// Gas with a step of 4 rho0 at R: the shock is found at R to the shell width.
+    /// Gas with a linear ramp up to 4 rho0 at R and rho0 beyond: the peak, and the
+    /// outer flank's halfway point, are at R to the shell width.
     #[test]
     fn a_density_step_is_found_where_it_is() {
         let blast = Blast {
@@ -219,8 +240,15 @@ mod tests {
         }
         let report = measure(&p, t, &blast, 0.01, 0.5).unwrap();
         assert!((report.ratio() - 1.0).abs() < 0.03, "{report}");
+        assert!(
+            (report.peak_radius / r_shock - 1.0).abs() < 0.03,
+            "{report}"
+        );
         assert!(report.peak_density > 3.5, "{report}");
-        let wrong_gamma = Blast { gamma: 1.4, ..blast };
+        let wrong_gamma = Blast {
+            gamma: 1.4,
+            ..blast
+        };
         assert!(measure(&p, t, &wrong_gamma, 0.01, 0.5).is_err());
         assert!(measure(&p, 0.0, &blast, 0.01, 0.5).is_err());
     }
