@@ -38,14 +38,8 @@ fn run_blast(label: &str, overrides: &[String]) -> Outcome {
     let e0 = sim.energies().total();
     let mut energy_error = 0.0f64;
     while t_end - sim.time > 1e-12 * t_end {
-        let remaining = t_end - sim.time;
-        let dt = if sim.dt_next >= remaining {
-            remaining
-        } else if sim.dt_next > 0.5 * remaining {
-            0.5 * remaining
-        } else {
-            sim.dt_next
-        };
+        // a hierarchical run's dt_next is the block, dt_max, which divides t_end
+        let dt = sim.dt_next.min(t_end - sim.time);
         if let Err(e) = sim.advance(dt) {
             panic!("{label}: {e}");
         }

@@ -16,6 +16,7 @@
 //! (1.5 rho0 at 20^3, 1.9 at 32^3). `galmix compare sedov` prints the report for a
 //! snapshot; tests/sedov.rs bounds it.
 
+use super::sod::{binned_means, rises_through};
 use crate::config::Params;
 use crate::particles::{Kind, Particles};
 use crate::{Error, Result};
@@ -94,19 +95,8 @@ pub fn measure(
         .filter(|&i| p.kind[i] == Kind::Gas && radius(i) < r_max)
         .collect();
     let nshells = (r_max / shell).ceil() as usize;
-    let mut sums = vec![(0.0, 0.0, 0usize); nshells]; // (sum r, sum rho, count)
-    for &i in &gas {
-        let r = radius(i);
-        let s = ((r / shell) as usize).min(nshells - 1);
-        sums[s].0 += r;
-        sums[s].1 += p.density[i];
-        sums[s].2 += 1;
-    }
-    let profile: Vec<(f64, f64)> = sums
-        .iter()
-        .filter(|s| s.2 > 0)
-        .map(|s| (s.0 / s.2 as f64, s.1 / s.2 as f64))
-        .collect();
+    let samples = gas.iter().map(|&i| (radius(i), p.density[i]));
+    let profile = binned_means(samples, (0.0, shell), nshells);
     let peak = (0..profile.len())
         .max_by(|&a, &b| profile[a].1.total_cmp(&profile[b].1))
         .ok_or_else(|| Error::Invalid("sedov: no gas within r_max of the centre".into()))?;
@@ -123,7 +113,7 @@ pub fn measure(
         particles: gas.len(),
         blast: *blast,
         peak_radius: vertex(&profile, peak),
-        shock_radius: front(&profile, 0.5 * (blast.density + peak_density)),
+        shock_radius: rises_through(&profile, 0.5 * (blast.density + peak_density)),
         profile,
         peak_density,
         self_similar_radius: exact,
@@ -167,19 +157,6 @@ fn vertex(profile: &[(f64, f64)], k: usize) -> f64 {
     }
 }
 
-/// The outermost radius where `profile` rises through `threshold` going inward,
-/// interpolated linearly between shells; NaN where it does not.
-fn front(profile: &[(f64, f64)], threshold: f64) -> f64 {
-    for k in (1..profile.len()).rev() {
-        let (r1, rho1) = profile[k];
-        let (r0, rho0) = profile[k - 1];
-        if rho1 < threshold && rho0 >= threshold {
-            return r0 + (threshold - rho0) / (rho1 - rho0) * (r1 - r0);
-        }
-    }
-    f64::NAN
-}
-
 impl fmt::Display for SedovReport {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let b = &self.blast;
@@ -215,8 +192,8 @@ impl fmt::Display for SedovReport {
 mod tests {
     use super::*;
 
-    /// Gas with a linear ramp up to 4 rho0 at R and rho0 beyond: the peak, and the
-    /// outer flank's halfway point, are at R to the shell width.
+    /// Gas with a linear ramp up to 4 rho0 at R and rho0 beyond: the halfway point is at
+    /// R to the shell width, the peak just inside.
     #[test]
     fn a_density_step_is_found_where_it_is() {
         let blast = Blast {

@@ -164,21 +164,37 @@ fn shock_position(p: &Particles, t: f64, exact: &Riemann, r: &Regions, bin: f64)
         return f64::NAN;
     }
     let nbins = ((hi - lo) / bin).ceil() as usize;
+    let samples = (0..p.len())
+        .filter(|&i| p.pos[i].x >= lo && p.pos[i].x < hi)
+        .map(|i| (p.pos[i].x, p.density[i]));
+    rises_through(&binned_means(samples, (lo, bin), nbins), threshold)
+}
+
+/// (mean coordinate, mean density) of the `(coordinate, density)` samples (coordinates
+/// from `lo` up) in each non-empty bin of width `bin` from `lo` (the last of `nbins`
+/// takes any beyond).
+pub(crate) fn binned_means(
+    samples: impl Iterator<Item = (f64, f64)>,
+    (lo, bin): (f64, f64),
+    nbins: usize,
+) -> Vec<(f64, f64)> {
     let mut sums = vec![(0.0, 0.0, 0usize); nbins]; // (sum x, sum rho, count)
-    for i in 0..p.len() {
-        let x = p.pos[i].x;
-        if x >= lo && x < hi {
-            let b = (((x - lo) / bin) as usize).min(nbins - 1);
-            sums[b].0 += x;
-            sums[b].1 += p.density[i];
-            sums[b].2 += 1;
-        }
+    for (x, rho) in samples {
+        let b = (((x - lo) / bin) as usize).min(nbins - 1);
+        sums[b].0 += x;
+        sums[b].1 += rho;
+        sums[b].2 += 1;
     }
-    let profile: Vec<(f64, f64)> = sums
-        .iter()
+    sums.iter()
         .filter(|s| s.2 > 0)
         .map(|s| (s.0 / s.2 as f64, s.1 / s.2 as f64))
-        .collect();
+        .collect()
+}
+
+/// The outermost coordinate where `profile` (ascending coordinates) rises through
+/// `threshold` going back from its end, interpolated linearly between points; NaN where
+/// it does not.
+pub(crate) fn rises_through(profile: &[(f64, f64)], threshold: f64) -> f64 {
     for k in (1..profile.len()).rev() {
         let (x1, r1) = profile[k];
         let (x0, r0) = profile[k - 1];

@@ -11,6 +11,7 @@ mod sod;
 mod tracers;
 
 use crate::analysis::profiles::MAX_BINS;
+use crate::config::{IcGenerator, Params};
 use anyhow::bail;
 use clap::Subcommand;
 
@@ -36,10 +37,10 @@ pub(super) enum CompareCommand {
     /// A Sod shock-tube snapshot (params/sod.toml) against the exact Riemann solution: L1
     /// errors of density, velocity and pressure, the shock position, the star pressures
     /// and the post-shock density.
-    Sod(sod::Args),
+    Sod(RunSnapshot),
     /// A Sedov-Taylor blast snapshot (params/sedov.toml): the shock radius against the
     /// self-similar R(t) = 1.15167 (E t^2 / rho0)^(1/5), and the peak density.
-    Sedov(sedov::Args),
+    Sedov(RunSnapshot),
 }
 
 pub(super) fn execute(which: CompareCommand) -> anyhow::Result<()> {
@@ -51,6 +52,34 @@ pub(super) fn execute(which: CompareCommand) -> anyhow::Result<()> {
         CompareCommand::Tracers(args) => tracers::execute(args),
         CompareCommand::Sod(args) => sod::execute(args),
         CompareCommand::Sedov(args) => sedov::execute(args),
+    }
+}
+
+/// A snapshot of a run of one kind of initial conditions (`galmix compare sod | sedov`).
+#[derive(clap::Args)]
+pub(crate) struct RunSnapshot {
+    snapshot: std::path::PathBuf,
+    /// The run's params.toml; default: beside the snapshot's run.
+    #[arg(long)]
+    params: Option<std::path::PathBuf>,
+}
+
+impl RunSnapshot {
+    /// The snapshot and its run's parameters; refused unless the run's generator is
+    /// `generator` (`name` in the parameter file).
+    fn read(
+        self,
+        generator: IcGenerator,
+        name: &str,
+    ) -> anyhow::Result<(Params, crate::io::snapshot::Snapshot)> {
+        let (params, s) = super::snapshot_and_params(&self.snapshot, self.params, &[])?;
+        if params.initial_conditions.generator != generator {
+            bail!(
+                "{}: not a {name} run (initial_conditions.generator is not \"{name}\"; give --params)",
+                self.snapshot.display()
+            );
+        }
+        Ok((params, s))
     }
 }
 

@@ -4,25 +4,9 @@
 
 use crate::analysis::sedov_blast;
 use crate::config::IcGenerator;
-use anyhow::bail;
-use std::path::PathBuf;
 
-#[derive(clap::Args)]
-pub(crate) struct Args {
-    snapshot: PathBuf,
-    /// The run's params.toml (generator = "sedov"); default: beside the snapshot's run.
-    #[arg(long)]
-    params: Option<PathBuf>,
-}
-
-pub(super) fn execute(args: Args) -> anyhow::Result<()> {
-    let (params, s) = super::super::snapshot_and_params(&args.snapshot, args.params, &[])?;
-    if params.initial_conditions.generator != IcGenerator::Sedov {
-        bail!(
-            "{}: not a Sedov run (initial_conditions.generator is not \"sedov\"; give --params)",
-            args.snapshot.display()
-        );
-    }
+pub(super) fn execute(args: super::RunSnapshot) -> anyhow::Result<()> {
+    let (params, s) = args.read(IcGenerator::Sedov, "sedov")?;
     print!("{}", sedov_blast::of_run(&params, &s.particles, s.time)?);
     Ok(())
 }

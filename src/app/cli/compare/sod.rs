@@ -6,25 +6,9 @@
 use crate::analysis::riemann::State;
 use crate::analysis::sod::{self, Regions};
 use crate::config::IcGenerator;
-use anyhow::bail;
-use std::path::PathBuf;
 
-#[derive(clap::Args)]
-pub(crate) struct Args {
-    snapshot: PathBuf,
-    /// The run's params.toml (generator = "sod"); default: beside the snapshot's run.
-    #[arg(long)]
-    params: Option<PathBuf>,
-}
-
-pub(super) fn execute(args: Args) -> anyhow::Result<()> {
-    let (params, s) = super::super::snapshot_and_params(&args.snapshot, args.params, &[])?;
-    if params.initial_conditions.generator != IcGenerator::Sod {
-        bail!(
-            "{}: not a Sod run (initial_conditions.generator is not \"sod\"; give --params)",
-            args.snapshot.display()
-        );
-    }
+pub(super) fn execute(args: super::RunSnapshot) -> anyhow::Result<()> {
+    let (params, s) = args.read(IcGenerator::Sod, "sod")?;
     let gamma = params.sph.gamma;
     let tube = &params.initial_conditions.sod;
     let mut p = s.particles;
