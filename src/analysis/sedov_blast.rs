@@ -217,10 +217,9 @@ mod tests {
         }
         let report = measure(&p, t, &blast, 0.01, 0.5).unwrap();
         assert!((report.ratio() - 1.0).abs() < 0.03, "{report}");
-        assert!(
-            (report.peak_radius / r_shock - 1.0).abs() < 0.03,
-            "{report}"
-        );
+        // the parabola through the top shell and the step beyond it: within two shells
+        let lag = r_shock - report.peak_radius;
+        assert!(lag > 0.0 && lag < 0.02, "{report}");
         assert!(report.peak_density > 3.5, "{report}");
         let wrong_gamma = Blast {
             gamma: 1.4,
