@@ -28,7 +28,7 @@ fn mirrors() -> Vec<Mirror> {
         mirror!(
             "Grid",
             GridUniform,
-            [cell, periodic, dims, n, box_size, _pad]
+            [cell, periodic, dims, n, box_size, h_max]
         ),
         mirror!(
             "Sph",

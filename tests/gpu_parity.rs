@@ -354,3 +354,195 @@ fn tracer_pass_matches_cpu() {
     assert!(dh <= 1e-5 && drho <= 1e-5 && dn <= 1e-5);
     assert!(da <= 1e-4 && ddu <= 1e-4 && dv <= 1e-4 && das <= 1e-4);
 }
+
+/// A small Model 63 disk (stars and dark matter dropped: the SPH passes see only gas)
+/// with tracers near every 8th gas particle, and its setup.
+fn disk_with_tracers_case() -> (Particles, SphSetup) {
+    let p = galmix::config::Params::disk_preset(
+        63,
+        &[
+            "initial_conditions.disk.n_dark=200".into(),
+            "initial_conditions.disk.n_star=200".into(),
+            "initial_conditions.disk.n_gas=3000".into(),
+            "gravity.solver=\"none\"".into(),
+        ],
+    )
+    .unwrap();
+    let mut particles = galmix::ic::build(&p).unwrap();
+    let kind = particles.kind.clone();
+    particles.retain(|i| kind[i] == Kind::Gas);
+    let sim = Simulation::new(p, particles.clone(), Box::new(CpuBackend::new())).unwrap();
+    // h of the gas, to place the tracers within a kernel of it
+    let mut with_h = particles.clone();
+    CpuBackend::new().density(&mut with_h, &sim.setup).unwrap();
+    let gas = particles.indices_of(Kind::Gas);
+    let mut rng = ChaCha8Rng::seed_from_u64(6);
+    let first = particles.id.iter().max().unwrap() + 1;
+    for (k, &i) in gas.iter().step_by(8).enumerate() {
+        let offset = DVec3::new(rng.gen(), rng.gen(), rng.gen()) - 0.5;
+        let x = particles.pos[i] + with_h.h[i] * offset;
+        let (v, u) = (particles.vel[i], particles.u[i]);
+        particles.push(first + k as u64, Kind::Tracer, 1e-9, x, v, u);
+    }
+    (particles, sim.setup)
+}
+
+/// A state a hierarchical step would meet: the whole-gas passes done on the CPU, then the
+/// positions drifted by a tenth of h and u changed by a few per cent (the prediction),
+/// and the gas's total acceleration set as after gravity.
+fn mid_block_state(mut p: Particles, setup: &SphSetup) -> Particles {
+    let mut cpu = CpuBackend::new();
+    cpu.density(&mut p, setup).unwrap();
+    cpu.hydro_forces(&mut p, setup).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    let h_gas = p.h.iter().copied().fold(0.0, f64::max);
+    for i in 0..p.len() {
+        let offset = DVec3::new(rng.gen(), rng.gen(), rng.gen()) - 0.5;
+        let h = if p.kind[i] == Kind::Gas {
+            p.h[i]
+        } else {
+            h_gas
+        };
+        p.pos[i] += 0.2 * h * offset;
+        p.u[i] *= rng.gen_range(0.97..1.03);
+        p.acc[i] = p.acc_hydro[i] + DVec3::new(0.1, -0.2, 0.3) * p.pos[i].length();
+    }
+    p
+}
+
+/// Every 4th particle of `kind` (from the first of the kind on).
+fn every_4th(p: &Particles, kind: Kind) -> Vec<u32> {
+    let of = p.indices_of(kind);
+    of.iter().step_by(4).map(|&i| i as u32).collect()
+}
+
+/// The active-set passes of both backends on one state, and the GPU's bits.
+fn active_passes(b: &mut dyn Backend, mut p: Particles, setup: &SphSetup) -> (Particles, Vec<u64>) {
+    let (gas, tracers) = (every_4th(&p, Kind::Gas), every_4th(&p, Kind::Tracer));
+    b.density_of(&mut p, setup, &gas).unwrap();
+    b.hydro_forces_of(&mut p, setup, &gas).unwrap();
+    let fields = b.tracers_of(&mut p, setup, Some(0.5), &tracers).unwrap();
+    assert_eq!(fields.index, tracers);
+    let mut bits: Vec<u64> = Vec::new();
+    for i in 0..p.len() {
+        let v = [
+            p.h[i],
+            p.density[i],
+            p.pressure[i],
+            p.sound_speed[i],
+            p.dudt[i],
+            p.mu_max[i],
+        ];
+        bits.extend(v.iter().map(|x| x.to_bits()));
+        bits.extend(p.acc_hydro[i].to_array().iter().map(|x| x.to_bits()));
+    }
+    (p, bits)
+}
+
+/// density_of, hydro_forces_of and tracers_of on the GPU against the CPU with a quarter
+/// of the gas and of the tracers active; the others' results untouched; the GPU's bits
+/// the same on a second call.
+fn active_parity(case: &str, p: Particles, setup: SphSetup, gpu: &mut GpuBackend) {
+    let before = mid_block_state(p, &setup);
+    let (cp, _) = active_passes(&mut CpuBackend::new(), before.clone(), &setup);
+    let (gp, bits) = active_passes(gpu, before.clone(), &setup);
+    let (_, again) = active_passes(gpu, before.clone(), &setup);
+    assert!(bits == again, "{case}: a second GPU call differs");
+    let active = [
+        every_4th(&before, Kind::Gas),
+        every_4th(&before, Kind::Tracer),
+    ]
+    .concat();
+    let act: Vec<usize> = active.iter().map(|&i| i as usize).collect();
+    let pick = |v: &[f64]| act.iter().map(|&i| v[i]).collect::<Vec<_>>();
+    let pick3 = |v: &[DVec3]| act.iter().map(|&i| v[i]).collect::<Vec<_>>();
+    let to3 = |v: Vec<f64>| {
+        v.into_iter()
+            .map(|x| DVec3::new(x, 0.0, 0.0))
+            .collect::<Vec<_>>()
+    };
+    let dh = max_rel(&pick(&gp.h), &pick(&cp.h));
+    let drho = max_rel(&pick(&gp.density), &pick(&cp.density));
+    let gas = before.indices_of(Kind::Gas);
+    let all = |v: &[f64]| gas.iter().map(|&i| v[i]).collect::<Vec<_>>();
+    let dp = max_rel(&all(&gp.pressure), &all(&cp.pressure));
+    let dc = max_rel(&all(&gp.sound_speed), &all(&cp.sound_speed));
+    let da = max_over_rms(&pick3(&gp.acc_hydro), &pick3(&cp.acc_hydro));
+    let n_gas_active = every_4th(&before, Kind::Gas).len();
+    eprintln!("gas only acc {:.2e}", max_over_rms(&pick3(&gp.acc_hydro)[..n_gas_active], &pick3(&cp.acc_hydro)[..n_gas_active]));
+    eprintln!("tracers only acc {:.2e}", max_over_rms(&pick3(&gp.acc_hydro)[n_gas_active..], &pick3(&cp.acc_hydro)[n_gas_active..]));
+    eprintln!("tracers only dudt {:.2e}", max_over_rms(&to3(pick(&gp.dudt))[n_gas_active..], &to3(pick(&cp.dudt))[n_gas_active..]));
+    let ddu = max_over_rms(&to3(pick(&gp.dudt)), &to3(pick(&cp.dudt)));
+    let dmu = max_over_rms(&to3(pick(&gp.mu_max)), &to3(pick(&cp.mu_max)));
+    let untouched = (0..before.len()).filter(|i| !act.contains(i)).all(|i| {
+        gp.h[i] == before.h[i]
+            && gp.density[i] == before.density[i]
+            && gp.acc_hydro[i] == before.acc_hydro[i]
+            && gp.dudt[i] == before.dudt[i]
+            && gp.mu_max[i] == before.mu_max[i]
+    });
+    eprintln!(
+        "{case}: {} of {} particles active: max rel dh {dh:.2e}, drho {drho:.2e}, \
+         P (all gas) {dp:.2e}, c {dc:.2e}; max|d|/rms: acc {da:.2e}, du/dt {ddu:.2e}, \
+         mu_max {dmu:.2e}; inactive untouched {untouched}",
+        act.len(),
+        before.len()
+    );
+    assert!(untouched, "{case}: an inactive particle's results changed");
+    assert!(dh <= 1e-5 && drho <= 1e-5, "{case}: h or density off");
+    assert!(
+        dp <= 1e-5 && dc <= 1e-5,
+        "{case}: pressure or sound speed off"
+    );
+    assert!(
+        da <= 1e-4 && ddu <= 1e-4 && dmu <= 1e-4,
+        "{case}: forces off"
+    );
+}
+
+#[test]
+fn active_set_passes_match_cpu_on_evrard() {
+    let _serial = serial();
+    let Some(mut g) = gpu() else { return };
+    let (p, setup) = evrard_case();
+    active_parity("evrard, active set", p, setup, &mut g);
+}
+
+#[test]
+fn active_set_passes_match_cpu_on_a_disk_with_tracers() {
+    let _serial = serial();
+    let Some(mut g) = gpu() else { return };
+    let (p, setup) = disk_with_tracers_case();
+    active_parity("disk with tracers, active set", p, setup, &mut g);
+}
+
+#[test]
+fn tmp_disk_whole() {
+    let _serial = serial();
+    let Some(mut g) = gpu() else { return };
+    let (mut p, setup) = disk_with_tracers_case();
+    let kind = p.kind.clone();
+    p.retain(|i| kind[i] == Kind::Gas);
+    let before = mid_block_state(p, &setup);
+    sph_parity("disk whole", before, setup, &mut g);
+}
+
+#[test]
+fn tmp_disk_tracers_whole() {
+    let _serial = serial();
+    let Some(mut g) = gpu() else { return };
+    let (p, setup) = disk_with_tracers_case();
+    let mut cp = mid_block_state(p, &setup);
+    let mut cpu = CpuBackend::new();
+    cpu.density(&mut cp, &setup).unwrap();
+    let mut gp = cp.clone();
+    g.density(&mut gp.clone(), &setup).unwrap();
+    let fc = cpu.tracers(&mut cp, &setup, Some(0.5)).unwrap();
+    g.tracers(&mut gp, &setup, Some(0.5)).unwrap();
+    let t = &fc.index;
+    let pick3 = |v: &[DVec3]| t.iter().map(|&i| v[i as usize]).collect::<Vec<_>>();
+    let da = max_over_rms(&pick3(&gp.acc_hydro), &pick3(&cp.acc_hydro));
+    let pick = |v: &[f64]| t.iter().map(|&i| DVec3::new(v[i as usize],0.0,0.0)).collect::<Vec<_>>();
+    let ddu = max_over_rms(&pick(&gp.dudt), &pick(&cp.dudt));
+    eprintln!("whole tracers: acc {da:.2e} dudt {ddu:.2e}");
+}

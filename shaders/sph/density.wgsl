@@ -119,3 +119,40 @@ fn rev_sort(inv: Invocation) {
         rev[b] = v;
     }
 }
+
+// The density pass of a hierarchical step (CpuBackend::density_of). Here the reverse-list
+// buffers hold the active set instead: rev_count a flag per gas particle (1: active),
+// rev_start its exclusive prefix sum by the scan above (rev_start[n]: how many are
+// active), and rev the active slots in grid order, compacted by `compact_active`.
+@compute @workgroup_size(WORKGROUP)
+fn compact_active(inv: Invocation) {
+    let s = thread_index(inv);
+    if s >= grid.n { return; }
+    if atomicLoad(&rev_count[s]) != 0u {
+        rev[rev_start[s]] = s;
+    }
+}
+
+// h, density and neighbour count of the active gas over all the gas; the inactive keep
+// the h and density uploaded in `state`.
+@compute @workgroup_size(WORKGROUP)
+fn density_active(inv: Invocation) {
+    let t = thread_index(inv);
+    if t >= rev_start[grid.n] { return; }
+    let s = rev[t];
+    let found = smoothing_length(s, sorted[s].pos, h_old[s], grid.n - 1u);
+    state[s].h = found.h;
+    state[s].density = found.rho;
+    n_nb[s] = found.count;
+}
+
+// P and c of every gas particle from its density and current u (after density_active).
+@compute @workgroup_size(WORKGROUP)
+fn eos_all(inv: Invocation) {
+    let s = thread_index(inv);
+    if s >= grid.n { return; }
+    let rho = state[s].density;
+    let p = pressure(sph.gamma, rho, vel_u[s].u);
+    state[s].pressure = p;
+    state[s].sound_speed = sound_speed(sph.gamma, rho, p);
+}

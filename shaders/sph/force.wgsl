@@ -76,6 +76,31 @@ fn hydro_forces(inv: Invocation) {
     hydro_force[i] = HydroForce(sums.acc, sums.dudt, sums.acc_visc, sums.mu_max);
 }
 
+// The force pass of a hierarchical step (CpuBackend::hydro_forces_of), one thread per
+// active gas particle (rev[t] its slot, rev_start[grid.n] their number; density.wgsl):
+// every gas j with r_ij < 2 max(h_i, h_j), j's h as it stands, found among the candidates
+// within 2 max(h_i, h_max) in grid order. Result t belongs to the t-th active slot.
+@compute @workgroup_size(WORKGROUP)
+fn hydro_forces_active(inv: Invocation) {
+    let t = thread_index(inv);
+    if t >= rev_start[grid.n] { return; }
+    let i = rev[t];
+    let x = sorted[i].pos;
+    let reach = SUPPORT * state[i].h;
+    var sums = Sums(vec3<f32>(0.0), vec3<f32>(0.0), 0.0, 0.0);
+    var nb = walk_within(x, SUPPORT * max(state[i].h, grid.h_max));
+    while walk_next(&nb) {
+        let k = nb.k;
+        let dx = separation(x, sorted[k].pos);
+        let r2 = dot(dx, dx);
+        let pair_reach = max(reach, SUPPORT * state[k].h);
+        if k != i && r2 < pair_reach * pair_reach {
+            add_pair(i, k, dx, r2, &sums);
+        }
+    }
+    hydro_force[t] = HydroForce(sums.acc, sums.dudt, sums.acc_visc, sums.mu_max);
+}
+
 struct Sums {
     acc: vec3<f32>,
     acc_visc: vec3<f32>,

@@ -27,7 +27,9 @@ struct Grid {
     n: u32,
     // periodic box side per axis (unused when isolated)
     box_size: vec3<f32>,
-    _pad: u32,
+    // largest smoothing length of the members, for the reach of the active-set force
+    // pass (sph/force.wgsl); 0 elsewhere
+    h_max: f32,
 }
 
 // The smoothing-length rule (SmoothingLengthRule) and the equation of state.

@@ -29,7 +29,8 @@ pub struct GridUniform {
     pub dims: [i32; 3],
     pub n: u32,
     pub box_size: [f32; 3],
-    pub _pad: u32,
+    /// Largest h of the members, for the active-set force pass; 0 elsewhere.
+    pub h_max: f32,
 }
 
 impl GridUniform {
@@ -41,7 +42,7 @@ impl GridUniform {
             dims: [dims[0] as i32, dims[1] as i32, dims[2] as i32],
             n: grid.members().len() as u32,
             box_size: f32x3(grid.periodic_size().unwrap_or(DVec3::ONE)),
-            _pad: 0,
+            h_max: 0.0,
         }
     }
 }

@@ -9,9 +9,10 @@
 //! the grid corner; every sum runs in a fixed order per thread and the mesh accumulates
 //! in 64-bit fixed point, so a run is bit-identical on the same adapter.
 //!
-//! Each pass (`sph.rs`, `gravity.rs`, `tracers.rs`) goes through `GpuBackend::pass`:
+//! Each pass (`sph.rs`, `active.rs`, `gravity.rs`, `tracers.rs`) goes through `GpuBackend::pass`:
 //! upload, dispatch inside a debug group named after the step's pass, read back.
 
+mod active;
 mod bindings;
 pub mod context;
 mod gravity;
@@ -22,7 +23,7 @@ mod tracers;
 
 use super::{Backend, BackendTimes, SphSetup, TracerFields};
 use crate::gravity::pp::PpKernel;
-use crate::particles::Particles;
+use crate::particles::{Kind, Particles};
 use crate::Result;
 use bindings::Buffers;
 pub use context::{describe, AdapterChoice};
@@ -52,6 +53,8 @@ pub struct GpuBackend {
     /// The gas accelerations are on the device for this force pass (the tracer sub-steps
     /// and surgery of a step reuse them).
     gas_acc_uploaded: bool,
+    /// The active set of the last `density_of` (None after a whole-gas density pass).
+    active: Option<active::ActiveSet>,
     allocations: u64,
     times: BackendTimes,
 }
@@ -110,6 +113,7 @@ impl GpuBackend {
             grid_origin: DVec3::ZERO,
             pp_kernel: None,
             gas_acc_uploaded: false,
+            active: None,
             allocations: 0,
             times: BackendTimes::default(),
         })
@@ -195,7 +199,33 @@ impl Backend for GpuBackend {
         setup: &SphSetup,
         q_ij: Option<f64>,
     ) -> Result<TracerFields> {
-        self.tracer_pass(p, setup, q_ij)
+        let index: Vec<u32> = (0..p.len() as u32)
+            .filter(|&i| p.kind[i as usize] == Kind::Tracer)
+            .collect();
+        self.tracer_pass(p, setup, q_ij, index)
+    }
+
+    fn density_of(&mut self, p: &mut Particles, setup: &SphSetup, active: &[u32]) -> Result<()> {
+        self.density_of_pass(p, setup, active)
+    }
+
+    fn hydro_forces_of(
+        &mut self,
+        p: &mut Particles,
+        setup: &SphSetup,
+        active: &[u32],
+    ) -> Result<()> {
+        self.hydro_forces_of_pass(p, setup, active)
+    }
+
+    fn tracers_of(
+        &mut self,
+        p: &mut Particles,
+        setup: &SphSetup,
+        q_ij: Option<f64>,
+        active: &[u32],
+    ) -> Result<TracerFields> {
+        self.tracer_pass(p, setup, q_ij, active.to_vec())
     }
 
     fn times(&self) -> BackendTimes {

@@ -70,6 +70,9 @@ const DENSITY_SPEC: Spec = Spec {
         "rev_scan_offsets",
         "rev_fill_pass",
         "rev_sort",
+        "compact_active",
+        "density_active",
+        "eos_all",
     ],
 };
 const HYDRO_SPEC: Spec = Spec {
@@ -81,7 +84,7 @@ const HYDRO_SPEC: Spec = Spec {
         Whole(FORCE),
     ],
     bindings: bindings::HYDRO,
-    entries: &["hydro_forces"],
+    entries: &["hydro_forces", "hydro_forces_active"],
 };
 const TRACERS_SPEC: Spec = Spec {
     label: "tracers",

@@ -31,7 +31,7 @@ fn check_neighbours(n_gas: usize, setup: &SphSetup) -> Result<()> {
 }
 
 /// In a periodic box, refuses an h whose kernel exceeds half the box.
-fn check_periodic_h(p: &Particles, gas_sorted: &[u32], setup: &SphSetup) -> Result<()> {
+pub(super) fn check_periodic_h(p: &Particles, gas_sorted: &[u32], setup: &SphSetup) -> Result<()> {
     if !setup.domain.periodic {
         return Ok(());
     }
@@ -47,7 +47,11 @@ fn check_periodic_h(p: &Particles, gas_sorted: &[u32], setup: &SphSetup) -> Resu
 }
 
 /// Positions and masses, velocities and u, and the previous h of the gas in grid order.
-fn gas_rows(p: &Particles, gas_sorted: &[u32], origin: DVec3) -> (Vec<Body>, Vec<VelU>, Vec<f32>) {
+pub(super) fn gas_rows(
+    p: &Particles,
+    gas_sorted: &[u32],
+    origin: DVec3,
+) -> (Vec<Body>, Vec<VelU>, Vec<f32>) {
     let sorted = gas_sorted
         .iter()
         .map(|&i| Body::new(p.pos[i as usize], origin, p.mass[i as usize]))
@@ -74,7 +78,7 @@ fn store_state(p: &mut Particles, gas_sorted: &[u32], state: &[SphState], n_nb: 
 
 impl GpuBackend {
     /// The neighbour grid of the gas: sets the device's order and origin.
-    fn gas_grid(&mut self, p: &Particles, setup: &SphSetup) -> Result<CellGrid> {
+    pub(super) fn gas_grid(&mut self, p: &Particles, setup: &SphSetup) -> Result<CellGrid> {
         let gas: Vec<u32> = (0..p.len() as u32)
             .filter(|&i| p.kind[i as usize] == Kind::Gas)
             .collect();
@@ -92,6 +96,7 @@ impl GpuBackend {
     /// lists the force pass needs (counted, scanned into offsets, filled, sorted).
     pub(super) fn density_pass(&mut self, p: &mut Particles, setup: &SphSetup) -> Result<()> {
         let clock = Instant::now();
+        self.active = None;
         let grid = self.gas_grid(p, setup)?;
         let (sorted, vel_u, h_old) = gas_rows(p, &self.gas_sorted, self.grid_origin);
         self.gas_acc_uploaded = false;
@@ -161,6 +166,12 @@ impl GpuBackend {
     /// acc_hydro, acc_visc, du/dt and mu_max of every gas particle from the state the last
     /// density pass left, with the viscosity of `setup`.
     pub(super) fn hydro_pass(&mut self, p: &mut Particles, setup: &SphSetup) -> Result<()> {
+        if self.active.is_some() {
+            // the reverse-list buffers hold the active set of density_of
+            return Err(Error::Invalid(
+                "hydro_forces after density_of: the whole-gas force needs the whole-gas density pass".into(),
+            ));
+        }
         let n = self.gas_sorted.len();
         let bytes = (n * std::mem::size_of::<HydroForce>()) as u64;
         let viscosity = ViscosityUniform::new(&setup.viscosity);

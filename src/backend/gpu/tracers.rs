@@ -7,7 +7,7 @@ use super::layout::{
 };
 use super::{rows, GpuBackend, Pass};
 use crate::backend::{SphSetup, TracerFields};
-use crate::particles::{Kind, Particles};
+use crate::particles::Particles;
 use crate::{Error, Result};
 use glam::DVec3;
 use std::time::Instant;
@@ -30,17 +30,15 @@ fn tracer_rows(p: &Particles, index: &[u32], origin: DVec3) -> (Vec<PosH>, Vec<V
 }
 
 impl GpuBackend {
-    /// The tracer pass over the gas the last density pass left on the device, with the
-    /// rule and viscosity of `setup`.
+    /// The tracer pass for the tracers `index` (ascending) over the gas the last density
+    /// pass left on the device, with the rule and viscosity of `setup`.
     pub(super) fn tracer_pass(
         &mut self,
         p: &mut Particles,
         setup: &SphSetup,
         q_ij: Option<f64>,
+        index: Vec<u32>,
     ) -> Result<TracerFields> {
-        let index: Vec<u32> = (0..p.len() as u32)
-            .filter(|&i| p.kind[i as usize] == Kind::Tracer)
-            .collect();
         if index.is_empty() {
             return Ok(TracerFields::default());
         }
