@@ -297,13 +297,8 @@ fn buffers_beyond_the_binding_limit_are_refused_by_name() {
     assert!(p.density.iter().all(|&d| d == 0.0));
 }
 
-/// The tracer pass (issue 5): h, density, the interpolated gas fields and the active
-/// tracers' SPH force, against the CPU.
-#[test]
-fn tracer_pass_matches_cpu() {
-    let _serial = serial();
-    let Some(mut g) = gpu() else { return };
-    let (mut p, setup) = evrard_case();
+/// `p` with 1500 random tracers in the Evrard sphere's cube.
+fn with_tracers(mut p: Particles) -> Particles {
     let mut rng = ChaCha8Rng::seed_from_u64(5);
     let first = p.len() as u64;
     for k in 0..1500u64 {
@@ -318,6 +313,17 @@ fn tracer_pass_matches_cpu() {
             rng.gen_range(0.02..0.08),
         );
     }
+    p
+}
+
+/// The tracer pass (issue 5): h, density, the interpolated gas fields and the active
+/// tracers' SPH force, against the CPU.
+#[test]
+fn tracer_pass_matches_cpu() {
+    let _serial = serial();
+    let Some(mut g) = gpu() else { return };
+    let (p, setup) = evrard_case();
+    let p = with_tracers(p);
     let mut cpu = CpuBackend::new();
     let mut cp = p.clone();
     cpu.density(&mut cp, &setup).unwrap();
@@ -439,64 +445,127 @@ fn active_passes(b: &mut dyn Backend, mut p: Particles, setup: &SphSetup) -> (Pa
     (p, bits)
 }
 
+/// max |a - b| / rms |b| of a scalar.
+fn max_over_rms_of(a: &[f64], b: &[f64]) -> f64 {
+    let to3 = |v: &[f64]| {
+        v.iter()
+            .map(|&x| DVec3::new(x, 0.0, 0.0))
+            .collect::<Vec<_>>()
+    };
+    max_over_rms(&to3(a), &to3(b))
+}
+
+/// GPU against CPU at the particles `at`: (max rel dh, drho; max|d|/rms acc_hydro, du/dt,
+/// mu_max).
+fn differences(gp: &Particles, cp: &Particles, at: &[u32]) -> [f64; 5] {
+    let pick = |v: &[f64]| at.iter().map(|&i| v[i as usize]).collect::<Vec<_>>();
+    let pick3 = |v: &[DVec3]| at.iter().map(|&i| v[i as usize]).collect::<Vec<_>>();
+    [
+        max_rel(&pick(&gp.h), &pick(&cp.h)),
+        max_rel(&pick(&gp.density), &pick(&cp.density)),
+        max_over_rms(&pick3(&gp.acc_hydro), &pick3(&cp.acc_hydro)),
+        max_over_rms_of(&pick(&gp.dudt), &pick(&cp.dudt)),
+        max_over_rms_of(&pick(&gp.mu_max), &pick(&cp.mu_max)),
+    ]
+}
+
+/// On the GPU, tracers_of gives the active tracers the bits the whole tracer pass gives
+/// them from the same gas state.
+fn tracers_of_is_the_whole_pass(gpu: &mut GpuBackend, mut p: Particles, setup: &SphSetup) {
+    let (gas, tracers) = (every_4th(&p, Kind::Gas), every_4th(&p, Kind::Tracer));
+    gpu.density_of(&mut p, setup, &gas).unwrap();
+    let mut whole = p.clone();
+    gpu.tracers(&mut whole, setup, Some(0.5)).unwrap();
+    gpu.tracers_of(&mut p, setup, Some(0.5), &tracers).unwrap();
+    for &t in &tracers {
+        let t = t as usize;
+        assert_eq!(
+            [p.h[t], p.density[t], p.dudt[t], p.mu_max[t]].map(f64::to_bits),
+            [whole.h[t], whole.density[t], whole.dudt[t], whole.mu_max[t]].map(f64::to_bits)
+        );
+        assert_eq!(p.acc_hydro[t], whole.acc_hydro[t]);
+    }
+}
+
 /// density_of, hydro_forces_of and tracers_of on the GPU against the CPU with a quarter
-/// of the gas and of the tracers active; the others' results untouched; the GPU's bits
+/// of the gas and of the tracers active, within the whole passes' tolerances (the
+/// tracers' force within `tracer_force`); the others' results untouched; the GPU's bits
 /// the same on a second call.
-fn active_parity(case: &str, p: Particles, setup: SphSetup, gpu: &mut GpuBackend) {
+fn active_parity(
+    case: &str,
+    p: Particles,
+    setup: SphSetup,
+    gpu: &mut GpuBackend,
+    tracer_force: f64,
+) {
     let before = mid_block_state(p, &setup);
     let (cp, _) = active_passes(&mut CpuBackend::new(), before.clone(), &setup);
     let (gp, bits) = active_passes(gpu, before.clone(), &setup);
     let (_, again) = active_passes(gpu, before.clone(), &setup);
     assert!(bits == again, "{case}: a second GPU call differs");
-    let active = [
+    tracers_of_is_the_whole_pass(gpu, before.clone(), &setup);
+    let (gas, tracers) = (
         every_4th(&before, Kind::Gas),
         every_4th(&before, Kind::Tracer),
-    ]
-    .concat();
-    let act: Vec<usize> = active.iter().map(|&i| i as usize).collect();
-    let pick = |v: &[f64]| act.iter().map(|&i| v[i]).collect::<Vec<_>>();
-    let pick3 = |v: &[DVec3]| act.iter().map(|&i| v[i]).collect::<Vec<_>>();
-    let to3 = |v: Vec<f64>| {
-        v.into_iter()
-            .map(|x| DVec3::new(x, 0.0, 0.0))
-            .collect::<Vec<_>>()
-    };
-    let dh = max_rel(&pick(&gp.h), &pick(&cp.h));
-    let drho = max_rel(&pick(&gp.density), &pick(&cp.density));
-    let gas = before.indices_of(Kind::Gas);
-    let all = |v: &[f64]| gas.iter().map(|&i| v[i]).collect::<Vec<_>>();
-    let dp = max_rel(&all(&gp.pressure), &all(&cp.pressure));
-    let dc = max_rel(&all(&gp.sound_speed), &all(&cp.sound_speed));
-    let da = max_over_rms(&pick3(&gp.acc_hydro), &pick3(&cp.acc_hydro));
-    let n_gas_active = every_4th(&before, Kind::Gas).len();
-    eprintln!("gas only acc {:.2e}", max_over_rms(&pick3(&gp.acc_hydro)[..n_gas_active], &pick3(&cp.acc_hydro)[..n_gas_active]));
-    eprintln!("tracers only acc {:.2e}", max_over_rms(&pick3(&gp.acc_hydro)[n_gas_active..], &pick3(&cp.acc_hydro)[n_gas_active..]));
-    eprintln!("tracers only dudt {:.2e}", max_over_rms(&to3(pick(&gp.dudt))[n_gas_active..], &to3(pick(&cp.dudt))[n_gas_active..]));
-    let ddu = max_over_rms(&to3(pick(&gp.dudt)), &to3(pick(&cp.dudt)));
-    let dmu = max_over_rms(&to3(pick(&gp.mu_max)), &to3(pick(&cp.mu_max)));
-    let untouched = (0..before.len()).filter(|i| !act.contains(i)).all(|i| {
-        gp.h[i] == before.h[i]
-            && gp.density[i] == before.density[i]
-            && gp.acc_hydro[i] == before.acc_hydro[i]
-            && gp.dudt[i] == before.dudt[i]
-            && gp.mu_max[i] == before.mu_max[i]
-    });
+    );
+    let dg = differences(&gp, &cp, &gas);
+    let all: Vec<u32> = before
+        .indices_of(Kind::Gas)
+        .iter()
+        .map(|&i| i as u32)
+        .collect();
+    let pick = |v: &[f64]| all.iter().map(|&i| v[i as usize]).collect::<Vec<_>>();
+    let dp = max_rel(&pick(&gp.pressure), &pick(&cp.pressure));
+    let dc = max_rel(&pick(&gp.sound_speed), &pick(&cp.sound_speed));
+    let untouched = (0..before.len() as u32)
+        .filter(|i| gas.binary_search(i).is_err() && tracers.binary_search(i).is_err())
+        .map(|i| i as usize)
+        .all(|i| {
+            gp.h[i] == before.h[i]
+                && gp.density[i] == before.density[i]
+                && gp.acc_hydro[i] == before.acc_hydro[i]
+                && gp.dudt[i] == before.dudt[i]
+                && gp.mu_max[i] == before.mu_max[i]
+        });
     eprintln!(
-        "{case}: {} of {} particles active: max rel dh {dh:.2e}, drho {drho:.2e}, \
-         P (all gas) {dp:.2e}, c {dc:.2e}; max|d|/rms: acc {da:.2e}, du/dt {ddu:.2e}, \
-         mu_max {dmu:.2e}; inactive untouched {untouched}",
-        act.len(),
-        before.len()
+        "{case}: {} of {} gas active: max rel dh {:.2e}, drho {:.2e}, P (all gas) {dp:.2e}, \
+         c {dc:.2e}; max|d|/rms: acc {:.2e}, du/dt {:.2e}, mu_max {:.2e}; inactive untouched {untouched}",
+        gas.len(),
+        all.len(),
+        dg[0],
+        dg[1],
+        dg[2],
+        dg[3],
+        dg[4]
     );
     assert!(untouched, "{case}: an inactive particle's results changed");
-    assert!(dh <= 1e-5 && drho <= 1e-5, "{case}: h or density off");
+    assert!(dg[0] <= 1e-5 && dg[1] <= 1e-5, "{case}: h or density off");
     assert!(
         dp <= 1e-5 && dc <= 1e-5,
         "{case}: pressure or sound speed off"
     );
+    assert!(dg[2..].iter().all(|&d| d <= 1e-4), "{case}: forces off");
+    if tracers.is_empty() {
+        return;
+    }
+    let dt = differences(&gp, &cp, &tracers);
+    eprintln!(
+        "{case}: {} tracers active: max rel dh {:.2e}, drho {:.2e}; max|d|/rms: acc {:.2e}, \
+         du/dt {:.2e}, mu_max {:.2e}",
+        tracers.len(),
+        dt[0],
+        dt[1],
+        dt[2],
+        dt[3],
+        dt[4]
+    );
     assert!(
-        da <= 1e-4 && ddu <= 1e-4 && dmu <= 1e-4,
-        "{case}: forces off"
+        dt[0] <= 1e-5 && dt[1] <= 1e-5,
+        "{case}: tracer h or density off"
+    );
+    assert!(
+        dt[2..].iter().all(|&d| d <= tracer_force),
+        "{case}: tracer forces off"
     );
 }
 
@@ -505,7 +574,7 @@ fn active_set_passes_match_cpu_on_evrard() {
     let _serial = serial();
     let Some(mut g) = gpu() else { return };
     let (p, setup) = evrard_case();
-    active_parity("evrard, active set", p, setup, &mut g);
+    active_parity("evrard, active set", with_tracers(p), setup, &mut g, 1e-4);
 }
 
 #[test]
@@ -513,36 +582,9 @@ fn active_set_passes_match_cpu_on_a_disk_with_tracers() {
     let _serial = serial();
     let Some(mut g) = gpu() else { return };
     let (p, setup) = disk_with_tracers_case();
-    active_parity("disk with tracers, active set", p, setup, &mut g);
-}
-
-#[test]
-fn tmp_disk_whole() {
-    let _serial = serial();
-    let Some(mut g) = gpu() else { return };
-    let (mut p, setup) = disk_with_tracers_case();
-    let kind = p.kind.clone();
-    p.retain(|i| kind[i] == Kind::Gas);
-    let before = mid_block_state(p, &setup);
-    sph_parity("disk whole", before, setup, &mut g);
-}
-
-#[test]
-fn tmp_disk_tracers_whole() {
-    let _serial = serial();
-    let Some(mut g) = gpu() else { return };
-    let (p, setup) = disk_with_tracers_case();
-    let mut cp = mid_block_state(p, &setup);
-    let mut cpu = CpuBackend::new();
-    cpu.density(&mut cp, &setup).unwrap();
-    let mut gp = cp.clone();
-    g.density(&mut gp.clone(), &setup).unwrap();
-    let fc = cpu.tracers(&mut cp, &setup, Some(0.5)).unwrap();
-    g.tracers(&mut gp, &setup, Some(0.5)).unwrap();
-    let t = &fc.index;
-    let pick3 = |v: &[DVec3]| t.iter().map(|&i| v[i as usize]).collect::<Vec<_>>();
-    let da = max_over_rms(&pick3(&gp.acc_hydro), &pick3(&cp.acc_hydro));
-    let pick = |v: &[f64]| t.iter().map(|&i| DVec3::new(v[i as usize],0.0,0.0)).collect::<Vec<_>>();
-    let ddu = max_over_rms(&pick(&gp.dudt), &pick(&cp.dudt));
-    eprintln!("whole tracers: acc {da:.2e} dudt {ddu:.2e}");
+    // the tracers' force within 3e-4: the disk is many h across, so its f32 separations
+    // (from the grid corner) round more than the Evrard sphere's, and the max runs over
+    // about a hundred tracers; tracers_of_is_the_whole_pass holds the active path to the
+    // whole tracer pass bit for bit
+    active_parity("disk with tracers, active set", p, setup, &mut g, 3e-4);
 }

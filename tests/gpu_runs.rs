@@ -1,5 +1,5 @@
 //! Whole runs on the GPU backend (issue 4): an Evrard collapse to t = 0.8 on each
-//! backend with energies that agree within 1e-3, and two GPU runs that are byte-identical.
+//! backend with energies that agree within 1e-3, the same with hierarchical timesteps, and two GPU runs that are byte-identical.
 //!
 //! Like tests/gpu_parity.rs these pass with a printed reason where wgpu finds no adapter,
 //! unless GALMIX_REQUIRE_GPU is on (set, and not "0").
@@ -27,25 +27,21 @@ fn rows_at_outputs(dir: &Path, every: f64) -> Vec<[f64; 5]> {
         .collect()
 }
 
-#[test]
-fn evrard_to_t_08_energies_agree_with_the_cpu() {
-    let _serial = serial();
-    let Some(g) = gpu() else { return };
+/// An Evrard collapse by `p` on each backend: the largest |dK|/|W0| and relative
+/// differences of thermal, potential and total energy over the rows at t = k * every,
+/// printed under `case`.
+fn energies_against_the_cpu(case: &str, p: &galmix::config::Params, every: f64) -> [f64; 4] {
+    let Some(g) = gpu() else { return [0.0; 4] };
     let adapter = describe(g.adapter());
-    let p = params(&[
-        "initial_conditions.evrard.n_side=16",
-        "run.t_end=0.8",
-        "output.snapshot_interval=0.1",
-        "output.checkpoint_every=100000",
-    ]);
     let dir = tempfile::tempdir().unwrap();
     let (cpu_dir, gpu_dir) = (dir.path().join("cpu"), dir.path().join("gpu"));
-    let sc = run_in(&cpu_dir, &p, Box::new(CpuBackend::new()));
-    let sg = run_in(&gpu_dir, &p, Box::new(g));
-    let a = rows_at_outputs(&cpu_dir, 0.1);
-    let b = rows_at_outputs(&gpu_dir, 0.1);
+    let sc = run_in(&cpu_dir, p, Box::new(CpuBackend::new()));
+    let sg = run_in(&gpu_dir, p, Box::new(g));
+    let a = rows_at_outputs(&cpu_dir, every);
+    let b = rows_at_outputs(&gpu_dir, every);
     assert_eq!(a.len(), b.len());
-    assert!(a.len() >= 9, "rows at t = 0, 0.1, ..., 0.8");
+    let outputs = (p.run.t_end / every).round() as usize + 1;
+    assert!(a.len() >= outputs, "rows at t = 0, {every}, ..., t_end");
     let w0 = a[0][3].abs();
     let mut worst = [0.0f64; 4];
     for (x, y) in a.iter().zip(&b) {
@@ -57,10 +53,11 @@ fn evrard_to_t_08_energies_agree_with_the_cpu() {
         }
     }
     eprintln!(
-        "Evrard N = {} to t = 0.8, cpu {} steps, gpu ({adapter}) {} steps: max |dK|/|W0| {:.2e}, \
+        "{case}: Evrard N = {} to t = {}, cpu {} steps, gpu ({adapter}) {} steps: max |dK|/|W0| {:.2e}, \
          max relative d(thermal) {:.2e}, d(potential) {:.2e}, d(total) {:.2e}; \
          energy conservation cpu {:.2e}, gpu {:.2e}",
-        galmix::ic::build(&p).unwrap().len(),
+        galmix::ic::build(p).unwrap().len(),
+        p.run.t_end,
         sc.steps,
         sg.steps,
         worst[0],
@@ -70,6 +67,47 @@ fn evrard_to_t_08_energies_agree_with_the_cpu() {
         sc.max_energy_error,
         sg.max_energy_error
     );
+    worst
+}
+
+#[test]
+fn evrard_to_t_08_energies_agree_with_the_cpu() {
+    let _serial = serial();
+    let p = params(&[
+        "initial_conditions.evrard.n_side=16",
+        "run.t_end=0.8",
+        "output.snapshot_interval=0.1",
+        "output.checkpoint_every=100000",
+    ]);
+    let worst = energies_against_the_cpu("global steps", &p, 0.1);
+    assert!(worst.iter().all(|&w| w <= 1e-3), "{worst:?}");
+}
+
+/// Hierarchical timesteps on the GPU: the active-set passes (density_of,
+/// hydro_forces_of) in a whole run, against the CPU's run.
+#[test]
+fn hierarchical_evrard_energies_agree_with_the_cpu() {
+    let _serial = serial();
+    let p = params(&[
+        "initial_conditions.evrard.n_side=12",
+        "run.t_end=0.8",
+        "output.snapshot_interval=0.1",
+        "output.checkpoint_every=100000",
+        "timestep.scheme=\"hierarchical\"",
+        "timestep.dt_max=0.1",
+    ]);
+    let Some(g) = gpu() else { return };
+    // the first block already spreads the gas over several bins, so the passes run on
+    // part of it
+    let particles = galmix::ic::build(&p).unwrap();
+    let mut sim = galmix::engine::Simulation::new(p.clone(), particles, Box::new(g)).unwrap();
+    sim.advance(sim.dt_next).unwrap();
+    eprintln!(
+        "bin occupancy after the first block: {:?}",
+        sim.bin_occupancy
+    );
+    assert!(sim.bin_occupancy.iter().filter(|&&n| n > 0).count() >= 2);
+    let worst = energies_against_the_cpu("hierarchical steps", &p, 0.1);
     assert!(worst.iter().all(|&w| w <= 1e-3), "{worst:?}");
 }
 
