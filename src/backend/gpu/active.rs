@@ -5,10 +5,11 @@
 //! P and c of all of it, and the hydro force of the active gas over every pair within
 //! 2 max(h_i, h_j) (sph/force.wgsl). The tracer pass takes the active tracers' rows.
 
-use super::layout::{GridUniform, HydroForce, SphState, SphUniform, ViscosityUniform};
-use super::sph::{check_periodic_h, gas_rows};
-use super::{rows, GpuBackend, Pass, SCAN_CHUNK};
+use super::layout::{GridUniform, SphState};
+use super::sph::{check_periodic_h, density_reads, gas_rows, scan_steps, upload_gas};
+use super::{rows, GpuBackend, Pass};
 use crate::backend::SphSetup;
+use crate::particles::Particles;
 use crate::sph::HydroSum;
 use crate::{Error, Result};
 use std::time::Instant;
@@ -23,7 +24,7 @@ pub(super) struct ActiveSet {
 
 /// The density pass's rows of the gas in grid order: h and density as they stand (P and
 /// c are the device's to set).
-fn state_rows(p: &crate::particles::Particles, gas_sorted: &[u32]) -> Vec<SphState> {
+fn state_rows(p: &Particles, gas_sorted: &[u32]) -> Vec<SphState> {
     gas_sorted
         .iter()
         .map(|&i| SphState {
@@ -39,14 +40,14 @@ impl GpuBackend {
     /// h, density and the neighbour count of the `active` gas; P and c of all the gas.
     pub(super) fn density_of_pass(
         &mut self,
-        p: &mut crate::particles::Particles,
+        p: &mut Particles,
         setup: &SphSetup,
         active: &[u32],
     ) -> Result<()> {
         let clock = Instant::now();
         self.active = None;
         let grid = self.gas_grid(p, setup)?;
-        let (sorted, vel_u, h_old) = gas_rows(p, &self.gas_sorted, self.grid_origin);
+        let gas_rows = gas_rows(p, &self.gas_sorted, self.grid_origin);
         let state = state_rows(p, &self.gas_sorted);
         let mut is_active = vec![false; p.len()];
         active.iter().for_each(|&i| is_active[i as usize] = true);
@@ -70,8 +71,7 @@ impl GpuBackend {
         self.times.grid += clock.elapsed().as_secs_f64();
 
         let n = self.gas_sorted.len();
-        let bytes = n as u64 * 4;
-        let chunks = n.div_ceil(SCAN_CHUNK as usize);
+        let scan = scan_steps(n);
         let grid_u = GridUniform::new(&grid);
         let out = self.pass(
             Pass {
@@ -79,33 +79,21 @@ impl GpuBackend {
                 upload_group: Some("neighbour grid"),
                 clears: &[],
                 steps: &[
-                    ("rev_scan_chunks", chunks),
-                    ("rev_scan_totals", 1),
-                    ("rev_scan_offsets", chunks),
+                    scan[0],
+                    scan[1],
+                    scan[2],
                     ("compact_active", n),
                     ("density_active", gas.len()),
                     ("eos_all", n),
                 ],
-                reads: &[
-                    (|b| &b.state, 0, 4 * bytes),
-                    (|b| &b.n_nb, 0, bytes),
-                    (|b| &b.rev_start, bytes, 4),
-                ],
+                // rev_start[n]: how many are active
+                reads: &density_reads(n),
                 phase: |t| &mut t.density,
             },
             |up, b, al| {
-                b.grid_u.write(up, &[grid_u], al)?;
-                b.sph_u.write(up, &[SphUniform::new(setup)], al)?;
-                b.cell_start.write(up, grid.cell_start(), al)?;
-                b.sorted.write(up, &sorted, al)?;
-                b.vel_u.write(up, &vel_u, al)?;
-                b.h_old.write(up, &h_old, al)?;
+                upload_gas(up, b, al, setup, &grid, &gas_rows)?;
                 b.state.write(up, &state, al)?;
                 b.rev_count.write(up, &flags, al)?;
-                b.n_nb.ensure(up.gpu, bytes, al)?;
-                b.rev_start
-                    .ensure(up.gpu, 4 * (n + 1 + chunks) as u64, al)?;
-                b.rev_cursor.ensure(up.gpu, bytes, al)?;
                 b.rev.ensure(up.gpu, 4 * gas.len() as u64, al)
             },
         )?;
@@ -137,7 +125,7 @@ impl GpuBackend {
     /// `density_of`), over every gas particle within 2 max(h_i, h_j).
     pub(super) fn hydro_forces_of_pass(
         &mut self,
-        p: &mut crate::particles::Particles,
+        p: &mut Particles,
         setup: &SphSetup,
         active: &[u32],
     ) -> Result<()> {
@@ -152,28 +140,9 @@ impl GpuBackend {
             ));
         }
         let grid = set.grid;
-        let bytes = (active.len() * std::mem::size_of::<HydroForce>()) as u64;
-        let viscosity = ViscosityUniform::new(&setup.viscosity);
-        let out = self.pass(
-            Pass {
-                family: |f| &f.hydro,
-                upload_group: None,
-                clears: &[],
-                steps: &[("hydro_forces_active", active.len())],
-                reads: &[(|b| &b.hydro_force, 0, bytes)],
-                phase: |t| &mut t.forces,
-            },
-            |up, b, al| {
-                b.grid_u.write(up, &[grid], al)?;
-                b.viscosity_u.write(up, &[viscosity], al)?;
-                b.hydro_force.ensure(up.gpu, bytes, al)
-            },
-        )?;
-
+        let sums = self.force_pass(setup, "hydro_forces_active", active.len(), Some(grid))?;
         let clock = Instant::now();
-        let force: Vec<HydroForce> = rows(&out[0]);
         let gas = &self.active.as_ref().expect("set above").gas;
-        let sums = force.iter().map(HydroForce::sum);
         HydroSum::store(p, gas.iter().map(|&i| i as usize).zip(sums));
         self.times.host += clock.elapsed().as_secs_f64();
         Ok(())

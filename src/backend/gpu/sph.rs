@@ -2,8 +2,10 @@
 //! and h with the reverse neighbour lists (sph/density.wgsl), and the hydro force
 //! (sph/force.wgsl).
 
+use super::bindings::Buffers;
+use super::context::Upload;
 use super::layout::{Body, GridUniform, HydroForce, SphState, SphUniform, VelU, ViscosityUniform};
-use super::{rows, GpuBackend, Pass, MAX_NEIGHBOURS, SCAN_CHUNK};
+use super::{rows, GpuBackend, Pass, Range, MAX_NEIGHBOURS, SCAN_CHUNK};
 use crate::backend::{cpu, SphSetup};
 use crate::neighbours::CellGrid;
 use crate::particles::{Kind, Particles};
@@ -64,6 +66,57 @@ pub(super) fn gas_rows(
     (sorted, vel_u, h_old)
 }
 
+/// The gas's rows in grid order (`gas_rows`).
+pub(super) type GasRows = (Vec<Body>, Vec<VelU>, Vec<f32>);
+
+/// A density pass's inputs: the gas's grid, the rule and the gas's `rows`; and room for
+/// its outputs and the scan (the reverse lists themselves excepted).
+pub(super) fn upload_gas(
+    up: &mut Upload,
+    b: &mut Buffers,
+    al: &mut u64,
+    setup: &SphSetup,
+    grid: &CellGrid,
+    rows: &GasRows,
+) -> Result<()> {
+    let n = rows.0.len();
+    let bytes = n as u64 * 4;
+    b.grid_u.write(up, &[GridUniform::new(grid)], al)?;
+    b.sph_u.write(up, &[SphUniform::new(setup)], al)?;
+    b.cell_start.write(up, grid.cell_start(), al)?;
+    b.sorted.write(up, &rows.0, al)?;
+    b.vel_u.write(up, &rows.1, al)?;
+    b.h_old.write(up, &rows.2, al)?;
+    b.state.ensure(up.gpu, 4 * bytes, al)?;
+    b.n_nb.ensure(up.gpu, bytes, al)?;
+    b.rev_count.ensure(up.gpu, bytes, al)?;
+    let chunks = n.div_ceil(SCAN_CHUNK as usize);
+    b.rev_start
+        .ensure(up.gpu, 4 * (n + 1 + chunks) as u64, al)?;
+    b.rev_cursor.ensure(up.gpu, bytes, al)
+}
+
+/// The prefix sum of rev_count into rev_start over `n` counts (density.wgsl).
+pub(super) fn scan_steps(n: usize) -> [(&'static str, usize); 3] {
+    let chunks = n.div_ceil(SCAN_CHUNK as usize);
+    [
+        ("rev_scan_chunks", chunks),
+        ("rev_scan_totals", 1),
+        ("rev_scan_offsets", chunks),
+    ]
+}
+
+/// What a density pass over `n` gas particles reads back: the state, the neighbour
+/// counts and rev_start[n], the scan's total.
+pub(super) fn density_reads(n: usize) -> [Range; 3] {
+    let bytes = n as u64 * 4;
+    [
+        (|b| &b.state, 0, 4 * bytes),
+        (|b| &b.n_nb, 0, bytes),
+        (|b| &b.rev_start, bytes, 4),
+    ]
+}
+
 /// The density pass's results into the gas particles.
 fn store_state(p: &mut Particles, gas_sorted: &[u32], state: &[SphState], n_nb: &[u32]) {
     for ((&i, s), &count) in gas_sorted.iter().zip(state).zip(n_nb) {
@@ -104,7 +157,7 @@ impl GpuBackend {
 
         let n = self.gas_sorted.len();
         let bytes = n as u64 * 4;
-        let chunks = n.div_ceil(SCAN_CHUNK as usize);
+        let scan = scan_steps(n);
         let out = self.pass(
             Pass {
                 family: |f| &f.density,
@@ -114,31 +167,16 @@ impl GpuBackend {
                 steps: &[
                     ("density", n),
                     ("rev_count_pass", n),
-                    ("rev_scan_chunks", chunks),
-                    ("rev_scan_totals", 1),
-                    ("rev_scan_offsets", chunks),
+                    scan[0],
+                    scan[1],
+                    scan[2],
                 ],
-                reads: &[
-                    (|b| &b.state, 0, 4 * bytes),
-                    (|b| &b.n_nb, 0, bytes),
-                    // rev_start[n]: the length of all lists together
-                    (|b| &b.rev_start, bytes, 4),
-                ],
+                // rev_start[n]: the length of all lists together
+                reads: &density_reads(n),
                 phase: |t| &mut t.density,
             },
             |up, b, al| {
-                b.grid_u.write(up, &[GridUniform::new(&grid)], al)?;
-                b.sph_u.write(up, &[SphUniform::new(setup)], al)?;
-                b.cell_start.write(up, grid.cell_start(), al)?;
-                b.sorted.write(up, &sorted, al)?;
-                b.vel_u.write(up, &vel_u, al)?;
-                b.h_old.write(up, &h_old, al)?;
-                b.state.ensure(up.gpu, 4 * bytes, al)?;
-                b.n_nb.ensure(up.gpu, bytes, al)?;
-                b.rev_count.ensure(up.gpu, bytes, al)?;
-                b.rev_start
-                    .ensure(up.gpu, 4 * (n + 1 + chunks) as u64, al)?;
-                b.rev_cursor.ensure(up.gpu, bytes, al)?;
+                upload_gas(up, b, al, setup, &grid, &(sorted, vel_u, h_old))?;
                 b.rev.ensure(up.gpu, 4, al)
             },
         )?;
@@ -172,7 +210,22 @@ impl GpuBackend {
                 "hydro_forces after density_of: the whole-gas force needs the whole-gas density pass".into(),
             ));
         }
-        let n = self.gas_sorted.len();
+        let sums = self.force_pass(setup, "hydro_forces", self.gas_sorted.len(), None)?;
+        let clock = Instant::now();
+        HydroSum::store_all(p, self.gas_sorted.iter().map(|&i| i as usize).zip(sums));
+        self.times.host += clock.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    /// The force kernel `entry` over `n` threads with the viscosity of `setup` (and, for
+    /// the active set, the grid uniform `grid` with its h_max); the sums per thread.
+    pub(super) fn force_pass(
+        &mut self,
+        setup: &SphSetup,
+        entry: &'static str,
+        n: usize,
+        grid: Option<GridUniform>,
+    ) -> Result<Vec<HydroSum>> {
         let bytes = (n * std::mem::size_of::<HydroForce>()) as u64;
         let viscosity = ViscosityUniform::new(&setup.viscosity);
         let out = self.pass(
@@ -180,21 +233,19 @@ impl GpuBackend {
                 family: |f| &f.hydro,
                 upload_group: None,
                 clears: &[],
-                steps: &[("hydro_forces", n)],
+                steps: &[(entry, n)],
                 reads: &[(|b| &b.hydro_force, 0, bytes)],
                 phase: |t| &mut t.forces,
             },
             |up, b, al| {
+                if let Some(grid) = grid {
+                    b.grid_u.write(up, &[grid], al)?;
+                }
                 b.viscosity_u.write(up, &[viscosity], al)?;
                 b.hydro_force.ensure(up.gpu, bytes, al)
             },
         )?;
-
-        let clock = Instant::now();
         let force: Vec<HydroForce> = rows(&out[0]);
-        let sums = force.iter().map(HydroForce::sum);
-        HydroSum::store_all(p, self.gas_sorted.iter().map(|&i| i as usize).zip(sums));
-        self.times.host += clock.elapsed().as_secs_f64();
-        Ok(())
+        Ok(force.iter().map(HydroForce::sum).collect())
     }
 }
