@@ -343,13 +343,8 @@ fn buffers_beyond_the_binding_limit_are_refused_by_name() {
     assert!(p.density.iter().all(|&d| d == 0.0));
 }
 
-/// The tracer pass (issue 5): h, density, the interpolated gas fields and the active
-/// tracers' SPH force, against the CPU.
-#[test]
-fn tracer_pass_matches_cpu() {
-    let _serial = serial();
-    let Some(mut g) = gpu() else { return };
-    let (mut p, setup) = evrard_case();
+/// `p` with 1500 random tracers in the Evrard sphere's cube.
+fn with_tracers(mut p: Particles) -> Particles {
     let mut rng = ChaCha8Rng::seed_from_u64(5);
     let first = p.len() as u64;
     for k in 0..1500u64 {
@@ -364,6 +359,17 @@ fn tracer_pass_matches_cpu() {
             rng.gen_range(0.02..0.08),
         );
     }
+    p
+}
+
+/// The tracer pass (issue 5): h, density, the interpolated gas fields and the active
+/// tracers' SPH force, against the CPU.
+#[test]
+fn tracer_pass_matches_cpu() {
+    let _serial = serial();
+    let Some(mut g) = gpu() else { return };
+    let (p, setup) = evrard_case();
+    let p = with_tracers(p);
     let mut cpu = CpuBackend::new();
     let mut cp = p.clone();
     cpu.density(&mut cp, &setup).unwrap();
@@ -399,4 +405,232 @@ fn tracer_pass_matches_cpu() {
     );
     assert!(dh <= 1e-5 && drho <= 1e-5 && dn <= 1e-5);
     assert!(da <= 1e-4 && ddu <= 1e-4 && dv <= 1e-4 && das <= 1e-4);
+}
+
+/// A small Model 63 disk (stars and dark matter dropped: the SPH passes see only gas)
+/// with tracers near every 8th gas particle, and its setup.
+fn disk_with_tracers_case() -> (Particles, SphSetup) {
+    let p = galmix::config::Params::disk_preset(
+        63,
+        &[
+            "initial_conditions.disk.n_dark=200".into(),
+            "initial_conditions.disk.n_star=200".into(),
+            "initial_conditions.disk.n_gas=3000".into(),
+            "gravity.solver=\"none\"".into(),
+        ],
+    )
+    .unwrap();
+    let mut particles = galmix::ic::build(&p).unwrap();
+    let kind = particles.kind.clone();
+    particles.retain(|i| kind[i] == Kind::Gas);
+    let sim = Simulation::new(p, particles.clone(), Box::new(CpuBackend::new())).unwrap();
+    // h of the gas, to place the tracers within a kernel of it
+    let mut with_h = particles.clone();
+    CpuBackend::new().density(&mut with_h, &sim.setup).unwrap();
+    let gas = particles.indices_of(Kind::Gas);
+    let mut rng = ChaCha8Rng::seed_from_u64(6);
+    let first = particles.id.iter().max().unwrap() + 1;
+    for (k, &i) in gas.iter().step_by(8).enumerate() {
+        let offset = DVec3::new(rng.gen(), rng.gen(), rng.gen()) - 0.5;
+        let x = particles.pos[i] + with_h.h[i] * offset;
+        let (v, u) = (particles.vel[i], particles.u[i]);
+        particles.push(first + k as u64, Kind::Tracer, 1e-9, x, v, u);
+    }
+    (particles, sim.setup)
+}
+
+/// A state a hierarchical step would meet: the whole-gas passes done on the CPU, then the
+/// positions drifted by a tenth of h and u changed by a few per cent (the prediction),
+/// and the gas's total acceleration set as after gravity.
+fn mid_block_state(mut p: Particles, setup: &SphSetup) -> Particles {
+    let mut cpu = CpuBackend::new();
+    cpu.density(&mut p, setup).unwrap();
+    cpu.hydro_forces(&mut p, setup).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    let h_gas = p.h.iter().copied().fold(0.0, f64::max);
+    for i in 0..p.len() {
+        let offset = DVec3::new(rng.gen(), rng.gen(), rng.gen()) - 0.5;
+        let h = if p.kind[i] == Kind::Gas {
+            p.h[i]
+        } else {
+            h_gas
+        };
+        p.pos[i] += 0.2 * h * offset;
+        p.u[i] *= rng.gen_range(0.97..1.03);
+        p.acc[i] = p.acc_hydro[i] + DVec3::new(0.1, -0.2, 0.3) * p.pos[i].length();
+    }
+    p
+}
+
+/// Every 4th particle of `kind` (from the first of the kind on).
+fn every_4th(p: &Particles, kind: Kind) -> Vec<u32> {
+    let of = p.indices_of(kind);
+    of.iter().step_by(4).map(|&i| i as u32).collect()
+}
+
+/// The active-set passes of both backends on one state, and the GPU's bits.
+fn active_passes(b: &mut dyn Backend, mut p: Particles, setup: &SphSetup) -> (Particles, Vec<u64>) {
+    let (gas, tracers) = (every_4th(&p, Kind::Gas), every_4th(&p, Kind::Tracer));
+    b.density_of(&mut p, setup, &gas).unwrap();
+    b.hydro_forces_of(&mut p, setup, &gas).unwrap();
+    let fields = b.tracers_of(&mut p, setup, Some(0.5), &tracers).unwrap();
+    assert_eq!(fields.index, tracers);
+    let mut bits: Vec<u64> = Vec::new();
+    for i in 0..p.len() {
+        let v = [
+            p.h[i],
+            p.density[i],
+            p.pressure[i],
+            p.sound_speed[i],
+            p.dudt[i],
+            p.mu_max[i],
+        ];
+        bits.extend(v.iter().map(|x| x.to_bits()));
+        bits.extend(p.acc_hydro[i].to_array().iter().map(|x| x.to_bits()));
+    }
+    (p, bits)
+}
+
+/// max |a - b| / rms |b| of a scalar.
+fn max_over_rms_of(a: &[f64], b: &[f64]) -> f64 {
+    let to3 = |v: &[f64]| {
+        v.iter()
+            .map(|&x| DVec3::new(x, 0.0, 0.0))
+            .collect::<Vec<_>>()
+    };
+    max_over_rms(&to3(a), &to3(b))
+}
+
+/// GPU against CPU at the particles `at`: (max rel dh, drho; max|d|/rms acc_hydro, du/dt,
+/// mu_max).
+fn differences(gp: &Particles, cp: &Particles, at: &[u32]) -> [f64; 5] {
+    let pick = |v: &[f64]| at.iter().map(|&i| v[i as usize]).collect::<Vec<_>>();
+    let pick3 = |v: &[DVec3]| at.iter().map(|&i| v[i as usize]).collect::<Vec<_>>();
+    [
+        max_rel(&pick(&gp.h), &pick(&cp.h)),
+        max_rel(&pick(&gp.density), &pick(&cp.density)),
+        max_over_rms(&pick3(&gp.acc_hydro), &pick3(&cp.acc_hydro)),
+        max_over_rms_of(&pick(&gp.dudt), &pick(&cp.dudt)),
+        max_over_rms_of(&pick(&gp.mu_max), &pick(&cp.mu_max)),
+    ]
+}
+
+/// On the GPU, tracers_of gives the active tracers the bits the whole tracer pass gives
+/// them from the same gas state.
+fn tracers_of_is_the_whole_pass(gpu: &mut GpuBackend, mut p: Particles, setup: &SphSetup) {
+    let (gas, tracers) = (every_4th(&p, Kind::Gas), every_4th(&p, Kind::Tracer));
+    gpu.density_of(&mut p, setup, &gas).unwrap();
+    let mut whole = p.clone();
+    gpu.tracers(&mut whole, setup, Some(0.5)).unwrap();
+    gpu.tracers_of(&mut p, setup, Some(0.5), &tracers).unwrap();
+    for &t in &tracers {
+        let t = t as usize;
+        assert_eq!(
+            [p.h[t], p.density[t], p.dudt[t], p.mu_max[t]].map(f64::to_bits),
+            [whole.h[t], whole.density[t], whole.dudt[t], whole.mu_max[t]].map(f64::to_bits)
+        );
+        assert_eq!(p.acc_hydro[t], whole.acc_hydro[t]);
+    }
+}
+
+/// density_of, hydro_forces_of and tracers_of on the GPU against the CPU with a quarter
+/// of the gas and of the tracers active, within the whole passes' tolerances (the
+/// tracers' force within `tracer_force`); the others' results untouched; the GPU's bits
+/// the same on a second call.
+fn active_parity(
+    case: &str,
+    p: Particles,
+    setup: SphSetup,
+    gpu: &mut GpuBackend,
+    tracer_force: f64,
+) {
+    let before = mid_block_state(p, &setup);
+    let (cp, _) = active_passes(&mut CpuBackend::new(), before.clone(), &setup);
+    let (gp, bits) = active_passes(gpu, before.clone(), &setup);
+    let (_, again) = active_passes(gpu, before.clone(), &setup);
+    assert!(bits == again, "{case}: a second GPU call differs");
+    tracers_of_is_the_whole_pass(gpu, before.clone(), &setup);
+    let (gas, tracers) = (
+        every_4th(&before, Kind::Gas),
+        every_4th(&before, Kind::Tracer),
+    );
+    let dg = differences(&gp, &cp, &gas);
+    let all: Vec<u32> = before
+        .indices_of(Kind::Gas)
+        .iter()
+        .map(|&i| i as u32)
+        .collect();
+    let pick = |v: &[f64]| all.iter().map(|&i| v[i as usize]).collect::<Vec<_>>();
+    let dp = max_rel(&pick(&gp.pressure), &pick(&cp.pressure));
+    let dc = max_rel(&pick(&gp.sound_speed), &pick(&cp.sound_speed));
+    let untouched = (0..before.len() as u32)
+        .filter(|i| gas.binary_search(i).is_err() && tracers.binary_search(i).is_err())
+        .map(|i| i as usize)
+        .all(|i| {
+            gp.h[i] == before.h[i]
+                && gp.density[i] == before.density[i]
+                && gp.acc_hydro[i] == before.acc_hydro[i]
+                && gp.dudt[i] == before.dudt[i]
+                && gp.mu_max[i] == before.mu_max[i]
+        });
+    eprintln!(
+        "{case}: {} of {} gas active: max rel dh {:.2e}, drho {:.2e}, P (all gas) {dp:.2e}, \
+         c {dc:.2e}; max|d|/rms: acc {:.2e}, du/dt {:.2e}, mu_max {:.2e}; inactive untouched {untouched}",
+        gas.len(),
+        all.len(),
+        dg[0],
+        dg[1],
+        dg[2],
+        dg[3],
+        dg[4]
+    );
+    assert!(untouched, "{case}: an inactive particle's results changed");
+    assert!(dg[0] <= 1e-5 && dg[1] <= 1e-5, "{case}: h or density off");
+    assert!(
+        dp <= 1e-5 && dc <= 1e-5,
+        "{case}: pressure or sound speed off"
+    );
+    assert!(dg[2..].iter().all(|&d| d <= 1e-4), "{case}: forces off");
+    if tracers.is_empty() {
+        return;
+    }
+    let dt = differences(&gp, &cp, &tracers);
+    eprintln!(
+        "{case}: {} tracers active: max rel dh {:.2e}, drho {:.2e}; max|d|/rms: acc {:.2e}, \
+         du/dt {:.2e}, mu_max {:.2e}",
+        tracers.len(),
+        dt[0],
+        dt[1],
+        dt[2],
+        dt[3],
+        dt[4]
+    );
+    assert!(
+        dt[0] <= 1e-5 && dt[1] <= 1e-5,
+        "{case}: tracer h or density off"
+    );
+    assert!(
+        dt[2..].iter().all(|&d| d <= tracer_force),
+        "{case}: tracer forces off"
+    );
+}
+
+#[test]
+fn active_set_passes_match_cpu_on_evrard() {
+    let _serial = serial();
+    let Some(mut g) = gpu() else { return };
+    let (p, setup) = evrard_case();
+    active_parity("evrard, active set", with_tracers(p), setup, &mut g, 1e-4);
+}
+
+#[test]
+fn active_set_passes_match_cpu_on_a_disk_with_tracers() {
+    let _serial = serial();
+    let Some(mut g) = gpu() else { return };
+    let (p, setup) = disk_with_tracers_case();
+    // the tracers' force within 3e-4: the disk is many h across, so its f32 separations
+    // (from the grid corner) round more than the Evrard sphere's, and the max runs over
+    // about a hundred tracers; tracers_of_is_the_whole_pass holds the active path to the
+    // whole tracer pass bit for bit
+    active_parity("disk with tracers, active set", p, setup, &mut g, 3e-4);
 }
