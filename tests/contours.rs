@@ -9,7 +9,6 @@ use common::{files, params, run_in};
 
 use galmix::backend::cpu::CpuBackend;
 use galmix::domain::Domain;
-use galmix::engine::run::{self, RunOptions, Silent, Start};
 use galmix::io::tipsy;
 use galmix::particles::Kind;
 use galmix::tracers::contour::{closed_length, index_of_ids};
@@ -258,16 +257,7 @@ fn restart_continues_contour_csv_bit_for_bit() {
     stop.push("run.max_steps=15");
     run_in(split.path(), &params(&stop), Box::new(CpuBackend::new()));
     let ckpt = split.path().join("checkpoints/ckpt_00000010.bin");
-    run::run(
-        Start::Restart(ckpt, vec!["run.max_steps=0".into()]),
-        Box::new(CpuBackend::new()),
-        &RunOptions {
-            out_dir: None,
-            force: false,
-        },
-        &mut Silent,
-    )
-    .unwrap();
+    common::restart(&ckpt, &["run.max_steps=0"]);
     for f in ["contour.csv", "tracked.csv", "energy.csv"] {
         let (a, b) = (
             std::fs::read(whole.path().join(f)).unwrap(),

@@ -152,16 +152,7 @@ fn restart_continues_bit_for_bit() {
     run_in(split.path(), params(&stop), 2);
     let ckpt = split.path().join("checkpoints/ckpt_00000010.bin");
     assert!(ckpt.exists());
-    run::run(
-        Start::Restart(ckpt, vec!["run.max_steps=0".into()]),
-        Box::new(CpuBackend::new()),
-        &RunOptions {
-            out_dir: None,
-            force: false,
-        },
-        &mut Silent,
-    )
-    .unwrap();
+    common::restart(&ckpt, &["run.max_steps=0"]);
     let energy = |d: &Path| std::fs::read_to_string(d.join("energy.csv")).unwrap();
     assert_eq!(
         energy(whole.path()),

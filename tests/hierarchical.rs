@@ -138,7 +138,6 @@ fn evrard_collapse_keeps_its_energy_with_fewer_updates() {
 /// (a block boundary) continues bit for bit.
 #[test]
 fn hierarchical_runs_are_deterministic_and_restart_exactly() {
-    use galmix::engine::run::{self, RunOptions, Silent, Start};
     let one = tempfile::tempdir().unwrap();
     let two = tempfile::tempdir().unwrap();
     let p = params(HIERARCHICAL_EVRARD);
@@ -158,16 +157,7 @@ fn hierarchical_runs_are_deterministic_and_restart_exactly() {
     run_in(split.path(), &params(&stop), 2);
     let ckpt_split = split.path().join("checkpoints/ckpt_00000040.bin");
     assert!(ckpt_split.exists());
-    run::run(
-        Start::Restart(ckpt_split, vec!["run.max_steps=0".into()]),
-        Box::new(CpuBackend::new()),
-        &RunOptions {
-            out_dir: None,
-            force: false,
-        },
-        &mut Silent,
-    )
-    .unwrap();
+    common::restart(&ckpt_split, &["run.max_steps=0"]);
     assert_eq!(
         energy(split.path()),
         energy(two.path()),

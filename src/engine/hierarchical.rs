@@ -229,13 +229,9 @@ impl Simulation {
         let mut mask = vec![false; self.particles.len()];
         active.iter().for_each(|&i| mask[i] = true);
         let field = self.gravity_field(rules, Some(&mask), Part::Short)?;
+        self.store_gravity(&field);
         let p = &mut self.particles;
-        for (i, acc, phi) in field {
-            p.acc_grav[i] = acc;
-            p.potential[i] = phi;
-            if let Some(field) = &self.external {
-                p.acc_grav[i] += field.acceleration(p.pos[i]);
-            }
+        for &(i, ..) in &field {
             if p.kind[i] != Kind::Tracer {
                 p.acc[i] = p.acc_hydro[i] + p.acc_grav[i];
             }

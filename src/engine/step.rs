@@ -116,15 +116,21 @@ impl Simulation {
     /// other particles see. The statistics kept are those of the non-tracers' evaluation.
     fn gravity_pass(&mut self, rules: &TracerRules) -> Result<()> {
         let field = self.gravity_field(rules, None, Part::Whole)?;
+        self.store_gravity(&field);
+        Ok(())
+    }
+
+    /// A field from `gravity_field` into acc_grav (with the external field) and the
+    /// potential of its targets.
+    pub(super) fn store_gravity(&mut self, field: &[(usize, DVec3, f64)]) {
         let p = &mut self.particles;
-        for (i, acc, phi) in field {
+        for &(i, acc, phi) in field {
             p.acc_grav[i] = acc;
             p.potential[i] = phi;
             if let Some(field) = &self.external {
                 p.acc_grav[i] += field.acceleration(p.pos[i]);
             }
         }
-        Ok(())
     }
 
     /// One part of the self-gravity (`Part`) at the targets (`active`, or all), as

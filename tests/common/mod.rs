@@ -67,6 +67,23 @@ pub fn run_in(dir: &Path, p: &Params, backend: Box<dyn Backend>) -> run::Summary
     .unwrap()
 }
 
+/// A restart from `ckpt` into its own run directory with these overrides, silently.
+pub fn restart(ckpt: &Path, overrides: &[&str]) -> run::Summary {
+    run::run(
+        Start::Restart(
+            ckpt.to_path_buf(),
+            overrides.iter().map(|s| s.to_string()).collect(),
+        ),
+        Box::new(galmix::backend::cpu::CpuBackend::new()),
+        &RunOptions {
+            out_dir: None,
+            force: false,
+        },
+        &mut Silent,
+    )
+    .unwrap()
+}
+
 /// Every file under `dir/sub`, sorted, with contents.
 pub fn files(dir: &Path, sub: &str) -> Vec<(PathBuf, Vec<u8>)> {
     let mut v: Vec<_> = std::fs::read_dir(dir.join(sub))
