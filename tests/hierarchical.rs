@@ -207,3 +207,57 @@ fn dt_max_is_in_the_runs_time_unit() {
         }
     }
 }
+
+/// Contours through the collapse in bins: surgery at the blocks' ends, tracers in bins of
+/// their own; each contour's length at t = 0.8 against the global run's, for each tracer
+/// dynamics (passive tracers, which leave the gas, least closely).
+#[test]
+fn contours_follow_the_gas_as_in_the_global_scheme() {
+    let base = [
+        "initial_conditions.evrard.n_side=12",
+        "run.t_end=0.8",
+        "output.snapshot_interval=0.4",
+        "contours.selection=\"ring\"",
+        "contours.ring_radius=[0.6, 0.35]",
+        "contours.ring_members=16",
+        "contours.insert_spacing=0.09",
+        "contours.removal=true",
+    ];
+    let lengths = |dir: &std::path::Path| -> Vec<(f64, u64)> {
+        let text = std::fs::read_to_string(dir.join("contour.csv")).unwrap();
+        let rows: Vec<Vec<&str>> = text
+            .lines()
+            .skip(1)
+            .map(|l| l.split(',').collect())
+            .collect();
+        let last = rows.last().unwrap()[0];
+        rows.iter()
+            .filter(|r| r[0] == last)
+            .map(|r| (r[3].parse().unwrap(), r[5].parse().unwrap()))
+            .collect()
+    };
+    for (dynamics, tolerance) in [("active", 0.02), ("velocity-field", 0.02), ("passive", 0.1)] {
+        let d = format!("tracers.dynamics=\"{dynamics}\"");
+        let mut runs = Vec::new();
+        for scheme in ["global", "hierarchical"] {
+            let s = format!("timestep.scheme=\"{scheme}\"");
+            let dir = tempfile::tempdir().unwrap();
+            run_in(dir.path(), &params(&[&base[..], &[&d, &s]].concat()), 2);
+            runs.push(lengths(dir.path()));
+        }
+        println!(
+            "{dynamics}: (length, tracers) global {:?}, hierarchical {:?}",
+            runs[0], runs[1]
+        );
+        for (g, h) in runs[0].iter().zip(&runs[1]) {
+            assert!(h.1 > 0, "{dynamics}: no tracers inserted in bins");
+            let rel = (h.0 / g.0 - 1.0).abs();
+            assert!(
+                rel < tolerance,
+                "{dynamics}: length {} against {} ({rel:.3})",
+                h.0,
+                g.0
+            );
+        }
+    }
+}

@@ -24,6 +24,7 @@ use super::integrator::HeunStart;
 use super::state::Simulation;
 use super::timebins::{self, Bins, GasNeighbours, LIMITER_BINS};
 use super::timestep;
+use crate::config::TracerDynamics;
 use crate::gravity::solver::Part;
 use crate::neighbours::smoothing_tree::SmoothingTree;
 use crate::particles::Kind;
@@ -82,7 +83,7 @@ impl Simulation {
             let active: Vec<usize> = (0..self.particles.len())
                 .filter(|&i| b.bins.end[i] == now)
                 .collect();
-            self.active_forces(&active, &rules)?;
+            self.active_forces(&active, &rules, &b.a_long)?;
             self.close_active(&mut b, &active, &rules);
             self.step_updates += active.len() as u64;
             self.substeps += 1;
@@ -119,7 +120,7 @@ impl Simulation {
             heun: vec![None; n],
         };
         for (i, a, _) in self.gravity_field(rules, None, Part::Long)? {
-            if !rules.follows_velocity_field(self.particles.kind[i]) {
+            if self.kicked_by_long_range(self.particles.kind[i]) {
                 b.a_long[i] = a;
             }
         }
@@ -210,7 +211,12 @@ impl Simulation {
 
     /// The force passes for the active set: density and h, hydro, short-range gravity
     /// plus the external field, and the tracer pass.
-    fn active_forces(&mut self, active: &[usize], rules: &TracerRules) -> Result<()> {
+    fn active_forces(
+        &mut self,
+        active: &[usize],
+        rules: &TracerRules,
+        a_long: &[DVec3],
+    ) -> Result<()> {
         let p = &self.particles;
         let of = |kind: Kind| -> Vec<u32> {
             active
@@ -237,14 +243,42 @@ impl Simulation {
             }
         }
         if !tracers.is_empty() {
-            let tp = &self.params.tracers;
-            let q_ij = TracerRules::q_ij(tp);
-            let fields =
-                self.backend
-                    .tracers_of(&mut self.particles, &self.setup, q_ij, &tracers)?;
-            tracers::apply_dynamics(tp.dynamics, &mut self.particles, &fields);
+            self.active_tracer_pass(&tracers, a_long)?;
         }
         Ok(())
+    }
+
+    /// The tracer pass for the active tracers. Passive tracers take the gas's whole
+    /// acceleration, eq. (2.5), so for them the gas's `acc` is made whole (inner plus
+    /// the block's long-range part) while they sample it.
+    fn active_tracer_pass(&mut self, tracers: &[u32], a_long: &[DVec3]) -> Result<()> {
+        let tp = &self.params.tracers;
+        let q_ij = TracerRules::q_ij(tp);
+        let p = &mut self.particles;
+        let inner = (tp.dynamics == TracerDynamics::Passive).then(|| p.acc.clone());
+        if inner.is_some() {
+            for ((a, kind), long) in p.acc.iter_mut().zip(&p.kind).zip(a_long) {
+                if *kind == Kind::Gas {
+                    *a += *long;
+                }
+            }
+        }
+        let fields = self.backend.tracers_of(p, &self.setup, q_ij, tracers)?;
+        if let Some(inner) = inner {
+            for ((a, kind), before) in p.acc.iter_mut().zip(&p.kind).zip(inner) {
+                if *kind == Kind::Gas {
+                    *a = before;
+                }
+            }
+        }
+        tracers::apply_dynamics(tp.dynamics, p, &fields);
+        Ok(())
+    }
+
+    /// Kicked by the long-range gravity on the block: all but the passive and
+    /// velocity-field tracers, which take the gas's motion, long-range part and all.
+    fn kicked_by_long_range(&self, kind: Kind) -> bool {
+        kind != Kind::Tracer || self.params.tracers.dynamics == TracerDynamics::Active
     }
 
     /// The active set's closing kick (Heun's corrector for velocity-field tracers),
@@ -392,11 +426,15 @@ impl Simulation {
     /// and the potential whole again.
     fn end_block(&mut self, block: f64, rules: &TracerRules) -> Result<()> {
         let field = self.gravity_field(rules, None, Part::Long)?;
+        let kicked: Vec<bool> = field
+            .iter()
+            .map(|&(i, ..)| self.kicked_by_long_range(self.particles.kind[i]))
+            .collect();
         let p = &mut self.particles;
-        for (i, a, phi) in field {
+        for (&(i, a, phi), kicked) in field.iter().zip(kicked) {
             p.acc_grav[i] += a;
             p.potential[i] += phi;
-            if !rules.follows_velocity_field(p.kind[i]) {
+            if kicked {
                 p.acc[i] += a;
                 p.vel[i] += a * (0.5 * block);
             }
