@@ -216,6 +216,9 @@ fn damaged_energy_rows_are_reported_and_the_summary_covers_the_whole_run() {
     let log = log(&root);
     assert!(log.contains("line 7 is damaged"), "{log}");
     assert!(log.contains("ends at step 5"), "{log}");
+    // the damaged row is kept aside, not lost
+    let aside = std::fs::read_to_string(root.join("abandoned/00000006/energy.csv")).unwrap();
+    assert!(aside.contains(&last[..last.len() / 2]), "{aside}");
     let steps: Vec<u64> = rows(&root).iter().map(|r| r.0).collect();
     assert_eq!(steps, [0, 1, 2, 4, 5, 7, 8]);
     assert!(

@@ -415,8 +415,9 @@ fn row_is_whole(line: &str, fields: usize) -> bool {
 }
 
 /// Cut a CSV log back to the rows of steps up to and including `step` (for a restart): the
-/// later rows go to `abandoned/NAME`, damaged rows (a write cut short) are dropped, and
-/// both, like a log that stops short of `step`, are reported in `notes`.
+/// later rows go to `abandoned/NAME`, and so do damaged rows (a write cut short, or a row of
+/// another layout), so nothing written is lost; both, like a log that stops short of
+/// `step`, are reported in `notes`.
 fn cut_rows(
     path: &Path,
     header: &str,
@@ -435,9 +436,11 @@ fn cut_rows(
         if unfinished || !row_is_whole(line, fields) {
             let shown: String = line.chars().take(60).collect();
             notes.push(format!(
-                "{name}: line {} is damaged and dropped: `{shown}`",
+                "{name}: line {} is damaged and moved aside: `{shown}`",
                 k + 1
             ));
+            later.push_str(line);
+            later.push('\n');
             continue;
         }
         let s: u64 = line
@@ -463,7 +466,7 @@ fn cut_rows(
         std::fs::create_dir_all(abandoned).map_err(|e| Error::io(abandoned, e))?;
         write_atomic(&moved, |w| write!(w, "{header}\n{later}"))?;
         notes.push(format!(
-            "{name}: the rows after step {step} moved to {}",
+            "{name}: the rows after step {step} (and any damaged) moved to {}",
             moved.display()
         ));
     }
