@@ -143,7 +143,7 @@ impl Simulation {
                 pos: &self.particles.pos,
                 h: &self.particles.h,
             };
-            timebins::limit_all(&mut b.bins.bin, &gas, &near);
+            timebins::limit_all(&mut b.bins.bin, &gas, &near.lists(&gas));
         }
         self.bin_occupancy = b.bins.occupancy();
         for i in 0..n {
@@ -367,13 +367,14 @@ impl Simulation {
         for (&i, &k) in active.iter().zip(wanted.iter()) {
             bins[i] = k;
         }
+        let active_gas: Vec<u32> = active
+            .iter()
+            .filter(|&&i| p.kind[i] == Kind::Gas)
+            .map(|&i| i as u32)
+            .collect();
+        let lists = near.lists(&active_gas);
         if self.params.timestep.limiter {
-            let active_gas: Vec<u32> = active
-                .iter()
-                .filter(|&&i| p.kind[i] == Kind::Gas)
-                .map(|&i| i as u32)
-                .collect();
-            timebins::limit_all(&mut bins, &active_gas, &near);
+            timebins::limit_all(&mut bins, &active_gas, &lists);
             for (&i, k) in active.iter().zip(wanted.iter_mut()) {
                 *k = bins[i];
             }
@@ -382,15 +383,14 @@ impl Simulation {
             return;
         }
         let mut woken: Vec<(usize, u8)> = Vec::new();
-        for &i in active {
-            if p.kind[i] != Kind::Gas {
-                continue;
-            }
-            near.each(i, |j| {
+        for (&i, list) in active_gas.iter().zip(&lists) {
+            let i = i as usize;
+            for &j in list {
+                let j = j as usize;
                 if !is_active[j] && bins[j] + LIMITER_BINS < bins[i] {
                     woken.push((j, bins[i] - LIMITER_BINS));
                 }
-            });
+            }
         }
         woken.sort_unstable();
         for (j, k) in woken {

@@ -12,6 +12,7 @@
 
 use crate::neighbours::smoothing_tree::SmoothingTree;
 use glam::DVec3;
+use rayon::prelude::*;
 
 /// Most bins a gas particle's may lie above a gas neighbour's (4x the step).
 pub const LIMITER_BINS: u8 = 2;
@@ -96,28 +97,35 @@ pub struct GasNeighbours<'a> {
 }
 
 impl GasNeighbours<'_> {
-    /// Every gas neighbour j ≠ i of gas particle i.
-    pub fn each(&self, i: usize, mut f: impl FnMut(usize)) {
-        for pair in self.tree.pairs(self.pos[i], self.h[i], self.pos, self.h) {
-            if pair.j != i {
-                f(pair.j);
-            }
-        }
+    /// The gas neighbours j ≠ i of each gas particle i of `gas`, in tree order (found in
+    /// parallel; each list is one particle's, so the order of work does not matter).
+    pub fn lists(&self, gas: &[u32]) -> Vec<Vec<u32>> {
+        gas.par_iter()
+            .map(|&i| {
+                let i = i as usize;
+                self.tree
+                    .pairs(self.pos[i], self.h[i], self.pos, self.h)
+                    .into_iter()
+                    .filter(|pair| pair.j != i)
+                    .map(|pair| pair.j as u32)
+                    .collect()
+            })
+            .collect()
     }
 }
 
-/// The limiter over the whole gas at a block's start: raise bins until no two gas
-/// neighbours lie more than `LIMITER_BINS` apart. Bins only rise, so it ends; each pass
-/// reads the previous pass's bins, so the result does not depend on the order.
-pub fn limit_all(bins: &mut [u8], gas: &[u32], near: &GasNeighbours) {
+/// The limiter on the bins of `gas` (with their neighbour `lists`): raise them until none
+/// lies more than `LIMITER_BINS` above a neighbour's. Bins only rise, so it ends; each
+/// pass reads the previous pass's bins, so the result does not depend on the order.
+pub fn limit_all(bins: &mut [u8], gas: &[u32], lists: &[Vec<u32>]) {
     loop {
         let raised: Vec<(usize, u8)> = gas
             .iter()
-            .filter_map(|&i| {
+            .zip(lists)
+            .filter_map(|(&i, list)| {
                 let i = i as usize;
-                let mut floor = bins[i];
-                near.each(i, |j| {
-                    floor = floor.max(bins[j].saturating_sub(LIMITER_BINS))
+                let floor = list.iter().fold(bins[i], |floor, &j| {
+                    floor.max(bins[j as usize].saturating_sub(LIMITER_BINS))
                 });
                 (floor > bins[i]).then_some((i, floor))
             })
