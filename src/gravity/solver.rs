@@ -173,6 +173,17 @@ impl GravitySolver for Ap3mSolver {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Every particle a source and a target.
+    fn every_particle<'a>(pos: &'a [DVec3], mass: &'a [f64]) -> (Sources<'a>, Targets<'a>) {
+        (
+            Sources { pos, mass },
+            Targets {
+                pos,
+                self_mass: mass,
+            },
+        )
+    }
     use crate::backend::cpu::CpuBackend;
     use rand::{Rng, SeedableRng};
 
@@ -201,14 +212,7 @@ mod tests {
             })
             .collect();
         let mut backend = CpuBackend::new();
-        let sources = Sources {
-            pos: &pos,
-            mass: &mass,
-        };
-        let targets = Targets {
-            pos: &pos,
-            self_mass: &mass,
-        };
+        let (sources, targets) = every_particle(&pos, &mass);
         let rms = |acc: &[DVec3]| {
             let e: f64 = acc
                 .iter()
@@ -263,14 +267,7 @@ mod tests {
             .collect();
         let mass = vec![1.0 / n as f64; n];
         let mut backend = CpuBackend::new();
-        let sources = Sources {
-            pos: &pos,
-            mass: &mass,
-        };
-        let targets = Targets {
-            pos: &pos,
-            self_mass: &mass,
-        };
+        let (sources, targets) = every_particle(&pos, &mass);
         for kind in [SolverKind::Direct, SolverKind::Ap3m, SolverKind::None] {
             let gp = GravityParams {
                 solver: kind,
