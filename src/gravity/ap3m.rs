@@ -194,6 +194,11 @@ impl Ap3m {
         };
         let mut stack = vec![base];
         while let Some(level) = stack.pop() {
+            // a refinement that holds none of the targets changes no answer (most hold
+            // none of a hierarchical tick's few active particles)
+            if level.depth > 0 && level.targets.is_empty() {
+                continue;
+            }
             let children = self.level(backend, domain, level, self_mass, &mut out)?;
             stack.extend(children.into_iter().rev());
         }
