@@ -45,6 +45,10 @@ struct Block {
     /// of each velocity-field tracer's step (Heun's method).
     u_start: Vec<f64>,
     heun: Vec<Option<HeunStart>>,
+    /// The gas's indices (the particles do not change within a block) and which
+    /// particles are active at the current tick.
+    gas: Vec<u32>,
+    active: Vec<bool>,
 }
 
 impl Block {
@@ -78,18 +82,20 @@ impl Simulation {
         self.step_updates = 0;
         while now < b.bins.block() {
             let next = b.next_tick();
-            self.drift(&b, now, next);
+            self.drift(&b, now, next, &rules);
             now = next;
             let active: Vec<usize> = (0..self.particles.len())
                 .filter(|&i| b.bins.end[i] == now)
                 .collect();
-            self.active_forces(&active, &rules, &b.a_long)?;
+            active.iter().for_each(|&i| b.active[i] = true);
+            self.active_forces(&active, &rules, &b)?;
             self.close_active(&mut b, &active, &rules);
             self.step_updates += active.len() as u64;
             self.substeps += 1;
             if now < b.bins.block() {
                 self.next_steps(&mut b, &active, now, &rules)?;
             }
+            active.iter().for_each(|&i| b.active[i] = false);
         }
         self.end_block(block, &rules)?;
         self.updates += self.step_updates;
@@ -118,6 +124,10 @@ impl Simulation {
             a_long: vec![DVec3::ZERO; n],
             u_start: self.particles.u.clone(),
             heun: vec![None; n],
+            gas: (0..n as u32)
+                .filter(|&i| self.particles.kind[i as usize] == Kind::Gas)
+                .collect(),
+            active: vec![false; n],
         };
         for (i, a, _) in self.gravity_field(rules, None, Part::Long)? {
             if self.kicked_by_long_range(self.particles.kind[i]) {
@@ -135,15 +145,13 @@ impl Simulation {
             b.bins.bin[i] = k;
         }
         if self.params.timestep.limiter {
-            let gas = self.particles.indices_of(Kind::Gas);
-            let gas: Vec<u32> = gas.into_iter().map(|i| i as u32).collect();
-            let tree = self.gas_tree(&gas);
+            let tree = self.gas_tree(&b.gas);
             let near = GasNeighbours {
                 tree: &tree,
                 pos: &self.particles.pos,
                 h: &self.particles.h,
             };
-            timebins::limit_all(&mut b.bins.bin, &gas, &near.lists(&gas));
+            timebins::limit_all(&mut b.bins.bin, &b.gas, &near.lists(&b.gas));
         }
         self.bin_occupancy = b.bins.occupancy();
         for i in 0..n {
@@ -193,16 +201,15 @@ impl Simulation {
     /// Every particle from tick `from` to `to`: x by its half-step velocity, v and u
     /// predicted at `to` (v with the long-range acceleration as if kicked over the
     /// block's step).
-    fn drift(&mut self, b: &Block, from: u64, to: u64) {
+    fn drift(&mut self, b: &Block, from: u64, to: u64, rules: &TracerRules) {
         let dt = (to - from) as f64 * b.tick;
         let (u_min, u_max) = (self.limits.u_min, self.limits.u_max);
-        let rules = TracerRules::new(&self.params.tracers, 1);
+        // the long-range kick's share is predicted over the block's own step
+        let since_long = (to as f64 - 0.5 * b.bins.block() as f64) * b.tick;
         let p = &mut self.particles;
         for i in 0..p.len() {
             p.pos[i] = self.domain.wrap(p.pos[i] + self.half.v[i] * dt);
             let since = b.since_middle(i, to);
-            // the long-range kick's share is predicted over the block's own step
-            let since_long = (to as f64 - 0.5 * b.bins.block() as f64) * b.tick;
             p.vel[i] = self.half.v[i] + p.acc[i] * since + b.a_long[i] * since_long;
             let floor = rules.u_floor(p.kind[i], u_min);
             p.u[i] = (self.half.u[i] + p.dudt[i] * since).clamp(floor, u_max.max(floor));
@@ -211,12 +218,7 @@ impl Simulation {
 
     /// The force passes for the active set: density and h, hydro, short-range gravity
     /// plus the external field, and the tracer pass.
-    fn active_forces(
-        &mut self,
-        active: &[usize],
-        rules: &TracerRules,
-        a_long: &[DVec3],
-    ) -> Result<()> {
+    fn active_forces(&mut self, active: &[usize], rules: &TracerRules, b: &Block) -> Result<()> {
         let p = &self.particles;
         let of = |kind: Kind| -> Vec<u32> {
             active
@@ -232,9 +234,7 @@ impl Simulation {
             self.backend
                 .hydro_forces_of(&mut self.particles, &self.setup, &gas)?;
         }
-        let mut mask = vec![false; self.particles.len()];
-        active.iter().for_each(|&i| mask[i] = true);
-        let field = self.gravity_field(rules, Some(&mask), Part::Short)?;
+        let field = self.gravity_field(rules, Some(&b.active), Part::Short)?;
         self.store_gravity(&field);
         let p = &mut self.particles;
         for &(i, ..) in &field {
@@ -243,7 +243,7 @@ impl Simulation {
             }
         }
         if !tracers.is_empty() {
-            self.active_tracer_pass(&tracers, a_long)?;
+            self.active_tracer_pass(&tracers, &b.a_long)?;
         }
         Ok(())
     }
@@ -345,27 +345,16 @@ impl Simulation {
         now: u64,
         rules: &TracerRules,
     ) {
-        let gas: Vec<u32> = self
-            .particles
-            .indices_of(Kind::Gas)
-            .into_iter()
-            .map(|i| i as u32)
-            .collect();
-        let tree = self.gas_tree(&gas);
+        let tree = self.gas_tree(&b.gas);
         let p = &self.particles;
         let near = GasNeighbours {
             tree: &tree,
             pos: &p.pos,
             h: &p.h,
         };
-        let is_active: Vec<bool> = {
-            let mut m = vec![false; p.len()];
-            active.iter().for_each(|&i| m[i] = true);
-            m
-        };
-        let mut bins = b.bins.bin.clone();
+        // the active particles' next bins stand in their places; `start` sets them again
         for (&i, &k) in active.iter().zip(wanted.iter()) {
-            bins[i] = k;
+            b.bins.bin[i] = k;
         }
         let active_gas: Vec<u32> = active
             .iter()
@@ -373,8 +362,9 @@ impl Simulation {
             .map(|&i| i as u32)
             .collect();
         let lists = near.lists(&active_gas);
+        let bins = &mut b.bins.bin;
         if self.params.timestep.limiter {
-            timebins::limit_all(&mut bins, &active_gas, &lists);
+            timebins::limit_all(bins, &active_gas, &lists);
             for (&i, k) in active.iter().zip(wanted.iter_mut()) {
                 *k = bins[i];
             }
@@ -387,7 +377,7 @@ impl Simulation {
             let i = i as usize;
             for &j in list {
                 let j = j as usize;
-                if !is_active[j] && bins[j] + LIMITER_BINS < bins[i] {
+                if !b.active[j] && bins[j] + LIMITER_BINS < bins[i] {
                     woken.push((j, bins[i] - LIMITER_BINS));
                 }
             }
