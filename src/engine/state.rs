@@ -244,7 +244,7 @@ pub(super) fn check_initial_conditions(params: &Params, particles: &Particles) -
 
 /// Initial conditions a run cannot start from: none at all, or several particles all at
 /// one point (no smoothing length, no density, no potential).
-pub(super) fn check_not_degenerate(p: &Particles) -> Result<()> {
+fn check_not_degenerate(p: &Particles) -> Result<()> {
     if p.is_empty() {
         return Err(Error::Invalid(
             "the initial conditions hold no particles".into(),
