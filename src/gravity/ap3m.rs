@@ -22,6 +22,7 @@ use crate::neighbours::CellGrid;
 use crate::Result;
 use glam::DVec3;
 use rayon::prelude::*;
+use rustfft::num_complex::Complex64;
 use serde::Serialize;
 use std::collections::HashMap;
 use std::time::Instant;
@@ -96,9 +97,15 @@ pub struct Ap3m {
     pub part: Part,
 }
 
-/// Evaluations a cached mesh kernel survives unused: refinements that come and go with
-/// the clustering do not pile up kernels (each holds two m^3 spectra).
-const KERNEL_KEEP: u64 = 8;
+/// Evaluations a cached mesh kernel survives unused. A hierarchical block makes one
+/// evaluation per tick, and its ticks' active sets ask for different refinements in turn
+/// (up to ~20 shapes at Model 63, 10%), so kernels are kept for many evaluations and
+/// bounded by their memory instead ([`KERNEL_CACHE_BYTES`]).
+const KERNEL_KEEP: u64 = 1024;
+/// The most memory the cached kernels hold (each two m^3 complex spectra: 67 MB for
+/// m = 128): beyond it the least recently used go first, except those of the evaluation
+/// just made.
+const KERNEL_CACHE_BYTES: usize = 512 << 20;
 
 /// One level's particles, in its own (unwrapped) coordinates.
 pub(super) struct LevelSet {
@@ -206,11 +213,31 @@ impl Ap3m {
             *a *= g;
             *p *= g;
         }
+        self.prune_kernels();
+        self.evaluations += 1;
+        Ok((out.acc, out.phi))
+    }
+
+    /// Drop the kernels unused for [`KERNEL_KEEP`] evaluations, then the least recently
+    /// used ones while the cache holds more than [`KERNEL_CACHE_BYTES`].
+    fn prune_kernels(&mut self) {
         let now = self.evaluations;
         self.solvers
             .retain(|_, (_, used)| now - *used < KERNEL_KEEP);
-        self.evaluations += 1;
-        Ok((out.acc, out.phi))
+        let bytes = |s: &PmSolver| 2 * std::mem::size_of::<Complex64>() * s.m.pow(3);
+        let mut held: usize = self.solvers.values().map(|(s, _)| bytes(s)).sum();
+        while held > KERNEL_CACHE_BYTES {
+            // ties broken by the key so the choice does not depend on the map's order
+            let oldest = self
+                .solvers
+                .iter()
+                .filter(|(_, (_, used))| *used < now)
+                .min_by_key(|(k, (_, used))| (*used, k.n, k.fine_bits, k.coarse_bits, k.periodic))
+                .map(|(k, (s, _))| (*k, bytes(s)));
+            let Some((key, size)) = oldest else { break };
+            self.solvers.remove(&key);
+            held -= size;
+        }
     }
 
     /// Mesh forces of one level for its targets, placement of its refinements, and the
