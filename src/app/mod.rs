@@ -1,7 +1,10 @@
 //! The application around the engine: the command line (`cli`, one module per
 //! subcommand), the benchmarks behind `galmix bench` (`bench`), and the pictures of
-//! `galmix plot` (`plot`). Nothing in the engine, physics or I/O modules depends on it.
+//! `galmix plot` (`figure` shared by `plot`, `plot_contour`, `plot_energy`). Nothing in the engine, physics or I/O modules depends on it.
 
 pub mod bench;
 pub mod cli;
+pub mod figure;
 pub mod plot;
+pub mod plot_contour;
+pub mod plot_energy;

@@ -4,17 +4,14 @@
 //! This module owns the projection (the mass each particle leaves on the grid), the
 //! layout, and the font embedded for the text: CI machines have no fonts installed.
 
+use super::figure::{self, Area, DrawResult, TITLE_H};
 use crate::particles::{Kind, Particles};
 use crate::sph::kernel;
 use crate::units::Units;
 use crate::{Error, Result};
 use glam::DVec3;
 use plotters::prelude::*;
-use plotters::style::text_anchor::{HPos, Pos, VPos};
 use std::path::Path;
-
-/// DejaVu Sans (assets/DejaVuSans-LICENSE.txt), registered as plotters' "sans-serif".
-static FONT: &[u8] = include_bytes!("../../assets/DejaVuSans.ttf");
 
 /// Fraction of the gas mass inside the automatic half-width (before rounding up).
 const AUTO_MASS_FRACTION: f64 = 0.95;
@@ -171,7 +168,7 @@ pub fn density_map(
 }
 
 /// The radius about `centre` holding 95% of the mass, rounded up to a round number.
-fn auto_half_width(pos: &[DVec3], mass: &[f64], centre: DVec3) -> Result<f64> {
+pub(super) fn auto_half_width(pos: &[DVec3], mass: &[f64], centre: DVec3) -> Result<f64> {
     let mut by_radius: Vec<(f64, f64)> = pos
         .iter()
         .zip(mass)
@@ -301,23 +298,7 @@ impl ProjectedKernel {
     }
 }
 
-/// Register the embedded font with plotters, once per process.
-fn register_font() -> Result<()> {
-    static REGISTERED: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
-    let ok = *REGISTERED.get_or_init(|| {
-        plotters::style::register_font("sans-serif", FontStyle::Normal, FONT).is_ok()
-    });
-    if ok {
-        Ok(())
-    } else {
-        Err(Error::Invalid(
-            "the embedded font assets/DejaVuSans.ttf does not parse".into(),
-        ))
-    }
-}
-
 // Layout in image pixels: a title strip, two square panels with their axes, a colour bar.
-const TITLE_H: u32 = 48;
 const MARGIN: u32 = 16;
 const X_AXIS_H: u32 = 56;
 const Y_AXIS_W: u32 = 72;
@@ -326,46 +307,19 @@ const BAR_AXIS_W: u32 = 96;
 
 /// Draw both panels and the colour bar, encode as PNG and write atomically; the size.
 fn write_png(s: &DensityMapSummary, title: &str, out: &Path) -> Result<(u32, u32)> {
-    register_font()?;
     // a whole number of image pixels per map pixel, at least 512 per panel side
     let side = (s.pixels * 512usize.div_ceil(s.pixels)) as u32;
     let panel_w = Y_AXIS_W + side + 2 * MARGIN;
-    let (w, h) = (
+    let size = (
         2 * panel_w + BAR_W + BAR_AXIS_W + 2 * MARGIN,
         TITLE_H + MARGIN + side + X_AXIS_H + MARGIN,
     );
-    let mut rgb = vec![0u8; (w * h * 3) as usize];
-    let draw_err = |e: String| Error::Invalid(format!("{}: drawing the map: {e}", out.display()));
-    {
-        let root = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
-        draw(&root, s, title, side, panel_w).map_err(|e| draw_err(e.to_string()))?;
-        root.present().map_err(|e| draw_err(e.to_string()))?;
-    }
-    crate::io::atomic::write_atomic(out, |f| {
-        let mut encoder = png::Encoder::new(f, w, h);
-        encoder.set_color(png::ColorType::Rgb);
-        encoder.set_depth(png::BitDepth::Eight);
-        let mut writer = encoder.write_header().map_err(std::io::Error::other)?;
-        writer
-            .write_image_data(&rgb)
-            .map_err(std::io::Error::other)?;
-        writer.finish().map_err(std::io::Error::other)
-    })?;
-    Ok((w, h))
+    figure::write_png(out, size, |root| draw(root, s, title, side, panel_w))?;
+    Ok(size)
 }
 
-type Area<'a> = DrawingArea<BitMapBackend<'a>, plotters::coord::Shift>;
-type DrawResult = std::result::Result<(), Box<dyn std::error::Error + 'static>>;
-
 fn draw(root: &Area, s: &DensityMapSummary, title: &str, side: u32, panel_w: u32) -> DrawResult {
-    root.fill(&WHITE)?;
-    let (top, body) = root.split_vertically(TITLE_H);
-    let (tw, th) = top.dim_in_pixel();
-    let title_style = ("sans-serif", 24)
-        .into_font()
-        .color(&BLACK)
-        .pos(Pos::new(HPos::Center, VPos::Center));
-    top.draw_text(title, &title_style, (tw as i32 / 2, th as i32 / 2 + 6))?;
+    let body = figure::titled(root, title)?;
 
     let (lo, hi) = (s.sigma_floor.log10(), s.sigma_max.log10());
     let colour = |sigma: f64| -> RGBColor {

@@ -20,7 +20,8 @@ use super::state::{Energies, Simulation};
 use crate::config::Params;
 use crate::io::atomic::write_atomic;
 use crate::io::checkpoint;
-use crate::io::snapshot::{self, Format, SnapshotInfo};
+use crate::io::contour_membership::{self, Membership};
+use crate::io::snapshot::{Format, SnapshotInfo};
 use crate::{Error, Result};
 use glam::DVec3;
 use std::fs::{File, OpenOptions};
@@ -254,18 +255,15 @@ impl RunDir {
         };
         format.write(&path, &sim.particles, &info)?;
         if !sim.contours.is_empty() {
-            // membership and order: one line per contour, its id then its member IDs
-            let text: String = sim
+            let membership: Vec<Membership> = sim
                 .contours
                 .iter()
-                .map(|c| {
-                    let ids: Vec<String> = c.members.iter().map(|m| m.to_string()).collect();
-                    format!("{} {}\n", c.id, ids.join(" "))
+                .map(|c| Membership {
+                    id: c.id,
+                    members: c.members.clone(),
                 })
                 .collect();
-            write_atomic(&snapshot::beside(&path, "contours"), |w| {
-                w.write_all(text.as_bytes())
-            })?;
+            contour_membership::write(&path, &membership)?;
         }
         self.manifest
             .add_snapshot_files(&self.root, &format!("snap_{index:04}."))?;

@@ -1,8 +1,13 @@
-//! `galmix plot density SNAPSHOT`: the gas surface density maps of src/app/plot.rs, and a
-//! line saying what was drawn.
+//! `galmix plot density SNAPSHOT`, `galmix plot contour SNAPSHOT` and `galmix plot energy
+//! RUN_DIR`: the figures of src/app/plot.rs, plot_contour.rs and plot_energy.rs, each
+//! with a line saying what was drawn.
 
+use crate::analysis::energy_curves::EnergyCurves;
 use crate::app::plot::{density_map, DensityMapOptions, DensityMapSummary};
-use crate::io::snapshot;
+use crate::app::plot_contour::{contour_plot, ContourPlotOptions};
+use crate::app::plot_energy::energy_plot;
+use crate::io::{contour_membership, snapshot};
+use crate::Error;
 use clap::Subcommand;
 use std::fmt;
 use std::path::{Path, PathBuf};
@@ -29,30 +34,74 @@ pub(super) enum PlotCommand {
         #[arg(long, value_name = "DEX", default_value_t = 3.5)]
         range: f64,
     },
+    /// The contours (members joined in order) over the gas (red dots), tracers as blue
+    /// stars, face-on and edge-on (thesis Figs. 3.1, 3.2, 5.1).
+    Contour {
+        snapshot: PathBuf,
+        /// The run's params.toml (units); default: beside the snapshot's run.
+        #[arg(long)]
+        params: Option<PathBuf>,
+        /// Output PNG (default: the snapshot's path with .contour.png appended).
+        #[arg(long, short)]
+        out: Option<PathBuf>,
+        /// Half-width of the panels in kpc (default: the radius holding 95% of the gas
+        /// mass, rounded up).
+        #[arg(long, value_name = "KPC")]
+        extent: Option<f64>,
+    },
+    /// Kinetic, thermal, potential and total energy against time, from RUN_DIR/energy.csv.
+    Energy {
+        run_dir: PathBuf,
+        /// Output PNG (default: RUN_DIR/energy.png).
+        #[arg(long, short)]
+        out: Option<PathBuf>,
+    },
 }
 
 pub(super) fn execute(which: PlotCommand) -> anyhow::Result<()> {
-    let PlotCommand::Density {
-        snapshot,
-        params,
-        out,
-        extent,
-        pixels,
-        range,
-    } = which;
-    let out = out.unwrap_or_else(|| snapshot::beside(&snapshot, "png"));
+    match which {
+        PlotCommand::Density {
+            snapshot,
+            params,
+            out,
+            extent,
+            pixels,
+            range,
+        } => density(&snapshot, params, out, extent, pixels, range),
+        PlotCommand::Contour {
+            snapshot,
+            params,
+            out,
+            extent,
+        } => contour(&snapshot, params, out, extent),
+        PlotCommand::Energy { run_dir, out } => energy(&run_dir, out),
+    }
+}
+
+fn file_name(path: &Path) -> String {
+    path.file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default()
+}
+
+fn density(
+    snapshot: &Path,
+    params: Option<PathBuf>,
+    out: Option<PathBuf>,
+    extent: Option<f64>,
+    pixels: usize,
+    range: f64,
+) -> anyhow::Result<()> {
+    let out = out.unwrap_or_else(|| snapshot::beside(snapshot, "png"));
     crate::io::atomic::check_target(&out)?;
-    let (params, s) = super::snapshot_and_params(&snapshot, params, &[])?;
+    let (params, s) = super::snapshot_and_params(snapshot, params, &[])?;
     let units = params.units.resolve();
     let time_myr = s.time * units.time_myr;
     let opts = DensityMapOptions {
         pixels,
         half_width_kpc: extent,
         range_dex: range,
-        source: snapshot
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_default(),
+        source: file_name(snapshot),
     };
     let summary = density_map(&s.particles, time_myr, &units, &opts, &out)?;
     let drawn = Drawn {
@@ -61,6 +110,71 @@ pub(super) fn execute(which: PlotCommand) -> anyhow::Result<()> {
         summary: &summary,
     };
     println!("{drawn}");
+    Ok(())
+}
+
+fn contour(
+    snapshot: &Path,
+    params: Option<PathBuf>,
+    out: Option<PathBuf>,
+    extent: Option<f64>,
+) -> anyhow::Result<()> {
+    let out = out.unwrap_or_else(|| snapshot::beside(snapshot, "contour.png"));
+    crate::io::atomic::check_target(&out)?;
+    let (params, s) = super::snapshot_and_params(snapshot, params, &[])?;
+    let membership = contour_membership::read(snapshot)?;
+    if membership.is_empty() {
+        return Err(Error::Invalid(format!(
+            "{}: no contours beside this snapshot (a run with contours writes {})",
+            snapshot.display(),
+            contour_membership::path_of(snapshot).display()
+        ))
+        .into());
+    }
+    let units = params.units.resolve();
+    let time_myr = s.time * units.time_myr;
+    let opts = ContourPlotOptions {
+        half_width_kpc: extent,
+        source: format!("({})", file_name(snapshot)),
+    };
+    let d = contour_plot(&s.particles, &membership, time_myr, &units, &opts, &out)?;
+    let contours: Vec<String> = d
+        .contours
+        .iter()
+        .map(|(id, n, l)| format!("contour {id}: {n} members, length {l:.3} kpc"))
+        .collect();
+    println!(
+        "wrote {}: t = {time_myr:.1} Myr, {} gas particles, {} tracers, half-width {} kpc; {}",
+        out.display(),
+        d.gas_particles,
+        d.tracers,
+        d.half_width_kpc,
+        contours.join("; ")
+    );
+    Ok(())
+}
+
+fn energy(run_dir: &Path, out: Option<PathBuf>) -> anyhow::Result<()> {
+    let out = out.unwrap_or_else(|| run_dir.join("energy.png"));
+    crate::io::atomic::check_target(&out)?;
+    let params_path = run_dir.join("params.toml");
+    let params = super::load_params(params_path.exists().then_some(params_path.as_path()), &[])?;
+    let curves = EnergyCurves::read(run_dir)?;
+    let d = energy_plot(
+        &curves,
+        &params.units.resolve(),
+        &run_dir.display().to_string(),
+        &out,
+    )?;
+    println!(
+        "wrote {}: {} rows, {} from {:.4} to {:.4}, max |dE/E0| = {:.3e}",
+        out.display(),
+        d.rows,
+        d.time_unit,
+        d.t_first,
+        d.t_last,
+        d.max_energy_error
+    );
     Ok(())
 }
 
