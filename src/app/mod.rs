@@ -1,6 +1,7 @@
 //! The application around the engine: the command line (`cli`, one module per
 //! subcommand), the benchmarks behind `galmix bench` (`bench`), and the pictures of
-//! `galmix plot` (`figure` shared by `plot`, `plot_contour`, `plot_energy`). Nothing in the engine, physics or I/O modules depends on it.
+//! `galmix plot` (`plot`, `plot_contour`, `plot_energy`, sharing `figure`). Nothing in
+//! the engine, physics or I/O modules depends on it.
 
 pub mod bench;
 pub mod cli;
