@@ -170,6 +170,8 @@ fn a_tiny_disk_run_compares_with_its_first_snapshot() {
         "initial_conditions.disk.n_star=600",
         "initial_conditions.disk.n_gas=400",
         "run.max_steps=3",
+        // three global steps (the preset's hierarchical blocks would be three Myr)
+        "timestep.scheme=\"global\"",
     ];
     let mut args = vec!["run", MODEL63, "--out", "disk"];
     for c in &counts {
