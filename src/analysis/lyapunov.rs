@@ -15,8 +15,12 @@
 //! convergence), fewer than [`MIN_POINTS`] points, λ < 2 σ_λ (no growth at 2σ), or
 //! λ (to − from) < [`MIN_E_FOLDS`] (ΔL grows by less than a few per cent over the window).
 
+use crate::engine::run::CONTOUR_HEADER;
+use crate::units::Units;
+use crate::{Error, Result};
 use serde::Serialize;
 use std::fmt;
+use std::path::Path;
 
 /// Fewest points a fit is made from.
 pub const MIN_POINTS: usize = 5;
@@ -41,6 +45,19 @@ pub struct LyapunovFit {
     pub to: f64,
     pub points: usize,
     pub r_squared: f64,
+}
+
+impl LyapunovFit {
+    /// The fit with σ_λ no smaller than `sigma` (and σ_td to match, eq. 3.4). The `linear`
+    /// removal's log fit takes a and b as exact; the nonlinear fit's σ_λ carries what
+    /// trading them against A and λ leaves uncertain.
+    fn widened(mut self, sigma: f64) -> LyapunovFit {
+        if sigma > self.sigma_lambda {
+            self.sigma_lambda = sigma;
+            self.sigma_doubling_time = std::f64::consts::LN_2 / (self.lambda * self.lambda) * sigma;
+        }
+        self
+    }
 }
 
 /// What a series of ΔL gives: an exponent, or why it admits none.
@@ -156,7 +173,9 @@ pub struct LinearShearFit {
     pub b: f64,
     pub amplitude: f64,
     pub lambda: f64,
-    /// rms of L − the model over the window [kpc].
+    /// λ's standard error over all four parameters.
+    pub sigma_lambda: f64,
+    /// rms of (L − the model) / L over the window.
     pub rms: f64,
 }
 
@@ -172,7 +191,8 @@ const LAMBDA_GRID: usize = 240;
 /// The scan spans λ (to − from) from 1/50 to 50 e-folds.
 const E_FOLDS_RANGE: (f64, f64) = (0.02, 50.0);
 
-/// Nonlinear least squares of L(t) = a + b t + A e^{λ t} over t in [`from`, `to`]: for
+/// Nonlinear least squares (relative residuals) of L(t) = a + b t + A e^{λ t} over t in
+/// [`from`, `to`]: for
 /// fixed λ the model is linear in (a, b, A) (3x3 normal equations), so λ is scanned on a
 /// log grid and refined by golden section about the best grid point. `None` with fewer
 /// than [`MIN_POINTS`] points in the window.
@@ -204,7 +224,9 @@ pub fn fit_linear_shear(t: &[f64], length: &[f64], from: f64, to: f64) -> Option
     let hi = grid[(best + 1).min(grid.len() - 1)];
     let lambda = golden_section(cost, lo, hi);
     let (a, b, a_exp, ss) = linear_in_abc(&x, &y, t0, lambda)?;
+    let sigma_lambda = sigma_lambda_nonlinear(&x, &y, t0, [a, b, a_exp, lambda]);
     Some(LinearShearFit {
+        sigma_lambda,
         // a + b (t − t0) + A' e^{λ (t − t0)} written about t = 0
         a: a - b * t0,
         b,
@@ -214,57 +236,80 @@ pub fn fit_linear_shear(t: &[f64], length: &[f64], from: f64, to: f64) -> Option
     })
 }
 
-/// For fixed λ: (a, b, A, residual sum of squares) of y = a + b τ + A e^{λ τ}, τ = t − t0
-/// (τ keeps the normal equations well scaled).
+/// For fixed λ: (a, b, A, the sum of squared relative residuals) of y = a + b τ +
+/// A e^{λ τ}, τ = t − t0 (τ keeps the normal equations well scaled), each point weighted
+/// by 1/y²: a stretching contour's length wanders in proportion to itself, and unweighted
+/// the last few points of the exponential would fix λ alone.
 fn linear_in_abc(x: &[f64], y: &[f64], t0: f64, lambda: f64) -> Option<(f64, f64, f64, f64)> {
     let basis = |t: f64| [1.0, t - t0, (lambda * (t - t0)).exp()];
     let mut m = [[0.0; 3]; 3];
     let mut r = [0.0; 3];
     for (&t, &l) in x.iter().zip(y) {
-        let f = basis(t);
+        let (f, w) = (basis(t), 1.0 / (l * l));
         for i in 0..3 {
-            r[i] += f[i] * l;
+            r[i] += w * f[i] * l;
             for j in 0..3 {
-                m[i][j] += f[i] * f[j];
+                m[i][j] += w * f[i] * f[j];
             }
         }
     }
-    let c = solve3(m, r)?;
+    let c = solve(m, r)?;
     let ss = x
         .iter()
         .zip(y)
         .map(|(&t, &l)| {
             let f = basis(t);
-            (l - c[0] * f[0] - c[1] * f[1] - c[2] * f[2]).powi(2)
+            ((l - c[0] * f[0] - c[1] * f[1] - c[2] * f[2]) / l).powi(2)
         })
         .sum();
     Some((c[0], c[1], c[2], ss))
 }
 
 /// m c = r by Gaussian elimination with partial pivoting; `None` when singular.
-fn solve3(mut m: [[f64; 3]; 3], mut r: [f64; 3]) -> Option<[f64; 3]> {
+fn solve<const N: usize>(mut m: [[f64; N]; N], mut r: [f64; N]) -> Option<[f64; N]> {
     let scale = m.iter().flatten().fold(0.0f64, |s, v| s.max(v.abs()));
-    for col in 0..3 {
-        let pivot = (col..3).max_by(|&i, &j| m[i][col].abs().total_cmp(&m[j][col].abs()))?;
+    for col in 0..N {
+        let pivot = (col..N).max_by(|&i, &j| m[i][col].abs().total_cmp(&m[j][col].abs()))?;
         if m[pivot][col].abs() <= 1e-14 * scale {
             return None;
         }
         m.swap(col, pivot);
         r.swap(col, pivot);
-        for row in col + 1..3 {
+        for row in col + 1..N {
             let f = m[row][col] / m[col][col];
-            for k in col..3 {
+            for k in col..N {
                 m[row][k] -= f * m[col][k];
             }
             r[row] -= f * r[col];
         }
     }
-    let mut c = [0.0; 3];
-    for row in (0..3).rev() {
-        let s: f64 = (row + 1..3).map(|k| m[row][k] * c[k]).sum();
+    let mut c = [0.0; N];
+    for row in (0..N).rev() {
+        let s: f64 = (row + 1..N).map(|k| m[row][k] * c[k]).sum();
         c[row] = (r[row] - s) / m[row][row];
     }
     Some(c)
+}
+
+/// The standard error of λ of the weighted fit (a, b, A at τ = 0, λ) of y on x: from the
+/// covariance s² (Jᵀ W J)^-1 of all four parameters, s² the weighted residual variance
+/// on n − 4 degrees of freedom (a and b traded against A and λ widen it).
+fn sigma_lambda_nonlinear(x: &[f64], y: &[f64], t0: f64, [a, b, amp, lambda]: [f64; 4]) -> f64 {
+    let mut m = [[0.0; 4]; 4];
+    let mut ss = 0.0;
+    for (&t, &l) in x.iter().zip(y) {
+        let (tau, w) = (t - t0, 1.0 / (l * l));
+        let e = (lambda * tau).exp();
+        let j = [1.0, tau, e, amp * tau * e];
+        ss += w * (l - a - b * tau - amp * e).powi(2);
+        for p in 0..4 {
+            for q in 0..4 {
+                m[p][q] += w * j[p] * j[q];
+            }
+        }
+    }
+    let dof = x.len().saturating_sub(4).max(1) as f64;
+    solve(m, [0.0, 0.0, 0.0, 1.0]).map_or(f64::INFINITY, |c| (ss / dof * c[3]).max(0.0).sqrt())
 }
 
 /// The minimum of `f` on [lo, hi] by golden-section search (to 1e-10 of the bracket).
@@ -314,6 +359,287 @@ impl fmt::Display for Lyapunov {
             Lyapunov::Growth(fit) => write!(f, "{fit}"),
             Lyapunov::NoGrowth { reason } => write!(f, "no exponential growth: {reason}"),
         }
+    }
+}
+
+/// How the shear's growth is taken out of L (module doc; `--shear`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum ShearRemoval {
+    /// ΔL = L − L_shear, the length rotation alone gives the initial contour.
+    Kinematic,
+    /// ΔL = L − a − b t from L = a + b t + A e^{λt} fitted over the window.
+    Linear,
+    /// ΔL = L.
+    None,
+}
+
+/// One contour's rows of contour.csv in astro units.
+#[derive(Clone, Debug, Serialize)]
+pub struct LengthSeries {
+    /// [Myr]
+    pub time: Vec<f64>,
+    /// L [kpc]
+    pub length: Vec<f64>,
+    /// The length removal and filament cutting have taken out up to each row [kpc].
+    pub removed: Vec<f64>,
+}
+
+impl LengthSeries {
+    /// Contour `contour`'s rows of the contour.csv at `path` (time and length in the
+    /// run's internal units, converted with `units`).
+    pub fn read(path: &Path, contour: u32, units: &Units) -> Result<LengthSeries> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let mut lines = text.lines();
+        if lines.next() != Some(CONTOUR_HEADER) {
+            return Err(Error::format(
+                path,
+                format!("the header is not `{CONTOUR_HEADER}`"),
+            ));
+        }
+        let mut s = LengthSeries {
+            time: vec![],
+            length: vec![],
+            removed: vec![],
+        };
+        let mut ids = std::collections::BTreeSet::new();
+        let mut removed = 0.0;
+        for (n, line) in lines.enumerate() {
+            let f: Vec<&str> = line.split(',').collect();
+            let num = |k: usize| f.get(k).and_then(|x| x.parse::<f64>().ok());
+            let bad = || Error::format(path, format!("row {}: `{line}`", n + 2));
+            let id = f
+                .get(2)
+                .and_then(|x| x.parse::<u32>().ok())
+                .ok_or_else(bad)?;
+            ids.insert(id);
+            if id != contour {
+                continue;
+            }
+            let (t, l, cut) = (
+                num(1).ok_or_else(bad)?,
+                num(3).ok_or_else(bad)?,
+                num(8).ok_or_else(bad)?,
+            );
+            removed += cut * units.length_kpc;
+            s.time.push(t * units.time_myr);
+            s.length.push(l * units.length_kpc);
+            s.removed.push(removed);
+        }
+        if s.time.is_empty() {
+            return Err(Error::Invalid(format!(
+                "{}: no contour {contour} (its contours: {:?})",
+                path.display(),
+                ids
+            )));
+        }
+        Ok(s)
+    }
+}
+
+/// ΔL of one length series (L, or L with the removed length added back) and its fit.
+#[derive(Clone, Debug, Serialize)]
+pub struct Branch {
+    /// What the series is: "L" or "L + removed".
+    pub label: String,
+    pub length: Vec<f64>,
+    /// The shear's length at each time: L_shear, a + b t, or 0 [kpc].
+    pub shear_length: Vec<f64>,
+    pub delta: Vec<f64>,
+    /// The nonlinear fit of `linear` removal.
+    pub linear: Option<LinearShearFit>,
+    pub fit: Lyapunov,
+}
+
+impl Branch {
+    /// ΔL of `length` with `removal` (`kinematic` taking `l_shear`) and its log fit.
+    pub fn new(
+        label: &str,
+        t: &[f64],
+        length: Vec<f64>,
+        removal: ShearRemoval,
+        l_shear: Option<&[f64]>,
+        (from, to): (f64, f64),
+    ) -> Branch {
+        let mut linear = None;
+        let shear_length: Vec<f64> = match (removal, l_shear) {
+            (ShearRemoval::Kinematic, Some(ls)) => ls.to_vec(),
+            (ShearRemoval::Linear, _) => {
+                linear = fit_linear_shear(t, &length, from, to);
+                t.iter()
+                    .map(|&t| linear.map_or(f64::NAN, |f| f.shear(t)))
+                    .collect()
+            }
+            _ => vec![0.0; t.len()],
+        };
+        let delta: Vec<f64> = length
+            .iter()
+            .zip(&shear_length)
+            .map(|(l, s)| l - s)
+            .collect();
+        let fit = match linear {
+            Some(f) if f.amplitude <= 0.0 => Lyapunov::none(format!(
+                "the fitted L = a + b t + A e^(λt) has A = {:.3e} kpc <= 0 (λ = {:.3e} Myr^-1): \
+                 L bends down, not up, over the window",
+                f.amplitude, f.lambda
+            )),
+            _ => fit_log(t, &delta, &length, from, to),
+        };
+        let fit = match (fit, linear) {
+            (Lyapunov::Growth(f), Some(l)) => Lyapunov::Growth(f.widened(l.sigma_lambda)),
+            (fit, _) => fit,
+        };
+        Branch {
+            label: label.into(),
+            length,
+            shear_length,
+            delta,
+            linear,
+            fit,
+        }
+    }
+}
+
+/// `galmix analyze lyapunov`: a contour's λ and t_d with the shear taken out.
+#[derive(Clone, Debug, Serialize)]
+pub struct LyapunovReport {
+    pub run: String,
+    pub contour: u32,
+    pub shear: ShearRemoval,
+    /// The window asked for [Myr].
+    pub from: f64,
+    pub to: f64,
+    pub time: Vec<f64>,
+    /// L at the last and the first row over L0: the raw stretching.
+    pub raw_growth: f64,
+    /// Resampling of `kinematic`: pieces per link and whether L_shear converged.
+    pub pieces_per_link: Option<usize>,
+    pub converged: Option<bool>,
+    pub on_length: Branch,
+    /// The same on L + the cumulative removed length, when removal took any out by `to`.
+    pub with_removed: Option<Branch>,
+}
+
+impl LyapunovReport {
+    /// Contour `contour` of the run in `run` (its contour.csv, and its snapshots for
+    /// `kinematic`) fitted over [`from`, `to`] [Myr] (`to`: the last row).
+    pub fn new(
+        run: &Path,
+        units: &Units,
+        gamma: f64,
+        contour: u32,
+        shear: ShearRemoval,
+        (from, to): (f64, Option<f64>),
+    ) -> Result<LyapunovReport> {
+        let series = LengthSeries::read(&run.join("contour.csv"), contour, units)?;
+        let t = &series.time;
+        let (first, last) = (t[0], t[t.len() - 1]);
+        let to = to.unwrap_or(last);
+        if !t.iter().any(|&x| x >= from && x <= to) {
+            return Err(Error::Invalid(format!(
+                "{}: contour {contour} has no rows between {from} and {to} Myr (its rows span \
+                 {first:.1} to {last:.1} Myr)",
+                run.join("contour.csv").display()
+            )));
+        }
+        let (mut pieces_per_link, mut converged, mut l_shear) = (None, None, None);
+        if shear == ShearRemoval::Kinematic {
+            let (k, _) = super::shear::kinematic(run, units, gamma, contour, (from, to), last)?;
+            pieces_per_link = Some(k.pieces_per_link);
+            converged = Some(k.converged);
+            l_shear = Some(t.iter().map(|&x| k.length(x)).collect::<Vec<f64>>());
+        }
+        let window = (from, to);
+        let on_length = Branch::new(
+            "L",
+            t,
+            series.length.clone(),
+            shear,
+            l_shear.as_deref(),
+            window,
+        );
+        let removed_by_to = t
+            .iter()
+            .zip(&series.removed)
+            .filter(|(&x, _)| x <= to)
+            .map(|(_, &r)| r)
+            .last()
+            .unwrap_or(0.0);
+        let with_removed = (removed_by_to > 0.0).then(|| {
+            let restored = series
+                .length
+                .iter()
+                .zip(&series.removed)
+                .map(|(l, r)| l + r)
+                .collect();
+            Branch::new(
+                "L + removed",
+                t,
+                restored,
+                shear,
+                l_shear.as_deref(),
+                window,
+            )
+        });
+        Ok(LyapunovReport {
+            run: run.display().to_string(),
+            contour,
+            shear,
+            from,
+            to,
+            time: series.time.clone(),
+            raw_growth: series.length[t.len() - 1] / series.length[0],
+            pieces_per_link,
+            converged,
+            on_length,
+            with_removed,
+        })
+    }
+}
+
+impl fmt::Display for LyapunovReport {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let shear = format!("{:?}", self.shear).to_lowercase();
+        writeln!(
+            f,
+            "# {} contour {}: {} rows, {:.1} to {:.1} Myr; L {:.4} -> {:.4} kpc (x{:.3}); shear removal: {shear}",
+            self.run,
+            self.contour,
+            self.time.len(),
+            self.time[0],
+            self.time[self.time.len() - 1],
+            self.on_length.length[0],
+            self.on_length.length[self.time.len() - 1],
+            self.raw_growth
+        )?;
+        if let (Some(k), Some(c)) = (self.pieces_per_link, self.converged) {
+            let state = if c { "converged" } else { "NOT converged" };
+            writeln!(
+                f,
+                "# L_shear: {k} pieces per link ({state} to {:e})",
+                super::shear::CONVERGENCE
+            )?;
+        }
+        writeln!(f, "# window {} to {} Myr", self.from, self.to)?;
+        for b in std::iter::once(&self.on_length).chain(&self.with_removed) {
+            if let Some(l) = &b.linear {
+                writeln!(
+                    f,
+                    "{}: L = {:.4} + {:.4e} t + {:.4e} exp({:.5} t) kpc (rms {:.2e} of L; \
+                     λ = {:.5} ± {:.5} Myr^-1 (2σ) of this fit)",
+                    b.label,
+                    l.a,
+                    l.b,
+                    l.amplitude,
+                    l.lambda,
+                    l.rms,
+                    l.lambda,
+                    2.0 * l.sigma_lambda
+                )?;
+            }
+            writeln!(f, "{}: {}", b.label, b.fit)?;
+        }
+        Ok(())
     }
 }
 
@@ -402,11 +728,11 @@ mod tests {
     }
 
     #[test]
-    fn solve3_solves() {
+    fn solve_solves() {
         let m = [[4.0, 1.0, 2.0], [1.0, 3.0, 0.5], [2.0, 0.5, 5.0]];
         let c = [1.0, -2.0, 0.5];
         let r = [0, 1, 2].map(|i| (0..3).map(|j| m[i][j] * c[j]).sum::<f64>());
-        let got = solve3(m, r).unwrap();
+        let got = solve(m, r).unwrap();
         assert!((0..3).all(|i| (got[i] - c[i]).abs() < 1e-12));
         assert!(solve3(
             [[1.0, 2.0, 3.0], [2.0, 4.0, 6.0], [0.0, 0.0, 1.0]],

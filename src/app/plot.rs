@@ -302,7 +302,7 @@ impl ProjectedKernel {
 }
 
 /// Register the embedded font with plotters, once per process.
-fn register_font() -> Result<()> {
+pub(crate) fn register_font() -> Result<()> {
     static REGISTERED: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
     let ok = *REGISTERED.get_or_init(|| {
         plotters::style::register_font("sans-serif", FontStyle::Normal, FONT).is_ok()
@@ -341,17 +341,23 @@ fn write_png(s: &DensityMapSummary, title: &str, out: &Path) -> Result<(u32, u32
         draw(&root, s, title, side, panel_w).map_err(|e| draw_err(e.to_string()))?;
         root.present().map_err(|e| draw_err(e.to_string()))?;
     }
+    write_rgb_png(out, &rgb, (w, h))?;
+    Ok((w, h))
+}
+
+/// An RGB8 image of `w` x `h` pixels, encoded as PNG and written atomically.
+pub(crate) fn write_rgb_png(out: &Path, rgb: &[u8], (w, h): (u32, u32)) -> Result<()> {
     crate::io::atomic::write_atomic(out, |f| {
         let mut encoder = png::Encoder::new(f, w, h);
         encoder.set_color(png::ColorType::Rgb);
         encoder.set_depth(png::BitDepth::Eight);
         let mut writer = encoder.write_header().map_err(std::io::Error::other)?;
         writer
-            .write_image_data(&rgb)
+            .write_image_data(rgb)
             .map_err(std::io::Error::other)?;
         writer.finish().map_err(std::io::Error::other)
     })?;
-    Ok((w, h))
+    Ok(())
 }
 
 type Area<'a> = DrawingArea<BitMapBackend<'a>, plotters::coord::Shift>;

@@ -1,8 +1,9 @@
-//! The command line: `galmix run | ic | compare | bench | plot`. Parses arguments, sets up
+//! The command line: `galmix run | ic | compare | analyze | bench | plot`. Parses arguments, sets up
 //! logging, and hands each subcommand to its module (one per subcommand, `compare` one per
 //! comparison), which calls into the library and prints the report it gets back through
 //! the report's `Display`. The parameters and snapshots the commands share are found here.
 
+mod analyze;
 mod bench;
 mod compare;
 mod ic;
@@ -44,6 +45,11 @@ enum Command {
         #[command(subcommand)]
         which: compare::CompareCommand,
     },
+    /// A run's measurements: a contour's Lyapunov exponent and doubling time.
+    Analyze {
+        #[command(subcommand)]
+        which: analyze::AnalyzeCommand,
+    },
     /// Time the gravity solver, whole steps, or a disk run per timestep scheme (see
     /// src/app/bench/).
     Bench {
@@ -82,6 +88,7 @@ fn execute(cli: Cli) -> anyhow::Result<()> {
         Command::Run(args) => run::execute(args),
         Command::Ic { which } => ic::execute(which),
         Command::Compare { which } => compare::execute(which),
+        Command::Analyze { which } => analyze::execute(which),
         Command::Bench { which } => bench::execute(which),
         Command::Plot { which } => plot::execute(which),
     }
