@@ -281,17 +281,27 @@ fn circle_ids(p: &Particles, centre: DVec3, radius: f64, sectors: usize) -> Vec<
 }
 
 /// A gas disk with nothing to make it chaotic: the static halo, no self-gravity, gas at
-/// 100 K (c_s ≈ 1 km/s against ~150 km/s of rotation), 3000 gas particles to 300 Myr.
+/// 100 K (c_s ≈ 1 km/s against ~150 km/s of rotation), 2000 gas particles to 500 Myr.
+/// The disk is light (m_d = 0.002, not Model 63's 0.05) so that the rotation the
+/// generator gives the gas is the halo's alone, what the gas feels without
+/// self-gravity: with Model 63's disk the gas would swing out on wide epicycles. The
+/// inserted tracers move with the gas's interpolated velocity, so that L measures the
+/// gas's flow and not the tracers' errors (thesis ch. 4): with the preset's active
+/// tracers this contour's L reaches 200 kpc at 500 Myr against 119 kpc, and its ΔL grows
+/// tenfold after 350 Myr.
 const NO_CHAOS: &[&str] = &[
     "initial_conditions.disk.halo=\"static\"",
-    "initial_conditions.disk.n_gas=3000",
-    "initial_conditions.disk.n_star=500",
+    "initial_conditions.disk.disk_fraction=0.002",
+    "initial_conditions.disk.n_gas=2000",
+    "initial_conditions.disk.n_star=200",
+    "timestep.dtnorm=1.0",
+    "tracers.dynamics=\"velocity-field\"",
     "initial_conditions.disk.gas_temperature_k=100.0",
     "thermal.e_min_k=10.0",
     "thermal.cooling=false",
     "gravity.solver=\"none\"",
-    "run.t_end=300.0",
-    "output.snapshot_interval=50.0",
+    "run.t_end=500.0",
+    "output.snapshot_interval=100.0",
     "output.checkpoint_every=0",
 ];
 
@@ -323,9 +333,9 @@ fn a_run_without_chaos_stretches_by_shear_alone() {
     assert!(galmix(dir.path(), &args).status.success());
     eprintln!("the run took {:.1} s", started.elapsed().as_secs_f64());
     for shear in ["kinematic", "linear"] {
-        let report = analyze(&run, &["--shear", shear, "--from", "100"]);
+        let report = analyze(&run, &["--shear", shear]);
         let growth = report["raw_growth"].as_f64().unwrap();
-        assert!(growth > 3.0, "the raw L grows x{growth}");
+        assert!(growth > 2.5, "the raw L grows x{growth}");
         if let Some((l, s)) = lambda(&report) {
             assert!(
                 l.abs() < 1e-4 || l.abs() <= 2.0 * s,

@@ -13,7 +13,9 @@
 //! reason, not a number: ΔL at or below [`DELTA_FLOOR`] L somewhere in the window (the
 //! shear models are no more precise than that: f32 snapshot positions, the resampling's
 //! convergence), fewer than [`MIN_POINTS`] points, λ < 2 σ_λ (no growth at 2σ), or
-//! λ (to − from) < [`MIN_E_FOLDS`] (ΔL grows by less than a few per cent over the window).
+//! λ (to − from) < [`MIN_E_FOLDS`] (ΔL grows by less than a few per cent over the window),
+//! and for `linear` a fitted exponential of A ≤ 0 or holding under [`LINEAR_MIN_SHARE`]
+//! of L at the window's end.
 
 use crate::engine::run::CONTOUR_HEADER;
 use crate::units::Units;
@@ -28,6 +30,11 @@ pub const MIN_POINTS: usize = 5;
 pub const DELTA_FLOOR: f64 = 1e-4;
 /// Fewest e-folds of ΔL over the window that count as growth.
 pub const MIN_E_FOLDS: f64 = 0.05;
+/// `linear`: the least share of L the fitted exponential must hold at the window's end.
+/// L_shear of a contour spanning radii is not a straight line in t (it curves as the
+/// contour winds up: convex by some 5% over 200-500 Myr in the no-chaos disk of
+/// tests/lyapunov.rs), and a + b t leaves that curvature to A e^{λt}.
+pub const LINEAR_MIN_SHARE: f64 = 0.1;
 
 /// A fitted exponential: λ and t_d with their standard errors [Myr^-1, Myr].
 #[derive(Clone, Debug, Serialize)]
@@ -477,7 +484,22 @@ impl Branch {
             .zip(&shear_length)
             .map(|(l, s)| l - s)
             .collect();
+        let share = |f: &LinearShearFit| {
+            let k = t.iter().rposition(|&x| x <= to).unwrap_or(0);
+            (f.amplitude * (f.lambda * t[k]).exp() / length[k], t[k])
+        };
         let fit = match linear {
+            Some(f) if f.amplitude > 0.0 && share(&f).0 < LINEAR_MIN_SHARE => {
+                let (part, at) = share(&f);
+                Lyapunov::none(format!(
+                    "the exponential of L = a + b t + A e^(λt) (λ = {:.3e} Myr^-1) is {:.1}% of \
+                     L at t = {at:.0} Myr, under the {:.0}% the curvature of the shear's own \
+                     growth can make",
+                    f.lambda,
+                    100.0 * part,
+                    100.0 * LINEAR_MIN_SHARE
+                ))
+            }
             Some(f) if f.amplitude <= 0.0 => Lyapunov::none(format!(
                 "the fitted L = a + b t + A e^(λt) has A = {:.3e} kpc <= 0 (λ = {:.3e} Myr^-1): \
                  L bends down, not up, over the window",
