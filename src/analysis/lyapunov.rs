@@ -642,7 +642,7 @@ impl fmt::Display for LyapunovReport {
                 super::shear::CONVERGENCE
             )?;
         }
-        writeln!(f, "# window {} to {} Myr", self.from, self.to)?;
+        writeln!(f, "# window {:.1} to {:.1} Myr", self.from, self.to)?;
         for b in std::iter::once(&self.on_length).chain(&self.with_removed) {
             if let Some(l) = &b.linear {
                 writeln!(
