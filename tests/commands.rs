@@ -5,8 +5,10 @@
 //! the bad inputs that must end in an error naming the problem: a nonzero exit status, no
 //! panic, nothing left behind.
 
+mod common;
+use common::galmix;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Command;
 
 /// A 280-particle Evrard sphere to t = 0.05 (6 steps), snapshots at 0, 0.025 and 0.05,
 /// checkpoints every 3 steps.
@@ -22,21 +24,6 @@ const EVRARD: &[&str] = &[
 ];
 
 const MODEL63: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/params/model63.toml");
-
-fn galmix(dir: &Path, args: &[&str]) -> Output {
-    let out = Command::new(env!("CARGO_BIN_EXE_galmix"))
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .expect("the galmix binary starts");
-    eprintln!(
-        "$ galmix {}\n{}{}",
-        args.join(" "),
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    out
-}
 
 /// Run a command that must succeed; its stdout.
 fn ok(dir: &Path, args: &[&str]) -> String {

@@ -11,13 +11,13 @@
 //!   raw L grows several-fold, λ after shear removal is consistent with 0;
 //! - the bad inputs that must end in an error naming the problem.
 
+mod common;
 use galmix::config::Params;
 use galmix::io::snapshot::{Format, SnapshotInfo};
 use galmix::particles::{Kind, Particles};
 use glam::DVec3;
 use std::f64::consts::{PI, TAU};
 use std::path::Path;
-use std::process::{Command, Output};
 
 const MODEL63: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/params/model63.toml");
 /// The flat rotation curve [km/s] and the planted exponent [Myr^-1].
@@ -26,28 +26,13 @@ const LAMBDA: f64 = 0.015;
 const MEMBERS: usize = 48;
 const MIRROR: u64 = 1_000_000;
 
-fn galmix(dir: &Path, args: &[&str]) -> Output {
-    let out = Command::new(env!("CARGO_BIN_EXE_galmix"))
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .expect("the galmix binary starts");
-    eprintln!(
-        "$ galmix {}\n{}{}",
-        args.join(" "),
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    out
-}
-
 /// The report of `galmix analyze lyapunov RUN ARGS --json`, as JSON.
 fn analyze(run: &Path, args: &[&str]) -> serde_json::Value {
     let json = run.join("fit.json");
     let mut all = vec!["analyze", "lyapunov", run.to_str().unwrap()];
     all.extend_from_slice(args);
     all.extend_from_slice(&["--json", json.to_str().unwrap()]);
-    let out = galmix(run, &all);
+    let out = common::galmix(run, &all);
     assert!(out.status.success(), "{all:?}: {:?}", out.status);
     serde_json::from_str(&std::fs::read_to_string(json).unwrap()).unwrap()
 }
@@ -206,7 +191,7 @@ fn synthetic_shear_plus_exponential_gives_the_planted_exponent() {
     }
     // the figure and the plain output
     let png = dir.path().join("fig.png");
-    let out = galmix(
+    let out = common::galmix(
         dir.path(),
         &[
             "analyze",
@@ -241,7 +226,7 @@ fn bad_inputs_are_named() {
     let dir = tempfile::tempdir().unwrap();
     let run = dir.path().to_str().unwrap();
     let fails = |args: &[&str], needle: &str| {
-        let out = galmix(dir.path(), args);
+        let out = common::galmix(dir.path(), args);
         let err = String::from_utf8_lossy(&out.stderr).into_owned();
         assert_eq!(out.status.code(), Some(1), "{args:?}: {err}");
         assert!(err.contains(needle), "{args:?}: {err} lacks {needle:?}");
@@ -330,7 +315,7 @@ fn a_run_without_chaos_stretches_by_shear_alone() {
     ]);
     let args: Vec<&str> = args.iter().map(String::as_str).collect();
     let started = std::time::Instant::now();
-    assert!(galmix(dir.path(), &args).status.success());
+    assert!(common::galmix(dir.path(), &args).status.success());
     eprintln!("the run took {:.1} s", started.elapsed().as_secs_f64());
     for shear in ["kinematic", "linear"] {
         let report = analyze(&run, &["--shear", shear]);

@@ -9,6 +9,17 @@
 //! window, the linear growth a + b t being the shear's, ΔL = L − a − b t). The `kinematic`
 //! reading (the length rotation alone gives the initial contour) is src/analysis/shear.rs.
 //!
+//! The `linear` fit weights each point by 1/L² (a stretching contour's length wanders in
+//! proportion to itself), and its λ's standard error is the larger of the log fit's and
+//! the nonlinear fit's (from the covariance of a, b, A and λ together: the log fit of ΔL
+//! takes a and b as exact).
+//!
+//! Removal: contour.csv's `length_removed` is the length each step's removal and
+//! filament cutting took out of the contour. The thesis's contour had neither, so its L
+//! is the one here plus all that was taken out; [`LyapunovReport`] fits L and, where
+//! anything was taken out by the window's end, L + the cumulative removed length too
+//! (the same shear removed from both).
+//!
 //! Where the data admit no exponential the outcome is [`Lyapunov::NoGrowth`] with the
 //! reason, not a number: ΔL at or below [`DELTA_FLOOR`] L somewhere in the window (the
 //! shear models are no more precise than that: f32 snapshot positions, the resampling's
@@ -17,12 +28,11 @@
 //! and for `linear` a fitted exponential of A ≤ 0 or holding under [`LINEAR_MIN_SHARE`]
 //! of L at the window's end.
 
-use crate::engine::run::CONTOUR_HEADER;
-use crate::units::Units;
-use crate::{Error, Result};
+mod report;
+
+pub use report::{Branch, LengthSeries, LyapunovReport, ShearRemoval};
 use serde::Serialize;
 use std::fmt;
-use std::path::Path;
 
 /// Fewest points a fit is made from.
 pub const MIN_POINTS: usize = 5;
@@ -282,10 +292,11 @@ fn solve<const N: usize>(mut m: [[f64; N]; N], mut r: [f64; N]) -> Option<[f64; 
         }
         m.swap(col, pivot);
         r.swap(col, pivot);
+        let pivot_row = m[col];
         for row in col + 1..N {
-            let f = m[row][col] / m[col][col];
-            for k in col..N {
-                m[row][k] -= f * m[col][k];
+            let f = m[row][col] / pivot_row[col];
+            for (a, b) in m[row][col..].iter_mut().zip(&pivot_row[col..]) {
+                *a -= f * b;
             }
             r[row] -= f * r[col];
         }
@@ -369,302 +380,6 @@ impl fmt::Display for Lyapunov {
     }
 }
 
-/// How the shear's growth is taken out of L (module doc; `--shear`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, clap::ValueEnum)]
-#[serde(rename_all = "lowercase")]
-pub enum ShearRemoval {
-    /// ΔL = L − L_shear, the length rotation alone gives the initial contour.
-    Kinematic,
-    /// ΔL = L − a − b t from L = a + b t + A e^{λt} fitted over the window.
-    Linear,
-    /// ΔL = L.
-    None,
-}
-
-/// One contour's rows of contour.csv in astro units.
-#[derive(Clone, Debug, Serialize)]
-pub struct LengthSeries {
-    /// [Myr]
-    pub time: Vec<f64>,
-    /// L [kpc]
-    pub length: Vec<f64>,
-    /// The length removal and filament cutting have taken out up to each row [kpc].
-    pub removed: Vec<f64>,
-}
-
-impl LengthSeries {
-    /// Contour `contour`'s rows of the contour.csv at `path` (time and length in the
-    /// run's internal units, converted with `units`).
-    pub fn read(path: &Path, contour: u32, units: &Units) -> Result<LengthSeries> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-        let mut lines = text.lines();
-        if lines.next() != Some(CONTOUR_HEADER) {
-            return Err(Error::format(
-                path,
-                format!("the header is not `{CONTOUR_HEADER}`"),
-            ));
-        }
-        let mut s = LengthSeries {
-            time: vec![],
-            length: vec![],
-            removed: vec![],
-        };
-        let mut ids = std::collections::BTreeSet::new();
-        let mut removed = 0.0;
-        for (n, line) in lines.enumerate() {
-            let f: Vec<&str> = line.split(',').collect();
-            let num = |k: usize| f.get(k).and_then(|x| x.parse::<f64>().ok());
-            let bad = || Error::format(path, format!("row {}: `{line}`", n + 2));
-            let id = f
-                .get(2)
-                .and_then(|x| x.parse::<u32>().ok())
-                .ok_or_else(bad)?;
-            ids.insert(id);
-            if id != contour {
-                continue;
-            }
-            let (t, l, cut) = (
-                num(1).ok_or_else(bad)?,
-                num(3).ok_or_else(bad)?,
-                num(8).ok_or_else(bad)?,
-            );
-            removed += cut * units.length_kpc;
-            s.time.push(t * units.time_myr);
-            s.length.push(l * units.length_kpc);
-            s.removed.push(removed);
-        }
-        if s.time.is_empty() {
-            return Err(Error::Invalid(format!(
-                "{}: no contour {contour} (its contours: {:?})",
-                path.display(),
-                ids
-            )));
-        }
-        Ok(s)
-    }
-}
-
-/// ΔL of one length series (L, or L with the removed length added back) and its fit.
-#[derive(Clone, Debug, Serialize)]
-pub struct Branch {
-    /// What the series is: "L" or "L + removed".
-    pub label: String,
-    pub length: Vec<f64>,
-    /// The shear's length at each time: L_shear, a + b t, or 0 [kpc].
-    pub shear_length: Vec<f64>,
-    pub delta: Vec<f64>,
-    /// The nonlinear fit of `linear` removal.
-    pub linear: Option<LinearShearFit>,
-    pub fit: Lyapunov,
-}
-
-impl Branch {
-    /// ΔL of `length` with `removal` (`kinematic` taking `l_shear`) and its log fit.
-    pub fn new(
-        label: &str,
-        t: &[f64],
-        length: Vec<f64>,
-        removal: ShearRemoval,
-        l_shear: Option<&[f64]>,
-        (from, to): (f64, f64),
-    ) -> Branch {
-        let mut linear = None;
-        let shear_length: Vec<f64> = match (removal, l_shear) {
-            (ShearRemoval::Kinematic, Some(ls)) => ls.to_vec(),
-            (ShearRemoval::Linear, _) => {
-                linear = fit_linear_shear(t, &length, from, to);
-                t.iter()
-                    .map(|&t| linear.map_or(f64::NAN, |f| f.shear(t)))
-                    .collect()
-            }
-            _ => vec![0.0; t.len()],
-        };
-        let delta: Vec<f64> = length
-            .iter()
-            .zip(&shear_length)
-            .map(|(l, s)| l - s)
-            .collect();
-        let share = |f: &LinearShearFit| {
-            let k = t.iter().rposition(|&x| x <= to).unwrap_or(0);
-            (f.amplitude * (f.lambda * t[k]).exp() / length[k], t[k])
-        };
-        let fit = match linear {
-            Some(f) if f.amplitude > 0.0 && share(&f).0 < LINEAR_MIN_SHARE => {
-                let (part, at) = share(&f);
-                Lyapunov::none(format!(
-                    "the exponential of L = a + b t + A e^(λt) (λ = {:.3e} Myr^-1) is {:.1}% of \
-                     L at t = {at:.0} Myr, under the {:.0}% the curvature of the shear's own \
-                     growth can make",
-                    f.lambda,
-                    100.0 * part,
-                    100.0 * LINEAR_MIN_SHARE
-                ))
-            }
-            Some(f) if f.amplitude <= 0.0 => Lyapunov::none(format!(
-                "the fitted L = a + b t + A e^(λt) has A = {:.3e} kpc <= 0 (λ = {:.3e} Myr^-1): \
-                 L bends down, not up, over the window",
-                f.amplitude, f.lambda
-            )),
-            _ => fit_log(t, &delta, &length, from, to),
-        };
-        let fit = match (fit, linear) {
-            (Lyapunov::Growth(f), Some(l)) => Lyapunov::Growth(f.widened(l.sigma_lambda)),
-            (fit, _) => fit,
-        };
-        Branch {
-            label: label.into(),
-            length,
-            shear_length,
-            delta,
-            linear,
-            fit,
-        }
-    }
-}
-
-/// `galmix analyze lyapunov`: a contour's λ and t_d with the shear taken out.
-#[derive(Clone, Debug, Serialize)]
-pub struct LyapunovReport {
-    pub run: String,
-    pub contour: u32,
-    pub shear: ShearRemoval,
-    /// The window asked for [Myr].
-    pub from: f64,
-    pub to: f64,
-    pub time: Vec<f64>,
-    /// L at the last and the first row over L0: the raw stretching.
-    pub raw_growth: f64,
-    /// Resampling of `kinematic`: pieces per link and whether L_shear converged.
-    pub pieces_per_link: Option<usize>,
-    pub converged: Option<bool>,
-    pub on_length: Branch,
-    /// The same on L + the cumulative removed length, when removal took any out by `to`.
-    pub with_removed: Option<Branch>,
-}
-
-impl LyapunovReport {
-    /// Contour `contour` of the run in `run` (its contour.csv, and its snapshots for
-    /// `kinematic`) fitted over [`from`, `to`] [Myr] (`to`: the last row).
-    pub fn new(
-        run: &Path,
-        units: &Units,
-        gamma: f64,
-        contour: u32,
-        shear: ShearRemoval,
-        (from, to): (f64, Option<f64>),
-    ) -> Result<LyapunovReport> {
-        let series = LengthSeries::read(&run.join("contour.csv"), contour, units)?;
-        let t = &series.time;
-        let (first, last) = (t[0], t[t.len() - 1]);
-        let to = to.unwrap_or(last);
-        if !t.iter().any(|&x| x >= from && x <= to) {
-            return Err(Error::Invalid(format!(
-                "{}: contour {contour} has no rows between {from} and {to} Myr (its rows span \
-                 {first:.1} to {last:.1} Myr)",
-                run.join("contour.csv").display()
-            )));
-        }
-        let (mut pieces_per_link, mut converged, mut l_shear) = (None, None, None);
-        if shear == ShearRemoval::Kinematic {
-            let (k, _) = super::shear::kinematic(run, units, gamma, contour, (from, to), last)?;
-            pieces_per_link = Some(k.pieces_per_link);
-            converged = Some(k.converged);
-            l_shear = Some(t.iter().map(|&x| k.length(x)).collect::<Vec<f64>>());
-        }
-        let window = (from, to);
-        let on_length = Branch::new(
-            "L",
-            t,
-            series.length.clone(),
-            shear,
-            l_shear.as_deref(),
-            window,
-        );
-        let removed_by_to = t
-            .iter()
-            .zip(&series.removed)
-            .filter(|(&x, _)| x <= to)
-            .map(|(_, &r)| r)
-            .last()
-            .unwrap_or(0.0);
-        let with_removed = (removed_by_to > 0.0).then(|| {
-            let restored = series
-                .length
-                .iter()
-                .zip(&series.removed)
-                .map(|(l, r)| l + r)
-                .collect();
-            Branch::new(
-                "L + removed",
-                t,
-                restored,
-                shear,
-                l_shear.as_deref(),
-                window,
-            )
-        });
-        Ok(LyapunovReport {
-            run: run.display().to_string(),
-            contour,
-            shear,
-            from,
-            to,
-            time: series.time.clone(),
-            raw_growth: series.length[t.len() - 1] / series.length[0],
-            pieces_per_link,
-            converged,
-            on_length,
-            with_removed,
-        })
-    }
-}
-
-impl fmt::Display for LyapunovReport {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        let shear = format!("{:?}", self.shear).to_lowercase();
-        writeln!(
-            f,
-            "# {} contour {}: {} rows, {:.1} to {:.1} Myr; L {:.4} -> {:.4} kpc (x{:.3}); shear removal: {shear}",
-            self.run,
-            self.contour,
-            self.time.len(),
-            self.time[0],
-            self.time[self.time.len() - 1],
-            self.on_length.length[0],
-            self.on_length.length[self.time.len() - 1],
-            self.raw_growth
-        )?;
-        if let (Some(k), Some(c)) = (self.pieces_per_link, self.converged) {
-            let state = if c { "converged" } else { "NOT converged" };
-            writeln!(
-                f,
-                "# L_shear: {k} pieces per link ({state} to {:e})",
-                super::shear::CONVERGENCE
-            )?;
-        }
-        writeln!(f, "# window {:.1} to {:.1} Myr", self.from, self.to)?;
-        for b in std::iter::once(&self.on_length).chain(&self.with_removed) {
-            if let Some(l) = &b.linear {
-                writeln!(
-                    f,
-                    "{}: L = {:.4} + {:.4e} t + {:.4e} exp({:.5} t) kpc (rms {:.2e} of L; \
-                     λ = {:.5} ± {:.5} Myr^-1 (2σ) of this fit)",
-                    b.label,
-                    l.a,
-                    l.b,
-                    l.amplitude,
-                    l.lambda,
-                    l.rms,
-                    l.lambda,
-                    2.0 * l.sigma_lambda
-                )?;
-            }
-            writeln!(f, "{}: {}", b.label, b.fit)?;
-        }
-        Ok(())
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -700,7 +415,7 @@ mod tests {
             .enumerate()
             .map(|(k, &t)| (0.5 * t + if k % 2 == 0 { 0.01 } else { -0.01 }).exp())
             .collect();
-        let fit = fit_log(&t, &delta, &vec![1.0; 10], 0.0, 9.0);
+        let fit = fit_log(&t, &delta, &[1.0; 10], 0.0, 9.0);
         let fit = fit.fit().unwrap();
         let line = straight_line(&t, &delta.iter().map(|d| d.ln()).collect::<Vec<_>>());
         let ss: f64 = t
@@ -724,7 +439,7 @@ mod tests {
         delta[4] = -0.1;
         let say = |o: Lyapunov| o.to_string();
         assert!(say(fit_log(&t, &delta, &length, 200.0, 400.0)).contains("at or below"));
-        assert!(say(fit_log(&t, &vec![1.0; 21], &length, 200.0, 203.0)).contains("at least 5"));
+        assert!(say(fit_log(&t, &[1.0; 21], &length, 200.0, 203.0)).contains("at least 5"));
         // flat ΔL with noise: not above zero at 2σ
         let flat: Vec<f64> = (0..21).map(|k| 1.0 + 0.01 * ((k * 7) % 5) as f64).collect();
         assert!(say(fit_log(&t, &flat, &length, 200.0, 400.0)).starts_with("no exponential growth"));
@@ -756,7 +471,7 @@ mod tests {
         let r = [0, 1, 2].map(|i| (0..3).map(|j| m[i][j] * c[j]).sum::<f64>());
         let got = solve(m, r).unwrap();
         assert!((0..3).all(|i| (got[i] - c[i]).abs() < 1e-12));
-        assert!(solve3(
+        assert!(solve(
             [[1.0, 2.0, 3.0], [2.0, 4.0, 6.0], [0.0, 0.0, 1.0]],
             [1.0; 3]
         )

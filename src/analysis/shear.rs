@@ -26,6 +26,10 @@
 //!   that of the initial conditions, before the disk settles (a disk run without
 //!   self-gravity, or a disk adjusting from its generator, rotates differently later).
 //!
+//! The model holds each point at its initial radius: gas on epicycles turns at the Ω of
+//! its guiding centre, so where the gas is out of circular balance (a disk run without
+//! the self-gravity its generator balanced it with) ΔL drifts by that difference too.
+//!
 //! An exactly circular contour centred on the disk has L_shear = L0 at every time:
 //! rotation about the centre moves each point along the circle, so such a contour
 //! stretches only through the radial displacements the flow itself makes.

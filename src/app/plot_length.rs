@@ -27,8 +27,11 @@ pub fn lyapunov_figure(report: &LyapunovReport, out: &Path) -> Result<()> {
 
 type DrawResult = std::result::Result<(), Box<dyn std::error::Error + 'static>>;
 
+/// A branch's label, its (t, ln ΔL) points and its fit.
+type Curve<'a> = (String, Vec<(f64, f64)>, &'a Lyapunov);
+
 /// The (t, ln ΔL) points with ΔL > 0 of each branch.
-fn curves(report: &LyapunovReport) -> Vec<(String, Vec<(f64, f64)>, &Lyapunov)> {
+fn curves(report: &LyapunovReport) -> Vec<Curve<'_>> {
     std::iter::once(&report.on_length)
         .chain(&report.with_removed)
         .map(|b| {

@@ -1,4 +1,5 @@
-//! Shared by the integration tests: parameters from the embedded defaults, and the GPU
+//! Shared by the integration tests: parameters from the embedded defaults, the built
+//! binary run in a directory (`galmix`), and the GPU
 //! adapter (skipped with a printed reason where there is none, unless
 //! GALMIX_REQUIRE_GPU is on, as .ci/run sets it, when its absence fails the test).
 #![allow(dead_code)] // each test crate uses its own part
@@ -19,6 +20,22 @@ use std::path::{Path, PathBuf};
 pub fn params(overrides: &[&str]) -> Params {
     let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
     Params::evrard_default(&o).expect("valid parameters")
+}
+
+/// The built binary run with `args` in `dir`; what it printed is echoed for the test log.
+pub fn galmix(dir: &Path, args: &[&str]) -> std::process::Output {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_galmix"))
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .expect("the galmix binary starts");
+    eprintln!(
+        "$ galmix {}\n{}{}",
+        args.join(" "),
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
 }
 
 /// One GPU test at a time: adapters shared by concurrent tests (lavapipe's threads most
