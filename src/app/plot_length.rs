@@ -80,8 +80,12 @@ fn draw(
         .label_style(("sans-serif", 15))
         .axis_desc_style(("sans-serif", 17))
         .draw()?;
-    let colours = [BLACK, RGBColor(200, 30, 30)];
-    for ((label, pts, fit), colour) in curves.iter().zip(colours) {
+    // each series and, in a colour that shows against it, its fit
+    let colours = [
+        (BLACK, RGBColor(30, 90, 220)),
+        (RGBColor(200, 30, 30), RGBColor(20, 150, 60)),
+    ];
+    for ((label, pts, fit), (colour, fit_colour)) in curves.iter().zip(colours) {
         chart
             .draw_series(std::iter::once(PathElement::new(
                 pts.clone(),
@@ -94,9 +98,9 @@ fn draw(
         chart
             .draw_series(std::iter::once(DashedPathElement::new(
                 line,
-                10,
-                6,
-                colour.stroke_width(2),
+                12,
+                8,
+                fit_colour.stroke_width(3),
             )))?
             .label(format!(
                 "fit: λ = {:.4} ± {:.4} Myr⁻¹, t_d = {:.1} ± {:.1} Myr (2σ)",
@@ -105,7 +109,9 @@ fn draw(
                 f.doubling_time,
                 2.0 * f.sigma_doubling_time
             ))
-            .legend(move |(x, y)| PathElement::new([(x, y), (x + 24, y)], colour.stroke_width(1)));
+            .legend(move |(x, y)| {
+                PathElement::new([(x, y), (x + 24, y)], fit_colour.stroke_width(3))
+            });
     }
     chart
         .configure_series_labels()
