@@ -1,6 +1,6 @@
 //! What every `galmix plot` figure shares: the embedded font (CI machines have none
 //! installed), drawing into an RGB buffer with plotters, PNG encoding and the atomic
-//! write, the title strip, and line charts of curves against time.
+//! write, the title strip, and line charts of curves (and filled bands) against time.
 
 use crate::{Error, Result};
 use plotters::prelude::*;
@@ -83,13 +83,36 @@ pub struct Curve<'a> {
     pub points: &'a [(f64, f64)],
 }
 
+/// A filled band of a chart: its legend label, colour, and (x, lower, upper) points.
+pub struct Band<'a> {
+    pub label: String,
+    pub colour: RGBColor,
+    pub points: &'a [(f64, f64, f64)],
+}
+
 /// A line chart of `curves` on `area`: axes labelled `x_desc`, `y_desc`, ranges padded
 /// around the finite points, a legend in the upper left.
 pub fn line_chart(area: &Area, x_desc: &str, y_desc: &str, curves: &[Curve]) -> DrawResult {
+    band_chart(area, (x_desc, y_desc), &[], curves)
+}
+
+/// [`line_chart`] over translucent `bands`, drawn first.
+pub fn band_chart(
+    area: &Area,
+    (x_desc, y_desc): (&str, &str),
+    bands: &[Band],
+    curves: &[Curve],
+) -> DrawResult {
+    let band_points: Vec<(f64, f64)> = bands
+        .iter()
+        .flat_map(|b| b.points.iter())
+        .flat_map(|&(x, lo, hi)| [(x, lo), (x, hi)])
+        .collect();
     let finite = || {
         curves
             .iter()
             .flat_map(|c| c.points.iter())
+            .chain(&band_points)
             .filter(|(x, y)| x.is_finite() && y.is_finite())
     };
     let (x0, x1) = padded(finite().map(|p| p.0), 0.0);
@@ -110,6 +133,22 @@ pub fn line_chart(area: &Area, x_desc: &str, y_desc: &str, curves: &[Curve]) -> 
         .label_style(("sans-serif", 15))
         .axis_desc_style(("sans-serif", 17))
         .draw()?;
+    for b in bands {
+        let ok = |p: &&(f64, f64, f64)| p.0.is_finite() && p.1.is_finite() && p.2.is_finite();
+        let upper = b.points.iter().filter(ok).map(|p| (p.0, p.2));
+        let lower: Vec<(f64, f64)> = b.points.iter().filter(ok).map(|p| (p.0, p.1)).collect();
+        let outline: Vec<(f64, f64)> = upper.chain(lower.into_iter().rev()).collect();
+        let colour = b.colour;
+        chart
+            .draw_series(std::iter::once(Polygon::new(
+                outline,
+                colour.mix(0.25).filled(),
+            )))?
+            .label(b.label.clone())
+            .legend(move |(x, y)| {
+                Rectangle::new([(x, y - 5), (x + 24, y + 5)], colour.mix(0.25).filled())
+            });
+    }
     for c in curves {
         let pts = c
             .points

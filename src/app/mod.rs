@@ -1,6 +1,7 @@
 //! The application around the engine: the command line (`cli`, one module per
 //! subcommand), the benchmarks behind `galmix bench` (`bench`), and the pictures of
-//! `galmix plot` (`plot`, `plot_contour`, `plot_energy`, sharing `figure`). Nothing in
+//! `galmix plot` (`plot`, `plot_contour`, `plot_energy`, sharing `figure`) and of
+//! `galmix analyze` (`plot_temperature`). Nothing in
 //! the engine, physics or I/O modules depends on it.
 
 pub mod bench;
@@ -9,3 +10,4 @@ pub mod figure;
 pub mod plot;
 pub mod plot_contour;
 pub mod plot_energy;
+pub mod plot_temperature;

@@ -1,8 +1,10 @@
-//! The command line: `galmix run | ic | compare | bench | plot`. Parses arguments, sets up
+//! The command line: `galmix run | ic | compare | bench | plot | analyze`. Parses arguments, sets up
 //! logging, and hands each subcommand to its module (one per subcommand, `compare` one per
 //! comparison), which calls into the library and prints the report it gets back through
 //! the report's `Display`. The parameters and snapshots the commands share are found here.
 
+mod analyze;
+mod analyze_tracers;
 mod bench;
 mod compare;
 mod ic;
@@ -55,6 +57,11 @@ enum Command {
         #[command(subcommand)]
         which: plot::PlotCommand,
     },
+    /// The thesis's measurements from a run directory (see src/app/cli/analyze.rs).
+    Analyze {
+        #[command(subcommand)]
+        which: analyze::AnalyzeCommand,
+    },
 }
 
 /// The most worker threads `--threads` may ask for, per core of the machine.
@@ -84,6 +91,7 @@ fn execute(cli: Cli) -> anyhow::Result<()> {
         Command::Compare { which } => compare::execute(which),
         Command::Bench { which } => bench::execute(which),
         Command::Plot { which } => plot::execute(which),
+        Command::Analyze { which } => analyze::execute(which),
     }
 }
 
