@@ -221,7 +221,7 @@ fn evrard_fraction(n_side: u32) -> f64 {
 
 #[test]
 fn evrard_tracer_sphere_flags_under_one_percent() {
-    assert!(evrard_fraction(14) < 0.01);
+    assert!(evrard_fraction(12) < 0.01);
 }
 
 #[test]

@@ -247,7 +247,7 @@ impl fmt::Display for TracerErrorReport {
         )?;
         writeln!(
             f,
-            "# snapshot  time_myr  tracers  group: tracers type_I type_II"
+            "# snapshot  time  time_myr  tracers  group: tracers type_I type_II"
         )?;
         for s in &self.snapshots {
             let groups: Vec<String> = s
@@ -260,8 +260,9 @@ impl fmt::Display for TracerErrorReport {
                 .collect();
             writeln!(
                 f,
-                "{} {:.3} {} {}",
+                "{} {:.4} {:.3} {} {}",
                 s.name,
+                s.time,
                 s.time_myr,
                 s.tracers,
                 groups.join("; ")
