@@ -108,8 +108,8 @@ fn clean_disk_flags_nothing_and_type_i_is_caught() {
 }
 
 /// A run directory of `n` snapshots of the test disk at t = 0, 1, ... Myr, where
-/// `offset(k, id)` says whether tracer `id` moves 3 c_s upward at snapshot k.
-fn write_run(dir: &Path, n: usize, offset: impl Fn(usize, u64) -> bool) {
+/// `offset(k, id)` says whether tracer `id` moves `by` c_s upward at snapshot k.
+fn write_run(dir: &Path, n: usize, by: f64, offset: impl Fn(usize, u64) -> bool) {
     let params = Params::disk_preset(63, &[]).unwrap();
     std::fs::write(dir.join("params.toml"), params.to_toml_string()).unwrap();
     std::fs::create_dir_all(dir.join("snapshots")).unwrap();
@@ -119,7 +119,7 @@ fn write_run(dir: &Path, n: usize, offset: impl Fn(usize, u64) -> bool) {
         let mut p = disk();
         for t in p.indices_of(Kind::Tracer) {
             if offset(k, p.id[t]) {
-                p.vel[t].z += 3.0 * c_s;
+                p.vel[t].z += by * c_s;
             }
         }
         let info = SnapshotInfo {
@@ -133,18 +133,17 @@ fn write_run(dir: &Path, n: usize, offset: impl Fn(usize, u64) -> bool) {
     }
 }
 
-#[test]
-fn type_ii_after_m_snapshots_and_not_before() {
-    let m = DetectionOptions::default().m;
-    let dir = tempfile::tempdir().unwrap();
-    // tracer 10000 off the flow from snapshot 2 on; tracer 10010 for m - 1 snapshots
-    // from snapshot 1, back on the flow, then off again at the last
-    write_run(dir.path(), m + 2, |k, id| match id {
+/// Tracer 10000 off the flow by `by` c_s from snapshot 2 on; tracer 10010 for m − 1
+/// snapshots from snapshot 1, back on the flow, then off again at the last: only the
+/// first is flagged, at snapshot m + 1 (its m-th running), with the detection `options`.
+fn check_type_ii(dir: &Path, by: f64, options: DetectionOptions) {
+    let m = options.m;
+    write_run(dir, m + 2, by, |k, id| match id {
         10_000 => k >= 2,
         10_010 => (1..m).contains(&k) || k == m + 1,
         _ => false,
     });
-    let (report, _) = analyze_run(dir.path(), DetectionOptions::default()).unwrap();
+    let (report, _) = analyze_run(dir, options).unwrap();
     let type_ii: Vec<(u64, usize)> = report
         .flags
         .iter()
@@ -162,7 +161,19 @@ fn type_ii_after_m_snapshots_and_not_before() {
         .map(|f| (f.error_type, f.snapshot))
         .collect();
     assert_eq!(first, vec![(2, m + 1)]);
+}
 
+#[test]
+fn type_ii_after_m_snapshots_and_not_before() {
+    // 3 c_s, the offset, under f = 2.5 (the default f = 5 sits above the SPH
+    // noise of a low-resolution disk); and f + 1 under the defaults
+    let d = DetectionOptions::default();
+    let dir = tempfile::tempdir().unwrap();
+    check_type_ii(dir.path(), 3.0, DetectionOptions { f: 2.5, ..d });
+    let dir = tempfile::tempdir().unwrap();
+    check_type_ii(dir.path(), d.f + 1.0, d);
+
+    let m = d.m;
     let bin = env!("CARGO_BIN_EXE_galmix");
     let out = std::process::Command::new(bin)
         .args(["analyze", "tracers"])

@@ -19,9 +19,12 @@
 //!   offset and at every later one while the offset lasts.
 //!
 //! Default thresholds, set above the tails of the measures in clean runs (BENCHMARKS.md,
-//! "Tracer-error thresholds"): k = 5, heat_ratio = 1.5, f = 3, m = 3. In the Evrard tracer
-//! sphere to t = 0.8 and a clean Model 63 disk, 99.9% of tracers lie below k = 3 and
-//! f = 1.5; the margin above that keeps a clean run's false alarms under 1%.
+//! "Tracer-error thresholds"): k = 5 (the tracers of a 5% Model 63 disk reach 4.6 σ_z,
+//! 99.9% below 3.4), heat_ratio = 2 (the Evrard sphere's tracers reach 1.6 at the
+//! bounce, the disk's 1.15), f = 5 (above the 99.9th percentile, 4.8, of the gas's own
+//! |v_j − ṽ(x_j)| / c̃_s in that disk, [`gas_offsets`]: at that resolution the SPH
+//! velocity field scatters by c_s about its smoothed flow, so a smaller f flags noise),
+//! m = 3. The Evrard sphere's tracers stay below 0.6 c_s.
 //!
 //! Each tracer belongs to the first contour whose membership (`<snapshot>.contours`)
 //! lists it; tracers in none form their own group. Per snapshot and group the report
@@ -60,8 +63,8 @@ impl Default for DetectionOptions {
     fn default() -> Self {
         DetectionOptions {
             k: 5.0,
-            heat_ratio: 1.5,
-            f: 2.0,
+            heat_ratio: 2.0,
+            f: 5.0,
             m: 3,
             gas_per_annulus: 200,
         }
@@ -145,8 +148,8 @@ impl GasLayer {
     }
 }
 
-/// The gas fields at tracer `t` from the gas of `grid` within 2 h_t: (u_t / max u_gas,
-/// |v_t − ṽ| / c̃_s), None with no gas there.
+/// The gas fields at particle `t` from the gas of `grid` within 2 h_t, `t` itself left
+/// out: (u_t / max u_gas, |v_t − ṽ| / c̃_s), None with no gas there.
 fn local_measures(p: &Particles, grid: &CellGrid, gamma: f64, t: usize) -> Option<(f64, f64)> {
     let mut s = TracerSample {
         h: p.h[t],
@@ -154,8 +157,10 @@ fn local_measures(p: &Particles, grid: &CellGrid, gamma: f64, t: usize) -> Optio
     };
     let mut u_max = f64::NEG_INFINITY;
     grid.for_each_within(p.pos[t], SUPPORT * p.h[t], |j, _, r2| {
-        u_max = u_max.max(p.u[j as usize]);
-        s.interpolate(p, j as usize, r2.sqrt());
+        if j as usize != t {
+            u_max = u_max.max(p.u[j as usize]);
+            s.interpolate(p, j as usize, r2.sqrt());
+        }
     });
     if s.norm.is_nan() || s.norm <= 0.0 {
         return None;
@@ -174,6 +179,17 @@ fn local_measures(p: &Particles, grid: &CellGrid, gamma: f64, t: usize) -> Optio
     Some((heat, offset))
 }
 
+/// The neighbour grid of the gas of `p`, cells of the median 2h of `of`.
+fn gas_grid(p: &Particles, domain: &Domain, of: &[usize]) -> CellGrid {
+    let gas: Vec<u32> = (0..p.len() as u32)
+        .filter(|&i| p.kind[i as usize] == Kind::Gas)
+        .collect();
+    let mut reach: Vec<f64> = of.iter().map(|&t| SUPPORT * p.h[t]).collect();
+    reach.sort_by(f64::total_cmp);
+    let cell = reach.get(reach.len() / 2).copied().unwrap_or(1.0);
+    CellGrid::build(domain, &p.pos, &gas, cell)
+}
+
 /// The measures of every tracer of `p`: the layer distance when `layer` is given (a
 /// disk), and the local heat and velocity offset from the gas within its 2h.
 pub fn measure(
@@ -182,14 +198,8 @@ pub fn measure(
     gamma: f64,
     layer: Option<&GasLayer>,
 ) -> Vec<TracerMeasure> {
-    let gas: Vec<u32> = (0..p.len() as u32)
-        .filter(|&i| p.kind[i as usize] == Kind::Gas)
-        .collect();
     let tracers = p.indices_of(Kind::Tracer);
-    let mut reach: Vec<f64> = tracers.iter().map(|&t| SUPPORT * p.h[t]).collect();
-    reach.sort_by(f64::total_cmp);
-    let cell = reach.get(reach.len() / 2).copied().unwrap_or(1.0);
-    let grid = CellGrid::build(domain, &p.pos, &gas, cell);
+    let grid = gas_grid(p, domain, &tracers);
     tracers
         .par_iter()
         .map(|&t| {
@@ -202,6 +212,17 @@ pub fn measure(
                 offset: local.map(|m| m.1),
             }
         })
+        .collect()
+}
+
+/// The Type II measure of the gas itself, |v_j − ṽ(x_j)| / c̃_s with ṽ interpolated from
+/// j's neighbours (j left out), for every gas particle of `p`: the scatter of the SPH
+/// velocity field about its smoothed flow, the floor under any tracer's offset.
+pub fn gas_offsets(p: &Particles, domain: &Domain, gamma: f64) -> Vec<f64> {
+    let gas = p.indices_of(Kind::Gas);
+    let grid = gas_grid(p, domain, &gas);
+    gas.par_iter()
+        .filter_map(|&j| local_measures(p, &grid, gamma, j).map(|m| m.1))
         .collect()
 }
 
@@ -339,6 +360,8 @@ pub struct TracerErrorReport {
     pub layer_tail: Tail,
     pub heat_tail: Tail,
     pub offset_tail: Tail,
+    /// The same |Δv|/c_s of the gas itself ([`gas_offsets`]).
+    pub gas_offset_tail: Tail,
 }
 
 mod detector;

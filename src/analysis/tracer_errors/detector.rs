@@ -36,7 +36,8 @@ pub struct TracerErrorDetector {
     streak: HashMap<u64, usize>,
     flagged: HashMap<u64, [bool; 2]>,
     seen: std::collections::HashSet<u64>,
-    measures: [Vec<f64>; 3],
+    /// |Δz|/σ_z, heat and |Δv|/c_s of the tracers; |Δv|/c_s of the gas.
+    measures: [Vec<f64>; 4],
     report: Vec<SnapshotCounts>,
     first: Vec<FirstAppearance>,
     flags: Vec<Flag>,
@@ -104,6 +105,7 @@ impl TracerErrorDetector {
             None
         };
         let measures = measure(p, &self.domain, self.gamma, layer.as_ref());
+        self.measures[3].extend(gas_offsets(p, &self.domain, self.gamma));
         let mut contour_of: HashMap<u64, u32> = HashMap::new();
         for c in contours {
             for &id in &c.members {
@@ -188,7 +190,7 @@ impl TracerErrorDetector {
     /// The report of every snapshot fed.
     pub fn finish(self) -> TracerErrorReport {
         let count = |t: usize| self.flagged.values().filter(|f| f[t]).count();
-        let [layer, heat, offset] = self.measures;
+        let [layer, heat, offset, gas_offset] = self.measures;
         TracerErrorReport {
             options: self.options,
             disk: self.disk,
@@ -201,6 +203,7 @@ impl TracerErrorDetector {
             layer_tail: Tail::of(layer),
             heat_tail: Tail::of(heat),
             offset_tail: Tail::of(offset),
+            gas_offset_tail: Tail::of(gas_offset),
         }
     }
 }
@@ -286,6 +289,7 @@ impl fmt::Display for TracerErrorReport {
             ("|dz|/sigma_z", &self.layer_tail),
             ("u_t/max u_gas", &self.heat_tail),
             ("|dv|/c_s", &self.offset_tail),
+            ("|dv|/c_s of the gas itself", &self.gas_offset_tail),
         ] {
             if t.samples > 0 {
                 writeln!(
