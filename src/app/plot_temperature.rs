@@ -10,12 +10,17 @@ use crate::Result;
 use plotters::prelude::*;
 use std::path::Path;
 
-/// (t, log10 T_min, log10 T_max) and (t, log10 T_mean) of one kind per snapshot.
+/// (t, log10 T_min, log10 T_max) per snapshot.
+type BandPoints = Vec<(f64, f64, f64)>;
+/// (t, log10 T_mean) per snapshot.
+type MeanPoints = Vec<(f64, f64)>;
+
+/// The band and the mean of one kind's log T, per snapshot that holds the kind.
 fn series(
     report: &TracerErrorReport,
     time_scale: f64,
     pick: fn(&crate::analysis::tracer_errors::SnapshotCounts) -> TemperatureRange,
-) -> (Vec<(f64, f64, f64)>, Vec<(f64, f64)>) {
+) -> (BandPoints, MeanPoints) {
     let mut band = Vec::new();
     let mut mean = Vec::new();
     for s in &report.snapshots {
