@@ -20,11 +20,12 @@
 //!
 //! Default thresholds, set above the tails of the measures in clean runs (BENCHMARKS.md,
 //! "Tracer-error thresholds"): k = 5 (the tracers of a 5% Model 63 disk reach 4.6 σ_z,
-//! 99.9% below 3.4), heat_ratio = 2 (the Evrard sphere's tracers reach 1.6 at the
-//! bounce, the disk's 1.15), f = 5 (above the 99.9th percentile, 4.8, of the gas's own
+//! 99.9% below 3.4); heat_ratio = 2 rather than 1 (1% of clean tracers are hotter than
+//! all their gas neighbours, the Evrard sphere's by 1.44 at the 99.9th percentile and by
+//! 2.16 at most, at the bounce); f = 5 (above the 99.9th percentile, 4.8, of the gas's own
 //! |v_j − ṽ(x_j)| / c̃_s in that disk, [`gas_offsets`]: at that resolution the SPH
-//! velocity field scatters by c_s about its smoothed flow, so a smaller f flags noise),
-//! m = 3. The Evrard sphere's tracers stay below 0.6 c_s.
+//! velocity field scatters by about c_s about its smoothed flow, so a smaller f flags
+//! noise; the Evrard sphere's tracers stay below 1.9 c_s); m = 3.
 //!
 //! Each tracer belongs to the first contour whose membership (`<snapshot>.contours`)
 //! lists it; tracers in none form their own group. Per snapshot and group the report
