@@ -1,8 +1,10 @@
 //! `galmix analyze ...`: a run's measurements of the thesis. `lyapunov`: a contour's
 //! Lyapunov exponent and doubling time with the shear taken out
 //! (src/analysis/lyapunov.rs, src/analysis/shear.rs), its JSON and its figure
-//! (src/app/plot_length.rs).
+//! (src/app/plot_length.rs). `tracers`: the tracers that stop following the gas
+//! (src/analysis/tracer_errors.rs), in its own module `analyze_tracers`.
 
+use super::analyze_tracers;
 use crate::analysis::lyapunov::{LyapunovReport, ShearRemoval};
 use crate::io::atomic::check_target;
 use anyhow::{bail, Context};
@@ -16,6 +18,9 @@ pub(super) enum AnalyzeCommand {
     /// shear's growth taken out; fitted on L and, where removal or filament cutting took
     /// length out, on L plus the length taken out (the thesis's contour has no removal).
     Lyapunov(LyapunovArgs),
+    /// Tracers that stop following the gas: Type I (ejected from the layer, over-heated,
+    /// alone) and Type II (off the gas flow m snapshots running), per snapshot and contour.
+    Tracers(analyze_tracers::Args),
 }
 
 #[derive(clap::Args)]
@@ -45,8 +50,10 @@ pub(super) struct LyapunovArgs {
 }
 
 pub(super) fn execute(which: AnalyzeCommand) -> anyhow::Result<()> {
-    let AnalyzeCommand::Lyapunov(args) = which;
-    lyapunov(args)
+    match which {
+        AnalyzeCommand::Lyapunov(args) => lyapunov(args),
+        AnalyzeCommand::Tracers(args) => analyze_tracers::execute(args),
+    }
 }
 
 fn lyapunov(args: LyapunovArgs) -> anyhow::Result<()> {

@@ -4,6 +4,7 @@
 //! the report's `Display`. The parameters and snapshots the commands share are found here.
 
 mod analyze;
+mod analyze_tracers;
 mod bench;
 mod compare;
 mod ic;
@@ -45,7 +46,8 @@ enum Command {
         #[command(subcommand)]
         which: compare::CompareCommand,
     },
-    /// A run's measurements: a contour's Lyapunov exponent and doubling time.
+    /// A run's measurements: a contour's Lyapunov exponent and doubling time, the tracers
+    /// that stop following the gas (see src/app/cli/analyze.rs).
     Analyze {
         #[command(subcommand)]
         which: analyze::AnalyzeCommand,
@@ -56,7 +58,7 @@ enum Command {
         #[command(subcommand)]
         which: bench::BenchCommand,
     },
-    /// Draw a snapshot as a PNG (see src/app/plot.rs).
+    /// Draw a snapshot or a run as a PNG (see src/app/cli/plot.rs).
     Plot {
         #[command(subcommand)]
         which: plot::PlotCommand,
