@@ -42,7 +42,7 @@ use crate::{Error, Result};
 use glam::DVec3;
 use rayon::prelude::*;
 use std::f64::consts::{PI, TAU};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// Relative change of L_shear at the last time below which the resampling has converged.
 pub const CONVERGENCE: f64 = 1e-6;
@@ -50,25 +50,6 @@ pub const CONVERGENCE: f64 = 1e-6;
 const MAX_POINTS: usize = 1 << 19;
 /// Annuli of the rotation curve per radius holding 95% of the gas.
 const ANNULI_PER_R95: f64 = 40.0;
-
-/// The snapshots of the run in `run` (RUN/snapshots/snap_*.EXT), in order.
-pub fn run_snapshots(run: &Path) -> Result<Vec<PathBuf>> {
-    let dir = run.join("snapshots");
-    let ext = snapshot::Format::default().extension();
-    let mut v: Vec<PathBuf> = std::fs::read_dir(&dir)
-        .map_err(|e| Error::io(&dir, e))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|e| e == ext))
-        .collect();
-    v.sort();
-    if v.is_empty() {
-        return Err(Error::Invalid(format!(
-            "{}: no snapshots (snap_*.{ext})",
-            dir.display()
-        )));
-    }
-    Ok(v)
-}
 
 /// The gas's mean rotation curve: v̄_φ [km/s] at annulus centres R [kpc].
 #[derive(Clone, Debug)]
@@ -251,7 +232,7 @@ pub fn kinematic(
     (from, to): (f64, f64),
     t_last: f64,
 ) -> Result<(KinematicShear, RotationCurve)> {
-    let snaps = run_snapshots(run)?;
+    let snaps = snapshot::run_snapshots(run)?;
     let first = snapshot::read(&snaps[0], units, gamma)?;
     let members = crate::io::contour_membership::read(&snaps[0])?
         .into_iter()

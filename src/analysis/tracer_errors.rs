@@ -368,34 +368,6 @@ pub struct TracerErrorReport {
 mod detector;
 pub use detector::{temperature_range, TracerErrorDetector};
 
-/// The snapshots of a run, in order: RUN_DIR/snapshots/snap_*.<ext> of the default format.
-pub fn run_snapshots(run_dir: &std::path::Path) -> crate::Result<Vec<std::path::PathBuf>> {
-    use crate::Error;
-    let dir = run_dir.join("snapshots");
-    let ext = format!(".{}", crate::io::snapshot::Format::default().extension());
-    let entries = std::fs::read_dir(&dir).map_err(|e| {
-        Error::Invalid(format!(
-            "{}: not a run directory (no snapshots/: {e})",
-            run_dir.display()
-        ))
-    })?;
-    let mut found: Vec<std::path::PathBuf> = entries
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| {
-            let name = p.file_name().unwrap_or_default().to_string_lossy();
-            name.starts_with("snap_") && name.ends_with(&ext)
-        })
-        .collect();
-    found.sort();
-    if found.is_empty() {
-        return Err(Error::Invalid(format!(
-            "{}: no snapshots (snap_NNNN{ext})",
-            dir.display()
-        )));
-    }
-    Ok(found)
-}
-
 /// The detection over every snapshot of the run in `run_dir`, with the units, gamma,
 /// domain and generator of its params.toml; also the run's units.
 pub fn analyze_run(
@@ -412,7 +384,7 @@ pub fn analyze_run(
         )));
     }
     let params = Params::from_file(&params_path, &[])?;
-    let snapshots = run_snapshots(run_dir)?;
+    let snapshots = crate::io::snapshot::run_snapshots(run_dir)?;
     let units = params.units.resolve();
     let domain = if params.domain.periodic {
         Domain::periodic(DVec3::from_array(params.domain.box_size))

@@ -3,6 +3,7 @@
 //! write, the title strip, and line charts of curves (and filled bands) against time.
 
 use crate::{Error, Result};
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 use std::path::Path;
@@ -15,6 +16,43 @@ pub type DrawResult = std::result::Result<(), Box<dyn std::error::Error + 'stati
 
 /// Height of the title strip [pixels].
 pub const TITLE_H: u32 = 48;
+/// A map panel's margin, x-axis height and y-axis width [pixels].
+pub const MARGIN: u32 = 16;
+pub const X_AXIS_H: u32 = 56;
+pub const Y_AXIS_W: u32 = 72;
+
+/// A chart in kpc on both axes.
+pub type KpcChart<'a, 'b> =
+    ChartContext<'a, BitMapBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// A square map panel of half-width `l` kpc about `(a0, b0)` on `area`: axes "x [kpc]"
+/// and `b_desc`, no grid, ticks with no more decimals than their spacing (about l/4)
+/// needs.
+pub fn kpc_panel<'a, 'b>(
+    area: &'a Area<'b>,
+    (a0, b0): (f64, f64),
+    l: f64,
+    b_desc: &str,
+) -> std::result::Result<KpcChart<'a, 'b>, Box<dyn std::error::Error>> {
+    let decimals = (1.0 - l.log10().floor()).max(0.0) as usize;
+    let kpc_label = |v: &f64| format!("{v:.decimals$}");
+    let mut chart = ChartBuilder::on(area)
+        .margin(MARGIN)
+        .x_label_area_size(X_AXIS_H)
+        .y_label_area_size(Y_AXIS_W)
+        .build_cartesian_2d(a0 - l..a0 + l, b0 - l..b0 + l)?;
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .x_desc("x [kpc]")
+        .y_desc(b_desc)
+        .x_label_formatter(&kpc_label)
+        .y_label_formatter(&kpc_label)
+        .label_style(("sans-serif", 15))
+        .axis_desc_style(("sans-serif", 17))
+        .draw()?;
+    Ok(chart)
+}
 
 /// Register the embedded font with plotters, once per process.
 fn register_font() -> Result<()> {

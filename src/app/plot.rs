@@ -4,7 +4,7 @@
 //! This module owns the projection (the mass each particle leaves on the grid), the
 //! layout, and the font embedded for the text: CI machines have no fonts installed.
 
-use super::figure::{self, Area, DrawResult, TITLE_H};
+use super::figure::{self, Area, DrawResult, MARGIN, TITLE_H, X_AXIS_H, Y_AXIS_W};
 use crate::particles::{Kind, Particles};
 use crate::sph::kernel;
 use crate::units::Units;
@@ -299,9 +299,6 @@ impl ProjectedKernel {
 }
 
 // Layout in image pixels: a title strip, two square panels with their axes, a colour bar.
-const MARGIN: u32 = 16;
-const X_AXIS_H: u32 = 56;
-const Y_AXIS_W: u32 = 72;
 const BAR_W: u32 = 28;
 const BAR_AXIS_W: u32 = 96;
 
@@ -333,29 +330,12 @@ fn draw(root: &Area, s: &DensityMapSummary, title: &str, side: u32, panel_w: u32
     let (face, rest) = body.split_horizontally(panel_w);
     let (edge, bar) = rest.split_horizontally(panel_w);
     let c = s.centre_kpc;
-    // no more decimals on the kpc ticks than their spacing (about l/4) needs
-    let decimals = (1.0 - s.half_width_kpc.log10().floor()).max(0.0) as usize;
-    let kpc_label = |v: &f64| format!("{v:.decimals$}");
     for (area, grid, (a0, b0), b_name) in [
         (&face, &s.face_on, (c.x, c.y), "y [kpc]"),
         (&edge, &s.edge_on, (c.x, c.z), "z [kpc]"),
     ] {
         let l = s.half_width_kpc;
-        let mut chart = ChartBuilder::on(area)
-            .margin(MARGIN)
-            .x_label_area_size(X_AXIS_H)
-            .y_label_area_size(Y_AXIS_W)
-            .build_cartesian_2d(a0 - l..a0 + l, b0 - l..b0 + l)?;
-        chart
-            .configure_mesh()
-            .disable_mesh()
-            .x_desc("x [kpc]")
-            .y_desc(b_name)
-            .x_label_formatter(&kpc_label)
-            .y_label_formatter(&kpc_label)
-            .label_style(("sans-serif", 15))
-            .axis_desc_style(("sans-serif", 17))
-            .draw()?;
+        let chart = figure::kpc_panel(area, (a0, b0), l, b_name)?;
         // screen pixels straight from the grid: row 0 of the screen is the top, j = n-1
         let plot = chart.plotting_area().strip_coord_spec();
         let (pw, ph) = plot.dim_in_pixel();

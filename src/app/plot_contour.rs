@@ -3,7 +3,7 @@
 //! as red dots, each contour's members joined in order (closed, the last to the first)
 //! and the tracers as blue stars.
 
-use super::figure::{self, Area, DrawResult, TITLE_H};
+use super::figure::{self, Area, DrawResult, MARGIN, TITLE_H, X_AXIS_H, Y_AXIS_W};
 use crate::domain::Domain;
 use crate::io::contour_membership::Membership;
 use crate::particles::{Kind, Particles};
@@ -17,9 +17,6 @@ use std::path::Path;
 
 /// Pixels along each panel's side.
 const SIDE: u32 = 640;
-const MARGIN: u32 = 16;
-const X_AXIS_H: u32 = 56;
-const Y_AXIS_W: u32 = 72;
 
 pub struct ContourPlotOptions {
     /// Half-width of both panels in kpc; `None`: the radius about the gas centre holding
@@ -128,29 +125,13 @@ fn draw(root: &Area, s: &Scene, title: &str, panel_w: u32) -> DrawResult {
     let body = figure::titled(root, title)?;
     let (face, edge) = body.split_horizontally(panel_w);
     let l = s.half_width;
-    let decimals = (1.0 - l.log10().floor()).max(0.0) as usize;
-    let kpc_label = |v: &f64| format!("{v:.decimals$}");
     type Plane = fn(DVec3) -> (f64, f64);
     let panels: [(&Area, Plane, &str); 2] = [
         (&face, |r| (r.x, r.y), "y [kpc]"),
         (&edge, |r| (r.x, r.z), "z [kpc]"),
     ];
     for (area, plane, b_name) in panels {
-        let mut chart = ChartBuilder::on(area)
-            .margin(MARGIN)
-            .x_label_area_size(X_AXIS_H)
-            .y_label_area_size(Y_AXIS_W)
-            .build_cartesian_2d(-l..l, -l..l)?;
-        chart
-            .configure_mesh()
-            .disable_mesh()
-            .x_desc("x [kpc]")
-            .y_desc(b_name)
-            .x_label_formatter(&kpc_label)
-            .y_label_formatter(&kpc_label)
-            .label_style(("sans-serif", 15))
-            .axis_desc_style(("sans-serif", 17))
-            .draw()?;
+        let mut chart = figure::kpc_panel(area, (0.0, 0.0), l, b_name)?;
         let inside = |&(a, b): &(f64, f64)| a.abs() < l && b.abs() < l;
         let red = RGBColor(220, 30, 30);
         chart.draw_series(

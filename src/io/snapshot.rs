@@ -106,6 +106,34 @@ pub fn beside(path: &Path, suffix: &str) -> PathBuf {
     path.with_file_name(name)
 }
 
+/// The snapshots of a run, in order: RUN_DIR/snapshots/snap_*.<ext> of the default format.
+pub fn run_snapshots(run_dir: &Path) -> Result<Vec<PathBuf>> {
+    use crate::Error;
+    let dir = run_dir.join("snapshots");
+    let ext = format!(".{}", Format::default().extension());
+    let entries = std::fs::read_dir(&dir).map_err(|e| {
+        Error::Invalid(format!(
+            "{}: not a run directory (no snapshots/: {e})",
+            run_dir.display()
+        ))
+    })?;
+    let mut found: Vec<PathBuf> = entries
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            let name = p.file_name().unwrap_or_default().to_string_lossy();
+            name.starts_with("snap_") && name.ends_with(&ext)
+        })
+        .collect();
+    found.sort();
+    if found.is_empty() {
+        return Err(Error::Invalid(format!(
+            "{}: no snapshots (snap_NNNN{ext})",
+            dir.display()
+        )));
+    }
+    Ok(found)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -12,21 +12,29 @@ use clap::Subcommand;
 use std::fmt;
 use std::path::{Path, PathBuf};
 
+/// What every map of a snapshot takes.
+#[derive(clap::Args)]
+pub(super) struct MapArgs {
+    snapshot: PathBuf,
+    /// The run's params.toml (units); default: beside the snapshot's run.
+    #[arg(long)]
+    params: Option<PathBuf>,
+    /// Output PNG (default: beside the snapshot, `.png` appended for density,
+    /// `.contour.png` for contours).
+    #[arg(long, short)]
+    out: Option<PathBuf>,
+    /// Half-width of the panels in kpc (default: the radius holding 95% of the gas
+    /// mass, rounded up).
+    #[arg(long, value_name = "KPC")]
+    extent: Option<f64>,
+}
+
 #[derive(Subcommand)]
 pub(super) enum PlotCommand {
     /// Gas surface density face-on (x-y) and edge-on (x-z), log colour scale, axes in kpc.
     Density {
-        snapshot: PathBuf,
-        /// The run's params.toml (units); default: beside the snapshot's run.
-        #[arg(long)]
-        params: Option<PathBuf>,
-        /// Output PNG (default: the snapshot's path with .png appended).
-        #[arg(long, short)]
-        out: Option<PathBuf>,
-        /// Half-width of the panels in kpc (default: the radius holding 95% of the gas
-        /// mass, rounded up).
-        #[arg(long, value_name = "KPC")]
-        extent: Option<f64>,
+        #[command(flatten)]
+        map: MapArgs,
         /// Pixels along each side of a panel.
         #[arg(long, default_value_t = 256)]
         pixels: usize,
@@ -37,17 +45,8 @@ pub(super) enum PlotCommand {
     /// The contours (members joined in order) over the gas (red dots), tracers as blue
     /// stars, face-on and edge-on (thesis Figs. 3.1, 3.2, 5.1).
     Contour {
-        snapshot: PathBuf,
-        /// The run's params.toml (units); default: beside the snapshot's run.
-        #[arg(long)]
-        params: Option<PathBuf>,
-        /// Output PNG (default: the snapshot's path with .contour.png appended).
-        #[arg(long, short)]
-        out: Option<PathBuf>,
-        /// Half-width of the panels in kpc (default: the radius holding 95% of the gas
-        /// mass, rounded up).
-        #[arg(long, value_name = "KPC")]
-        extent: Option<f64>,
+        #[command(flatten)]
+        map: MapArgs,
     },
     /// Kinetic, thermal, potential and total energy against time, from RUN_DIR/energy.csv.
     Energy {
@@ -60,20 +59,8 @@ pub(super) enum PlotCommand {
 
 pub(super) fn execute(which: PlotCommand) -> anyhow::Result<()> {
     match which {
-        PlotCommand::Density {
-            snapshot,
-            params,
-            out,
-            extent,
-            pixels,
-            range,
-        } => density(&snapshot, params, out, extent, pixels, range),
-        PlotCommand::Contour {
-            snapshot,
-            params,
-            out,
-            extent,
-        } => contour(&snapshot, params, out, extent),
+        PlotCommand::Density { map, pixels, range } => density(map, pixels, range),
+        PlotCommand::Contour { map } => contour(map),
         PlotCommand::Energy { run_dir, out } => energy(&run_dir, out),
     }
 }
@@ -84,26 +71,53 @@ fn file_name(path: &Path) -> String {
         .unwrap_or_default()
 }
 
-fn density(
-    snapshot: &Path,
-    params: Option<PathBuf>,
-    out: Option<PathBuf>,
+/// A map's snapshot, read with its run's units, and where its PNG goes.
+struct MapInput {
+    snapshot: PathBuf,
+    out: PathBuf,
     extent: Option<f64>,
-    pixels: usize,
-    range: f64,
-) -> anyhow::Result<()> {
-    let out = out.unwrap_or_else(|| snapshot::beside(snapshot, "png"));
-    crate::io::atomic::check_target(&out)?;
-    let (params, s) = super::snapshot_and_params(snapshot, params, &[])?;
-    let units = params.units.resolve();
-    let time_myr = s.time * units.time_myr;
+    units: crate::units::Units,
+    particles: crate::particles::Particles,
+    time_myr: f64,
+}
+
+impl MapArgs {
+    /// Read the snapshot; the PNG goes to `--out`, or beside it with `.suffix` appended
+    /// (checked writable before anything is drawn).
+    fn open(self, suffix: &str) -> anyhow::Result<MapInput> {
+        let out = self
+            .out
+            .unwrap_or_else(|| snapshot::beside(&self.snapshot, suffix));
+        crate::io::atomic::check_target(&out)?;
+        let (params, s) = super::snapshot_and_params(&self.snapshot, self.params, &[])?;
+        let units = params.units.resolve();
+        Ok(MapInput {
+            snapshot: self.snapshot,
+            out,
+            extent: self.extent,
+            units,
+            particles: s.particles,
+            time_myr: s.time * units.time_myr,
+        })
+    }
+}
+
+fn density(map: MapArgs, pixels: usize, range: f64) -> anyhow::Result<()> {
+    let MapInput {
+        snapshot,
+        out,
+        extent,
+        units,
+        particles,
+        time_myr,
+    } = map.open("png")?;
     let opts = DensityMapOptions {
         pixels,
         half_width_kpc: extent,
         range_dex: range,
-        source: file_name(snapshot),
+        source: file_name(&snapshot),
     };
-    let summary = density_map(&s.particles, time_myr, &units, &opts, &out)?;
+    let summary = density_map(&particles, time_myr, &units, &opts, &out)?;
     let drawn = Drawn {
         out: &out,
         time_myr,
@@ -113,15 +127,16 @@ fn density(
     Ok(())
 }
 
-fn contour(
-    snapshot: &Path,
-    params: Option<PathBuf>,
-    out: Option<PathBuf>,
-    extent: Option<f64>,
-) -> anyhow::Result<()> {
-    let out = out.unwrap_or_else(|| snapshot::beside(snapshot, "contour.png"));
-    crate::io::atomic::check_target(&out)?;
-    let (params, s) = super::snapshot_and_params(snapshot, params, &[])?;
+fn contour(map: MapArgs) -> anyhow::Result<()> {
+    let MapInput {
+        snapshot,
+        out,
+        extent,
+        units,
+        particles,
+        time_myr,
+    } = map.open("contour.png")?;
+    let snapshot = snapshot.as_path();
     let membership = contour_membership::read(snapshot)?;
     if membership.is_empty() {
         return Err(Error::Invalid(format!(
@@ -131,13 +146,11 @@ fn contour(
         ))
         .into());
     }
-    let units = params.units.resolve();
-    let time_myr = s.time * units.time_myr;
     let opts = ContourPlotOptions {
         half_width_kpc: extent,
         source: format!("({})", file_name(snapshot)),
     };
-    let d = contour_plot(&s.particles, &membership, time_myr, &units, &opts, &out)?;
+    let d = contour_plot(&particles, &membership, time_myr, &units, &opts, &out)?;
     let contours: Vec<String> = d
         .contours
         .iter()
