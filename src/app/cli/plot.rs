@@ -103,23 +103,17 @@ impl MapArgs {
 }
 
 fn density(map: MapArgs, pixels: usize, range: f64) -> anyhow::Result<()> {
-    let MapInput {
-        snapshot,
-        out,
-        extent,
-        units,
-        particles,
-        time_myr,
-    } = map.open("png")?;
+    let m = map.open("png")?;
+    let (out, time_myr) = (&m.out, m.time_myr);
     let opts = DensityMapOptions {
         pixels,
-        half_width_kpc: extent,
+        half_width_kpc: m.extent,
         range_dex: range,
-        source: file_name(&snapshot),
+        source: file_name(&m.snapshot),
     };
-    let summary = density_map(&particles, time_myr, &units, &opts, &out)?;
+    let summary = density_map(&m.particles, time_myr, &m.units, &opts, out)?;
     let drawn = Drawn {
-        out: &out,
+        out,
         time_myr,
         summary: &summary,
     };
@@ -128,15 +122,8 @@ fn density(map: MapArgs, pixels: usize, range: f64) -> anyhow::Result<()> {
 }
 
 fn contour(map: MapArgs) -> anyhow::Result<()> {
-    let MapInput {
-        snapshot,
-        out,
-        extent,
-        units,
-        particles,
-        time_myr,
-    } = map.open("contour.png")?;
-    let snapshot = snapshot.as_path();
+    let m = map.open("contour.png")?;
+    let (snapshot, out, time_myr) = (m.snapshot.as_path(), &m.out, m.time_myr);
     let membership = contour_membership::read(snapshot)?;
     if membership.is_empty() {
         return Err(Error::Invalid(format!(
@@ -147,10 +134,10 @@ fn contour(map: MapArgs) -> anyhow::Result<()> {
         .into());
     }
     let opts = ContourPlotOptions {
-        half_width_kpc: extent,
+        half_width_kpc: m.extent,
         source: format!("({})", file_name(snapshot)),
     };
-    let d = contour_plot(&particles, &membership, time_myr, &units, &opts, &out)?;
+    let d = contour_plot(&m.particles, &membership, time_myr, &m.units, &opts, out)?;
     let contours: Vec<String> = d
         .contours
         .iter()
