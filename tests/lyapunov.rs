@@ -219,6 +219,26 @@ fn synthetic_shear_alone_gives_no_exponential_growth() {
     // without shear removal the shear's own growth is fitted as an exponent
     let raw = analyze(dir.path(), &["--shear", "none"]);
     assert!(raw["raw_growth"].as_f64().unwrap() > 5.0, "{raw}");
+    // `plot length`: L_shear follows L to the noise (0.02 kpc) while L grows five-fold
+    let png = dir.path().join("length.png");
+    let run = dir.path().to_str().unwrap();
+    let out = common::galmix(
+        dir.path(),
+        &["plot", "length", run, "-o", png.to_str().unwrap()],
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+    assert!(out.status.success(), "{stdout}");
+    let after = |key: &str| -> Vec<f64> {
+        let rest = &stdout[stdout.find(key).unwrap() + key.len()..];
+        rest.split(|c: char| !(c.is_ascii_digit() || c == '.' || c == '-' || c == 'e'))
+            .filter_map(|w| w.parse::<f64>().ok())
+            .take(2)
+            .collect()
+    };
+    let (l, shear) = (after("; L "), after("L_shear "));
+    assert!(l[1] > 5.0 * l[0], "{stdout}");
+    assert!((l[1] - shear[1]).abs() < 0.1, "{stdout}");
+    assert!(std::fs::metadata(&png).unwrap().len() > 1000);
 }
 
 #[test]

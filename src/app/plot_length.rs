@@ -1,5 +1,7 @@
 //! The figure of thesis Fig. 5.2 (`galmix analyze lyapunov -o FILE.png`): ln ΔL against
-//! t, the least-squares line of the fit dashed over its window, λ and t_d in the legend.
+//! t, the least-squares line of the fit dashed over its window, λ and t_d in the legend;
+//! and `galmix plot length`: ln L, ln L_shear and ln ΔL of a contour against t, what the
+//! shear removal takes out of the raw stretching.
 //! The fit itself is src/analysis/lyapunov.rs; the chart, font and PNG writing are
 //! src/app/figure.rs's.
 
@@ -79,4 +81,43 @@ fn branches(report: &LyapunovReport) -> Vec<Branch<'_>> {
             (b.label.clone(), pts, &b.fit)
         })
         .collect()
+}
+
+/// ln L, ln L_shear (the shear's length: rotation alone, or the fitted a + b t) and
+/// ln ΔL of `report`'s contour against t, to `out`; points where a length is not
+/// positive are left out.
+pub fn length_figure(report: &LyapunovReport, out: &Path) -> Result<()> {
+    let b = &report.on_length;
+    let log_of = |v: &[f64]| -> Vec<(f64, f64)> {
+        report
+            .time
+            .iter()
+            .zip(v)
+            .filter(|(_, &x)| x > 0.0)
+            .map(|(&t, &x)| (t, x.ln()))
+            .collect()
+    };
+    let series = [
+        ("ln L", BLACK, log_of(&b.length)),
+        ("ln L_shear", RGBColor(30, 90, 220), log_of(&b.shear_length)),
+        ("ln ΔL", RGBColor(200, 30, 30), log_of(&b.delta)),
+    ];
+    let curves: Vec<Curve> = series
+        .iter()
+        .map(|(label, colour, points)| Curve {
+            label: label.to_string(),
+            colour: *colour,
+            dashed: false,
+            points,
+        })
+        .collect();
+    let shear = format!("{:?}", report.shear).to_lowercase();
+    let title = format!(
+        "contour {}: length and its shear ({shear}), L x{:.2} over the run",
+        report.contour, report.raw_growth
+    );
+    figure::write_png(out, SIZE, |root| {
+        let body = figure::titled(root, &title)?;
+        figure::line_chart(&body, "t [Myr]", "ln length [kpc]", &curves)
+    })
 }

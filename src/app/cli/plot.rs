@@ -1,11 +1,14 @@
-//! `galmix plot density SNAPSHOT`, `galmix plot contour SNAPSHOT` and `galmix plot energy
-//! RUN_DIR`: the figures of src/app/plot.rs, plot_contour.rs and plot_energy.rs, each
-//! with a line saying what was drawn.
+//! `galmix plot density SNAPSHOT`, `galmix plot contour SNAPSHOT`, `galmix plot energy
+//! RUN_DIR` and `galmix plot length RUN_DIR`: the figures of src/app/plot.rs,
+//! plot_contour.rs, plot_energy.rs and plot_length.rs, each with a line saying what was
+//! drawn.
 
 use crate::analysis::energy_curves::EnergyCurves;
+use crate::analysis::lyapunov::{LyapunovReport, ShearRemoval};
 use crate::app::plot::{density_map, DensityMapOptions, DensityMapSummary};
 use crate::app::plot_contour::{contour_plot, ContourPlotOptions};
 use crate::app::plot_energy::energy_plot;
+use crate::app::plot_length::length_figure;
 use crate::io::{contour_membership, snapshot};
 use crate::Error;
 use clap::Subcommand;
@@ -48,6 +51,27 @@ pub(super) enum PlotCommand {
         #[command(flatten)]
         map: MapArgs,
     },
+    /// ln L, ln L_shear and ln ΔL of a contour against time (what the shear removal of
+    /// `analyze lyapunov` takes out), from RUN_DIR/contour.csv and its snapshots.
+    Length {
+        run_dir: PathBuf,
+        /// The contour's id.
+        #[arg(long, default_value_t = 0)]
+        contour: u32,
+        /// kinematic: L_shear the length rotation alone gives the initial contour; linear:
+        /// a + b t of L = a + b t + A exp(λt) fitted over the window.
+        #[arg(long, value_enum, default_value = "kinematic")]
+        shear: ShearRemoval,
+        /// The window [Myr] the rotation curve is averaged (kinematic) or the fit made
+        /// (linear) over; default: the whole run.
+        #[arg(long, default_value_t = 0.0)]
+        from: f64,
+        #[arg(long)]
+        to: Option<f64>,
+        /// Output PNG (default: RUN_DIR/length.png).
+        #[arg(long, short)]
+        out: Option<PathBuf>,
+    },
     /// Kinetic, thermal, potential and total energy against time, from RUN_DIR/energy.csv.
     Energy {
         run_dir: PathBuf,
@@ -62,6 +86,14 @@ pub(super) fn execute(which: PlotCommand) -> anyhow::Result<()> {
         PlotCommand::Density { map, pixels, range } => density(map, pixels, range),
         PlotCommand::Contour { map } => contour(map),
         PlotCommand::Energy { run_dir, out } => energy(&run_dir, out),
+        PlotCommand::Length {
+            run_dir,
+            contour,
+            shear,
+            from,
+            to,
+            out,
+        } => length(&run_dir, contour, shear, (from, to), out),
     }
 }
 
@@ -150,6 +182,36 @@ fn contour(map: MapArgs) -> anyhow::Result<()> {
         d.tracers,
         d.half_width_kpc,
         contours.join("; ")
+    );
+    Ok(())
+}
+
+fn length(
+    run_dir: &Path,
+    contour: u32,
+    shear: ShearRemoval,
+    window: (f64, Option<f64>),
+    out: Option<PathBuf>,
+) -> anyhow::Result<()> {
+    let out = out.unwrap_or_else(|| run_dir.join("length.png"));
+    crate::io::atomic::check_target(&out)?;
+    let params = super::load_params(Some(&run_dir.join("params.toml")), &[])?;
+    let units = params.units.resolve();
+    let r = LyapunovReport::new(run_dir, &units, params.sph.gamma, contour, shear, window)?;
+    length_figure(&r, &out)?;
+    let b = &r.on_length;
+    let last = b.length.len() - 1;
+    println!(
+        "wrote {}: contour {contour}, {} rows, {:.1} to {:.1} Myr; L {:.3} -> {:.3} kpc, L_shear {:.3} -> {:.3} kpc, ΔL at the end {:.3} kpc",
+        out.display(),
+        r.time.len(),
+        r.time[0],
+        r.time[last],
+        b.length[0],
+        b.length[last],
+        b.shear_length[0],
+        b.shear_length[last],
+        b.delta[last]
     );
     Ok(())
 }
