@@ -386,11 +386,7 @@ pub fn analyze_run(
     let params = Params::from_file(&params_path, &[])?;
     let snapshots = crate::io::snapshot::run_snapshots(run_dir)?;
     let units = params.units.resolve();
-    let domain = if params.domain.periodic {
-        Domain::periodic(DVec3::from_array(params.domain.box_size))
-    } else {
-        Domain::isolated()
-    };
+    let domain = params.domain.domain();
     let disk = params.initial_conditions.generator == IcGenerator::Disk;
     let gamma = params.sph.gamma;
     let mut detector = TracerErrorDetector::new(options, domain, units, gamma, disk);

@@ -94,6 +94,12 @@ pub trait Backend: MeshOps + Send {
     }
 
     /// Seconds spent in each phase since the last `reset_times`.
+    /// The gas's smoothing tree of the last `density_of` (positions and h as that pass
+    /// left them), where the backend keeps one on the host: the limiter's neighbour
+    /// search reuses it rather than building its own.
+    fn smoothing_tree(&self) -> Option<&crate::neighbours::smoothing_tree::SmoothingTree> {
+        None
+    }
     fn times(&self) -> BackendTimes;
     fn reset_times(&mut self);
 

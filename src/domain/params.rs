@@ -21,6 +21,15 @@ impl Default for DomainParams {
 }
 
 impl DomainParams {
+    /// The domain this table describes.
+    pub fn domain(&self) -> super::Domain {
+        if self.periodic {
+            super::Domain::periodic(glam::DVec3::from_array(self.box_size))
+        } else {
+            super::Domain::isolated()
+        }
+    }
+
     /// Range checks, each naming its key and the allowed range.
     pub fn validate(&self) -> Checked {
         if !self.periodic {

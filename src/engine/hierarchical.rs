@@ -345,10 +345,18 @@ impl Simulation {
         now: u64,
         rules: &TracerRules,
     ) {
-        let tree = self.gas_tree(&b.gas);
+        // the tree of this tick's density pass where the backend keeps one
+        let own;
+        let tree = match self.backend.smoothing_tree() {
+            Some(t) => t,
+            None => {
+                own = self.gas_tree(&b.gas);
+                &own
+            }
+        };
         let p = &self.particles;
         let near = GasNeighbours {
-            tree: &tree,
+            tree,
             pos: &p.pos,
             h: &p.h,
         };

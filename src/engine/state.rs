@@ -100,11 +100,7 @@ impl Simulation {
         dt_next: f64,
     ) -> Result<Self> {
         let units = params.units.resolve();
-        let domain = if params.domain.periodic {
-            Domain::periodic(DVec3::from_array(params.domain.box_size))
-        } else {
-            Domain::isolated()
-        };
+        let domain = params.domain.domain();
         let gamma = params.sph.gamma;
         let thermal = &params.thermal;
         let cooling = thermal

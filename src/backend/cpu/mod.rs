@@ -235,6 +235,10 @@ impl Backend for CpuBackend {
         self.tracer_samples(p, setup, q_ij, active.to_vec())
     }
 
+    fn smoothing_tree(&self) -> Option<&SmoothingTree> {
+        self.tree.as_ref()
+    }
+
     fn times(&self) -> BackendTimes {
         self.times
     }
