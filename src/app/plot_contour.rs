@@ -134,11 +134,12 @@ fn draw(root: &Area, s: &Scene, title: &str, panel_w: u32) -> DrawResult {
         let mut chart = figure::kpc_panel(area, (0.0, 0.0), l, b_name)?;
         let inside = |&(a, b): &(f64, f64)| a.abs() < l && b.abs() < l;
         let red = RGBColor(220, 30, 30);
+        let in_view = |pts: &[DVec3]| -> Vec<(f64, f64)> {
+            pts.iter().map(|&r| plane(r)).filter(inside).collect()
+        };
         chart.draw_series(
-            s.gas
-                .iter()
-                .map(|&r| plane(r))
-                .filter(inside)
+            in_view(&s.gas)
+                .into_iter()
                 .map(|q| Circle::new(q, 1, red.filled())),
         )?;
         for chain in &s.chains {
@@ -148,10 +149,8 @@ fn draw(root: &Area, s: &Scene, title: &str, panel_w: u32) -> DrawResult {
         }
         let blue = RGBColor(20, 60, 230);
         chart.draw_series(
-            s.tracers
-                .iter()
-                .map(|&r| plane(r))
-                .filter(inside)
+            in_view(&s.tracers)
+                .into_iter()
                 .map(|q| EmptyElement::at(q) + Polygon::new(star(5), blue.filled())),
         )?;
     }
