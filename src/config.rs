@@ -18,6 +18,7 @@ pub use crate::ic::params::{
     DiskParams, EvrardParams, HaloKind, IcGenerator, IcParams, LatticeParams, SedovParams,
     SodParams,
 };
+pub use crate::ic::perturb::{Direction as PerturbDirection, IdAmong, PerturbParams};
 pub use crate::sph::params::SphParams;
 pub use crate::thermal::params::ThermalParams;
 pub use crate::tracers::contour::params::{
@@ -219,6 +220,14 @@ impl Params {
         )
     }
 
+    /// The defaults with every key that is absent by default given a value, so that
+    /// `--set` knows all the keys there are.
+    fn schema() -> Params {
+        let mut p = Params::default();
+        p.initial_conditions.perturb.id = Some(0);
+        p
+    }
+
     pub fn to_toml_string(&self) -> String {
         toml::to_string(self).expect("parameters always serialise")
     }
@@ -266,7 +275,7 @@ fn apply_override(table: &mut toml::Table, ov: &str) -> std::result::Result<(), 
         .split_once('=')
         .ok_or_else(|| "expected section.key=value".to_string())?;
     let path: Vec<&str> = key.trim().split('.').collect();
-    let schema = toml::Value::try_from(Params::default()).expect("defaults serialise");
+    let schema = toml::Value::try_from(Params::schema()).expect("defaults serialise");
     let mut node = &schema;
     for (depth, part) in path.iter().enumerate() {
         let t = node

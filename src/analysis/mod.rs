@@ -8,6 +8,7 @@
 
 pub mod disk_profile;
 pub mod energy_curves;
+pub mod ensemble;
 pub mod force_accuracy;
 pub mod lyapunov;
 pub mod profiles;

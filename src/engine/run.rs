@@ -9,7 +9,7 @@ use super::state::Simulation;
 use super::timebins::occupancy_line;
 use crate::analysis::energy_curves::EnergyCurves;
 use crate::backend::Backend;
-use crate::config::{IcGenerator, Params};
+use crate::config::Params;
 use crate::io::checkpoint;
 use crate::{Error, Result};
 use std::path::{Path, PathBuf};
@@ -81,12 +81,11 @@ fn start_fresh(
         .unwrap_or_else(|| PathBuf::from("runs").join(&params.run.name));
     super::budget::check(&params, super::budget::available_bytes())?;
     // the initial conditions first, so that bad ones leave no run directory behind
-    let (particles, disk_report) = if params.initial_conditions.generator == IcGenerator::Disk {
-        let (particles, report) = crate::ic::disk_with_report(&params)?;
-        (particles, Some(report))
-    } else {
-        (crate::ic::build(&params)?, None)
-    };
+    let crate::ic::Built {
+        particles,
+        disk: disk_report,
+        moved,
+    } = crate::ic::build_reported(&params)?;
     super::state::check_initial_conditions(&params, &particles)?;
     let (mut dir, replaced) = RunDir::create(root, &params, opts.force)?;
     dir.say(&format!(
@@ -116,6 +115,9 @@ fn start_fresh(
         particles.count(crate::Kind::Star),
         particles.count(crate::Kind::Tracer),
     ));
+    if let Some(m) = &moved {
+        dir.say(&m.describe(&params.units.resolve()));
+    }
     let sim = Simulation::new(params, particles, backend)?;
     dir.open_step_logs(&sim)?;
     for c in &sim.contours {

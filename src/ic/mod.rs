@@ -1,9 +1,11 @@
-//! Initial conditions: the generators named in `[initial_conditions]`, or a snapshot file.
+//! Initial conditions: the generators named in `[initial_conditions]`, or a snapshot file,
+//! then the perturbation of `[initial_conditions.perturb]` (src/ic/perturb.rs).
 
 pub mod disk;
 pub mod evrard;
 pub mod lattice;
 pub mod params;
+pub mod perturb;
 pub mod plummer;
 pub mod sedov;
 pub mod sod;
@@ -13,11 +15,20 @@ use crate::config::{IcGenerator, Params};
 use crate::particles::Particles;
 use crate::Result;
 
+/// Initial conditions and what was said about them: a disk's report (scales, Toomre Q)
+/// and the particle the perturbation moved.
+pub struct Built {
+    pub particles: Particles,
+    pub disk: Option<disk::DiskReport>,
+    pub moved: Option<perturb::Moved>,
+}
+
 /// A disk galaxy's particles (validated) and its report (scales, Toomre Q).
 pub fn disk_with_report(params: &Params) -> Result<(Particles, disk::DiskReport)> {
     let units = params.units.resolve();
     let d = &params.initial_conditions.disk;
-    let ic = disk::disk_galaxy(d, &units, params.sph.gamma)?;
+    let mut ic = disk::disk_galaxy(d, &units, params.sph.gamma)?;
+    perturb::apply(&params.initial_conditions.perturb, &mut ic.particles)?;
     let report = disk::DiskReport::new(&ic, d, &units, params.sph.gamma);
     ic.particles.validate()?;
     Ok((ic.particles, report))
@@ -25,18 +36,53 @@ pub fn disk_with_report(params: &Params) -> Result<(Particles, disk::DiskReport)
 
 /// Build the initial particles a parameter set asks for, validated.
 pub fn build(params: &Params) -> Result<Particles> {
+    Ok(generate(params, false)?.particles)
+}
+
+/// [`build`], with a disk's report and what the perturbation moved.
+pub fn build_reported(params: &Params) -> Result<Built> {
+    generate(params, true)
+}
+
+/// The generator's particles, perturbed and validated; a disk's report where `report`.
+fn generate(params: &Params, report: bool) -> Result<Built> {
     let units = params.units.resolve();
     let ic = &params.initial_conditions;
-    let p = match ic.generator {
-        IcGenerator::Evrard => evrard::evrard_sphere(&ic.evrard, units.g),
-        IcGenerator::Lattice => lattice::uniform_lattice(&ic.lattice, params.domain.box_size),
-        IcGenerator::Disk => disk::disk_galaxy(&ic.disk, &units, params.sph.gamma)?.particles,
-        IcGenerator::Sod => sod::shock_tube(&ic.sod, params.domain.box_size, params.sph.gamma)?,
-        IcGenerator::Sedov => sedov::blast(&ic.sedov, params.domain.box_size),
-        IcGenerator::File => return from_file(std::path::Path::new(&ic.file), &units, params),
+    let (mut p, disk) = match ic.generator {
+        IcGenerator::Evrard => (evrard::evrard_sphere(&ic.evrard, units.g), None),
+        IcGenerator::Lattice => (
+            lattice::uniform_lattice(&ic.lattice, params.domain.box_size),
+            None,
+        ),
+        IcGenerator::Disk => {
+            let mut d = disk::disk_galaxy(&ic.disk, &units, params.sph.gamma)?;
+            let moved = perturb::apply(&ic.perturb, &mut d.particles)?;
+            let disk =
+                report.then(|| disk::DiskReport::new(&d, &ic.disk, &units, params.sph.gamma));
+            d.particles.validate()?;
+            return Ok(Built {
+                particles: d.particles,
+                disk,
+                moved,
+            });
+        }
+        IcGenerator::Sod => (
+            sod::shock_tube(&ic.sod, params.domain.box_size, params.sph.gamma)?,
+            None,
+        ),
+        IcGenerator::Sedov => (sedov::blast(&ic.sedov, params.domain.box_size), None),
+        IcGenerator::File => (
+            from_file(std::path::Path::new(&ic.file), &units, params)?,
+            None,
+        ),
     };
+    let moved = perturb::apply(&ic.perturb, &mut p)?;
     p.validate()?;
-    Ok(p)
+    Ok(Built {
+        particles: p,
+        disk,
+        moved,
+    })
 }
 
 /// The particles of a snapshot file, validated; a refusal names the file.

@@ -27,6 +27,8 @@ pub struct IcParams {
     pub sedov: SedovParams,
     pub lattice: LatticeParams,
     pub disk: DiskParams,
+    /// One particle moved after any generator (src/ic/perturb.rs, thesis §5.2).
+    pub perturb: crate::ic::perturb::PerturbParams,
 }
 impl Default for IcParams {
     fn default() -> Self {
@@ -38,6 +40,7 @@ impl Default for IcParams {
             sedov: SedovParams::default(),
             lattice: LatticeParams::default(),
             disk: DiskParams::default(),
+            perturb: Default::default(),
         }
     }
 }
@@ -51,6 +54,7 @@ impl IcParams {
         self.sedov.validate()?;
         self.lattice.validate()?;
         self.disk.validate()?;
+        self.perturb.validate()?;
         if self.generator == IcGenerator::File {
             check(
                 !self.file.is_empty(),

@@ -2,9 +2,10 @@
 //! Lyapunov exponent and doubling time with the shear taken out
 //! (src/analysis/lyapunov.rs, src/analysis/shear.rs), its JSON and its figure
 //! (src/app/plot_length.rs). `tracers`: the tracers that stop following the gas
-//! (src/analysis/tracer_errors.rs), in its own module `analyze_tracers`.
+//! (src/analysis/tracer_errors.rs), in its own module `analyze_tracers`. `ensemble`: runs
+//! that differ by one particle moved, against their control (`analyze_ensemble`).
 
-use super::analyze_tracers;
+use super::{analyze_ensemble, analyze_tracers};
 use crate::analysis::lyapunov::{LyapunovReport, ShearRemoval};
 use crate::io::atomic::check_target;
 use anyhow::{bail, Context};
@@ -21,6 +22,10 @@ pub(super) enum AnalyzeCommand {
     /// Tracers that stop following the gas: Type I (ejected from the layer, over-heated,
     /// alone) and Type II (off the gas flow m snapshots running), per snapshot and contour.
     Tracers(analyze_tracers::Args),
+    /// Runs that differ by one particle moved against their control (thesis §5.2): the
+    /// phase-space distance d(t) of eq. 5.5 over the gas matched by ID, its position-only
+    /// part, λ and t_d ± 2σ per member (Tables 5.4, 5.5), Figs. 5.3, 5.5, 5.6.
+    Ensemble(analyze_ensemble::Args),
 }
 
 #[derive(clap::Args)]
@@ -53,6 +58,7 @@ pub(super) fn execute(which: AnalyzeCommand) -> anyhow::Result<()> {
     match which {
         AnalyzeCommand::Lyapunov(args) => lyapunov(args),
         AnalyzeCommand::Tracers(args) => analyze_tracers::execute(args),
+        AnalyzeCommand::Ensemble(args) => analyze_ensemble::execute(args),
     }
 }
 

@@ -63,7 +63,7 @@ pub(super) fn execute(which: IcCommand) -> anyhow::Result<()> {
 }
 
 /// What a snapshot of initial conditions holds beyond the particles: t = 0.
-fn info_at_start(params: &Params) -> SnapshotInfo {
+pub(super) fn info_at_start(params: &Params) -> SnapshotInfo {
     SnapshotInfo {
         time: 0.0,
         units: params.units.resolve(),

@@ -1,14 +1,16 @@
-//! The command line: `galmix run | ic | compare | analyze | bench | plot`. Parses arguments, sets up
+//! The command line: `galmix run | ic | perturb | compare | analyze | bench | plot`. Parses arguments, sets up
 //! logging, and hands each subcommand to its module (one per subcommand, `compare` one per
 //! comparison), which calls into the library and prints the report it gets back through
 //! the report's `Display`. The parameters and snapshots the commands share are found here.
 
 mod analyze;
+mod analyze_ensemble;
 mod analyze_tracers;
 mod bench;
 mod compare;
 mod ic;
 mod logging;
+mod perturb;
 mod plot;
 mod run;
 
@@ -41,6 +43,9 @@ enum Command {
         #[command(subcommand)]
         which: ic::IcCommand,
     },
+    /// Variants of initial conditions with one particle moved (thesis §5.2, Table 5.3):
+    /// the control's and each variant's TIPSY file and DIR/ensemble.toml.
+    Perturb(perturb::PerturbArgs),
     /// Compare a snapshot with a reference solution.
     Compare {
         #[command(subcommand)]
@@ -89,6 +94,7 @@ fn execute(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Run(args) => run::execute(args),
         Command::Ic { which } => ic::execute(which),
+        Command::Perturb(args) => perturb::execute(args),
         Command::Compare { which } => compare::execute(which),
         Command::Analyze { which } => analyze::execute(which),
         Command::Bench { which } => bench::execute(which),
