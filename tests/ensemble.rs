@@ -194,6 +194,25 @@ fn a_planted_exponent_is_recovered() {
             "{name}"
         );
         assert_eq!(m["gas"], 400);
+        // each point is the member's snapshot at the control's time: d is the planted
+        // n ε e^{λt} (1/r200 + 0.5/V200) within its 3% noise at every t
+        let norms = &report["norms"];
+        let per =
+            1.0 / norms["r200_kpc"].as_f64().unwrap() + 0.5 / norms["v200_kms"].as_f64().unwrap();
+        let series = &m["series"];
+        for (t, d) in series["time"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .zip(series["d"].as_array().unwrap())
+        {
+            let (t, d) = (t.as_f64().unwrap(), d.as_f64().unwrap());
+            let planted = 400.0 * 1e-3 * (LAMBDA * t).exp() * per;
+            assert!(
+                (d / planted - 1.0).abs() < 0.035,
+                "{name}: d({t}) = {d}, planted {planted}"
+            );
+        }
         for which in ["phase_space", "position"] {
             let fit = &m[which]["fit"];
             assert_eq!(fit["outcome"], "growth", "{name} {which}: {fit}");
