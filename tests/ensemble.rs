@@ -110,7 +110,10 @@ fn disk(n: usize, t_myr: f64, offset: Option<&mut ChaCha8Rng>) -> Particles {
         1e-3 * (LAMBDA * t_myr).exp() * (1.0 + 0.03 * r.gen_range(-1.0..1.0))
     });
     for i in 0..n {
-        let (r, phi): (f64, f64) = (base.gen_range(1.0..8.0), base.gen_range(0.0..6.28));
+        let (r, phi): (f64, f64) = (
+            base.gen_range(1.0..8.0),
+            base.gen_range(0.0..std::f64::consts::TAU),
+        );
         let (s, c) = phi.sin_cos();
         let mut pos = DVec3::new(r * c, r * s, base.gen_range(-0.1..0.1));
         let mut vel = DVec3::new(-200.0 * s, 200.0 * c, 0.0);

@@ -32,8 +32,11 @@ fn small(extra: &[&str]) -> Params {
     Params::from_file(Path::new(MODEL63), &o).unwrap()
 }
 
+/// A particle's ID, kind, mass, position, velocity and u, as bits.
+type Bits = (u64, u8, u64, [u64; 3], [u64; 3], u64);
+
 /// Every field the generators set, bit for bit.
-fn bits(p: &Particles) -> Vec<(u64, u8, u64, [u64; 3], [u64; 3], u64)> {
+fn bits(p: &Particles) -> Vec<Bits> {
     (0..p.len())
         .map(|i| {
             (
