@@ -6,6 +6,7 @@
 pub mod analysis;
 pub mod app;
 pub mod backend;
+pub mod batch;
 pub mod config;
 pub mod domain;
 pub mod engine;

@@ -60,6 +60,22 @@ pub struct Manifest {
     /// The files moved to `abandoned/STEP/` by restarts from older checkpoints, as paths
     /// relative to the run directory, sorted.
     pub abandoned: Vec<String>,
+    /// Set when the run reached `run.t_end` (or `run.max_steps`) with its last checkpoint
+    /// written; cleared by a restart, which continues the run.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub finished: Option<Finished>,
+}
+
+/// Where a finished run ended.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Finished {
+    pub step: u64,
+    /// Internal time units.
+    pub time: f64,
+    /// Wall time of the run's last segment (since its fresh start or its last restart).
+    pub wall_seconds: f64,
+    /// Largest |E(t) - E(0)| / |E(0)| over all of energy.csv's rows.
+    pub max_energy_error: f64,
 }
 
 impl Manifest {
@@ -77,6 +93,7 @@ impl Manifest {
             checkpoints: Vec::new(),
             snapshots: Vec::new(),
             abandoned: Vec::new(),
+            finished: None,
         }
     }
 

@@ -330,6 +330,12 @@ fn step_loop(
     if let Some(warning) = energy_warning(max_err) {
         dir.say(&warning);
     }
+    dir.mark_finished(manifest::Finished {
+        step: sim.step,
+        time: sim.time,
+        wall_seconds: secs,
+        max_energy_error: max_err,
+    })?;
     Ok(summary)
 }
 

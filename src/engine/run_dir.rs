@@ -145,6 +145,7 @@ impl RunDir {
         at: &ResumePoint,
     ) -> Result<(RunDir, Vec<String>)> {
         make_dirs(&root)?;
+        manifest.finished = None;
         manifest.set_params(params, at.step);
         manifest.write(&root)?;
         let abandoned = root.join("abandoned").join(format!("{:08}", at.step));
@@ -180,6 +181,12 @@ impl RunDir {
             tracked,
         };
         Ok((dir, notes))
+    }
+
+    /// Record in the manifest that the run is finished, its last checkpoint written.
+    pub fn mark_finished(&mut self, finished: manifest::Finished) -> Result<()> {
+        self.manifest.finished = Some(finished);
+        self.manifest.write(&self.root)
     }
 
     /// A line for the human log (and the terminal's log).

@@ -1,4 +1,4 @@
-//! The command line: `galmix run | ic | compare | analyze | bench | plot`. Parses arguments, sets up
+//! The command line: `galmix run | ic | compare | analyze | bench | plot | sweep`. Parses arguments, sets up
 //! logging, and hands each subcommand to its module (one per subcommand, `compare` one per
 //! comparison), which calls into the library and prints the report it gets back through
 //! the report's `Display`. The parameters and snapshots the commands share are found here.
@@ -11,6 +11,7 @@ mod ic;
 mod logging;
 mod plot;
 mod run;
+mod sweep;
 
 use crate::config::Params;
 use crate::io::snapshot::{self, Snapshot};
@@ -63,6 +64,12 @@ enum Command {
         #[command(subcommand)]
         which: plot::PlotCommand,
     },
+    /// A batch of runs that differ in parameter overrides, one per row of a sweep file;
+    /// resumable, locally or as a Slurm job array (see src/app/cli/sweep.rs).
+    Sweep {
+        #[command(subcommand)]
+        which: sweep::SweepCommand,
+    },
 }
 
 /// The most worker threads `--threads` may ask for, per core of the machine.
@@ -93,6 +100,7 @@ fn execute(cli: Cli) -> anyhow::Result<()> {
         Command::Analyze { which } => analyze::execute(which),
         Command::Bench { which } => bench::execute(which),
         Command::Plot { which } => plot::execute(which),
+        Command::Sweep { which } => sweep::execute(which, cli.threads),
     }
 }
 

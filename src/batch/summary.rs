@@ -1,0 +1,326 @@
+//! A sweep's summary, read back from its directory: per row its status, the time and step
+//! reached, wall time and max |dE/E0| (energy.csv, the manifest), and where the run has
+//! them its contour's λ and t_d (`galmix analyze lyapunov`'s library with its defaults:
+//! contour 0, kinematic shear removal, the window from 200 Myr to the last row) and the
+//! first Type I and Type II tracer times (`galmix analyze tracers`'s, its defaults).
+
+use super::row_state::{inspect, RowState};
+use super::{failures, Sweep};
+use crate::analysis::lyapunov::{LyapunovReport, ShearRemoval};
+use crate::analysis::tracer_errors::{analyze_run, DetectionOptions};
+use crate::config::Params;
+use crate::Result;
+use std::fmt;
+use std::path::Path;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Status {
+    Done,
+    Partial,
+    Failed,
+    NotStarted,
+}
+
+impl Status {
+    pub fn name(self) -> &'static str {
+        match self {
+            Status::Done => "done",
+            Status::Partial => "partial",
+            Status::Failed => "failed",
+            Status::NotStarted => "not started",
+        }
+    }
+}
+
+/// λ [1/Myr] ± σ and t_d [Myr] ± σ (thesis eqs. 3.3, 3.4).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Exponent {
+    pub lambda: f64,
+    pub sigma_lambda: f64,
+    pub doubling_time: f64,
+    pub sigma_doubling_time: f64,
+}
+
+/// A measurement, or why there is none (short).
+pub type Measured<T> = std::result::Result<T, String>;
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct RowSummary {
+    pub name: String,
+    pub status: Status,
+    /// The last energy.csv row's time [parameter time unit] and step.
+    pub time: Option<f64>,
+    pub time_unit: &'static str,
+    pub steps: Option<u64>,
+    /// Of the finished run's last segment.
+    pub wall_seconds: Option<f64>,
+    pub max_energy_error: Option<f64>,
+    pub lyapunov: Measured<Exponent>,
+    /// First appearance of a Type I / Type II error over all contours [Myr].
+    pub first_type_i: Measured<f64>,
+    pub first_type_ii: Measured<f64>,
+    /// The error of a failed row, or what a partial directory holds.
+    pub note: String,
+}
+
+/// The summary of every row of `sweep` in `dir`, from what is on disk.
+pub fn summarize(sweep: &Sweep, dir: &Path) -> Vec<RowSummary> {
+    (0..sweep.rows.len())
+        .map(|i| row_summary(sweep, dir, i))
+        .collect()
+}
+
+fn row_summary(sweep: &Sweep, dir: &Path, i: usize) -> RowSummary {
+    let name = sweep.rows[i].name.clone();
+    let root = dir.join(&name);
+    let failure = failures::read(dir, &name);
+    let mut s = RowSummary {
+        name,
+        status: Status::NotStarted,
+        time: None,
+        time_unit: "",
+        steps: None,
+        wall_seconds: None,
+        max_energy_error: None,
+        lyapunov: Err("not run".into()),
+        first_type_i: Err("not run".into()),
+        first_type_ii: Err("not run".into()),
+        note: String::new(),
+    };
+    let params = match sweep.params(i) {
+        Ok(p) => p,
+        Err(e) => {
+            s.status = Status::Failed;
+            s.note = e.to_string();
+            return s;
+        }
+    };
+    let state = inspect(&root, &params);
+    s.status = match (&state, &failure) {
+        (RowState::Done(_), _) => Status::Done,
+        (_, Some(_)) => Status::Failed,
+        (RowState::NotStarted, None) => Status::NotStarted,
+        _ => Status::Partial,
+    };
+    if let RowState::StartAgain { why } = &state {
+        s.note = why.clone();
+    }
+    if let Some(f) = failure.filter(|_| s.status == Status::Failed) {
+        s.note = f;
+    }
+    if let RowState::Done(f) = &state {
+        s.wall_seconds = Some(f.wall_seconds);
+    }
+    if matches!(state, RowState::Done(_) | RowState::Resume { .. }) {
+        measure(&root, &params, &mut s);
+    }
+    s
+}
+
+/// The measurements of the run in `root` (its own parameters' units).
+fn measure(root: &Path, params: &Params, s: &mut RowSummary) {
+    let units = params.units.resolve();
+    s.time_unit = units.time_unit_name();
+    if let Some((step, time, err)) = energy_reached(&root.join("energy.csv")) {
+        s.steps = Some(step);
+        s.time = Some(units.internal_time_to_param(time));
+        s.max_energy_error = Some(err);
+    }
+    s.lyapunov = if root.join("contour.csv").exists() {
+        lyapunov(root, params)
+    } else {
+        Err("no contour".into())
+    };
+    let first = |kind: u8, report: &crate::analysis::tracer_errors::TracerErrorReport| {
+        report
+            .first
+            .iter()
+            .filter(|f| f.error_type == kind)
+            .map(|f| f.time_myr)
+            .min_by(f64::total_cmp)
+            .ok_or_else(|| "none".to_string())
+    };
+    match analyze_run(root, DetectionOptions::default()) {
+        Ok((r, _)) if r.tracers_seen == 0 => {
+            s.first_type_i = Err("no tracers".into());
+            s.first_type_ii = Err("no tracers".into());
+        }
+        Ok((r, _)) => {
+            s.first_type_i = first(1, &r);
+            s.first_type_ii = first(2, &r);
+        }
+        Err(e) => {
+            s.first_type_i = Err(short(&e.to_string()));
+            s.first_type_ii = Err(short(&e.to_string()));
+        }
+    }
+}
+
+fn lyapunov(root: &Path, params: &Params) -> Measured<Exponent> {
+    let units = params.units.resolve();
+    let report = LyapunovReport::new(
+        root,
+        &units,
+        params.sph.gamma,
+        0,
+        ShearRemoval::Kinematic,
+        (200.0, None),
+    )
+    .map_err(|e| short(&e.to_string()))?;
+    match report.on_length.fit.fit() {
+        Some(f) => Ok(Exponent {
+            lambda: f.lambda,
+            sigma_lambda: f.sigma_lambda,
+            doubling_time: f.doubling_time,
+            sigma_doubling_time: f.sigma_doubling_time,
+        }),
+        None => Err(match &report.on_length.fit {
+            crate::analysis::lyapunov::Lyapunov::NoGrowth { reason } => short(reason),
+            _ => "no fit".into(),
+        }),
+    }
+}
+
+/// A reason cut to its first clause, without the file it names.
+fn short(reason: &str) -> String {
+    let tail = reason.rsplit(".csv: ").next().unwrap_or(reason);
+    let clause = tail.split(';').next().unwrap_or(tail).trim();
+    clause.chars().take(60).collect()
+}
+
+/// The last whole row of energy.csv: its step, time, and the largest |E - E0| / |E0|.
+fn energy_reached(path: &Path) -> Option<(u64, f64, f64)> {
+    let text = std::fs::read_to_string(path).ok()?;
+    let mut e0 = None;
+    let (mut last, mut max_err) = (None, 0.0_f64);
+    for line in text.lines().skip(1) {
+        let f: Vec<&str> = line.split(',').collect();
+        let parsed = (f.len() >= 8)
+            .then(|| Some((f[0].parse().ok()?, f[1].parse().ok()?, f[6].parse().ok()?)))
+            .flatten();
+        let Some((step, time, total)) = parsed else {
+            continue;
+        };
+        let e0: f64 = *e0.get_or_insert(total);
+        max_err = max_err.max((total - e0).abs() / e0.abs().max(1e-300));
+        last = Some((step, time));
+    }
+    last.map(|(step, time)| (step, time, max_err))
+}
+
+pub const SUMMARY_HEADER: &str = "row,status,time,time_unit,steps,wall_s,max_de_e0,lambda_per_myr,sigma_lambda,t_d_myr,sigma_t_d,first_type_i_myr,first_type_ii_myr,note";
+
+/// `dir/summary.csv`: [`SUMMARY_HEADER`], one line per row, empty fields where a
+/// measurement is missing (its reason in `note`).
+pub fn write_summary(dir: &Path, rows: &[RowSummary]) -> Result<()> {
+    let opt = |x: Option<String>| x.unwrap_or_default();
+    let mut text = format!("{SUMMARY_HEADER}\n");
+    for r in rows {
+        let l = r.lyapunov.as_ref().ok();
+        let mut notes = vec![r.note.clone()];
+        for (what, m) in [
+            ("lambda", r.lyapunov.as_ref().err()),
+            ("type I", r.first_type_i.as_ref().err()),
+            ("type II", r.first_type_ii.as_ref().err()),
+        ] {
+            if let Some(m) = m {
+                notes.push(format!("{what}: {m}"));
+            }
+        }
+        notes.retain(|n| !n.is_empty());
+        let note = notes.join("; ").replace(['"', '\n'], "'");
+        let fields = [
+            r.name.clone(),
+            r.status.name().into(),
+            opt(r.time.map(|t| format!("{t:e}"))),
+            r.time_unit.into(),
+            opt(r.steps.map(|s| s.to_string())),
+            opt(r.wall_seconds.map(|w| format!("{w:.3}"))),
+            opt(r.max_energy_error.map(|e| format!("{e:e}"))),
+            opt(l.map(|l| format!("{:e}", l.lambda))),
+            opt(l.map(|l| format!("{:e}", l.sigma_lambda))),
+            opt(l.map(|l| format!("{:e}", l.doubling_time))),
+            opt(l.map(|l| format!("{:e}", l.sigma_doubling_time))),
+            opt(r.first_type_i.as_ref().ok().map(|t| format!("{t:e}"))),
+            opt(r.first_type_ii.as_ref().ok().map(|t| format!("{t:e}"))),
+            format!("\"{note}\""),
+        ];
+        text += &fields.join(",");
+        text.push('\n');
+    }
+    super::write_shared(&dir.join("summary.csv"), &text)
+}
+
+/// The summary as the printed table, each missing measurement `-` and its reason below.
+pub struct SummaryTable<'a>(pub &'a [RowSummary]);
+
+impl fmt::Display for SummaryTable<'_> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        writeln!(
+            f,
+            "{:<12} {:<11} {:>10} {:>8} {:>9} {:>10} {:>10} {:>16} {:>8} {:>8}",
+            "row",
+            "status",
+            "time",
+            "steps",
+            "wall [s]",
+            "max|dE/E0|",
+            "λ [1/Myr]",
+            "t_d [Myr]",
+            "Type I",
+            "Type II"
+        )?;
+        let dash = || "-".to_string();
+        let mut reasons = Vec::new();
+        for r in self.0 {
+            let l = r.lyapunov.as_ref().ok();
+            let time = r
+                .time
+                .map_or_else(dash, |t| format!("{t:.2} {}", r.time_unit));
+            writeln!(
+                f,
+                "{:<12} {:<11} {:>10} {:>8} {:>9} {:>10} {:>10} {:>16} {:>8} {:>8}",
+                r.name,
+                r.status.name(),
+                time,
+                r.steps.map_or_else(dash, |s| s.to_string()),
+                r.wall_seconds.map_or_else(dash, |w| format!("{w:.1}")),
+                r.max_energy_error.map_or_else(dash, |e| format!("{e:.3e}")),
+                l.map_or_else(dash, |l| format!("{:.3e}", l.lambda)),
+                l.map_or_else(dash, |l| format!(
+                    "{:.0} ± {:.0}",
+                    l.doubling_time,
+                    2.0 * l.sigma_doubling_time
+                )),
+                r.first_type_i
+                    .as_ref()
+                    .map_or_else(|_| dash(), |t| format!("{t:.1}")),
+                r.first_type_ii
+                    .as_ref()
+                    .map_or_else(|_| dash(), |t| format!("{t:.1}")),
+            )?;
+            if !r.note.is_empty() {
+                reasons.push(format!("{}: {}", r.name, r.note));
+            }
+            if r.status == Status::Done || r.status == Status::Partial {
+                let mut why = Vec::new();
+                for (what, m) in [
+                    ("λ", &r.lyapunov.as_ref().err()),
+                    ("Type I", &r.first_type_i.as_ref().err()),
+                    ("Type II", &r.first_type_ii.as_ref().err()),
+                ] {
+                    if let Some(m) = m {
+                        why.push(format!("{what} - {m}"));
+                    }
+                }
+                if !why.is_empty() {
+                    reasons.push(format!("{}: {}", r.name, why.join("; ")));
+                }
+            }
+        }
+        for line in reasons {
+            writeln!(f, "  {line}")?;
+        }
+        Ok(())
+    }
+}
