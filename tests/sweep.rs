@@ -1,0 +1,235 @@
+//! `galmix sweep` and src/batch: a sweep of tiny Evrard runs runs its rows, skips them
+//! when done, resumes a stopped row from its checkpoint to the same bytes as an
+//! uninterrupted run, writes a Slurm script that runs only its task's row, refuses bad
+//! sweep files naming the row; and every sweep file shipped in params/sweeps/ resolves.
+
+mod common;
+
+use common::galmix;
+use galmix::backend::BackendKind;
+use galmix::batch::{run_sweep, summarize, Status, Sweep};
+use galmix::engine::manifest::Manifest;
+use std::path::{Path, PathBuf};
+
+fn evrard() -> String {
+    format!("{}/params/evrard.toml", env!("CARGO_MANIFEST_DIR"))
+}
+
+/// A sweep file of three tiny Evrard rows (280 gas particles, 20 steps), `extra` added
+/// to the file's text.
+fn write_sweep(dir: &Path, extra: &str) -> PathBuf {
+    let text = format!(
+        r#"base = "{}"
+description = "tiny"
+set = ["initial_conditions.evrard.n_side=8", "run.t_end=0.2", "output.snapshot_interval=0.05", "output.checkpoint_every=7"]
+[[row]]
+name = "a"
+description = "dtnorm 1"
+set = ["timestep.dtnorm=1.0"]
+[[row]]
+name = "b"
+set = ["timestep.dtnorm=0.5", "timestep.dt_max=0.005"]
+[[row]]
+name = "c"
+set = ["initial_conditions.evrard.tracers=true"]
+{extra}"#,
+        evrard()
+    );
+    let path = dir.join("tiny.toml");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+fn text(out: &std::process::Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    )
+}
+
+fn snapshots(root: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut v: Vec<(String, Vec<u8>)> = std::fs::read_dir(root.join("snapshots"))
+        .unwrap()
+        .map(|e| {
+            let p = e.unwrap().path();
+            (
+                p.file_name().unwrap().to_string_lossy().into_owned(),
+                std::fs::read(&p).unwrap(),
+            )
+        })
+        .collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn three_rows_run_then_a_second_invocation_skips_them() {
+    let tmp = tempfile::tempdir().unwrap();
+    let file = write_sweep(tmp.path(), "");
+    let f = file.to_str().unwrap();
+    let out = galmix(tmp.path(), &["sweep", "run", f, "--out", "out", "--jobs", "2"]);
+    assert!(out.status.success(), "{}", text(&out));
+    let csv = std::fs::read_to_string(tmp.path().join("out/summary.csv")).unwrap();
+    let done: Vec<&str> = csv.lines().filter(|l| l.contains(",done,")).collect();
+    assert_eq!(done.len(), 3, "{csv}");
+    assert!(csv.lines().nth(2).unwrap().starts_with("b,done,2e-1,"), "{csv}");
+    let before = snapshots(&tmp.path().join("out/b"));
+    let out = galmix(tmp.path(), &["sweep", "run", f, "--out", "out"]);
+    let t = text(&out);
+    assert!(out.status.success(), "{t}");
+    assert_eq!(t.matches(": skip, done").count(), 3, "{t}");
+    assert!(!t.contains("galmix 0."), "a row started again: {t}");
+    assert_eq!(snapshots(&tmp.path().join("out/b")), before);
+}
+
+/// Make row `name` of `dir` look stopped after its next-to-last checkpoint: its newest
+/// checkpoint deleted and the manifest's `finished` taken away.
+fn stop_early(dir: &Path, name: &str) -> u64 {
+    let root = dir.join(name);
+    let mut m = Manifest::read(&root).unwrap().unwrap();
+    let newest = m.checkpoints.pop().unwrap();
+    std::fs::remove_file(root.join("checkpoints").join(&newest.file)).unwrap();
+    m.finished = None;
+    m.write(&root).unwrap();
+    m.checkpoints.last().unwrap().step
+}
+
+#[test]
+fn a_stopped_row_resumes_from_its_checkpoint_to_the_bytes_of_an_uninterrupted_run() {
+    let tmp = tempfile::tempdir().unwrap();
+    let sweep = Sweep::load(&write_sweep(tmp.path(), "")).unwrap();
+    let (whole, cut) = (tmp.path().join("whole"), tmp.path().join("cut"));
+    for dir in [&whole, &cut] {
+        let o = run_sweep(&sweep, dir, 1, BackendKind::Cpu, None).unwrap();
+        assert!(o.iter().all(|o| o.error.is_none()), "{o:?}");
+    }
+    let step = stop_early(&cut, "b");
+    assert!(step > 0);
+    let rows = summarize(&sweep, &cut);
+    assert_eq!(rows[1].status, Status::Partial, "{rows:?}");
+    assert_eq!(rows[0].status, Status::Done);
+    let o = run_sweep(&sweep, &cut, 2, BackendKind::Cpu, None).unwrap();
+    assert!(o[0].action.starts_with("skip"), "{o:?}");
+    assert!(
+        o[1].action
+            .starts_with(&format!("resume from checkpoint ckpt_{step:08}.bin")),
+        "{o:?}"
+    );
+    let log = std::fs::read_to_string(cut.join("b/log.txt")).unwrap();
+    assert!(log.contains(&format!("restart from ")), "{log}");
+    assert_eq!(snapshots(&cut.join("b")), snapshots(&whole.join("b")));
+    let energy = |d: &Path| std::fs::read(d.join("b/energy.csv")).unwrap();
+    assert_eq!(energy(&cut), energy(&whole));
+    assert_eq!(summarize(&sweep, &cut)[1].status, Status::Done);
+}
+
+#[test]
+fn a_raised_t_end_continues_a_finished_row() {
+    let tmp = tempfile::tempdir().unwrap();
+    let short = Sweep::load(&write_sweep(tmp.path(), "")).unwrap();
+    let dir = tmp.path().join("out");
+    run_sweep(&short, &dir, 1, BackendKind::Cpu, Some(0)).unwrap();
+    let mut long = short.clone();
+    long.defaults.push("run.t_end=0.3".into());
+    let o = run_sweep(&long, &dir, 1, BackendKind::Cpu, Some(0)).unwrap();
+    assert!(o[0].action.contains("with run.t_end=0.3"), "{o:?}");
+    let rows = summarize(&long, &dir);
+    assert_eq!(rows[0].status, Status::Done, "{rows:?}");
+    assert!((rows[0].time.unwrap() - 0.3).abs() < 1e-9, "{rows:?}");
+    assert_eq!(rows[1].status, Status::NotStarted);
+}
+
+#[test]
+fn the_slurm_script_passes_bash_n_and_runs_only_its_task_row() {
+    let tmp = tempfile::tempdir().unwrap();
+    let file = write_sweep(tmp.path(), "");
+    let args = [
+        "sweep",
+        "run",
+        file.to_str().unwrap(),
+        "--out",
+        "out",
+        "--slurm",
+        "--partition",
+        "short",
+        "--time",
+        "00:10:00",
+        "--gpus",
+        "1",
+    ];
+    let out = galmix(tmp.path(), &args);
+    assert!(out.status.success(), "{}", text(&out));
+    let dir = tmp.path().join("out");
+    let script = dir.join("sweep.sbatch");
+    let body = std::fs::read_to_string(&script).unwrap();
+    for line in [
+        "#SBATCH --array=0-2",
+        "#SBATCH --partition=short",
+        "#SBATCH --time=00:10:00",
+        "#SBATCH --gpus=1",
+        "--row \"$SLURM_ARRAY_TASK_ID\"",
+    ] {
+        assert!(body.contains(line), "{line} missing:\n{body}");
+    }
+    let check = std::process::Command::new("bash")
+        .arg("-n")
+        .arg(&script)
+        .output()
+        .unwrap();
+    assert!(check.status.success(), "{}", text(&check));
+    let task = std::process::Command::new("bash")
+        .arg(&script)
+        .env("SLURM_ARRAY_TASK_ID", "2")
+        .current_dir("/")
+        .output()
+        .unwrap();
+    assert!(task.status.success(), "{}", text(&task));
+    let finished = |r: &str| Manifest::read(&dir.join(r)).unwrap().and_then(|m| m.finished);
+    assert!(finished("c").is_some());
+    for r in ["a", "b"] {
+        assert!(dir.join(r).is_dir(), "{r}: the row's directory");
+        assert_eq!(std::fs::read_dir(dir.join(r)).unwrap().count(), 0, "{r} ran");
+    }
+}
+
+/// The error loading a sweep with `extra` appended, or its `row` lines replaced.
+fn load_error(tmp: &Path, extra: &str) -> String {
+    Sweep::load(&write_sweep(tmp, extra))
+        .map(|s| format!("loaded {} rows", s.rows.len()))
+        .unwrap_or_else(|e| e.to_string())
+}
+
+#[test]
+fn bad_sweep_files_are_refused_naming_the_row() {
+    let tmp = tempfile::tempdir().unwrap();
+    let t = tmp.path();
+    let e = load_error(t, "[[row]]\nname = \"d\"\nsett = [\"sph.alpha=1\"]\n");
+    assert!(e.contains("tiny.toml") && e.contains("row 3 (`d`)") && e.contains("`sett`"), "{e}");
+    let e = load_error(t, "[[row]]\nname = \"b\"\n");
+    assert!(e.contains("row 3") && e.contains("`b`") && e.contains("row 1"), "{e}");
+    let e = load_error(t, "[[row]]\nname = \"d\"\nset = [\"timestep.dtnorm=-1\"]\n");
+    assert!(e.contains("`d`") && e.contains("`timestep.dtnorm=-1`"), "{e}");
+    let e = load_error(t, "[[row]]\nname = \"d\"\nset = [\"timestep.dtnrom=1\"]\n");
+    assert!(e.contains("`d`") && e.contains("timestep.dtnrom"), "{e}");
+    let e = load_error(t, "[[row]]\nname = \"../d\"\n");
+    assert!(e.contains("row 3") && e.contains("\"../d\""), "{e}");
+    let e = load_error(t, "colour = 1\n");
+    assert!(e.contains("unknown key `colour`"), "{e}");
+    assert_eq!(load_error(t, ""), "loaded 3 rows");
+}
+
+#[test]
+fn every_shipped_sweep_file_resolves_every_row() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("params/sweeps");
+    let mut files = 0;
+    for e in std::fs::read_dir(&dir).unwrap() {
+        let path = e.unwrap().path();
+        if path.extension().is_some_and(|x| x == "toml") {
+            let sweep = Sweep::load(&path).unwrap_or_else(|e| panic!("{e}"));
+            assert!(!sweep.rows.is_empty(), "{}", path.display());
+            files += 1;
+        }
+    }
+    assert!(files >= 13, "{files} sweep files in {}", dir.display());
+}
