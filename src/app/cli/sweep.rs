@@ -37,7 +37,8 @@ pub(super) struct RunArgs {
     /// Only row N (counted from 0, as SLURM_ARRAY_TASK_ID).
     #[arg(long, value_name = "N")]
     row: Option<usize>,
-    /// Overrides for every row, after the sweep's own `set` (repeatable).
+    /// Overrides for every row, added to the sweep's own `set` (a row's own overrides still
+    /// come after them); repeatable.
     #[arg(long = "set", value_name = "SECTION.KEY=VALUE")]
     overrides: Vec<String>,
     /// cpu, gpu or auto, as for `galmix run`.
