@@ -68,12 +68,18 @@ fn three_rows_run_then_a_second_invocation_skips_them() {
     let tmp = tempfile::tempdir().unwrap();
     let file = write_sweep(tmp.path(), "");
     let f = file.to_str().unwrap();
-    let out = galmix(tmp.path(), &["sweep", "run", f, "--out", "out", "--jobs", "2"]);
+    let out = galmix(
+        tmp.path(),
+        &["sweep", "run", f, "--out", "out", "--jobs", "2"],
+    );
     assert!(out.status.success(), "{}", text(&out));
     let csv = std::fs::read_to_string(tmp.path().join("out/summary.csv")).unwrap();
     let done: Vec<&str> = csv.lines().filter(|l| l.contains(",done,")).collect();
     assert_eq!(done.len(), 3, "{csv}");
-    assert!(csv.lines().nth(2).unwrap().starts_with("b,done,2e-1,"), "{csv}");
+    assert!(
+        csv.lines().nth(2).unwrap().starts_with("b,done,2e-1,"),
+        "{csv}"
+    );
     let before = snapshots(&tmp.path().join("out/b"));
     let out = galmix(tmp.path(), &["sweep", "run", f, "--out", "out"]);
     let t = text(&out);
@@ -185,11 +191,19 @@ fn the_slurm_script_passes_bash_n_and_runs_only_its_task_row() {
         .output()
         .unwrap();
     assert!(task.status.success(), "{}", text(&task));
-    let finished = |r: &str| Manifest::read(&dir.join(r)).unwrap().and_then(|m| m.finished);
+    let finished = |r: &str| {
+        Manifest::read(&dir.join(r))
+            .unwrap()
+            .and_then(|m| m.finished)
+    };
     assert!(finished("c").is_some());
     for r in ["a", "b"] {
         assert!(dir.join(r).is_dir(), "{r}: the row's directory");
-        assert_eq!(std::fs::read_dir(dir.join(r)).unwrap().count(), 0, "{r} ran");
+        assert_eq!(
+            std::fs::read_dir(dir.join(r)).unwrap().count(),
+            0,
+            "{r} ran"
+        );
     }
 }
 
@@ -205,11 +219,20 @@ fn bad_sweep_files_are_refused_naming_the_row() {
     let tmp = tempfile::tempdir().unwrap();
     let t = tmp.path();
     let e = load_error(t, "[[row]]\nname = \"d\"\nsett = [\"sph.alpha=1\"]\n");
-    assert!(e.contains("tiny.toml") && e.contains("row 3 (`d`)") && e.contains("`sett`"), "{e}");
+    assert!(
+        e.contains("tiny.toml") && e.contains("row 3 (`d`)") && e.contains("`sett`"),
+        "{e}"
+    );
     let e = load_error(t, "[[row]]\nname = \"b\"\n");
-    assert!(e.contains("row 3") && e.contains("`b`") && e.contains("row 1"), "{e}");
+    assert!(
+        e.contains("row 3") && e.contains("`b`") && e.contains("row 1"),
+        "{e}"
+    );
     let e = load_error(t, "[[row]]\nname = \"d\"\nset = [\"timestep.dtnorm=-1\"]\n");
-    assert!(e.contains("`d`") && e.contains("`timestep.dtnorm=-1`"), "{e}");
+    assert!(
+        e.contains("`d`") && e.contains("`timestep.dtnorm=-1`"),
+        "{e}"
+    );
     let e = load_error(t, "[[row]]\nname = \"d\"\nset = [\"timestep.dtnrom=1\"]\n");
     assert!(e.contains("`d`") && e.contains("timestep.dtnrom"), "{e}");
     let e = load_error(t, "[[row]]\nname = \"../d\"\n");

@@ -83,15 +83,14 @@ pub fn run_sweep(
     let outcomes = Mutex::new(Vec::new());
     std::thread::scope(|s| {
         for pool in &pools {
-            s.spawn(|| loop {
-                let Some(&i) = rows.get(next.fetch_add(1, Ordering::SeqCst)) else {
-                    break;
-                };
-                let outcome = pool.install(|| run_row(sweep, dir, i, kind));
-                outcomes
-                    .lock()
-                    .unwrap_or_else(|e| e.into_inner())
-                    .push(outcome);
+            s.spawn(|| {
+                while let Some(&i) = rows.get(next.fetch_add(1, Ordering::SeqCst)) {
+                    let outcome = pool.install(|| run_row(sweep, dir, i, kind));
+                    outcomes
+                        .lock()
+                        .unwrap_or_else(|e| e.into_inner())
+                        .push(outcome);
+                }
             });
         }
     });

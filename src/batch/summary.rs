@@ -184,7 +184,7 @@ fn lyapunov(root: &Path, params: &Params) -> Measured<Exponent> {
 /// A reason cut to its first clause, without the file it names.
 fn short(reason: &str) -> String {
     let tail = reason.rsplit(".csv: ").next().unwrap_or(reason);
-    let clause = tail.split(';').next().unwrap_or(tail).trim();
+    let clause = tail.split([';', '(']).next().unwrap_or(tail).trim();
     clause.chars().take(60).collect()
 }
 
