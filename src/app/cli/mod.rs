@@ -1,4 +1,4 @@
-//! The command line: `galmix run | ic | perturb | compare | analyze | bench | plot`. Parses arguments, sets up
+//! The command line: `galmix run | ic | perturb | ensemble | compare | analyze | bench | plot | sweep`. Parses arguments, sets up
 //! logging, and hands each subcommand to its module (one per subcommand, `compare` one per
 //! comparison), which calls into the library and prints the report it gets back through
 //! the report's `Display`. The parameters and snapshots the commands share are found here.
@@ -8,11 +8,13 @@ mod analyze_ensemble;
 mod analyze_tracers;
 mod bench;
 mod compare;
+mod ensemble;
 mod ic;
 mod logging;
 mod perturb;
 mod plot;
 mod run;
+mod sweep;
 
 use crate::config::Params;
 use crate::io::snapshot::{self, Snapshot};
@@ -46,6 +48,9 @@ enum Command {
     /// Variants of initial conditions with one particle moved (thesis §5.2, Table 5.3):
     /// the control's and each variant's TIPSY file and DIR/ensemble.toml.
     Perturb(perturb::PerturbArgs),
+    /// The control and its perturbed variants run and measured against it (thesis §5.2):
+    /// one resumable sweep, then Tables 5.4 and 5.5 (see src/app/cli/ensemble.rs).
+    Ensemble(ensemble::EnsembleArgs),
     /// Compare a snapshot with a reference solution.
     Compare {
         #[command(subcommand)]
@@ -67,6 +72,12 @@ enum Command {
     Plot {
         #[command(subcommand)]
         which: plot::PlotCommand,
+    },
+    /// A batch of runs that differ in parameter overrides, one per row of a sweep file;
+    /// resumable, locally or as a Slurm job array (see src/app/cli/sweep.rs).
+    Sweep {
+        #[command(subcommand)]
+        which: sweep::SweepCommand,
     },
 }
 
@@ -95,10 +106,12 @@ fn execute(cli: Cli) -> anyhow::Result<()> {
         Command::Run(args) => run::execute(args),
         Command::Ic { which } => ic::execute(which),
         Command::Perturb(args) => perturb::execute(args),
+        Command::Ensemble(args) => ensemble::execute(args),
         Command::Compare { which } => compare::execute(which),
         Command::Analyze { which } => analyze::execute(which),
         Command::Bench { which } => bench::execute(which),
         Command::Plot { which } => plot::execute(which),
+        Command::Sweep { which } => sweep::execute(which, cli.threads),
     }
 }
 

@@ -40,7 +40,7 @@ pub(super) struct PerturbArgs {
 }
 
 /// `all`, or a comma list of "+x", "-x", ..., each once.
-fn parse_directions(text: &str) -> anyhow::Result<Vec<Direction>> {
+pub(super) fn parse_directions(text: &str) -> anyhow::Result<Vec<Direction>> {
     if text.trim() == "all" {
         return Ok(Direction::ALL.to_vec());
     }
@@ -127,6 +127,6 @@ pub(super) fn execute(args: PerturbArgs) -> anyhow::Result<()> {
 }
 
 /// `path` made absolute against the working directory (not resolving links).
-fn absolute(path: &Path) -> anyhow::Result<PathBuf> {
+pub(super) fn absolute(path: &Path) -> anyhow::Result<PathBuf> {
     std::path::absolute(path).with_context(|| format!("{}: no absolute path", path.display()))
 }

@@ -1,0 +1,135 @@
+//! `galmix ensemble PARAMS --perturb id=3128,fraction=0.75,directions=all --out DIR`: the
+//! control and its perturbed variants (thesis §5.2, Table 5.3) run as the rows of one sweep
+//! (src/batch/), resumable member by member, then measured against the control as
+//! `galmix analyze ensemble DIR` does (Tables 5.4 and 5.5). The rows are
+//! `ic::perturb::ensemble_rows`, the same that `galmix perturb` writes.
+
+use super::perturb::{absolute, parse_directions};
+use crate::analysis::ensemble::{self, Norms};
+use crate::backend::BackendKind;
+use crate::batch::{Row, Sweep};
+use crate::ic::perturb::{self, EnsembleSpec, IdAmong};
+use anyhow::{bail, Context};
+use std::path::PathBuf;
+
+#[derive(clap::Args)]
+pub(super) struct EnsembleArgs {
+    /// The base parameter file (e.g. params/model63.toml).
+    params: PathBuf,
+    /// The perturbation: id=N[,among=all|gas][,fraction=0.75][,directions=all|+x,-z,...]
+    /// [,kick=V] (the thesis's: id=3128,among=gas,fraction=0.75,directions=all).
+    #[arg(long, allow_hyphen_values = true)]
+    perturb: String,
+    /// Override a parameter of every member (repeatable).
+    #[arg(long = "set", value_name = "SECTION.KEY=VALUE")]
+    overrides: Vec<String>,
+    /// Members run at once, sharing the threads (--threads, default all cores).
+    #[arg(long, default_value_t = 1)]
+    jobs: usize,
+    /// cpu, gpu or auto, as for `galmix run` (members run one by one on the device).
+    #[arg(long, value_enum, default_value = "cpu")]
+    backend: BackendKind,
+    /// Start of the fit window of the closing analysis [Myr] (the thesis's: 200).
+    #[arg(long, default_value_t = 200.0)]
+    from: f64,
+    /// The ensemble's directory: DIR/sweep.toml, DIR/<member>/ per member, DIR/summary.csv.
+    #[arg(long)]
+    out: PathBuf,
+}
+
+/// `--perturb`'s `key=value` list; a word without `=` continues the value before it, so
+/// that `directions=+x,-z` reads as one list.
+fn parse_spec(text: &str, thesis_names: bool) -> anyhow::Result<EnsembleSpec> {
+    let mut pairs: Vec<(String, String)> = Vec::new();
+    for word in text.split(',').map(str::trim) {
+        match (word.split_once('='), pairs.last_mut()) {
+            (Some((k, v)), _) => pairs.push((k.trim().to_string(), v.trim().to_string())),
+            (None, Some((_, v))) => *v = format!("{v},{word}"),
+            (None, None) => bail!("--perturb {text}: `{word}` is not key=value"),
+        }
+    }
+    let mut spec = EnsembleSpec {
+        id: u64::MAX,
+        id_among: IdAmong::All,
+        fraction: 0.75,
+        kick: 0.0,
+        directions: parse_directions("all")?,
+        thesis_names,
+    };
+    let number = |k: &str, v: &str| -> anyhow::Result<f64> {
+        v.parse::<f64>()
+            .ok()
+            .filter(|x| x.is_finite())
+            .with_context(|| format!("--perturb {k}={v}: not a finite number"))
+    };
+    for (k, v) in &pairs {
+        match k.as_str() {
+            "id" => {
+                spec.id = v
+                    .parse()
+                    .with_context(|| format!("--perturb id={v}: not a particle ID"))?
+            }
+            "among" => {
+                spec.id_among = match v.as_str() {
+                    "all" => IdAmong::All,
+                    "gas" => IdAmong::Gas,
+                    _ => bail!("--perturb among={v}: give all or gas"),
+                }
+            }
+            "fraction" => spec.fraction = number(k, v)?,
+            "kick" => spec.kick = number(k, v)?,
+            "directions" => spec.directions = parse_directions(v)?,
+            _ => {
+                bail!("--perturb {text}: unknown key `{k}` (id, among, fraction, directions, kick)")
+            }
+        }
+    }
+    if spec.id == u64::MAX {
+        bail!("--perturb {text}: id=N is required (the particle moved)");
+    }
+    if spec.fraction < 0.0 {
+        bail!("--perturb fraction={}: must be >= 0", spec.fraction);
+    }
+    Ok(spec)
+}
+
+pub(super) fn execute(args: EnsembleArgs) -> anyhow::Result<()> {
+    let stem = args.params.file_stem().unwrap_or_default();
+    let spec = parse_spec(&args.perturb, stem == "model63")?;
+    let rows = perturb::ensemble_rows(&spec);
+    let sweep = Sweep {
+        base: absolute(&args.params)?,
+        description: format!(
+            "the control and {} variants of {}: --perturb {} (thesis §5.2, Table 5.3)",
+            rows.len() - 1,
+            stem.to_string_lossy(),
+            args.perturb
+        ),
+        defaults: args.overrides.clone(),
+        rows: rows
+            .into_iter()
+            .map(|r| Row {
+                name: r.name,
+                description: r.description,
+                set: r.set,
+                base: None,
+            })
+            .collect(),
+    };
+    sweep.validate(&format!("the ensemble of {}", args.params.display()))?;
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
+    let dir = std::fs::canonicalize(&args.out)?;
+    super::sweep::run_and_report(&sweep, &dir, args.jobs, args.backend, None)?;
+    let (members, missing) = ensemble::members(&dir)?;
+    let control = ensemble::control_index(&members, None)?;
+    let norms = Norms::of_model(&members[control].params)?;
+    match ensemble::analyze(&dir, &members, control, norms, args.from) {
+        Ok(mut report) => {
+            report.missing = missing;
+            print!("{report}");
+        }
+        Err(e) => println!("no ensemble measurement yet: {e}"),
+    }
+    Ok(())
+}
