@@ -32,6 +32,12 @@ pub(super) struct EnsembleArgs {
     /// Start of the fit window of the closing analysis [Myr] (the thesis's: 200).
     #[arg(long, default_value_t = 200.0)]
     from: f64,
+    /// r200 [kpc] of the closing analysis (default: the model's; the thesis used 300).
+    #[arg(long, requires = "v200")]
+    r200: Option<f64>,
+    /// V200 [km/s] of the closing analysis (default: the model's; the thesis used 180).
+    #[arg(long, requires = "r200")]
+    v200: Option<f64>,
     /// The ensemble's directory: DIR/sweep.toml, DIR/<member>/ per member, DIR/summary.csv.
     #[arg(long)]
     out: PathBuf,
@@ -121,15 +127,26 @@ pub(super) fn execute(args: EnsembleArgs) -> anyhow::Result<()> {
         .with_context(|| format!("creating {}", args.out.display()))?;
     let dir = std::fs::canonicalize(&args.out)?;
     super::sweep::run_and_report(&sweep, &dir, args.jobs, args.backend, None)?;
-    let (members, missing) = ensemble::members(&dir)?;
-    let control = ensemble::control_index(&members, None)?;
-    let norms = Norms::of_model(&members[control].params)?;
-    match ensemble::analyze(&dir, &members, control, norms, args.from) {
-        Ok(mut report) => {
-            report.missing = missing;
-            print!("{report}");
-        }
-        Err(e) => println!("no ensemble measurement yet: {e}"),
+    match measure(&dir, &args) {
+        Ok(report) => print!("{report}"),
+        Err(e) => println!("no ensemble measurement: {e}"),
     }
     Ok(())
+}
+
+/// The members against the control, as `galmix analyze ensemble DIR` reports them.
+fn measure(dir: &std::path::Path, args: &EnsembleArgs) -> anyhow::Result<ensemble::EnsembleReport> {
+    let (members, missing) = ensemble::members(dir)?;
+    let control = ensemble::control_index(&members, None)?;
+    let norms = match (args.r200, args.v200) {
+        (Some(r200_kpc), Some(v200_kms)) => Norms {
+            r200_kpc,
+            v200_kms,
+            source: "given",
+        },
+        _ => Norms::of_model(&members[control].params)?,
+    };
+    let mut report = ensemble::analyze(dir, &members, control, norms, args.from)?;
+    report.missing = missing;
+    Ok(report)
 }
