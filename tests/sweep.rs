@@ -123,7 +123,8 @@ fn a_stopped_row_resumes_from_its_checkpoint_to_the_bytes_of_an_uninterrupted_ru
         "{o:?}"
     );
     let log = std::fs::read_to_string(cut.join("b/log.txt")).unwrap();
-    assert!(log.contains(&format!("restart from ")), "{log}");
+    let at = format!("restart from {}", cut.join("b/checkpoints").display());
+    assert!(log.contains(&at), "{log}");
     assert_eq!(snapshots(&cut.join("b")), snapshots(&whole.join("b")));
     let energy = |d: &Path| std::fs::read(d.join("b/energy.csv")).unwrap();
     assert_eq!(energy(&cut), energy(&whole));
