@@ -148,6 +148,30 @@ fn a_raised_t_end_continues_a_finished_row() {
 }
 
 #[test]
+fn a_failing_row_is_reported_failed_and_the_others_go_on() {
+    let tmp = tempfile::tempdir().unwrap();
+    let bad = "[[row]]\nname = \"nofile\"\nset = [\"initial_conditions.generator=\\\"file\\\"\", \"initial_conditions.file=\\\"/nonexistent.tipsy\\\"\"]\n";
+    let sweep = Sweep::load(&write_sweep(tmp.path(), bad)).unwrap();
+    let dir = tmp.path().join("out");
+    let o = run_sweep(&sweep, &dir, 2, BackendKind::Cpu, None).unwrap();
+    assert!(
+        o[3].error
+            .as_deref()
+            .unwrap()
+            .contains("/nonexistent.tipsy"),
+        "{o:?}"
+    );
+    assert!(o[..3].iter().all(|o| o.error.is_none()), "{o:?}");
+    let rows = summarize(&sweep, &dir);
+    let status: Vec<Status> = rows.iter().map(|r| r.status).collect();
+    assert_eq!(
+        status,
+        [Status::Done, Status::Done, Status::Done, Status::Failed]
+    );
+    assert!(rows[3].note.contains("/nonexistent.tipsy"), "{rows:?}");
+}
+
+#[test]
 fn the_slurm_script_passes_bash_n_and_runs_only_its_task_row() {
     let tmp = tempfile::tempdir().unwrap();
     let file = write_sweep(tmp.path(), "");
