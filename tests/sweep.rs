@@ -123,7 +123,8 @@ fn a_stopped_row_resumes_from_its_checkpoint_to_the_bytes_of_an_uninterrupted_ru
         "{o:?}"
     );
     let log = std::fs::read_to_string(cut.join("b/log.txt")).unwrap();
-    assert!(log.contains(&format!("restart from ")), "{log}");
+    let at = format!("restart from {}", cut.join("b/checkpoints").display());
+    assert!(log.contains(&at), "{log}");
     assert_eq!(snapshots(&cut.join("b")), snapshots(&whole.join("b")));
     let energy = |d: &Path| std::fs::read(d.join("b/energy.csv")).unwrap();
     assert_eq!(energy(&cut), energy(&whole));
@@ -144,6 +145,30 @@ fn a_raised_t_end_continues_a_finished_row() {
     assert_eq!(rows[0].status, Status::Done, "{rows:?}");
     assert!((rows[0].time.unwrap() - 0.3).abs() < 1e-9, "{rows:?}");
     assert_eq!(rows[1].status, Status::NotStarted);
+}
+
+#[test]
+fn a_failing_row_is_reported_failed_and_the_others_go_on() {
+    let tmp = tempfile::tempdir().unwrap();
+    let bad = "[[row]]\nname = \"nofile\"\nset = [\"initial_conditions.generator=\\\"file\\\"\", \"initial_conditions.file=\\\"/nonexistent.tipsy\\\"\"]\n";
+    let sweep = Sweep::load(&write_sweep(tmp.path(), bad)).unwrap();
+    let dir = tmp.path().join("out");
+    let o = run_sweep(&sweep, &dir, 2, BackendKind::Cpu, None).unwrap();
+    assert!(
+        o[3].error
+            .as_deref()
+            .unwrap()
+            .contains("/nonexistent.tipsy"),
+        "{o:?}"
+    );
+    assert!(o[..3].iter().all(|o| o.error.is_none()), "{o:?}");
+    let rows = summarize(&sweep, &dir);
+    let status: Vec<Status> = rows.iter().map(|r| r.status).collect();
+    assert_eq!(
+        status,
+        [Status::Done, Status::Done, Status::Done, Status::Failed]
+    );
+    assert!(rows[3].note.contains("/nonexistent.tipsy"), "{rows:?}");
 }
 
 #[test]
