@@ -193,11 +193,11 @@ pub enum Separation {
 }
 
 impl Separation {
-    fn of(t: &[f64], d: &[f64], from: f64) -> Separation {
+    fn of(t: &[f64], d: &[f64], (from, to): (f64, f64)) -> Separation {
         if d.iter().all(|&x| x == 0.0) {
             return Separation::Identical;
         }
-        let zero = (0..t.len()).find(|&i| t[i] >= from && d[i] <= 0.0);
+        let zero = (0..t.len()).find(|&i| t[i] >= from && t[i] <= to && d[i] <= 0.0);
         if let Some(i) = zero {
             return Separation::Measured(Lyapunov::NoGrowth {
                 reason: format!(
@@ -206,7 +206,7 @@ impl Separation {
                 ),
             });
         }
-        Separation::Measured(fit_log(t, d, &vec![0.0; t.len()], from, f64::INFINITY))
+        Separation::Measured(fit_log(t, d, &vec![0.0; t.len()], from, to))
     }
 }
 
@@ -279,8 +279,9 @@ pub struct EnsembleReport {
     pub dir: String,
     pub control: String,
     pub norms: Norms,
-    /// Start of the fit window [Myr].
+    /// The fit window [Myr] (`to` infinite: to the last output).
     pub from: f64,
+    pub to: f64,
     pub members: Vec<MemberReport>,
     /// Rows of the ensemble's description with no run directory.
     pub missing: Vec<String>,
@@ -348,7 +349,7 @@ pub fn analyze(
     members: &[Member],
     control: usize,
     norms: Norms,
-    from: f64,
+    (from, to): (f64, f64),
 ) -> Result<EnsembleReport> {
     let c = &members[control];
     let others: Vec<&Member> = (0..members.len())
@@ -399,8 +400,8 @@ pub fn analyze(
             name: m.name.clone(),
             description: m.description.clone(),
             gas: gas[k],
-            phase_space: Separation::of(&s.time, &s.d, from),
-            position: Separation::of(&s.time, &s.d_position, from),
+            phase_space: Separation::of(&s.time, &s.d, (from, to)),
+            position: Separation::of(&s.time, &s.d_position, (from, to)),
             series: s,
             displacement: std::mem::take(&mut last[k]),
         });
@@ -410,6 +411,7 @@ pub fn analyze(
         control: c.name.clone(),
         norms,
         from,
+        to,
         members: reports,
         missing: Vec::new(),
     })
@@ -441,7 +443,7 @@ impl std::fmt::Display for EnsembleReport {
         writeln!(
             f,
             "ensemble {}: control {}, {} members; r200 = {:.2} kpc, V200 = {:.2} km/s ({}); \
-             fit from {} Myr",
+             fit from {} Myr{}",
             self.dir,
             self.control,
             self.members.len(),
@@ -452,7 +454,12 @@ impl std::fmt::Display for EnsembleReport {
             } else {
                 "given"
             },
-            self.from
+            self.from,
+            if self.to.is_finite() {
+                format!(" to {} Myr", self.to)
+            } else {
+                String::new()
+            }
         )?;
         if !self.missing.is_empty() {
             writeln!(f, "rows not run yet: {}", self.missing.join(", "))?;

@@ -19,6 +19,9 @@ pub(super) struct Args {
     /// Start of the fit window [Myr] (the thesis's: 200).
     #[arg(long, default_value_t = 200.0)]
     from: f64,
+    /// End of the fit window [Myr] (default: the last common output).
+    #[arg(long)]
+    to: Option<f64>,
     /// r200 [kpc] normalising Σ|Δx| (default: the model's; the thesis used 300).
     #[arg(long, requires = "v200")]
     r200: Option<f64>,
@@ -37,6 +40,12 @@ pub(super) struct Args {
 pub(super) fn execute(args: Args) -> anyhow::Result<()> {
     if !args.from.is_finite() {
         bail!("--from {}: must be a finite time in Myr", args.from);
+    }
+    if let Some(to) = args.to.filter(|&to| !(to.is_finite() && to > args.from)) {
+        bail!(
+            "--to {to}: must be a finite time after --from {}",
+            args.from
+        );
     }
     for (name, v) in [("--r200", args.r200), ("--v200", args.v200)] {
         if let Some(v) = v.filter(|v| !(v.is_finite() && *v > 0.0)) {
@@ -67,7 +76,13 @@ pub(super) fn execute(args: Args) -> anyhow::Result<()> {
         },
         _ => Norms::of_model(&members[control].params)?,
     };
-    let mut report = ensemble::analyze(&args.dir, &members, control, norms, args.from)?;
+    let mut report = ensemble::analyze(
+        &args.dir,
+        &members,
+        control,
+        norms,
+        (args.from, args.to.unwrap_or(f64::INFINITY)),
+    )?;
     report.missing = missing;
     print!("{report}");
     if let Some(path) = &args.json {

@@ -32,6 +32,9 @@ pub(super) struct EnsembleArgs {
     /// Start of the fit window of the closing analysis [Myr] (the thesis's: 200).
     #[arg(long, default_value_t = 200.0)]
     from: f64,
+    /// End of the fit window [Myr] (default: the last common output).
+    #[arg(long)]
+    to: Option<f64>,
     /// r200 [kpc] of the closing analysis (default: the model's; the thesis used 300).
     #[arg(long, requires = "v200")]
     r200: Option<f64>,
@@ -146,7 +149,13 @@ fn measure(dir: &std::path::Path, args: &EnsembleArgs) -> anyhow::Result<ensembl
         },
         _ => Norms::of_model(&members[control].params)?,
     };
-    let mut report = ensemble::analyze(dir, &members, control, norms, args.from)?;
+    let mut report = ensemble::analyze(
+        dir,
+        &members,
+        control,
+        norms,
+        (args.from, args.to.unwrap_or(f64::INFINITY)),
+    )?;
     report.missing = missing;
     Ok(report)
 }
