@@ -6,7 +6,7 @@
 use crate::analysis::ensemble::{self, Norms};
 use crate::io::atomic::{check_target, write_atomic};
 use anyhow::{bail, Context};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 #[derive(clap::Args)]
 pub(super) struct Args {
@@ -16,6 +16,20 @@ pub(super) struct Args {
     /// The control's name (default: the member without a perturbation, else the first).
     #[arg(long)]
     control: Option<String>,
+    #[command(flatten)]
+    measure: MeasureArgs,
+    /// Write the report, with every series, as JSON.
+    #[arg(long)]
+    json: Option<PathBuf>,
+    /// Draw PREFIX-fig5.3.png (displacements), PREFIX-fig5.5.png (ln d) and
+    /// PREFIX-fig5.6.png (ln d_x).
+    #[arg(long, short)]
+    out: Option<PathBuf>,
+}
+
+/// The fit window and the normalisation of d, shared with `galmix ensemble`.
+#[derive(clap::Args)]
+pub(super) struct MeasureArgs {
     /// Start of the fit window [Myr] (the thesis's: 200).
     #[arg(long, default_value_t = 200.0)]
     from: f64,
@@ -28,30 +42,43 @@ pub(super) struct Args {
     /// V200 [km/s] normalising Σ|Δv| (default: the model's; the thesis used 180).
     #[arg(long, requires = "r200")]
     v200: Option<f64>,
-    /// Write the report, with every series, as JSON.
-    #[arg(long)]
-    json: Option<PathBuf>,
-    /// Draw PREFIX-fig5.3.png (displacements), PREFIX-fig5.5.png (ln d) and
-    /// PREFIX-fig5.6.png (ln d_x).
-    #[arg(long, short)]
-    out: Option<PathBuf>,
 }
 
-pub(super) fn execute(args: Args) -> anyhow::Result<()> {
-    if !args.from.is_finite() {
-        bail!("--from {}: must be a finite time in Myr", args.from);
+/// The members of the ensemble in `dir` against their control (`control`, else the
+/// unperturbed member, else the first), as Tables 5.4 and 5.5 report them.
+pub(super) fn measure(
+    dir: &Path,
+    control: Option<&str>,
+    m: &MeasureArgs,
+) -> anyhow::Result<ensemble::EnsembleReport> {
+    if !m.from.is_finite() {
+        bail!("--from {}: must be a finite time in Myr", m.from);
     }
-    if let Some(to) = args.to.filter(|&to| !(to.is_finite() && to > args.from)) {
-        bail!(
-            "--to {to}: must be a finite time after --from {}",
-            args.from
-        );
+    if let Some(to) = m.to.filter(|&to| !(to.is_finite() && to > m.from)) {
+        bail!("--to {to}: must be a finite time after --from {}", m.from);
     }
-    for (name, v) in [("--r200", args.r200), ("--v200", args.v200)] {
+    for (name, v) in [("--r200", m.r200), ("--v200", m.v200)] {
         if let Some(v) = v.filter(|v| !(v.is_finite() && *v > 0.0)) {
             bail!("{name} {v}: must be finite and > 0");
         }
     }
+    let (members, missing) = ensemble::members(dir)?;
+    let control = ensemble::control_index(&members, control)?;
+    let norms = match (m.r200, m.v200) {
+        (Some(r200_kpc), Some(v200_kms)) => Norms {
+            r200_kpc,
+            v200_kms,
+            source: "given",
+        },
+        _ => Norms::of_model(&members[control].params)?,
+    };
+    let window = (m.from, m.to.unwrap_or(f64::INFINITY));
+    let mut report = ensemble::analyze(dir, &members, control, norms, window)?;
+    report.missing = missing;
+    Ok(report)
+}
+
+pub(super) fn execute(args: Args) -> anyhow::Result<()> {
     let figures: Vec<PathBuf> = args
         .out
         .iter()
@@ -66,24 +93,7 @@ pub(super) fn execute(args: Args) -> anyhow::Result<()> {
     for target in args.json.iter().chain(&figures) {
         check_target(target)?;
     }
-    let (members, missing) = ensemble::members(&args.dir)?;
-    let control = ensemble::control_index(&members, args.control.as_deref())?;
-    let norms = match (args.r200, args.v200) {
-        (Some(r200_kpc), Some(v200_kms)) => Norms {
-            r200_kpc,
-            v200_kms,
-            source: "given",
-        },
-        _ => Norms::of_model(&members[control].params)?,
-    };
-    let mut report = ensemble::analyze(
-        &args.dir,
-        &members,
-        control,
-        norms,
-        (args.from, args.to.unwrap_or(f64::INFINITY)),
-    )?;
-    report.missing = missing;
+    let report = measure(&args.dir, args.control.as_deref(), &args.measure)?;
     print!("{report}");
     if let Some(path) = &args.json {
         let text = serde_json::to_string_pretty(&report)?;

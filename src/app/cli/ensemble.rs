@@ -4,8 +4,8 @@
 //! `galmix analyze ensemble DIR` does (Tables 5.4 and 5.5). The rows are
 //! `ic::perturb::ensemble_rows`, the same that `galmix perturb` writes.
 
+use super::analyze_ensemble::{measure, MeasureArgs};
 use super::perturb::{absolute, parse_directions};
-use crate::analysis::ensemble::{self, Norms};
 use crate::backend::BackendKind;
 use crate::batch::{Row, Sweep};
 use crate::ic::perturb::{self, EnsembleSpec, IdAmong};
@@ -29,18 +29,9 @@ pub(super) struct EnsembleArgs {
     /// cpu, gpu or auto, as for `galmix run` (members run one by one on the device).
     #[arg(long, value_enum, default_value = "cpu")]
     backend: BackendKind,
-    /// Start of the fit window of the closing analysis [Myr] (the thesis's: 200).
-    #[arg(long, default_value_t = 200.0)]
-    from: f64,
-    /// End of the fit window [Myr] (default: the last common output).
-    #[arg(long)]
-    to: Option<f64>,
-    /// r200 [kpc] of the closing analysis (default: the model's; the thesis used 300).
-    #[arg(long, requires = "v200")]
-    r200: Option<f64>,
-    /// V200 [km/s] of the closing analysis (default: the model's; the thesis used 180).
-    #[arg(long, requires = "r200")]
-    v200: Option<f64>,
+    /// The closing measurement's fit window and normalisation, as `analyze ensemble`'s.
+    #[command(flatten)]
+    measure: MeasureArgs,
     /// The ensemble's directory: DIR/sweep.toml, DIR/<member>/ per member, DIR/summary.csv.
     #[arg(long)]
     out: PathBuf,
@@ -130,32 +121,9 @@ pub(super) fn execute(args: EnsembleArgs) -> anyhow::Result<()> {
         .with_context(|| format!("creating {}", args.out.display()))?;
     let dir = std::fs::canonicalize(&args.out)?;
     super::sweep::run_and_report(&sweep, &dir, args.jobs, args.backend, None)?;
-    match measure(&dir, &args) {
+    match measure(&dir, None, &args.measure) {
         Ok(report) => print!("{report}"),
         Err(e) => println!("no ensemble measurement: {e}"),
     }
     Ok(())
-}
-
-/// The members against the control, as `galmix analyze ensemble DIR` reports them.
-fn measure(dir: &std::path::Path, args: &EnsembleArgs) -> anyhow::Result<ensemble::EnsembleReport> {
-    let (members, missing) = ensemble::members(dir)?;
-    let control = ensemble::control_index(&members, None)?;
-    let norms = match (args.r200, args.v200) {
-        (Some(r200_kpc), Some(v200_kms)) => Norms {
-            r200_kpc,
-            v200_kms,
-            source: "given",
-        },
-        _ => Norms::of_model(&members[control].params)?,
-    };
-    let mut report = ensemble::analyze(
-        dir,
-        &members,
-        control,
-        norms,
-        (args.from, args.to.unwrap_or(f64::INFINITY)),
-    )?;
-    report.missing = missing;
-    Ok(report)
 }
