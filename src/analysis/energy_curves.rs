@@ -15,6 +15,7 @@ use std::path::Path;
 /// One run's energies, one row per step.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct EnergyCurves {
+    pub step: Vec<u64>,
     pub time: Vec<f64>,
     /// kinetic, thermal, potential, total.
     pub energy: Vec<[f64; 4]>,
@@ -62,6 +63,7 @@ impl EnergyCurves {
             if curves.time.last().is_some_and(|&t| v[1] < t) {
                 return Err(bad(k + 1, "time goes backwards"));
             }
+            curves.step.push(v[0] as u64);
             curves.time.push(v[1]);
             curves.energy.push([v[3], v[4], v[5], v[6]]);
         }
@@ -69,6 +71,15 @@ impl EnergyCurves {
             return Err(bad(2, "no rows"));
         }
         Ok(curves)
+    }
+
+    /// The largest |E - E(0)| / |E(0)| of the total energy over the rows.
+    pub fn max_relative_error(&self) -> f64 {
+        let e0 = self.energy[0][3];
+        self.energy
+            .iter()
+            .map(|e| (e[3] - e0).abs() / e0.abs().max(1e-300))
+            .fold(0.0, f64::max)
     }
 
     /// The energies at time t by linear interpolation (None outside the run).
@@ -231,6 +242,7 @@ mod tests {
 
     fn curves(f: impl Fn(f64) -> [f64; 4], times: &[f64]) -> EnergyCurves {
         EnergyCurves {
+            step: (0..times.len() as u64).collect(),
             time: times.to_vec(),
             energy: times.iter().map(|&t| f(t)).collect(),
         }

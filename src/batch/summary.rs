@@ -6,6 +6,7 @@
 
 use super::row_state::{inspect, RowState};
 use super::{failures, Sweep};
+use crate::analysis::energy_curves::EnergyCurves;
 use crate::analysis::lyapunov::{LyapunovReport, ShearRemoval};
 use crate::analysis::tracer_errors::{analyze_run, DetectionOptions};
 use crate::config::Params;
@@ -188,24 +189,10 @@ fn short(reason: &str) -> String {
     clause.chars().take(60).collect()
 }
 
-/// The last whole row of energy.csv: its step, time, and the largest |E - E0| / |E0|.
+/// The last row of energy.csv: its step, time, and the largest |E - E0| / |E0|.
 fn energy_reached(path: &Path) -> Option<(u64, f64, f64)> {
-    let text = std::fs::read_to_string(path).ok()?;
-    let mut e0 = None;
-    let (mut last, mut max_err) = (None, 0.0_f64);
-    for line in text.lines().skip(1) {
-        let f: Vec<&str> = line.split(',').collect();
-        let parsed = (f.len() >= 8)
-            .then(|| Some((f[0].parse().ok()?, f[1].parse().ok()?, f[6].parse().ok()?)))
-            .flatten();
-        let Some((step, time, total)) = parsed else {
-            continue;
-        };
-        let e0: f64 = *e0.get_or_insert(total);
-        max_err = max_err.max((total - e0).abs() / e0.abs().max(1e-300));
-        last = Some((step, time));
-    }
-    last.map(|(step, time)| (step, time, max_err))
+    let c = EnergyCurves::read(path).ok()?;
+    Some((*c.step.last()?, *c.time.last()?, c.max_relative_error()))
 }
 
 pub const SUMMARY_HEADER: &str = "row,status,time,time_unit,steps,wall_s,max_de_e0,lambda_per_myr,sigma_lambda,t_d_myr,sigma_t_d,first_type_i_myr,first_type_ii_myr,note";

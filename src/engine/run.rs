@@ -230,18 +230,10 @@ fn restart_dir(
 /// E(0) from the first row of energy.csv (a restart compares with the true start), and
 /// the largest |E - E(0)| / |E(0)| of its rows so far.
 fn energy_history(dir: &RunDir, sim: &Simulation) -> (f64, f64) {
-    let totals: Vec<f64> = EnergyCurves::read(&dir.root.join("energy.csv"))
-        .map(|c| c.energy.iter().map(|e| e[3]).collect())
-        .unwrap_or_default();
-    let e0 = totals
-        .first()
-        .copied()
-        .unwrap_or_else(|| sim.energies().total());
-    let max_err = totals
-        .iter()
-        .map(|e| (e - e0).abs() / e0.abs().max(1e-300))
-        .fold(0.0, f64::max);
-    (e0, max_err)
+    match EnergyCurves::read(&dir.root.join("energy.csv")) {
+        Ok(c) => (c.energy[0][3], c.max_relative_error()),
+        Err(_) => (sim.energies().total(), 0.0),
+    }
 }
 
 /// Times within this fraction of a step count as reached.

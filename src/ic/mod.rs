@@ -23,15 +23,10 @@ pub struct Built {
     pub moved: Option<perturb::Moved>,
 }
 
-/// A disk galaxy's particles (validated) and its report (scales, Toomre Q).
+/// A disk galaxy's particles (perturbed, validated) and its report (scales, Toomre Q).
 pub fn disk_with_report(params: &Params) -> Result<(Particles, disk::DiskReport)> {
-    let units = params.units.resolve();
-    let d = &params.initial_conditions.disk;
-    let mut ic = disk::disk_galaxy(d, &units, params.sph.gamma)?;
-    perturb::apply(&params.initial_conditions.perturb, &mut ic.particles)?;
-    let report = disk::DiskReport::new(&ic, d, &units, params.sph.gamma);
-    ic.particles.validate()?;
-    Ok((ic.particles, report))
+    let built = disk_built(params, true)?;
+    Ok((built.particles, built.disk.expect("a report was asked for")))
 }
 
 /// Build the initial particles a parameter set asks for, validated.
@@ -48,38 +43,33 @@ pub fn build_reported(params: &Params) -> Result<Built> {
 fn generate(params: &Params, report: bool) -> Result<Built> {
     let units = params.units.resolve();
     let ic = &params.initial_conditions;
-    let (mut p, disk) = match ic.generator {
-        IcGenerator::Evrard => (evrard::evrard_sphere(&ic.evrard, units.g), None),
-        IcGenerator::Lattice => (
-            lattice::uniform_lattice(&ic.lattice, params.domain.box_size),
-            None,
-        ),
-        IcGenerator::Disk => {
-            let mut d = disk::disk_galaxy(&ic.disk, &units, params.sph.gamma)?;
-            let moved = perturb::apply(&ic.perturb, &mut d.particles)?;
-            let disk =
-                report.then(|| disk::DiskReport::new(&d, &ic.disk, &units, params.sph.gamma));
-            d.particles.validate()?;
-            return Ok(Built {
-                particles: d.particles,
-                disk,
-                moved,
-            });
-        }
-        IcGenerator::Sod => (
-            sod::shock_tube(&ic.sod, params.domain.box_size, params.sph.gamma)?,
-            None,
-        ),
-        IcGenerator::Sedov => (sedov::blast(&ic.sedov, params.domain.box_size), None),
-        IcGenerator::File => (
-            from_file(std::path::Path::new(&ic.file), &units, params)?,
-            None,
-        ),
+    let mut p = match ic.generator {
+        IcGenerator::Evrard => evrard::evrard_sphere(&ic.evrard, units.g),
+        IcGenerator::Lattice => lattice::uniform_lattice(&ic.lattice, params.domain.box_size),
+        IcGenerator::Disk => return disk_built(params, report),
+        IcGenerator::Sod => sod::shock_tube(&ic.sod, params.domain.box_size, params.sph.gamma)?,
+        IcGenerator::Sedov => sedov::blast(&ic.sedov, params.domain.box_size),
+        IcGenerator::File => from_file(std::path::Path::new(&ic.file), &units, params)?,
     };
     let moved = perturb::apply(&ic.perturb, &mut p)?;
     p.validate()?;
     Ok(Built {
         particles: p,
+        disk: None,
+        moved,
+    })
+}
+
+/// A disk galaxy's particles, perturbed and validated; its report where `report`.
+fn disk_built(params: &Params, report: bool) -> Result<Built> {
+    let units = params.units.resolve();
+    let ic = &params.initial_conditions;
+    let mut d = disk::disk_galaxy(&ic.disk, &units, params.sph.gamma)?;
+    let moved = perturb::apply(&ic.perturb, &mut d.particles)?;
+    let disk = report.then(|| disk::DiskReport::new(&d, &ic.disk, &units, params.sph.gamma));
+    d.particles.validate()?;
+    Ok(Built {
+        particles: d.particles,
         disk,
         moved,
     })
