@@ -145,8 +145,16 @@ fn ic_disk_writes_the_model_its_toomre_table_and_compares_with_itself() {
     );
     let rows = table(&report);
     assert!(rows.len() >= 8, "{report}");
-    assert!(rows.iter().all(|r| r[4] == 1.0 && r[7] == 1.0), "{report}");
+    assert!(
+        rows.iter()
+            .all(|r| r[4] == 1.0 && r[7] == 1.0 && r[12] == 1.0),
+        "{report}"
+    );
     assert!(report.contains("largest |ΔΣ*/Σ*| = 0.000"), "{report}");
+    assert!(
+        report.contains("largest |ΔΣ_gas/Σ_gas| = 0.000"),
+        "{report}"
+    );
 }
 
 #[test]

@@ -202,8 +202,8 @@ pub fn stellar_drift(
 
 /// A disk snapshot's annuli against a reference snapshot's (`galmix compare disk`): per
 /// annulus of width h/2 the stellar count, Σ*, median |z| and their ratios to the
-/// reference, σ_R, the rotation, Σ_gas and the combined Toomre Q, then the stellar drift
-/// between `from` h and `to` h.
+/// reference, σ_R, the rotation, Σ_gas and its ratio to the reference, and the combined
+/// Toomre Q, then the stellar drift and the largest gas change between `from` h and `to` h.
 pub struct DiskComparison {
     /// What the header names the two snapshots.
     pub snapshot: String,
@@ -218,6 +218,9 @@ pub struct DiskComparison {
     /// The combined Toomre Q of each annulus now.
     pub q: Vec<f64>,
     pub drift: StellarDrift,
+    /// The largest |Σ_gas / Σ_gas,ref - 1| over the annuli between `from` h and `to` h
+    /// (those where the reference holds gas); 0 without gas.
+    pub max_gas_change: f64,
 }
 
 impl DiskComparison {
@@ -263,6 +266,7 @@ impl DiskComparison {
             stellar_median_height(p0, units, from * h, to * h),
         );
         let drift = stellar_drift(&now, &before, from * h, to * h, heights);
+        let max_gas_change = largest_gas_change(&now, &before, from * h, to * h);
         Ok(DiskComparison {
             snapshot,
             reference,
@@ -273,8 +277,22 @@ impl DiskComparison {
             before,
             q,
             drift,
+            max_gas_change,
         })
     }
+}
+
+/// The largest relative change of Σ_gas over the annuli whose centres lie between r_lo
+/// and r_hi [kpc] and where the reference holds gas.
+fn largest_gas_change(now: &[Ring], reference: &[Ring], r_lo: f64, r_hi: f64) -> f64 {
+    now.iter()
+        .zip(reference)
+        .filter(|(a, b)| {
+            let c = a.centre();
+            c >= r_lo - 1e-9 && c <= r_hi + 1e-9 && b.gas.surface_density > 0.0
+        })
+        .map(|(a, b)| (a.gas.surface_density / b.gas.surface_density - 1.0).abs())
+        .fold(0.0, f64::max)
 }
 
 impl std::fmt::Display for DiskComparison {
@@ -287,12 +305,12 @@ impl std::fmt::Display for DiskComparison {
         )?;
         writeln!(
             f,
-            "# R/h  n_star  Sigma_star  ref  ratio  median|z|  ref  ratio  sigma_R  v_phi  Sigma_gas  Q"
+            "# R/h  n_star  Sigma_star  ref  ratio  median|z|  ref  ratio  sigma_R  v_phi  Sigma_gas  ref  ratio  Q"
         )?;
         for ((a, b), q) in self.now.iter().zip(&self.before).zip(&self.q) {
             writeln!(
                 f,
-                "{:5.2} {:7} {:.4e} {:.4e} {:6.3} {:7.4} {:7.4} {:6.3} {:7.2} {:7.2} {:.4e} {:6.3}",
+                "{:5.2} {:7} {:.4e} {:.4e} {:6.3} {:7.4} {:7.4} {:6.3} {:7.2} {:7.2} {:.4e} {:.4e} {:6.3} {:6.3}",
                 a.centre() / h,
                 a.stars.count,
                 a.stars.surface_density,
@@ -304,6 +322,8 @@ impl std::fmt::Display for DiskComparison {
                 a.stars.sigma_r,
                 a.stars.mean_v_phi,
                 a.gas.surface_density,
+                b.gas.surface_density,
+                a.gas.surface_density / b.gas.surface_density,
                 q
             )?;
         }
@@ -311,14 +331,15 @@ impl std::fmt::Display for DiskComparison {
         writeln!(
             f,
             "{} h to {} h: largest |ΔΣ*/Σ*| = {:.3}, largest |Δ median|z| / median|z|| = {:.3}; \
-             stellar median |z| {:.4} -> {:.4} kpc ({:+.1}%)",
+             stellar median |z| {:.4} -> {:.4} kpc ({:+.1}%); largest |ΔΣ_gas/Σ_gas| = {:.3}",
             self.from,
             self.to,
             d.max_surface_density_change,
             d.max_height_change,
             d.median_abs_z_reference,
             d.median_abs_z,
-            100.0 * d.height_change()
+            100.0 * d.height_change(),
+            self.max_gas_change
         )
     }
 }
