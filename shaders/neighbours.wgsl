@@ -1,6 +1,7 @@
 // The neighbour grid as the device sees it: the WGSL copy of CellGrid's range query
 // (src/neighbours.rs). Particles are sorted by cell; `sorted[k]` is the k-th (a Body),
-// cell c owns k in cell_start[c]..cell_start[c + 1]; `grid` holds the Grid. Positions
+// cell c of the current member owns k in cell_start[first_cell + c]..[first_cell + c + 1]
+// (slots counted over all the batch's members); `grid` holds its Grid. Positions
 // are relative to the grid origin, so f32 keeps the separations of near neighbours to
 // ~1e-7 relative. Needs the bindings `grid`, `cell_start` and `sorted`.
 
@@ -87,8 +88,8 @@ fn walk_next(w: ptr<function, Walk>) -> bool {
         let q = (*w).cell;
         let o = (*w).lo + vec3<i32>(q / (sp.y * sp.z), (q / sp.z) % sp.y, q % sp.z);
         let c = cell_index(o.x, o.y, o.z);
-        (*w).next = cell_start[c];
-        (*w).end = cell_start[c + 1u];
+        (*w).next = cell_start[me.first_cell + c];
+        (*w).end = cell_start[me.first_cell + c + 1u];
         (*w).cell++;
     }
     (*w).k = (*w).next;

@@ -73,6 +73,23 @@ fn mirrors() -> Vec<Mirror> {
                 _pad1
             ]
         ),
+        mirror!("Batch", BatchUniform, [members, rows, n, _pad]),
+        mirror!(
+            "Member",
+            MemberRaw,
+            [
+                grid,
+                sph,
+                viscosity,
+                tr,
+                pp,
+                mesh,
+                first,
+                first_cell,
+                first_row,
+                first_extra
+            ]
+        ),
         mirror!("Body", Body, [pos, mass]),
         mirror!("VelU", VelU, [vel, u]),
         mirror!("PosH", PosH, [pos, h]),

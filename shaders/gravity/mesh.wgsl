@@ -7,7 +7,8 @@
 // the mesh does not depend on the order the threads run in.
 
 // `mesh` holds the Mesh, `sources` the Bodies relative to the mesh origin; mass_hi and
-// mass_lo the high and low words per node.
+// mass_lo the high and low words per node. A batch's members' sources lie one after
+// another, each member's mesh from its first_extra.
 
 const TWO_32: f32 = 4294967296.0;
 
@@ -41,7 +42,7 @@ fn wrap_node(v: i32) -> i32 {
 
 fn node_index(i: i32, j: i32, k: i32) -> u32 {
     let n = i32(mesh.n);
-    return u32((wrap_node(i) * n + wrap_node(j)) * n + wrap_node(k));
+    return me.first_extra + u32((wrap_node(i) * n + wrap_node(j)) * n + wrap_node(k));
 }
 
 // Exact 64-bit fixed-point addition: the low word's wrap carries into the high word.
@@ -62,7 +63,8 @@ fn add_mass(node: u32, m: f32) {
 @compute @workgroup_size(WORKGROUP)
 fn assign(inv: Invocation) {
     let p = thread_index(inv);
-    if p >= mesh.n_sources { return; }
+    if p >= batch.rows { return; }
+    enter(p);
     let src = sources[p];
     let s = src.pos * mesh.inv_spacing;
     let wx = weights(s.x);

@@ -4,15 +4,16 @@
 // The S2 forms are tabulated in r^2 for both eps and a_mesh: their polynomials lose
 // ~1e-5 to cancellation in f32 near u = 2, the tables (built in f64) do not.
 
-// `pp` holds the Pp; `table` the (F/r, phi) of S2(eps) at entries 0..=table_len, then
-// of S2(a_mesh).
+// `pp` holds the Pp; `table`, from the member's first_extra, the (F/r, phi) of S2(eps)
+// at entries 0..=table_len, then of S2(a_mesh). The targets of a batch's members lie
+// one after another, each member's sources on its own grid.
 
 fn lookup(first: u32, x: f32, inv_dx: f32) -> vec2<f32> {
     let s = x * inv_dx;
     let k = min(u32(s), pp.table_len - 1u);
     let t = s - f32(k);
-    let v0 = table[first + k];
-    let v1 = table[first + k + 1u];
+    let v0 = table[me.first_extra + first + k];
+    let v1 = table[me.first_extra + first + k + 1u];
     return v0 + t * (v1 - v0);
 }
 
@@ -39,7 +40,8 @@ fn correction(x: f32) -> vec2<f32> {
 @compute @workgroup_size(WORKGROUP)
 fn short_range(inv: Invocation) {
     let t = thread_index(inv);
-    if t >= pp.n_targets { return; }
+    if t >= batch.rows { return; }
+    enter(t);
     let x = targets[t].pos;
     var acc = vec3<f32>(0.0);
     var phi = 0.0;
@@ -63,7 +65,8 @@ fn short_range(inv: Invocation) {
     // the sources at r = 0, less the target itself, add the correction's potential there
     let others = coincident - targets[t].self_mass;
     if others > 0.0 {
-        phi += others * (table[0].y - table[pp.table_len + 1u].y);
+        let t0 = me.first_extra;
+        phi += others * (table[t0].y - table[t0 + pp.table_len + 1u].y);
     }
     field[t] = PpField(acc, phi);
     pairs[t] = count;

@@ -2,12 +2,15 @@
 // neighbour lists the force pass needs: the WGSL copy of density_sum (src/sph/density.rs)
 // as CpuBackend::density (src/backend/cpu/mod.rs) drives it.
 // Prepended: kernel.wgsl, neighbours.wgsl, smoothing_length.wgsl, eos.wgsl. One thread
-// per gas particle, in grid order, except the scan's passes.
+// per gas particle, in grid order, except the scan's passes. The gas of every member of
+// a batch lies in one set of slots, each member's in its own grid order; the reverse
+// lists and the scan run over all of them at once (their counts and offsets are
+// integers, so each member's lists are those of its solo run, shifted).
 
 @compute @workgroup_size(WORKGROUP)
 fn density(inv: Invocation) {
-    let s = thread_index(inv);
-    if s >= grid.n { return; }
+    let s = gas_slot(thread_index(inv));
+    if s == NO_ROW { return; }
     let x = sorted[s].pos;
     let found = smoothing_length(s, x, h_old[s], grid.n - 1u);
     let h = found.h;
@@ -24,12 +27,12 @@ fn density(inv: Invocation) {
 // `rev_sort` orders each list by index, so the sums stay independent of scheduling.
 @compute @workgroup_size(WORKGROUP)
 fn rev_count_pass(inv: Invocation) {
-    let s = thread_index(inv);
-    if s >= grid.n { return; }
+    let s = gas_slot(thread_index(inv));
+    if s == NO_ROW { return; }
     visit_reverse(s, false);
 }
 
-// rev_start = the exclusive prefix sum of rev_count (n + 1 offsets), in three passes over
+// rev_start = the exclusive prefix sum of rev_count (n + 1 offsets, n = batch.n), in three passes over
 // chunks of SCAN_CHUNK counts: each chunk's total, the offsets of the chunks (one
 // thread), then each chunk's offsets. The chunk totals are kept after the n + 1 offsets,
 // in rev_start[n + 1 + c]. Integer sums are exact, so the order does not matter.
@@ -37,33 +40,33 @@ fn rev_count_pass(inv: Invocation) {
 fn rev_scan_chunks(inv: Invocation) {
     let c = thread_index(inv);
     let counts = scan_chunk(c);
-    if counts.x >= grid.n { return; }
+    if counts.x >= batch.n { return; }
     var total = 0u;
     for (var s = counts.x; s < counts.y; s++) {
         total += atomicLoad(&rev_count[s]);
     }
-    rev_start[grid.n + 1u + c] = total;
+    rev_start[batch.n + 1u + c] = total;
 }
 
 @compute @workgroup_size(WORKGROUP)
 fn rev_scan_totals(inv: Invocation) {
     if thread_index(inv) != 0u { return; }
-    let chunks = (grid.n + SCAN_CHUNK - 1u) / SCAN_CHUNK;
+    let chunks = (batch.n + SCAN_CHUNK - 1u) / SCAN_CHUNK;
     var offset = 0u;
     for (var c = 0u; c < chunks; c++) {
-        let total = rev_start[grid.n + 1u + c];
-        rev_start[grid.n + 1u + c] = offset;
+        let total = rev_start[batch.n + 1u + c];
+        rev_start[batch.n + 1u + c] = offset;
         offset += total;
     }
-    rev_start[grid.n] = offset;
+    rev_start[batch.n] = offset;
 }
 
 @compute @workgroup_size(WORKGROUP)
 fn rev_scan_offsets(inv: Invocation) {
     let c = thread_index(inv);
     let counts = scan_chunk(c);
-    if counts.x >= grid.n { return; }
-    var offset = rev_start[grid.n + 1u + c];
+    if counts.x >= batch.n { return; }
+    var offset = rev_start[batch.n + 1u + c];
     for (var s = counts.x; s < counts.y; s++) {
         rev_start[s] = offset;
         offset += atomicLoad(&rev_count[s]);
@@ -73,13 +76,13 @@ fn rev_scan_offsets(inv: Invocation) {
 // The first and one past the last count of scan chunk c.
 fn scan_chunk(c: u32) -> vec2<u32> {
     let lo = c * SCAN_CHUNK;
-    return vec2<u32>(lo, min(lo + SCAN_CHUNK, grid.n));
+    return vec2<u32>(lo, min(lo + SCAN_CHUNK, batch.n));
 }
 
 @compute @workgroup_size(WORKGROUP)
 fn rev_fill_pass(inv: Invocation) {
-    let s = thread_index(inv);
-    if s >= grid.n { return; }
+    let s = gas_slot(thread_index(inv));
+    if s == NO_ROW { return; }
     visit_reverse(s, true);
 }
 
@@ -105,8 +108,8 @@ fn visit_reverse(s: u32, fill: bool) {
 
 @compute @workgroup_size(WORKGROUP)
 fn rev_sort(inv: Invocation) {
-    let s = thread_index(inv);
-    if s >= grid.n { return; }
+    let s = gas_slot(thread_index(inv));
+    if s == NO_ROW { return; }
     let lo = rev_start[s];
     let hi = rev_start[s + 1u];
     for (var a = lo + 1u; a < hi; a++) {
@@ -123,11 +126,11 @@ fn rev_sort(inv: Invocation) {
 // The density pass of a hierarchical step (CpuBackend::density_of). Here the reverse-list
 // buffers hold the active set instead: rev_count a flag per gas particle (1: active),
 // rev_start its exclusive prefix sum by the scan above (rev_start[n]: how many are
-// active), and rev the active slots in grid order, compacted by `compact_active`.
+// active), and rev the active slots in slot order, compacted by `compact_active`.
 @compute @workgroup_size(WORKGROUP)
 fn compact_active(inv: Invocation) {
     let s = thread_index(inv);
-    if s >= grid.n { return; }
+    if s >= batch.n { return; }
     if atomicLoad(&rev_count[s]) != 0u {
         rev[rev_start[s]] = s;
     }
@@ -138,8 +141,9 @@ fn compact_active(inv: Invocation) {
 @compute @workgroup_size(WORKGROUP)
 fn density_active(inv: Invocation) {
     let t = thread_index(inv);
-    if t >= rev_start[grid.n] { return; }
+    if t >= rev_start[batch.n] { return; }
     let s = rev[t];
+    enter_slot(s);
     let found = smoothing_length(s, sorted[s].pos, h_old[s], grid.n - 1u);
     state[s].h = found.h;
     state[s].density = found.rho;
@@ -150,7 +154,8 @@ fn density_active(inv: Invocation) {
 @compute @workgroup_size(WORKGROUP)
 fn eos_all(inv: Invocation) {
     let s = thread_index(inv);
-    if s >= grid.n { return; }
+    if s >= batch.n { return; }
+    enter_slot(s);
     let rho = state[s].density;
     let p = pressure(sph.gamma, rho, vel_u[s].u);
     state[s].pressure = p;

@@ -52,8 +52,8 @@ fn hydro_pair(pi: SphParticle, pj: SphParticle, dx: vec3<f32>, r2: f32, visc: Vi
 // those only j's kernel reaches (the reverse lists of density.wgsl).
 @compute @workgroup_size(WORKGROUP)
 fn hydro_forces(inv: Invocation) {
-    let i = thread_index(inv);
-    if i >= grid.n { return; }
+    let i = gas_slot(thread_index(inv));
+    if i == NO_ROW { return; }
     let x = sorted[i].pos;
     let reach = SUPPORT * state[i].h;
     var sums = Sums(vec3<f32>(0.0), vec3<f32>(0.0), 0.0, 0.0);
@@ -77,14 +77,16 @@ fn hydro_forces(inv: Invocation) {
 }
 
 // The force pass of a hierarchical step (CpuBackend::hydro_forces_of), one thread per
-// active gas particle (rev[t] its slot, rev_start[grid.n] their number; density.wgsl):
-// every gas j with r_ij < 2 max(h_i, h_j), j's h as it stands, found among the candidates
-// within 2 max(h_i, h_max) in grid order. Result t belongs to the t-th active slot.
+// active gas particle (rev[a] its slot; density.wgsl): every gas j with
+// r_ij < 2 max(h_i, h_j), j's h as it stands, found among the candidates within
+// 2 max(h_i, h_max) in grid order. Thread t serves its member's row r, the active slot
+// rev[first_extra + r]; result t belongs to it.
 @compute @workgroup_size(WORKGROUP)
 fn hydro_forces_active(inv: Invocation) {
     let t = thread_index(inv);
-    if t >= rev_start[grid.n] { return; }
-    let i = rev[t];
+    if t >= batch.rows { return; }
+    let r = enter(t);
+    let i = rev[me.first_extra + r];
     let x = sorted[i].pos;
     let reach = SUPPORT * state[i].h;
     var sums = Sums(vec3<f32>(0.0), vec3<f32>(0.0), 0.0, 0.0);

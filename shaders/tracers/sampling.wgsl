@@ -4,13 +4,15 @@
 // (src/tracers/sampling.rs) as CpuBackend::tracers (src/backend/cpu/mod.rs) drives it.
 // Tracers are not on the grid, so no gas sum ever sees them.
 // Prepended: kernel.wgsl, neighbours.wgsl, smoothing_length.wgsl, eos.wgsl,
-// viscosity.wgsl and the pair term of force.wgsl. One thread per tracer; `tr` holds the Tracers, `gas_acc_dudt` the gas's
-// total acceleration and du/dt.
+// viscosity.wgsl and the pair term of force.wgsl. One thread per tracer (the tracers of
+// every member of a batch one after another, each over its own member's gas); `tr`
+// holds the Tracers, `gas_acc_dudt` the gas's total acceleration and du/dt.
 
 @compute @workgroup_size(WORKGROUP)
 fn tracer_pass(inv: Invocation) {
     let t = thread_index(inv);
-    if t >= tr.n { return; }
+    if t >= batch.rows { return; }
+    enter(t);
     let x = tracer_pos_h[t].pos;
     let v_t = tracer_vel_u[t].vel;
     let found = smoothing_length(NO_SELF, x, tracer_pos_h[t].h, grid.n);

@@ -17,6 +17,19 @@ fn thread_index(inv: Invocation) -> u32 {
     return inv.gid.y * inv.nwg.x * WORKGROUP + inv.gid.x;
 }
 
+// A pass over the members of a batch (one member for a solo run,
+// src/backend/gpu/batch.rs): the members' rows lie one after another in every buffer,
+// in member order, and each thread serves one member.
+struct Batch {
+    // members in `members`
+    members: u32,
+    // threads of the pass, all members together
+    rows: u32,
+    // gas slots on the device, all members together
+    n: u32,
+    _pad: u32,
+}
+
 // The neighbour grid (CellGrid) as the device sees it.
 struct Grid {
     // cell side per axis
@@ -166,4 +179,83 @@ struct TracerResult {
     _pad0: u32,
     acc_visc: vec3<f32>,
     _pad1: u32,
+}
+
+// One member of a batch: the parameters of the pass (its own neighbour grid, or its
+// pair-gravity grid; its rule, viscosity, tracer, pair and mesh settings) and where its
+// rows lie in the buffers the members share.
+struct Member {
+    grid: Grid,
+    sph: Sph,
+    viscosity: Viscosity,
+    tr: Tracers,
+    pp: Pp,
+    mesh: Mesh,
+    // its first gas slot (first pair source) and the first entry of its cell_start
+    first: u32,
+    first_cell: u32,
+    // its first thread of the pass
+    first_row: u32,
+    // its first entry of a pass's own array: the active list, pair tables, mesh nodes
+    first_extra: u32,
+}
+
+// The member of the current thread (`enter`, `enter_slot`), and its parameters under
+// the names the kernels use.
+var<private> me: Member;
+var<private> grid: Grid;
+var<private> sph: Sph;
+var<private> viscosity: Viscosity;
+var<private> tr: Tracers;
+var<private> pp: Pp;
+var<private> mesh: Mesh;
+
+// The last member m whose `first_row` (by_row) or `first` is at most t: the members are
+// in order, and one with no rows shares its start with the next.
+fn member_at(t: u32, by_row: bool) -> u32 {
+    var lo = 0u;
+    var hi = batch.members;
+    while hi - lo > 1u {
+        let mid = (lo + hi) / 2u;
+        let start = select(members[mid].first, members[mid].first_row, by_row);
+        if start <= t {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    return lo;
+}
+
+fn become_member(m: u32) {
+    me = members[m];
+    grid = me.grid;
+    sph = me.sph;
+    viscosity = me.viscosity;
+    tr = me.tr;
+    pp = me.pp;
+    mesh = me.mesh;
+}
+
+// Makes the member of thread t (t < batch.rows) the current one; t's row within it.
+fn enter(t: u32) -> u32 {
+    become_member(member_at(t, true));
+    return t - me.first_row;
+}
+
+// Makes the member of gas slot s (s < batch.n) the current one.
+fn enter_slot(s: u32) {
+    become_member(member_at(s, false));
+}
+
+// A thread past the pass's rows.
+const NO_ROW: u32 = 0xffffffffu;
+
+// The gas slot thread t serves in a pass over the members' gas, its member made
+// current; NO_ROW past the pass's threads.
+fn gas_slot(t: u32) -> u32 {
+    if t >= batch.rows {
+        return NO_ROW;
+    }
+    return me.first + enter(t);
 }

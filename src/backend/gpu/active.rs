@@ -4,10 +4,14 @@
 //! reverse-list prefix sum (sph/density.wgsl), then finds h and density of the active gas,
 //! P and c of all of it, and the hydro force of the active gas over every pair within
 //! 2 max(h_i, h_j) (sph/force.wgsl). The tracer pass takes the active tracers' rows.
+//! Over a batch, the flags of all members are scanned at once: each member's active
+//! slots are then one run of the list, in its grid order.
 
-use super::layout::{GridUniform, SphState};
-use super::sph::{check_periodic_h, density_reads, gas_rows, scan_steps, upload_gas};
-use super::{rows, GpuBackend, Pass};
+use super::batch::{ActiveRows, DensityRequest, Layout, MemberId};
+use super::layout::SphState;
+use super::member::MemberHost;
+use super::sph::{check_periodic_h, scan_steps};
+use super::{rows, Device, Link, Pass, Range};
 use crate::backend::SphSetup;
 use crate::particles::Particles;
 use crate::sph::HydroSum;
@@ -18,8 +22,8 @@ use std::time::Instant;
 pub(super) struct ActiveSet {
     /// The active gas in grid order (the order of the device's list of active slots).
     gas: Vec<u32>,
-    /// The gas grid, with `h_max` of the gas after the pass.
-    grid: GridUniform,
+    /// The largest h of the gas after the pass.
+    h_max: f32,
 }
 
 /// The density pass's rows of the gas in grid order: h and density as they stand (P and
@@ -36,10 +40,11 @@ fn state_rows(p: &Particles, gas_sorted: &[u32]) -> Vec<SphState> {
         .collect()
 }
 
-impl GpuBackend {
+impl MemberHost {
     /// h, density and the neighbour count of the `active` gas; P and c of all the gas.
-    pub(super) fn density_of_pass(
+    pub(super) fn density_of(
         &mut self,
+        link: &mut dyn Link,
         p: &mut Particles,
         setup: &SphSetup,
         active: &[u32],
@@ -47,8 +52,7 @@ impl GpuBackend {
         let clock = Instant::now();
         self.active = None;
         let grid = self.gas_grid(p, setup)?;
-        let gas_rows = gas_rows(p, &self.gas_sorted, self.grid_origin);
-        let state = state_rows(p, &self.gas_sorted);
+        let mut request = self.density_request(p, setup, &grid);
         let mut is_active = vec![false; p.len()];
         active.iter().for_each(|&i| is_active[i as usize] = true);
         let flags: Vec<u32> = self
@@ -67,41 +71,16 @@ impl GpuBackend {
                 "density_of takes distinct gas particles".into(),
             ));
         }
+        request.active = Some(ActiveRows {
+            state: state_rows(p, &self.gas_sorted),
+            flags,
+            count: gas.len() as u32,
+        });
         self.gas_acc_uploaded = false;
         self.times.grid += clock.elapsed().as_secs_f64();
 
-        let n = self.gas_sorted.len();
-        let scan = scan_steps(n);
-        let grid_u = GridUniform::new(&grid);
-        let out = self.pass(
-            Pass {
-                family: |f| &f.density,
-                upload_group: Some("neighbour grid"),
-                clears: &[],
-                steps: &[
-                    scan[0],
-                    scan[1],
-                    scan[2],
-                    ("compact_active", n),
-                    ("density_active", gas.len()),
-                    ("eos_all", n),
-                ],
-                // rev_start[n]: how many are active
-                reads: &density_reads(n),
-                phase: |t| &mut t.density,
-            },
-            |up, b, al| {
-                upload_gas(up, b, al, setup, &grid, &gas_rows)?;
-                b.state.write(up, &state, al)?;
-                b.rev_count.write(up, &flags, al)?;
-                b.rev.ensure(up.gpu, 4 * gas.len() as u64, al)
-            },
-        )?;
-
+        let (state, n_nb) = self.density_call(link, request)?;
         let clock = Instant::now();
-        let counted: u32 = rows(&out[2])[0];
-        assert_eq!(counted as usize, gas.len(), "the device's active count");
-        let (state, n_nb): (Vec<SphState>, Vec<u32>) = (rows(&out[0]), rows(&out[1]));
         let mut h_max = 0.0f32;
         for ((&i, s), &count) in self.gas_sorted.iter().zip(&state).zip(&n_nb) {
             let i = i as usize;
@@ -116,15 +95,15 @@ impl GpuBackend {
         }
         self.times.host += clock.elapsed().as_secs_f64();
         check_periodic_h(p, &gas, setup)?;
-        let grid = GridUniform { h_max, ..grid_u };
-        self.active = Some(ActiveSet { gas, grid });
+        self.active = Some(ActiveSet { gas, h_max });
         Ok(())
     }
 
     /// acc_hydro, acc_visc, du/dt and mu_max of the `active` gas (the set of the last
     /// `density_of`), over every gas particle within 2 max(h_i, h_j).
-    pub(super) fn hydro_forces_of_pass(
+    pub(super) fn hydro_of(
         &mut self,
+        link: &mut dyn Link,
         p: &mut Particles,
         setup: &SphSetup,
         active: &[u32],
@@ -139,12 +118,70 @@ impl GpuBackend {
                 "hydro_forces_of takes the active set of the last density_of".into(),
             ));
         }
-        let grid = set.grid;
-        let sums = self.force_pass(setup, "hydro_forces_active", active.len(), Some(grid))?;
+        let shape = (set.h_max, active.len() as u32);
+        let sums = self.force_call(link, setup, Some(shape))?;
         let clock = Instant::now();
         let gas = &self.active.as_ref().expect("set above").gas;
         HydroSum::store(p, gas.iter().map(|&i| i as usize).zip(sums));
         self.times.host += clock.elapsed().as_secs_f64();
         Ok(())
+    }
+}
+
+impl Device {
+    /// The hierarchical density pass over every member of `batch` (`active` flags set
+    /// in all): the list of active slots, their h and density, P and c of all the gas.
+    pub(super) fn density_active_pass(
+        &mut self,
+        batch: &[(MemberId, &DensityRequest)],
+        layout: &Layout,
+        active: u32,
+    ) -> Result<(Vec<SphState>, Vec<u32>)> {
+        let n = layout.rows as usize;
+        let bytes = n as u64 * 4;
+        let scan = scan_steps(n);
+        let reads: [Range; 3] = [
+            (|b| &b.state, 0, 4 * bytes),
+            (|b| &b.n_nb, 0, bytes),
+            (|b| &b.rev_start, bytes, 4),
+        ];
+        fn part(r: &DensityRequest) -> &ActiveRows {
+            r.active.as_ref().expect("a hierarchical batch")
+        }
+        let state: Vec<SphState> = batch
+            .iter()
+            .flat_map(|(_, r)| part(r).state.iter().copied())
+            .collect();
+        let flags: Vec<u32> = batch
+            .iter()
+            .flat_map(|(_, r)| part(r).flags.iter().copied())
+            .collect();
+        let out = self.pass(
+            Pass {
+                family: |f| &f.density,
+                upload_group: Some("neighbour grid"),
+                clears: &[],
+                steps: &[
+                    scan[0],
+                    scan[1],
+                    scan[2],
+                    ("compact_active", n),
+                    ("density_active", active as usize),
+                    ("eos_all", n),
+                ],
+                // rev_start[n]: how many are active
+                reads: &reads,
+                phase: |t| &mut t.density,
+            },
+            |up, b, al| {
+                Self::upload_gas(up, b, al, batch, layout)?;
+                b.state.write(up, &state, al)?;
+                b.rev_count.write(up, &flags, al)?;
+                b.rev.ensure(up.gpu, 4 * active as u64, al)
+            },
+        )?;
+        let counted: u32 = rows(&out[2])[0];
+        assert_eq!(counted, active, "the device's active count");
+        Ok((rows(&out[0]), rows(&out[1])))
     }
 }

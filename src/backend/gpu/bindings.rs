@@ -6,9 +6,10 @@ use super::context::DeviceArray;
 
 /// The SPH, tracer, pair-gravity and mesh buffers, each grown to the largest size needed.
 pub struct Buffers {
+    // the batch and its members (one for a solo run), every family
+    pub batch_u: DeviceArray,
+    pub members: DeviceArray,
     // SPH, in grid order
-    pub grid_u: DeviceArray,
-    pub sph_u: DeviceArray,
     pub cell_start: DeviceArray,
     pub sorted: DeviceArray,
     pub vel_u: DeviceArray,
@@ -19,17 +20,13 @@ pub struct Buffers {
     pub rev_start: DeviceArray,
     pub rev_cursor: DeviceArray,
     pub rev: DeviceArray,
-    pub viscosity_u: DeviceArray,
     pub hydro_force: DeviceArray,
     // tracers
     pub gas_acc_dudt: DeviceArray,
-    pub tracer_u: DeviceArray,
     pub tracer_pos_h: DeviceArray,
     pub tracer_vel_u: DeviceArray,
     pub tracer_out: DeviceArray,
     // pair gravity
-    pub pp_grid_u: DeviceArray,
-    pub pp_u: DeviceArray,
     pub pp_cell_start: DeviceArray,
     pub pp_sorted: DeviceArray,
     pub pp_targets: DeviceArray,
@@ -37,7 +34,6 @@ pub struct Buffers {
     pub pp_field: DeviceArray,
     pub pp_pairs: DeviceArray,
     // mesh assignment
-    pub mesh_u: DeviceArray,
     pub mesh_sources: DeviceArray,
     pub mass_hi: DeviceArray,
     pub mass_lo: DeviceArray,
@@ -48,8 +44,8 @@ impl Buffers {
         let s = DeviceArray::storage;
         let u = DeviceArray::uniform;
         Buffers {
-            grid_u: u("grid uniform"),
-            sph_u: u("sph uniform"),
+            batch_u: u("batch uniform"),
+            members: s("batch members"),
             cell_start: s("cell_start"),
             sorted: s("sorted positions"),
             vel_u: s("velocities and u"),
@@ -60,22 +56,17 @@ impl Buffers {
             rev_start: s("reverse-list starts"),
             rev_cursor: s("reverse-list cursors"),
             rev: s("reverse lists"),
-            viscosity_u: u("viscosity uniform"),
             hydro_force: s("hydro accelerations, du/dt and signal speeds"),
             gas_acc_dudt: s("gas accelerations and du/dt"),
-            tracer_u: u("tracer uniform"),
             tracer_pos_h: s("tracer positions and h"),
             tracer_vel_u: s("tracer velocities and u"),
             tracer_out: s("tracer results"),
-            pp_grid_u: u("pair grid uniform"),
-            pp_u: u("pair uniform"),
             pp_cell_start: s("pair cell_start"),
             pp_sorted: s("pair sources"),
             pp_targets: s("pair targets"),
             pp_table: s("pair tables"),
             pp_field: s("pair field"),
             pp_pairs: s("pair counts"),
-            mesh_u: u("mesh uniform"),
             mesh_sources: s("mesh sources"),
             mass_hi: s("mesh mass (high words)"),
             mass_lo: s("mesh mass (low words)"),
@@ -85,8 +76,8 @@ impl Buffers {
     /// Bytes held on the device by the buffers the kernels bind.
     pub fn capacity(&self) -> u64 {
         let fields = [
-            &self.grid_u,
-            &self.sph_u,
+            &self.batch_u,
+            &self.members,
             &self.cell_start,
             &self.sorted,
             &self.vel_u,
@@ -97,22 +88,17 @@ impl Buffers {
             &self.rev_start,
             &self.rev_cursor,
             &self.rev,
-            &self.viscosity_u,
             &self.hydro_force,
             &self.gas_acc_dudt,
-            &self.tracer_u,
             &self.tracer_pos_h,
             &self.tracer_vel_u,
             &self.tracer_out,
-            &self.pp_grid_u,
-            &self.pp_u,
             &self.pp_cell_start,
             &self.pp_sorted,
             &self.pp_targets,
             &self.pp_table,
             &self.pp_field,
             &self.pp_pairs,
-            &self.mesh_u,
             &self.mesh_sources,
             &self.mass_hi,
             &self.mass_lo,
@@ -155,22 +141,23 @@ const fn bind(
     }
 }
 
+// the batch's members, each with its grid and the settings of the pass (layout.wgsl)
+const BATCH: Binding = bind("batch", Uniform, "Batch", |b| &b.batch_u);
+const MEMBERS: Binding = bind("members", Read, "array<Member>", |b| &b.members);
 // the gas's neighbour grid (neighbours.wgsl)
-const GRID: Binding = bind("grid", Uniform, "Grid", |b| &b.grid_u);
 const CELL_START: Binding = bind("cell_start", Read, "array<u32>", |b| &b.cell_start);
 const SORTED: Binding = bind("sorted", Read, "array<Body>", |b| &b.sorted);
 // the gas in grid order
-const SPH: Binding = bind("sph", Uniform, "Sph", |b| &b.sph_u);
 const VEL_U: Binding = bind("vel_u", Read, "array<VelU>", |b| &b.vel_u);
 const STATE: Binding = bind("state", Read, "array<SphState>", |b| &b.state);
 
 /// density.wgsl: density and h, the reverse lists and their offsets (the last
 /// `n / SCAN_CHUNK + 1` entries of `rev_start` hold the scan's chunk totals).
 pub const DENSITY: &[Binding] = &[
-    GRID,
+    BATCH,
+    MEMBERS,
     CELL_START,
     SORTED,
-    SPH,
     VEL_U,
     bind("h_old", Read, "array<f32>", |b| &b.h_old),
     bind("state", ReadWrite, "array<SphState>", |b| &b.state),
@@ -187,10 +174,10 @@ pub const DENSITY: &[Binding] = &[
 
 /// sph/force.wgsl: the hydro force of the gas.
 pub const HYDRO: &[Binding] = &[
-    GRID,
+    BATCH,
+    MEMBERS,
     CELL_START,
     SORTED,
-    bind("viscosity", Uniform, "Viscosity", |b| &b.viscosity_u),
     VEL_U,
     STATE,
     bind("rev_start", Read, "array<u32>", |b| &b.rev_start),
@@ -202,14 +189,13 @@ pub const HYDRO: &[Binding] = &[
 
 /// tracers/sampling.wgsl: the gas at the tracers.
 pub const TRACERS: &[Binding] = &[
-    GRID,
+    BATCH,
+    MEMBERS,
     CELL_START,
     SORTED,
-    SPH,
     VEL_U,
     STATE,
     bind("gas_acc_dudt", Read, "array<AccDudt>", |b| &b.gas_acc_dudt),
-    bind("tr", Uniform, "Tracers", |b| &b.tracer_u),
     bind("tracer_pos_h", Read, "array<PosH>", |b| &b.tracer_pos_h),
     bind("tracer_vel_u", Read, "array<VelU>", |b| &b.tracer_vel_u),
     bind("tracer_out", ReadWrite, "array<TracerResult>", |b| {
@@ -219,10 +205,10 @@ pub const TRACERS: &[Binding] = &[
 
 /// gravity/pp.wgsl: short-range pair gravity, on the sources' own grid.
 pub const GRAVITY_PP: &[Binding] = &[
-    bind("grid", Uniform, "Grid", |b| &b.pp_grid_u),
+    BATCH,
+    MEMBERS,
     bind("cell_start", Read, "array<u32>", |b| &b.pp_cell_start),
     bind("sorted", Read, "array<Body>", |b| &b.pp_sorted),
-    bind("pp", Uniform, "Pp", |b| &b.pp_u),
     bind("targets", Read, "array<PpTarget>", |b| &b.pp_targets),
     bind("table", Read, "array<vec2<f32>>", |b| &b.pp_table),
     bind("field", ReadWrite, "array<PpField>", |b| &b.pp_field),
@@ -231,7 +217,8 @@ pub const GRAVITY_PP: &[Binding] = &[
 
 /// gravity/mesh.wgsl: mesh mass assignment.
 pub const MESH_ASSIGN: &[Binding] = &[
-    bind("mesh", Uniform, "Mesh", |b| &b.mesh_u),
+    BATCH,
+    MEMBERS,
     bind("sources", Read, "array<Body>", |b| &b.mesh_sources),
     bind("mass_hi", ReadWrite, "array<atomic<u32>>", |b| &b.mass_hi),
     bind("mass_lo", ReadWrite, "array<atomic<u32>>", |b| &b.mass_lo),

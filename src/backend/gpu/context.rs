@@ -335,6 +335,32 @@ impl DeviceArray {
     }
 }
 
+impl DeviceArray {
+    /// Upload `data` at byte `offset` of what the array holds, which must have room.
+    pub fn write_at<T: bytemuck::Pod>(
+        &self,
+        up: &mut Upload,
+        offset: u64,
+        data: &[T],
+    ) -> Result<()> {
+        let bytes: &[u8] = bytemuck::cast_slice(data);
+        if offset + bytes.len() as u64 > self.capacity {
+            return Err(Error::Invalid(format!(
+                "the GPU buffer `{}` holds {} bytes, not {} at byte {offset}",
+                self.label,
+                self.capacity,
+                bytes.len()
+            )));
+        }
+        if let Some(size) = wgpu::BufferSize::new(bytes.len() as u64) {
+            up.belt
+                .write_buffer(up.encoder, self.buffer(), offset, size)
+                .copy_from_slice(bytes);
+        }
+        Ok(())
+    }
+}
+
 /// A pass's uploads, recorded into its command encoder through a staging belt so that
 /// they run inside the pass's debug group, before its kernels.
 pub struct Upload<'a> {

@@ -1,12 +1,14 @@
 //! The gravity passes on the device: mesh mass assignment (gravity/mesh.wgsl) and the
-//! short-range pair sums of P3M (gravity/pp.wgsl).
+//! short-range pair sums of P3M (gravity/pp.wgsl). Over a batch, each member has its
+//! own mesh (its nodes one part of the node arrays) and its own pair grid and tables.
 
+use super::batch::{split, AssignRequest, Layout, MemberId, PairRequest, ReplyBody, Request};
 use super::layout::{f32x3, Body, GridUniform, MeshUniform, PpField, PpTarget, PpUniform};
-use super::{rows, GpuBackend, Pass};
+use super::member::MemberHost;
+use super::{rows, Device, Link, Pass};
 use crate::gravity::mesh::{Assignment, MeshGeometry};
 use crate::gravity::pp::PpKernel;
 use crate::gravity::softening;
-use crate::gravity::MeshOps;
 use crate::neighbours::CellGrid;
 use crate::Result;
 use glam::DVec3;
@@ -45,10 +47,11 @@ fn pp_uniform(kernel: &PpKernel, n_targets: usize) -> PpUniform {
     }
 }
 
-impl MeshOps for GpuBackend {
+impl MemberHost {
     /// Mass per mesh node, accumulated in 64-bit fixed point (exact, in any order).
-    fn assign_mass(
+    pub(super) fn assign_mass(
         &mut self,
+        link: &mut dyn Link,
         geom: &MeshGeometry,
         scheme: Assignment,
         pos: &[DVec3],
@@ -62,31 +65,19 @@ impl MeshOps for GpuBackend {
         } else {
             1.0
         };
-        let uniform = MeshUniform::new(geom, scheme, pos.len(), scale);
-        let bytes = 4 * nodes as u64;
-        let out = self.pass(
-            Pass {
-                family: |f| &f.mesh_assign,
-                upload_group: None,
-                clears: &[(|b| &b.mass_hi, bytes), (|b| &b.mass_lo, bytes)],
-                steps: &[("assign", pos.len())],
-                reads: &[(|b| &b.mass_hi, 0, bytes), (|b| &b.mass_lo, 0, bytes)],
-                phase: |t| &mut t.assign,
-            },
-            |up, b, al| {
-                let sources: Vec<Body> = pos
-                    .iter()
-                    .zip(mass)
-                    .map(|(&x, &m)| Body::new(x, geom.origin, m))
-                    .collect();
-                b.mesh_u.write(up, &[uniform], al)?;
-                b.mesh_sources.write(up, &sources, al)?;
-                b.mass_hi.ensure(up.gpu, bytes, al)?;
-                b.mass_lo.ensure(up.gpu, bytes, al)
-            },
-        )?;
+        let request = AssignRequest {
+            mesh: MeshUniform::new(geom, scheme, pos.len(), scale),
+            sources: pos
+                .iter()
+                .zip(mass)
+                .map(|(&x, &m)| Body::new(x, geom.origin, m))
+                .collect(),
+            nodes: nodes as u32,
+        };
+        let ReplyBody::Assign { hi, lo } = self.call(link, Request::Assign(request))? else {
+            unreachable!("an assignment reply")
+        };
         let inv_scale = 1.0 / scale as f64;
-        let (hi, lo): (Vec<u32>, Vec<u32>) = (rows(&out[0]), rows(&out[1]));
         Ok(hi
             .iter()
             .zip(&lo)
@@ -96,23 +87,119 @@ impl MeshOps for GpuBackend {
 
     /// Short-range pair gravity per unit G at `targets` from the sources on `grid`, and
     /// the number of pairs summed.
-    fn short_range_gravity(
+    pub(super) fn short_range_gravity(
         &mut self,
+        link: &mut dyn Link,
         kernel: PpKernel,
         grid: &CellGrid,
         mass: &[f64],
         targets: &[DVec3],
         self_mass: &[f64],
     ) -> Result<(Vec<(DVec3, f64)>, u64)> {
-        let new_table = self.pp_kernel != Some(kernel);
-        let nt = targets.len() as u64;
+        let origin = grid.origin();
+        let request = PairRequest {
+            kernel,
+            pp: pp_uniform(&kernel, targets.len()),
+            grid: GridUniform::new(grid),
+            cell_start: grid.cell_start().to_vec(),
+            sorted: grid
+                .sorted_pos()
+                .iter()
+                .zip(grid.members())
+                .map(|(&x, &k)| Body::new(x, origin, mass[k as usize]))
+                .collect(),
+            targets: targets
+                .iter()
+                .zip(self_mass)
+                .map(|(&x, &m)| PpTarget {
+                    pos: f32x3(x - origin),
+                    self_mass: m as f32,
+                })
+                .collect(),
+        };
+        let ReplyBody::Pairs { field, pairs } = self.call(link, Request::Pairs(request))? else {
+            unreachable!("a pair reply")
+        };
+        let pairs: u64 = pairs.iter().map(|&c| c as u64).sum();
+        let res = field.iter().map(|f| (f.acc(), f.phi as f64)).collect();
+        Ok((res, pairs))
+    }
+}
+
+impl Device {
+    /// Mesh mass assignment of every member of `batch`, each onto its own mesh.
+    pub(super) fn assign_batch(
+        &mut self,
+        batch: &[(MemberId, &AssignRequest)],
+    ) -> Result<Vec<ReplyBody>> {
+        let mut layout = Layout::default();
+        let mut nodes = 0u32;
+        for &(_, r) in batch {
+            layout.push(r.sources.len(), |m| {
+                m.mesh = r.mesh;
+                m.first_extra = nodes;
+            });
+            nodes += r.nodes;
+        }
+        let n = layout.rows as usize;
+        let bytes = 4 * nodes as u64;
+        let out = self.pass(
+            Pass {
+                family: |f| &f.mesh_assign,
+                upload_group: None,
+                clears: &[(|b| &b.mass_hi, bytes), (|b| &b.mass_lo, bytes)],
+                steps: &[("assign", n)],
+                reads: &[(|b| &b.mass_hi, 0, bytes), (|b| &b.mass_lo, 0, bytes)],
+                phase: |t| &mut t.assign,
+            },
+            |up, b, al| {
+                let sources: Vec<Body> =
+                    batch.iter().flat_map(|(_, r)| r.sources.clone()).collect();
+                b.batch_u.write(up, &[layout.uniform(0)], al)?;
+                b.members.write(up, &layout.members, al)?;
+                b.mesh_sources.write(up, &sources, al)?;
+                b.mass_hi.ensure(up.gpu, bytes, al)?;
+                b.mass_lo.ensure(up.gpu, bytes, al)
+            },
+        )?;
+        let counts = || batch.iter().map(|(_, r)| r.nodes as usize);
+        let (hi, lo): (Vec<u32>, Vec<u32>) = (rows(&out[0]), rows(&out[1]));
+        Ok(split(&hi, counts())
+            .into_iter()
+            .zip(split(&lo, counts()))
+            .map(|(hi, lo)| ReplyBody::Assign { hi, lo })
+            .collect())
+    }
+
+    /// Short-range pair gravity of every member of `batch`, each from its own sources on
+    /// its own grid with its own tables.
+    pub(super) fn pair_batch(
+        &mut self,
+        batch: &[(MemberId, &PairRequest)],
+    ) -> Result<Vec<ReplyBody>> {
+        let mut layout = Layout::default();
+        let (mut first, mut first_cell) = (0u32, 0u32);
+        for (k, &(_, r)) in batch.iter().enumerate() {
+            layout.push(r.targets.len(), |m| {
+                m.grid = r.grid;
+                m.pp = r.pp;
+                m.first = first;
+                m.first_cell = first_cell;
+                m.first_extra = (k * 2 * (PP_TABLE + 1)) as u32;
+            });
+            first += r.sorted.len() as u32;
+            first_cell += r.cell_start.len() as u32;
+        }
+        let kernels: Vec<PpKernel> = batch.iter().map(|(_, r)| r.kernel).collect();
+        let new_tables = self.pp_kernels != kernels;
+        let nt = layout.rows as u64;
         let field_bytes = nt * std::mem::size_of::<PpField>() as u64;
         let out = self.pass(
             Pass {
                 family: |f| &f.gravity_pp,
                 upload_group: None,
                 clears: &[],
-                steps: &[("short_range", targets.len())],
+                steps: &[("short_range", nt as usize)],
                 reads: &[
                     (|b| &b.pp_field, 0, field_bytes),
                     (|b| &b.pp_pairs, 0, 4 * nt),
@@ -120,38 +207,34 @@ impl MeshOps for GpuBackend {
                 phase: |t| &mut t.pp,
             },
             |up, b, al| {
-                let origin = grid.origin();
-                let sorted: Vec<Body> = grid
-                    .sorted_pos()
+                let cells: Vec<u32> = batch
                     .iter()
-                    .zip(grid.members())
-                    .map(|(&x, &k)| Body::new(x, origin, mass[k as usize]))
+                    .zip(&layout.members)
+                    .flat_map(|((_, r), m)| super::batch::shifted(&r.cell_start, m.first))
                     .collect();
-                let tgt: Vec<PpTarget> = targets
-                    .iter()
-                    .zip(self_mass)
-                    .map(|(&x, &m)| PpTarget {
-                        pos: f32x3(x - origin),
-                        self_mass: m as f32,
-                    })
-                    .collect();
-                if new_table {
-                    b.pp_table.write(up, &pp_table(&kernel), al)?;
+                let sorted: Vec<Body> = batch.iter().flat_map(|(_, r)| r.sorted.clone()).collect();
+                let targets: Vec<PpTarget> =
+                    batch.iter().flat_map(|(_, r)| r.targets.clone()).collect();
+                if new_tables {
+                    let tables: Vec<[f32; 2]> = kernels.iter().flat_map(pp_table).collect();
+                    b.pp_table.write(up, &tables, al)?;
                 }
-                b.pp_grid_u.write(up, &[GridUniform::new(grid)], al)?;
-                b.pp_u
-                    .write(up, &[pp_uniform(&kernel, targets.len())], al)?;
-                b.pp_cell_start.write(up, grid.cell_start(), al)?;
+                b.batch_u.write(up, &[layout.uniform(0)], al)?;
+                b.members.write(up, &layout.members, al)?;
+                b.pp_cell_start.write(up, &cells, al)?;
                 b.pp_sorted.write(up, &sorted, al)?;
-                b.pp_targets.write(up, &tgt, al)?;
+                b.pp_targets.write(up, &targets, al)?;
                 b.pp_field.ensure(up.gpu, field_bytes, al)?;
                 b.pp_pairs.ensure(up.gpu, 4 * nt, al)
             },
         )?;
-        self.pp_kernel = Some(kernel);
-        let field: Vec<PpField> = rows(&out[0]);
-        let pairs: u64 = rows::<u32>(&out[1]).iter().map(|&c| c as u64).sum();
-        let res = field.iter().map(|f| (f.acc(), f.phi as f64)).collect();
-        Ok((res, pairs))
+        self.pp_kernels = kernels;
+        let counts = || batch.iter().map(|(_, r)| r.targets.len());
+        let (field, pairs): (Vec<PpField>, Vec<u32>) = (rows(&out[0]), rows(&out[1]));
+        Ok(split(&field, counts())
+            .into_iter()
+            .zip(split(&pairs, counts()))
+            .map(|(field, pairs)| ReplyBody::Pairs { field, pairs })
+            .collect())
     }
 }

@@ -322,3 +322,30 @@ impl TracerResult {
         }
     }
 }
+
+/// `Batch`: how many members a pass serves, its threads and the gas slots on the device.
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+pub struct BatchUniform {
+    pub members: u32,
+    pub rows: u32,
+    pub n: u32,
+    pub _pad: u32,
+}
+
+/// `Member`: one member of a batch, with the settings of the pass (those it does not
+/// use zeroed) and where its rows lie.
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+pub struct MemberRaw {
+    pub grid: GridUniform,
+    pub sph: SphUniform,
+    pub viscosity: ViscosityUniform,
+    pub tr: TracerUniform,
+    pub pp: PpUniform,
+    pub mesh: MeshUniform,
+    pub first: u32,
+    pub first_cell: u32,
+    pub first_row: u32,
+    pub first_extra: u32,
+}

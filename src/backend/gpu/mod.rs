@@ -9,26 +9,33 @@
 //! the grid corner; every sum runs in a fixed order per thread and the mesh accumulates
 //! in 64-bit fixed point, so a run is bit-identical on the same adapter.
 //!
-//! Each pass (`sph.rs`, `active.rs`, `gravity.rs`, `tracers.rs`) goes through `GpuBackend::pass`:
-//! upload, dispatch inside a debug group named after the step's pass, read back.
+//! A backend is a member (`member.rs`: the host's half of each pass, which builds the
+//! request and stores the reply) joined by a `Link` to a `Device` (the device's half,
+//! `batch.rs`). A solo run's link is its own device; an ensemble's members share one
+//! device through `service.rs`, which runs each pass once over every member waiting at
+//! it. Each pass (`sph.rs`, `active.rs`, `gravity.rs`, `tracers.rs`) goes through
+//! `Device::pass`: upload, dispatch inside a debug group named after the step's pass,
+//! read back.
 
 mod active;
+mod batch;
 mod bindings;
 pub mod context;
 mod gravity;
 pub mod layout;
+mod member;
 mod pipelines;
+pub mod service;
 mod sph;
 mod tracers;
 
-use super::{Backend, BackendTimes, SphSetup, TracerFields};
+use super::BackendTimes;
 use crate::gravity::pp::PpKernel;
-use crate::particles::{Kind, Particles};
 use crate::Result;
 use bindings::Buffers;
 pub use context::{describe, AdapterChoice};
 use context::{read_back, DeviceArray, Gpu, Upload};
-use glam::DVec3;
+pub use member::{GpuMember, Link};
 pub use pipelines::{shader_sources, SCAN_CHUNK, WORKGROUP};
 use pipelines::{Family, Pipelines};
 use std::time::Instant;
@@ -37,25 +44,23 @@ use std::time::Instant;
 /// smoothing_length.wgsl).
 pub const MAX_NEIGHBOURS: usize = 63;
 
-pub struct GpuBackend {
+/// A solo run's backend: a member whose link is a device of its own.
+pub type GpuBackend = GpuMember<Device>;
+
+/// The device: the adapter, its buffers and what the last density pass left there.
+pub struct Device {
     gpu: Gpu,
     buffers: Buffers,
     /// Where read-backs land.
     staging: DeviceArray,
     /// Where uploads are staged.
     belt: wgpu::util::StagingBelt,
-    /// Particle index of each gas particle in grid order (the device's order).
-    gas_sorted: Vec<u32>,
-    /// Corner of the gas grid (device positions are relative to it).
-    grid_origin: DVec3,
-    /// The pair kernel whose tables are on the device.
-    pp_kernel: Option<PpKernel>,
-    /// The gas accelerations are on the device for this force pass (the tracer sub-steps
-    /// and surgery of a step reuse them).
-    gas_acc_uploaded: bool,
-    /// The active set of the last `density_of` (None after a whole-gas density pass).
-    active: Option<active::ActiveSet>,
+    /// The members whose gas the last density pass put on the device.
+    cohort: batch::Cohort,
+    /// The pair kernels whose tables are on the device, member by member.
+    pp_kernels: Vec<PpKernel>,
     allocations: u64,
+    /// The device's share of the phases since the request began.
     times: BackendTimes,
 }
 
@@ -91,7 +96,7 @@ fn rows<T: bytemuck::Pod>(bytes: &[u8]) -> Vec<T> {
         .collect()
 }
 
-impl GpuBackend {
+impl GpuMember<Device> {
     /// Open an adapter (see `AdapterChoice`); the error is wgpu's reason, for the user.
     pub fn new(choice: AdapterChoice) -> std::result::Result<GpuBackend, String> {
         Self::with_binding_limit(choice, None)
@@ -103,17 +108,28 @@ impl GpuBackend {
         choice: AdapterChoice,
         max_binding: Option<u64>,
     ) -> std::result::Result<GpuBackend, String> {
+        Ok(GpuMember::joined(Device::open(choice, max_binding)?))
+    }
+
+    pub fn adapter(&self) -> &wgpu::AdapterInfo {
+        self.link().adapter()
+    }
+}
+
+impl Device {
+    /// Open an adapter (see `AdapterChoice`, `GpuBackend::with_binding_limit`).
+    pub fn open(
+        choice: AdapterChoice,
+        max_binding: Option<u64>,
+    ) -> std::result::Result<Device, String> {
         let gpu = Gpu::open(choice, max_binding)?;
-        Ok(GpuBackend {
+        Ok(Device {
             belt: wgpu::util::StagingBelt::new(gpu.device.clone(), UPLOAD_CHUNK),
             gpu,
             buffers: Buffers::new(),
             staging: DeviceArray::staging("staging"),
-            gas_sorted: Vec::new(),
-            grid_origin: DVec3::ZERO,
-            pp_kernel: None,
-            gas_acc_uploaded: false,
-            active: None,
+            cohort: batch::Cohort::default(),
+            pp_kernels: Vec::new(),
             allocations: 0,
             times: BackendTimes::default(),
         })
@@ -121,6 +137,11 @@ impl GpuBackend {
 
     pub fn adapter(&self) -> &wgpu::AdapterInfo {
         &self.gpu.info
+    }
+
+    /// Device memory held (bytes).
+    pub fn bytes(&self) -> u64 {
+        self.buffers.capacity() + self.staging.capacity()
     }
 
     /// One pass: `upload` writes its inputs (growing buffers as needed), then its kernels
@@ -177,70 +198,5 @@ impl GpuBackend {
         )?;
         self.times.download += clock.elapsed().as_secs_f64();
         Ok(out)
-    }
-}
-
-impl Backend for GpuBackend {
-    fn name(&self) -> String {
-        format!("gpu: {}", describe(&self.gpu.info))
-    }
-
-    fn density(&mut self, p: &mut Particles, setup: &SphSetup) -> Result<()> {
-        self.density_pass(p, setup)
-    }
-
-    fn hydro_forces(&mut self, p: &mut Particles, setup: &SphSetup) -> Result<()> {
-        self.hydro_pass(p, setup)
-    }
-
-    fn tracers(
-        &mut self,
-        p: &mut Particles,
-        setup: &SphSetup,
-        q_ij: Option<f64>,
-    ) -> Result<TracerFields> {
-        let index: Vec<u32> = (0..p.len() as u32)
-            .filter(|&i| p.kind[i as usize] == Kind::Tracer)
-            .collect();
-        self.tracer_pass(p, setup, q_ij, index)
-    }
-
-    fn density_of(&mut self, p: &mut Particles, setup: &SphSetup, active: &[u32]) -> Result<()> {
-        self.density_of_pass(p, setup, active)
-    }
-
-    fn hydro_forces_of(
-        &mut self,
-        p: &mut Particles,
-        setup: &SphSetup,
-        active: &[u32],
-    ) -> Result<()> {
-        self.hydro_forces_of_pass(p, setup, active)
-    }
-
-    fn tracers_of(
-        &mut self,
-        p: &mut Particles,
-        setup: &SphSetup,
-        q_ij: Option<f64>,
-        active: &[u32],
-    ) -> Result<TracerFields> {
-        self.tracer_pass(p, setup, q_ij, active.to_vec())
-    }
-
-    fn times(&self) -> BackendTimes {
-        self.times
-    }
-
-    fn reset_times(&mut self) {
-        self.times = BackendTimes::default();
-    }
-
-    fn device_bytes(&self) -> u64 {
-        self.buffers.capacity() + self.staging.capacity()
-    }
-
-    fn allocations(&self) -> u64 {
-        self.allocations
     }
 }

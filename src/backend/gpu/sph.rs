@@ -1,17 +1,19 @@
 //! The SPH passes on the device: the gas's neighbour grid (built on the host), density
 //! and h with the reverse neighbour lists (sph/density.wgsl), and the hydro force
-//! (sph/force.wgsl).
+//! (sph/force.wgsl). The member's half builds the grid and the rows and stores the
+//! results; the device's half runs the kernels over every member of a batch.
 
-use super::bindings::Buffers;
-use super::context::Upload;
-use super::layout::{Body, GridUniform, HydroForce, SphState, SphUniform, VelU, ViscosityUniform};
-use super::{rows, GpuBackend, Pass, Range, MAX_NEIGHBOURS, SCAN_CHUNK};
+use super::batch::{
+    shifted, split, DensityRequest, HydroRequest, Layout, MemberId, ReplyBody, Resident,
+};
+use super::layout::{GridUniform, HydroForce, SphState, SphUniform, ViscosityUniform};
+use super::member::MemberHost;
+use super::{rows, Device, Link, Pass, Range, MAX_NEIGHBOURS, SCAN_CHUNK};
 use crate::backend::{cpu, SphSetup};
 use crate::neighbours::CellGrid;
 use crate::particles::{Kind, Particles};
 use crate::sph::HydroSum;
 use crate::{Error, Result};
-use glam::DVec3;
 use std::time::Instant;
 
 /// Refuses a gas set the device's h rule cannot serve.
@@ -48,54 +50,6 @@ pub(super) fn check_periodic_h(p: &Particles, gas_sorted: &[u32], setup: &SphSet
     Ok(())
 }
 
-/// Positions and masses, velocities and u, and the previous h of the gas in grid order.
-pub(super) fn gas_rows(
-    p: &Particles,
-    gas_sorted: &[u32],
-    origin: DVec3,
-) -> (Vec<Body>, Vec<VelU>, Vec<f32>) {
-    let sorted = gas_sorted
-        .iter()
-        .map(|&i| Body::new(p.pos[i as usize], origin, p.mass[i as usize]))
-        .collect();
-    let vel_u = gas_sorted
-        .iter()
-        .map(|&i| VelU::new(p.vel[i as usize], p.u[i as usize]))
-        .collect();
-    let h_old = gas_sorted.iter().map(|&i| p.h[i as usize] as f32).collect();
-    (sorted, vel_u, h_old)
-}
-
-/// The gas's rows in grid order (`gas_rows`).
-pub(super) type GasRows = (Vec<Body>, Vec<VelU>, Vec<f32>);
-
-/// A density pass's inputs: the gas's grid, the rule and the gas's `rows`; and room for
-/// its outputs and the scan (the reverse lists themselves excepted).
-pub(super) fn upload_gas(
-    up: &mut Upload,
-    b: &mut Buffers,
-    al: &mut u64,
-    setup: &SphSetup,
-    grid: &CellGrid,
-    rows: &GasRows,
-) -> Result<()> {
-    let n = rows.0.len();
-    let bytes = n as u64 * 4;
-    b.grid_u.write(up, &[GridUniform::new(grid)], al)?;
-    b.sph_u.write(up, &[SphUniform::new(setup)], al)?;
-    b.cell_start.write(up, grid.cell_start(), al)?;
-    b.sorted.write(up, &rows.0, al)?;
-    b.vel_u.write(up, &rows.1, al)?;
-    b.h_old.write(up, &rows.2, al)?;
-    b.state.ensure(up.gpu, 4 * bytes, al)?;
-    b.n_nb.ensure(up.gpu, bytes, al)?;
-    b.rev_count.ensure(up.gpu, bytes, al)?;
-    let chunks = n.div_ceil(SCAN_CHUNK as usize);
-    b.rev_start
-        .ensure(up.gpu, 4 * (n + 1 + chunks) as u64, al)?;
-    b.rev_cursor.ensure(up.gpu, bytes, al)
-}
-
 /// The prefix sum of rev_count into rev_start over `n` counts (density.wgsl).
 pub(super) fn scan_steps(n: usize) -> [(&'static str, usize); 3] {
     let chunks = n.div_ceil(SCAN_CHUNK as usize);
@@ -106,9 +60,9 @@ pub(super) fn scan_steps(n: usize) -> [(&'static str, usize); 3] {
     ]
 }
 
-/// What a density pass over `n` gas particles reads back: the state, the neighbour
-/// counts and rev_start[n], the scan's total.
-pub(super) fn density_reads(n: usize) -> [Range; 3] {
+/// What a density pass over `n` gas slots reads back: the state, the neighbour counts
+/// and rev_start[n], the scan's total.
+fn density_reads(n: usize) -> [Range; 3] {
     let bytes = n as u64 * 4;
     [
         (|b| &b.state, 0, 4 * bytes),
@@ -129,7 +83,7 @@ fn store_state(p: &mut Particles, gas_sorted: &[u32], state: &[SphState], n_nb: 
     }
 }
 
-impl GpuBackend {
+impl MemberHost {
     /// The neighbour grid of the gas: sets the device's order and origin.
     pub(super) fn gas_grid(&mut self, p: &Particles, setup: &SphSetup) -> Result<CellGrid> {
         let gas: Vec<u32> = (0..p.len() as u32)
@@ -137,7 +91,7 @@ impl GpuBackend {
             .collect();
         check_neighbours(gas.len(), setup)?;
         let cell = cpu::cell_size(p, &gas, setup);
-        let gas_pos: Vec<DVec3> = gas.iter().map(|&i| p.pos[i as usize]).collect();
+        let gas_pos: Vec<glam::DVec3> = gas.iter().map(|&i| p.pos[i as usize]).collect();
         let slots: Vec<u32> = (0..gas.len() as u32).collect();
         let grid = CellGrid::build(&setup.domain, &gas_pos, &slots, cell);
         self.grid_origin = grid.origin();
@@ -145,17 +99,208 @@ impl GpuBackend {
         Ok(grid)
     }
 
-    /// Density, h, P, c and the neighbour count of every gas particle; then the reverse
-    /// lists the force pass needs (counted, scanned into offsets, filled, sorted).
-    pub(super) fn density_pass(&mut self, p: &mut Particles, setup: &SphSetup) -> Result<()> {
+    /// The density request of the gas on `grid` (the active rows aside).
+    pub(super) fn density_request(
+        &self,
+        p: &Particles,
+        setup: &SphSetup,
+        grid: &CellGrid,
+    ) -> DensityRequest {
+        DensityRequest {
+            grid: GridUniform::new(grid),
+            sph: SphUniform::new(setup),
+            cell_start: grid.cell_start().to_vec(),
+            rows: super::member::gas_rows(p, &self.gas_sorted, self.grid_origin),
+            active: None,
+        }
+    }
+
+    /// Density, h, P, c and the neighbour count of every gas particle; the device then
+    /// builds the reverse lists the force pass needs.
+    pub(super) fn density(
+        &mut self,
+        link: &mut dyn Link,
+        p: &mut Particles,
+        setup: &SphSetup,
+    ) -> Result<()> {
         let clock = Instant::now();
         self.active = None;
         let grid = self.gas_grid(p, setup)?;
-        let (sorted, vel_u, h_old) = gas_rows(p, &self.gas_sorted, self.grid_origin);
+        let request = self.density_request(p, setup, &grid);
         self.gas_acc_uploaded = false;
         self.times.grid += clock.elapsed().as_secs_f64();
 
-        let n = self.gas_sorted.len();
+        let (state, n_nb) = self.density_call(link, request)?;
+        let clock = Instant::now();
+        store_state(p, &self.gas_sorted, &state, &n_nb);
+        self.times.host += clock.elapsed().as_secs_f64();
+        check_periodic_h(p, &self.gas_sorted, setup)
+    }
+
+    /// A density request sent; the state and neighbour counts in grid order.
+    pub(super) fn density_call(
+        &mut self,
+        link: &mut dyn Link,
+        request: DensityRequest,
+    ) -> Result<(Vec<SphState>, Vec<u32>)> {
+        match self.call(link, super::batch::Request::Density(request))? {
+            ReplyBody::Density {
+                state,
+                n_nb,
+                generation,
+            } => {
+                self.generation = generation;
+                Ok((state, n_nb))
+            }
+            _ => unreachable!("a density reply"),
+        }
+    }
+
+    /// acc_hydro, acc_visc, du/dt and mu_max of every gas particle from the state the last
+    /// density pass left, with the viscosity of `setup`.
+    pub(super) fn hydro(
+        &mut self,
+        link: &mut dyn Link,
+        p: &mut Particles,
+        setup: &SphSetup,
+    ) -> Result<()> {
+        if self.active.is_some() {
+            // the reverse-list buffers hold the active set of density_of
+            return Err(Error::Invalid(
+                "hydro_forces after density_of: the whole-gas force needs the whole-gas density pass".into(),
+            ));
+        }
+        let sums = self.force_call(link, setup, None)?;
+        let clock = Instant::now();
+        HydroSum::store_all(p, self.gas_sorted.iter().map(|&i| i as usize).zip(sums));
+        self.times.host += clock.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    /// The force pass with the viscosity of `setup` (for the active set, its h_max and
+    /// count); the sums per thread.
+    pub(super) fn force_call(
+        &mut self,
+        link: &mut dyn Link,
+        setup: &SphSetup,
+        active: Option<(f32, u32)>,
+    ) -> Result<Vec<HydroSum>> {
+        let request = HydroRequest {
+            generation: self.generation,
+            viscosity: ViscosityUniform::new(&setup.viscosity),
+            active,
+        };
+        match self.call(link, super::batch::Request::Hydro(request))? {
+            ReplyBody::Hydro(force) => Ok(force.iter().map(HydroForce::sum).collect()),
+            _ => unreachable!("a hydro reply"),
+        }
+    }
+}
+
+impl Device {
+    /// The density pass over every member of `batch`: a new cohort.
+    pub(super) fn density_batch(
+        &mut self,
+        batch: &[(MemberId, &DensityRequest)],
+    ) -> Result<Vec<ReplyBody>> {
+        let mut layout = Layout::default();
+        let mut residents = Vec::with_capacity(batch.len());
+        let (mut first_cell, mut active_first) = (0u32, 0u32);
+        for &(member, r) in batch {
+            let (first, n) = (layout.rows, r.rows.0.len() as u32);
+            layout.push(n as usize, |m| {
+                m.grid = r.grid;
+                m.sph = r.sph;
+                m.first = first;
+                m.first_cell = first_cell;
+            });
+            let active = r.active.as_ref().map_or(0, |a| a.count);
+            residents.push(Resident {
+                member,
+                first,
+                n,
+                first_cell,
+                grid: r.grid,
+                active_first,
+                active,
+            });
+            first_cell += r.cell_start.len() as u32;
+            active_first += active;
+        }
+        self.cohort.generation += 1;
+        self.cohort.members = residents;
+        self.cohort.n = layout.rows;
+        let generation = self.cohort.generation;
+        let (state, n_nb) = if batch[0].1.active.is_some() {
+            self.density_active_pass(batch, &layout, active_first)?
+        } else {
+            self.density_whole_pass(batch, &layout)?
+        };
+        let counts = || batch.iter().map(|(_, r)| r.rows.0.len());
+        let states = split(&state, counts());
+        let counts_nb = split(&n_nb, counts());
+        Ok(states
+            .into_iter()
+            .zip(counts_nb)
+            .map(|(state, n_nb)| ReplyBody::Density {
+                state,
+                n_nb,
+                generation,
+            })
+            .collect())
+    }
+
+    /// The batch's inputs: its members, their grids and their gas in grid order, one
+    /// member after another; and room for the outputs and the scan (the reverse lists
+    /// themselves excepted).
+    pub(super) fn upload_gas(
+        up: &mut super::context::Upload,
+        b: &mut super::bindings::Buffers,
+        al: &mut u64,
+        batch: &[(MemberId, &DensityRequest)],
+        layout: &Layout,
+    ) -> Result<()> {
+        let n = layout.rows as usize;
+        let bytes = n as u64 * 4;
+        let cells: Vec<u32> = batch
+            .iter()
+            .zip(&layout.members)
+            .flat_map(|((_, r), m)| shifted(&r.cell_start, m.first))
+            .collect();
+        let gather = |f: fn(&DensityRequest) -> &[u8]| -> Vec<u8> {
+            batch
+                .iter()
+                .flat_map(|(_, r)| f(r).iter().copied())
+                .collect()
+        };
+        b.batch_u.write(up, &[layout.uniform(n as u32)], al)?;
+        b.members.write(up, &layout.members, al)?;
+        b.cell_start.write(up, &cells, al)?;
+        b.sorted
+            .write(up, &gather(|r| bytemuck::cast_slice(&r.rows.0)), al)?;
+        b.vel_u
+            .write(up, &gather(|r| bytemuck::cast_slice(&r.rows.1)), al)?;
+        b.h_old
+            .write(up, &gather(|r| bytemuck::cast_slice(&r.rows.2)), al)?;
+        b.state.ensure(up.gpu, 4 * bytes, al)?;
+        b.n_nb.ensure(up.gpu, bytes, al)?;
+        b.rev_count.ensure(up.gpu, bytes, al)?;
+        // the tracer passes write each member's gas accelerations into its own part
+        b.gas_acc_dudt.ensure(up.gpu, 4 * bytes, al)?;
+        let chunks = n.div_ceil(SCAN_CHUNK as usize);
+        b.rev_start
+            .ensure(up.gpu, 4 * (n + 1 + chunks) as u64, al)?;
+        b.rev_cursor.ensure(up.gpu, bytes, al)
+    }
+
+    /// Density, h, P, c and the neighbour count of every member's gas; then the reverse
+    /// lists the force pass needs (counted, scanned into offsets, filled, sorted).
+    fn density_whole_pass(
+        &mut self,
+        batch: &[(MemberId, &DensityRequest)],
+        layout: &Layout,
+    ) -> Result<(Vec<SphState>, Vec<u32>)> {
+        let n = layout.rows as usize;
         let bytes = n as u64 * 4;
         let scan = scan_steps(n);
         let out = self.pass(
@@ -176,17 +321,11 @@ impl GpuBackend {
                 phase: |t| &mut t.density,
             },
             |up, b, al| {
-                upload_gas(up, b, al, setup, &grid, &(sorted, vel_u, h_old))?;
+                Self::upload_gas(up, b, al, batch, layout)?;
                 b.rev.ensure(up.gpu, 4, al)
             },
         )?;
-
-        let clock = Instant::now();
-        store_state(p, &self.gas_sorted, &rows(&out[0]), &rows(&out[1]));
         let total: u32 = rows(&out[2])[0];
-        self.times.host += clock.elapsed().as_secs_f64();
-        check_periodic_h(p, &self.gas_sorted, setup)?;
-
         self.pass(
             Pass {
                 family: |f| &f.density,
@@ -198,36 +337,45 @@ impl GpuBackend {
             },
             |up, b, al| b.rev.ensure(up.gpu, total as u64 * 4, al),
         )?;
-        Ok(())
+        Ok((rows(&out[0]), rows(&out[1])))
     }
 
-    /// acc_hydro, acc_visc, du/dt and mu_max of every gas particle from the state the last
-    /// density pass left, with the viscosity of `setup`.
-    pub(super) fn hydro_pass(&mut self, p: &mut Particles, setup: &SphSetup) -> Result<()> {
-        if self.active.is_some() {
-            // the reverse-list buffers hold the active set of density_of
-            return Err(Error::Invalid(
-                "hydro_forces after density_of: the whole-gas force needs the whole-gas density pass".into(),
-            ));
-        }
-        let sums = self.force_pass(setup, "hydro_forces", self.gas_sorted.len(), None)?;
-        let clock = Instant::now();
-        HydroSum::store_all(p, self.gas_sorted.iter().map(|&i| i as usize).zip(sums));
-        self.times.host += clock.elapsed().as_secs_f64();
-        Ok(())
-    }
-
-    /// The force kernel `entry` over `n` threads with the viscosity of `setup` (and, for
-    /// the active set, the grid uniform `grid` with its h_max); the sums per thread.
-    pub(super) fn force_pass(
+    /// The hydro force of every member of `batch` over the gas of the cohort.
+    pub(super) fn hydro_batch(
         &mut self,
-        setup: &SphSetup,
-        entry: &'static str,
-        n: usize,
-        grid: Option<GridUniform>,
-    ) -> Result<Vec<HydroSum>> {
+        batch: &[(MemberId, &HydroRequest)],
+    ) -> Result<Vec<ReplyBody>> {
+        let mut layout = Layout::default();
+        let mut counts = Vec::with_capacity(batch.len());
+        for &(member, r) in batch {
+            let res = self.cohort.find(member, r.generation)?;
+            let rows = match r.active {
+                Some((_, count)) if count != res.active => {
+                    return Err(Error::Invalid(
+                        "hydro_forces_of takes the active set of the last density_of".into(),
+                    ))
+                }
+                Some((_, count)) => count,
+                None => res.n,
+            };
+            counts.push(rows as usize);
+            layout.push(rows as usize, |m| {
+                m.grid = res.grid;
+                m.grid.h_max = r.active.map_or(0.0, |a| a.0);
+                m.viscosity = r.viscosity;
+                m.first = res.first;
+                m.first_cell = res.first_cell;
+                m.first_extra = res.active_first;
+            });
+        }
+        let entry = if batch[0].1.active.is_some() {
+            "hydro_forces_active"
+        } else {
+            "hydro_forces"
+        };
+        let n = layout.rows as usize;
         let bytes = (n * std::mem::size_of::<HydroForce>()) as u64;
-        let viscosity = ViscosityUniform::new(&setup.viscosity);
+        let gas = self.cohort.n;
         let out = self.pass(
             Pass {
                 family: |f| &f.hydro,
@@ -238,14 +386,15 @@ impl GpuBackend {
                 phase: |t| &mut t.forces,
             },
             |up, b, al| {
-                if let Some(grid) = grid {
-                    b.grid_u.write(up, &[grid], al)?;
-                }
-                b.viscosity_u.write(up, &[viscosity], al)?;
+                b.batch_u.write(up, &[layout.uniform(gas)], al)?;
+                b.members.write(up, &layout.members, al)?;
                 b.hydro_force.ensure(up.gpu, bytes, al)
             },
         )?;
         let force: Vec<HydroForce> = rows(&out[0]);
-        Ok(force.iter().map(HydroForce::sum).collect())
+        Ok(split(&force, counts)
+            .into_iter()
+            .map(ReplyBody::Hydro)
+            .collect())
     }
 }

@@ -1,11 +1,14 @@
 //! The tracer pass on the device (tracers/sampling.wgsl): h and the gas density at each
 //! tracer, the gas fields interpolated there and, for active tracers, the SPH force of
-//! the gas with the viscosity scaled by q_ij.
+//! the gas with the viscosity scaled by q_ij. Over a batch, each member's tracers sample
+//! its own gas, as its last density pass left it on the device.
 
+use super::batch::{split, Layout, MemberId, ReplyBody, Request, TracerRequest};
 use super::layout::{
     f32x3, AccDudt, PosH, SphUniform, TracerResult, TracerUniform, VelU, ViscosityUniform,
 };
-use super::{rows, GpuBackend, Pass};
+use super::member::MemberHost;
+use super::{rows, Device, Link, Pass};
 use crate::backend::{SphSetup, TracerFields};
 use crate::particles::Particles;
 use crate::{Error, Result};
@@ -29,11 +32,12 @@ fn tracer_rows(p: &Particles, index: &[u32], origin: DVec3) -> (Vec<PosH>, Vec<V
     (pos_h, vel_u)
 }
 
-impl GpuBackend {
+impl MemberHost {
     /// The tracer pass for the tracers `index` (ascending) over the gas the last density
     /// pass left on the device, with the rule and viscosity of `setup`.
-    pub(super) fn tracer_pass(
+    pub(super) fn tracers(
         &mut self,
+        link: &mut dyn Link,
         p: &mut Particles,
         setup: &SphSetup,
         q_ij: Option<f64>,
@@ -47,7 +51,6 @@ impl GpuBackend {
                 "tracers need gas: the run has tracers but no gas".into(),
             ));
         }
-        let origin = self.grid_origin;
         // the gas's total acceleration is final once gravity is in; it holds until the
         // next density pass
         let gas_acc = (!self.gas_acc_uploaded).then(|| {
@@ -60,43 +63,86 @@ impl GpuBackend {
                 .map(|&i| acc(i as usize))
                 .collect::<Vec<_>>()
         });
-        let uniform = TracerUniform {
-            n: index.len() as u32,
-            is_active: q_ij.is_some() as u32,
-            _pad0: 0,
-            _pad1: 0,
-            viscosity: ViscosityUniform::scaled(&setup.viscosity, q_ij),
+        let (pos_h, vel_u) = tracer_rows(p, &index, self.grid_origin);
+        let request = TracerRequest {
+            generation: self.generation,
+            sph: SphUniform::new(setup),
+            tr: TracerUniform {
+                n: index.len() as u32,
+                is_active: q_ij.is_some() as u32,
+                _pad0: 0,
+                _pad1: 0,
+                viscosity: ViscosityUniform::scaled(&setup.viscosity, q_ij),
+            },
+            gas_acc,
+            pos_h,
+            vel_u,
         };
-        let bytes = (index.len() * std::mem::size_of::<TracerResult>()) as u64;
+        let ReplyBody::Tracers(results) = self.call(link, Request::Tracers(request))? else {
+            unreachable!("a tracer reply")
+        };
+        self.gas_acc_uploaded = true;
+
+        let clock = Instant::now();
+        let samples = results.into_iter().map(|r| r.sample());
+        let fields = TracerFields::store_samples(p, index, samples, q_ij.is_some());
+        self.times.host += clock.elapsed().as_secs_f64();
+        Ok(fields)
+    }
+}
+
+impl Device {
+    /// The tracer pass of every member of `batch`, each over its own gas.
+    pub(super) fn tracer_batch(
+        &mut self,
+        batch: &[(MemberId, &TracerRequest)],
+    ) -> Result<Vec<ReplyBody>> {
+        let mut layout = Layout::default();
+        let mut gas_first = Vec::with_capacity(batch.len());
+        for &(member, r) in batch {
+            let res = self.cohort.find(member, r.generation)?;
+            gas_first.push(res.first);
+            layout.push(r.pos_h.len(), |m| {
+                m.grid = res.grid;
+                m.sph = r.sph;
+                m.tr = r.tr;
+                m.first = res.first;
+                m.first_cell = res.first_cell;
+            });
+        }
+        let n = layout.rows as usize;
+        let bytes = (n * std::mem::size_of::<TracerResult>()) as u64;
+        let gas = self.cohort.n;
         let out = self.pass(
             Pass {
                 family: |f| &f.tracers,
                 upload_group: None,
                 clears: &[],
-                steps: &[("tracer_pass", index.len())],
+                steps: &[("tracer_pass", n)],
                 reads: &[(|b| &b.tracer_out, 0, bytes)],
                 phase: |t| &mut t.tracers,
             },
             |up, b, al| {
-                let (pos_h, vel_u) = tracer_rows(p, &index, origin);
-                if let Some(gas_acc) = &gas_acc {
-                    b.gas_acc_dudt.write(up, gas_acc, al)?;
+                for (&(_, r), &first) in batch.iter().zip(&gas_first) {
+                    if let Some(acc) = &r.gas_acc {
+                        let at = first as u64 * std::mem::size_of::<AccDudt>() as u64;
+                        b.gas_acc_dudt.write_at(up, at, acc)?;
+                    }
                 }
-                b.sph_u.write(up, &[SphUniform::new(setup)], al)?;
-                b.tracer_u.write(up, &[uniform], al)?;
+                let pos_h: Vec<PosH> = batch.iter().flat_map(|(_, r)| r.pos_h.clone()).collect();
+                let vel_u: Vec<VelU> = batch.iter().flat_map(|(_, r)| r.vel_u.clone()).collect();
+                b.batch_u.write(up, &[layout.uniform(gas)], al)?;
+                b.members.write(up, &layout.members, al)?;
                 b.tracer_pos_h.write(up, &pos_h, al)?;
                 b.tracer_vel_u.write(up, &vel_u, al)?;
                 b.tracer_out.ensure(up.gpu, bytes, al)
             },
         )?;
-        self.gas_acc_uploaded = true;
-
-        let clock = Instant::now();
-        let samples = rows::<TracerResult>(&out[0])
+        let results: Vec<TracerResult> = rows(&out[0]);
+        let counts = batch.iter().map(|(_, r)| r.pos_h.len());
+        Ok(split(&results, counts)
             .into_iter()
-            .map(|r| r.sample());
-        let fields = TracerFields::store_samples(p, index, samples, q_ij.is_some());
-        self.times.host += clock.elapsed().as_secs_f64();
-        Ok(fields)
+            .map(ReplyBody::Tracers)
+            .collect())
     }
 }

@@ -1,0 +1,294 @@
+//! The device's half of the passes, over a batch of members at once: what a member asks
+//! (`Request`), what it gets back (`Reply`), and where each member's rows lie on the
+//! device (`Cohort`, `Layout`).
+//!
+//! A batch's members lie one after another in every buffer, in the order of the batch;
+//! each gets a `Member` row (layout.wgsl) with its own grid and settings and the first of
+//! its gas slots, cells, threads and per-pass entries. Every kernel thread serves one
+//! member and reads only that member's rows, in the order its solo run would, so a
+//! member's results are bit-identical batched or alone. A solo run is a batch of one.
+//!
+//! The gas a density pass puts on the device stays there for the passes that read it
+//! (hydro, tracers) until the next density pass; the cohort records whose it is and
+//! where, under a generation number each member's later requests must name.
+
+use super::layout::{
+    AccDudt, BatchUniform, Body, GridUniform, HydroForce, MemberRaw, MeshUniform, PosH, PpField,
+    PpTarget, PpUniform, SphState, SphUniform, TracerResult, TracerUniform, VelU, ViscosityUniform,
+};
+use super::Device;
+use crate::backend::BackendTimes;
+use crate::gravity::pp::PpKernel;
+use crate::{Error, Result};
+use bytemuck::Zeroable;
+
+/// A member of a batch, as the device's service numbers it.
+pub type MemberId = u64;
+
+/// The gas's rows in grid order: positions and masses, velocities and u, previous h.
+pub type GasRows = (Vec<Body>, Vec<VelU>, Vec<f32>);
+
+/// One pass that a member asks of the device.
+pub enum Request {
+    Density(DensityRequest),
+    Hydro(HydroRequest),
+    Tracers(TracerRequest),
+    Assign(AssignRequest),
+    Pairs(PairRequest),
+}
+
+/// The passes a batch can hold: every request of a batch is of one kind.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Kind {
+    Density,
+    DensityOf,
+    Hydro,
+    HydroOf,
+    Tracers,
+    Assign,
+    Pairs,
+}
+
+impl Kind {
+    /// Does this pass put a new cohort's gas on the device?
+    pub fn is_density(self) -> bool {
+        matches!(self, Kind::Density | Kind::DensityOf)
+    }
+}
+
+impl Request {
+    pub fn kind(&self) -> Kind {
+        match self {
+            Request::Density(r) if r.active.is_some() => Kind::DensityOf,
+            Request::Density(_) => Kind::Density,
+            Request::Hydro(r) if r.active.is_some() => Kind::HydroOf,
+            Request::Hydro(_) => Kind::Hydro,
+            Request::Tracers(_) => Kind::Tracers,
+            Request::Assign(_) => Kind::Assign,
+            Request::Pairs(_) => Kind::Pairs,
+        }
+    }
+}
+
+/// The density pass: the member's gas grid (cells and their starts, in its own slots),
+/// the rule and the gas in grid order; for a hierarchical step, the active set too.
+pub struct DensityRequest {
+    pub grid: GridUniform,
+    pub sph: SphUniform,
+    pub cell_start: Vec<u32>,
+    pub rows: GasRows,
+    pub active: Option<ActiveRows>,
+}
+
+/// A hierarchical density pass's extra rows: h and density as they stand, and a flag
+/// per grid slot (1: active), with how many are set.
+pub struct ActiveRows {
+    pub state: Vec<SphState>,
+    pub flags: Vec<u32>,
+    pub count: u32,
+}
+
+/// The hydro force over the gas of the member's last density pass (`generation`); for
+/// the active set, the largest h of its gas and the active count.
+pub struct HydroRequest {
+    pub generation: u64,
+    pub viscosity: ViscosityUniform,
+    pub active: Option<(f32, u32)>,
+}
+
+/// The tracer pass over the gas of the member's last density pass; the gas's total
+/// acceleration and du/dt in grid order once per force pass.
+pub struct TracerRequest {
+    pub generation: u64,
+    pub sph: SphUniform,
+    pub tr: TracerUniform,
+    pub gas_acc: Option<Vec<AccDudt>>,
+    pub pos_h: Vec<PosH>,
+    pub vel_u: Vec<VelU>,
+}
+
+/// Mesh mass assignment of `sources` onto `nodes` nodes.
+pub struct AssignRequest {
+    pub mesh: MeshUniform,
+    pub sources: Vec<Body>,
+    pub nodes: u32,
+}
+
+/// Short-range pair gravity at `targets` from the sources on the member's pair grid.
+pub struct PairRequest {
+    pub kernel: PpKernel,
+    pub pp: PpUniform,
+    pub grid: GridUniform,
+    pub cell_start: Vec<u32>,
+    pub sorted: Vec<Body>,
+    pub targets: Vec<PpTarget>,
+}
+
+/// What a pass gives back to one member.
+pub enum ReplyBody {
+    Density {
+        state: Vec<SphState>,
+        n_nb: Vec<u32>,
+        generation: u64,
+    },
+    Hydro(Vec<HydroForce>),
+    Tracers(Vec<TracerResult>),
+    Assign {
+        hi: Vec<u32>,
+        lo: Vec<u32>,
+    },
+    Pairs {
+        field: Vec<PpField>,
+        pairs: Vec<u32>,
+    },
+}
+
+/// A reply, with the device's time on the batch that served it and its memory.
+pub struct Reply {
+    pub body: ReplyBody,
+    pub times: BackendTimes,
+    pub device_bytes: u64,
+    pub allocations: u64,
+}
+
+/// Where one member's gas lies on the device.
+#[derive(Clone, Copy)]
+pub struct Resident {
+    pub member: MemberId,
+    pub first: u32,
+    pub n: u32,
+    pub first_cell: u32,
+    pub grid: GridUniform,
+    /// Its first entry of the list of active slots, and how many (hierarchical passes).
+    pub active_first: u32,
+    pub active: u32,
+}
+
+/// The members whose gas the last density pass put on the device.
+#[derive(Default)]
+pub struct Cohort {
+    pub generation: u64,
+    pub members: Vec<Resident>,
+    /// Gas slots, all members together.
+    pub n: u32,
+}
+
+impl Cohort {
+    /// The member's gas as its density pass `generation` left it, or why it is gone.
+    pub fn find(&self, member: MemberId, generation: u64) -> Result<Resident> {
+        match self.members.iter().find(|r| r.member == member) {
+            Some(r) if self.generation == generation => Ok(*r),
+            _ => Err(Error::Invalid(format!(
+                "GPU: the device no longer holds this member's gas (its density pass {generation}, \
+                 the device's {}): a hydro or tracer pass must follow its own density pass",
+                self.generation
+            ))),
+        }
+    }
+}
+
+/// A batch's `Member` rows and its threads, built member by member.
+#[derive(Default)]
+pub struct Layout {
+    pub members: Vec<MemberRaw>,
+    pub rows: u32,
+}
+
+impl Layout {
+    /// Add a member with `rows` threads; `fill` sets its settings and offsets (all
+    /// zero, `first_row` set, before it).
+    pub fn push(&mut self, rows: usize, fill: impl FnOnce(&mut MemberRaw)) {
+        let mut m = MemberRaw::zeroed();
+        m.first_row = self.rows;
+        fill(&mut m);
+        self.members.push(m);
+        self.rows += rows as u32;
+    }
+
+    /// The `Batch` uniform over `n` gas slots.
+    pub fn uniform(&self, n: u32) -> BatchUniform {
+        BatchUniform {
+            members: self.members.len() as u32,
+            rows: self.rows,
+            n,
+            _pad: 0,
+        }
+    }
+}
+
+/// `cell_start` of a member whose first slot is `first`, in the batch's slots.
+pub fn shifted(cell_start: &[u32], first: u32) -> impl Iterator<Item = u32> + '_ {
+    cell_start.iter().map(move |&c| c + first)
+}
+
+/// `rows` cut into consecutive parts of `counts` rows.
+pub fn split<T: Clone>(rows: &[T], counts: impl IntoIterator<Item = usize>) -> Vec<Vec<T>> {
+    let mut at = 0;
+    counts
+        .into_iter()
+        .map(|n| {
+            let part = rows[at..at + n].to_vec();
+            at += n;
+            part
+        })
+        .collect()
+}
+
+/// The requests of one kind, each with its member, as the pass's own type.
+fn of_kind<'a, T>(
+    batch: &[(MemberId, &'a Request)],
+    pick: impl Fn(&'a Request) -> Option<&'a T>,
+) -> Vec<(MemberId, &'a T)> {
+    batch
+        .iter()
+        .map(|&(id, r)| (id, pick(r).expect("a batch holds one kind of request")))
+        .collect()
+}
+
+impl Device {
+    /// Run one pass over every request of `batch` (all of one kind, each member once) and
+    /// return each member's reply, in order.
+    pub fn serve(&mut self, batch: &[(MemberId, &Request)]) -> Result<Vec<Reply>> {
+        self.times = BackendTimes::default();
+        let Some(&(_, first)) = batch.first() else {
+            return Ok(Vec::new());
+        };
+        let kind = first.kind();
+        assert!(
+            batch.iter().all(|(_, r)| r.kind() == kind),
+            "one kind per batch"
+        );
+        let bodies = match first {
+            Request::Density(_) => self.density_batch(&of_kind(batch, |r| match r {
+                Request::Density(d) => Some(d),
+                _ => None,
+            }))?,
+            Request::Hydro(_) => self.hydro_batch(&of_kind(batch, |r| match r {
+                Request::Hydro(h) => Some(h),
+                _ => None,
+            }))?,
+            Request::Tracers(_) => self.tracer_batch(&of_kind(batch, |r| match r {
+                Request::Tracers(t) => Some(t),
+                _ => None,
+            }))?,
+            Request::Assign(_) => self.assign_batch(&of_kind(batch, |r| match r {
+                Request::Assign(a) => Some(a),
+                _ => None,
+            }))?,
+            Request::Pairs(_) => self.pair_batch(&of_kind(batch, |r| match r {
+                Request::Pairs(p) => Some(p),
+                _ => None,
+            }))?,
+        };
+        let (times, device_bytes, allocations) = (self.times, self.bytes(), self.allocations);
+        Ok(bodies
+            .into_iter()
+            .map(|body| Reply {
+                body,
+                times,
+                device_bytes,
+                allocations,
+            })
+            .collect())
+    }
+}

@@ -1,0 +1,199 @@
+//! The member's half of the GPU backend: what a simulation's backend keeps on the host
+//! between passes (the gas's grid order and origin, the active set, which density pass
+//! its gas on the device came from) and the `Backend` contract over a `Link` to a device:
+//! the device itself for a solo run, the batching service for an ensemble member
+//! (`service.rs`). The passes' host halves are in `sph.rs`, `active.rs`, `tracers.rs`
+//! and `gravity.rs`.
+
+use super::active::ActiveSet;
+use super::batch::{ReplyBody, Request};
+use super::context::describe;
+use super::layout::{Body, VelU};
+use super::Device;
+use crate::backend::{Backend, BackendTimes, SphSetup, TracerFields};
+use crate::gravity::mesh::{Assignment, MeshGeometry};
+use crate::gravity::pp::PpKernel;
+use crate::gravity::MeshOps;
+use crate::neighbours::CellGrid;
+use crate::particles::{Kind, Particles};
+use crate::Result;
+use glam::DVec3;
+
+/// How a member reaches a device: one request at a time, answered in turn.
+pub trait Link: Send {
+    /// The adapter's description, for logs.
+    fn adapter_name(&self) -> String;
+    fn call(&mut self, request: Request) -> Result<super::batch::Reply>;
+}
+
+impl Link for Device {
+    fn adapter_name(&self) -> String {
+        describe(&self.gpu.info)
+    }
+
+    fn call(&mut self, request: Request) -> Result<super::batch::Reply> {
+        let mut replies = self.serve(&[(0, &request)])?;
+        Ok(replies.remove(0))
+    }
+}
+
+/// What a member keeps between passes.
+#[derive(Default)]
+pub(super) struct MemberHost {
+    /// Particle index of each gas particle in grid order (the device's order).
+    pub gas_sorted: Vec<u32>,
+    /// Corner of the gas grid (device positions are relative to it).
+    pub grid_origin: DVec3,
+    /// The gas accelerations are on the device for this force pass (the tracer sub-steps
+    /// and surgery of a step reuse them).
+    pub gas_acc_uploaded: bool,
+    /// The active set of the last `density_of` (None after a whole-gas density pass).
+    pub active: Option<ActiveSet>,
+    /// The device's number of the density pass that put this member's gas there.
+    pub generation: u64,
+    pub times: BackendTimes,
+    pub device_bytes: u64,
+    pub allocations: u64,
+}
+
+impl MemberHost {
+    /// One request through `link`; the device's times and memory noted.
+    pub fn call(&mut self, link: &mut dyn Link, request: Request) -> Result<ReplyBody> {
+        let reply = link.call(request)?;
+        let (t, d) = (&mut self.times, reply.times);
+        t.upload += d.upload;
+        t.download += d.download;
+        t.density += d.density;
+        t.forces += d.forces;
+        t.tracers += d.tracers;
+        t.assign += d.assign;
+        t.pp += d.pp;
+        self.device_bytes = reply.device_bytes;
+        self.allocations = reply.allocations;
+        Ok(reply.body)
+    }
+}
+
+/// Positions and masses, velocities and u, and the previous h of the gas in grid order.
+pub(super) fn gas_rows(p: &Particles, gas_sorted: &[u32], origin: DVec3) -> super::batch::GasRows {
+    let sorted = gas_sorted
+        .iter()
+        .map(|&i| Body::new(p.pos[i as usize], origin, p.mass[i as usize]))
+        .collect();
+    let vel_u = gas_sorted
+        .iter()
+        .map(|&i| VelU::new(p.vel[i as usize], p.u[i as usize]))
+        .collect();
+    let h_old = gas_sorted.iter().map(|&i| p.h[i as usize] as f32).collect();
+    (sorted, vel_u, h_old)
+}
+
+/// A GPU backend: a member joined to a device by `L`.
+pub struct GpuMember<L> {
+    link: L,
+    host: MemberHost,
+}
+
+impl<L: Link> GpuMember<L> {
+    pub fn joined(link: L) -> GpuMember<L> {
+        GpuMember {
+            link,
+            host: MemberHost::default(),
+        }
+    }
+
+    pub fn link(&self) -> &L {
+        &self.link
+    }
+}
+
+impl<L: Link> MeshOps for GpuMember<L> {
+    fn assign_mass(
+        &mut self,
+        geom: &MeshGeometry,
+        scheme: Assignment,
+        pos: &[DVec3],
+        mass: &[f64],
+    ) -> Result<Vec<f64>> {
+        self.host
+            .assign_mass(&mut self.link, geom, scheme, pos, mass)
+    }
+
+    fn short_range_gravity(
+        &mut self,
+        kernel: PpKernel,
+        grid: &CellGrid,
+        mass: &[f64],
+        targets: &[DVec3],
+        self_mass: &[f64],
+    ) -> Result<(Vec<(DVec3, f64)>, u64)> {
+        self.host
+            .short_range_gravity(&mut self.link, kernel, grid, mass, targets, self_mass)
+    }
+}
+
+impl<L: Link> Backend for GpuMember<L> {
+    fn name(&self) -> String {
+        format!("gpu: {}", self.link.adapter_name())
+    }
+
+    fn density(&mut self, p: &mut Particles, setup: &SphSetup) -> Result<()> {
+        self.host.density(&mut self.link, p, setup)
+    }
+
+    fn hydro_forces(&mut self, p: &mut Particles, setup: &SphSetup) -> Result<()> {
+        self.host.hydro(&mut self.link, p, setup)
+    }
+
+    fn tracers(
+        &mut self,
+        p: &mut Particles,
+        setup: &SphSetup,
+        q_ij: Option<f64>,
+    ) -> Result<TracerFields> {
+        let index: Vec<u32> = (0..p.len() as u32)
+            .filter(|&i| p.kind[i as usize] == Kind::Tracer)
+            .collect();
+        self.host.tracers(&mut self.link, p, setup, q_ij, index)
+    }
+
+    fn density_of(&mut self, p: &mut Particles, setup: &SphSetup, active: &[u32]) -> Result<()> {
+        self.host.density_of(&mut self.link, p, setup, active)
+    }
+
+    fn hydro_forces_of(
+        &mut self,
+        p: &mut Particles,
+        setup: &SphSetup,
+        active: &[u32],
+    ) -> Result<()> {
+        self.host.hydro_of(&mut self.link, p, setup, active)
+    }
+
+    fn tracers_of(
+        &mut self,
+        p: &mut Particles,
+        setup: &SphSetup,
+        q_ij: Option<f64>,
+        active: &[u32],
+    ) -> Result<TracerFields> {
+        self.host
+            .tracers(&mut self.link, p, setup, q_ij, active.to_vec())
+    }
+
+    fn times(&self) -> BackendTimes {
+        self.host.times
+    }
+
+    fn reset_times(&mut self) {
+        self.host.times = BackendTimes::default();
+    }
+
+    fn device_bytes(&self) -> u64 {
+        self.host.device_bytes
+    }
+
+    fn allocations(&self) -> u64 {
+        self.host.allocations
+    }
+}
