@@ -23,7 +23,7 @@ mod summary;
 mod sweep_file;
 
 pub use row_state::{inspect, RowState};
-pub use runner::{prepare, run_sweep, RowOutcome};
+pub use runner::{prepare, run_sweep, run_sweep_on, Backends, RowOutcome};
 pub use slurm::{sbatch_script, SlurmOptions};
 pub use summary::{summarize, write_summary, RowSummary, Status, SummaryTable, SUMMARY_HEADER};
 pub use sweep_file::{Row, Sweep};

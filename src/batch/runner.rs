@@ -3,11 +3,14 @@
 //! every row and leaves no orphans. Each row does what [`inspect`] finds (run, resume
 //! from its newest checkpoint, skip, or start again); a row that fails is recorded and
 //! the others go on. Results do not depend on the thread count (the engine's reductions
-//! are ordered), so neither do they on `jobs`.
+//! are ordered), so neither do they on `jobs`. Batched (`Backends::Batched`), the rows
+//! running at once share one GPU through its batching service
+//! (src/backend/gpu/service.rs), each row's results bit-identical to its solo run there.
 
 use super::row_state::{inspect, RowState};
 use super::{failures, Sweep};
-use crate::backend::{self, BackendKind};
+use crate::backend::gpu::service::Service;
+use crate::backend::{self, Backend, BackendKind};
 use crate::engine::run::{self, Observer, RunOptions, Start};
 use crate::engine::Simulation;
 use crate::{Error, Result};
@@ -44,6 +47,30 @@ pub fn prepare(sweep: &Sweep, dir: &Path) -> Result<()> {
     Ok(())
 }
 
+/// Where the rows' backends come from.
+#[derive(Clone, Copy)]
+pub enum Backends<'a> {
+    /// Each row opens its own, of this kind.
+    Open(BackendKind),
+    /// Each row is a member of this service's batch, on its one device.
+    Batched(&'a Service),
+}
+
+impl Backends<'_> {
+    fn open(self, row: &str) -> Result<Box<dyn Backend>> {
+        match self {
+            Backends::Open(kind) => {
+                let (backend, note) = backend::open(kind)?;
+                if let Some(note) = note {
+                    log::info!("row {row}: {note}");
+                }
+                Ok(backend)
+            }
+            Backends::Batched(service) => Ok(Box::new(service.member())),
+        }
+    }
+}
+
 /// Run the rows of `sweep` (all, or only row `only_row`) into `dir`, `jobs` at once, on
 /// backends of `kind`. Fails before running anything on a bad row index or `jobs`;
 /// afterwards a row's failure is in its outcome, not the result.
@@ -52,6 +79,17 @@ pub fn run_sweep(
     dir: &Path,
     jobs: usize,
     kind: BackendKind,
+    only_row: Option<usize>,
+) -> Result<Vec<RowOutcome>> {
+    run_sweep_on(sweep, dir, jobs, Backends::Open(kind), only_row)
+}
+
+/// `run_sweep` with the rows' backends from `backends`.
+pub fn run_sweep_on(
+    sweep: &Sweep,
+    dir: &Path,
+    jobs: usize,
+    backends: Backends,
     only_row: Option<usize>,
 ) -> Result<Vec<RowOutcome>> {
     let n = sweep.rows.len();
@@ -85,7 +123,7 @@ pub fn run_sweep(
         for pool in &pools {
             s.spawn(|| {
                 while let Some(&i) = rows.get(next.fetch_add(1, Ordering::SeqCst)) {
-                    let outcome = pool.install(|| run_row(sweep, dir, i, kind));
+                    let outcome = pool.install(|| run_row(sweep, dir, i, backends));
                     outcomes
                         .lock()
                         .unwrap_or_else(|e| e.into_inner())
@@ -101,7 +139,7 @@ pub fn run_sweep(
 
 /// Row `i`: what its directory holds decides the start; a failure (an error or a panic)
 /// is recorded in `dir/.failed/`.
-fn run_row(sweep: &Sweep, dir: &Path, i: usize, kind: BackendKind) -> RowOutcome {
+fn run_row(sweep: &Sweep, dir: &Path, i: usize, backends: Backends) -> RowOutcome {
     let wall = Instant::now();
     let name = sweep.rows[i].name.clone();
     let mut outcome = RowOutcome {
@@ -112,7 +150,7 @@ fn run_row(sweep: &Sweep, dir: &Path, i: usize, kind: BackendKind) -> RowOutcome
         wall_seconds: 0.0,
     };
     let attempt = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        start_row(sweep, dir, i, kind, &mut outcome.action)
+        start_row(sweep, dir, i, backends, &mut outcome.action)
     }));
     let error = match attempt {
         Ok(Ok(())) => None,
@@ -134,7 +172,7 @@ fn start_row(
     sweep: &Sweep,
     dir: &Path,
     i: usize,
-    kind: BackendKind,
+    backends: Backends,
     action: &mut String,
 ) -> Result<()> {
     let name = &sweep.rows[i].name;
@@ -154,10 +192,7 @@ fn start_row(
         } => (Start::Restart(checkpoint, overrides), false),
     };
     failures::clear(dir, name);
-    let (backend, note) = backend::open(kind)?;
-    if let Some(note) = note {
-        log::info!("row {name}: {note}");
-    }
+    let backend = backends.open(name)?;
     let options = RunOptions {
         out_dir: Some(root),
         force,

@@ -257,5 +257,7 @@ fn gas_slot(t: u32) -> u32 {
     if t >= batch.rows {
         return NO_ROW;
     }
-    return me.first + enter(t);
+    // enter first: it sets `me`
+    let r = enter(t);
+    return me.first + r;
 }

@@ -2,12 +2,16 @@
 //! control and its perturbed variants (thesis §5.2, Table 5.3) run as the rows of one sweep
 //! (src/batch/), resumable member by member, then measured against the control as
 //! `galmix analyze ensemble DIR` does (Tables 5.4 and 5.5). The rows are
-//! `ic::perturb::ensemble_rows`, the same that `galmix perturb` writes.
+//! `ic::perturb::ensemble_rows`, the same that `galmix perturb` writes. With `--backend gpu
+//! --batched` the members run at once on one device, their passes batched
+//! (src/backend/gpu/service.rs), each member's results bit-identical to its solo run.
 
 use super::analyze_ensemble::{measure, MeasureArgs};
 use super::perturb::{absolute, parse_directions};
+use crate::backend::gpu::service::Service;
+use crate::backend::gpu::AdapterChoice;
 use crate::backend::BackendKind;
-use crate::batch::{Row, Sweep};
+use crate::batch::{Backends, Row, Sweep};
 use crate::ic::perturb::{self, EnsembleSpec, IdAmong};
 use anyhow::{bail, Context};
 use std::path::PathBuf;
@@ -23,12 +27,19 @@ pub(super) struct EnsembleArgs {
     /// Override a parameter of every member (repeatable).
     #[arg(long = "set", value_name = "SECTION.KEY=VALUE")]
     overrides: Vec<String>,
-    /// Members run at once, sharing the threads (--threads, default all cores).
-    #[arg(long, default_value_t = 1)]
-    jobs: usize,
-    /// cpu, gpu or auto, as for `galmix run` (members run one by one on the device).
+    /// Members run at once, sharing the threads (--threads, default all cores); default
+    /// 1, or every member with --batched.
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// cpu, gpu or auto, as for `galmix run` (without --batched, each member opens the
+    /// device for itself).
     #[arg(long, value_enum, default_value = "cpu")]
     backend: BackendKind,
+    /// With --backend gpu: the members running at once share one device, each pass run
+    /// once over all of them (one dispatch over all their particles, each member with its
+    /// own grid and mesh); each member's results are bit-identical to its solo run.
+    #[arg(long)]
+    batched: bool,
     /// The closing measurement's fit window and normalisation, as `analyze ensemble`'s.
     #[command(flatten)]
     measure: MeasureArgs,
@@ -120,10 +131,36 @@ pub(super) fn execute(args: EnsembleArgs) -> anyhow::Result<()> {
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
     let dir = std::fs::canonicalize(&args.out)?;
-    super::sweep::run_and_report(&sweep, &dir, args.jobs, args.backend, None)?;
+    run_members(&sweep, &dir, &args)?;
     match measure(&dir, None, &args.measure) {
         Ok(report) => print!("{report}"),
         Err(e) => println!("no ensemble measurement: {e}"),
     }
+    Ok(())
+}
+
+/// Run (or resume) the members, batched on one device or each on its own backend.
+fn run_members(sweep: &Sweep, dir: &std::path::Path, args: &EnsembleArgs) -> anyhow::Result<()> {
+    if !args.batched {
+        let backends = Backends::Open(args.backend);
+        return super::sweep::run_and_report(sweep, dir, args.jobs.unwrap_or(1), backends, None);
+    }
+    if args.backend != BackendKind::Gpu {
+        bail!("--batched shares one GPU among the members: give it with --backend gpu");
+    }
+    let service = Service::open(AdapterChoice::Any)
+        .map_err(|why| anyhow::anyhow!("--backend gpu --batched: {why}"))?;
+    let jobs = args.jobs.unwrap_or(sweep.rows.len());
+    println!(
+        "batched: {jobs} of {} members at once on {}",
+        sweep.rows.len(),
+        service.adapter()
+    );
+    super::sweep::run_and_report(sweep, dir, jobs, Backends::Batched(&service), None)?;
+    let (batches, requests) = service.counts();
+    println!(
+        "batched: {requests} member passes in {batches} device passes ({:.2} members per pass)",
+        requests as f64 / batches.max(1) as f64
+    );
     Ok(())
 }

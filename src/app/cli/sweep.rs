@@ -89,7 +89,8 @@ fn run(args: RunArgs, threads: Option<usize>) -> anyhow::Result<()> {
     if args.slurm {
         return slurm(&sweep, &dir, &args, threads);
     }
-    run_and_report(&sweep, &dir, args.jobs, args.backend, args.row)
+    let backends = batch::Backends::Open(args.backend);
+    run_and_report(&sweep, &dir, args.jobs, backends, args.row)
 }
 
 /// Run (or resume) the rows of `sweep` into `dir`, print and write the summary; an error
@@ -98,10 +99,10 @@ pub(super) fn run_and_report(
     sweep: &Sweep,
     dir: &Path,
     jobs: usize,
-    backend: BackendKind,
+    backends: batch::Backends,
     row: Option<usize>,
 ) -> anyhow::Result<()> {
-    let outcomes = batch::run_sweep(sweep, dir, jobs, backend, row)?;
+    let outcomes = batch::run_sweep_on(sweep, dir, jobs, backends, row)?;
     let rows = batch::summarize(sweep, dir);
     batch::write_summary(dir, &rows)?;
     print!("{}", SummaryTable(&rows));
