@@ -16,7 +16,8 @@
 //!
 //! `step` (src/app/bench/step.rs): whole steps per size, distribution and backend, with the
 //! time of each phase. `disk` (src/app/bench/disk.rs): a disk preset run to T Myr once per
-//! timestep scheme, side by side.
+//! timestep scheme, side by side. `ensemble` (src/app/bench/ensemble.rs): an ensemble's
+//! members on one GPU, one at a time against batched.
 
 use crate::config::GravityParams;
 use crate::domain::Domain;
@@ -29,8 +30,10 @@ use std::path::Path;
 use std::time::Instant;
 
 pub mod disk;
+pub mod ensemble;
 pub mod step;
 pub use disk::{disk, DiskOptions, DiskReport, DiskScheme};
+pub use ensemble::{ensemble, EnsembleOptions, EnsembleReport};
 pub use step::{step, StepDistribution, StepOptions, StepReport};
 
 pub use crate::gravity::ap3m::{auto_mesh as base_mesh_for, MAX_BASE_MESH, MIN_BASE_MESH};

@@ -1,4 +1,4 @@
-//! `galmix bench gravity | step | disk`: the benchmarks of src/app/bench/, printed as tables and
+//! `galmix bench gravity | step | disk | ensemble`: the benchmarks of src/app/bench/, printed as tables and
 //! optionally written as JSON.
 
 use crate::app::bench;
@@ -45,6 +45,25 @@ pub(super) enum BenchCommand {
         #[arg(long, default_value = "ap3m")]
         solver: String,
         /// Override a parameter, e.g. --set gravity.mesh=64 (repeatable, applied last).
+        #[arg(long = "set", value_name = "SECTION.KEY=VALUE")]
+        overrides: Vec<String>,
+        /// Also write the report as JSON to this file.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
+    /// An ensemble's members on one GPU: one at a time against batched, in member-steps
+    /// per second.
+    Ensemble {
+        /// Members: the control and members - 1 variants (one gas particle moved each).
+        #[arg(long, default_value_t = 3)]
+        members: usize,
+        /// The Evrard sphere's lattice (initial_conditions.evrard.n_side).
+        #[arg(long, default_value_t = 10)]
+        n_side: u32,
+        /// Steps per member.
+        #[arg(long, default_value_t = 10)]
+        steps: usize,
+        /// Override a parameter of every member (repeatable).
         #[arg(long = "set", value_name = "SECTION.KEY=VALUE")]
         overrides: Vec<String>,
         /// Also write the report as JSON to this file.
@@ -120,6 +139,22 @@ pub(super) fn execute(which: BenchCommand) -> anyhow::Result<()> {
                 backends: backend,
                 steps,
                 solver,
+                overrides,
+            })?;
+            show(&report, json)
+        }
+        BenchCommand::Ensemble {
+            members,
+            n_side,
+            steps,
+            overrides,
+            json,
+        } => {
+            at_least_one("--members", members)?;
+            let report = bench::ensemble(&bench::EnsembleOptions {
+                members,
+                n_side,
+                steps,
                 overrides,
             })?;
             show(&report, json)

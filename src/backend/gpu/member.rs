@@ -37,6 +37,18 @@ impl Link for Device {
     }
 }
 
+/// A device lent to one member after another (a bench's solo runs on one device): each
+/// request is served alone, as by the device's own member.
+impl Link for std::sync::Arc<std::sync::Mutex<Device>> {
+    fn adapter_name(&self) -> String {
+        self.lock().unwrap_or_else(|e| e.into_inner()).adapter_name()
+    }
+
+    fn call(&mut self, request: Request) -> Result<super::batch::Reply> {
+        self.lock().unwrap_or_else(|e| e.into_inner()).call(request)
+    }
+}
+
 /// What a member keeps between passes.
 #[derive(Default)]
 pub(super) struct MemberHost {
