@@ -100,9 +100,18 @@ fn run_member(
 /// The same bits of position, velocity and u.
 fn same_bits(a: &Particles, b: &Particles) -> bool {
     a.len() == b.len()
-        && a.pos.iter().zip(&b.pos).all(|(x, y)| x.to_array() == y.to_array())
-        && a.vel.iter().zip(&b.vel).all(|(x, y)| x.to_array() == y.to_array())
-        && a.u.iter().zip(&b.u).all(|(x, y)| x.to_bits() == y.to_bits())
+        && a.pos
+            .iter()
+            .zip(&b.pos)
+            .all(|(x, y)| x.to_array() == y.to_array())
+        && a.vel
+            .iter()
+            .zip(&b.vel)
+            .all(|(x, y)| x.to_array() == y.to_array())
+        && a.u
+            .iter()
+            .zip(&b.u)
+            .all(|(x, y)| x.to_bits() == y.to_bits())
 }
 
 fn timing(seconds: f64, member_steps: usize) -> EnsembleTiming {

@@ -41,7 +41,9 @@ impl Link for Device {
 /// request is served alone, as by the device's own member.
 impl Link for std::sync::Arc<std::sync::Mutex<Device>> {
     fn adapter_name(&self) -> String {
-        self.lock().unwrap_or_else(|e| e.into_inner()).adapter_name()
+        self.lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .adapter_name()
     }
 
     fn call(&mut self, request: Request) -> Result<super::batch::Reply> {

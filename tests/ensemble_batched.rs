@@ -1,0 +1,192 @@
+//! The batched GPU ensemble: `galmix ensemble --backend gpu --batched` runs three members
+//! of a small Evrard sphere at once on one device, every pass over all three, and each
+//! member's snapshots, checkpoints and energy.csv are byte-identical to its solo GPU run
+//! (global steps; tracers with hierarchical steps). Members that part ways (other sizes,
+//! other step counts, one ending first) are served apart and still match their solo
+//! runs bit for bit.
+//!
+//! Like tests/gpu_runs.rs these pass with a printed reason where wgpu finds no adapter,
+//! unless GALMIX_REQUIRE_GPU is on (set, and not "0").
+
+mod common;
+use common::{files, galmix, gpu, params, serial};
+
+use galmix::backend::gpu::service::Service;
+use galmix::backend::gpu::AdapterChoice;
+use galmix::backend::Backend;
+use galmix::engine::Simulation;
+use galmix::particles::Particles;
+use std::path::Path;
+
+const MEMBERS: [&str; 3] = ["control", "px", "mx"];
+
+fn text(out: &std::process::Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    )
+}
+
+/// `galmix ensemble` of the control and two variants (particle 5 moved along ±x) with
+/// `sets` into `dir/out`, on the GPU, batched or each member alone; what it printed.
+fn ensemble(dir: &Path, out: &str, sets: &[&str], batched: bool) -> String {
+    let base = format!("{}/params/evrard.toml", env!("CARGO_MANIFEST_DIR"));
+    let mut args = vec![
+        "ensemble",
+        base.as_str(),
+        "--perturb",
+        "id=5,fraction=0.75,directions=+x,-x",
+    ];
+    for s in sets {
+        args.extend(["--set", s]);
+    }
+    args.extend([
+        "--from",
+        "0",
+        "--r200",
+        "1",
+        "--v200",
+        "1",
+        "--backend",
+        "gpu",
+        "--out",
+        out,
+    ]);
+    if batched {
+        args.push("--batched");
+    }
+    let run = galmix(dir, &args);
+    let log = text(&run);
+    assert!(run.status.success(), "{log}");
+    log
+}
+
+/// The members' passes per device pass that a batched ensemble printed.
+fn members_per_pass(log: &str) -> f64 {
+    let line = log
+        .lines()
+        .find(|l| l.contains("members per pass"))
+        .unwrap_or_else(|| panic!("no batching line:\n{log}"));
+    let open = line.rfind('(').unwrap();
+    line[open + 1..].split(' ').next().unwrap().parse().unwrap()
+}
+
+/// Each member's snapshots, checkpoints and energy.csv are the same bytes batched and
+/// solo, and the batched run served the members together.
+fn batched_matches_solo(case: &str, sets: &[&str]) {
+    let _serial = serial();
+    if gpu().is_none() {
+        return;
+    }
+    let tmp = tempfile::tempdir().unwrap();
+    ensemble(tmp.path(), "solo", sets, false);
+    let log = ensemble(tmp.path(), "batched", sets, true);
+    let together = members_per_pass(&log);
+    assert!(together > 2.0, "{case}: {together} members per device pass");
+    let mut compared = 0;
+    for m in MEMBERS {
+        let (a, b) = (
+            tmp.path().join("solo").join(m),
+            tmp.path().join("batched").join(m),
+        );
+        for sub in ["snapshots", "checkpoints"] {
+            let (x, y) = (files(&a, sub), files(&b, sub));
+            assert!(!x.is_empty(), "{case}: {m} wrote no {sub}");
+            let names: Vec<_> = x.iter().map(|f| f.0.clone()).collect();
+            assert_eq!(x, y, "{case}: {m}'s {sub} differ batched ({names:?})");
+            compared += x.len();
+        }
+        let energy = |d: &Path| std::fs::read(d.join("energy.csv")).unwrap();
+        assert_eq!(energy(&a), energy(&b), "{case}: {m}'s energy.csv differs");
+    }
+    eprintln!(
+        "{case}: 3 members batched ({together:.2} per device pass): {compared} snapshot and \
+         checkpoint files and 3 energy.csv byte-identical to the solo runs"
+    );
+}
+
+#[test]
+fn three_batched_members_are_byte_identical_to_their_solo_runs() {
+    batched_matches_solo(
+        "global steps",
+        &[
+            "initial_conditions.evrard.n_side=8",
+            "run.t_end=0.1",
+            "output.snapshot_interval=0.05",
+            "output.checkpoint_every=5",
+        ],
+    );
+}
+
+/// The tracer and active-set passes batched: tracers in the sphere, hierarchical steps
+/// whose second block runs on part of the gas.
+#[test]
+fn batched_tracers_and_hierarchical_steps_are_byte_identical() {
+    batched_matches_solo(
+        "tracers, hierarchical steps",
+        &[
+            "initial_conditions.evrard.n_side=8",
+            "initial_conditions.evrard.tracers=true",
+            "timestep.scheme=\"hierarchical\"",
+            "timestep.dt_max=0.1",
+            "run.t_end=0.2",
+            "output.snapshot_interval=0.1",
+            "output.checkpoint_every=1",
+        ],
+    );
+}
+
+/// Steps of a simulation on `backend`; its final particles.
+fn stepped(n_side: u32, steps: usize, backend: Box<dyn Backend>) -> Particles {
+    let p = params(&[&format!("initial_conditions.evrard.n_side={n_side}")]);
+    let particles = galmix::ic::build(&p).unwrap();
+    let mut sim = Simulation::new(p, particles, backend).unwrap();
+    for _ in 0..steps {
+        let dt = sim.dt_next;
+        sim.advance(dt).unwrap();
+    }
+    sim.particles
+}
+
+/// Members of different sizes (their meshes, refinements and pair grids differ) and
+/// step counts (they end one after another) through the service, against each alone.
+#[test]
+fn members_that_part_ways_match_their_solo_runs() {
+    let _serial = serial();
+    let Some(g) = gpu() else { return };
+    let cases = [(6u32, 2usize), (9, 5), (8, 3)];
+    let mut solo = vec![stepped(cases[0].0, cases[0].1, Box::new(g))];
+    for &(n_side, steps) in &cases[1..] {
+        solo.push(stepped(n_side, steps, Box::new(gpu().unwrap())));
+    }
+    let service = Service::open(AdapterChoice::Any).unwrap();
+    let batched: Vec<Particles> = std::thread::scope(|s| {
+        let handles: Vec<_> = cases
+            .iter()
+            .map(|&(n_side, steps)| {
+                let backend = Box::new(service.member());
+                s.spawn(move || stepped(n_side, steps, backend))
+            })
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    for ((a, b), (n_side, steps)) in solo.iter().zip(&batched).zip(cases) {
+        assert_eq!(a.len(), b.len());
+        for i in 0..a.len() {
+            assert_eq!(
+                (a.pos[i].to_array(), a.vel[i].to_array(), a.u[i].to_bits()),
+                (b.pos[i].to_array(), b.vel[i].to_array(), b.u[i].to_bits()),
+                "n_side {n_side}, {steps} steps: particle {i} differs batched"
+            );
+        }
+    }
+    let (batches, requests) = service.counts();
+    assert!(requests > batches, "no pass served two members at once");
+    eprintln!(
+        "members of n_side {:?} and steps {:?}: {requests} member passes in {batches} device \
+         passes, each member bit-identical to its solo run",
+        cases.map(|c| c.0),
+        cases.map(|c| c.1)
+    );
+}
