@@ -33,7 +33,7 @@ pub type BatchedGpu = GpuMember<Client>;
 
 enum Message {
     Join(MemberId),
-    Call(MemberId, Request, Sender<Result<Reply>>),
+    Call(MemberId, Box<Request>, Sender<Result<Reply>>),
     Leave(MemberId),
 }
 
@@ -118,7 +118,7 @@ impl Link for Client {
     fn call(&mut self, request: Request) -> Result<Reply> {
         let (tx, rx) = channel();
         self.tx
-            .send(Message::Call(self.id, request, tx))
+            .send(Message::Call(self.id, Box::new(request), tx))
             .map_err(|_| gone())?;
         rx.recv().map_err(|_| gone())?
     }
@@ -131,7 +131,7 @@ impl Drop for Client {
 }
 
 /// A request waiting: its arrival number, the request and where its reply goes.
-type Waiting = (u64, Request, Sender<Result<Reply>>);
+type Waiting = (u64, Box<Request>, Sender<Result<Reply>>);
 
 /// The service loop: until every sender is gone, take messages and, whenever every live
 /// member is waiting, serve a round.
@@ -187,7 +187,7 @@ fn serve_round(device: &mut Device, pending: &mut BTreeMap<MemberId, Waiting>, c
         .iter()
         .map(|id| (*id, pending.remove(id).expect("listed above")))
         .collect();
-    let batch: Vec<(MemberId, &Request)> = taken.iter().map(|(id, w)| (*id, &w.1)).collect();
+    let batch: Vec<(MemberId, &Request)> = taken.iter().map(|(id, w)| (*id, &*w.1)).collect();
     let result = device.serve(&batch);
     counts.batches.fetch_add(1, Ordering::SeqCst);
     counts
