@@ -100,6 +100,13 @@ pub trait Backend: MeshOps + Send {
     fn smoothing_tree(&self) -> Option<&crate::neighbours::smoothing_tree::SmoothingTree> {
         None
     }
+    /// The gas neighbours j ≠ i within 2 max(h_i, h_j) of each particle of the last
+    /// `hydro_forces_of`'s active set, in that set's order, where the backend keeps them
+    /// on the host: the limiter and the wake-up read the pairs the hydro sum just used
+    /// rather than searching again.
+    fn active_gas_neighbours(&self) -> Option<&[Vec<u32>]> {
+        None
+    }
     fn times(&self) -> BackendTimes;
     fn reset_times(&mut self);
 

@@ -369,10 +369,20 @@ impl Simulation {
             .filter(|&&i| p.kind[i] == Kind::Gas)
             .map(|&i| i as u32)
             .collect();
-        let lists = near.lists(&active_gas);
+        // the hydro pass of this tick summed over the same pairs, at the same positions
+        // and h, for the same particles in the same order
+        let kept = self.backend.active_gas_neighbours();
+        let found;
+        let lists = match kept {
+            Some(l) if l.len() == active_gas.len() => l,
+            _ => {
+                found = near.lists(&active_gas);
+                &found[..]
+            }
+        };
         let bins = &mut b.bins.bin;
         if self.params.timestep.limiter {
-            timebins::limit_all(bins, &active_gas, &lists);
+            timebins::limit_all(bins, &active_gas, lists);
             for (&i, k) in active.iter().zip(wanted.iter_mut()) {
                 *k = bins[i];
             }
@@ -381,7 +391,7 @@ impl Simulation {
             return;
         }
         let mut woken: Vec<(usize, u8)> = Vec::new();
-        for (&i, list) in active_gas.iter().zip(&lists) {
+        for (&i, list) in active_gas.iter().zip(lists) {
             let i = i as usize;
             for &j in list {
                 let j = j as usize;

@@ -26,6 +26,8 @@ pub struct CpuBackend {
     lists: NeighbourLists,
     /// The gas tree of the last active-set density pass, for its hydro pass.
     tree: Option<SmoothingTree>,
+    /// The neighbours of each particle of the last active-set hydro pass, in its order.
+    active_neighbours: Vec<Vec<u32>>,
     /// The gas grid of the last density pass and its search limits, for the tracers.
     grid: Option<CellGrid>,
     start_radius: f64,
@@ -155,8 +157,9 @@ impl Backend for CpuBackend {
         let clock = Instant::now();
         let (state, lists) = self.density_sums(p, setup, &grid, active);
         self.check_periodic_reach(p, setup, active, &state)?;
-        // the lists of the whole-gas pass no longer describe the gas
+        // the lists of the whole-gas pass and of the last hydro pass no longer describe the gas
         self.lists = NeighbourLists::default();
+        self.active_neighbours.clear();
         store_density(p, setup, active, &state, &lists);
         for &i in &self.gas {
             let i = i as usize;
@@ -206,7 +209,7 @@ impl Backend for CpuBackend {
             .as_ref()
             .ok_or_else(|| Error::Invalid("hydro_forces_of before density_of".into()))?;
         let (pp, visc) = (&*p, setup.viscosity);
-        let sums = pairs::each_target(active, |_, i| {
+        let (sums, lists): (Vec<HydroSum>, Vec<Vec<u32>>) = pairs::each_target(active, |_, i| {
             let si = SphParticle::of(pp, i);
             let pairs: Vec<Pair> = tree
                 .pairs(pp.pos[i], si.h, &pp.pos, &pp.h)
@@ -218,9 +221,13 @@ impl Backend for CpuBackend {
                     r2: t.r2,
                 })
                 .collect();
-            hydro_sum(pp, &si, &pairs[..], &visc)
-        });
+            let list = pairs.iter().map(|pair| pair.j as u32).collect();
+            (hydro_sum(pp, &si, &pairs[..], &visc), list)
+        })
+        .into_iter()
+        .unzip();
         HydroSum::store(p, active.iter().map(|&i| i as usize).zip(sums));
+        self.active_neighbours = lists;
         self.times.forces += clock.elapsed().as_secs_f64();
         Ok(())
     }
@@ -237,6 +244,10 @@ impl Backend for CpuBackend {
 
     fn smoothing_tree(&self) -> Option<&SmoothingTree> {
         self.tree.as_ref()
+    }
+
+    fn active_gas_neighbours(&self) -> Option<&[Vec<u32>]> {
+        Some(&self.active_neighbours)
     }
 
     fn times(&self) -> BackendTimes {
