@@ -22,7 +22,6 @@ use crate::neighbours::CellGrid;
 use crate::Result;
 use glam::DVec3;
 use rayon::prelude::*;
-use rustfft::num_complex::Complex64;
 use serde::Serialize;
 use std::collections::HashMap;
 use std::time::Instant;
@@ -102,10 +101,10 @@ pub struct Ap3m {
 /// (up to ~20 shapes at Model 63, 10%), so kernels are kept for many evaluations and
 /// bounded by their memory instead ([`KERNEL_CACHE_BYTES`]).
 const KERNEL_KEEP: u64 = 1024;
-/// The most memory the cached kernels hold (each two m^3 complex spectra: 67 MB for
-/// m = 128): beyond it the least recently used go first, except those of the evaluation
-/// just made.
-const KERNEL_CACHE_BYTES: usize = 512 << 20;
+/// The most memory the cached kernels hold (each four (m/2 + 1)^3 real spectra: 8.8 MB
+/// for m = 128, so seven such): beyond it the least recently used go first, except those
+/// of the evaluation just made.
+const KERNEL_CACHE_BYTES: usize = 64 << 20;
 
 /// One level's particles, in its own (unwrapped) coordinates.
 pub(super) struct LevelSet {
@@ -224,7 +223,7 @@ impl Ap3m {
         let now = self.evaluations;
         self.solvers
             .retain(|_, (_, used)| now - *used < KERNEL_KEEP);
-        let bytes = |s: &PmSolver| 2 * std::mem::size_of::<Complex64>() * s.m.pow(3);
+        let bytes = |s: &PmSolver| s.kernel_bytes();
         let mut held: usize = self.solvers.values().map(|(s, _)| bytes(s)).sum();
         while held > KERNEL_CACHE_BYTES {
             // ties broken by the key so the choice does not depend on the map's order

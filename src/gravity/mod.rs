@@ -14,6 +14,7 @@ pub mod pm;
 pub mod pp;
 pub mod softening;
 pub mod solver;
+pub mod spectrum;
 
 pub use external::ExternalField;
 pub use mesh_ops::MeshOps;

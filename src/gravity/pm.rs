@@ -13,11 +13,14 @@
 //! alias-aware window compensation of the optimal influence function (Hockney & Eastwood
 //! 1988, eq. 8-22) in separable form, f(k) = U^2(k) / [sum_n U^2(k_n)]^2 per axis, which
 //! undoes the smoothing of assignment plus interpolation without amplifying the aliases.
-//! The forces are computed two at a time, a_x + i a_y and a_z + i phi, in complex FFTs.
+//! The kernels are held as spectra by their symmetry ([`super::spectrum`]); a solve
+//! transforms the density once (real-to-complex) and convolves it with each of a_x, a_y,
+//! a_z and phi in turn ([`super::fft3`]).
 
 use super::fft3::{good_size, Fft3};
 use super::mesh::Assignment;
 use super::softening;
+use super::spectrum::{half_len, SymmetricSpectrum};
 use glam::DVec3;
 use rayon::prelude::*;
 use rustfft::num_complex::Complex64;
@@ -69,131 +72,122 @@ pub fn s2_form_factor(xi: f64) -> f64 {
     }
 }
 
-/// Visit every node (i, j, l) of two m^3 arrays in parallel over i-planes.
-fn for_each_node(
-    xy: &mut [Complex64],
-    zp: &mut [Complex64],
-    m: usize,
-    f: impl Fn(usize, usize, usize, &mut Complex64, &mut Complex64) + Sync,
-) {
-    xy.par_chunks_mut(m * m)
-        .zip(zp.par_chunks_mut(m * m))
-        .enumerate()
-        .for_each(|(i, (pxy, pzp))| {
-            for j in 0..m {
-                for l in 0..m {
-                    f(i, j, l, &mut pxy[j * m + l], &mut pzp[j * m + l]);
+/// The real-space sample of a kernel at the non-negative node offset d (in cells) for each
+/// field (a_x, a_y, a_z, phi): the attractive force -d F(r)/r and the potential.
+fn kernel_samples(m: usize, kernel: Kernel) -> [Vec<f64>; 4] {
+    let h = half_len(m);
+    let mut fields: [Vec<f64>; 4] = std::array::from_fn(|_| vec![0.0; h * h * h]);
+    let rows: Vec<[Vec<f64>; 4]> = (0..h)
+        .into_par_iter()
+        .map(|a| {
+            let mut plane: [Vec<f64>; 4] = std::array::from_fn(|_| vec![0.0; h * h]);
+            for bc in 0..h * h {
+                let d = DVec3::new(a as f64, (bc / h) as f64, (bc % h) as f64);
+                let r = d.length();
+                let f = if r > 0.0 { kernel.force_over_r(r) } else { 0.0 };
+                let g = -d * f;
+                for (field, v) in plane.iter_mut().zip([g.x, g.y, g.z, kernel.potential(r)]) {
+                    field[bc] = v;
                 }
             }
-        });
-}
-
-/// Node offset o of an m-point periodic axis as a signed offset in (-m/2, m/2].
-fn signed(o: usize, m: usize) -> i64 {
-    if o <= m / 2 {
-        o as i64
-    } else {
-        o as i64 - m as i64
+            plane
+        })
+        .collect();
+    for (a, plane) in rows.iter().enumerate() {
+        for (field, p) in fields.iter_mut().zip(plane) {
+            field[a * h * h..(a + 1) * h * h].copy_from_slice(p);
+        }
     }
+    fields
 }
 
-/// The signed node offset (i, j, l) as a vector in cells.
-fn offset(i: usize, j: usize, l: usize, m: usize) -> DVec3 {
-    DVec3::new(
-        signed(i, m) as f64,
-        signed(j, m) as f64,
-        signed(l, m) as f64,
-    )
-}
+/// The axis in which each field (a_x, a_y, a_z, phi) of an isotropic kernel is odd.
+const ODD_AXIS: [Option<usize>; 4] = [Some(0), Some(1), Some(2), None];
 
-/// The periodic mesh's kernel in k-space, (a_x + i a_y, a_z + i phi): phi_hat =
-/// -4 pi S^2(k a)/k^2 / H^3 and a_hat = -i k phi_hat, the Nyquist planes' gradient zero.
-fn spectral_kernel(m: usize, kernel: Kernel) -> (Vec<Complex64>, Vec<Complex64>) {
+/// The periodic mesh's kernel in k-space: phi_hat = -4 pi S^2(k a)/k^2 / H^3 and a_hat =
+/// -i k phi_hat, the Nyquist planes' gradient zero; as symmetric spectra, V = -|k_x| phi
+/// for a_x (a_hat_x = i sgn(k_x) V) and V = phi for the potential.
+fn spectral_kernel(m: usize, kernel: Kernel) -> [SymmetricSpectrum; 4] {
     let h = 1.0;
     let Kernel::Full { a } = kernel else {
         panic!("periodic meshes take the full kernel");
     };
-    let mut k_xy = vec![Complex64::default(); m * m * m];
-    let mut k_zp = vec![Complex64::default(); m * m * m];
+    let hl = half_len(m);
     let dk = 2.0 * PI / (m as f64 * h);
     let nyq = |o: usize| m.is_multiple_of(2) && o == m / 2;
-    for_each_node(&mut k_xy, &mut k_zp, m, |i, j, l, xy, zp| {
-        if i == 0 && j == 0 && l == 0 {
-            return;
+    let mut fields: [Vec<f64>; 4] = std::array::from_fn(|_| vec![0.0; hl * hl * hl]);
+    for i in 0..hl {
+        for b in 0..hl {
+            for c in 0..hl {
+                if i == 0 && b == 0 && c == 0 {
+                    continue;
+                }
+                let kv = DVec3::new(i as f64, b as f64, c as f64) * dk;
+                let k = kv.length();
+                let s = s2_form_factor(0.5 * k * a);
+                let phi = -4.0 * PI * s * s / (k * k) / (h * h * h);
+                let d = |o: usize, kc: f64| if nyq(o) { 0.0 } else { kc };
+                let idx = (i * hl + b) * hl + c;
+                fields[0][idx] = -d(i, kv.x) * phi;
+                fields[1][idx] = -d(b, kv.y) * phi;
+                fields[2][idx] = -d(c, kv.z) * phi;
+                fields[3][idx] = phi;
+            }
         }
-        let kv = offset(i, j, l, m) * dk;
-        let k = kv.length();
-        let s = s2_form_factor(0.5 * k * a);
-        let phi = -4.0 * PI * s * s / (k * k) / (h * h * h);
-        let d = |o: usize, kc: f64| if nyq(o) { 0.0 } else { kc };
-        let (kx, ky, kz) = (d(i, kv.x), d(j, kv.y), d(l, kv.z));
-        // a_x + i a_y = (-i kx + ky) phi ; a_z + i phi = (-i kz + i) phi
-        *xy = Complex64::new(ky * phi, -kx * phi);
-        *zp = Complex64::new(0.0, (1.0 - kz) * phi);
-    });
-    (k_xy, k_zp)
+    }
+    let mut f = fields.into_iter();
+    ODD_AXIS.map(|odd| SymmetricSpectrum {
+        m,
+        odd,
+        values: f.next().expect("four fields"),
+    })
 }
 
 /// An isolated mesh's kernel: the transforms of its real-space samples at the wrapped
-/// node offsets, (g_x + i g_y, g_z + i g_phi).
-fn sampled_kernel(m: usize, kernel: Kernel, fft: &Fft3) -> (Vec<Complex64>, Vec<Complex64>) {
-    let h = 1.0;
-    let mut k_xy = vec![Complex64::default(); m * m * m];
-    let mut k_zp = vec![Complex64::default(); m * m * m];
-    for_each_node(&mut k_xy, &mut k_zp, m, |i, j, l, xy, zp| {
-        let d = offset(i, j, l, m) * h;
-        let r = d.length();
-        let f = if r > 0.0 { kernel.force_over_r(r) } else { 0.0 };
-        let g = -d * f;
-        *xy = Complex64::new(g.x, g.y);
-        *zp = Complex64::new(g.z, kernel.potential(r));
-    });
-    fft.forward(&mut k_xy);
-    fft.forward(&mut k_zp);
-    (k_xy, k_zp)
+/// node offsets.
+fn sampled_kernel(m: usize, kernel: Kernel) -> [SymmetricSpectrum; 4] {
+    let mut samples = kernel_samples(m, kernel).into_iter();
+    ODD_AXIS
+        .map(|odd| SymmetricSpectrum::from_samples(m, odd, samples.next().expect("four fields")))
 }
 
 /// Window compensation of the kernel transforms (separable, real, even): the forces take
 /// the optimal influence function's; the potential, which only the energy diagnostics use,
 /// takes 1/U^2, which makes its mean response over positions the reference's up to
 /// aliases (its effect on the Evrard energies is in BENCHMARKS.md, "Evrard runs to t = 3").
-fn compensate(scheme: Assignment, m: usize, k_xy: &mut [Complex64], k_zp: &mut [Complex64]) {
-    let w: Vec<f64> = (0..m)
-        .map(|o| window_compensation(scheme, PI * signed(o, m) as f64 / m as f64))
+fn compensate(scheme: Assignment, m: usize, spectra: &mut [SymmetricSpectrum; 4]) {
+    let x = |o: usize| PI * o as f64 / m as f64;
+    let w: Vec<f64> = (0..half_len(m))
+        .map(|o| window_compensation(scheme, x(o)))
         .collect();
-    let wp: Vec<f64> = (0..m)
-        .map(|o| potential_compensation(scheme, PI * signed(o, m) as f64 / m as f64))
+    let wp: Vec<f64> = (0..half_len(m))
+        .map(|o| potential_compensation(scheme, x(o)))
         .collect();
-    // k_zp = Z, the transform of the real a_z plus i times the real phi: its parts are
-    // (Z(k) + conj Z(-k)) / 2 and (Z(k) - conj Z(-k)) / 2, compensated apart
-    let z = k_zp.to_vec();
-    let minus = |o: usize| (m - o) % m;
-    k_zp.par_iter_mut().enumerate().for_each(|(idx, zp)| {
-        let (i, j, l) = (idx / (m * m), idx / m % m, idx % m);
-        let mirror = z[(minus(i) * m + minus(j)) * m + minus(l)].conj();
-        let (a_z, i_phi) = (0.5 * (z[idx] + mirror), 0.5 * (z[idx] - mirror));
-        *zp = a_z * (w[i] * w[j] * w[l]) + i_phi * (wp[i] * wp[j] * wp[l]);
-    });
-    drop(z);
-    for_each_node(k_xy, k_zp, m, |i, j, l, xy, _| {
-        *xy *= w[i] * w[j] * w[l];
-    });
+    for s in spectra.iter_mut() {
+        s.scale_separable(if s.odd.is_some() { &w } else { &wp });
+    }
 }
 
-/// The effective real-space kernel (compensated, before the 1/m^3 of the inverse) at the
-/// node offsets -NEAR..=NEAR per axis: (a_x, a_y, a_z, phi).
-fn near_table(fft: &Fft3, m: usize, k_xy: &[Complex64], k_zp: &[Complex64]) -> Vec<[f64; 4]> {
-    let mut rxy = k_xy.to_vec();
-    let mut rzp = k_zp.to_vec();
-    fft.inverse(&mut rxy);
-    fft.inverse(&mut rzp);
-    let wrap = |d: i64| d.rem_euclid(m as i64) as usize;
+/// The effective real-space kernel (compensated) at the node offsets -NEAR..=NEAR per
+/// axis: (a_x, a_y, a_z, phi).
+fn near_table(spectra: &[SymmetricSpectrum; 4]) -> Vec<[f64; 4]> {
+    let reach = NEAR as usize;
+    let q = reach + 1;
+    let halves: Vec<Vec<f64>> = spectra.iter().map(|s| s.near_origin(reach)).collect();
     let mut near = Vec::with_capacity(125);
     for a in -NEAR..=NEAR {
         for b in -NEAR..=NEAR {
             for c in -NEAR..=NEAR {
-                let idx = (wrap(a) * m + wrap(b)) * m + wrap(c);
-                near.push([rxy[idx].re, rxy[idx].im, rzp[idx].re, rzp[idx].im]);
+                let d = [a, b, c];
+                let idx = (a.unsigned_abs() as usize * q + b.unsigned_abs() as usize) * q
+                    + c.unsigned_abs() as usize;
+                near.push(std::array::from_fn(|f| {
+                    let s = match ODD_AXIS[f] {
+                        Some(axis) if d[axis] < 0 => -1.0,
+                        _ => 1.0,
+                    };
+                    s * halves[f][idx]
+                }));
             }
         }
     }
@@ -232,22 +226,21 @@ pub struct PmSolver {
     /// Padded FFT size.
     pub m: usize,
     fft: Fft3,
-    /// Transforms of (g_x + i g_y) and (g_z + i g_phi), window compensation and the
-    /// inverse's 1/m^3 included, in the line order of [`Fft3::convolve_pair`].
-    k_xy: Vec<Complex64>,
-    k_zp: Vec<Complex64>,
+    /// The spectra of a_x, a_y, a_z and phi by symmetry, window compensation and the
+    /// inverse's 1/m^3 included.
+    spectra: [SymmetricSpectrum; 4],
     /// The effective real-space kernel (after compensation) at node offsets -2..=2 per
     /// axis: (a_x, a_y, a_z, phi) per unit mass, in units of H. Used to remove each
     /// particle's interaction with itself through the mesh.
     near: Vec<[f64; 4]>,
 }
 
-/// The two m^3 work arrays of a solve, shared by all the solvers of an evaluation so that
-/// memory holds one pair (of the largest mesh), not one per cached kernel.
+/// The work arrays of a solve, shared by all the solvers of an evaluation so that memory
+/// holds one set (of the largest mesh), not one per cached kernel: the n planes of a half
+/// spectrum per field ([`Fft3::convolve_corner`]).
 #[derive(Default)]
 pub struct Workspace {
-    xy: Vec<Complex64>,
-    zp: Vec<Complex64>,
+    fields: Vec<Complex64>,
 }
 
 /// Zero nodes an isolated band mesh needs beyond its n physical nodes so that no wrapped
@@ -272,28 +265,32 @@ impl PmSolver {
             }
         };
         let fft = Fft3::new(m);
-        let (mut k_xy, mut k_zp) = if periodic {
+        let mut spectra = if periodic {
             spectral_kernel(m, kernel)
         } else {
-            sampled_kernel(m, kernel, &fft)
+            sampled_kernel(m, kernel)
         };
-        compensate(scheme, m, &mut k_xy, &mut k_zp);
-        let near = near_table(&fft, m, &k_xy, &k_zp);
+        compensate(scheme, m, &mut spectra);
+        let near = near_table(&spectra);
         let scale = 1.0 / (m * m * m) as f64;
-        k_xy.iter_mut()
-            .chain(k_zp.iter_mut())
-            .for_each(|k| *k *= scale);
+        for s in spectra.iter_mut() {
+            s.values.iter_mut().for_each(|v| *v *= scale);
+        }
         PmSolver {
             n,
             periodic,
             scheme,
             kernel,
             m,
-            k_xy: fft.line_order(&k_xy),
-            k_zp: fft.line_order(&k_zp),
             fft,
+            spectra,
             near,
         }
+    }
+
+    /// Bytes the cached kernel holds.
+    pub fn kernel_bytes(&self) -> usize {
+        self.spectra.iter().map(|s| s.bytes()).sum()
     }
 
     /// The field a particle of unit mass at x makes on itself through assignment, kernel and
@@ -344,43 +341,22 @@ impl PmSolver {
     /// Acceleration and potential per unit G at the n^3 physical nodes of a mesh with
     /// spacing h, from the node masses.
     pub fn solve(&self, node_mass: &[f64], h: f64, work: &mut Workspace) -> Vec<[f64; 4]> {
-        let (n, m) = (self.n, self.m);
-        let (fa, fp) = (1.0 / (h * h), 1.0 / h);
-        // the rows (i, j < n), zero-padded to m: all the convolution reads
-        let rho = &mut work.xy;
-        rho.resize(m * m * m, Complex64::default());
-        rho.par_chunks_mut(m * m)
-            .enumerate()
-            .take(n)
-            .for_each(|(i, plane)| {
-                for j in 0..n {
-                    let row = &mut plane[j * m..(j + 1) * m];
-                    for (l, v) in row.iter_mut().enumerate() {
-                        let mass = if l < n {
-                            node_mass[(i * n + j) * n + l]
-                        } else {
-                            0.0
-                        };
-                        *v = Complex64::new(mass, 0.0);
-                    }
-                }
-            });
-        work.zp.resize(m * m * m, Complex64::default());
-        self.fft
-            .convolve_pair(rho, &mut work.zp, &self.k_xy, &self.k_zp, n);
-        let (xy, zp) = (&work.xy, &work.zp);
+        let n = self.n;
+        // resizing keeps the capacity: the array stays at the largest mesh's size
+        let field = self.fft.half_spectrum_len(n);
+        work.fields
+            .resize(self.spectra.len() * field, Complex64::default());
         let mut out = vec![[0.0; 4]; n * n * n];
-        out.par_chunks_mut(n * n)
-            .enumerate()
-            .for_each(|(i, plane)| {
-                for j in 0..n {
-                    for l in 0..n {
-                        let a = xy[(i * m + j) * m + l];
-                        let b = zp[(i * m + j) * m + l];
-                        plane[j * n + l] = [a.re * fa, a.im * fa, b.re * fa, b.im * fp];
-                    }
-                }
-            });
+        // forces scale as 1/h^2, the potential as 1/h
+        let scale = [1.0 / (h * h), 1.0 / (h * h), 1.0 / (h * h), 1.0 / h];
+        self.fft.convolve_corner(
+            node_mass,
+            n,
+            &self.spectra,
+            &mut work.fields,
+            &mut out,
+            |o, f, v| o[f] = v * scale[f],
+        );
         out
     }
 }
