@@ -331,6 +331,15 @@ fn bench_step_and_gravity_at_a_tiny_size() {
         step.contains("part-steps/s") && step.contains("evrard"),
         "{step}"
     );
+    // the peak resident memory, read from VmHWM on Linux (a few MiB at the least)
+    let peak = step
+        .lines()
+        .find_map(|l| l.strip_prefix("peak resident memory: "))
+        .unwrap_or_else(|| panic!("no peak memory line in {step}"));
+    if cfg!(target_os = "linux") {
+        let mib: f64 = peak.split_whitespace().next().unwrap().parse().unwrap();
+        assert!(mib > 1.0 && peak.contains("MiB"), "{peak}");
+    }
     let args = [
         "bench", "gravity", "--sizes", "1000", "--repeat", "1", "--json", "g.json",
     ];
@@ -341,6 +350,10 @@ fn bench_step_and_gravity_at_a_tiny_size() {
     );
     let json: serde_json::Value = serde_json::from_slice(&read(&d.path().join("g.json"))).unwrap();
     assert!(json.is_object(), "{json}");
+    if cfg!(target_os = "linux") {
+        let bytes = json["peak_memory"]["bytes"].as_u64().unwrap_or(0);
+        assert!(bytes > 1 << 20, "{json}");
+    }
 }
 
 /// `bench disk`'s row for `scheme`: N, wall s, loop s, updates, steps, sub-steps,

@@ -98,6 +98,8 @@ pub struct DiskReport {
     pub cases: Vec<DiskCase>,
     /// With both schemes run.
     pub ratio: Option<SchemeRatio>,
+    /// The process's peak resident memory at the end.
+    pub peak_memory: super::PeakMemory,
 }
 
 /// What the run driver's callbacks see: the step loop's start and the counters after the
@@ -254,6 +256,7 @@ pub fn disk(opts: &DiskOptions) -> Result<DiskReport> {
         overrides: opts.overrides.clone(),
         cases,
         ratio,
+        peak_memory: super::PeakMemory::now(),
     })
 }
 
@@ -309,7 +312,7 @@ impl std::fmt::Display for DiskReport {
                 r.wall_global_over_hierarchical, r.updates_global_over_hierarchical
             )?;
         }
-        Ok(())
+        writeln!(t, "{}", self.peak_memory)
     }
 }
 

@@ -29,8 +29,10 @@ use std::path::Path;
 use std::time::Instant;
 
 pub mod disk;
+pub mod memory;
 pub mod step;
 pub use disk::{disk, DiskOptions, DiskReport, DiskScheme};
+pub use memory::PeakMemory;
 pub use step::{step, StepDistribution, StepOptions, StepReport};
 
 pub use crate::gravity::ap3m::{auto_mesh as base_mesh_for, MAX_BASE_MESH, MIN_BASE_MESH};
@@ -187,6 +189,8 @@ pub struct GravityReport {
     pub cases: Vec<GravityCase>,
     pub slopes: Vec<Slope>,
     pub ratios: Vec<Ratio>,
+    /// The process's peak resident memory at the end.
+    pub peak_memory: PeakMemory,
 }
 
 /// Time one AP3M force evaluation per size and distribution.
@@ -233,6 +237,7 @@ pub fn gravity(opts: &GravityOptions) -> Result<GravityReport> {
         cases,
         slopes,
         ratios,
+        peak_memory: PeakMemory::now(),
     })
 }
 
@@ -417,7 +422,7 @@ impl std::fmt::Display for GravityReport {
                 r.n, r.clustered_over_uniform
             )?;
         }
-        Ok(())
+        writeln!(t, "{}", self.peak_memory)
     }
 }
 

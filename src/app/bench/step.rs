@@ -8,7 +8,7 @@
 //! Each case runs `Simulation::new` (first forces, mesh kernels, device buffers), one
 //! untimed warm-up step, then K timed steps of `Simulation::advance(dt_next)`.
 
-use super::{base_mesh_for, loglog_slope, SwiftReference, SWIFT_REFERENCE};
+use super::{base_mesh_for, loglog_slope, PeakMemory, SwiftReference, SWIFT_REFERENCE};
 use crate::backend::{self, BackendKind, BackendTimes};
 use crate::config::{IcGenerator, Params};
 use crate::engine::Simulation;
@@ -86,6 +86,9 @@ pub struct StepCase {
     pub allocations_in_steps: u64,
     /// Simulated time reached.
     pub sim_time: f64,
+    /// The process's peak resident memory at the end of the case (cases before it
+    /// included).
+    pub peak_memory: PeakMemory,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -105,6 +108,8 @@ pub struct StepReport {
     pub slopes: Vec<(BackendKind, StepDistribution, Option<f64>)>,
     pub ratios: Vec<BackendRatio>,
     pub reference: SwiftReference,
+    /// The process's peak resident memory at the end.
+    pub peak_memory: PeakMemory,
 }
 
 /// Lattice points inside the unit sphere for an Evrard `n_side` (the sphere's N).
@@ -290,6 +295,7 @@ fn run_case(
         device_bytes: sim.backend.device_bytes(),
         allocations_in_steps: sim.backend.allocations() - alloc_before,
         sim_time: sim.time,
+        peak_memory: PeakMemory::now(),
     };
     log::info!(
         "bench step: N = {n} {:?} on {}: {k} steps in {secs:.3} s ({:.3e} particle-steps/s)",
@@ -350,6 +356,7 @@ pub fn step(opts: &StepOptions) -> Result<StepReport> {
         slopes,
         ratios,
         reference: SWIFT_REFERENCE,
+        peak_memory: PeakMemory::now(),
     })
 }
 
@@ -391,16 +398,18 @@ impl std::fmt::Display for StepReport {
             t,
             "reference: {:.0e} particle-steps/s at N = {:.0e} with {} threads ({})",
             r.particle_steps_per_second, r.n as f64, r.threads, r.note
-        )
+        )?;
+        writeln!(t, "{}", self.peak_memory)
     }
 }
 
 impl StepReport {
-    /// A row per case: size, setup, speed, device memory and allocations.
+    /// A row per case: size, setup, speed, device memory, allocations and the process's
+    /// peak resident memory so far.
     fn write_cases(&self, t: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         writeln!(
             t,
-            "{:>8} {:>8} {:>4} {:>6} {:>5} {:>8} {:>9} {:>12} {:>12} {:>8} {:>6}",
+            "{:>8} {:>8} {:>4} {:>6} {:>5} {:>8} {:>9} {:>12} {:>12} {:>8} {:>6} {:>8}",
             "N",
             "dist",
             "be",
@@ -411,12 +420,13 @@ impl StepReport {
             "part-steps/s",
             "kernels p-s/s",
             "dev MiB",
-            "alloc"
+            "alloc",
+            "peak MiB"
         )?;
         for c in &self.cases {
             writeln!(
                 t,
-                "{:>8} {:>8} {:>4} {:>6} {:>5} {:>8.2} {:>9.4} {:>12.4e} {:>12.4e} {:>8.1} {:>6}",
+                "{:>8} {:>8} {:>4} {:>6} {:>5} {:>8.2} {:>9.4} {:>12.4e} {:>12.4e} {:>8.1} {:>6} {:>8}",
                 c.n,
                 format!("{:?}", c.distribution).to_lowercase(),
                 format!("{:?}", c.backend).to_lowercase(),
@@ -427,7 +437,8 @@ impl StepReport {
                 c.particle_steps_per_second,
                 c.kernel_particle_steps_per_second,
                 c.device_bytes as f64 / 1048576.0,
-                c.allocations_in_steps
+                c.allocations_in_steps,
+                c.peak_memory.mib()
             )?;
         }
         Ok(())
