@@ -10,6 +10,7 @@ use common::{files, gpu, params, run_in, serial};
 use galmix::backend::cpu::CpuBackend;
 use galmix::backend::gpu::describe;
 use std::path::Path;
+use std::process::Command;
 
 /// (time, kinetic, thermal, potential, total) of the energy.csv rows at t = k * every.
 fn rows_at_outputs(dir: &Path, every: f64) -> Vec<[f64; 5]> {
@@ -141,4 +142,44 @@ fn two_gpu_runs_are_byte_identical() {
         s1.steps,
         a.len()
     );
+}
+
+/// A headless start is quiet: with no XDG_RUNTIME_DIR (no desktop session), `--backend gpu`
+/// prints no error from a window-system probe before its work, and names its adapter.
+#[test]
+fn headless_gpu_start_prints_no_probe_error() {
+    let _serial = serial();
+    if gpu().is_none() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let args = [
+        "--threads",
+        "1",
+        "bench",
+        "step",
+        "--sizes",
+        "300",
+        "--steps",
+        "1",
+    ];
+    let out = Command::new(env!("CARGO_BIN_EXE_galmix"))
+        .args(args)
+        .args(["--backend", "gpu"])
+        .env_remove("XDG_RUNTIME_DIR")
+        .env_remove("NODEVICE_SELECT")
+        .env_remove("MESA_VK_DEVICE_SELECT")
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    let (stdout, stderr) = (
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr),
+    );
+    assert!(out.status.success(), "{stdout}{stderr}");
+    assert!(
+        !stderr.contains("XDG_RUNTIME_DIR") && !stderr.lines().any(|l| l.starts_with("error")),
+        "{stderr}"
+    );
+    assert!(stdout.contains("device: gpu: "), "{stdout}");
 }

@@ -52,6 +52,35 @@ pub fn describe(info: &wgpu::AdapterInfo) -> String {
     )
 }
 
+/// Keep Mesa's device-selection layer from probing a Wayland session that cannot exist.
+///
+/// VK_LAYER_MESA_device_select, a Vulkan layer Mesa installs as implicit (every instance
+/// loads it), orders the devices by the display server's default GPU. It asks Wayland when
+/// the instance enables VK_KHR_wayland_surface, which wgpu enables wherever the loader
+/// offers it; with XDG_RUNTIME_DIR unset or not an absolute path libwayland cannot connect
+/// and prints "error: XDG_RUNTIME_DIR is invalid or not set in the environment." on each
+/// enumeration of the devices, which reads as a failure of a headless compute run.
+/// galmix ranks the adapters itself ([`rank`]), so there the layer is switched off by its
+/// manifest's own switch, NODEVICE_SELECT=1, unless the user has set that switch or asked
+/// the layer for a device (MESA_VK_DEVICE_SELECT).
+fn quiet_device_select() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        let set = |k: &str| std::env::var_os(k).is_some_and(|v| !v.is_empty());
+        let runtime_dir = std::env::var_os("XDG_RUNTIME_DIR")
+            .is_some_and(|d| std::path::Path::new(&d).is_absolute());
+        if cfg!(target_os = "linux")
+            && !runtime_dir
+            && !set("NODEVICE_SELECT")
+            && !set("MESA_VK_DEVICE_SELECT")
+        {
+            // before the first Vulkan instance, which is when the loader reads it; no other
+            // thread reads the environment while the adapter is opened
+            std::env::set_var("NODEVICE_SELECT", "1");
+        }
+    });
+}
+
 /// Why no adapter is usable: only GL ones (named), or wgpu's reason for every backend.
 fn no_adapter() -> String {
     let inst = wgpu::Instance::new(wgpu::InstanceDescriptor {
@@ -100,6 +129,8 @@ impl Gpu {
         max_binding: Option<u64>,
     ) -> std::result::Result<Gpu, String> {
         // Vulkan, Metal or DX12 only: through wgpu's GL backend the kernels' results are wrong
+        // (GL is asked only to name it when nothing else is found, in `no_adapter`)
+        quiet_device_select();
         let inst = wgpu::Instance::new(wgpu::InstanceDescriptor {
             backends: wgpu::Backends::PRIMARY,
             ..wgpu::InstanceDescriptor::new_without_display_handle()
