@@ -128,8 +128,13 @@ impl RunParams {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct OutputParams {
-    /// Time between TIPSY snapshots [time unit] (0 = only the first and last).
+    /// Time between snapshots [time unit] (0 = only the first and last).
     pub snapshot_interval: f64,
+    /// The snapshots' format: `tipsy` (default), `hdf5` (SWIFT's layout) or `both`. Left
+    /// out of the canonical parameter text while it is the default, so that the
+    /// parameters' hash of runs made before the key existed is unchanged.
+    #[serde(skip_serializing_if = "OutputFormat::is_tipsy")]
+    pub format: OutputFormat,
     /// Steps between checkpoints (0 = only at the end).
     pub checkpoint_every: u64,
     /// Steps between plain progress lines when not on a terminal.
@@ -141,12 +146,42 @@ impl Default for OutputParams {
     fn default() -> Self {
         OutputParams {
             snapshot_interval: 0.1,
+            format: OutputFormat::Tipsy,
             checkpoint_every: 200,
             log_every: 50,
             track_ids: Vec::new(),
         }
     }
 }
+/// `output.format`: which snapshot formats a run writes.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum OutputFormat {
+    /// TIPSY (pynbody, Topsy), which every galmix analysis reads.
+    #[default]
+    Tipsy,
+    /// HDF5 in SWIFT's layout (swiftsimio, yt, pynbody).
+    Hdf5,
+    /// Both, side by side: snap_NNNN.tipsy and snap_NNNN.hdf5.
+    Both,
+}
+
+impl OutputFormat {
+    pub fn is_tipsy(&self) -> bool {
+        *self == OutputFormat::Tipsy
+    }
+
+    /// The snapshot formats written, TIPSY first.
+    pub fn formats(self) -> &'static [crate::io::snapshot::Format] {
+        use crate::io::snapshot::Format;
+        match self {
+            OutputFormat::Tipsy => &[Format::Tipsy],
+            OutputFormat::Hdf5 => &[Format::Hdf5],
+            OutputFormat::Both => &[Format::Tipsy, Format::Hdf5],
+        }
+    }
+}
+
 impl OutputParams {
     /// Range checks, each naming its key and the allowed range.
     pub fn validate(&self) -> Checked {

@@ -12,6 +12,9 @@
 //!                          (with output.track_ids)
 //!   toomre.csv             Toomre Q(R) of a disk's initial conditions
 //!   snapshots/snap_NNNN.tipsy (+ .iord)   at t = k * output.snapshot_interval and t_end
+//!   snapshots/snap_NNNN.hdf5              the same in SWIFT's HDF5 layout, with
+//!                                         output.format = "hdf5" or "both"
+//!   snapshots/snap_NNNN.<ext>.contours    each snapshot's contours (with contours)
 //!   checkpoints/ckpt_SSSSSSSS.bin         every output.checkpoint_every steps and at the end;
 //!                                         the newest two are kept
 
@@ -21,7 +24,7 @@ use crate::config::Params;
 use crate::io::atomic::write_atomic;
 use crate::io::checkpoint;
 use crate::io::contour_membership::{self, Membership};
-use crate::io::snapshot::{Format, SnapshotInfo};
+use crate::io::snapshot::{Format, RunContext, SnapshotInfo};
 use crate::{Error, Result};
 use glam::DVec3;
 use std::fs::{File, OpenOptions};
@@ -250,28 +253,37 @@ impl RunDir {
             .join(format!("snap_{index:04}.{}", format.extension()))
     }
 
-    /// Snapshot `index` (and the contours' membership beside it).
+    /// Snapshot `index` in each format of `output.format` (and the contours' membership
+    /// beside each).
     pub fn write_snapshot(&mut self, sim: &Simulation, index: u64) -> Result<()> {
-        let format = Format::default();
-        let path = self.snapshot_path(index, format);
         let info = SnapshotInfo {
             time: sim.time,
             units: sim.units,
             gamma: sim.params.sph.gamma,
             softening: sim.params.gravity.softening,
         };
-        format.write(&path, &sim.particles, &info)?;
-        if !sim.contours.is_empty() {
-            let membership: Vec<Membership> = sim
-                .contours
-                .iter()
-                .map(|c| Membership {
-                    id: c.id,
-                    members: c.members.clone(),
-                })
-                .collect();
-            contour_membership::write(&path, &membership)?;
+        let membership: Vec<Membership> = sim
+            .contours
+            .iter()
+            .map(|c| Membership {
+                id: c.id,
+                members: c.members.clone(),
+            })
+            .collect();
+        let run = RunContext {
+            params: &sim.params,
+            contours: &membership,
+        };
+        let mut paths = Vec::new();
+        for &format in sim.params.output.format.formats() {
+            let path = self.snapshot_path(index, format);
+            format.write_run(&path, &sim.particles, &info, &run)?;
+            if !membership.is_empty() {
+                contour_membership::write(&path, &membership)?;
+            }
+            paths.push(path.display().to_string());
         }
+        let path = paths.join(", ");
         self.manifest
             .add_snapshot_files(&self.root, &format!("snap_{index:04}."))?;
         self.manifest.write(&self.root)?;
@@ -280,7 +292,7 @@ impl RunDir {
             index,
             sim.time,
             sim.time * sim.units.time_myr,
-            path.display()
+            path
         ));
         if let Some(s) = &sim.gravity_stats {
             self.say(&format!(

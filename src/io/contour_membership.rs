@@ -39,13 +39,19 @@ pub fn write(snapshot: &Path, contours: &[Membership]) -> Result<()> {
     })
 }
 
-/// The contours beside `snapshot`; an empty list when it has no membership file (a run
-/// without contours). A malformed line is an error naming the file and the line.
+/// The contours beside `snapshot`; where it has no membership file, those an HDF5
+/// snapshot holds itself, else an empty list (a run without contours). A malformed line
+/// is an error naming the file and the line.
 pub fn read(snapshot: &Path) -> Result<Vec<Membership>> {
     let path = path_of(snapshot);
     let text = match std::fs::read_to_string(&path) {
         Ok(t) => t,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            if snapshot::Format::of_path(snapshot) == snapshot::Format::Hdf5 && snapshot.exists() {
+                return super::hdf5::reader::read_contours(snapshot);
+            }
+            return Ok(Vec::new());
+        }
         Err(e) => return Err(Error::Invalid(format!("{}: {e}", path.display()))),
     };
     parse(&text).map_err(|m| Error::Invalid(format!("{}: {m}", path.display())))

@@ -1,13 +1,14 @@
 //! The snapshot-format seam: what every snapshot format reads and writes (the particles,
 //! the time, and what they need to be stored: units, gamma, softening), the formats there
-//! are ([`Format`]), and the choice of format for a path. TIPSY (src/io/tipsy.rs) is the
-//! one implementation today; a second (HDF5) adds a variant to [`Format`] and an
-//! implementation of [`SnapshotFormat`].
+//! are ([`Format`]: TIPSY, src/io/tipsy.rs, and HDF5 in SWIFT's layout, src/io/hdf5/),
+//! and the choice of format for a path.
 //!
-//! A run driver writes with `Format::default().write(&path, &particles, &info)` and names
-//! its files with `Format::default().extension()`; a reader takes `snapshot::read(path,
-//! ...)`, which picks the format from the path.
+//! A run driver writes each format of `output.format` with `Format::write_run` (which hands
+//! HDF5 the run's parameters and contours) and names its files with `Format::extension`; a
+//! reader takes `snapshot::read(path, ...)`, which picks the format from the file's
+//! content (the HDF5 signature) or, for a file not yet written, its extension.
 
+pub use super::hdf5::RunContext;
 use crate::particles::Particles;
 use crate::units::Units;
 use crate::Result;
@@ -36,7 +37,15 @@ pub struct Snapshot {
 pub trait SnapshotFormat {
     /// The file extension, without the dot, that a run gives this format's snapshots.
     fn extension(&self) -> &'static str;
-    fn write(&self, path: &Path, particles: &Particles, info: &SnapshotInfo) -> Result<()>;
+    /// Write the snapshot; `run` adds the run's parameters and contours where the format
+    /// stores them (HDF5; TIPSY keeps the contours beside the file).
+    fn write(
+        &self,
+        path: &Path,
+        particles: &Particles,
+        info: &SnapshotInfo,
+        run: Option<&RunContext>,
+    ) -> Result<()>;
     fn read(&self, path: &Path, units: &Units, gamma: f64) -> Result<Snapshot>;
     /// The time in the file, without reading the particles.
     fn read_time(&self, path: &Path) -> Result<f64>;
@@ -48,20 +57,31 @@ pub enum Format {
     /// TIPSY binary (Gasoline, ChaNGa; read by pynbody), src/io/tipsy.rs.
     #[default]
     Tipsy,
+    /// HDF5 in SWIFT's snapshot layout (read by swiftsimio, yt, pynbody), src/io/hdf5/.
+    Hdf5,
 }
 
 impl Format {
-    /// The format of the snapshot at `path`. TIPSY files carry no fixed extension (runs
-    /// name theirs `.tipsy`, other codes `.000100`), so every path is TIPSY until a second
-    /// format claims its own extensions here.
-    pub fn of_path(_path: &Path) -> Format {
-        Format::Tipsy
+    /// The format of the snapshot at `path`: HDF5 where the file starts with the HDF5
+    /// signature or is named `.hdf5`/`.h5` (so a damaged HDF5 file is reported as one),
+    /// else TIPSY, whose files carry no fixed extension (runs name theirs `.tipsy`, other
+    /// codes `.000100`).
+    pub fn of_path(path: &Path) -> Format {
+        let named_hdf5 = path
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("hdf5") || e.eq_ignore_ascii_case("h5"));
+        if named_hdf5 || super::hdf5::reader::has_signature(path) {
+            Format::Hdf5
+        } else {
+            Format::Tipsy
+        }
     }
 
     /// The implementation of the format.
     pub fn implementation(self) -> &'static dyn SnapshotFormat {
         match self {
             Format::Tipsy => &super::tipsy::Tipsy,
+            Format::Hdf5 => &super::hdf5::Hdf5,
         }
     }
 
@@ -70,7 +90,18 @@ impl Format {
     }
 
     pub fn write(self, path: &Path, particles: &Particles, info: &SnapshotInfo) -> Result<()> {
-        self.implementation().write(path, particles, info)
+        self.implementation().write(path, particles, info, None)
+    }
+
+    /// [`Format::write`] with the run's parameters and contours.
+    pub fn write_run(
+        self,
+        path: &Path,
+        particles: &Particles,
+        info: &SnapshotInfo,
+        run: &RunContext,
+    ) -> Result<()> {
+        self.implementation().write(path, particles, info, Some(run))
     }
 
     pub fn read(self, path: &Path, units: &Units, gamma: f64) -> Result<Snapshot> {
@@ -92,6 +123,16 @@ pub fn write(path: &Path, particles: &Particles, info: &SnapshotInfo) -> Result<
     Format::of_path(path).write(path, particles, info)
 }
 
+/// [`write`] with the run's parameters and contours (what HDF5 stores of them).
+pub fn write_run(
+    path: &Path,
+    particles: &Particles,
+    info: &SnapshotInfo,
+    run: &RunContext,
+) -> Result<()> {
+    Format::of_path(path).write_run(path, particles, info, run)
+}
+
 /// The time of the snapshot at `path`, without reading its particles.
 pub fn read_time(path: &Path) -> Result<f64> {
     Format::of_path(path).read_time(path)
@@ -106,32 +147,39 @@ pub fn beside(path: &Path, suffix: &str) -> PathBuf {
     path.with_file_name(name)
 }
 
-/// The snapshots of a run, in order: RUN_DIR/snapshots/snap_*.<ext> of the default format.
+/// The snapshots of a run, in order: RUN_DIR/snapshots/snap_*.tipsy, or where the run
+/// wrote none (`output.format = "hdf5"`), its snap_*.hdf5.
 pub fn run_snapshots(run_dir: &Path) -> Result<Vec<PathBuf>> {
     use crate::Error;
     let dir = run_dir.join("snapshots");
-    let ext = format!(".{}", Format::default().extension());
-    let entries = std::fs::read_dir(&dir).map_err(|e| {
-        Error::Invalid(format!(
-            "{}: not a run directory (no snapshots/: {e})",
-            run_dir.display()
-        ))
-    })?;
-    let mut found: Vec<PathBuf> = entries
+    let names: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .map_err(|e| {
+            Error::Invalid(format!(
+                "{}: not a run directory (no snapshots/: {e})",
+                run_dir.display()
+            ))
+        })?
         .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| {
-            let name = p.file_name().unwrap_or_default().to_string_lossy();
-            name.starts_with("snap_") && name.ends_with(&ext)
-        })
         .collect();
-    found.sort();
-    if found.is_empty() {
-        return Err(Error::Invalid(format!(
-            "{}: no snapshots (snap_NNNN{ext})",
-            dir.display()
-        )));
+    for format in [Format::Tipsy, Format::Hdf5] {
+        let ext = format!(".{}", format.extension());
+        let mut found: Vec<PathBuf> = names
+            .iter()
+            .filter(|p| {
+                let name = p.file_name().unwrap_or_default().to_string_lossy();
+                name.starts_with("snap_") && name.ends_with(&ext)
+            })
+            .cloned()
+            .collect();
+        if !found.is_empty() {
+            found.sort();
+            return Ok(found);
+        }
     }
-    Ok(found)
+    Err(Error::Invalid(format!(
+        "{}: no snapshots (snap_NNNN.tipsy or snap_NNNN.hdf5)",
+        dir.display()
+    )))
 }
 
 #[cfg(test)]

@@ -10,7 +10,7 @@
 //! Newtonian beyond a = 2 eps, as a Gasoline spline softening is beyond 2 eps).
 
 pub use super::snapshot::SnapshotInfo;
-use super::snapshot::{Snapshot, SnapshotFormat};
+use super::snapshot::{RunContext, Snapshot, SnapshotFormat};
 use crate::particles::{Kind, Particles};
 use crate::units::Units;
 use crate::{Error, Result};
@@ -30,7 +30,13 @@ impl SnapshotFormat for Tipsy {
     fn extension(&self) -> &'static str {
         "tipsy"
     }
-    fn write(&self, path: &Path, particles: &Particles, info: &SnapshotInfo) -> Result<()> {
+    fn write(
+        &self,
+        path: &Path,
+        particles: &Particles,
+        info: &SnapshotInfo,
+        _run: Option<&RunContext>,
+    ) -> Result<()> {
         write(path, particles, info)
     }
     fn read(&self, path: &Path, units: &Units, gamma: f64) -> Result<Snapshot> {

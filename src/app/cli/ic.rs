@@ -1,5 +1,6 @@
-//! `galmix ic evrard | sedov | disk`: initial conditions written as a snapshot (TIPSY), and what
-//! was written said in a line (for a disk, with its scales and Toomre Q).
+//! `galmix ic evrard | sedov | disk`: initial conditions written as a snapshot (TIPSY, or
+//! HDF5 in SWIFT's layout where the output is named `.hdf5`), and what was written said
+//! in a line (for a disk, with its scales and Toomre Q).
 
 use crate::config::Params;
 use crate::galaxy;
@@ -62,6 +63,15 @@ pub(super) fn execute(which: IcCommand) -> anyhow::Result<()> {
     }
 }
 
+/// Initial conditions `p` of `params` written to `out` in the format its name says.
+pub(super) fn write_ic(out: &Path, p: &Particles, params: &Params) -> crate::Result<()> {
+    let run = snapshot::RunContext {
+        params,
+        contours: &[],
+    };
+    snapshot::write_run(out, p, &info_at_start(params), &run)
+}
+
 /// What a snapshot of initial conditions holds beyond the particles: t = 0.
 pub(super) fn info_at_start(params: &Params) -> SnapshotInfo {
     SnapshotInfo {
@@ -86,7 +96,7 @@ fn sedov(n_side: u32, out: &Path) -> anyhow::Result<()> {
 fn write_gas(params: &Params, out: &Path) -> anyhow::Result<()> {
     check_target(out)?;
     let p = crate::ic::build(params)?;
-    snapshot::write(out, &p, &info_at_start(params))?;
+    write_ic(out, &p, params)?;
     println!("wrote {} gas particles to {}", p.len(), out.display());
     Ok(())
 }
@@ -128,7 +138,7 @@ fn disk(args: DiskArgs) -> anyhow::Result<()> {
     let started = Instant::now();
     crate::engine::budget::check(&base, crate::engine::budget::available_bytes())?;
     let (p, report) = crate::ic::disk_with_report(&base)?;
-    snapshot::write(&out, &p, &info_at_start(&base))?;
+    write_ic(&out, &p, &base)?;
     crate::io::atomic::write_atomic(&toomre, |w| {
         std::io::Write::write_all(w, report.toomre_csv.as_bytes())
     })?;

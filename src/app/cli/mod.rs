@@ -1,4 +1,4 @@
-//! The command line: `galmix run | ic | perturb | ensemble | compare | analyze | bench | plot | sweep`. Parses arguments, sets up
+//! The command line: `galmix run | ic | convert | perturb | ensemble | compare | analyze | bench | plot | sweep`. Parses arguments, sets up
 //! logging, and hands each subcommand to its module (one per subcommand, `compare` one per
 //! comparison), which calls into the library and prints the report it gets back through
 //! the report's `Display`. The parameters and snapshots the commands share are found here.
@@ -8,6 +8,7 @@ mod analyze_ensemble;
 mod analyze_tracers;
 mod bench;
 mod compare;
+mod convert;
 mod ensemble;
 mod ic;
 mod logging;
@@ -40,11 +41,13 @@ struct Cli {
 enum Command {
     /// Run a simulation from a parameter file (default: the embedded Evrard collapse).
     Run(run::RunArgs),
-    /// Write initial conditions to a TIPSY file.
+    /// Write initial conditions to a TIPSY file (HDF5 where the output is named .hdf5).
     Ic {
         #[command(subcommand)]
         which: ic::IcCommand,
     },
+    /// A snapshot in the other format: TIPSY to HDF5 (SWIFT's layout) or back.
+    Convert(convert::Args),
     /// Variants of initial conditions with one particle moved (thesis §5.2, Table 5.3):
     /// the control's and each variant's TIPSY file and DIR/ensemble.toml.
     Perturb(perturb::PerturbArgs),
@@ -105,6 +108,7 @@ fn execute(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Run(args) => run::execute(args),
         Command::Ic { which } => ic::execute(which),
+        Command::Convert(args) => convert::execute(args),
         Command::Perturb(args) => perturb::execute(args),
         Command::Ensemble(args) => ensemble::execute(args),
         Command::Compare { which } => compare::execute(which),
@@ -150,7 +154,7 @@ fn snapshot_and_params(
     Ok((params, s))
 }
 
-/// `params.toml` of the run a snapshot belongs to (`RUN/snapshots/snap_N.tipsy`).
+/// `params.toml` of the run a snapshot belongs to (`RUN/snapshots/snap_N.tipsy` or `.hdf5`).
 fn run_params_beside(snapshot: &Path) -> PathBuf {
     snapshot
         .parent()
