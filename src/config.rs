@@ -260,6 +260,7 @@ impl Params {
     fn schema() -> Params {
         let mut p = Params::default();
         p.initial_conditions.perturb.id = Some(0);
+        p.output.format = OutputFormat::Both;
         p
     }
 

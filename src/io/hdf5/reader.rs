@@ -118,7 +118,7 @@ impl<'a> Source<'a> {
             .file
             .dataset(path)
             .and_then(|d| d.read_f64())
-            .map_err(|e| self.fail(path, format!("unreadable data: {e}")))?;
+            .map_err(|e| self.fail(path, format!("unreadable data (truncated or corrupt file?): {e}")))?;
         self.check_len(path, v.len(), n * cols)?;
         Ok(v)
     }
@@ -130,7 +130,7 @@ impl<'a> Source<'a> {
             .file
             .dataset(path)
             .and_then(|d| d.read_u64())
-            .map_err(|e| self.fail(path, format!("unreadable data: {e}")))?;
+            .map_err(|e| self.fail(path, format!("unreadable data (truncated or corrupt file?): {e}")))?;
         self.check_len(path, v.len(), n)?;
         Ok(v)
     }
