@@ -23,7 +23,10 @@
 //!
 //! Tracers are PartType3, AREPO's tracer type; their IDs are `TracerIDs` (AREPO's tracers
 //! carry no `ParticleIDs` either), so that pynbody, which maps PartType3 onto its dark
-//! matter and counts a type by its `ParticleIDs`, keeps them out of `s.dm`.
+//! matter and counts a type by its `ParticleIDs`, keeps them out of `s.dm`; and their gas
+//! state is `TracerDensities`, `TracerInternalEnergies`, ... ([`tracer_name`]), because yt
+//! aliases its `("gas", "density")` to a `Densities` of any particle type, and one in
+//! PartType3 takes the alias from the gas (its SPH projections then refuse the field).
 
 use crate::particles::Kind;
 use crate::units::Units;
@@ -179,6 +182,18 @@ pub const CONTOUR_IDS: Field = Field {
     description: "The contour each tracer belongs to (-1: none); members in order in /Contours",
     dims: dims(0.0, 0.0, 0.0, 0.0, 0.0),
 };
+
+/// The name of a gas-state dataset in the tracers' group: `Tracer` + the gas's name.
+pub fn tracer_name(field: &Field) -> &'static str {
+    match field.name {
+        "SmoothingLengths" => "TracerSmoothingLengths",
+        "InternalEnergies" => "TracerInternalEnergies",
+        "Densities" => "TracerDensities",
+        "Pressures" => "TracerPressures",
+        "Temperatures" => "TracerTemperatures",
+        other => other,
+    }
+}
 
 /// The names a quantity goes by in initial conditions: SWIFT's snapshot name first, then
 /// GADGET's (which SWIFT's own IC reader and makeIC scripts use).

@@ -410,13 +410,26 @@ fn read_type(
         },
     };
     let gas_like = matches!(kind, Kind::Gas | Kind::Tracer);
+    let tracer = kind == Kind::Tracer;
+    let names_of = |field: &Field, others: &[&'static str]| -> Vec<&'static str> {
+        let mut v = Vec::new();
+        if tracer {
+            v.push(layout::tracer_name(field));
+        }
+        v.extend_from_slice(others);
+        v
+    };
     let u = if gas_like {
-        internal_energies(src, group, n, &has, (units, gamma), &optional)?
+        let u_names = names_of(&layout::INTERNAL_ENERGIES, &layout::INTERNAL_ENERGY_NAMES);
+        let t_name = names_of(&layout::TEMPERATURES, &[layout::TEMPERATURES.name])[0];
+        internal_energies(src, group, n, (&u_names, t_name), &has, (units, gamma), &optional)?
     } else {
         None
     };
-    let hsml = optional(&layout::SMOOTHING_LENGTH_NAMES, &layout::SMOOTHING_LENGTHS.dims)?;
-    let rho = optional(&layout::DENSITY_NAMES, &layout::DENSITIES.dims)?;
+    let h_names = names_of(&layout::SMOOTHING_LENGTHS, &layout::SMOOTHING_LENGTH_NAMES);
+    let hsml = optional(&h_names, &layout::SMOOTHING_LENGTHS.dims)?;
+    let rho_names = names_of(&layout::DENSITIES, &layout::DENSITY_NAMES);
+    let rho = optional(&rho_names, &layout::DENSITIES.dims)?;
     let phi = optional(&[layout::POTENTIALS.name], &layout::POTENTIALS.dims)?;
     let first = p.len();
     for i in 0..n {
@@ -437,19 +450,22 @@ fn read_type(
 type Optional<'a> = dyn Fn(&[&str], &Dims) -> Result<Option<Vec<f64>>> + 'a;
 
 /// u of a gas-like type: its internal energies, else from its temperatures, else none.
+/// `names`: those of the internal energies, in order of preference, and of the
+/// temperatures.
 fn internal_energies(
     src: &Source,
     group: &str,
     n: usize,
+    (u_names, t_name): (&[&str], &str),
     has: &dyn Fn(&str) -> bool,
     (units, gamma): (&Units, f64),
     optional: &Optional,
 ) -> Result<Option<Vec<f64>>> {
-    if let Some(u) = optional(&layout::INTERNAL_ENERGY_NAMES, &layout::INTERNAL_ENERGIES.dims)? {
+    if let Some(u) = optional(u_names, &layout::INTERNAL_ENERGIES.dims)? {
         return Ok(Some(u));
     }
-    if has(layout::TEMPERATURES.name) {
-        let t = src.read_f64(&format!("{group}/{}", layout::TEMPERATURES.name), n, 1)?;
+    if has(t_name) {
+        let t = src.read_f64(&format!("{group}/{t_name}"), n, 1)?;
         return Ok(Some(
             t.into_iter()
                 .map(|k| units.internal_energy(k, gamma))

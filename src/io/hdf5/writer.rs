@@ -346,13 +346,22 @@ fn particle_group(
     set_unit_attrs(g.create_dataset(id_field.name).with_u64_data(&ids), id_field, cgs);
     if matches!(kind, Kind::Gas | Kind::Tracer) {
         let gm1 = info.gamma - 1.0;
-        put(&mut g, &layout::SMOOTHING_LENGTHS, &scalar(&|i| p.h[i]), &[n], cgs);
-        put(&mut g, &layout::INTERNAL_ENERGIES, &scalar(&|i| p.u[i]), &[n], cgs);
-        put(&mut g, &layout::DENSITIES, &scalar(&|i| p.density[i]), &[n], cgs);
         let pressure = scalar(&|i| gm1 * p.density[i] * p.u[i]);
-        put(&mut g, &layout::PRESSURES, &pressure, &[n], cgs);
         let temperature = scalar(&|i| info.units.temperature_k(p.u[i], info.gamma));
-        put(&mut g, &layout::TEMPERATURES, &temperature, &[n], cgs);
+        for (field, data) in [
+            (&layout::SMOOTHING_LENGTHS, scalar(&|i| p.h[i])),
+            (&layout::INTERNAL_ENERGIES, scalar(&|i| p.u[i])),
+            (&layout::DENSITIES, scalar(&|i| p.density[i])),
+            (&layout::PRESSURES, pressure),
+            (&layout::TEMPERATURES, temperature),
+        ] {
+            let name = if kind == Kind::Tracer {
+                layout::tracer_name(field)
+            } else {
+                field.name
+            };
+            put_named(&mut g, name, field, &data, &[n], cgs);
+        }
     } else {
         // Plummer-equivalent softening of the S2 force (src/gravity/params.rs)
         let eps = info.softening / 2.97;
@@ -371,7 +380,18 @@ fn particle_group(
 }
 
 fn put(g: &mut GroupBuilder, field: &Field, data: &[f64], shape: &[u64], cgs: &CgsUnits) {
-    let d = g.create_dataset(field.name);
+    put_named(g, field.name, field, data, shape, cgs);
+}
+
+fn put_named(
+    g: &mut GroupBuilder,
+    name: &str,
+    field: &Field,
+    data: &[f64],
+    shape: &[u64],
+    cgs: &CgsUnits,
+) {
+    let d = g.create_dataset(name);
     d.with_f64_data(data).with_shape(shape);
     set_unit_attrs(d, field, cgs);
 }
