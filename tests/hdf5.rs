@@ -100,7 +100,10 @@ fn what_is_written_reads_back_exactly() {
         assert_eq!(q.mass[j], p.mass[i]);
         assert_eq!(q.potential[j], p.potential[i]);
         if matches!(p.kind[i], Kind::Gas | Kind::Tracer) {
-            assert_eq!((q.u[j], q.h[j], q.density[j]), (p.u[i], p.h[i], p.density[i]));
+            assert_eq!(
+                (q.u[j], q.h[j], q.density[j]),
+                (p.u[i], p.h[i], p.density[i])
+            );
         }
     }
     // the contours are in the file itself, and beside it
@@ -135,7 +138,12 @@ fn units_convert_between_unit_systems() {
             assert!(rel(t_nat, t_astro) < 1e-9, "{t_nat} {t_astro}");
         }
     }
-    assert!(rel(back.time * nat.time_myr, 0.375 * astro.units.resolve().time_myr) < 1e-6);
+    assert!(
+        rel(
+            back.time * nat.time_myr,
+            0.375 * astro.units.resolve().time_myr
+        ) < 1e-6
+    );
 }
 
 /// The content decides: an HDF5 file named .dat is HDF5, a TIPSY file named .hdf5 is
@@ -161,7 +169,10 @@ fn the_format_is_told_from_the_content() {
     let fake = dir.path().join("fake.hdf5");
     std::fs::copy(&tipsy, &fake).unwrap();
     let err = snapshot::read(&fake, &units, 1.5).unwrap_err().to_string();
-    assert!(err.contains("not an HDF5 file") && err.contains("fake.hdf5"), "{err}");
+    assert!(
+        err.contains("not an HDF5 file") && err.contains("fake.hdf5"),
+        "{err}"
+    );
 }
 
 /// A file `build` fills, written to `dir/name`.
@@ -220,7 +231,10 @@ fn bad_hdf5_names_the_file_and_the_dataset() {
         gas(b, 4, 2);
     });
     let e = err(&wrong_shape);
-    assert!(e.contains("PartType0/Coordinates: shape [4, 2], expected [4, 3]"), "{e}");
+    assert!(
+        e.contains("PartType0/Coordinates: shape [4, 2], expected [4, 3]"),
+        "{e}"
+    );
     let no_velocities = file_with(d, "novel.hdf5", |b| {
         header(b, [2, 0, 0, 0, 0, 0]);
         let mut g = b.create_group("PartType0");
@@ -285,7 +299,16 @@ fn runs_write_the_format_asked_and_convert_goes_both_ways() {
     assert_eq!(snaps.len(), 2, "{snaps:?}");
     let found = snapshot::run_snapshots(&d.join("h5")).unwrap();
     assert!(found[1].ends_with("snap_0001.hdf5"));
-    let text = ok(d, &["compare", "evrard", "h5/snapshots/snap_0001.hdf5", "--bins", "10"]);
+    let text = ok(
+        d,
+        &[
+            "compare",
+            "evrard",
+            "h5/snapshots/snap_0001.hdf5",
+            "--bins",
+            "10",
+        ],
+    );
     assert!(text.contains("mean |dlog10 rho|"));
     let params_text = std::fs::read_to_string(d.join("h5/params.toml")).unwrap();
     assert!(params_text.contains("format = \"hdf5\""));
@@ -323,7 +346,9 @@ fn runs_write_the_format_asked_and_convert_goes_both_ways() {
     .unwrap();
     assert_eq!(a.particles.id, b.particles.id);
     for i in 0..a.particles.len() {
-        let dx = (a.particles.pos[i] - b.particles.pos[i]).abs().max_element();
+        let dx = (a.particles.pos[i] - b.particles.pos[i])
+            .abs()
+            .max_element();
         let drho = (a.particles.density[i] / b.particles.density[i] - 1.0).abs();
         assert!(dx < 1e-6 && drho < 1e-6, "{i}: {dx} {drho}");
     }

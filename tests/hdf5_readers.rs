@@ -70,7 +70,11 @@ fn run_script(script: &str, args: &[String]) -> bool {
             skip(reason);
             false
         }
-        _ => panic!("{python} {} {args:?} failed ({}):\n{text}", path.display(), out.status),
+        _ => panic!(
+            "{python} {} {args:?} failed ({}):\n{text}",
+            path.display(),
+            out.status
+        ),
     }
 }
 
@@ -80,10 +84,28 @@ fn particles(params: &Params) -> Particles {
     let mut p = Particles::default();
     for i in 0..gas.len() {
         let x = gas.pos[i];
-        let kind = [Kind::Gas, Kind::Gas, Kind::Gas, Kind::Tracer, Kind::Dark, Kind::Star][i % 6];
-        let u = if matches!(kind, Kind::Gas | Kind::Tracer) { gas.u[i] } else { 0.0 };
+        let kind = [
+            Kind::Gas,
+            Kind::Gas,
+            Kind::Gas,
+            Kind::Tracer,
+            Kind::Dark,
+            Kind::Star,
+        ][i % 6];
+        let u = if matches!(kind, Kind::Gas | Kind::Tracer) {
+            gas.u[i]
+        } else {
+            0.0
+        };
         let id = 5000 + (i as u64 * 7919) % 4093;
-        p.push(id, kind, gas.mass[i] * (1.0 + 0.1 * (i % 3) as f64), x, DVec3::new(-x.y, x.x, 0.2), u);
+        p.push(
+            id,
+            kind,
+            gas.mass[i] * (1.0 + 0.1 * (i % 3) as f64),
+            x,
+            DVec3::new(-x.y, x.x, 0.2),
+            u,
+        );
         p.density[i] = 0.5 / (0.05 + x.length());
         p.h[i] = 0.05 + 0.1 * x.length();
     }
@@ -203,7 +225,12 @@ fn evrard_from_swift_initial_conditions_runs_as_from_tipsy() {
     .unwrap();
     let profile = |snap: &Path| {
         let s = snapshot::read(snap, &info.units, info.gamma).unwrap();
-        assert!((s.time - 0.8).abs() < 1e-9, "{}: t = {}", snap.display(), s.time);
+        assert!(
+            (s.time - 0.8).abs() < 1e-9,
+            "{}: t = {}",
+            snap.display(),
+            s.time
+        );
         EvrardComparison::new(&s.particles, &reference, 20).unwrap()
     };
     let (pa, pb) = (profile(&a), profile(&b));
@@ -214,11 +241,23 @@ fn evrard_from_swift_initial_conditions_runs_as_from_tipsy() {
     // of the reference (mean |dlog10 rho| 0.10 and |dv_r| 0.33 over 0.2 < r < 0.7 at this size)
     for (x, y) in pa.bins.iter().zip(&pb.bins) {
         assert_eq!(x.count, y.count, "r = {}", x.radius);
-        assert!((x.radius - y.radius).abs() < 1e-4, "{} {}", x.radius, y.radius);
-        assert!((x.log_density - y.log_density).abs() < 2e-3, "r = {}", x.radius);
+        assert!(
+            (x.radius - y.radius).abs() < 1e-4,
+            "{} {}",
+            x.radius,
+            y.radius
+        );
+        assert!(
+            (x.log_density - y.log_density).abs() < 2e-3,
+            "r = {}",
+            x.radius
+        );
         assert!((x.v_r - y.v_r).abs() < 2e-3, "r = {}", x.radius);
     }
     for (x, y) in pa.ranges.iter().zip(&pb.ranges) {
-        assert!((x.2 - y.2).abs() < 1e-3 && (x.3 - y.3).abs() < 1e-3, "{x:?} {y:?}");
+        assert!(
+            (x.2 - y.2).abs() < 1e-3 && (x.3 - y.3).abs() < 1e-3,
+            "{x:?} {y:?}"
+        );
     }
 }

@@ -101,7 +101,8 @@ impl Format {
         info: &SnapshotInfo,
         run: &RunContext,
     ) -> Result<()> {
-        self.implementation().write(path, particles, info, Some(run))
+        self.implementation()
+            .write(path, particles, info, Some(run))
     }
 
     pub fn read(self, path: &Path, units: &Units, gamma: f64) -> Result<Snapshot> {

@@ -66,7 +66,10 @@ impl<'a> Source<'a> {
             ));
         }
         let file = File::open(path).map_err(|e| {
-            Error::format(path, format!("unreadable HDF5 (truncated or corrupt?): {e}"))
+            Error::format(
+                path,
+                format!("unreadable HDF5 (truncated or corrupt?): {e}"),
+            )
         })?;
         Ok(Source { path, file })
     }
@@ -118,7 +121,12 @@ impl<'a> Source<'a> {
             .file
             .dataset(path)
             .and_then(|d| d.read_f64())
-            .map_err(|e| self.fail(path, format!("unreadable data (truncated or corrupt file?): {e}")))?;
+            .map_err(|e| {
+                self.fail(
+                    path,
+                    format!("unreadable data (truncated or corrupt file?): {e}"),
+                )
+            })?;
         self.check_len(path, v.len(), n * cols)?;
         Ok(v)
     }
@@ -130,7 +138,12 @@ impl<'a> Source<'a> {
             .file
             .dataset(path)
             .and_then(|d| d.read_u64())
-            .map_err(|e| self.fail(path, format!("unreadable data (truncated or corrupt file?): {e}")))?;
+            .map_err(|e| {
+                self.fail(
+                    path,
+                    format!("unreadable data (truncated or corrupt file?): {e}"),
+                )
+            })?;
         self.check_len(path, v.len(), n)?;
         Ok(v)
     }
@@ -159,7 +172,10 @@ impl<'a> Source<'a> {
         if got == want {
             Ok(())
         } else {
-            Err(self.fail(path, format!("read {got} values, expected {want} (truncated?)")))
+            Err(self.fail(
+                path,
+                format!("read {got} values, expected {want} (truncated?)"),
+            ))
         }
     }
 }
@@ -171,8 +187,10 @@ fn number(v: &AttrValue) -> Option<f64> {
 
 /// Every number of an attribute.
 fn numbers(v: &AttrValue) -> Option<Vec<f64>> {
-    v.to_f64s()
-        .or_else(|| v.to_i64s().map(|v| v.into_iter().map(|i| i as f64).collect()))
+    v.to_f64s().or_else(|| {
+        v.to_i64s()
+            .map(|v| v.into_iter().map(|i| i as f64).collect())
+    })
 }
 
 /// The file's unit system, or None where its values are in the run's internal units.
@@ -252,7 +270,10 @@ fn header(src: &Source) -> Result<Header> {
             ));
         }
     }
-    if get("Flag_Entropy_ICs").and_then(numbers).is_some_and(|v| v.iter().any(|&x| x != 0.0)) {
+    if get("Flag_Entropy_ICs")
+        .and_then(numbers)
+        .is_some_and(|v| v.iter().any(|&x| x != 0.0))
+    {
         return Err(src.fail(
             "Header/Flag_Entropy_ICs",
             "the file holds entropies, not internal energies; galmix reads internal energies",
@@ -291,7 +312,11 @@ fn kind_of(src: &Source, t: usize, group: &str, gadget: bool) -> Result<Kind> {
     match t {
         0 => Ok(Kind::Gas),
         1 | 2 => Ok(Kind::Dark),
-        3 if src.datasets(group)?.iter().any(|d| d == layout::TRACER_IDS.name) => {
+        3 if src
+            .datasets(group)?
+            .iter()
+            .any(|d| d == layout::TRACER_IDS.name) =>
+        {
             Ok(Kind::Tracer)
         }
         3 if gadget => Ok(Kind::Dark),
@@ -330,7 +355,17 @@ pub fn read(path: &Path, units: &Units, gamma: f64) -> Result<Snapshot> {
             continue;
         }
         let kind = kind_of(&src, t, &group, gadget)?;
-        read_type(&src, &group, t, kind, &h, &conv, (units, gamma), shift, &mut p)?;
+        read_type(
+            &src,
+            &group,
+            t,
+            kind,
+            &h,
+            &conv,
+            (units, gamma),
+            shift,
+            &mut p,
+        )?;
     }
     let time = h.time * conv.factor(&TIME);
     Ok(Snapshot { particles: p, time })
@@ -345,6 +380,113 @@ const TIME: Dims = Dims {
     a_scale: 0.0,
 };
 
+/// One particle group being read: its datasets, its row count and the unit conversion.
+struct TypeGroup<'a> {
+    src: &'a Source<'a>,
+    name: String,
+    datasets: Vec<String>,
+    n: usize,
+    conv: &'a Conversion,
+}
+
+impl TypeGroup<'_> {
+    fn has(&self, dataset: &str) -> bool {
+        self.datasets.iter().any(|d| d == dataset)
+    }
+
+    fn path(&self, dataset: &str) -> String {
+        format!("{}/{dataset}", self.name)
+    }
+
+    /// `field`, which must be there, as `cols` values per row, in the run's units.
+    fn required(&self, field: &Field, cols: usize) -> Result<Vec<f64>> {
+        if !self.has(field.name) {
+            return Err(self.src.fail(&self.path(field.name), "no such dataset"));
+        }
+        let k = self.conv.factor(&field.dims);
+        let v = self.src.read_f64(&self.path(field.name), self.n, cols)?;
+        Ok(v.into_iter().map(|x| x * k).collect())
+    }
+
+    /// The first of `names` there is, of dimensions `dims`, in the run's units.
+    fn optional(&self, names: &[&str], dims: &Dims) -> Result<Option<Vec<f64>>> {
+        let Some(name) = names.iter().find(|d| self.has(d)) else {
+            return Ok(None);
+        };
+        let k = self.conv.factor(dims);
+        let v = self.src.read_f64(&self.path(name), self.n, 1)?;
+        Ok(Some(v.into_iter().map(|x| x * k).collect()))
+    }
+
+    fn ids(&self) -> Result<Vec<u64>> {
+        let name = [layout::PARTICLE_IDS.name, layout::TRACER_IDS.name]
+            .into_iter()
+            .find(|d| self.has(d))
+            .ok_or_else(|| {
+                let path = self.path(layout::PARTICLE_IDS.name);
+                self.src.fail(&path, "no such dataset")
+            })?;
+        self.src.read_u64(&self.path(name), self.n)
+    }
+
+    /// Masses from `Masses`, else the Header's MassTable entry `t`.
+    fn masses(&self, h: &Header, t: usize) -> Result<Vec<f64>> {
+        let dims = &layout::MASSES.dims;
+        if let Some(m) = self.optional(&[layout::MASSES.name], dims)? {
+            return Ok(m);
+        }
+        match h.mass_table.get(t).filter(|&&m| m > 0.0) {
+            Some(&m) => Ok(vec![m * self.conv.factor(dims); self.n]),
+            None => Err(self.src.fail(
+                &self.path(layout::MASSES.name),
+                format!("no such dataset, and Header/MassTable[{t}] gives no mass"),
+            )),
+        }
+    }
+
+    /// The names `field` goes by here: a tracer's own name first, then `others`.
+    fn names(&self, kind: Kind, field: &Field, others: &[&'static str]) -> Vec<&'static str> {
+        let mut v = Vec::new();
+        if kind == Kind::Tracer {
+            v.push(layout::tracer_name(field));
+        }
+        v.extend_from_slice(others);
+        v
+    }
+
+    /// u, h and rho of a gas-like type, each where the file has it. u comes from the
+    /// internal energies, else from the temperatures (in K).
+    fn gas_state(&self, kind: Kind, units: &Units, gamma: f64) -> Result<[Option<Vec<f64>>; 3]> {
+        let u_names = self.names(
+            kind,
+            &layout::INTERNAL_ENERGIES,
+            &layout::INTERNAL_ENERGY_NAMES,
+        );
+        let mut u = self.optional(&u_names, &layout::INTERNAL_ENERGIES.dims)?;
+        let t_name = match kind {
+            Kind::Tracer => layout::tracer_name(&layout::TEMPERATURES),
+            _ => layout::TEMPERATURES.name,
+        };
+        if u.is_none() && self.has(t_name) {
+            let t = self.src.read_f64(&self.path(t_name), self.n, 1)?;
+            u = Some(
+                t.into_iter()
+                    .map(|k| units.internal_energy(k, gamma))
+                    .collect(),
+            );
+        }
+        let h_names = self.names(
+            kind,
+            &layout::SMOOTHING_LENGTHS,
+            &layout::SMOOTHING_LENGTH_NAMES,
+        );
+        let h = self.optional(&h_names, &layout::SMOOTHING_LENGTHS.dims)?;
+        let rho_names = self.names(kind, &layout::DENSITIES, &layout::DENSITY_NAMES);
+        let rho = self.optional(&rho_names, &layout::DENSITIES.dims)?;
+        Ok([u, h, rho])
+    }
+}
+
 /// One particle type's group appended to `p`.
 #[allow(clippy::too_many_arguments)]
 fn read_type(
@@ -358,11 +500,9 @@ fn read_type(
     shift: DVec3,
     p: &mut Particles,
 ) -> Result<()> {
-    let names = src.datasets(group)?;
-    let has = |name: &str| names.iter().any(|d| d == name);
-    let path = |name: &str| format!("{group}/{name}");
-    let coords = path(layout::COORDINATES.name);
-    if !has(layout::COORDINATES.name) {
+    let coords = format!("{group}/{}", layout::COORDINATES.name);
+    let datasets = src.datasets(group)?;
+    if !datasets.iter().any(|d| d == layout::COORDINATES.name) {
         return Err(src.fail(&coords, "no such dataset"));
     }
     let n = src.shape(&coords)?.first().copied().unwrap_or(0) as usize;
@@ -374,105 +514,38 @@ fn read_type(
             ));
         }
     }
-    let field = |f: &Field, cols: usize| -> Result<Vec<f64>> {
-        let k = conv.factor(&f.dims);
-        Ok(src.read_f64(&path(f.name), n, cols)?.into_iter().map(|x| x * k).collect())
+    let g = TypeGroup {
+        src,
+        name: group.to_string(),
+        datasets,
+        n,
+        conv,
     };
-    let optional = |names_of: &[&str], dims: &Dims| -> Result<Option<Vec<f64>>> {
-        let Some(name) = names_of.iter().find(|d| has(d)) else {
-            return Ok(None);
-        };
-        let k = conv.factor(dims);
-        let v = src.read_f64(&path(name), n, 1)?;
-        Ok(Some(v.into_iter().map(|x| x * k).collect()))
-    };
-    let pos = field(&layout::COORDINATES, 3)?;
-    let vel = if has(layout::VELOCITIES.name) {
-        field(&layout::VELOCITIES, 3)?
-    } else {
-        return Err(src.fail(&path(layout::VELOCITIES.name), "no such dataset"));
-    };
-    let id_name = [layout::PARTICLE_IDS.name, layout::TRACER_IDS.name]
-        .into_iter()
-        .find(|d| has(d))
-        .ok_or_else(|| src.fail(&path(layout::PARTICLE_IDS.name), "no such dataset"))?;
-    let ids = src.read_u64(&path(id_name), n)?;
-    let mass = match optional(&[layout::MASSES.name], &layout::MASSES.dims)? {
-        Some(m) => m,
-        None => match h.mass_table.get(t).filter(|&&m| m > 0.0) {
-            Some(&m) => vec![m * conv.factor(&layout::MASSES.dims); n],
-            None => {
-                return Err(src.fail(
-                    &path(layout::MASSES.name),
-                    format!("no such dataset, and Header/MassTable[{t}] gives no mass"),
-                ))
-            }
-        },
-    };
+    let pos = g.required(&layout::COORDINATES, 3)?;
+    let vel = g.required(&layout::VELOCITIES, 3)?;
+    let ids = g.ids()?;
+    let mass = g.masses(h, t)?;
     let gas_like = matches!(kind, Kind::Gas | Kind::Tracer);
-    let tracer = kind == Kind::Tracer;
-    let names_of = |field: &Field, others: &[&'static str]| -> Vec<&'static str> {
-        let mut v = Vec::new();
-        if tracer {
-            v.push(layout::tracer_name(field));
-        }
-        v.extend_from_slice(others);
-        v
-    };
-    let u = if gas_like {
-        let u_names = names_of(&layout::INTERNAL_ENERGIES, &layout::INTERNAL_ENERGY_NAMES);
-        let t_name = names_of(&layout::TEMPERATURES, &[layout::TEMPERATURES.name])[0];
-        internal_energies(src, group, n, (&u_names, t_name), &has, (units, gamma), &optional)?
+    let [u, hsml, rho] = if gas_like {
+        g.gas_state(kind, units, gamma)?
     } else {
-        None
+        [None, None, None]
     };
-    let h_names = names_of(&layout::SMOOTHING_LENGTHS, &layout::SMOOTHING_LENGTH_NAMES);
-    let hsml = optional(&h_names, &layout::SMOOTHING_LENGTHS.dims)?;
-    let rho_names = names_of(&layout::DENSITIES, &layout::DENSITY_NAMES);
-    let rho = optional(&rho_names, &layout::DENSITIES.dims)?;
-    let phi = optional(&[layout::POTENTIALS.name], &layout::POTENTIALS.dims)?;
+    let phi = g.optional(&[layout::POTENTIALS.name], &layout::POTENTIALS.dims)?;
+    let at = |v: &Option<Vec<f64>>, i: usize| v.as_ref().map_or(0.0, |v| v[i]);
     let first = p.len();
     for i in 0..n {
         let x = DVec3::new(pos[3 * i], pos[3 * i + 1], pos[3 * i + 2]) - shift;
         let v = DVec3::new(vel[3 * i], vel[3 * i + 1], vel[3 * i + 2]);
-        let ui = u.as_ref().map_or(0.0, |u| u[i]);
-        p.push(ids[i], kind, mass[i], x, v, ui);
+        p.push(ids[i], kind, mass[i], x, v, at(&u, i));
         let k = first + i;
         if gas_like {
-            p.h[k] = hsml.as_ref().map_or(0.0, |h| h[i]);
-            p.density[k] = rho.as_ref().map_or(0.0, |r| r[i]);
+            p.h[k] = at(&hsml, i);
+            p.density[k] = at(&rho, i);
         }
-        p.potential[k] = phi.as_ref().map_or(0.0, |f| f[i]);
+        p.potential[k] = at(&phi, i);
     }
     Ok(())
-}
-
-type Optional<'a> = dyn Fn(&[&str], &Dims) -> Result<Option<Vec<f64>>> + 'a;
-
-/// u of a gas-like type: its internal energies, else from its temperatures, else none.
-/// `names`: those of the internal energies, in order of preference, and of the
-/// temperatures.
-fn internal_energies(
-    src: &Source,
-    group: &str,
-    n: usize,
-    (u_names, t_name): (&[&str], &str),
-    has: &dyn Fn(&str) -> bool,
-    (units, gamma): (&Units, f64),
-    optional: &Optional,
-) -> Result<Option<Vec<f64>>> {
-    if let Some(u) = optional(u_names, &layout::INTERNAL_ENERGIES.dims)? {
-        return Ok(Some(u));
-    }
-    if has(t_name) {
-        let t = src.read_f64(&format!("{group}/{t_name}"), n, 1)?;
-        return Ok(Some(
-            t.into_iter()
-                .map(|k| units.internal_energy(k, gamma))
-                .collect(),
-        ));
-    }
-    Ok(None)
 }
 
 /// The time in the Header, in the file's time unit (galmix writes its internal units).

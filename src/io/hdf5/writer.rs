@@ -180,11 +180,7 @@ fn runtime_pars(b: &mut FileBuilder, periodic: bool) {
 /// The resolved parameters, one string attribute per key, `section:key` (nested tables
 /// `section:table:key`), as SWIFT stores its parameter file; and SWIFT's own
 /// `InitialConditions:periodic`, which yt reads.
-fn parameters(
-    b: &mut FileBuilder,
-    params: Option<&Params>,
-    periodic: bool,
-) {
+fn parameters(b: &mut FileBuilder, params: Option<&Params>, periodic: bool) {
     let mut g = b.create_group("Parameters");
     g.set_attr(
         "InitialConditions:periodic",
@@ -218,14 +214,16 @@ fn flatten(prefix: &str, table: &toml::Table, out: &mut Vec<(String, String)>) {
     }
 }
 
-fn hydro_scheme(
-    b: &mut FileBuilder,
-    info: &SnapshotInfo,
-    params: Option<&Params>,
-) {
+fn hydro_scheme(b: &mut FileBuilder, info: &SnapshotInfo, params: Option<&Params>) {
     let mut g = b.create_group("HydroScheme");
-    g.set_attr("Scheme", ascii("galmix SPH (B2 spline, Monaghan viscosity)"));
-    g.set_attr("Kernel function", ascii("B2 spline (Monaghan & Lattanzio 1985)"));
+    g.set_attr(
+        "Scheme",
+        ascii("galmix SPH (B2 spline, Monaghan viscosity)"),
+    );
+    g.set_attr(
+        "Kernel function",
+        ascii("B2 spline (Monaghan & Lattanzio 1985)"),
+    );
     g.set_attr("Adiabatic index", f64s(info.gamma));
     g.set_attr("Dimension", i32s(3));
     if let Some(q) = params {
@@ -271,10 +269,19 @@ fn set_unit_attrs(d: &mut hdf5_pure::DatasetBuilder, field: &Field, cgs: &CgsUni
     .set_attr("U_L exponent", AttrValue::F32Array(vec![e.length as f32]))
     .set_attr("U_t exponent", AttrValue::F32Array(vec![e.time as f32]))
     .set_attr("U_I exponent", AttrValue::F32Array(vec![0.0]))
-    .set_attr("U_T exponent", AttrValue::F32Array(vec![e.temperature as f32]))
-    .set_attr("a-scale exponent", AttrValue::F32Array(vec![e.a_scale as f32]))
+    .set_attr(
+        "U_T exponent",
+        AttrValue::F32Array(vec![e.temperature as f32]),
+    )
+    .set_attr(
+        "a-scale exponent",
+        AttrValue::F32Array(vec![e.a_scale as f32]),
+    )
     .set_attr("h-scale exponent", AttrValue::F32Array(vec![0.0]))
-    .set_attr("Expression for physical CGS units", ascii(&expression(field)))
+    .set_attr(
+        "Expression for physical CGS units",
+        ascii(&expression(field)),
+    )
     .set_attr("Value stored as physical", i32s(0))
     .set_attr("Property can be converted to comoving", i32s(1))
     .set_attr("Is Compressed", i32s(0))
@@ -333,17 +340,39 @@ fn particle_group(
         idx.iter().flat_map(|&i| f(i).to_array()).collect()
     };
     let scalar = |f: &dyn Fn(usize) -> f64| -> Vec<f64> { idx.iter().map(|&i| f(i)).collect() };
-    put(&mut g, &layout::COORDINATES, &vec3(&|i| p.pos[i] + shift), &[n, 3], cgs);
-    put(&mut g, &layout::VELOCITIES, &vec3(&|i| p.vel[i]), &[n, 3], cgs);
+    put(
+        &mut g,
+        &layout::COORDINATES,
+        &vec3(&|i| p.pos[i] + shift),
+        &[n, 3],
+        cgs,
+    );
+    put(
+        &mut g,
+        &layout::VELOCITIES,
+        &vec3(&|i| p.vel[i]),
+        &[n, 3],
+        cgs,
+    );
     put(&mut g, &layout::MASSES, &scalar(&|i| p.mass[i]), &[n], cgs);
-    put(&mut g, &layout::POTENTIALS, &scalar(&|i| p.potential[i]), &[n], cgs);
+    put(
+        &mut g,
+        &layout::POTENTIALS,
+        &scalar(&|i| p.potential[i]),
+        &[n],
+        cgs,
+    );
     let ids: Vec<u64> = idx.iter().map(|&i| p.id[i]).collect();
     let id_field = if kind == Kind::Tracer {
         &layout::TRACER_IDS
     } else {
         &layout::PARTICLE_IDS
     };
-    set_unit_attrs(g.create_dataset(id_field.name).with_u64_data(&ids), id_field, cgs);
+    set_unit_attrs(
+        g.create_dataset(id_field.name).with_u64_data(&ids),
+        id_field,
+        cgs,
+    );
     if matches!(kind, Kind::Gas | Kind::Tracer) {
         let gm1 = info.gamma - 1.0;
         let pressure = scalar(&|i| gm1 * p.density[i] * p.u[i]);
@@ -365,7 +394,13 @@ fn particle_group(
     } else {
         // Plummer-equivalent softening of the S2 force (src/gravity/params.rs)
         let eps = info.softening / 2.97;
-        put(&mut g, &layout::SOFTENINGS, &vec![eps; idx.len()], &[n], cgs);
+        put(
+            &mut g,
+            &layout::SOFTENINGS,
+            &vec![eps; idx.len()],
+            &[n],
+            cgs,
+        );
     }
     if kind == Kind::Tracer && !contours.is_empty() {
         let of: std::collections::HashMap<u64, i32> = contours
