@@ -11,7 +11,7 @@ use std::path::PathBuf;
 #[derive(clap::Args)]
 pub(crate) struct Args {
     snapshot: PathBuf,
-    /// Reference snapshot (default: snap_0000.tipsy beside the snapshot).
+    /// Reference snapshot (default: snap_0000 beside the snapshot, in its format).
     #[arg(long)]
     reference: Option<PathBuf>,
     /// The run's params.toml (generator = "disk"); default: beside the snapshot's run
@@ -60,9 +60,15 @@ pub(super) fn execute(args: Args) -> anyhow::Result<()> {
             params_file.display()
         );
     }
-    let reference = args
-        .reference
-        .unwrap_or_else(|| args.snapshot.with_file_name("snap_0000.tipsy"));
+    let reference = args.reference.unwrap_or_else(|| {
+        // the run's first snapshot, in the snapshot's own format
+        let ext = args
+            .snapshot
+            .extension()
+            .unwrap_or_default()
+            .to_string_lossy();
+        args.snapshot.with_file_name(format!("snap_0000.{ext}"))
+    });
     let units = params.units.resolve();
     let gamma = params.sph.gamma;
     let s0 = snapshot::read(&reference, &units, gamma)?;
