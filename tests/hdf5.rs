@@ -376,3 +376,70 @@ fn the_units_group_is_the_runs_units_in_cgs() {
     let code = f.group("Code").unwrap().attrs().unwrap();
     assert_eq!(code["Code"].as_str(), Some("galmix"));
 }
+
+/// GADGET-4 initial conditions: no Units group (the units in `Parameters`, as GADGET-4's
+/// snapshots carry them), GADGET's dataset names, the dark matter's mass in the MassTable
+/// and PartType3 as more collisionless particles; read into an astro run (kpc, M_sun,
+/// km/s) from GADGET's kpc, 1e10 M_sun, km/s.
+#[test]
+fn gadget_initial_conditions_read_with_their_units() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = file_with(dir.path(), "gadget_ic.hdf5", |b| {
+        let mut h = b.create_group("Header");
+        h.set_attr(
+            "NumPart_ThisFile",
+            AttrValue::U32Array(vec![2, 3, 0, 1, 0, 0]),
+        );
+        h.set_attr("NumPart_Total", AttrValue::U32Array(vec![2, 3, 0, 1, 0, 0]));
+        h.set_attr(
+            "MassTable",
+            AttrValue::F64Array(vec![0.0, 0.5, 0.0, 0.25, 0.0, 0.0]),
+        );
+        h.set_attr("Time", AttrValue::F64(0.0));
+        h.set_attr("NumFilesPerSnapshot", AttrValue::I32(1));
+        b.add_group(h.finish());
+        let mut q = b.create_group("Parameters");
+        q.set_attr("UnitLength_in_cm", AttrValue::F64(3.085_678e21));
+        q.set_attr("UnitMass_in_g", AttrValue::F64(1.988_41e43));
+        q.set_attr("UnitVelocity_in_cm_per_s", AttrValue::F64(1e5));
+        b.add_group(q.finish());
+        let mut g = b.create_group("PartType0");
+        g.create_dataset("Coordinates")
+            .with_f32_data(&[1.0, 2.0, 3.0, -1.0, -2.0, -3.0])
+            .with_shape(&[2, 3]);
+        g.create_dataset("Velocities")
+            .with_f32_data(&[10.0, 0.0, 0.0, 0.0, -10.0, 0.0])
+            .with_shape(&[2, 3]);
+        g.create_dataset("ParticleIDs").with_u32_data(&[1, 2]);
+        g.create_dataset("Masses").with_f32_data(&[0.01, 0.02]);
+        g.create_dataset("InternalEnergy")
+            .with_f32_data(&[100.0, 200.0]);
+        g.create_dataset("SmoothingLength")
+            .with_f32_data(&[0.5, 0.5]);
+        b.add_group(g.finish());
+        for (t, n) in [(1, 3), (3, 1)] {
+            let mut g = b.create_group(&format!("PartType{t}"));
+            g.create_dataset("Coordinates")
+                .with_f64_data(&vec![5.0; 3 * n])
+                .with_shape(&[n as u64, 3]);
+            g.create_dataset("Velocities")
+                .with_f64_data(&vec![0.0; 3 * n])
+                .with_shape(&[n as u64, 3]);
+            let ids: Vec<u64> = (0..n as u64).map(|i| 10 * t as u64 + i).collect();
+            g.create_dataset("ParticleIDs").with_u64_data(&ids);
+            b.add_group(g.finish());
+        }
+    });
+    let astro = params(&["units.system=astro"]);
+    let s = snapshot::read(&path, &astro.units.resolve(), astro.sph.gamma).unwrap();
+    let p = &s.particles;
+    assert_eq!(p.len(), 6);
+    assert_eq!(p.count(Kind::Gas), 2);
+    assert_eq!(p.count(Kind::Dark), 4);
+    let close = |a: f64, b: f64| ((a - b) / b).abs() < 1e-5;
+    let gas = by_id(p, 1);
+    assert!(close(p.pos[gas].z, 3.0) && close(p.vel[gas].x, 10.0));
+    assert!(close(p.mass[gas], 0.01e10) && close(p.u[gas], 100.0) && close(p.h[gas], 0.5));
+    assert!(close(p.mass[by_id(p, 10)], 0.5e10));
+    assert!(close(p.mass[by_id(p, 30)], 0.25e10));
+}
