@@ -138,6 +138,13 @@ impl Particles {
         (0..self.len()).filter(|&i| self.kind[i] == kind).collect()
     }
 
+    /// [`Self::indices_of`] as the u32 index lists the backends' passes take.
+    pub fn indices_u32(&self, kind: Kind) -> Vec<u32> {
+        (0..self.len() as u32)
+            .filter(|&i| self.kind[i as usize] == kind)
+            .collect()
+    }
+
     /// Reject what no physics can start from: non-finite values, non-positive masses,
     /// negative internal energies, repeated IDs.
     pub fn validate(&self) -> crate::Result<()> {

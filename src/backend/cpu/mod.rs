@@ -191,9 +191,7 @@ impl Backend for CpuBackend {
         setup: &SphSetup,
         q_ij: Option<f64>,
     ) -> Result<TracerFields> {
-        let index: Vec<u32> = (0..p.len() as u32)
-            .filter(|&i| p.kind[i as usize] == Kind::Tracer)
-            .collect();
+        let index = p.indices_u32(Kind::Tracer);
         self.tracer_samples(p, setup, q_ij, index)
     }
 

@@ -165,9 +165,7 @@ impl<L: Link> Backend for GpuMember<L> {
         setup: &SphSetup,
         q_ij: Option<f64>,
     ) -> Result<TracerFields> {
-        let index: Vec<u32> = (0..p.len() as u32)
-            .filter(|&i| p.kind[i as usize] == Kind::Tracer)
-            .collect();
+        let index = p.indices_u32(Kind::Tracer);
         self.host.tracers(&mut self.link, p, setup, q_ij, index)
     }
 
