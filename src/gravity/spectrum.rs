@@ -93,6 +93,11 @@ impl SymmetricSpectrum {
         let q = reach + 1;
         let mut dims = [h, h, h];
         let mut values = self.values.clone();
+        // theta = 2 pi (k d mod m) / m takes only m values: their sines and cosines once,
+        // not once per term of every line (each the value the term would compute)
+        let theta = |o: usize| 2.0 * PI * o as f64 / m as f64;
+        let cos: Vec<f64> = (0..m).map(|o| theta(o).cos()).collect();
+        let sin: Vec<f64> = (0..m).map(|o| theta(o).sin()).collect();
         for axis in 0..3 {
             let is_odd = self.odd == Some(axis);
             values = along_axis(&values, &mut dims, axis, q, |line, out| {
@@ -100,12 +105,12 @@ impl SymmetricSpectrum {
                     // G = i sgn V in the odd axis: sum_k G e^{i theta} = -sum_k sgn V sin theta
                     *v = (0..m)
                         .map(|k| {
-                            let theta = 2.0 * PI * (k * d % m) as f64 / m as f64;
+                            let o = k * d % m;
                             let vk = line[fold(k, m)];
                             if is_odd {
-                                -sign(k, m) * vk * theta.sin()
+                                -sign(k, m) * vk * sin[o]
                             } else {
-                                vk * theta.cos()
+                                vk * cos[o]
                             }
                         })
                         .sum::<f64>()
