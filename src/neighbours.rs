@@ -5,6 +5,7 @@
 //! The visiting order of a query depends only on positions, never on thread scheduling,
 //! which keeps every sum built on it deterministic.
 
+pub mod rows;
 pub mod smoothing_tree;
 
 use crate::domain::Domain;

@@ -104,7 +104,7 @@ pub trait Backend: MeshOps + Send {
     /// `hydro_forces_of`'s active set, in that set's order, where the backend keeps them
     /// on the host: the limiter and the wake-up read the pairs the hydro sum just used
     /// rather than searching again.
-    fn active_gas_neighbours(&self) -> Option<&[Vec<u32>]> {
+    fn active_gas_neighbours(&self) -> Option<&crate::neighbours::rows::NeighbourRows> {
         None
     }
     fn times(&self) -> BackendTimes;

@@ -501,7 +501,7 @@ impl Simulation {
             Some(l) if l.len() == active_gas.len() => l,
             _ => {
                 found = near.lists(&active_gas);
-                &found[..]
+                &found
             }
         };
         let bins = &mut b.bins.bin;
@@ -515,7 +515,7 @@ impl Simulation {
             return;
         }
         let mut woken: Vec<(usize, u8)> = Vec::new();
-        for (&i, list) in active_gas.iter().zip(lists) {
+        for (&i, list) in active_gas.iter().zip(lists.rows()) {
             let i = i as usize;
             for &j in list {
                 let j = j as usize;

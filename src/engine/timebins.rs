@@ -10,9 +10,9 @@
 //! Vecchia (2012) cuts short the step of a particle whose neighbour has just fallen
 //! more than two bins below it.
 
+use crate::neighbours::rows::NeighbourRows;
 use crate::neighbours::smoothing_tree::SmoothingTree;
 use glam::DVec3;
-use rayon::prelude::*;
 
 /// Most bins a gas particle's may lie above a gas neighbour's (4x the step).
 pub const LIMITER_BINS: u8 = 2;
@@ -99,29 +99,21 @@ pub struct GasNeighbours<'a> {
 impl GasNeighbours<'_> {
     /// The gas neighbours j ≠ i of each gas particle i of `gas`, in tree order (found in
     /// parallel; each list is one particle's, so the order of work does not matter).
-    pub fn lists(&self, gas: &[u32]) -> Vec<Vec<u32>> {
-        gas.par_iter()
-            .map(|&i| {
-                let i = i as usize;
-                self.tree
-                    .pairs(self.pos[i], self.h[i], self.pos, self.h)
-                    .into_iter()
-                    .filter(|pair| pair.j != i)
-                    .map(|pair| pair.j as u32)
-                    .collect()
-            })
-            .collect()
+    pub fn lists(&self, gas: &[u32]) -> NeighbourRows {
+        self.tree
+            .each_neighbourhood(gas, self.pos, self.h, |_, _| ())
+            .1
     }
 }
 
 /// The limiter on the bins of `gas` (with their neighbour `lists`): raise them until none
 /// lies more than `LIMITER_BINS` above a neighbour's. Bins only rise, so it ends; each
 /// pass reads the previous pass's bins, so the result does not depend on the order.
-pub fn limit_all(bins: &mut [u8], gas: &[u32], lists: &[Vec<u32>]) {
+pub fn limit_all(bins: &mut [u8], gas: &[u32], lists: &NeighbourRows) {
     loop {
         let raised: Vec<(usize, u8)> = gas
             .iter()
-            .zip(lists)
+            .zip(lists.rows())
             .filter_map(|(&i, list)| {
                 let i = i as usize;
                 let floor = list.iter().fold(bins[i], |floor, &j| {

@@ -7,9 +7,11 @@
 //! particles. A query visits the nodes in a fixed order, so a sum over its pairs does not
 //! depend on the thread count.
 
+use super::rows::NeighbourRows;
 use crate::domain::Domain;
 use crate::sph::kernel::SUPPORT;
 use glam::DVec3;
+use rayon::prelude::*;
 
 /// Most particles in a leaf.
 const LEAF: usize = 8;
@@ -112,10 +114,70 @@ impl SmoothingTree {
     /// order.
     pub fn pairs(&self, x: DVec3, h: f64, pos: &[DVec3], h_of: &[f64]) -> Vec<TreePair> {
         let mut out = Vec::new();
-        if self.nodes.is_empty() {
-            return out;
+        self.pairs_into(x, h, pos, h_of, &mut Vec::new(), &mut out);
+        out
+    }
+
+    /// `f(i, pairs)` for each particle i of `set` over its pairs (as [`Self::pairs`], i
+    /// itself left out), in parallel over fixed chunks of the set; the results and each
+    /// i's neighbours as one row, both in the set's order. Each i's pairs are found and
+    /// summed by one worker, so nothing depends on the thread count.
+    pub fn each_neighbourhood<R, F>(
+        &self,
+        set: &[u32],
+        pos: &[DVec3],
+        h: &[f64],
+        f: F,
+    ) -> (Vec<R>, NeighbourRows)
+    where
+        R: Send,
+        F: Fn(usize, &[TreePair]) -> R + Sync,
+    {
+        const CHUNK: usize = 32;
+        let chunks: Vec<(Vec<R>, NeighbourRows)> = set
+            .par_chunks(CHUNK)
+            .map(|chunk| {
+                let (mut stack, mut found) = (Vec::new(), Vec::new());
+                let mut rows = NeighbourRows::default();
+                let out = chunk
+                    .iter()
+                    .map(|&i| {
+                        let i = i as usize;
+                        self.pairs_into(pos[i], h[i], pos, h, &mut stack, &mut found);
+                        found.retain(|pair| pair.j != i);
+                        rows.push_row(found.iter().map(|pair| pair.j as u32));
+                        f(i, &found)
+                    })
+                    .collect();
+                (out, rows)
+            })
+            .collect();
+        let mut rows = NeighbourRows::default();
+        let mut out = Vec::with_capacity(set.len());
+        for (r, chunk_rows) in chunks {
+            out.extend(r);
+            rows.append(&chunk_rows);
         }
-        let mut stack = vec![0u32];
+        (out, rows)
+    }
+
+    /// As [`Self::pairs`], into `out` (cleared first), with `stack` as the walk's: a pass
+    /// over many particles keeps both and allocates nothing per particle.
+    pub fn pairs_into(
+        &self,
+        x: DVec3,
+        h: f64,
+        pos: &[DVec3],
+        h_of: &[f64],
+        stack: &mut Vec<u32>,
+        out: &mut Vec<TreePair>,
+    ) {
+        out.clear();
+        stack.clear();
+        if self.nodes.is_empty() {
+            return;
+        }
+        stack.push(0);
         while let Some(k) = stack.pop() {
             let n = &self.nodes[k as usize];
             let reach = SUPPORT * h.max(n.h_max);
@@ -140,7 +202,6 @@ impl SmoothingTree {
                 stack.push(n.left);
             }
         }
-        out
     }
 }
 

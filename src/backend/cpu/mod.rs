@@ -8,6 +8,7 @@ mod pairs;
 use super::{Backend, BackendTimes, MeshOps, SphSetup, TracerFields, TracerSample};
 use crate::gravity::mesh::{self, Assignment, MeshGeometry};
 use crate::gravity::pp::{self, PpKernel};
+use crate::neighbours::rows::NeighbourRows;
 use crate::neighbours::smoothing_tree::SmoothingTree;
 use crate::neighbours::CellGrid;
 use crate::particles::{Kind, Particles};
@@ -27,7 +28,7 @@ pub struct CpuBackend {
     /// The gas tree of the last active-set density pass, for its hydro pass.
     tree: Option<SmoothingTree>,
     /// The neighbours of each particle of the last active-set hydro pass, in its order.
-    active_neighbours: Vec<Vec<u32>>,
+    active_neighbours: NeighbourRows,
     /// The gas grid of the last density pass and its search limits, for the tracers.
     grid: Option<CellGrid>,
     start_radius: f64,
@@ -159,7 +160,7 @@ impl Backend for CpuBackend {
         self.check_periodic_reach(p, setup, active, &state)?;
         // the lists of the whole-gas pass and of the last hydro pass no longer describe the gas
         self.lists = NeighbourLists::default();
-        self.active_neighbours.clear();
+        self.active_neighbours = NeighbourRows::default();
         store_density(p, setup, active, &state, &lists);
         for &i in &self.gas {
             let i = i as usize;
@@ -207,17 +208,11 @@ impl Backend for CpuBackend {
             .as_ref()
             .ok_or_else(|| Error::Invalid("hydro_forces_of before density_of".into()))?;
         let (pp, visc) = (&*p, setup.viscosity);
-        let (sums, lists): (Vec<HydroSum>, Vec<Vec<u32>>) = pairs::each_target(active, |_, i| {
-            let si = SphParticle::of(pp, i);
-            let mut pairs = tree.pairs(pp.pos[i], si.h, &pp.pos, &pp.h);
-            pairs.retain(|pair| pair.j != i);
-            let list = pairs.iter().map(|pair| pair.j as u32).collect();
-            (hydro_sum(pp, &si, &pairs[..], &visc), list)
-        })
-        .into_iter()
-        .unzip();
+        let (sums, rows) = tree.each_neighbourhood(active, &pp.pos, &pp.h, |i, pairs| {
+            hydro_sum(pp, &SphParticle::of(pp, i), pairs, &visc)
+        });
         HydroSum::store(p, active.iter().map(|&i| i as usize).zip(sums));
-        self.active_neighbours = lists;
+        self.active_neighbours = rows;
         self.times.forces += clock.elapsed().as_secs_f64();
         Ok(())
     }
@@ -236,7 +231,7 @@ impl Backend for CpuBackend {
         self.tree.as_ref()
     }
 
-    fn active_gas_neighbours(&self) -> Option<&[Vec<u32>]> {
+    fn active_gas_neighbours(&self) -> Option<&NeighbourRows> {
         Some(&self.active_neighbours)
     }
 
