@@ -33,6 +33,10 @@ pub struct SmoothingTree {
     domain: Domain,
     nodes: Vec<Node>,
     members: Vec<u32>,
+    /// Position and h of members[s] at the build, in member order: a leaf's scan reads
+    /// them contiguously, not scattered over the particle arrays.
+    member_pos: Vec<DVec3>,
+    member_h: Vec<f64>,
 }
 
 /// A pair found by a query: j, dx = x - x_j (minimum image) and r2 = |dx|^2.
@@ -50,10 +54,14 @@ impl SmoothingTree {
             domain: *domain,
             nodes: Vec::with_capacity(2 * members.len() / LEAF + 1),
             members: members.to_vec(),
+            member_pos: Vec::new(),
+            member_h: Vec::new(),
         };
         if !members.is_empty() {
             tree.split(pos, h, 0, members.len());
         }
+        tree.member_pos = tree.members.iter().map(|&m| pos[m as usize]).collect();
+        tree.member_h = tree.members.iter().map(|&m| h[m as usize]).collect();
         tree
     }
 
@@ -110,16 +118,16 @@ impl SmoothingTree {
         d.max(DVec3::ZERO).length_squared()
     }
 
-    /// Every member j with r < 2 max(h, h_j) from x (`pos`, `h` as at the build), in tree
+    /// Every member j with r < 2 max(h, h_j) from x (x_j and h_j as at the build), in tree
     /// order.
-    pub fn pairs(&self, x: DVec3, h: f64, pos: &[DVec3], h_of: &[f64]) -> Vec<TreePair> {
+    pub fn pairs(&self, x: DVec3, h: f64) -> Vec<TreePair> {
         let mut out = Vec::new();
-        self.pairs_into(x, h, pos, h_of, &mut Vec::new(), &mut out);
+        self.pairs_into(x, h, &mut Vec::new(), &mut out);
         out
     }
 
-    /// `f(i, pairs)` for each particle i of `set` over its pairs (as [`Self::pairs`], i
-    /// itself left out), in parallel over fixed chunks of the set; the results and each
+    /// `f(i, pairs)` for each particle i of `set` (at `pos[i]` with `h[i]`) over its pairs
+    /// (as [`Self::pairs`], i itself left out), in parallel over fixed chunks of the set; the results and each
     /// i's neighbours as one row, both in the set's order. Each i's pairs are found and
     /// summed by one worker, so nothing depends on the thread count.
     pub fn each_neighbourhood<R, F>(
@@ -143,7 +151,7 @@ impl SmoothingTree {
                     .iter()
                     .map(|&i| {
                         let i = i as usize;
-                        self.pairs_into(pos[i], h[i], pos, h, &mut stack, &mut found);
+                        self.pairs_into(pos[i], h[i], &mut stack, &mut found);
                         found.retain(|pair| pair.j != i);
                         rows.push_row(found.iter().map(|pair| pair.j as u32));
                         f(i, &found)
@@ -163,15 +171,7 @@ impl SmoothingTree {
 
     /// As [`Self::pairs`], into `out` (cleared first), with `stack` as the walk's: a pass
     /// over many particles keeps both and allocates nothing per particle.
-    pub fn pairs_into(
-        &self,
-        x: DVec3,
-        h: f64,
-        pos: &[DVec3],
-        h_of: &[f64],
-        stack: &mut Vec<u32>,
-        out: &mut Vec<TreePair>,
-    ) {
+    pub fn pairs_into(&self, x: DVec3, h: f64, stack: &mut Vec<u32>, out: &mut Vec<TreePair>) {
         out.clear();
         stack.clear();
         if self.nodes.is_empty() {
@@ -185,13 +185,13 @@ impl SmoothingTree {
                 continue;
             }
             if n.left == 0 {
-                for &j in &self.members[n.start as usize..n.end as usize] {
-                    let dx = self.domain.separation(x, pos[j as usize]);
+                for s in n.start as usize..n.end as usize {
+                    let dx = self.domain.separation(x, self.member_pos[s]);
                     let r2 = dx.length_squared();
-                    let reach = SUPPORT * h.max(h_of[j as usize]);
+                    let reach = SUPPORT * h.max(self.member_h[s]);
                     if r2 < reach * reach {
                         out.push(TreePair {
-                            j: j as usize,
+                            j: self.members[s] as usize,
                             dx,
                             r2,
                         });
@@ -227,7 +227,7 @@ mod tests {
             let tree = SmoothingTree::build(&domain, &pos, &h, &members);
             for i in (0..n).step_by(13) {
                 let mut found: Vec<usize> = tree
-                    .pairs(pos[i], h[i], &pos, &h)
+                    .pairs(pos[i], h[i])
                     .iter()
                     .map(|p| {
                         let dx = domain.separation(pos[i], pos[p.j]);
