@@ -169,6 +169,47 @@ fn restart_from_an_older_checkpoint_sets_the_abandoned_trajectory_aside() {
     assert_eq!(rows(&root).len(), 11);
 }
 
+/// The time of each snapshot the log reports, in the order written.
+fn snapshot_times(dir: &Path) -> Vec<f64> {
+    log(dir)
+        .lines()
+        .filter_map(|l| l.strip_prefix("snapshot ")?.split_once(" at t = "))
+        .map(|(_, rest)| rest.split(' ').next().unwrap().parse().unwrap())
+        .collect()
+}
+
+/// A run that ended off the snapshot grid (t_end = 0.12, interval 0.05), extended from its
+/// final checkpoint, writes its next snapshots on the grid, none skipped: 0.15, 0.2, 0.25
+/// and 0.3 after the fresh run's 0, 0.05, 0.1 and its final 0.12.
+#[test]
+fn an_extended_run_keeps_the_snapshot_grid() {
+    let tmp = tempfile::tempdir().unwrap();
+    let root = tmp.path().join("R");
+    let end = fresh(
+        &root,
+        with(&["run.t_end=0.12", "output.checkpoint_every=0"]),
+        false,
+    )
+    .unwrap();
+    let ckpt = root.join(format!("checkpoints/ckpt_{:08}.bin", end.steps));
+    restart(&ckpt, &["run.t_end=0.3"], None).unwrap();
+    let times = snapshot_times(&root);
+    let want = [0.0, 0.05, 0.1, 0.12, 0.15, 0.2, 0.25, 0.3];
+    assert_eq!(times.len(), want.len(), "snapshots at {times:?}");
+    for (t, w) in times.iter().zip(want) {
+        assert!(
+            (t - w).abs() < 1e-6,
+            "snapshots at {times:?}, want {want:?}"
+        );
+    }
+    let snaps: Vec<String> = names(&root.join("snapshots"))
+        .into_iter()
+        .filter(|n| n.ends_with(".tipsy"))
+        .collect();
+    assert_eq!(snaps.len(), want.len(), "{snaps:?}");
+    assert_eq!(snaps.last().unwrap(), "snap_0007.tipsy");
+}
+
 /// A checkpoint outside a run directory's checkpoints/ says what to pass, and writes
 /// nothing.
 #[test]

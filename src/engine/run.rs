@@ -261,13 +261,8 @@ fn step_loop(
     let mut cap_was_binding = false;
     observer.started(&sim, t_end);
     while !reached(sim.time, t_end) && (max_steps == 0 || sim.step < max_steps) {
-        let t_snap = snapshot_time(&sim.params, snapshot_index, t_end);
-        let next_event = if t_snap > sim.time {
-            t_end.min(t_snap)
-        } else {
-            t_end
-        };
-        let dt = sim.dt_next.min(next_event - sim.time);
+        let t_snap = next_snapshot_time(&sim.params, sim.time, t_end);
+        let dt = sim.dt_next.min(t_snap - sim.time);
         if let Err(e) = sim.advance(dt) {
             dir.say(&format!("stopped: {e}; the last good checkpoint is kept"));
             return Err(e);
@@ -286,7 +281,7 @@ fn step_loop(
         max_err = max_err.max(err);
         observer.stepped(&sim, dt);
         let done = reached(sim.time, t_end) || (max_steps > 0 && sim.step >= max_steps);
-        if done || reached(sim.time, snapshot_time(&sim.params, snapshot_index, t_end)) {
+        if done || reached(sim.time, t_snap) {
             dir.write_snapshot(&sim, snapshot_index)?;
             if !sim.bin_occupancy.is_empty() {
                 dir.say(&format!(
@@ -354,15 +349,20 @@ pub fn energy_warning(max_energy_error: f64) -> Option<String> {
     })
 }
 
-/// Time of snapshot `index` (internal units).
-fn snapshot_time(params: &Params, index: u64, t_end: f64) -> f64 {
+/// Time of the next snapshot after `t` (internal units): the first multiple of
+/// `output.snapshot_interval` past t (a multiple reached to [`reached`]'s tolerance has
+/// had its snapshot), or t_end if that comes first or there is no interval. Taken from
+/// the time, not from the number of snapshots written, so a run extended from the end of
+/// a run whose t_end lay off the grid keeps the grid (its final snapshot took a number).
+fn next_snapshot_time(params: &Params, t: f64, t_end: f64) -> f64 {
     let units = params.units.resolve();
     let interval = units.param_time_to_internal(params.output.snapshot_interval);
-    if interval > 0.0 {
-        (index as f64 * interval).min(t_end)
-    } else if index == 0 {
-        0.0
-    } else {
-        t_end
+    if interval <= 0.0 {
+        return t_end;
     }
+    let mut k = (t / interval).floor() + 1.0;
+    if reached(t, k * interval) {
+        k += 1.0;
+    }
+    (k * interval).min(t_end)
 }
