@@ -39,10 +39,12 @@ pub struct SmoothingTree {
     member_h: Vec<f64>,
 }
 
-/// A pair found by a query: j, dx = x - x_j (minimum image) and r2 = |dx|^2.
+/// A pair found by a query: j, its place among the tree's members (`slot`), dx = x - x_j
+/// (minimum image) and r2 = |dx|^2.
 #[derive(Clone, Copy, Debug)]
 pub struct TreePair {
     pub j: usize,
+    pub slot: u32,
     pub dx: DVec3,
     pub r2: f64,
 }
@@ -110,6 +112,11 @@ impl SmoothingTree {
         index
     }
 
+    /// The members in tree order: a pair's `slot` indexes this.
+    pub fn members(&self) -> &[u32] {
+        &self.members
+    }
+
     /// Squared distance from x to node n's box (minimum image in a periodic box).
     fn box_distance2(&self, n: &Node, x: DVec3) -> f64 {
         let centre = 0.5 * (n.lo + n.hi);
@@ -127,9 +134,9 @@ impl SmoothingTree {
     }
 
     /// `f(i, pairs)` for each particle i of `set` (at `pos[i]` with `h[i]`) over its pairs
-    /// (as [`Self::pairs`], i itself left out), in parallel over fixed chunks of the set; the results and each
-    /// i's neighbours as one row, both in the set's order. Each i's pairs are found and
-    /// summed by one worker, so nothing depends on the thread count.
+    /// (as [`Self::pairs`], i itself left out), in parallel over fixed chunks of the set;
+    /// the results and each i's neighbours as one row, both in the set's order. Each i's
+    /// pairs are found and summed by one worker, so nothing depends on the thread count.
     pub fn each_neighbourhood<R, F>(
         &self,
         set: &[u32],
@@ -192,6 +199,7 @@ impl SmoothingTree {
                     if r2 < reach * reach {
                         out.push(TreePair {
                             j: self.members[s] as usize,
+                            slot: s as u32,
                             dx,
                             r2,
                         });

@@ -208,8 +208,21 @@ impl Backend for CpuBackend {
             .as_ref()
             .ok_or_else(|| Error::Invalid("hydro_forces_of before density_of".into()))?;
         let (pp, visc) = (&*p, setup.viscosity);
+        // every gas particle's state once, in tree order, so a leaf's neighbours are read
+        // from adjacent rows rather than from six arrays at scattered indices
+        let of_slot: Vec<SphParticle> = tree
+            .members()
+            .iter()
+            .map(|&j| SphParticle::of(pp, j as usize))
+            .collect();
         let (sums, rows) = tree.each_neighbourhood(active, &pp.pos, &pp.h, |i, pairs| {
-            hydro_sum(pp, &SphParticle::of(pp, i), pairs, &visc)
+            let si = SphParticle::of(pp, i);
+            let mut sum = HydroSum::default();
+            for pair in pairs {
+                let sj = &of_slot[pair.slot as usize];
+                sum.add(hydro_pair(&si, sj, pair.dx, pair.r2, &visc));
+            }
+            sum
         });
         HydroSum::store(p, active.iter().map(|&i| i as usize).zip(sums));
         self.active_neighbours = rows;

@@ -11,7 +11,6 @@
 //! are visited by one worker in a fixed order, so no sum depends on the thread count.
 
 use crate::domain::Domain;
-use crate::neighbours::smoothing_tree::TreePair;
 use crate::neighbours::CellGrid;
 use crate::sph::kernel::SUPPORT;
 use crate::sph::smoothing_length::Scratch;
@@ -122,20 +121,6 @@ impl PairSet for &[Pair] {
     #[inline]
     fn for_each(self, f: impl FnMut(Pair)) {
         self.iter().copied().for_each(f);
-    }
-}
-
-/// The pairs a smoothing-tree query found, as they stand.
-impl PairSet for &[TreePair] {
-    #[inline]
-    fn for_each(self, f: impl FnMut(Pair)) {
-        self.iter()
-            .map(|t| Pair {
-                j: t.j,
-                dx: t.dx,
-                r2: t.r2,
-            })
-            .for_each(f);
     }
 }
 
