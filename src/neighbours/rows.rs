@@ -52,19 +52,17 @@ impl NeighbourRows {
     }
 }
 
-impl From<Vec<Vec<u32>>> for NeighbourRows {
-    fn from(lists: Vec<Vec<u32>>) -> Self {
-        let mut rows = NeighbourRows::default();
-        for list in lists {
-            rows.push_row(list);
-        }
-        rows
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn rows_of(lists: &[Vec<u32>]) -> NeighbourRows {
+        let mut rows = NeighbourRows::default();
+        for list in lists {
+            rows.push_row(list.iter().copied());
+        }
+        rows
+    }
 
     /// Rows pushed one by one, and appended from a second set, read back as the lists
     /// they came from (empty rows included).
@@ -72,8 +70,8 @@ mod tests {
     fn rows_read_back_as_pushed_and_appended() {
         let a = vec![vec![3, 1], vec![], vec![7]];
         let b = vec![vec![], vec![2, 2, 9]];
-        let mut rows = NeighbourRows::from(a.clone());
-        rows.append(&NeighbourRows::from(b.clone()));
+        let mut rows = rows_of(&a);
+        rows.append(&rows_of(&b));
         let all: Vec<Vec<u32>> = a.into_iter().chain(b).collect();
         assert_eq!(rows.len(), all.len());
         for (k, list) in all.iter().enumerate() {

@@ -125,16 +125,8 @@ impl SmoothingTree {
         d.max(DVec3::ZERO).length_squared()
     }
 
-    /// Every member j with r < 2 max(h, h_j) from x (x_j and h_j as at the build), in tree
-    /// order.
-    pub fn pairs(&self, x: DVec3, h: f64) -> Vec<TreePair> {
-        let mut out = Vec::new();
-        self.pairs_into(x, h, &mut Vec::new(), &mut out);
-        out
-    }
-
     /// `f(i, pairs)` for each particle i of `set` (at `pos[i]` with `h[i]`) over its pairs
-    /// (as [`Self::pairs`], i itself left out), in parallel over fixed chunks of the set;
+    /// (as [`Self::pairs_into`], i itself left out), in parallel over fixed chunks of the set;
     /// the results and each i's neighbours as one row, both in the set's order. Each i's
     /// pairs are found and summed by one worker, so nothing depends on the thread count.
     pub fn each_neighbourhood<R, F>(
@@ -176,8 +168,9 @@ impl SmoothingTree {
         (out, rows)
     }
 
-    /// As [`Self::pairs`], into `out` (cleared first), with `stack` as the walk's: a pass
-    /// over many particles keeps both and allocates nothing per particle.
+    /// Every member j with r < 2 max(h, h_j) from x (x_j and h_j as at the build), in tree
+    /// order, into `out` (cleared first), with `stack` as the walk's: a pass over many
+    /// particles keeps both and allocates nothing per particle.
     pub fn pairs_into(&self, x: DVec3, h: f64, stack: &mut Vec<u32>, out: &mut Vec<TreePair>) {
         out.clear();
         stack.clear();
@@ -234,8 +227,9 @@ mod tests {
             let members: Vec<u32> = (0..n as u32).collect();
             let tree = SmoothingTree::build(&domain, &pos, &h, &members);
             for i in (0..n).step_by(13) {
-                let mut found: Vec<usize> = tree
-                    .pairs(pos[i], h[i])
+                let mut pairs = Vec::new();
+                tree.pairs_into(pos[i], h[i], &mut Vec::new(), &mut pairs);
+                let mut found: Vec<usize> = pairs
                     .iter()
                     .map(|p| {
                         let dx = domain.separation(pos[i], pos[p.j]);

@@ -29,6 +29,9 @@ pub struct CpuBackend {
     tree: Option<SmoothingTree>,
     /// The neighbours of each particle of the last active-set hydro pass, in its order.
     active_neighbours: NeighbourRows,
+    /// Each gas particle's state for the active-set hydro pass, in tree order (kept, so a
+    /// tick refills it rather than allocating it).
+    slot_state: Vec<SphParticle>,
     /// The gas grid of the last density pass and its search limits, for the tracers.
     grid: Option<CellGrid>,
     start_radius: f64,
@@ -210,11 +213,14 @@ impl Backend for CpuBackend {
         let (pp, visc) = (&*p, setup.viscosity);
         // every gas particle's state once, in tree order, so a leaf's neighbours are read
         // from adjacent rows rather than from six arrays at scattered indices
-        let of_slot: Vec<SphParticle> = tree
-            .members()
-            .iter()
-            .map(|&j| SphParticle::of(pp, j as usize))
-            .collect();
+        let of_slot = &mut self.slot_state;
+        of_slot.clear();
+        of_slot.extend(
+            tree.members()
+                .iter()
+                .map(|&j| SphParticle::of(pp, j as usize)),
+        );
+        let of_slot = &*of_slot;
         let (sums, rows) = tree.each_neighbourhood(active, &pp.pos, &pp.h, |i, pairs| {
             let si = SphParticle::of(pp, i);
             let mut sum = HydroSum::default();
