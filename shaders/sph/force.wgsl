@@ -27,8 +27,14 @@ struct HydroPair {
 // with the viscosity given (the gas's, or scaled by q_ij for tracers).
 fn hydro_pair(pi: SphParticle, pj: SphParticle, dx: vec3<f32>, r2: f32, visc: Viscosity) -> HydroPair {
     let r = sqrt(r2);
-    // grad_i Wbar = dx ((1/r dW/dr)(h_i) + (1/r dW/dr)(h_j)) / 2
-    let grad = dx * (0.5 * (grad_over_r(r, pi.h) + grad_over_r(r, pj.h)));
+    // grad_i Wbar = dx ((1/r dW/dr)(h_i) + (1/r dW/dr)(h_j)) / 2; one kernel call where
+    // h_i = h_j, the same value bit for bit
+    let g_i = grad_over_r(r, pi.h);
+    var g_bar = g_i;
+    if pi.h != pj.h {
+        g_bar = 0.5 * (g_i + grad_over_r(r, pj.h));
+    }
+    let grad = dx * g_bar;
     let dv = pi.vel - pj.vel;
     let h_bar = 0.5 * (pi.h + pj.h);
     let mu = viscosity_mu(visc, h_bar, dot(dv, dx), r2);

@@ -16,22 +16,28 @@ pub struct SphParticle {
     pub vel: DVec3,
     pub h: f64,
     pub density: f64,
-    pub pressure: f64,
+    /// P / rho^2, the particle's term of eq. (2.1), formed once rather than per pair.
+    pub p_over_rho2: f64,
     pub sound_speed: f64,
 }
 
 impl SphParticle {
+    pub fn new(mass: f64, vel: DVec3, h: f64, density: f64, pressure: f64, c: f64) -> Self {
+        SphParticle {
+            mass,
+            vel,
+            h,
+            density,
+            p_over_rho2: pressure / (density * density),
+            sound_speed: c,
+        }
+    }
+
     /// Particle i's state as the density pass left it.
     #[inline]
     pub fn of(p: &Particles, i: usize) -> Self {
-        SphParticle {
-            mass: p.mass[i],
-            vel: p.vel[i],
-            h: p.h[i],
-            density: p.density[i],
-            pressure: p.pressure[i],
-            sound_speed: p.sound_speed[i],
-        }
+        let (rho, c) = (p.density[i], p.sound_speed[i]);
+        SphParticle::new(p.mass[i], p.vel[i], p.h[i], rho, p.pressure[i], c)
     }
 }
 
@@ -57,8 +63,15 @@ pub fn hydro_pair(
     visc: &Viscosity,
 ) -> HydroPair {
     let r = r2.sqrt();
-    // grad_i Wbar = dx * ((1/r dW/dr)(h_i) + (1/r dW/dr)(h_j)) / 2
-    let grad = dx * (0.5 * (kernel::grad_over_r(r, pi.h) + kernel::grad_over_r(r, pj.h)));
+    // grad_i Wbar = dx * ((1/r dW/dr)(h_i) + (1/r dW/dr)(h_j)) / 2; one kernel call where
+    // h_i = h_j (a clump at h_min), the same value bit for bit
+    let g_i = kernel::grad_over_r(r, pi.h);
+    let g_bar = if pi.h == pj.h {
+        g_i
+    } else {
+        0.5 * (g_i + kernel::grad_over_r(r, pj.h))
+    };
+    let grad = dx * g_bar;
     let dv = pi.vel - pj.vel;
     let h_bar = 0.5 * (pi.h + pj.h);
     let mu = visc.mu(h_bar, dv.dot(dx), r2);
@@ -69,8 +82,7 @@ pub fn hydro_pair(
     } else {
         0.0
     };
-    let p_i = pi.pressure / (pi.density * pi.density);
-    let p_j = pj.pressure / (pj.density * pj.density);
+    let (p_i, p_j) = (pi.p_over_rho2, pj.p_over_rho2);
     HydroPair {
         acc_pressure: grad * (-pj.mass * (p_i + p_j)),
         acc_viscous: grad * (-pj.mass * pi_ij),
@@ -122,14 +134,8 @@ mod tests {
     use super::*;
 
     fn particle(mass: f64, vel: DVec3, h: f64, density: f64, pressure: f64) -> SphParticle {
-        SphParticle {
-            mass,
-            vel,
-            h,
-            density,
-            pressure,
-            sound_speed: (5.0 / 3.0 * pressure / density).sqrt(),
-        }
+        let c = (5.0 / 3.0 * pressure / density).sqrt();
+        SphParticle::new(mass, vel, h, density, pressure, c)
     }
 
     const VISC: Viscosity = Viscosity {

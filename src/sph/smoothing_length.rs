@@ -42,6 +42,24 @@ impl SmoothingLengthRule {
         }
     }
 
+    /// Does the floor h_min hold whatever the selection gives, the N + 1 nearest of the
+    /// gathered (r^2, j) all lying short of 2 h_min by a margin that outweighs the
+    /// round-off of `from_r2`? Then `from_r2` would return h_min itself, and a clump's
+    /// particle at the floor skips selecting among its many hundreds of neighbours.
+    pub fn floor_holds(&self, gathered: &[(f64, u32)]) -> bool {
+        let limit = SUPPORT * SUPPORT * self.h_min * self.h_min * (1.0 - 1e-12);
+        let mut inside = 0;
+        for e in gathered {
+            if e.0 < limit {
+                inside += 1;
+                if inside > self.n_neighbours {
+                    return true;
+                }
+            }
+        }
+        false
+    }
+
     /// h from the squared distances of the gathered neighbours (self excluded): at least
     /// N+1 of them, or every other particle when there are fewer. Reorders `r2`.
     pub fn from_r2(&self, r2: &mut [f64]) -> f64 {
@@ -62,12 +80,13 @@ impl SmoothingLengthRule {
 }
 
 /// One worker's buffers for [`Search::smoothing_length`]: the gathered (r^2, j) in grid
-/// order and the squared distances the rule selects from (kept across particles, so the
-/// every-step search allocates nothing but the neighbour list it returns).
+/// order, the squared distances the rule selects from and the neighbours it returns (kept
+/// across particles, so the every-step search allocates nothing).
 #[derive(Default)]
 pub struct Scratch {
     gathered: Vec<(f64, u32)>,
     r2: Vec<f64>,
+    neighbours: Vec<(f64, u32)>,
 }
 
 /// The rule applied at a point over the gas on a grid: gathers within a growing radius
@@ -85,15 +104,19 @@ pub struct Search<'a> {
 
 impl Search<'_> {
     /// h at x (previous h `h_old`, 0 if none; `exclude` the point's own index), and the
-    /// neighbours (r^2, j) within 2h, in grid order.
-    pub fn smoothing_length(
+    /// neighbours (r^2, j) within 2h, in grid order (held in `scratch` until its next use).
+    pub fn smoothing_length<'s>(
         &self,
         x: DVec3,
         h_old: f64,
         exclude: Option<usize>,
-        scratch: &mut Scratch,
-    ) -> (f64, Vec<(f64, u32)>) {
-        let Scratch { gathered, r2 } = scratch;
+        scratch: &'s mut Scratch,
+    ) -> (f64, &'s [(f64, u32)]) {
+        let Scratch {
+            gathered,
+            r2,
+            neighbours,
+        } = scratch;
         let rule = self.rule;
         let max_radius = self.max_radius;
         let gather = |radius: f64, out: &mut Vec<(f64, u32)>| {
@@ -115,6 +138,9 @@ impl Search<'_> {
             if h_old > 0.0 && radius == SUPPORT * h_old && rule.accepts(count) {
                 break h_old.max(rule.h_min);
             }
+            if count > rule.n_neighbours && h_old == rule.h_min && rule.floor_holds(gathered) {
+                break rule.h_min;
+            }
             if count > rule.n_neighbours || radius >= max_radius || count == self.others {
                 r2.clear();
                 r2.extend(gathered.iter().map(|e| e.0));
@@ -123,14 +149,11 @@ impl Search<'_> {
             radius *= 1.5;
         };
         let reach = SUPPORT * h;
-        let mut neighbours: Vec<(f64, u32)> = gathered
-            .iter()
-            .copied()
-            .filter(|e| e.0 < reach * reach)
-            .collect();
+        neighbours.clear();
+        neighbours.extend(gathered.iter().copied().filter(|e| e.0 < reach * reach));
         if reach > radius.min(max_radius) {
             // h_min pushed the kernel beyond what was gathered
-            gather(reach, &mut neighbours);
+            gather(reach, neighbours);
         }
         (h, neighbours)
     }
@@ -190,6 +213,48 @@ mod tests {
             let h_keep = 0.5 * (d[40] + d[41]) / SUPPORT;
             let (h, nb) = keep.smoothing_length(pos[i], h_keep, Some(i), &mut scratch);
             assert_eq!((h, nb.len()), (h_keep, 41));
+        }
+    }
+
+    /// A particle already at the floor h_min: h stays h_min, with every gas particle
+    /// within 2 h_min as neighbours, while the N + 1 nearest lie inside 2 h_min; where only
+    /// N do, the rule's own h (above the floor) is taken.
+    #[test]
+    fn the_floor_holds_only_over_n_plus_one() {
+        let pos = random_points(&mut 5, 3000, DVec3::ONE);
+        let members: Vec<u32> = (0..pos.len() as u32).collect();
+        let grid = CellGrid::build(&Domain::isolated(), &pos, &members, 0.05);
+        let mut scratch = Scratch::default();
+        for i in (0..pos.len()).step_by(101) {
+            let mut d: Vec<f64> = (0..pos.len())
+                .filter(|&j| j != i)
+                .map(|j| (pos[i] - pos[j]).length())
+                .collect();
+            d.sort_by(f64::total_cmp);
+            // 2 h_min past the 41st nearest, and just past the 40th only
+            for (reach, inside) in [(1.5 * d[40], true), (d[39] + 0.1 * (d[40] - d[39]), false)] {
+                let h_min = reach / SUPPORT;
+                let search = Search {
+                    grid: &grid,
+                    rule: SmoothingLengthRule {
+                        n_neighbours: 40,
+                        tolerance: 0,
+                        h_min,
+                    },
+                    start_radius: 0.05,
+                    max_radius: f64::INFINITY,
+                    others: pos.len() - 1,
+                };
+                let (h, nb) = search.smoothing_length(pos[i], h_min, Some(i), &mut scratch);
+                let within = d.iter().filter(|&&r| r < SUPPORT * h).count();
+                assert_eq!(nb.len(), within, "i={i}");
+                if inside {
+                    assert_eq!(h, h_min, "i={i}");
+                } else {
+                    let expect = 0.5 * (d[39] + d[40]) / SUPPORT;
+                    assert!((h - expect).abs() < 1e-15 * expect, "i={i}: {h} {expect}");
+                }
+            }
         }
     }
 }

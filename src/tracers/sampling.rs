@@ -58,14 +58,8 @@ impl TracerSample {
 
     /// The tracer as one side of an SPH pair (its mass and velocity given).
     pub fn as_particle(&self, mass: f64, vel: DVec3) -> SphParticle {
-        SphParticle {
-            mass,
-            vel,
-            h: self.h,
-            density: self.density,
-            pressure: self.pressure,
-            sound_speed: self.sound_speed,
-        }
+        let (h, rho, c) = (self.h, self.density, self.sound_speed);
+        SphParticle::new(mass, vel, h, rho, self.pressure, c)
     }
 
     /// The SPH force from the gas (active tracers).

@@ -94,13 +94,13 @@ fn store_density(
     setup: &SphSetup,
     targets: &[u32],
     state: &[(f64, f64)],
-    lists: &[Vec<u32>],
+    counts: impl Iterator<Item = u32>,
 ) {
-    for ((&i, &(h, rho)), nb) in targets.iter().zip(state).zip(lists) {
+    for ((&i, &(h, rho)), count) in targets.iter().zip(state).zip(counts) {
         let i = i as usize;
         p.h[i] = h;
         p.density[i] = rho;
-        p.n_neighbours[i] = nb.len() as u32;
+        p.n_neighbours[i] = count;
         p.pressure[i] = eos::pressure(setup.gamma, rho, p.u[i]);
         p.sound_speed[i] = eos::sound_speed(setup.gamma, rho, p.pressure[i]);
     }
@@ -147,10 +147,13 @@ impl Backend for CpuBackend {
         let grid = self.gas_grid(p, setup)?;
         let clock = Instant::now();
         let gas = &self.gas;
-        let (state, lists) = self.density_sums(p, setup, &grid, gas);
+        let (state, lists) = self.density_sums(p, setup, &grid, gas, |gather| {
+            gather.iter().map(|e| e.1).collect::<Vec<u32>>()
+        });
         self.check_periodic_reach(p, setup, gas, &state)?;
         self.lists.build(p.len(), gas, &lists);
-        store_density(p, setup, gas, &state, &lists);
+        let counts = lists.iter().map(|nb| nb.len() as u32);
+        store_density(p, setup, gas, &state, counts);
         self.grid = Some(grid);
         self.times.density += clock.elapsed().as_secs_f64();
         Ok(())
@@ -159,12 +162,14 @@ impl Backend for CpuBackend {
     fn density_of(&mut self, p: &mut Particles, setup: &SphSetup, active: &[u32]) -> Result<()> {
         let grid = self.gas_grid(p, setup)?;
         let clock = Instant::now();
-        let (state, lists) = self.density_sums(p, setup, &grid, active);
+        // only the counts of the gather lists: the hydro pass walks the tree
+        let (state, counts) =
+            self.density_sums(p, setup, &grid, active, |gather| gather.len() as u32);
         self.check_periodic_reach(p, setup, active, &state)?;
         // the lists of the whole-gas pass and of the last hydro pass no longer describe the gas
         self.lists = NeighbourLists::default();
         self.active_neighbours = NeighbourRows::default();
-        store_density(p, setup, active, &state, &lists);
+        store_density(p, setup, active, &state, counts.into_iter());
         for &i in &self.gas {
             let i = i as usize;
             p.pressure[i] = eos::pressure(setup.gamma, p.density[i], p.u[i]);
@@ -320,14 +325,16 @@ impl CpuBackend {
         Ok(grid)
     }
 
-    /// (h, density) and the gather list of each of `targets` (gas indices) on `grid`.
-    fn density_sums(
+    /// (h, density) and `keep` of the gather list (r^2, j) of each of `targets` (gas
+    /// indices) on `grid`.
+    fn density_sums<L: Send>(
         &self,
         p: &Particles,
         setup: &SphSetup,
         grid: &CellGrid,
         targets: &[u32],
-    ) -> (Vec<(f64, f64)>, Vec<Vec<u32>>) {
+        keep: impl Fn(&[(f64, u32)]) -> L + Sync + Send,
+    ) -> (Vec<(f64, f64)>, Vec<L>) {
         let search = Search {
             grid,
             rule: setup.rule,
@@ -338,8 +345,8 @@ impl CpuBackend {
         let (pos, mass, h_old) = (&p.pos, &p.mass, &p.h);
         pairs::each_target(targets, |scratch, i| {
             let (h, gather) = search.smoothing_length(pos[i], h_old[i], Some(i), scratch);
-            let rho = density_sum(mass[i], h, gather_terms(mass, &gather));
-            ((h, rho), gather.into_iter().map(|e| e.1).collect())
+            let rho = density_sum(mass[i], h, gather_terms(mass, gather));
+            ((h, rho), keep(gather))
         })
         .into_iter()
         .unzip()
@@ -376,7 +383,7 @@ impl CpuBackend {
         let pp = &*p;
         let samples = pairs::each_target(&index, |scratch, t| {
             let (h, gather) = search.smoothing_length(pp.pos[t], pp.h[t], None, scratch);
-            sample_tracer(pp, t, h, &gather, grid, setup.gamma, visc.as_ref())
+            sample_tracer(pp, t, h, gather, grid, setup.gamma, visc.as_ref())
         });
         let out = TracerFields::store_samples(p, index, samples, q_ij.is_some());
         self.times.tracers += clock.elapsed().as_secs_f64();
