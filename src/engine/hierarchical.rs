@@ -30,7 +30,7 @@
 use super::integrator::HeunStart;
 use super::state::Simulation;
 use super::timebins::{self, Bins, GasNeighbours, LIMITER_BINS};
-use super::timestep;
+use super::timestep::{self, Condition};
 use crate::config::TracerDynamics;
 use crate::gravity::solver::Part;
 use crate::neighbours::smoothing_tree::SmoothingTree;
@@ -167,8 +167,11 @@ impl Simulation {
                 p.acc[i] = p.acc_hydro[i];
             }
         }
+        let mut conditions = Vec::with_capacity(n);
         for i in 0..n {
-            (b.bins.bin[i], b.gravity.bin[i]) = self.wanted_bins(&b, i, block)?;
+            let (k, kg, condition) = self.wanted_bins(&b, i, block)?;
+            (b.bins.bin[i], b.gravity.bin[i]) = (k, kg);
+            conditions.push(condition);
         }
         if self.params.timestep.limiter {
             let tree = self.gas_tree(&b.gas);
@@ -177,9 +180,16 @@ impl Simulation {
                 pos: &self.particles.pos,
                 h: &self.particles.h,
             };
+            let own = b.bins.bin.clone();
             timebins::limit_all(&mut b.bins.bin, &b.gas, &near.lists(&b.gas));
+            for (i, condition) in conditions.iter_mut().enumerate() {
+                if b.bins.bin[i] > own[i] {
+                    *condition = Condition::Limiter;
+                }
+            }
         }
         self.bin_occupancy = b.bins.occupancy();
+        self.bin_conditions = timebins::conditions_per_bin(&b.bins.bin, &conditions);
         for i in 0..n {
             let k = b.bins.bin[i];
             b.bins.start(i, k, 0);
@@ -228,17 +238,24 @@ impl Simulation {
 
     /// The bins particle i's criteria × dtnorm ask for: its own (the acceleration whole:
     /// inner, gravity step's and long-range), and its gravity step's (the gravity alone,
-    /// for a split particle; never shorter than its own step, which nests inside it).
-    fn wanted_bins(&self, b: &Block, i: usize, block: f64) -> Result<(u8, u8)> {
+    /// for a split particle; never shorter than its own step, which nests inside it); and
+    /// the condition that set the first.
+    fn wanted_bins(&self, b: &Block, i: usize, block: f64) -> Result<(u8, u8, Condition)> {
         let p = &self.particles;
         let ts = &self.params.timestep;
         let a = (p.acc[i] + b.a_mid[i] + b.a_long[i]).length();
         let visc = &self.setup.viscosity;
-        let dt =
-            ts.dtnorm * timestep::criterion_with(p, i, a, ts, visc, self.params.gravity.softening);
-        let k = self.bin_of(b, i, dt, block)?;
+        let softening = self.params.gravity.softening;
+        let (criterion, condition) =
+            timestep::criterion_and_condition(p, i, a, ts, visc, softening);
+        let k = self.bin_of(b, i, ts.dtnorm * criterion, block)?;
+        let condition = if ts.dtnorm * criterion >= block {
+            Condition::MaxStep
+        } else {
+            condition
+        };
         if !b.split[i] {
-            return Ok((k, k));
+            return Ok((k, k, condition));
         }
         let a_grav = (b.a_mid[i] + b.a_long[i]).length();
         let kg = self.bin_of(
@@ -247,7 +264,10 @@ impl Simulation {
             ts.dtnorm * timestep::gravity_criterion(p, i, a_grav, ts),
             block,
         )?;
-        Ok((k.max(kg), kg))
+        if kg > k {
+            return Ok((kg, kg, Condition::Gravity));
+        }
+        Ok((k, kg, condition))
     }
 
     /// The bin of a step `dt`, or the error that names the particle needing a shorter
@@ -432,7 +452,7 @@ impl Simulation {
         let mut wanted = Vec::with_capacity(active.len());
         let mut wanted_gravity = Vec::with_capacity(active.len());
         for &i in active {
-            let (k, kg) = self.wanted_bins(b, i, block)?;
+            let (k, kg, _) = self.wanted_bins(b, i, block)?;
             let kg = if b.g_active[i] {
                 b.gravity.next_bin(now, b.gravity.bin[i], kg)
             } else {

@@ -6,7 +6,7 @@
 use super::manifest::{self, Manifest};
 use super::run_dir::{ResumePoint, RunDir};
 use super::state::Simulation;
-use super::timebins::occupancy_line;
+use super::timebins::{conditions_line, occupancy_line};
 use crate::analysis::energy_curves::EnergyCurves;
 use crate::backend::Backend;
 use crate::config::Params;
@@ -287,6 +287,10 @@ fn step_loop(
                 dir.say(&format!(
                     "snapshot {snapshot_index}: particles per time bin (bin:count, step dt_max/2^bin) {}",
                     occupancy_line(&sim.bin_occupancy)
+                ));
+                dir.say(&format!(
+                    "snapshot {snapshot_index}: what set each bin at the block's start (sound, viscous: the Courant condition by the larger part of the signal speed) {}",
+                    conditions_line(&sim.bin_conditions)
                 ));
             }
             snapshot_index += 1;

@@ -73,6 +73,9 @@ pub struct Simulation {
     /// began or resumed.
     pub substeps: u64,
     pub bin_occupancy: Vec<u64>,
+    /// Per bin, the count each step condition put there at that block's start
+    /// (`timebins::conditions_per_bin`).
+    pub bin_conditions: Vec<[u64; 6]>,
     /// Scratch of the step in progress.
     pub(super) half: HalfStep,
 }
@@ -138,6 +141,7 @@ impl Simulation {
             gravity_updates: 0,
             substeps: 0,
             bin_occupancy: Vec::new(),
+            bin_conditions: Vec::new(),
             half: HalfStep::default(),
         })
     }

@@ -10,6 +10,7 @@
 //! Vecchia (2012) cuts short the step of a particle whose neighbour has just fallen
 //! more than two bins below it.
 
+use super::timestep::Condition;
 use crate::neighbours::rows::NeighbourRows;
 use crate::neighbours::smoothing_tree::SmoothingTree;
 use glam::DVec3;
@@ -86,6 +87,38 @@ pub fn occupancy_line(counts: &[u64]) -> String {
         .map(|(k, c)| format!("{k}:{c}"))
         .collect::<Vec<_>>()
         .join(" ")
+}
+
+/// Per bin (index = bin), how many particles each condition put there, in the order of
+/// [`Condition::ALL`].
+pub fn conditions_per_bin(bins: &[u8], conditions: &[Condition]) -> Vec<[u64; 6]> {
+    let deepest = bins.iter().copied().max().unwrap_or(0) as usize;
+    let mut counts = vec![[0u64; 6]; deepest + 1];
+    for (&k, &c) in bins.iter().zip(conditions) {
+        let slot = Condition::ALL.iter().position(|&a| a == c).unwrap_or(0);
+        counts[k as usize][slot] += 1;
+    }
+    counts
+}
+
+/// One line of [`conditions_per_bin`], each occupied bin's non-zero conditions, e.g.
+/// `0: sound 90, accel 30; 3: viscous 2`.
+pub fn conditions_line(counts: &[[u64; 6]]) -> String {
+    counts
+        .iter()
+        .enumerate()
+        .filter(|(_, c)| c.iter().any(|&n| n > 0))
+        .map(|(k, c)| {
+            let parts: Vec<String> = Condition::ALL
+                .iter()
+                .zip(c)
+                .filter(|(_, &n)| n > 0)
+                .map(|(cond, n)| format!("{} {n}", cond.name()))
+                .collect();
+            format!("{k}: {}", parts.join(", "))
+        })
+        .collect::<Vec<_>>()
+        .join("; ")
 }
 
 /// The gas pairs the limiter and the wake-up look at: those within 2 max(h_i, h_j), the
@@ -173,5 +206,13 @@ mod tests {
         b.bin = vec![0, 0, 1, 3, 3, 3];
         assert_eq!(b.occupancy(), vec![2, 1, 0, 3]);
         assert_eq!(occupancy_line(&b.occupancy()), "0:2 1:1 3:3");
+        use Condition::*;
+        let why = [MaxStep, Acceleration, Limiter, Viscous, Viscous, Gravity];
+        let counts = conditions_per_bin(&b.bin, &why);
+        assert_eq!(counts[3], [0, 0, 2, 0, 1, 0]);
+        assert_eq!(
+            conditions_line(&counts),
+            "0: dt_max 1, accel 1; 1: limiter 1; 3: viscous 2, gravity 1"
+        );
     }
 }

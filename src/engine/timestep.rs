@@ -83,28 +83,85 @@ pub fn criterion_with(
     visc: &Viscosity,
     softening: f64,
 ) -> f64 {
+    criterion_and_condition(p, i, a, ts, visc, softening).0
+}
+
+/// Which condition gave a particle its step: for the gas the Courant condition, split by
+/// the larger part of its signal speed (the sound speed's c (1 + 1.2 alpha), or the
+/// viscosity's 1.2 beta mu_max), or the acceleration condition; in a hierarchical step
+/// also the gas's gravity step, or the limiter raising the bin to a neighbour's; or none,
+/// the step being the longest, dt_max.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Condition {
+    MaxStep,
+    Sound,
+    Viscous,
+    Acceleration,
+    Gravity,
+    Limiter,
+}
+
+impl Condition {
+    pub const ALL: [Condition; 6] = [
+        Condition::MaxStep,
+        Condition::Sound,
+        Condition::Viscous,
+        Condition::Acceleration,
+        Condition::Gravity,
+        Condition::Limiter,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Condition::MaxStep => "dt_max",
+            Condition::Sound => "sound",
+            Condition::Viscous => "viscous",
+            Condition::Acceleration => "accel",
+            Condition::Gravity => "gravity",
+            Condition::Limiter => "limiter",
+        }
+    }
+}
+
+/// [`criterion_with`] and the condition that set it.
+pub fn criterion_and_condition(
+    p: &Particles,
+    i: usize,
+    a: f64,
+    ts: &TimestepParams,
+    visc: &Viscosity,
+    softening: f64,
+) -> (f64, Condition) {
+    let accel_over = |length: f64| {
+        if a > 0.0 {
+            ts.accel * (length / a).sqrt()
+        } else {
+            f64::INFINITY
+        }
+    };
     // tracers with an h take the gas's conditions
     let sph = p.kind[i] == Kind::Gas || (p.kind[i] == Kind::Tracer && p.h[i] > 0.0);
-    if sph {
-        let h = p.h[i];
-        let c = p.sound_speed[i];
-        let signal = c + 1.2 * (visc.alpha * c + visc.beta * p.mu_max[i]);
-        let courant = if signal > 0.0 {
-            ts.courant * h / signal
-        } else {
-            f64::INFINITY
-        };
-        let accel = if a > 0.0 {
-            ts.accel * (h / a).sqrt()
-        } else {
-            f64::INFINITY
-        };
-        courant.min(accel)
-    } else if a > 0.0 {
-        ts.accel * (softening / a).sqrt()
+    if !sph {
+        return (accel_over(softening), Condition::Acceleration);
+    }
+    let h = p.h[i];
+    let c = p.sound_speed[i];
+    let (sound, viscous) = (c + 1.2 * visc.alpha * c, 1.2 * visc.beta * p.mu_max[i]);
+    let signal = c + 1.2 * (visc.alpha * c + visc.beta * p.mu_max[i]);
+    let courant = if signal > 0.0 {
+        ts.courant * h / signal
     } else {
         f64::INFINITY
-    }
+    };
+    let accel = accel_over(h);
+    let condition = if accel < courant {
+        Condition::Acceleration
+    } else if viscous > sound {
+        Condition::Viscous
+    } else {
+        Condition::Sound
+    };
+    (courant.min(accel), condition)
 }
 
 /// The gravity step's criterion (before dtnorm) of a gas particle whose gravity kicks on
