@@ -70,20 +70,7 @@ pub fn criterion(
     visc: &Viscosity,
     softening: f64,
 ) -> f64 {
-    criterion_with(p, i, p.acc[i].length(), ts, visc, softening)
-}
-
-/// [`criterion`] with the acceleration's magnitude `a` given (a hierarchical step holds
-/// the long-range part apart from `acc`).
-pub fn criterion_with(
-    p: &Particles,
-    i: usize,
-    a: f64,
-    ts: &TimestepParams,
-    visc: &Viscosity,
-    softening: f64,
-) -> f64 {
-    criterion_and_condition(p, i, a, ts, visc, softening).0
+    criterion_and_condition(p, i, p.acc[i].length(), ts, visc, softening).0
 }
 
 /// Which condition gave a particle its step: for the gas the Courant condition, split by
@@ -123,7 +110,8 @@ impl Condition {
     }
 }
 
-/// [`criterion_with`] and the condition that set it.
+/// [`criterion`] with the acceleration's magnitude `a` given (a hierarchical step holds
+/// the long-range part apart from `acc`), and the condition that set it.
 pub fn criterion_and_condition(
     p: &Particles,
     i: usize,
