@@ -95,8 +95,7 @@ pub fn conditions_per_bin(bins: &[u8], conditions: &[Condition]) -> Vec<[u64; 6]
     let deepest = bins.iter().copied().max().unwrap_or(0) as usize;
     let mut counts = vec![[0u64; 6]; deepest + 1];
     for (&k, &c) in bins.iter().zip(conditions) {
-        let slot = Condition::ALL.iter().position(|&a| a == c).unwrap_or(0);
-        counts[k as usize][slot] += 1;
+        counts[k as usize][c as usize] += 1;
     }
     counts
 }

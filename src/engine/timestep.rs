@@ -78,6 +78,7 @@ pub fn criterion(
 /// viscosity's 1.2 beta mu_max), or the acceleration condition; in a hierarchical step
 /// also the gas's gravity step, or the limiter raising the bin to a neighbour's; or none,
 /// the step being the longest, dt_max.
+/// The discriminant indexes [`Condition::ALL`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Condition {
     MaxStep,
