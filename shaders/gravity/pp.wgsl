@@ -41,11 +41,21 @@ fn correction(x: f32) -> vec2<f32> {
     return v;
 }
 
+// Adds a target's pair count to its member's, a 64-bit integer in two words (low, high)
+// with an explicit carry: integer sums do not depend on the order the threads run in.
+fn count_pairs(member: u32, count: u32) {
+    let old = atomicAdd(&pairs[2u * member], count);
+    if old + count < old {
+        atomicAdd(&pairs[2u * member + 1u], 1u);
+    }
+}
+
 @compute @workgroup_size(WORKGROUP)
 fn short_range(inv: Invocation) {
     let t = thread_index(inv);
     if t >= batch.rows { return; }
-    enter(t);
+    let member = member_at(t, true);
+    become_member(member);
     let x = targets[t].pos;
     var acc = vec3<f32>(0.0);
     var phi = 0.0;
@@ -72,5 +82,5 @@ fn short_range(inv: Invocation) {
         phi += others * table[0].y * (pp.inv_eps - pp.inv_a);
     }
     field[t] = PpField(acc, phi);
-    pairs[t] = count;
+    count_pairs(member, count);
 }

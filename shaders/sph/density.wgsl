@@ -18,7 +18,7 @@ fn density(inv: Invocation) {
     let count = found.count;
     let p = pressure(sph.gamma, rho, vel_u[s].u);
     state[s] = SphState(h, rho, p, sound_speed(sph.gamma, rho, p));
-    n_nb[s] = count;
+    gas_out[s] = GasOut(h, rho, count);
 }
 
 // The reverse lists: i belongs to rev(k) when k lies within 2h_i of i but i lies outside
@@ -140,8 +140,8 @@ fn compact_active(inv: Invocation) {
     }
 }
 
-// h, density and neighbour count of the active gas over all the gas; the inactive keep
-// the h and density uploaded in `state`.
+// h, density and neighbour count of the active gas over all the gas, sent back in the
+// order of the active list; the inactive keep the h and density uploaded in `state`.
 @compute @workgroup_size(WORKGROUP)
 fn density_active(inv: Invocation) {
     let t = thread_index(inv);
@@ -151,7 +151,7 @@ fn density_active(inv: Invocation) {
     let found = smoothing_length(s, sorted[s].pos, h_old[s], grid.n - 1u);
     state[s].h = found.h;
     state[s].density = found.rho;
-    n_nb[s] = found.count;
+    gas_out[t] = GasOut(found.h, found.rho, found.count);
 }
 
 // P and c of every gas particle from its density and current u (after density_active).

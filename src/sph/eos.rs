@@ -14,6 +14,13 @@ pub fn sound_speed(gamma: f64, density: f64, pressure: f64) -> f64 {
     }
 }
 
+/// Particle i's pressure and sound speed from its density and u.
+#[inline]
+pub fn set_pressure_and_sound_speed(p: &mut crate::particles::Particles, i: usize, gamma: f64) {
+    p.pressure[i] = pressure(gamma, p.density[i], p.u[i]);
+    p.sound_speed[i] = sound_speed(gamma, p.density[i], p.pressure[i]);
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

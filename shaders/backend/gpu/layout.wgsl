@@ -148,6 +148,13 @@ struct SphState {
     sound_speed: f32,
 }
 
+// What the density pass sends back: P and c stay on the device (the host forms its own).
+struct GasOut {
+    h: f32,
+    density: f32,
+    n_neighbours: u32,
+}
+
 struct HydroForce {
     // pressure and viscous acceleration
     acc: vec3<f32>,

@@ -101,8 +101,7 @@ fn store_density(
         p.h[i] = h;
         p.density[i] = rho;
         p.n_neighbours[i] = count;
-        p.pressure[i] = eos::pressure(setup.gamma, rho, p.u[i]);
-        p.sound_speed[i] = eos::sound_speed(setup.gamma, rho, p.pressure[i]);
+        eos::set_pressure_and_sound_speed(p, i, setup.gamma);
     }
 }
 
@@ -171,9 +170,7 @@ impl Backend for CpuBackend {
         self.active_neighbours = NeighbourRows::default();
         store_density(p, setup, active, &state, counts.into_iter());
         for &i in &self.gas {
-            let i = i as usize;
-            p.pressure[i] = eos::pressure(setup.gamma, p.density[i], p.u[i]);
-            p.sound_speed[i] = eos::sound_speed(setup.gamma, p.density[i], p.pressure[i]);
+            eos::set_pressure_and_sound_speed(p, i as usize, setup.gamma);
         }
         self.tree = Some(SmoothingTree::build(&setup.domain, &p.pos, &p.h, &self.gas));
         self.grid = Some(grid);

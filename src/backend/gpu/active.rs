@@ -8,13 +8,13 @@
 //! slots are then one run of the list, in its grid order.
 
 use super::batch::{ActiveRows, DensityRequest, Layout, MemberId};
-use super::layout::SphState;
+use super::layout::{GasOut, SphState};
 use super::member::MemberHost;
-use super::sph::{check_periodic_h, scan_steps};
-use super::{rows, Device, Link, Pass, Range};
+use super::sph::{check_periodic_h, density_reads, scan_steps, store_density};
+use super::{rows, Device, Link, Pass};
 use crate::backend::SphSetup;
 use crate::particles::Particles;
-use crate::sph::HydroSum;
+use crate::sph::{eos, HydroSum};
 use crate::{Error, Result};
 use std::time::Instant;
 
@@ -79,19 +79,17 @@ impl MemberHost {
         self.gas_acc_uploaded = false;
         self.times.grid += clock.elapsed().as_secs_f64();
 
-        let (state, n_nb) = self.density_call(link, request)?;
+        let out = self.density_call(link, request)?;
         let clock = Instant::now();
+        store_density(p, &gas, &out, setup.gamma);
         let mut h_max = 0.0f32;
-        for ((&i, s), &count) in self.gas_sorted.iter().zip(&state).zip(&n_nb) {
+        for &i in &self.gas_sorted {
             let i = i as usize;
-            if is_active[i] {
-                p.h[i] = s.h as f64;
-                p.density[i] = s.density as f64;
-                p.n_neighbours[i] = count;
+            // the device's h: the f32 rows it was sent or found
+            h_max = h_max.max(p.h[i] as f32);
+            if !is_active[i] {
+                eos::set_pressure_and_sound_speed(p, i, setup.gamma);
             }
-            h_max = h_max.max(s.h);
-            p.pressure[i] = s.pressure as f64;
-            p.sound_speed[i] = s.sound_speed as f64;
         }
         self.times.host += clock.elapsed().as_secs_f64();
         check_periodic_h(p, &gas, setup)?;
@@ -130,21 +128,17 @@ impl MemberHost {
 
 impl Device {
     /// The hierarchical density pass over every member of `batch` (`active` flags set
-    /// in all): the list of active slots, their h and density, P and c of all the gas.
+    /// in all): the list of active slots, their h, density and neighbour count in the
+    /// list's order; P and c of all the gas, kept on the device.
     pub(super) fn density_active_pass(
         &mut self,
         batch: &[(MemberId, &DensityRequest)],
         layout: &Layout,
         active: u32,
-    ) -> Result<(Vec<SphState>, Vec<u32>)> {
+    ) -> Result<Vec<GasOut>> {
         let n = layout.rows as usize;
-        let bytes = n as u64 * 4;
         let scan = scan_steps(n);
-        let reads: [Range; 3] = [
-            (|b| &b.state, 0, 4 * bytes),
-            (|b| &b.n_nb, 0, bytes),
-            (|b| &b.rev_start, bytes, 4),
-        ];
+        let reads = density_reads(n, active as usize);
         fn part(r: &DensityRequest) -> &ActiveRows {
             r.active.as_ref().expect("a hierarchical batch")
         }
@@ -181,8 +175,8 @@ impl Device {
                 b.rev.ensure(up.gpu, 4 * active as u64)
             },
         )?;
-        let counted: u32 = rows(&out[2])[0];
+        let counted: u32 = rows(&out[1])[0];
         assert_eq!(counted, active, "the device's active count");
-        Ok((rows(&out[0]), rows(&out[1])))
+        Ok(rows(&out[0]))
     }
 }

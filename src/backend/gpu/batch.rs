@@ -13,8 +13,9 @@
 //! where, under a generation number each member's later requests must name.
 
 use super::layout::{
-    AccDudt, BatchUniform, Body, GridUniform, HydroForce, MemberRaw, MeshUniform, PosH, PpField,
-    PpTarget, PpUniform, SphState, SphUniform, TracerResult, TracerUniform, VelU, ViscosityUniform,
+    AccDudt, BatchUniform, Body, GasOut, GridUniform, HydroForce, MemberRaw, MeshUniform, PosH,
+    PpField, PpTarget, PpUniform, SphState, SphUniform, TracerResult, TracerUniform, VelU,
+    ViscosityUniform,
 };
 use super::Device;
 use crate::backend::{BackendTimes, DeviceCounters};
@@ -181,9 +182,10 @@ pub struct PairRequest {
 
 /// What a pass gives back to one member.
 pub enum ReplyBody {
+    /// h, density and neighbour count of each gas row (of each active row, for an
+    /// active set), in grid order.
     Density {
-        state: Vec<SphState>,
-        n_nb: Vec<u32>,
+        out: Vec<GasOut>,
         generation: u64,
     },
     Hydro(Vec<HydroForce>),
@@ -196,7 +198,8 @@ pub enum ReplyBody {
     Interpolate(Vec<[f32; 4]>),
     Pairs {
         field: Vec<PpField>,
-        pairs: Vec<u32>,
+        /// The pairs summed, all targets together.
+        pairs: u64,
     },
 }
 

@@ -15,7 +15,7 @@ pub struct Buffers {
     pub vel_u: DeviceArray,
     pub h_old: DeviceArray,
     pub state: DeviceArray,
-    pub n_nb: DeviceArray,
+    pub gas_out: DeviceArray,
     pub rev_count: DeviceArray,
     pub rev_start: DeviceArray,
     pub rev_cursor: DeviceArray,
@@ -55,7 +55,7 @@ impl Buffers {
             vel_u: s("velocities and u"),
             h_old: s("previous h"),
             state: s("h, rho, P, c"),
-            n_nb: s("neighbour counts"),
+            gas_out: s("h, rho and neighbour counts for the host"),
             rev_count: s("reverse-list counts"),
             rev_start: s("reverse-list starts"),
             rev_cursor: s("reverse-list cursors"),
@@ -70,7 +70,7 @@ impl Buffers {
             pp_targets: s("pair targets"),
             pp_table: s("pair tables"),
             pp_field: s("pair field"),
-            pp_pairs: s("pair counts"),
+            pp_pairs: s("pair counts per member (low, high words)"),
             mesh_sources: s("mesh sources"),
             mass_hi: DeviceArray::mesh("mesh mass (high words)"),
             mass_lo: DeviceArray::mesh("mesh mass (low words)"),
@@ -90,7 +90,7 @@ impl Buffers {
             &self.vel_u,
             &self.h_old,
             &self.state,
-            &self.n_nb,
+            &self.gas_out,
             &self.rev_count,
             &self.rev_start,
             &self.rev_cursor,
@@ -171,7 +171,7 @@ pub const DENSITY: &[Binding] = &[
     VEL_U,
     bind("h_old", Read, "array<f32>", |b| &b.h_old),
     bind("state", ReadWrite, "array<SphState>", |b| &b.state),
-    bind("n_nb", ReadWrite, "array<u32>", |b| &b.n_nb),
+    bind("gas_out", ReadWrite, "array<GasOut>", |b| &b.gas_out),
     bind("rev_count", ReadWrite, "array<atomic<u32>>", |b| {
         &b.rev_count
     }),
@@ -222,7 +222,7 @@ pub const GRAVITY_PP: &[Binding] = &[
     bind("targets", Read, "array<PpTarget>", |b| &b.pp_targets),
     bind("table", Read, "array<vec2<f32>>", |b| &b.pp_table),
     bind("field", ReadWrite, "array<PpField>", |b| &b.pp_field),
-    bind("pairs", ReadWrite, "array<u32>", |b| &b.pp_pairs),
+    bind("pairs", ReadWrite, "array<atomic<u32>>", |b| &b.pp_pairs),
 ];
 
 /// gravity/mesh.wgsl: mesh mass assignment, and the interpolation of the mesh's fields

@@ -164,7 +164,6 @@ impl MemberHost {
         let ReplyBody::Pairs { field, pairs } = self.call(link, Request::Pairs(request))? else {
             unreachable!("a pair reply")
         };
-        let pairs: u64 = pairs.iter().map(|&c| c as u64).sum();
         let res = field.iter().map(|f| (f.acc(), f.phi as f64)).collect();
         Ok((res, pairs))
     }
@@ -318,15 +317,16 @@ impl Device {
         let new_table = !self.pp_table;
         let nt = layout.rows as u64;
         let field_bytes = nt * std::mem::size_of::<PpField>() as u64;
+        let count_bytes = 8 * batch.len() as u64;
         let out = self.pass(
             Pass {
                 family: |f| &f.gravity_pp,
                 upload_group: None,
-                clears: &[],
+                clears: &[(|b| &b.pp_pairs, count_bytes)],
                 steps: &[("short_range", nt as usize)],
                 reads: &[
                     (|b| &b.pp_field, 0, field_bytes),
-                    (|b| &b.pp_pairs, 0, 4 * nt),
+                    (|b| &b.pp_pairs, 0, count_bytes),
                 ],
                 phase: |t| &mut t.pp,
                 kind: |k| &mut k.pair_gravity,
@@ -349,16 +349,19 @@ impl Device {
                 b.pp_sorted.write(up, &sorted)?;
                 b.pp_targets.write(up, &targets)?;
                 b.pp_field.ensure(up.gpu, field_bytes)?;
-                b.pp_pairs.ensure(up.gpu, 4 * nt)
+                b.pp_pairs.ensure(up.gpu, count_bytes)
             },
         )?;
         self.pp_table = true;
-        let counts = || batch.iter().map(|(_, r)| r.targets.len());
-        let (field, pairs): (Vec<PpField>, Vec<u32>) = (rows(&out[0]), rows(&out[1]));
-        Ok(split(&field, counts())
+        let counts = batch.iter().map(|(_, r)| r.targets.len());
+        let (field, pairs): (Vec<PpField>, Vec<[u32; 2]>) = (rows(&out[0]), rows(&out[1]));
+        Ok(split(&field, counts)
             .into_iter()
-            .zip(split(&pairs, counts()))
-            .map(|(field, pairs)| ReplyBody::Pairs { field, pairs })
+            .zip(pairs)
+            .map(|(field, [lo, hi])| ReplyBody::Pairs {
+                field,
+                pairs: ((hi as u64) << 32) | lo as u64,
+            })
             .collect())
     }
 }

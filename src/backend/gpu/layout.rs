@@ -241,6 +241,16 @@ pub struct SphState {
     pub sound_speed: f32,
 }
 
+/// `GasOut`: what the density pass sends back per gas particle (the host forms P and c
+/// from the density and its own u, by the same equation of state).
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+pub struct GasOut {
+    pub h: f32,
+    pub density: f32,
+    pub n_neighbours: u32,
+}
+
 /// `HydroForce`: the force pass's result per gas particle.
 #[repr(C)]
 #[derive(Clone, Copy, Pod, Zeroable)]

@@ -6,13 +6,13 @@
 use super::batch::{
     shifted, split, DensityRequest, HydroRequest, Layout, MemberId, ReplyBody, Resident,
 };
-use super::layout::{GridUniform, HydroForce, SphState, SphUniform, ViscosityUniform};
+use super::layout::{GasOut, GridUniform, HydroForce, SphUniform, ViscosityUniform};
 use super::member::MemberHost;
 use super::{rows, Device, Link, Pass, Range, MAX_NEIGHBOURS, SCAN_CHUNK};
 use crate::backend::{cpu, SphSetup};
 use crate::neighbours::CellGrid;
 use crate::particles::{Kind, Particles};
-use crate::sph::HydroSum;
+use crate::sph::{eos, HydroSum};
 use crate::{Error, Result};
 use std::time::Instant;
 
@@ -60,26 +60,25 @@ pub(super) fn scan_steps(n: usize) -> [(&'static str, usize); 3] {
     ]
 }
 
-/// What a density pass over `n` gas slots reads back: the state, the neighbour counts
-/// and rev_start[n], the scan's total.
-fn density_reads(n: usize) -> [Range; 3] {
-    let bytes = n as u64 * 4;
+/// What a density pass over `n` gas slots with `rows` rows to send back reads: h,
+/// density and neighbour count of each row, and rev_start[n], the scan's total.
+pub(super) fn density_reads(n: usize, rows: usize) -> [Range; 2] {
+    let out = (rows * std::mem::size_of::<GasOut>()) as u64;
     [
-        (|b| &b.state, 0, 4 * bytes),
-        (|b| &b.n_nb, 0, bytes),
-        (|b| &b.rev_start, bytes, 4),
+        (|b| &b.gas_out, 0, out),
+        (|b| &b.rev_start, n as u64 * 4, 4),
     ]
 }
 
-/// The density pass's results into the gas particles.
-fn store_state(p: &mut Particles, gas_sorted: &[u32], state: &[SphState], n_nb: &[u32]) {
-    for ((&i, s), &count) in gas_sorted.iter().zip(state).zip(n_nb) {
+/// The density pass's h, density and neighbour count into the gas particles `gas`; P
+/// and c from the density and u, as the device formed its own.
+pub(super) fn store_density(p: &mut Particles, gas: &[u32], out: &[GasOut], gamma: f64) {
+    for (&i, o) in gas.iter().zip(out) {
         let i = i as usize;
-        p.h[i] = s.h as f64;
-        p.density[i] = s.density as f64;
-        p.pressure[i] = s.pressure as f64;
-        p.sound_speed[i] = s.sound_speed as f64;
-        p.n_neighbours[i] = count;
+        p.h[i] = o.h as f64;
+        p.density[i] = o.density as f64;
+        p.n_neighbours[i] = o.n_neighbours;
+        eos::set_pressure_and_sound_speed(p, i, gamma);
     }
 }
 
@@ -130,27 +129,24 @@ impl MemberHost {
         self.gas_acc_uploaded = false;
         self.times.grid += clock.elapsed().as_secs_f64();
 
-        let (state, n_nb) = self.density_call(link, request)?;
+        let out = self.density_call(link, request)?;
         let clock = Instant::now();
-        store_state(p, &self.gas_sorted, &state, &n_nb);
+        store_density(p, &self.gas_sorted, &out, setup.gamma);
         self.times.host += clock.elapsed().as_secs_f64();
         check_periodic_h(p, &self.gas_sorted, setup)
     }
 
-    /// A density request sent; the state and neighbour counts in grid order.
+    /// A density request sent; h, density and neighbour count of its rows (its active
+    /// rows, for an active set) in grid order.
     pub(super) fn density_call(
         &mut self,
         link: &mut dyn Link,
         request: DensityRequest,
-    ) -> Result<(Vec<SphState>, Vec<u32>)> {
+    ) -> Result<Vec<GasOut>> {
         match self.call(link, super::batch::Request::Density(request))? {
-            ReplyBody::Density {
-                state,
-                n_nb,
-                generation,
-            } => {
+            ReplyBody::Density { out, generation } => {
                 self.generation = generation;
-                Ok((state, n_nb))
+                Ok(out)
             }
             _ => unreachable!("a density reply"),
         }
@@ -231,22 +227,18 @@ impl Device {
         self.cohort.members = residents;
         self.cohort.n = layout.rows;
         let generation = self.cohort.generation;
-        let (state, n_nb) = if batch[0].1.active.is_some() {
+        let out = if batch[0].1.active.is_some() {
             self.density_active_pass(batch, &layout, active_first)?
         } else {
             self.density_whole_pass(batch, &layout)?
         };
-        let counts = || batch.iter().map(|(_, r)| r.rows.0.len());
-        let states = split(&state, counts());
-        let counts_nb = split(&n_nb, counts());
-        Ok(states
+        let counts = batch.iter().map(|(_, r)| match &r.active {
+            Some(a) => a.count as usize,
+            None => r.rows.0.len(),
+        });
+        Ok(split(&out, counts)
             .into_iter()
-            .zip(counts_nb)
-            .map(|(state, n_nb)| ReplyBody::Density {
-                state,
-                n_nb,
-                generation,
-            })
+            .map(|out| ReplyBody::Density { out, generation })
             .collect())
     }
 
@@ -282,7 +274,8 @@ impl Device {
         b.h_old
             .write(up, &gather(|r| bytemuck::cast_slice(&r.rows.2)))?;
         b.state.ensure(up.gpu, 4 * bytes)?;
-        b.n_nb.ensure(up.gpu, bytes)?;
+        b.gas_out
+            .ensure(up.gpu, (n * std::mem::size_of::<GasOut>()) as u64)?;
         b.rev_count.ensure(up.gpu, bytes)?;
         // the tracer passes write each member's gas accelerations into its own part
         b.gas_acc_dudt.ensure(up.gpu, 4 * bytes)?;
@@ -299,7 +292,7 @@ impl Device {
         &mut self,
         batch: &[(MemberId, &DensityRequest)],
         layout: &Layout,
-    ) -> Result<(Vec<SphState>, Vec<u32>)> {
+    ) -> Result<Vec<GasOut>> {
         let n = layout.rows as usize;
         let bytes = n as u64 * 4;
         let scan = scan_steps(n);
@@ -319,7 +312,7 @@ impl Device {
                     ("rev_sort", n),
                 ],
                 // rev_start[n]: the length of all lists together
-                reads: &density_reads(n),
+                reads: &density_reads(n, n),
                 phase: |t| &mut t.density,
                 kind: |k| &mut k.density,
             },
@@ -328,7 +321,7 @@ impl Device {
                 b.rev.ensure(up.gpu, 4)
             },
         )?;
-        let total = rows::<u32>(&out[2])[0] as u64 * 4;
+        let total = rows::<u32>(&out[1])[0] as u64 * 4;
         if total > self.buffers.rev.capacity() {
             self.pass(
                 Pass {
@@ -343,7 +336,7 @@ impl Device {
                 |up, b| b.rev.ensure(up.gpu, total),
             )?;
         }
-        Ok((rows(&out[0]), rows(&out[1])))
+        Ok(rows(&out[0]))
     }
 
     /// The hydro force of every member of `batch` over the gas of the cohort.
