@@ -15,7 +15,7 @@ use galmix::domain::Domain;
 use galmix::engine::Simulation;
 use galmix::gravity::mesh::{Assignment, MeshGeometry};
 use galmix::gravity::pp::PpKernel;
-use galmix::gravity::MeshOps;
+use galmix::gravity::{MeshOps, PairTargets};
 use galmix::neighbours::CellGrid;
 use galmix::particles::{Kind, Particles};
 use glam::DVec3;
@@ -279,6 +279,19 @@ fn mesh_interpolation_matches_cpu() {
     }
 }
 
+/// How the device gets a pair pass's sources and targets.
+#[derive(Debug, Clone, Copy)]
+enum PairInputs {
+    /// Both sent.
+    Sent,
+    /// The targets read from the sources (they are the sources).
+    TargetsAsSources,
+    /// The sources read from the mesh assignment just made over them, the targets sent.
+    SourcesAssigned,
+    /// Both read from what the device holds.
+    BothHeld,
+}
+
 #[test]
 fn pair_gravity_matches_cpu() {
     let _serial = serial();
@@ -290,8 +303,12 @@ fn pair_gravity_matches_cpu() {
         let x = DVec3::new(rng.gen(), rng.gen(), rng.gen()) - 0.5;
         pos.push(if k % 2 == 0 { x } else { 0.1 * x });
     }
+    // two particles at one point: the pair kernel must find r = 0 between them and
+    // leave each target's own mass out, whichever way the positions reach the device
+    pos[1] = pos[3];
     let mass: Vec<f64> = (0..pos.len()).map(|k| 1.0 + (k % 3) as f64).collect();
     let members: Vec<u32> = (0..pos.len() as u32).collect();
+    let mesh = MeshGeometry::isolated(DVec3::new(0.01, -0.02, 0.03), 0.6, 24);
     for kernel in [
         PpKernel {
             eps: 0.01,
@@ -304,30 +321,63 @@ fn pair_gravity_matches_cpu() {
     ] {
         let grid = CellGrid::build(&Domain::isolated(), &pos, &members, 0.5 * kernel.range());
         let (c, pairs_c) = CpuBackend::new()
-            .short_range_gravity(kernel, &grid, &mass, &pos, &mass)
+            .short_range_gravity(kernel, &grid, &mass, PairTargets::at(&pos, &mass))
             .unwrap();
-        let (d, pairs_d) = g
-            .short_range_gravity(kernel, &grid, &mass, &pos, &mass)
-            .unwrap();
-        let ca: Vec<DVec3> = c.iter().map(|r| r.0).collect();
-        let da: Vec<DVec3> = d.iter().map(|r| r.0).collect();
-        let err = max_over_rms(&da, &ca);
-        let phi_c: Vec<f64> = c.iter().map(|r| r.1).collect();
-        let phi_d: Vec<f64> = d.iter().map(|r| r.1).collect();
-        let rms_phi = (phi_c.iter().map(|x| x * x).sum::<f64>() / phi_c.len() as f64).sqrt();
-        let err_phi = phi_c
-            .iter()
-            .zip(&phi_d)
-            .map(|(a, b)| (a - b).abs())
-            .fold(0.0, f64::max)
-            / rms_phi;
-        eprintln!(
-            "pair gravity {kernel:?}: {pairs_c} pairs (gpu {pairs_d}); max|da|/rms|a| {err:.2e}, \
-             max|dphi|/rms|phi| {err_phi:.2e}"
-        );
-        // pairs at r = range in f32 may fall either side of it
-        assert!(pairs_c.abs_diff(pairs_d) as f64 <= 1e-5 * pairs_c as f64);
-        assert!(err <= 1e-4 && err_phi <= 1e-4);
+        use PairInputs::*;
+        let mut sent_up = 0.0;
+        for inputs in [Sent, TargetsAsSources, SourcesAssigned, BothHeld] {
+            // an assignment over other positions leaves the pair sources to be sent
+            let assigned = if matches!(inputs, SourcesAssigned | BothHeld) {
+                pos.clone()
+            } else {
+                pos.iter().map(|&x| 0.5 * x).collect()
+            };
+            g.assign_mass(&mesh, Assignment::Cic, &assigned, &mass)
+                .unwrap();
+            let as_sources = matches!(inputs, TargetsAsSources | BothHeld).then_some(&members[..]);
+            let targets = PairTargets {
+                pos: &pos,
+                self_mass: &mass,
+                as_sources,
+            };
+            let before = g.counters().unwrap().bytes_up;
+            let (d, pairs_d) = g
+                .short_range_gravity(kernel, &grid, &mass, targets)
+                .unwrap();
+            let up = (g.counters().unwrap().bytes_up - before) as f64 / pos.len() as f64;
+            let ca: Vec<DVec3> = c.iter().map(|r| r.0).collect();
+            let da: Vec<DVec3> = d.iter().map(|r| r.0).collect();
+            let err = max_over_rms(&da, &ca);
+            let phi_c: Vec<f64> = c.iter().map(|r| r.1).collect();
+            let phi_d: Vec<f64> = d.iter().map(|r| r.1).collect();
+            let rms_phi = (phi_c.iter().map(|x| x * x).sum::<f64>() / phi_c.len() as f64).sqrt();
+            let err_phi = phi_c
+                .iter()
+                .zip(&phi_d)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max)
+                / rms_phi;
+            eprintln!(
+                "pair gravity {kernel:?}, {inputs:?}: {pairs_c} pairs (gpu {pairs_d}); \
+                 max|da|/rms|a| {err:.2e}, max|dphi|/rms|phi| {err_phi:.2e}; {up:.1} B up a particle"
+            );
+            // pairs at r = range in f32 may fall either side of it
+            assert!(pairs_c.abs_diff(pairs_d) as f64 <= 1e-5 * pairs_c as f64);
+            assert!(err <= 1e-4 && err_phi <= 1e-4, "{inputs:?}");
+            // 16 B a source and 16 a target when sent, 4 for each read from the device
+            let saved = match inputs {
+                Sent => {
+                    sent_up = up;
+                    0.0
+                }
+                TargetsAsSources | SourcesAssigned => 12.0,
+                BothHeld => 24.0,
+            };
+            assert!(
+                up <= sent_up - saved,
+                "{inputs:?}: {up} B up a particle, {sent_up} sent"
+            );
+        }
     }
 }
 

@@ -41,6 +41,30 @@ fn correction(x: f32) -> vec2<f32> {
     return v;
 }
 
+// The sources of the members that read theirs from their mesh assignment: grid slot s
+// holds the assignment's source index[order_at + s], moved to the grid's origin.
+@compute @workgroup_size(WORKGROUP)
+fn gather_sources(inv: Invocation) {
+    let s = thread_index(inv);
+    if s >= batch.n { return; }
+    enter_slot(s);
+    if pp.order_at == NO_ROW { return; }
+    let src = mesh_sources[pp.src_from + index[pp.order_at + s - me.first]];
+    sorted[s] = Body(src.pos + pp.shift, src.mass);
+}
+
+// The targets of the members whose targets are among their sources: target j is grid
+// slot index[slots_at + j], its own mass that source's.
+@compute @workgroup_size(WORKGROUP)
+fn gather_targets(inv: Invocation) {
+    let t = thread_index(inv);
+    if t >= batch.rows { return; }
+    let j = enter(t);
+    if pp.slots_at == NO_ROW { return; }
+    let b = sorted[me.first + index[pp.slots_at + j]];
+    targets[t] = PpTarget(b.pos, b.mass);
+}
+
 // Adds a target's pair count to its member's, a 64-bit integer in two words (low, high)
 // with an explicit carry: integer sums do not depend on the order the threads run in.
 fn count_pairs(member: u32, count: u32) {

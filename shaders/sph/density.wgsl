@@ -140,8 +140,17 @@ fn compact_active(inv: Invocation) {
     }
 }
 
+// A hierarchical pass starts every gas slot at its h and density as they stand (h_old
+// and rho_old): the inactive keep them, density_active then replaces the active's.
+@compute @workgroup_size(WORKGROUP)
+fn keep_state(inv: Invocation) {
+    let s = thread_index(inv);
+    if s >= batch.n { return; }
+    state[s] = SphState(h_old[s], rho_old[s], 0.0, 0.0);
+}
+
 // h, density and neighbour count of the active gas over all the gas, sent back in the
-// order of the active list; the inactive keep the h and density uploaded in `state`.
+// order of the active list.
 @compute @workgroup_size(WORKGROUP)
 fn density_active(inv: Invocation) {
     let t = thread_index(inv);

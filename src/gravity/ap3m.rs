@@ -12,7 +12,7 @@
 //! Where the refinements go and which particles each takes: [`super::placement`].
 
 use super::mesh::{MeshGeometry, MARGIN};
-use super::mesh_ops::MeshOps;
+use super::mesh_ops::{MeshOps, PairTargets};
 use super::placement::{self, Chain};
 use super::pm::{Kernel, PmSolver, Workspace};
 use super::pp::PpKernel;
@@ -412,7 +412,15 @@ impl Ap3m {
                 .iter()
                 .map(|&k| self_mass[set.targets[k] as usize])
                 .collect();
-            let (res, pairs) = backend.short_range_gravity(pp, &grid, &set.src_mass, &pos, &own)?;
+            // at the base, where the targets are the sources, target k is source k
+            let as_sources: Option<Vec<u32>> = (depth == 0 && set.tgt_pos == set.src_pos)
+                .then(|| keep.iter().map(|&k| k as u32).collect());
+            let targets = PairTargets {
+                pos: &pos,
+                self_mass: &own,
+                as_sources: as_sources.as_deref(),
+            };
+            let (res, pairs) = backend.short_range_gravity(pp, &grid, &set.src_mass, targets)?;
             self.stats.pp_pairs += pairs;
             self.stats.meshes[record].pairs = pairs;
             for (j, &k) in keep.iter().enumerate() {

@@ -9,6 +9,29 @@ use crate::neighbours::CellGrid;
 use crate::Result;
 use glam::DVec3;
 
+/// The targets of a short-range pair pass.
+#[derive(Clone, Copy)]
+pub struct PairTargets<'a> {
+    pub pos: &'a [DVec3],
+    /// The mass each target contributes as a source (0 if none).
+    pub self_mass: &'a [f64],
+    /// Where the caller knows it, the source each target is (an index into the grid's
+    /// members and `mass`): a device backend may then read the targets from the sources
+    /// it holds rather than receive them. A backend checks it before relying on it.
+    pub as_sources: Option<&'a [u32]>,
+}
+
+impl<'a> PairTargets<'a> {
+    /// Targets at `pos` with their own masses as sources.
+    pub fn at(pos: &'a [DVec3], self_mass: &'a [f64]) -> PairTargets<'a> {
+        PairTargets {
+            pos,
+            self_mass,
+            as_sources: None,
+        }
+    }
+}
+
 pub trait MeshOps {
     /// Mass per mesh node by the assignment scheme (deterministic).
     fn assign_mass(
@@ -36,15 +59,14 @@ pub trait MeshOps {
     }
 
     /// Short-range pair gravity (per unit G) at `targets` from the sources on `grid`
-    /// (`mass` indexed like its members), and the number of pairs summed. `self_mass[t]`
-    /// is the mass target t contributes as a source (0 if none): the sources at r = 0 add
-    /// the correction's potential at r = 0 less the target's own (as `pp::short_range`).
+    /// (`mass` indexed like its members), and the number of pairs summed. The sources at
+    /// r = 0 add the correction's potential at r = 0 less the target's own mass as a
+    /// source (as `pp::short_range`).
     fn short_range_gravity(
         &mut self,
         kernel: PpKernel,
         grid: &CellGrid,
         mass: &[f64],
-        targets: &[DVec3],
-        self_mass: &[f64],
+        targets: PairTargets,
     ) -> Result<(Vec<(DVec3, f64)>, u64)>;
 }

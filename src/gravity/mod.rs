@@ -17,5 +17,5 @@ pub mod solver;
 pub mod spectrum;
 
 pub use external::ExternalField;
-pub use mesh_ops::MeshOps;
+pub use mesh_ops::{MeshOps, PairTargets};
 pub use solver::GravitySolver;

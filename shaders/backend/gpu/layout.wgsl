@@ -93,6 +93,14 @@ struct Pp {
     inv_eps3: f32,
     inv_a: f32,
     inv_a3: f32,
+    // the mesh origin less the pair grid's, for sources read from the assignment
+    shift: vec3<f32>,
+    // the member's first row of the assignment's sources (NO_ROW: sources sent)
+    src_from: u32,
+    // where its source order and target slots start in `index` (NO_ROW: sent)
+    order_at: u32,
+    slots_at: u32,
+    _pad2: vec2<u32>,
 }
 
 // Mesh mass assignment (MeshGeometry and Assignment).

@@ -8,6 +8,7 @@ mod pairs;
 use super::{Backend, BackendTimes, MeshOps, SphSetup, TracerFields, TracerSample};
 use crate::gravity::mesh::{self, Assignment, MeshGeometry};
 use crate::gravity::pp::{self, PpKernel};
+use crate::gravity::PairTargets;
 use crate::neighbours::rows::NeighbourRows;
 use crate::neighbours::smoothing_tree::SmoothingTree;
 use crate::neighbours::CellGrid;
@@ -284,11 +285,10 @@ impl MeshOps for CpuBackend {
         kernel: PpKernel,
         grid: &CellGrid,
         mass: &[f64],
-        targets: &[DVec3],
-        self_mass: &[f64],
+        targets: PairTargets,
     ) -> Result<(Vec<(DVec3, f64)>, u64)> {
         let sums = timed(&mut self.times.pp, || {
-            pp::short_range(kernel, grid, mass, targets, self_mass)
+            pp::short_range(kernel, grid, mass, targets.pos, targets.self_mass)
         });
         Ok(sums)
     }

@@ -8,7 +8,7 @@
 //! slots are then one run of the list, in its grid order.
 
 use super::batch::{ActiveRows, DensityRequest, Layout, MemberId};
-use super::layout::{GasOut, SphState};
+use super::layout::GasOut;
 use super::member::MemberHost;
 use super::sph::{check_periodic_h, density_reads, scan_steps, store_density};
 use super::{rows, Device, Link, Pass};
@@ -26,17 +26,12 @@ pub(super) struct ActiveSet {
     h_max: f32,
 }
 
-/// The density pass's rows of the gas in grid order: h and density as they stand (P and
-/// c are the device's to set).
-fn state_rows(p: &Particles, gas_sorted: &[u32]) -> Vec<SphState> {
+/// The density of the gas in grid order as it stands (its h as it stands is the pass's
+/// previous h).
+fn density_rows(p: &Particles, gas_sorted: &[u32]) -> Vec<f32> {
     gas_sorted
         .iter()
-        .map(|&i| SphState {
-            h: p.h[i as usize] as f32,
-            density: p.density[i as usize] as f32,
-            pressure: 0.0,
-            sound_speed: 0.0,
-        })
+        .map(|&i| p.density[i as usize] as f32)
         .collect()
 }
 
@@ -72,7 +67,7 @@ impl MemberHost {
             ));
         }
         request.active = Some(ActiveRows {
-            state: state_rows(p, &self.gas_sorted),
+            density: density_rows(p, &self.gas_sorted),
             flags,
             count: gas.len() as u32,
         });
@@ -142,9 +137,9 @@ impl Device {
         fn part(r: &DensityRequest) -> &ActiveRows {
             r.active.as_ref().expect("a hierarchical batch")
         }
-        let state: Vec<SphState> = batch
+        let density: Vec<f32> = batch
             .iter()
-            .flat_map(|(_, r)| part(r).state.iter().copied())
+            .flat_map(|(_, r)| part(r).density.iter().copied())
             .collect();
         let flags: Vec<u32> = batch
             .iter()
@@ -160,6 +155,7 @@ impl Device {
                     scan[1],
                     scan[2],
                     ("compact_active", n),
+                    ("keep_state", n),
                     ("density_active", active as usize),
                     ("eos_all", n),
                 ],
@@ -170,7 +166,7 @@ impl Device {
             },
             |up, b| {
                 Self::upload_gas(up, b, batch, layout)?;
-                b.state.write(up, &state)?;
+                b.rho_old.write(up, &density)?;
                 b.rev_count.write(up, &flags)?;
                 b.rev.ensure(up.gpu, 4 * active as u64)
             },

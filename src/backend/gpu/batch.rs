@@ -14,8 +14,7 @@
 
 use super::layout::{
     AccDudt, BatchUniform, Body, GasOut, GridUniform, HydroForce, MemberRaw, MeshUniform, PosH,
-    PpField, PpTarget, PpUniform, SphState, SphUniform, TracerResult, TracerUniform, VelU,
-    ViscosityUniform,
+    PpField, PpTarget, PpUniform, SphUniform, TracerResult, TracerUniform, VelU, ViscosityUniform,
 };
 use super::Device;
 use crate::backend::{BackendTimes, DeviceCounters};
@@ -89,10 +88,10 @@ pub struct DensityRequest {
     pub active: Option<ActiveRows>,
 }
 
-/// A hierarchical density pass's extra rows: h and density as they stand, and a flag
-/// per grid slot (1: active), with how many are set.
+/// A hierarchical density pass's extra rows: the density as it stands, and a flag per
+/// grid slot (1: active), with how many are set.
 pub struct ActiveRows {
-    pub state: Vec<SphState>,
+    pub density: Vec<f32>,
     pub flags: Vec<u32>,
     pub count: u32,
 }
@@ -176,8 +175,44 @@ pub struct PairRequest {
     pub pp: PpUniform,
     pub grid: GridUniform,
     pub cell_start: Vec<u32>,
-    pub sorted: Vec<Body>,
-    pub targets: Vec<PpTarget>,
+    pub sources: PairSources,
+    pub targets: PairTargetRows,
+}
+
+/// Where a pair pass's sources (in the pair grid's order) come from.
+pub enum PairSources {
+    /// These rows, relative to the grid origin.
+    Rows(Vec<Body>),
+    /// The sources of the member's assignment `generation`, still on the device:
+    /// grid slot s holds its source order[s], moved by the uniform's shift.
+    Assigned { generation: u64, order: Vec<u32> },
+}
+
+impl PairSources {
+    pub fn len(&self) -> usize {
+        match self {
+            PairSources::Rows(rows) => rows.len(),
+            PairSources::Assigned { order, .. } => order.len(),
+        }
+    }
+}
+
+/// Where a pair pass's targets come from.
+pub enum PairTargetRows {
+    /// These rows, in the sources' frame.
+    Rows(Vec<PpTarget>),
+    /// Sources of the pass itself: target j is grid slot slots[j], its own mass that
+    /// source's.
+    Slots(Vec<u32>),
+}
+
+impl PairTargetRows {
+    pub fn len(&self) -> usize {
+        match self {
+            PairTargetRows::Rows(rows) => rows.len(),
+            PairTargetRows::Slots(slots) => slots.len(),
+        }
+    }
 }
 
 /// What a pass gives back to one member.

@@ -14,6 +14,7 @@ pub struct Buffers {
     pub sorted: DeviceArray,
     pub vel_u: DeviceArray,
     pub h_old: DeviceArray,
+    pub rho_old: DeviceArray,
     pub state: DeviceArray,
     pub gas_out: DeviceArray,
     pub rev_count: DeviceArray,
@@ -33,6 +34,7 @@ pub struct Buffers {
     pub pp_table: DeviceArray,
     pub pp_field: DeviceArray,
     pub pp_pairs: DeviceArray,
+    pub pp_index: DeviceArray,
     // mesh assignment
     pub mesh_sources: DeviceArray,
     pub mass_hi: DeviceArray,
@@ -54,6 +56,7 @@ impl Buffers {
             sorted: s("sorted positions"),
             vel_u: s("velocities and u"),
             h_old: s("previous h"),
+            rho_old: s("density as it stands"),
             state: s("h, rho, P, c"),
             gas_out: s("h, rho and neighbour counts for the host"),
             rev_count: s("reverse-list counts"),
@@ -71,6 +74,7 @@ impl Buffers {
             pp_table: s("pair tables"),
             pp_field: s("pair field"),
             pp_pairs: s("pair counts per member (low, high words)"),
+            pp_index: s("pair source order and target slots"),
             mesh_sources: s("mesh sources"),
             mass_hi: DeviceArray::mesh("mesh mass (high words)"),
             mass_lo: DeviceArray::mesh("mesh mass (low words)"),
@@ -89,6 +93,7 @@ impl Buffers {
             &self.sorted,
             &self.vel_u,
             &self.h_old,
+            &self.rho_old,
             &self.state,
             &self.gas_out,
             &self.rev_count,
@@ -106,6 +111,7 @@ impl Buffers {
             &self.pp_table,
             &self.pp_field,
             &self.pp_pairs,
+            &self.pp_index,
             &self.mesh_sources,
             &self.mass_hi,
             &self.mass_lo,
@@ -170,6 +176,7 @@ pub const DENSITY: &[Binding] = &[
     SORTED,
     VEL_U,
     bind("h_old", Read, "array<f32>", |b| &b.h_old),
+    bind("rho_old", Read, "array<f32>", |b| &b.rho_old),
     bind("state", ReadWrite, "array<SphState>", |b| &b.state),
     bind("gas_out", ReadWrite, "array<GasOut>", |b| &b.gas_out),
     bind("rev_count", ReadWrite, "array<atomic<u32>>", |b| {
@@ -213,13 +220,18 @@ pub const TRACERS: &[Binding] = &[
     }),
 ];
 
-/// gravity/pp.wgsl: short-range pair gravity, on the sources' own grid.
+/// gravity/pp.wgsl: short-range pair gravity, on the sources' own grid; the sources and
+/// targets it can read from what the device holds gathered first.
 pub const GRAVITY_PP: &[Binding] = &[
     BATCH,
     MEMBERS,
     bind("cell_start", Read, "array<u32>", |b| &b.pp_cell_start),
-    bind("sorted", Read, "array<Body>", |b| &b.pp_sorted),
-    bind("targets", Read, "array<PpTarget>", |b| &b.pp_targets),
+    bind("sorted", ReadWrite, "array<Body>", |b| &b.pp_sorted),
+    bind("targets", ReadWrite, "array<PpTarget>", |b| &b.pp_targets),
+    // the mesh assignment's sources, and where the pass reads its sources and targets
+    // among them (gather_sources, gather_targets)
+    bind("mesh_sources", Read, "array<Body>", |b| &b.mesh_sources),
+    bind("index", Read, "array<u32>", |b| &b.pp_index),
     bind("table", Read, "array<vec2<f32>>", |b| &b.pp_table),
     bind("field", ReadWrite, "array<PpField>", |b| &b.pp_field),
     bind("pairs", ReadWrite, "array<atomic<u32>>", |b| &b.pp_pairs),

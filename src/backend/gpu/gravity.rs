@@ -4,15 +4,17 @@
 //! of the node arrays) and its own pair grid.
 
 use super::batch::{
-    split, AssignRequest, InterpolateRequest, Layout, MemberId, PairRequest, ReplyBody, Request,
-    Targets,
+    split, AssignRequest, InterpolateRequest, Layout, MemberId, PairRequest, PairSources,
+    PairTargetRows, ReplyBody, Request, Targets,
 };
-use super::layout::{f32x3, Body, GridUniform, MeshUniform, PpField, PpTarget, PpUniform};
+use super::layout::{f32x3, Body, GridUniform, MeshUniform, PpField, PpTarget, PpUniform, NO_ROW};
+use super::member::Assigned;
 use super::member::MemberHost;
 use super::{rows, Device, Link, Pass};
 use crate::gravity::mesh::{Assignment, MeshGeometry};
 use crate::gravity::pp::PpKernel;
 use crate::gravity::softening;
+use crate::gravity::PairTargets;
 use crate::neighbours::CellGrid;
 use crate::Result;
 use glam::DVec3;
@@ -50,7 +52,68 @@ fn pp_uniform(kernel: &PpKernel, n_targets: usize) -> PpUniform {
         inv_eps3: (1.0 / (eps * eps * eps)) as f32,
         inv_a: (1.0 / a) as f32,
         inv_a3: (1.0 / (a * a * a)) as f32,
+        shift: [0.0; 3],
+        src_from: NO_ROW,
+        order_at: NO_ROW,
+        slots_at: NO_ROW,
+        _pad2: [0; 2],
     }
+}
+
+/// How the device's pair sources are placed: relative to the grid origin (sent), or
+/// relative to the mesh origin and then shifted in f32 (read from the assignment).
+#[derive(Clone, Copy)]
+enum Frame {
+    Grid(DVec3),
+    Shifted(DVec3, [f32; 3]),
+}
+
+impl Frame {
+    /// A point as the device holds the sources: a target that coincides with a source
+    /// gets that source's f32 position exactly, so the pair kernel finds r = 0.
+    fn place(self, x: DVec3) -> [f32; 3] {
+        match self {
+            Frame::Grid(origin) => f32x3(x - origin),
+            Frame::Shifted(origin, s) => {
+                let v = f32x3(x - origin);
+                [v[0] + s[0], v[1] + s[1], v[2] + s[2]]
+            }
+        }
+    }
+}
+
+/// The pair pass's targets: grid slots where the caller's `as_sources` holds (each
+/// target at its source's position, with its mass), else rows in the sources' frame.
+fn target_rows(grid: &CellGrid, mass: &[f64], t: PairTargets, frame: Frame) -> PairTargetRows {
+    if let Some(ks) = t.as_sources {
+        let members = grid.members();
+        let mut slot_of = vec![u32::MAX; members.len()];
+        for (s, &k) in members.iter().enumerate() {
+            slot_of[k as usize] = s as u32;
+        }
+        let sorted = grid.sorted_pos();
+        let slots: Option<Vec<u32>> = ks
+            .iter()
+            .zip(t.pos.iter().zip(t.self_mass))
+            .map(|(&k, (x, &m))| {
+                let s = *slot_of.get(k as usize)?;
+                (s != u32::MAX && sorted[s as usize] == *x && mass[k as usize] == m).then_some(s)
+            })
+            .collect();
+        if let Some(slots) = slots.filter(|s| s.len() == t.pos.len()) {
+            return PairTargetRows::Slots(slots);
+        }
+    }
+    PairTargetRows::Rows(
+        t.pos
+            .iter()
+            .zip(t.self_mass)
+            .map(|(&x, &m)| PpTarget {
+                pos: frame.place(x),
+                self_mass: m as f32,
+            })
+            .collect(),
+    )
 }
 
 impl MemberHost {
@@ -84,8 +147,14 @@ impl MemberHost {
         let ReplyBody::Assign { hi, lo, generation } = reply else {
             unreachable!("an assignment reply")
         };
-        // the interpolation at these same positions reads them where they are
-        self.assigned = Some((generation, geom.origin, pos.to_vec()));
+        // the interpolation at these same positions, and the pair pass over these same
+        // sources, read them where they are
+        self.assigned = Some(Assigned {
+            generation,
+            origin: geom.origin,
+            pos: pos.to_vec(),
+            mass: mass.to_vec(),
+        });
         let inv_scale = 1.0 / scale as f64;
         Ok(hi
             .iter()
@@ -107,12 +176,10 @@ impl MemberHost {
             return Ok(Vec::new());
         }
         let targets = match &self.assigned {
-            Some((generation, origin, at)) if *origin == geom.origin && at[..] == *pos => {
-                Targets::Assigned {
-                    generation: *generation,
-                    n: pos.len() as u32,
-                }
-            }
+            Some(a) if a.origin == geom.origin && a.pos[..] == *pos => Targets::Assigned {
+                generation: a.generation,
+                n: pos.len() as u32,
+            },
             _ => Targets::Rows(
                 pos.iter()
                     .map(|&x| Body::new(x, geom.origin, 0.0))
@@ -130,36 +197,61 @@ impl MemberHost {
         Ok(at.iter().map(|f| f.map(|x| x as f64)).collect())
     }
 
+    /// The assignment's sources, where they are the sources on `grid` (in its member
+    /// order, with these masses): the device then reads them where they are, moved from
+    /// the mesh origin to the grid's by `shift`.
+    fn assigned_sources(&self, grid: &CellGrid, mass: &[f64]) -> Option<(&Assigned, [f32; 3])> {
+        let a = self.assigned.as_ref()?;
+        let members = grid.members();
+        let same = a.pos.len() == members.len()
+            && a.mass[..] == *mass
+            && grid
+                .sorted_pos()
+                .iter()
+                .zip(members)
+                .all(|(x, &k)| a.pos[k as usize] == *x);
+        same.then(|| (a, f32x3(a.origin - grid.origin())))
+    }
+
     /// Short-range pair gravity per unit G at `targets` from the sources on `grid`, and
-    /// the number of pairs summed.
+    /// the number of pairs summed. The sources come from the mesh assignment where they
+    /// are its sources, and the targets from the sources where they are sources.
     pub(super) fn short_range_gravity(
         &mut self,
         link: &mut dyn Link,
         kernel: PpKernel,
         grid: &CellGrid,
         mass: &[f64],
-        targets: &[DVec3],
-        self_mass: &[f64],
+        targets: PairTargets,
     ) -> Result<(Vec<(DVec3, f64)>, u64)> {
-        let origin = grid.origin();
+        let mut pp = pp_uniform(&kernel, targets.pos.len());
+        let (sources, frame) = match self.assigned_sources(grid, mass) {
+            Some((a, shift)) => {
+                pp.shift = shift;
+                let order = grid.members().to_vec();
+                let sources = PairSources::Assigned {
+                    generation: a.generation,
+                    order,
+                };
+                (sources, Frame::Shifted(a.origin, shift))
+            }
+            None => {
+                let origin = grid.origin();
+                let rows = grid
+                    .sorted_pos()
+                    .iter()
+                    .zip(grid.members())
+                    .map(|(&x, &k)| Body::new(x, origin, mass[k as usize]))
+                    .collect();
+                (PairSources::Rows(rows), Frame::Grid(origin))
+            }
+        };
         let request = PairRequest {
-            pp: pp_uniform(&kernel, targets.len()),
+            pp,
             grid: GridUniform::new(grid),
             cell_start: grid.cell_start().to_vec(),
-            sorted: grid
-                .sorted_pos()
-                .iter()
-                .zip(grid.members())
-                .map(|(&x, &k)| Body::new(x, origin, mass[k as usize]))
-                .collect(),
-            targets: targets
-                .iter()
-                .zip(self_mass)
-                .map(|(&x, &m)| PpTarget {
-                    pos: f32x3(x - origin),
-                    self_mass: m as f32,
-                })
-                .collect(),
+            sources,
+            targets: target_rows(grid, mass, targets, frame),
         };
         let ReplyBody::Pairs { field, pairs } = self.call(link, Request::Pairs(request))? else {
             unreachable!("a pair reply")
@@ -297,33 +389,57 @@ impl Device {
     }
 
     /// Short-range pair gravity of every member of `batch`, each from its own sources on
-    /// its own grid with its own tables.
+    /// its own grid with its own tables; the sources read from an assignment and the
+    /// targets read from the sources gathered first.
     pub(super) fn pair_batch(
         &mut self,
         batch: &[(MemberId, &PairRequest)],
     ) -> Result<Vec<ReplyBody>> {
         let mut layout = Layout::default();
         let (mut first, mut first_cell) = (0u32, 0u32);
-        for &(_, r) in batch {
+        let mut index: Vec<u32> = Vec::new();
+        for &(member, r) in batch {
+            let mut pp = r.pp;
+            if let PairSources::Assigned { generation, order } = &r.sources {
+                pp.src_from = self
+                    .mesh_cohort
+                    .find(member, *generation, order.len() as u32)?;
+                pp.order_at = index.len() as u32;
+                index.extend_from_slice(order);
+            }
+            if let PairTargetRows::Slots(slots) = &r.targets {
+                pp.slots_at = index.len() as u32;
+                index.extend_from_slice(slots);
+            }
             layout.push(r.targets.len(), |m| {
                 m.grid = r.grid;
-                m.pp = r.pp;
+                m.pp = pp;
                 m.first = first;
                 m.first_cell = first_cell;
             });
-            first += r.sorted.len() as u32;
+            first += r.sources.len() as u32;
             first_cell += r.cell_start.len() as u32;
         }
+        let n_sources = first;
+        let gathers = !index.is_empty();
         let new_table = !self.pp_table;
         let nt = layout.rows as u64;
         let field_bytes = nt * std::mem::size_of::<PpField>() as u64;
         let count_bytes = 8 * batch.len() as u64;
+        let steps: &[(&str, usize)] = &[
+            (
+                "gather_sources",
+                if gathers { n_sources as usize } else { 0 },
+            ),
+            ("gather_targets", if gathers { nt as usize } else { 0 }),
+            ("short_range", nt as usize),
+        ];
         let out = self.pass(
             Pass {
                 family: |f| &f.gravity_pp,
                 upload_group: None,
                 clears: &[(|b| &b.pp_pairs, count_bytes)],
-                steps: &[("short_range", nt as usize)],
+                steps,
                 reads: &[
                     (|b| &b.pp_field, 0, field_bytes),
                     (|b| &b.pp_pairs, 0, count_bytes),
@@ -337,17 +453,32 @@ impl Device {
                     .zip(&layout.members)
                     .flat_map(|((_, r), m)| super::batch::shifted(&r.cell_start, m.first))
                     .collect();
-                let sorted: Vec<Body> = batch.iter().flat_map(|(_, r)| r.sorted.clone()).collect();
-                let targets: Vec<PpTarget> =
-                    batch.iter().flat_map(|(_, r)| r.targets.clone()).collect();
                 if new_table {
                     b.pp_table.write(up, &pp_table())?;
                 }
-                b.batch_u.write(up, &[layout.uniform(0)])?;
+                b.batch_u.write(up, &[layout.uniform(n_sources)])?;
                 b.members.write(up, &layout.members)?;
                 b.pp_cell_start.write(up, &cells)?;
-                b.pp_sorted.write(up, &sorted)?;
-                b.pp_targets.write(up, &targets)?;
+                let body = std::mem::size_of::<Body>() as u64;
+                b.pp_sorted.ensure(up.gpu, n_sources as u64 * body)?;
+                b.pp_targets
+                    .ensure(up.gpu, nt * std::mem::size_of::<PpTarget>() as u64)?;
+                for ((_, r), m) in batch.iter().zip(&layout.members) {
+                    if let PairSources::Rows(rows) = &r.sources {
+                        b.pp_sorted.write_at(up, m.first as u64 * body, rows)?;
+                    }
+                    if let PairTargetRows::Rows(rows) = &r.targets {
+                        let at = m.first_row as u64 * std::mem::size_of::<PpTarget>() as u64;
+                        b.pp_targets.write_at(up, at, rows)?;
+                    }
+                }
+                // bound by the gathers; the assignment's sources stay as they are
+                b.mesh_sources.ensure(up.gpu, 16)?;
+                if gathers {
+                    b.pp_index.write(up, &index)?;
+                } else {
+                    b.pp_index.ensure(up.gpu, 16)?;
+                }
                 b.pp_field.ensure(up.gpu, field_bytes)?;
                 b.pp_pairs.ensure(up.gpu, count_bytes)
             },

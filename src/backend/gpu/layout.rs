@@ -122,6 +122,9 @@ pub struct TracerUniform {
     pub viscosity: ViscosityUniform,
 }
 
+/// A member with no rows of a kind in a pass's buffer (NO_ROW in layout.wgsl).
+pub const NO_ROW: u32 = u32::MAX;
+
 /// `Pp`.
 #[repr(C)]
 #[derive(Clone, Copy, Pod, Zeroable)]
@@ -139,6 +142,15 @@ pub struct PpUniform {
     pub inv_eps3: f32,
     pub inv_a: f32,
     pub inv_a3: f32,
+    /// The mesh origin less the pair grid's, added to sources read from the assignment.
+    pub shift: [f32; 3],
+    /// The member's first row of the assignment's sources, or NO_ROW (sources sent).
+    pub src_from: u32,
+    /// Where the member's source order and target slots start in the pair index, or
+    /// NO_ROW (sources or targets sent).
+    pub order_at: u32,
+    pub slots_at: u32,
+    pub _pad2: [u32; 2],
 }
 
 /// `Mesh`.

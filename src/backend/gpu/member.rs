@@ -13,7 +13,7 @@ use super::Device;
 use crate::backend::{Backend, BackendTimes, DeviceCounters, SphSetup, TracerFields};
 use crate::gravity::mesh::{Assignment, MeshGeometry};
 use crate::gravity::pp::PpKernel;
-use crate::gravity::MeshOps;
+use crate::gravity::{MeshOps, PairTargets};
 use crate::neighbours::CellGrid;
 use crate::particles::{Kind, Particles};
 use crate::Result;
@@ -52,6 +52,15 @@ impl Link for std::sync::Arc<std::sync::Mutex<Device>> {
 }
 
 /// What a member keeps between passes.
+/// A mesh assignment's sources: the device's number of the assignment, the mesh origin,
+/// the positions and the masses.
+pub(super) struct Assigned {
+    pub generation: u64,
+    pub origin: DVec3,
+    pub pos: Vec<DVec3>,
+    pub mass: Vec<f64>,
+}
+
 #[derive(Default)]
 pub(super) struct MemberHost {
     /// Particle index of each gas particle in grid order (the device's order).
@@ -61,8 +70,8 @@ pub(super) struct MemberHost {
     /// The gas accelerations are on the device for this force pass (the tracer sub-steps
     /// and surgery of a step reuse them).
     pub gas_acc_uploaded: bool,
-    /// The last mesh assignment's device number, mesh origin and positions.
-    pub assigned: Option<(u64, DVec3, Vec<DVec3>)>,
+    /// The last mesh assignment's sources, as the device holds them.
+    pub assigned: Option<Assigned>,
     /// The active set of the last `density_of` (None after a whole-gas density pass).
     pub active: Option<ActiveSet>,
     /// The device's number of the density pass that put this member's gas there.
@@ -154,11 +163,10 @@ impl<L: Link> MeshOps for GpuMember<L> {
         kernel: PpKernel,
         grid: &CellGrid,
         mass: &[f64],
-        targets: &[DVec3],
-        self_mass: &[f64],
+        targets: PairTargets,
     ) -> Result<(Vec<(DVec3, f64)>, u64)> {
         self.host
-            .short_range_gravity(&mut self.link, kernel, grid, mass, targets, self_mass)
+            .short_range_gravity(&mut self.link, kernel, grid, mass, targets)
     }
 }
 

@@ -72,6 +72,7 @@ const DENSITY_SPEC: Spec = Spec {
         "rev_fill_pass",
         "rev_sort",
         "compact_active",
+        "keep_state",
         "density_active",
         "eos_all",
     ],
@@ -105,7 +106,7 @@ const GRAVITY_PP_SPEC: Spec = Spec {
     label: "gravity: short-range pairs",
     parts: &[Whole(NEIGHBOURS), Whole(PP)],
     bindings: bindings::GRAVITY_PP,
-    entries: &["short_range"],
+    entries: &["gather_sources", "gather_targets", "short_range"],
 };
 const MESH_SPEC: Spec = Spec {
     label: "gravity: mesh",

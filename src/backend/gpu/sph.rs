@@ -274,6 +274,8 @@ impl Device {
         b.h_old
             .write(up, &gather(|r| bytemuck::cast_slice(&r.rows.2)))?;
         b.state.ensure(up.gpu, 4 * bytes)?;
+        // bound by the family; a hierarchical pass writes it
+        b.rho_old.ensure(up.gpu, 16)?;
         b.gas_out
             .ensure(up.gpu, (n * std::mem::size_of::<GasOut>()) as u64)?;
         b.rev_count.ensure(up.gpu, bytes)?;
