@@ -388,13 +388,10 @@ impl Device {
             .collect())
     }
 
-    /// Short-range pair gravity of every member of `batch`, each from its own sources on
-    /// its own grid with its own tables; the sources read from an assignment and the
-    /// targets read from the sources gathered first.
-    pub(super) fn pair_batch(
-        &mut self,
-        batch: &[(MemberId, &PairRequest)],
-    ) -> Result<Vec<ReplyBody>> {
+    /// The members of a pair pass, each with its sources and targets in the batch's rows;
+    /// the pair index (the source orders and target slots of the members that read
+    /// theirs on the device) and the sources of all members together.
+    fn pair_layout(&self, batch: &[(MemberId, &PairRequest)]) -> Result<(Layout, Vec<u32>, u32)> {
         let mut layout = Layout::default();
         let (mut first, mut first_cell) = (0u32, 0u32);
         let mut index: Vec<u32> = Vec::new();
@@ -420,7 +417,17 @@ impl Device {
             first += r.sources.len() as u32;
             first_cell += r.cell_start.len() as u32;
         }
-        let n_sources = first;
+        Ok((layout, index, first))
+    }
+
+    /// Short-range pair gravity of every member of `batch`, each from its own sources on
+    /// its own grid with its own tables; the sources read from an assignment and the
+    /// targets read from the sources gathered first.
+    pub(super) fn pair_batch(
+        &mut self,
+        batch: &[(MemberId, &PairRequest)],
+    ) -> Result<Vec<ReplyBody>> {
+        let (layout, index, n_sources) = self.pair_layout(batch)?;
         let gathers = !index.is_empty();
         let new_table = !self.pp_table;
         let nt = layout.rows as u64;
