@@ -87,7 +87,8 @@ impl Frame {
 fn target_rows(grid: &CellGrid, mass: &[f64], t: PairTargets, frame: Frame) -> PairTargetRows {
     if let Some(ks) = t.as_sources {
         let members = grid.members();
-        let mut slot_of = vec![u32::MAX; members.len()];
+        // members index `mass`, and may be a part of it
+        let mut slot_of = vec![u32::MAX; mass.len()];
         for (s, &k) in members.iter().enumerate() {
             slot_of[k as usize] = s as u32;
         }
@@ -148,13 +149,14 @@ impl MemberHost {
             unreachable!("an assignment reply")
         };
         // the interpolation at these same positions, and the pair pass over these same
-        // sources, read them where they are
-        self.assigned = Some(Assigned {
-            generation,
-            origin: geom.origin,
-            pos: pos.to_vec(),
-            mass: mass.to_vec(),
-        });
+        // sources, read them where they are (the copies' room kept from step to step)
+        let a = self.assigned.get_or_insert_with(Assigned::default);
+        a.generation = generation;
+        a.origin = geom.origin;
+        a.pos.clear();
+        a.pos.extend_from_slice(pos);
+        a.mass.clear();
+        a.mass.extend_from_slice(mass);
         let inv_scale = 1.0 / scale as f64;
         Ok(hi
             .iter()
@@ -236,14 +238,17 @@ impl MemberHost {
                 (sources, Frame::Shifted(a.origin, shift))
             }
             None => {
-                let origin = grid.origin();
+                let frame = Frame::Grid(grid.origin());
                 let rows = grid
                     .sorted_pos()
                     .iter()
                     .zip(grid.members())
-                    .map(|(&x, &k)| Body::new(x, origin, mass[k as usize]))
+                    .map(|(&x, &k)| Body {
+                        pos: frame.place(x),
+                        mass: mass[k as usize] as f32,
+                    })
                     .collect();
-                (PairSources::Rows(rows), Frame::Grid(origin))
+                (PairSources::Rows(rows), frame)
             }
         };
         let request = PairRequest {

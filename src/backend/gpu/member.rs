@@ -51,9 +51,9 @@ impl Link for std::sync::Arc<std::sync::Mutex<Device>> {
     }
 }
 
-/// What a member keeps between passes.
 /// A mesh assignment's sources: the device's number of the assignment, the mesh origin,
 /// the positions and the masses.
+#[derive(Default)]
 pub(super) struct Assigned {
     pub generation: u64,
     pub origin: DVec3,
@@ -61,6 +61,7 @@ pub(super) struct Assigned {
     pub mass: Vec<f64>,
 }
 
+/// What a member keeps between passes.
 #[derive(Default)]
 pub(super) struct MemberHost {
     /// Particle index of each gas particle in grid order (the device's order).
