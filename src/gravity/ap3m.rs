@@ -387,11 +387,14 @@ impl Ap3m {
     ) -> Result<()> {
         let depth = set.depth;
         let clock = Instant::now();
-        let keep: Vec<usize> = (0..set.targets.len()).filter(|&k| !taken[k]).collect();
+        let keep: Vec<u32> = (0..set.targets.len() as u32)
+            .filter(|&k| !taken[k as usize])
+            .collect();
         grow(&mut self.stats.particles_per_depth, depth);
         self.stats.particles_per_depth[depth] += keep.len();
         self.stats.meshes[record].kept = keep.len();
         for &k in &keep {
+            let k = k as usize;
             self.stats.depth_of[set.targets[k] as usize] = depth as u8;
         }
         if !keep.is_empty() {
@@ -407,24 +410,23 @@ impl Ap3m {
             let members: Vec<u32> = (0..set.src_pos.len() as u32).collect();
             // cells of half the range: the 5^3-cell search block wastes less than 3^3 would
             let grid = CellGrid::build(&grid_domain, &set.src_pos, &members, 0.5 * pp.range());
-            let pos: Vec<DVec3> = keep.iter().map(|&k| set.tgt_pos[k]).collect();
+            let pos: Vec<DVec3> = keep.iter().map(|&k| set.tgt_pos[k as usize]).collect();
             let own: Vec<f64> = keep
                 .iter()
-                .map(|&k| self_mass[set.targets[k] as usize])
+                .map(|&k| self_mass[set.targets[k as usize] as usize])
                 .collect();
             // at the base, where the targets are the sources, target k is source k
-            let as_sources: Option<Vec<u32>> = (depth == 0 && set.tgt_pos == set.src_pos)
-                .then(|| keep.iter().map(|&k| k as u32).collect());
+            let as_sources = (depth == 0 && set.tgt_pos == set.src_pos).then_some(&keep[..]);
             let targets = PairTargets {
                 pos: &pos,
                 self_mass: &own,
-                as_sources: as_sources.as_deref(),
+                as_sources,
             };
             let (res, pairs) = backend.short_range_gravity(pp, &grid, &set.src_mass, targets)?;
             self.stats.pp_pairs += pairs;
             self.stats.meshes[record].pairs = pairs;
             for (j, &k) in keep.iter().enumerate() {
-                let t = set.targets[k] as usize;
+                let t = set.targets[k as usize] as usize;
                 out.acc[t] += res[j].0;
                 out.phi[t] += res[j].1;
             }
