@@ -99,8 +99,8 @@ fn mirrors() -> Vec<Mirror> {
         mirror!("AccDudt", AccDudt, [acc, dudt]),
         mirror!("PpTarget", PpTarget, [pos, self_mass]),
         mirror!("SphState", SphState, [h, density, pressure, sound_speed]),
-        mirror!("GasOut", GasOut, [h, density, n_neighbours]),
-        mirror!("HydroForce", HydroForce, [acc, dudt, acc_visc, mu_max]),
+        mirror!("GasOut", GasOut, [h, density]),
+        mirror!("HydroForce", HydroForce, [acc, dudt]),
         mirror!("PpField", PpField, [acc, phi]),
         mirror!(
             "TracerResult",

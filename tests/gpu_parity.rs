@@ -156,6 +156,105 @@ const NODE_TOL: f64 = 1e-4;
 const MASS_FLOOR: f64 = 0.1;
 const TOTAL_TOL: f64 = 1e-6;
 
+/// The bits of what a step integrates from the SPH passes, gas particle by gas particle.
+fn integrated_bits(p: &Particles) -> Vec<u64> {
+    let mut bits = Vec::new();
+    for i in p.indices_of(Kind::Gas) {
+        let v = [
+            p.h[i],
+            p.density[i],
+            p.pressure[i],
+            p.sound_speed[i],
+            p.dudt[i],
+            p.mu_max[i],
+        ];
+        bits.extend(v.iter().map(|x| x.to_bits()));
+        bits.extend(p.acc_hydro[i].to_array().iter().map(|x| x.to_bits()));
+    }
+    bits
+}
+
+/// The whole-gas density and hydro passes, or with `active` the active-set ones, and
+/// the bytes they sent back.
+fn sph_passes(g: &mut GpuBackend, p: &mut Particles, setup: &SphSetup, active: &[u32]) -> u64 {
+    let before = g.counters().unwrap();
+    if active.is_empty() {
+        g.density(p, setup).unwrap();
+        g.hydro_forces(p, setup).unwrap();
+    } else {
+        g.density_of(p, setup, active).unwrap();
+        g.hydro_forces_of(p, setup, active).unwrap();
+    }
+    g.counters().unwrap().since(&before).bytes_down
+}
+
+/// Without the SPH diagnostics (`set_sph_diagnostics(false)`) the density and hydro
+/// passes send back 20 B less a gas row (the neighbour count; the viscous part, a vec4)
+/// and leave both 0, and what a step integrates is the same bit for bit, whole-gas and
+/// active-set passes alike; with them, the counts and the viscous part are the CPU's.
+#[test]
+fn sph_diagnostics_are_sent_back_only_when_asked_for() {
+    let _serial = serial();
+    let Some(mut g) = gpu() else { return };
+    let (p, setup) = periodic_case();
+    let mut cpu = CpuBackend::new();
+    let gas = p.indices_of(Kind::Gas);
+    let active = every_4th(&p, Kind::Gas);
+    let moved = mid_block_state(p.clone(), &setup);
+    for (start, set) in [(&p, &[][..]), (&moved, &active[..])] {
+        let rows = if set.is_empty() { gas.len() } else { set.len() };
+        // a first pass may read more (the device sizes its reverse lists)
+        sph_passes(&mut g, &mut start.clone(), &setup, set);
+        let mut runs = Vec::new();
+        for on in [true, false] {
+            g.set_sph_diagnostics(on);
+            let mut gp = start.clone();
+            let down = sph_passes(&mut g, &mut gp, &setup, set);
+            runs.push((gp, down));
+        }
+        let ((with, down_with), (without, down_without)) = (&runs[0], &runs[1]);
+        eprintln!(
+            "{} rows: {down_with} B down with the diagnostics, {down_without} without",
+            rows
+        );
+        assert_eq!(down_with - down_without, 20 * rows as u64);
+        assert!(integrated_bits(with) == integrated_bits(without));
+        let rows_of: Vec<usize> = if set.is_empty() {
+            gas.clone()
+        } else {
+            set.iter().map(|&i| i as usize).collect()
+        };
+        assert!(rows_of
+            .iter()
+            .all(|&i| without.n_neighbours[i] == 0 && without.acc_visc[i] == DVec3::ZERO));
+        assert!(rows_of.iter().all(|&i| with.n_neighbours[i] > 0));
+    }
+    // with them, from the moved state keeping h within N +- 5, so the counts vary
+    g.set_sph_diagnostics(true);
+    let mut keep = setup;
+    keep.rule.tolerance = 5;
+    let (mut cp, mut gp) = (moved.clone(), moved.clone());
+    cpu.density(&mut cp, &keep).unwrap();
+    cpu.hydro_forces(&mut cp, &keep).unwrap();
+    sph_passes(&mut g, &mut gp, &keep, &[]);
+    let pick = |v: &[DVec3]| gas.iter().map(|&i| v[i]).collect::<Vec<_>>();
+    let dv = max_over_rms(&pick(&gp.acc_visc), &pick(&cp.acc_visc));
+    let same = gas
+        .iter()
+        .filter(|&&i| gp.n_neighbours[i] == cp.n_neighbours[i])
+        .count();
+    let n = keep.rule.n_neighbours as u32;
+    let kept = gas.iter().filter(|&&i| cp.n_neighbours[i] != n).count();
+    eprintln!(
+        "viscous part max|d|/rms {dv:.2e}; neighbour counts the CPU's for {same}/{} \
+         ({kept} off N)",
+        gas.len()
+    );
+    assert!(dv <= 1e-4, "viscous part off: {dv:e}");
+    // random positions: no two neighbours tie at 2h, so only round-off at 2h differs
+    assert!(same * 1000 >= 999 * gas.len(), "neighbour counts off");
+}
+
 #[test]
 fn mass_assignment_matches_cpu() {
     let _serial = serial();

@@ -1,5 +1,7 @@
-//! Whole runs on the GPU backend (issue 4): an Evrard collapse to t = 0.8 on each
-//! backend with energies that agree within 1e-3, the same with hierarchical timesteps, and two GPU runs that are byte-identical.
+//! Whole runs on the GPU backend: an Evrard collapse to t = 0.8 on each backend with
+//! energies that agree within 1e-3, the same with hierarchical timesteps, two GPU runs
+//! that are byte-identical, and tracked particles' neighbour counts and viscous parts
+//! against the CPU's.
 //!
 //! Like tests/gpu_parity.rs these pass with a printed reason where wgpu finds no adapter,
 //! unless GALMIX_REQUIRE_GPU is on (set, and not "0").
@@ -142,6 +144,77 @@ fn two_gpu_runs_are_byte_identical() {
         s1.steps,
         a.len()
     );
+}
+
+/// tracked.csv's columns from `name` on, one row per line after the header.
+fn tracked_columns(dir: &Path, name: &str, count: usize) -> Vec<Vec<f64>> {
+    let text = std::fs::read_to_string(dir.join("tracked.csv")).unwrap();
+    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    let at = header.iter().position(|&h| h == name).unwrap();
+    text.lines()
+        .skip(1)
+        .map(|l| {
+            let v: Vec<&str> = l.split(',').collect();
+            v[at..at + count]
+                .iter()
+                .map(|x| x.parse().unwrap())
+                .collect()
+        })
+        .collect()
+}
+
+/// A run that tracks particles gets their neighbour counts and viscous accelerations
+/// from the GPU (the backend sends them back only for a run that records them): those
+/// of the CPU's run, to the backends' round-off.
+#[test]
+fn tracked_particles_get_their_neighbour_counts_and_viscous_parts() {
+    let _serial = serial();
+    let Some(g) = gpu() else { return };
+    let p = params(&[
+        "initial_conditions.evrard.n_side=10",
+        "run.t_end=0.1",
+        "output.snapshot_interval=0.1",
+        "output.checkpoint_every=100000",
+        "output.track_ids=[3, 150, 400]",
+    ]);
+    let dir = tempfile::tempdir().unwrap();
+    let (cpu_dir, gpu_dir) = (dir.path().join("cpu"), dir.path().join("gpu"));
+    run_in(&cpu_dir, &p, Box::new(CpuBackend::new()));
+    run_in(&gpu_dir, &p, Box::new(g));
+    let counts = |d: &Path| tracked_columns(d, "n_neighbours", 1);
+    let visc = |d: &Path| tracked_columns(d, "ax_viscous", 3);
+    let (nc, ng) = (counts(&cpu_dir), counts(&gpu_dir));
+    let (vc, vg) = (visc(&cpu_dir), visc(&gpu_dir));
+    assert_eq!(nc.len(), ng.len());
+    let scale = vc.iter().flatten().fold(0.0f64, |m, &a| m.max(a.abs()));
+    let dv = vc
+        .iter()
+        .flatten()
+        .zip(vg.iter().flatten())
+        .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()))
+        / scale;
+    let same = nc.iter().zip(&ng).filter(|(a, b)| a == b).count();
+    let off = nc
+        .iter()
+        .zip(&ng)
+        .fold(0.0f64, |m, (a, b)| m.max((a[0] - b[0]).abs()));
+    eprintln!(
+        "{} tracked rows: neighbour counts the CPU's in {same}, within {off}; viscous parts \
+         max |d| {dv:.2e} of the largest ({scale:.3e})",
+        nc.len()
+    );
+    assert!(
+        scale > 0.0,
+        "the collapse has viscosity at the tracked particles"
+    );
+    assert!(ng.iter().all(|n| n[0] > 0.0), "neighbour counts sent back");
+    // the lattice's neighbours tie at 2h, so where h differs by round-off a shell of them
+    // may fall either side
+    assert!(
+        same * 4 >= 3 * nc.len() && off <= 8.0,
+        "neighbour counts off"
+    );
+    assert!(dv <= 1e-3, "viscous parts off: {dv:e}");
 }
 
 /// A headless start is quiet: with no XDG_RUNTIME_DIR (no desktop session), `--backend gpu`

@@ -18,7 +18,8 @@ fn density(inv: Invocation) {
     let count = found.count;
     let p = pressure(sph.gamma, rho, vel_u[s].u);
     state[s] = SphState(h, rho, p, sound_speed(sph.gamma, rho, p));
-    gas_out[s] = GasOut(h, rho, count);
+    gas_out[s] = GasOut(h, rho);
+    gas_count[s] = count;
 }
 
 // The reverse lists: i belongs to rev(k) when k lies within 2h_i of i but i lies outside
@@ -160,7 +161,8 @@ fn density_active(inv: Invocation) {
     let found = smoothing_length(s, sorted[s].pos, h_old[s], grid.n - 1u);
     state[s].h = found.h;
     state[s].density = found.rho;
-    gas_out[t] = GasOut(found.h, found.rho, found.count);
+    gas_out[t] = GasOut(found.h, found.rho);
+    gas_count[t] = found.count;
 }
 
 // P and c of every gas particle from its density and current u (after density_active).

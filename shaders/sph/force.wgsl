@@ -79,7 +79,7 @@ fn hydro_forces(inv: Invocation) {
         let dx = separation(x, sorted[j].pos);
         add_pair(i, j, dx, dot(dx, dx), &sums);
     }
-    hydro_force[i] = HydroForce(sums.acc, sums.dudt, sums.acc_visc, sums.mu_max);
+    store_sums(i, sums);
 }
 
 // The force pass of a hierarchical step (CpuBackend::hydro_forces_of), one thread per
@@ -106,7 +106,14 @@ fn hydro_forces_active(inv: Invocation) {
             add_pair(i, k, dx, r2, &sums);
         }
     }
-    hydro_force[t] = HydroForce(sums.acc, sums.dudt, sums.acc_visc, sums.mu_max);
+    store_sums(t, sums);
+}
+
+// Result row r of the pass: what the host integrates, the signal term, the viscous part.
+fn store_sums(r: u32, sums: Sums) {
+    hydro_force[r] = HydroForce(sums.acc, sums.dudt);
+    hydro_mu_max[r] = sums.mu_max;
+    hydro_visc[r] = vec4<f32>(sums.acc_visc, 0.0);
 }
 
 struct Sums {

@@ -93,7 +93,14 @@ pub trait Backend: MeshOps + Send {
         ))
     }
 
-    /// Seconds spent in each phase since the last `reset_times`.
+    /// Whether the run needs each gas particle's neighbour count and the viscous part of
+    /// its acceleration (n_neighbours, acc_visc: tracked.csv records them). Where it does
+    /// not, a backend may leave both 0 and spare their transfer; the quantities a step
+    /// integrates are the same either way. On until told otherwise.
+    fn set_sph_diagnostics(&mut self, on: bool) {
+        let _ = on;
+    }
+
     /// The gas's smoothing tree of the last `density_of` (positions and h as that pass
     /// left them), where the backend keeps one on the host: the limiter's neighbour
     /// search reuses it rather than building its own.
@@ -107,6 +114,7 @@ pub trait Backend: MeshOps + Send {
     fn active_gas_neighbours(&self) -> Option<&crate::neighbours::rows::NeighbourRows> {
         None
     }
+    /// Seconds spent in each phase since the last `reset_times`.
     fn times(&self) -> BackendTimes;
     fn reset_times(&mut self);
 

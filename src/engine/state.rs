@@ -116,6 +116,9 @@ impl Simulation {
             u_min: units.internal_energy(thermal.e_min_k, gamma),
             u_max: units.internal_energy(thermal.e_max_k, gamma),
         };
+        let mut backend = backend;
+        // only tracked.csv reads the gas's neighbour counts and viscous parts
+        backend.set_sph_diagnostics(!params.output.track_ids.is_empty());
         Ok(Simulation {
             setup: sph_setup(&params, domain),
             gravity: solver::from_params(&params.gravity, units.g),

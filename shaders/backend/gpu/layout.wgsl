@@ -156,21 +156,20 @@ struct SphState {
     sound_speed: f32,
 }
 
-// What the density pass sends back: P and c stay on the device (the host forms its own).
+// What the density pass sends back: P and c stay on the device (the host forms its own);
+// the neighbour counts lie apart (gas_count), sent back only where the host records them.
 struct GasOut {
     h: f32,
     density: f32,
-    n_neighbours: u32,
 }
 
+// The force pass's result the host integrates; max(-mu_ij) for the Courant condition
+// (hydro_mu_max) and the viscous part (hydro_visc) lie apart, the viscous part sent back
+// only where the host records it.
 struct HydroForce {
     // pressure and viscous acceleration
     acc: vec3<f32>,
     dudt: f32,
-    // its viscous part
-    acc_visc: vec3<f32>,
-    // max(-mu_ij), for the Courant condition
-    mu_max: f32,
 }
 
 // acceleration and potential per unit G

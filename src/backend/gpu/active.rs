@@ -8,9 +8,8 @@
 //! slots are then one run of the list, in its grid order.
 
 use super::batch::{ActiveRows, DensityRequest, Layout, MemberId};
-use super::layout::GasOut;
 use super::member::MemberHost;
-use super::sph::{check_periodic_h, density_reads, scan_steps, store_density};
+use super::sph::{check_periodic_h, density_reads, scan_steps, store_density, DensityOut};
 use super::{rows, Device, Link, Pass};
 use crate::backend::SphSetup;
 use crate::particles::Particles;
@@ -130,10 +129,11 @@ impl Device {
         batch: &[(MemberId, &DensityRequest)],
         layout: &Layout,
         active: u32,
-    ) -> Result<Vec<GasOut>> {
+    ) -> Result<DensityOut> {
         let n = layout.rows as usize;
         let scan = scan_steps(n);
-        let reads = density_reads(n, active as usize);
+        let diagnostics = batch.iter().any(|(_, r)| r.diagnostics);
+        let reads = density_reads(n, active as usize, diagnostics);
         fn part(r: &DensityRequest) -> &ActiveRows {
             r.active.as_ref().expect("a hierarchical batch")
         }
@@ -173,6 +173,6 @@ impl Device {
         )?;
         let counted: u32 = rows(&out[1])[0];
         assert_eq!(counted, active, "the device's active count");
-        Ok(rows(&out[0]))
+        Ok((rows(&out[0]), out.get(2).map(|c| rows(c))))
     }
 }

@@ -86,6 +86,8 @@ pub struct DensityRequest {
     pub cell_start: Vec<u32>,
     pub rows: GasRows,
     pub active: Option<ActiveRows>,
+    /// Send back the neighbour counts too (`Backend::set_sph_diagnostics`).
+    pub diagnostics: bool,
 }
 
 /// A hierarchical density pass's extra rows: the density as it stands, and a flag per
@@ -102,6 +104,8 @@ pub struct HydroRequest {
     pub generation: u64,
     pub viscosity: ViscosityUniform,
     pub active: Option<(f32, u32)>,
+    /// Send back the viscous part too (`Backend::set_sph_diagnostics`).
+    pub diagnostics: bool,
 }
 
 /// The tracer pass over the gas of the member's last density pass; the gas's total
@@ -217,13 +221,20 @@ impl PairTargetRows {
 
 /// What a pass gives back to one member.
 pub enum ReplyBody {
-    /// h, density and neighbour count of each gas row (of each active row, for an
-    /// active set), in grid order.
+    /// h and density of each gas row (of each active row, for an active set), in grid
+    /// order, and the neighbour counts where they were asked for.
     Density {
         out: Vec<GasOut>,
+        counts: Option<Vec<u32>>,
         generation: u64,
     },
-    Hydro(Vec<HydroForce>),
+    /// Acceleration and du/dt, max(-mu_ij) and, where asked for, the viscous part of
+    /// each row.
+    Hydro {
+        force: Vec<HydroForce>,
+        mu_max: Vec<f32>,
+        visc: Option<Vec<[f32; 4]>>,
+    },
     Tracers(Vec<TracerResult>),
     Assign {
         hi: Vec<u32>,

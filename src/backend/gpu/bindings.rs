@@ -17,11 +17,14 @@ pub struct Buffers {
     pub rho_old: DeviceArray,
     pub state: DeviceArray,
     pub gas_out: DeviceArray,
+    pub gas_count: DeviceArray,
     pub rev_count: DeviceArray,
     pub rev_start: DeviceArray,
     pub rev_cursor: DeviceArray,
     pub rev: DeviceArray,
     pub hydro_force: DeviceArray,
+    pub hydro_mu_max: DeviceArray,
+    pub hydro_visc: DeviceArray,
     // tracers
     pub gas_acc_dudt: DeviceArray,
     pub tracer_pos_h: DeviceArray,
@@ -58,12 +61,15 @@ impl Buffers {
             h_old: s("previous h"),
             rho_old: s("density as it stands"),
             state: s("h, rho, P, c"),
-            gas_out: s("h, rho and neighbour counts for the host"),
+            gas_out: s("h and rho for the host"),
+            gas_count: s("neighbour counts"),
             rev_count: s("reverse-list counts"),
             rev_start: s("reverse-list starts"),
             rev_cursor: s("reverse-list cursors"),
             rev: s("reverse lists"),
-            hydro_force: s("hydro accelerations, du/dt and signal speeds"),
+            hydro_force: s("hydro accelerations and du/dt"),
+            hydro_mu_max: s("max(-mu_ij) per gas particle"),
+            hydro_visc: s("viscous accelerations"),
             gas_acc_dudt: s("gas accelerations and du/dt"),
             tracer_pos_h: s("tracer positions and h"),
             tracer_vel_u: s("tracer velocities and u"),
@@ -96,11 +102,14 @@ impl Buffers {
             &self.rho_old,
             &self.state,
             &self.gas_out,
+            &self.gas_count,
             &self.rev_count,
             &self.rev_start,
             &self.rev_cursor,
             &self.rev,
             &self.hydro_force,
+            &self.hydro_mu_max,
+            &self.hydro_visc,
             &self.gas_acc_dudt,
             &self.tracer_pos_h,
             &self.tracer_vel_u,
@@ -179,6 +188,7 @@ pub const DENSITY: &[Binding] = &[
     bind("rho_old", Read, "array<f32>", |b| &b.rho_old),
     bind("state", ReadWrite, "array<SphState>", |b| &b.state),
     bind("gas_out", ReadWrite, "array<GasOut>", |b| &b.gas_out),
+    bind("gas_count", ReadWrite, "array<u32>", |b| &b.gas_count),
     bind("rev_count", ReadWrite, "array<atomic<u32>>", |b| {
         &b.rev_count
     }),
@@ -201,6 +211,10 @@ pub const HYDRO: &[Binding] = &[
     bind("rev", Read, "array<u32>", |b| &b.rev),
     bind("hydro_force", ReadWrite, "array<HydroForce>", |b| {
         &b.hydro_force
+    }),
+    bind("hydro_mu_max", ReadWrite, "array<f32>", |b| &b.hydro_mu_max),
+    bind("hydro_visc", ReadWrite, "array<vec4<f32>>", |b| {
+        &b.hydro_visc
     }),
 ];
 

@@ -254,41 +254,34 @@ pub struct SphState {
 }
 
 /// `GasOut`: what the density pass sends back per gas particle (the host forms P and c
-/// from the density and its own u, by the same equation of state).
+/// from the density and its own u, by the same equation of state; the neighbour counts
+/// come apart, where the host records them).
 #[repr(C)]
 #[derive(Clone, Copy, Pod, Zeroable)]
 pub struct GasOut {
     pub h: f32,
     pub density: f32,
-    pub n_neighbours: u32,
 }
 
-/// `HydroForce`: the force pass's result per gas particle.
+/// `HydroForce`: the force pass's acceleration and du/dt per gas particle (its
+/// max(-mu_ij) and viscous part come in buffers of their own).
 #[repr(C)]
 #[derive(Clone, Copy, Pod, Zeroable)]
 pub struct HydroForce {
     pub acc: [f32; 3],
     pub dudt: f32,
-    pub acc_visc: [f32; 3],
-    pub mu_max: f32,
 }
 
 impl HydroForce {
-    pub fn acc(&self) -> DVec3 {
-        dvec3(self.acc)
-    }
-
-    pub fn acc_visc(&self) -> DVec3 {
-        dvec3(self.acc_visc)
-    }
-
-    /// The sums in the CPU's form (f64).
-    pub fn sum(&self) -> crate::sph::HydroSum {
+    /// The sums in the CPU's form (f64), with max(-mu_ij) and, where it was sent back,
+    /// the viscous part (else zero).
+    pub fn sum(&self, mu_max: f32, acc_visc: Option<[f32; 4]>) -> crate::sph::HydroSum {
+        let visc = acc_visc.map_or(DVec3::ZERO, |a| dvec3([a[0], a[1], a[2]]));
         crate::sph::HydroSum {
-            acc: self.acc(),
-            acc_visc: self.acc_visc(),
+            acc: dvec3(self.acc),
+            acc_visc: visc,
             dudt: self.dudt as f64,
-            mu_max: self.mu_max as f64,
+            mu_max: mu_max as f64,
         }
     }
 }

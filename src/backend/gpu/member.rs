@@ -77,6 +77,9 @@ pub(super) struct MemberHost {
     pub active: Option<ActiveSet>,
     /// The device's number of the density pass that put this member's gas there.
     pub generation: u64,
+    /// The run does not record the gas's neighbour counts and viscous accelerations
+    /// (`Backend::set_sph_diagnostics`): the device keeps them.
+    pub spare_diagnostics: bool,
     pub times: BackendTimes,
     pub device_bytes: u64,
     /// The device's counts as its last reply gave them (an ensemble's device counts
@@ -216,6 +219,10 @@ impl<L: Link> Backend for GpuMember<L> {
     ) -> Result<TracerFields> {
         self.host
             .tracers(&mut self.link, p, setup, q_ij, active.to_vec())
+    }
+
+    fn set_sph_diagnostics(&mut self, on: bool) {
+        self.host.spare_diagnostics = !on;
     }
 
     fn times(&self) -> BackendTimes {

@@ -60,24 +60,39 @@ pub(super) fn scan_steps(n: usize) -> [(&'static str, usize); 3] {
     ]
 }
 
-/// What a density pass over `n` gas slots with `rows` rows to send back reads: h,
-/// density and neighbour count of each row, and rev_start[n], the scan's total.
-pub(super) fn density_reads(n: usize, rows: usize) -> [Range; 2] {
+/// What a density pass over `n` gas slots with `rows` rows to send back reads: h and
+/// density of each row, rev_start[n] (the scan's total) and, with `diagnostics`, the
+/// neighbour count of each row.
+pub(super) fn density_reads(n: usize, rows: usize, diagnostics: bool) -> Vec<Range> {
     let out = (rows * std::mem::size_of::<GasOut>()) as u64;
-    [
+    let mut reads: Vec<Range> = vec![
         (|b| &b.gas_out, 0, out),
         (|b| &b.rev_start, n as u64 * 4, 4),
-    ]
+    ];
+    if diagnostics {
+        reads.push((|b| &b.gas_count, 0, rows as u64 * 4));
+    }
+    reads
 }
 
-/// The density pass's h, density and neighbour count into the gas particles `gas`; P
-/// and c from the density and u, as the device formed its own.
-pub(super) fn store_density(p: &mut Particles, gas: &[u32], out: &[GasOut], gamma: f64) {
-    for (&i, o) in gas.iter().zip(out) {
+/// What a density pass sends back, every member's rows together: h and density, and
+/// the neighbour counts where a member asked for them.
+pub(super) type DensityOut = (Vec<GasOut>, Option<Vec<u32>>);
+
+/// The density pass's h, density and neighbour count (0 where it was not sent back)
+/// into the gas particles `gas`; P and c from the density and u, as the device formed
+/// its own.
+pub(super) fn store_density(
+    p: &mut Particles,
+    gas: &[u32],
+    (out, counts): &DensityOut,
+    gamma: f64,
+) {
+    for (k, (&i, o)) in gas.iter().zip(out).enumerate() {
         let i = i as usize;
         p.h[i] = o.h as f64;
         p.density[i] = o.density as f64;
-        p.n_neighbours[i] = o.n_neighbours;
+        p.n_neighbours[i] = counts.as_ref().map_or(0, |c| c[k]);
         eos::set_pressure_and_sound_speed(p, i, gamma);
     }
 }
@@ -111,6 +126,7 @@ impl MemberHost {
             cell_start: grid.cell_start().to_vec(),
             rows: super::member::gas_rows(p, &self.gas_sorted, self.grid_origin),
             active: None,
+            diagnostics: !self.spare_diagnostics,
         }
     }
 
@@ -136,17 +152,21 @@ impl MemberHost {
         check_periodic_h(p, &self.gas_sorted, setup)
     }
 
-    /// A density request sent; h, density and neighbour count of its rows (its active
-    /// rows, for an active set) in grid order.
+    /// A density request sent; h, density and (where asked for) neighbour count of its
+    /// rows (its active rows, for an active set) in grid order.
     pub(super) fn density_call(
         &mut self,
         link: &mut dyn Link,
         request: DensityRequest,
-    ) -> Result<Vec<GasOut>> {
+    ) -> Result<DensityOut> {
         match self.call(link, super::batch::Request::Density(request))? {
-            ReplyBody::Density { out, generation } => {
+            ReplyBody::Density {
+                out,
+                counts,
+                generation,
+            } => {
                 self.generation = generation;
-                Ok(out)
+                Ok((out, counts))
             }
             _ => unreachable!("a density reply"),
         }
@@ -185,9 +205,16 @@ impl MemberHost {
             generation: self.generation,
             viscosity: ViscosityUniform::new(&setup.viscosity),
             active,
+            diagnostics: !self.spare_diagnostics,
         };
         match self.call(link, super::batch::Request::Hydro(request))? {
-            ReplyBody::Hydro(force) => Ok(force.iter().map(HydroForce::sum).collect()),
+            ReplyBody::Hydro {
+                force,
+                mu_max,
+                visc,
+            } => Ok((0..force.len())
+                .map(|k| force[k].sum(mu_max[k], visc.as_ref().map(|v| v[k])))
+                .collect()),
             _ => unreachable!("a hydro reply"),
         }
     }
@@ -227,18 +254,28 @@ impl Device {
         self.cohort.members = residents;
         self.cohort.n = layout.rows;
         let generation = self.cohort.generation;
-        let out = if batch[0].1.active.is_some() {
+        let (out, counts) = if batch[0].1.active.is_some() {
             self.density_active_pass(batch, &layout, active_first)?
         } else {
             self.density_whole_pass(batch, &layout)?
         };
-        let counts = batch.iter().map(|(_, r)| match &r.active {
+        let rows = batch.iter().map(|(_, r)| match &r.active {
             Some(a) => a.count as usize,
             None => r.rows.0.len(),
         });
-        Ok(split(&out, counts)
+        let rows: Vec<usize> = rows.collect();
+        let mut counts = counts.map(|c| split(&c, rows.iter().copied()).into_iter());
+        Ok(split(&out, rows.iter().copied())
             .into_iter()
-            .map(|out| ReplyBody::Density { out, generation })
+            .zip(batch)
+            .map(|(out, (_, r))| {
+                let part = counts.as_mut().and_then(|c| c.next());
+                ReplyBody::Density {
+                    out,
+                    counts: part.filter(|_| r.diagnostics),
+                    generation,
+                }
+            })
             .collect())
     }
 
@@ -278,6 +315,7 @@ impl Device {
         b.rho_old.ensure(up.gpu, 16)?;
         b.gas_out
             .ensure(up.gpu, (n * std::mem::size_of::<GasOut>()) as u64)?;
+        b.gas_count.ensure(up.gpu, bytes)?;
         b.rev_count.ensure(up.gpu, bytes)?;
         // the tracer passes write each member's gas accelerations into its own part
         b.gas_acc_dudt.ensure(up.gpu, 4 * bytes)?;
@@ -294,10 +332,11 @@ impl Device {
         &mut self,
         batch: &[(MemberId, &DensityRequest)],
         layout: &Layout,
-    ) -> Result<Vec<GasOut>> {
+    ) -> Result<DensityOut> {
         let n = layout.rows as usize;
         let bytes = n as u64 * 4;
         let scan = scan_steps(n);
+        let reads = density_reads(n, n, batch.iter().any(|(_, r)| r.diagnostics));
         let out = self.pass(
             Pass {
                 family: |f| &f.density,
@@ -314,7 +353,7 @@ impl Device {
                     ("rev_sort", n),
                 ],
                 // rev_start[n]: the length of all lists together
-                reads: &density_reads(n, n),
+                reads: &reads,
                 phase: |t| &mut t.density,
                 kind: |k| &mut k.density,
             },
@@ -338,7 +377,7 @@ impl Device {
                 |up, b| b.rev.ensure(up.gpu, total),
             )?;
         }
-        Ok(rows(&out[0]))
+        Ok((rows(&out[0]), out.get(2).map(|c| rows(c))))
     }
 
     /// The hydro force of every member of `batch` over the gas of the cohort.
@@ -376,6 +415,14 @@ impl Device {
         };
         let n = layout.rows as usize;
         let bytes = (n * std::mem::size_of::<HydroForce>()) as u64;
+        let (scalars, visc) = (n as u64 * 4, n as u64 * 16);
+        let mut reads: Vec<Range> = vec![
+            (|b| &b.hydro_force, 0, bytes),
+            (|b| &b.hydro_mu_max, 0, scalars),
+        ];
+        if batch.iter().any(|(_, r)| r.diagnostics) {
+            reads.push((|b| &b.hydro_visc, 0, visc));
+        }
         let gas = self.cohort.n;
         let out = self.pass(
             Pass {
@@ -383,20 +430,45 @@ impl Device {
                 upload_group: None,
                 clears: &[],
                 steps: &[(entry, n)],
-                reads: &[(|b| &b.hydro_force, 0, bytes)],
+                reads: &reads,
                 phase: |t| &mut t.forces,
                 kind: |k| &mut k.hydro,
             },
             |up, b| {
                 b.batch_u.write(up, &[layout.uniform(gas)])?;
                 b.members.write(up, &layout.members)?;
-                b.hydro_force.ensure(up.gpu, bytes)
+                b.hydro_force.ensure(up.gpu, bytes)?;
+                b.hydro_mu_max.ensure(up.gpu, scalars)?;
+                b.hydro_visc.ensure(up.gpu, visc)
             },
         )?;
-        let force: Vec<HydroForce> = rows(&out[0]);
-        Ok(split(&force, counts)
-            .into_iter()
-            .map(ReplyBody::Hydro)
-            .collect())
+        Ok(hydro_replies(&out, &counts, batch))
     }
+}
+
+/// Each member's part of a hydro pass's read-back (`out`: forces, max(-mu_ij) and,
+/// where any member asked, the viscous parts), the viscous part to those who asked.
+fn hydro_replies(
+    out: &[Vec<u8>],
+    counts: &[usize],
+    batch: &[(MemberId, &HydroRequest)],
+) -> Vec<ReplyBody> {
+    let force = split(&rows::<HydroForce>(&out[0]), counts.iter().copied());
+    let mu_max = split(&rows::<f32>(&out[1]), counts.iter().copied());
+    let mut visc = out
+        .get(2)
+        .map(|v| split(&rows::<[f32; 4]>(v), counts.iter().copied()).into_iter());
+    force
+        .into_iter()
+        .zip(mu_max)
+        .zip(batch)
+        .map(|((force, mu_max), (_, r))| {
+            let part = visc.as_mut().and_then(|v| v.next());
+            ReplyBody::Hydro {
+                force,
+                mu_max,
+                visc: part.filter(|_| r.diagnostics),
+            }
+        })
+        .collect()
 }
