@@ -45,12 +45,14 @@ pub struct Particles {
     pub density: Vec<f64>,
     pub pressure: Vec<f64>,
     pub sound_speed: Vec<f64>,
-    /// Neighbours within 2h (excluding the particle itself).
+    /// Neighbours within 2h (excluding the particle itself); of the gas, 0 where the
+    /// backend was told the run does not record it (`Backend::set_sph_diagnostics`).
     pub n_neighbours: Vec<u32>,
     /// Total acceleration (hydro + gravity).
     pub acc: Vec<DVec3>,
     pub acc_hydro: Vec<DVec3>,
-    /// The artificial-viscosity part of acc_hydro (the rest is the pressure force).
+    /// The artificial-viscosity part of acc_hydro (the rest is the pressure force); 0
+    /// where the backend was told the run does not record it, as n_neighbours.
     pub acc_visc: Vec<DVec3>,
     pub acc_grav: Vec<DVec3>,
     /// Gravitational potential per unit mass.

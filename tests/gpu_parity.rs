@@ -156,22 +156,28 @@ const NODE_TOL: f64 = 1e-4;
 const MASS_FLOOR: f64 = 0.1;
 const TOTAL_TOL: f64 = 1e-6;
 
-/// The bits of what a step integrates from the SPH passes, gas particle by gas particle.
+/// The bits of what a step integrates from the SPH passes at particle i.
+fn integrated_bits_of(p: &Particles, i: usize) -> Vec<u64> {
+    let a = p.acc_hydro[i];
+    [
+        p.h[i],
+        p.density[i],
+        p.pressure[i],
+        p.sound_speed[i],
+        p.dudt[i],
+        p.mu_max[i],
+        a.x,
+        a.y,
+        a.z,
+    ]
+    .map(f64::to_bits)
+    .to_vec()
+}
+
+/// `integrated_bits_of` every gas particle.
 fn integrated_bits(p: &Particles) -> Vec<u64> {
-    let mut bits = Vec::new();
-    for i in p.indices_of(Kind::Gas) {
-        let v = [
-            p.h[i],
-            p.density[i],
-            p.pressure[i],
-            p.sound_speed[i],
-            p.dudt[i],
-            p.mu_max[i],
-        ];
-        bits.extend(v.iter().map(|x| x.to_bits()));
-        bits.extend(p.acc_hydro[i].to_array().iter().map(|x| x.to_bits()));
-    }
-    bits
+    let gas = p.indices_of(Kind::Gas);
+    gas.iter().flat_map(|&i| integrated_bits_of(p, i)).collect()
 }
 
 /// The whole-gas density and hydro passes, or with `active` the active-set ones, and
@@ -675,19 +681,9 @@ fn active_passes(b: &mut dyn Backend, mut p: Particles, setup: &SphSetup) -> (Pa
     b.hydro_forces_of(&mut p, setup, &gas).unwrap();
     let fields = b.tracers_of(&mut p, setup, Some(0.5), &tracers).unwrap();
     assert_eq!(fields.index, tracers);
-    let mut bits: Vec<u64> = Vec::new();
-    for i in 0..p.len() {
-        let v = [
-            p.h[i],
-            p.density[i],
-            p.pressure[i],
-            p.sound_speed[i],
-            p.dudt[i],
-            p.mu_max[i],
-        ];
-        bits.extend(v.iter().map(|x| x.to_bits()));
-        bits.extend(p.acc_hydro[i].to_array().iter().map(|x| x.to_bits()));
-    }
+    let bits = (0..p.len())
+        .flat_map(|i| integrated_bits_of(&p, i))
+        .collect();
     (p, bits)
 }
 

@@ -75,8 +75,8 @@ pub(super) fn density_reads(n: usize, rows: usize, diagnostics: bool) -> Vec<Ran
     reads
 }
 
-/// What a density pass sends back, every member's rows together: h and density, and
-/// the neighbour counts where a member asked for them.
+/// What a density pass sends back (a batch's rows, or one member's part): h and
+/// density, and the neighbour counts where they were asked for.
 pub(super) type DensityOut = (Vec<GasOut>, Option<Vec<u32>>);
 
 /// The density pass's h, density and neighbour count (0 where it was not sent back)
