@@ -58,8 +58,9 @@ fn mirrors() -> Vec<Mirror> {
             "Pp",
             PpUniform,
             [
-                eps2, a2, range2, inv_dx_eps, inv_dx_a, n_targets, table_len, _pad, inv_eps,
-                inv_eps3, inv_a, inv_a3, shift, src_from, order_at, slots_at, _pad2
+                eps2, a2, range2, inv_dx_eps, inv_dx_a, n_targets, table_len, n_pair, inv_eps,
+                inv_eps3, inv_a, inv_a3, shift, src_from, order_at, slots_at, with_mesh, _pad2,
+                to_mesh, _pad3
             ]
         ),
         mirror!(

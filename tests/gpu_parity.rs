@@ -15,7 +15,7 @@ use galmix::domain::Domain;
 use galmix::engine::Simulation;
 use galmix::gravity::mesh::{Assignment, MeshGeometry};
 use galmix::gravity::pp::PpKernel;
-use galmix::gravity::{MeshOps, PairTargets};
+use galmix::gravity::{MeshAt, MeshOps, PairTargets};
 use galmix::neighbours::CellGrid;
 use galmix::particles::{Kind, Particles};
 use glam::DVec3;
@@ -429,7 +429,7 @@ fn pair_gravity_matches_cpu() {
             .short_range_gravity(kernel, &grid, &mass, PairTargets::at(&pos, &mass))
             .unwrap();
         use PairInputs::*;
-        let mut sent_up = 0.0;
+        let mut sent_up = 0u64;
         for inputs in [Sent, TargetsAsSources, SourcesAssigned, BothHeld] {
             // an assignment over other positions leaves the pair sources to be sent
             let assigned = if matches!(inputs, SourcesAssigned | BothHeld) {
@@ -449,7 +449,8 @@ fn pair_gravity_matches_cpu() {
             let (d, pairs_d) = g
                 .short_range_gravity(kernel, &grid, &mass, targets)
                 .unwrap();
-            let up = (g.counters().unwrap().bytes_up - before) as f64 / pos.len() as f64;
+            let up_bytes = g.counters().unwrap().bytes_up - before;
+            let up = up_bytes as f64 / pos.len() as f64;
             let ca: Vec<DVec3> = c.iter().map(|r| r.0).collect();
             let da: Vec<DVec3> = d.iter().map(|r| r.0).collect();
             let err = max_over_rms(&da, &ca);
@@ -472,15 +473,15 @@ fn pair_gravity_matches_cpu() {
             // 16 B a source and 16 a target when sent, 4 for each read from the device
             let saved = match inputs {
                 Sent => {
-                    sent_up = up;
-                    0.0
+                    sent_up = up_bytes;
+                    0
                 }
-                TargetsAsSources | SourcesAssigned => 12.0,
-                BothHeld => 24.0,
+                TargetsAsSources | SourcesAssigned => 12,
+                BothHeld => 24,
             };
             assert!(
-                up <= sent_up - saved,
-                "{inputs:?}: {up} B up a particle, {sent_up} sent"
+                up_bytes + saved * pos.len() as u64 <= sent_up,
+                "{inputs:?}: {up_bytes} B up, {sent_up} sent"
             );
         }
     }
@@ -489,6 +490,101 @@ fn pair_gravity_matches_cpu() {
 /// Two coincident particles and a third through AP3M with the device's pair sums: the
 /// potential energy against the pair sum of the S2 pair potential
 /// (src/gravity/softening.rs), whose value at r = 0 is -(104/35)/a per unit G m_i m_j.
+/// The pair pass with the level's mesh field added (`mesh_and_pair_field`, as AP3M asks
+/// it of the GPU: the targets no refinement took first, the others the mesh alone)
+/// against the CPU's interpolation plus its pair sum, the targets read from the sources
+/// or sent; the mesh-only targets get the interpolation alone.
+#[test]
+fn mesh_and_pair_field_matches_cpu() {
+    let _serial = serial();
+    let Some(mut g) = gpu() else { return };
+    assert!(g.sums_mesh_with_pairs() && !CpuBackend::new().sums_mesh_with_pairs());
+    let mut rng = ChaCha8Rng::seed_from_u64(22);
+    let pos: Vec<DVec3> = (0..6000)
+        .map(|k| {
+            let x = DVec3::new(rng.gen(), rng.gen(), rng.gen()) - 0.5;
+            if k % 2 == 0 {
+                x
+            } else {
+                0.1 * x
+            }
+        })
+        .collect();
+    let mass: Vec<f64> = (0..pos.len()).map(|k| 1.0 + (k % 3) as f64).collect();
+    let members: Vec<u32> = (0..pos.len() as u32).collect();
+    let geom = MeshGeometry::isolated(DVec3::new(0.01, -0.02, 0.03), 0.6, 24);
+    let fields: Vec<[f64; 4]> = (0..geom.n * geom.n * geom.n)
+        .map(|_| std::array::from_fn(|_| rng.gen_range(-1e3..1e3)))
+        .collect();
+    let kernel = PpKernel {
+        eps: 0.01,
+        a_mesh: 0.05,
+    };
+    let grid = CellGrid::build(&Domain::isolated(), &pos, &members, 0.5 * kernel.range());
+    // every third target taken by a refinement: the kept first, then those
+    let order: Vec<u32> = (0..pos.len() as u32)
+        .filter(|k| k % 3 != 0)
+        .chain((0..pos.len() as u32).filter(|k| k % 3 == 0))
+        .collect();
+    let n_pair = order.iter().filter(|&&k| k % 3 != 0).count();
+    let t_pos: Vec<DVec3> = order.iter().map(|&k| pos[k as usize]).collect();
+    let t_mass: Vec<f64> = order.iter().map(|&k| mass[k as usize]).collect();
+    let mut cpu = CpuBackend::new();
+    let scheme = Assignment::Tsc;
+    let mesh_c = cpu.interpolate(&geom, scheme, &fields, &t_pos).unwrap();
+    let kept = PairTargets::at(&t_pos[..n_pair], &t_mass[..n_pair]);
+    let (pair_c, pairs_c) = cpu.short_range_gravity(kernel, &grid, &mass, kept).unwrap();
+    let want: Vec<(DVec3, f64)> = (0..order.len())
+        .map(|j| {
+            let m = mesh_c[j];
+            let (a, phi) = pair_c.get(j).copied().unwrap_or((DVec3::ZERO, 0.0));
+            (a + DVec3::new(m[0], m[1], m[2]), phi + m[3])
+        })
+        .collect();
+    let at = MeshAt {
+        geom: &geom,
+        scheme,
+        fields: &fields,
+    };
+    for read in [true, false] {
+        g.assign_mass(&geom, scheme, &pos, &mass).unwrap();
+        let targets = PairTargets {
+            pos: &t_pos,
+            self_mass: &t_mass,
+            as_sources: read.then_some(&order[..]),
+        };
+        let (got, pairs_g) = g
+            .mesh_and_pair_field(kernel, &grid, &mass, targets, n_pair, at)
+            .unwrap();
+        let acc = |v: &[(DVec3, f64)]| v.iter().map(|r| r.0).collect::<Vec<_>>();
+        let phi = |v: &[(DVec3, f64)]| v.iter().map(|r| r.1).collect::<Vec<_>>();
+        let da = max_over_rms(&acc(&got), &acc(&want));
+        let dphi = max_over_rms_of(&phi(&got), &phi(&want));
+        // the mesh-only targets: the interpolation alone
+        let only = (n_pair..order.len())
+            .flat_map(|j| {
+                let (a, p) = got[j];
+                let m = mesh_c[j];
+                [a.x - m[0], a.y - m[1], a.z - m[2], p - m[3]]
+            })
+            .fold(0.0f64, |w, d| w.max(d.abs()))
+            / 1e3;
+        eprintln!(
+            "mesh and pairs, targets {}: {pairs_c} pairs (gpu {pairs_g}); max|da|/rms|a| \
+             {da:.2e}, max|dphi|/rms|phi| {dphi:.2e}; mesh-only targets within {only:.2e} of \
+             the fields' scale",
+            if read {
+                "read from the sources"
+            } else {
+                "sent"
+            }
+        );
+        assert!(pairs_c.abs_diff(pairs_g) as f64 <= 1e-5 * pairs_c as f64);
+        assert!(da <= 1e-4 && dphi <= 1e-4, "read {read}: {da:e} {dphi:e}");
+        assert!(only < INTERP_TOL, "mesh-only targets: {only:e}");
+    }
+}
+
 #[test]
 fn coincident_pair_keeps_its_softened_potential() {
     let _serial = serial();

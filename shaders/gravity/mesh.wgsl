@@ -10,7 +10,7 @@
 // `mesh` holds the Mesh, `sources` the Bodies relative to the mesh origin; mass_hi and
 // mass_lo the high and low words per node. A batch's members' sources lie one after
 // another, each member's mesh from its first_extra. For the interpolation `targets` holds
-// the targets (relative to the mesh origin), `fields` the (a_x, a_y, a_z, phi) per node,
+// the targets (relative to the mesh origin), `mesh_fields` the (a_x, a_y, a_z, phi) per node,
 // member by member from its first_extra, and `mesh_out` gets the fields at each target.
 
 const TWO_32: f32 = 4294967296.0;
@@ -48,6 +48,36 @@ fn node_index(i: i32, j: i32, k: i32) -> u32 {
     return me.first_extra + u32((wrap_node(i) * n + wrap_node(j)) * n + wrap_node(k));
 }
 
+// The node fields at a point (relative to the mesh origin), the stencil summed in
+// mesh::interpolate's order; the pair pass (gravity/pp.wgsl) shares it.
+fn mesh_field_at(x: vec3<f32>) -> vec4<f32> {
+    let s = x * mesh.inv_spacing;
+    let wx = weights(s.x);
+    let wy = weights(s.y);
+    let wz = weights(s.z);
+    let width = select(3, 2, mesh.scheme == 0u);
+    var out = vec4<f32>(0.0);
+    for (var a = 0; a < width; a++) {
+        for (var b = 0; b < width; b++) {
+            let wab = wx.w[a] * wy.w[b];
+            for (var c = 0; c < width; c++) {
+                let node = node_index(wx.first + a, wy.first + b, wz.first + c);
+                out += (wab * wz.w[c]) * mesh_fields[node];
+            }
+        }
+    }
+    return out;
+}
+
+// The node fields at each target.
+@compute @workgroup_size(WORKGROUP)
+fn interpolate(inv: Invocation) {
+    let p = thread_index(inv);
+    if p >= batch.rows { return; }
+    enter(p);
+    mesh_out[p] = mesh_field_at(targets[p].pos);
+}
+
 // Exact 64-bit fixed-point addition: the low word's wrap carries into the high word.
 fn add_mass(node: u32, m: f32) {
     let v = max(m, 0.0) * mesh.scale;
@@ -83,28 +113,4 @@ fn assign(inv: Invocation) {
             }
         }
     }
-}
-
-// The node fields at each target, the stencil summed in mesh::interpolate's order.
-@compute @workgroup_size(WORKGROUP)
-fn interpolate(inv: Invocation) {
-    let p = thread_index(inv);
-    if p >= batch.rows { return; }
-    enter(p);
-    let s = targets[p].pos * mesh.inv_spacing;
-    let wx = weights(s.x);
-    let wy = weights(s.y);
-    let wz = weights(s.z);
-    let width = select(3, 2, mesh.scheme == 0u);
-    var out = vec4<f32>(0.0);
-    for (var a = 0; a < width; a++) {
-        for (var b = 0; b < width; b++) {
-            let wab = wx.w[a] * wy.w[b];
-            for (var c = 0; c < width; c++) {
-                let node = node_index(wx.first + a, wy.first + b, wz.first + c);
-                out += (wab * wz.w[c]) * fields[node];
-            }
-        }
-    }
-    mesh_out[p] = out;
 }

@@ -1,6 +1,7 @@
 // Short-range pair gravity, the PP of P3M: the S2 force of softening eps minus the mesh's
 // reference S2(a_mesh), for pairs closer than max(eps, a_mesh); the WGSL copy of
-// pp::short_range and PpTable::at (src/gravity/pp.rs). Prepended: neighbours.wgsl.
+// pp::short_range and PpTable::at (src/gravity/pp.rs). Prepended: neighbours.wgsl and
+// the stencil of mesh.wgsl, by which the level's mesh field is added at the targets.
 // The S2 forms are tabulated in r^2: their polynomials lose ~1e-5 to cancellation in f32
 // near u = 2, the table (built in f64) does not. S2 of softening s is S2 of softening 1
 // scaled, F/r(r, s) = F/r(r/s, 1) / s^3 and phi(r, s) = phi(r/s, 1) / s, so one table of
@@ -74,6 +75,8 @@ fn count_pairs(member: u32, count: u32) {
     }
 }
 
+// The pair correction at target t (the first n_pair targets of its member; the others
+// take none), and the member's mesh field there where it sent one (with_mesh).
 @compute @workgroup_size(WORKGROUP)
 fn short_range(inv: Invocation) {
     let t = thread_index(inv);
@@ -84,26 +87,34 @@ fn short_range(inv: Invocation) {
     var acc = vec3<f32>(0.0);
     var phi = 0.0;
     var count = 0u;
-    var coincident = 0.0;
-    var nb = walk_within(x, sqrt(pp.range2));
-    while walk_next(&nb) {
-        let k = nb.k;
-        let dx = separation(x, sorted[k].pos);
-        let r2 = dot(dx, dx);
-        let m = sorted[k].mass;
-        if r2 > 0.0 && r2 < pp.range2 {
-            let v = correction(r2);
-            acc -= dx * (m * v.x);
-            phi += m * v.y;
-            count++;
-        } else if r2 == 0.0 {
-            coincident += m;
+    if t - me.first_row < pp.n_pair {
+        var coincident = 0.0;
+        var nb = walk_within(x, sqrt(pp.range2));
+        while walk_next(&nb) {
+            let k = nb.k;
+            let dx = separation(x, sorted[k].pos);
+            let r2 = dot(dx, dx);
+            let m = sorted[k].mass;
+            if r2 > 0.0 && r2 < pp.range2 {
+                let v = correction(r2);
+                acc -= dx * (m * v.x);
+                phi += m * v.y;
+                count++;
+            } else if r2 == 0.0 {
+                coincident += m;
+            }
+        }
+        // the sources at r = 0, less the target itself, add the correction's potential
+        // there
+        let others = coincident - targets[t].self_mass;
+        if others > 0.0 {
+            phi += others * table[0].y * (pp.inv_eps - pp.inv_a);
         }
     }
-    // the sources at r = 0, less the target itself, add the correction's potential there
-    let others = coincident - targets[t].self_mass;
-    if others > 0.0 {
-        phi += others * table[0].y * (pp.inv_eps - pp.inv_a);
+    if pp.with_mesh != 0u {
+        let f = mesh_field_at(x + pp.to_mesh);
+        acc += f.xyz;
+        phi += f.w;
     }
     field[t] = PpField(acc, phi);
     count_pairs(member, count);

@@ -9,16 +9,21 @@
 //! then takes the pair correction S2(eps) - S2(a_l) at the finest level l that holds it.
 //! Each particle's interaction with itself through a mesh is removed exactly.
 //!
+//! A level's mesh field is interpolated at its targets before its refinements are
+//! placed, and its pair sums follow; where the backend sums the two in one pass
+//! (`MeshOps::sums_mesh_with_pairs`, the GPU) the placement comes first and the pass
+//! takes every target, the pairs for those no refinement took; its own field through
+//! the mesh is still removed on the host.
+//!
 //! Where the refinements go and which particles each takes: [`super::placement`].
 
+use super::level_pairs::LevelPairs;
 use super::mesh::{MeshGeometry, MARGIN};
-use super::mesh_ops::{MeshOps, PairTargets};
+use super::mesh_ops::MeshOps;
 use super::placement::{self, Chain};
 use super::pm::{Kernel, PmSolver, Workspace};
-use super::pp::PpKernel;
 use super::solver::Part;
 use crate::domain::Domain;
-use crate::neighbours::CellGrid;
 use crate::Result;
 use glam::DVec3;
 use rayon::prelude::*;
@@ -75,7 +80,7 @@ pub struct PhaseTimes {
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, Hash)]
-struct SolverKey {
+pub(super) struct SolverKey {
     n: usize,
     periodic: bool,
     fine_bits: u64,
@@ -124,10 +129,17 @@ pub(super) struct LevelSet {
     pub(super) refine: f64,
 }
 
+/// A level's mesh once solved: its geometry, its solver and its node fields.
+pub(super) struct SolvedMesh<'a> {
+    pub(super) geom: &'a MeshGeometry,
+    pub(super) key: SolverKey,
+    pub(super) fields: &'a [[f64; 4]],
+}
+
 /// The result being accumulated for every target.
-struct Accum {
-    acc: Vec<DVec3>,
-    phi: Vec<f64>,
+pub(super) struct Accum {
+    pub(super) acc: Vec<DVec3>,
+    pub(super) phi: Vec<f64>,
 }
 
 impl Ap3m {
@@ -267,10 +279,18 @@ impl Ap3m {
         };
         grow(&mut self.stats.meshes_per_depth, depth);
         self.stats.meshes_per_depth[depth] += 1;
-        let record = if depth == 0 && self.part == Part::Short {
-            self.skip_mesh(&geom, &set)
+        // a backend that sums the mesh's field with the pairs interpolates it there,
+        // once the placement has said which targets the pairs are for
+        let fold = backend.sums_mesh_with_pairs() && (depth > 0 || self.part == Part::Whole);
+        let (record, solved) = if depth == 0 && self.part == Part::Short {
+            (self.skip_mesh(&geom, &set), None)
+        } else if fold {
+            let (record, key, fields) = self.solve_mesh(backend, &geom, periodic, kernel, &set)?;
+            (record, Some((key, fields)))
         } else {
-            self.mesh_forces(backend, &geom, periodic, kernel, &set, self_mass, out)?
+            let record =
+                self.mesh_forces(backend, &geom, periodic, kernel, &set, self_mass, out)?;
+            (record, None)
         };
         if depth == 0 && self.part == Part::Long {
             return Ok(Vec::new());
@@ -286,9 +306,24 @@ impl Ap3m {
             placement::route(&set, &cores, &chain, a, h, periodic.then_some(domain));
         self.stats.seconds.placement += clock.elapsed().as_secs_f64();
 
-        self.pair_forces(
-            backend, domain, periodic, a, &set, &taken, self_mass, record, out,
-        )?;
+        let level = LevelPairs {
+            periodic,
+            a,
+            set: &set,
+            taken: &taken,
+            record,
+        };
+        match solved {
+            Some((key, fields)) => {
+                let mesh = SolvedMesh {
+                    geom: &geom,
+                    key,
+                    fields: &fields,
+                };
+                self.folded_forces(backend, domain, &level, &mesh, self_mass, out)?
+            }
+            None => self.pair_forces(backend, domain, &level, self_mass, out)?,
+        }
         Ok(children)
     }
 
@@ -306,6 +341,45 @@ impl Ap3m {
         self_mass: &[f64],
         out: &mut Accum,
     ) -> Result<usize> {
+        let (record, key, fields) = self.solve_mesh(backend, geom, periodic, kernel, set)?;
+        let mesh = SolvedMesh {
+            geom,
+            key,
+            fields: &fields,
+        };
+        self.interpolate_mesh(backend, &mesh, set, self_mass, out)?;
+        Ok(record)
+    }
+
+    /// A solved mesh's field interpolated at all the level's targets by the backend,
+    /// each target's own field through the mesh removed, into `out`.
+    pub(super) fn interpolate_mesh(
+        &mut self,
+        backend: &mut dyn MeshOps,
+        mesh: &SolvedMesh,
+        set: &LevelSet,
+        self_mass: &[f64],
+        out: &mut Accum,
+    ) -> Result<()> {
+        let clock = Instant::now();
+        let scheme = self.config.assignment;
+        let at_targets = backend.interpolate(mesh.geom, scheme, mesh.fields, &set.tgt_pos)?;
+        let order: Vec<u32> = (0..set.targets.len() as u32).collect();
+        self.add_mesh_part(mesh, set, &order, &at_targets, self_mass, out);
+        self.stats.seconds.interpolate += clock.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    /// Mass assignment and FFT solve of one level's mesh: the index of its record in the
+    /// stats, its solver and its node fields.
+    fn solve_mesh(
+        &mut self,
+        backend: &mut dyn MeshOps,
+        geom: &MeshGeometry,
+        periodic: bool,
+        kernel: Kernel,
+        set: &LevelSet,
+    ) -> Result<(usize, SolverKey, Vec<[f64; 4]>)> {
         let scheme = self.config.assignment;
         let clock = Instant::now();
         let node_mass = backend.assign_mass(geom, scheme, &set.src_pos, &set.src_mass)?;
@@ -326,15 +400,32 @@ impl Ap3m {
         let clock = Instant::now();
         let fields = solver.solve(&node_mass, geom.spacing, &mut self.work);
         self.stats.seconds.fft += clock.elapsed().as_secs_f64();
-        let clock = Instant::now();
-        let at_targets = backend.interpolate(geom, scheme, &fields, &set.tgt_pos)?;
-        let mesh_part: Vec<(DVec3, f64)> = set
-            .tgt_pos
+        Ok((record, key, fields))
+    }
+
+    /// The mesh's field `at` the level's targets `order[j]` (zero where it came summed
+    /// with the pairs) less each target's own field through the mesh, into `out`.
+    pub(super) fn add_mesh_part(
+        &self,
+        mesh: &SolvedMesh,
+        set: &LevelSet,
+        order: &[u32],
+        at: &[[f64; 4]],
+        self_mass: &[f64],
+        out: &mut Accum,
+    ) {
+        let geom = mesh.geom;
+        let solver = &self
+            .solvers
+            .get(&mesh.key)
+            .expect("the level's solver is cached");
+        let solver = &solver.0;
+        let mesh_part: Vec<(DVec3, f64)> = order
             .par_iter()
-            .zip(set.targets.par_iter())
-            .zip(at_targets.par_iter())
-            .map(|((&x, &t), f)| {
-                let m_self = self_mass[t as usize];
+            .zip(at.par_iter())
+            .map(|(&k, f)| {
+                let x = set.tgt_pos[k as usize];
+                let m_self = self_mass[set.targets[k as usize] as usize];
                 let own = if m_self > 0.0 {
                     solver.self_field(geom, x)
                 } else {
@@ -350,12 +441,11 @@ impl Ap3m {
                 )
             })
             .collect();
-        for (k, &t) in set.targets.iter().enumerate() {
-            out.acc[t as usize] += mesh_part[k].0;
-            out.phi[t as usize] += mesh_part[k].1;
+        for (j, &k) in order.iter().enumerate() {
+            let t = set.targets[k as usize] as usize;
+            out.acc[t] += mesh_part[j].0;
+            out.phi[t] += mesh_part[j].1;
         }
-        self.stats.seconds.interpolate += clock.elapsed().as_secs_f64();
-        Ok(record)
     }
 
     /// The stats record of a base mesh the short-range part leaves out.
@@ -368,71 +458,6 @@ impl Ap3m {
             ..Default::default()
         });
         self.stats.meshes.len() - 1
-    }
-
-    /// The pair correction S2(eps) - S2(a) for the targets of `set` that no refinement
-    /// took (`taken`): their finest level is this one.
-    #[allow(clippy::too_many_arguments)] // one level's geometry and particle sets
-    fn pair_forces(
-        &mut self,
-        backend: &mut dyn MeshOps,
-        domain: &Domain,
-        periodic: bool,
-        a: f64,
-        set: &LevelSet,
-        taken: &[bool],
-        self_mass: &[f64],
-        record: usize,
-        out: &mut Accum,
-    ) -> Result<()> {
-        let depth = set.depth;
-        let clock = Instant::now();
-        let keep: Vec<u32> = (0..set.targets.len() as u32)
-            .filter(|&k| !taken[k as usize])
-            .collect();
-        grow(&mut self.stats.particles_per_depth, depth);
-        self.stats.particles_per_depth[depth] += keep.len();
-        self.stats.meshes[record].kept = keep.len();
-        for &k in &keep {
-            let k = k as usize;
-            self.stats.depth_of[set.targets[k] as usize] = depth as u8;
-        }
-        if !keep.is_empty() {
-            let pp = PpKernel {
-                eps: self.eps,
-                a_mesh: a,
-            };
-            let grid_domain = if periodic {
-                *domain
-            } else {
-                Domain::isolated()
-            };
-            let members: Vec<u32> = (0..set.src_pos.len() as u32).collect();
-            // cells of half the range: the 5^3-cell search block wastes less than 3^3 would
-            let grid = CellGrid::build(&grid_domain, &set.src_pos, &members, 0.5 * pp.range());
-            let pos: Vec<DVec3> = keep.iter().map(|&k| set.tgt_pos[k as usize]).collect();
-            let own: Vec<f64> = keep
-                .iter()
-                .map(|&k| self_mass[set.targets[k as usize] as usize])
-                .collect();
-            // at the base, where the targets are the sources, target k is source k
-            let as_sources = (depth == 0 && set.tgt_pos == set.src_pos).then_some(&keep[..]);
-            let targets = PairTargets {
-                pos: &pos,
-                self_mass: &own,
-                as_sources,
-            };
-            let (res, pairs) = backend.short_range_gravity(pp, &grid, &set.src_mass, targets)?;
-            self.stats.pp_pairs += pairs;
-            self.stats.meshes[record].pairs = pairs;
-            for (j, &k) in keep.iter().enumerate() {
-                let t = set.targets[k as usize] as usize;
-                out.acc[t] += res[j].0;
-                out.phi[t] += res[j].1;
-            }
-        }
-        self.stats.seconds.pairs += clock.elapsed().as_secs_f64();
-        Ok(())
     }
 }
 
@@ -528,7 +553,7 @@ pub fn auto_mesh(n_particles: usize, factor: f64) -> usize {
     nearest.clamp(MIN_BASE_MESH, MAX_BASE_MESH)
 }
 
-fn grow<T: Default + Clone>(v: &mut Vec<T>, depth: usize) {
+pub(super) fn grow<T: Default + Clone>(v: &mut Vec<T>, depth: usize) {
     if v.len() <= depth {
         v.resize(depth + 1, T::default());
     }

@@ -1,7 +1,8 @@
 //! What gravity asks of a backend: the data-parallel parts of a mesh solver, mass
 //! assignment, the interpolation of the mesh's fields at the particles and the
-//! short-range pair sums. Gravity owns this contract; the backends (src/backend/)
-//! implement it, so gravity never depends on a backend.
+//! short-range pair sums, and (where the backend has it) the last two in one pass, so
+//! a device sends a level's field back once. Gravity owns this contract; the backends
+//! (src/backend/) implement it, so gravity never depends on a backend.
 
 use super::mesh::{Assignment, MeshGeometry};
 use super::pp::PpKernel;
@@ -30,6 +31,15 @@ impl<'a> PairTargets<'a> {
             as_sources: None,
         }
     }
+}
+
+/// A level's mesh as the pair pass may interpolate it: its geometry, the assignment's
+/// stencil and the node fields (a_x, a_y, a_z, phi) the FFT solve gave.
+#[derive(Clone, Copy)]
+pub struct MeshAt<'a> {
+    pub geom: &'a MeshGeometry,
+    pub scheme: Assignment,
+    pub fields: &'a [[f64; 4]],
 }
 
 pub trait MeshOps {
@@ -69,4 +79,29 @@ pub trait MeshOps {
         mass: &[f64],
         targets: PairTargets,
     ) -> Result<(Vec<(DVec3, f64)>, u64)>;
+
+    /// Whether the backend has `mesh_and_pair_field`: it adds a level's mesh field to
+    /// the pair field where it sums the pairs, so the two come back as one.
+    fn sums_mesh_with_pairs(&self) -> bool {
+        false
+    }
+
+    /// The mesh's fields interpolated at every target (by `interpolate`'s stencil), plus
+    /// for the first `n_pair` targets the short-range pair gravity of
+    /// `short_range_gravity`: one (acceleration, potential) per unit G per target, and
+    /// the pairs summed. Only where `sums_mesh_with_pairs` says so.
+    fn mesh_and_pair_field(
+        &mut self,
+        kernel: PpKernel,
+        grid: &CellGrid,
+        mass: &[f64],
+        targets: PairTargets,
+        n_pair: usize,
+        mesh: MeshAt,
+    ) -> Result<(Vec<(DVec3, f64)>, u64)> {
+        let _ = (kernel, grid, mass, targets, n_pair, mesh);
+        Err(crate::Error::Invalid(
+            "this backend sums the mesh and pair fields apart".into(),
+        ))
+    }
 }

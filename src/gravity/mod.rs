@@ -6,6 +6,7 @@ pub mod direct;
 pub mod ewald;
 pub mod external;
 pub mod fft3;
+mod level_pairs;
 pub mod mesh;
 pub mod mesh_ops;
 pub mod params;
@@ -17,5 +18,5 @@ pub mod solver;
 pub mod spectrum;
 
 pub use external::ExternalField;
-pub use mesh_ops::{MeshOps, PairTargets};
+pub use mesh_ops::{MeshAt, MeshOps, PairTargets};
 pub use solver::GravitySolver;

@@ -87,7 +87,8 @@ struct Pp {
     n_targets: u32,
     // intervals of the table; entries 0..=table_len
     table_len: u32,
-    _pad: u32,
+    // the targets that take the pair sum, the first n_pair (the others the mesh only)
+    n_pair: u32,
     // the unit table's scales: phi by 1/s, F/r by 1/s^3 for s = eps, a_mesh
     inv_eps: f32,
     inv_eps3: f32,
@@ -100,7 +101,12 @@ struct Pp {
     // where its source order and target slots start in `index` (NO_ROW: sent)
     order_at: u32,
     slots_at: u32,
-    _pad2: vec2<u32>,
+    // 1: add the member's mesh field at each target (`mesh`, `mesh_fields`)
+    with_mesh: u32,
+    _pad2: u32,
+    // the pair grid's origin less the mesh's, from a target to the mesh's frame
+    to_mesh: vec3<f32>,
+    _pad3: u32,
 }
 
 // Mesh mass assignment (MeshGeometry and Assignment).

@@ -174,13 +174,23 @@ impl MeshCohort {
     }
 }
 
-/// Short-range pair gravity at `targets` from the sources on the member's pair grid.
+/// Short-range pair gravity at `targets` from the sources on the member's pair grid
+/// (at the first `pp.n_pair`), with the level's mesh field added at every target where
+/// `mesh` is sent (`pp.with_mesh`).
 pub struct PairRequest {
     pub pp: PpUniform,
     pub grid: GridUniform,
     pub cell_start: Vec<u32>,
     pub sources: PairSources,
     pub targets: PairTargetRows,
+    pub mesh: Option<PairMesh>,
+}
+
+/// The level's mesh as the pair pass interpolates it: its settings and node fields
+/// (a_x, a_y, a_z, phi).
+pub struct PairMesh {
+    pub mesh: MeshUniform,
+    pub fields: Vec<[f32; 4]>,
 }
 
 /// Where a pair pass's sources (in the pair grid's order) come from.

@@ -234,8 +234,9 @@ pub const TRACERS: &[Binding] = &[
     }),
 ];
 
-/// gravity/pp.wgsl: short-range pair gravity, on the sources' own grid; the sources and
-/// targets it can read from what the device holds gathered first.
+/// gravity/pp.wgsl: short-range pair gravity, on the sources' own grid, with the level's
+/// mesh field added where the member sends it; the sources and targets it can read from
+/// what the device holds gathered first.
 pub const GRAVITY_PP: &[Binding] = &[
     BATCH,
     MEMBERS,
@@ -249,6 +250,8 @@ pub const GRAVITY_PP: &[Binding] = &[
     bind("table", Read, "array<vec2<f32>>", |b| &b.pp_table),
     bind("field", ReadWrite, "array<PpField>", |b| &b.pp_field),
     bind("pairs", ReadWrite, "array<atomic<u32>>", |b| &b.pp_pairs),
+    // the level's mesh fields, added at the targets (mesh.wgsl's stencil)
+    bind("mesh_fields", Read, "array<vec4<f32>>", |b| &b.mesh_fields),
 ];
 
 /// gravity/mesh.wgsl: mesh mass assignment, and the interpolation of the mesh's fields
@@ -260,7 +263,7 @@ pub const MESH: &[Binding] = &[
     bind("mass_hi", ReadWrite, "array<atomic<u32>>", |b| &b.mass_hi),
     bind("mass_lo", ReadWrite, "array<atomic<u32>>", |b| &b.mass_lo),
     bind("targets", Read, "array<Body>", |b| &b.mesh_targets),
-    bind("fields", Read, "array<vec4<f32>>", |b| &b.mesh_fields),
+    bind("mesh_fields", Read, "array<vec4<f32>>", |b| &b.mesh_fields),
     bind("mesh_out", ReadWrite, "array<vec4<f32>>", |b| &b.mesh_out),
 ];
 

@@ -1,10 +1,11 @@
 //! The gravity passes on the device: mesh mass assignment and the interpolation of the
 //! mesh's fields at the particles (gravity/mesh.wgsl), and the short-range pair sums of
-//! P3M (gravity/pp.wgsl). Over a batch, each member has its own mesh (its nodes one part
-//! of the node arrays) and its own pair grid.
+//! P3M (gravity/pp.wgsl), which add a level's mesh field at their targets in the same
+//! pass where AP3M asks it (`MeshOps::mesh_and_pair_field`). Over a batch, each member
+//! has its own mesh (its nodes one part of the node arrays) and its own pair grid.
 
 use super::batch::{
-    split, AssignRequest, InterpolateRequest, Layout, MemberId, PairRequest, PairSources,
+    split, AssignRequest, InterpolateRequest, Layout, MemberId, PairMesh, PairRequest, PairSources,
     PairTargetRows, ReplyBody, Request, Targets,
 };
 use super::layout::{f32x3, Body, GridUniform, MeshUniform, PpField, PpTarget, PpUniform, NO_ROW};
@@ -14,7 +15,7 @@ use super::{rows, Device, Link, Pass};
 use crate::gravity::mesh::{Assignment, MeshGeometry};
 use crate::gravity::pp::PpKernel;
 use crate::gravity::softening;
-use crate::gravity::PairTargets;
+use crate::gravity::{MeshAt, PairTargets};
 use crate::neighbours::CellGrid;
 use crate::Result;
 use glam::DVec3;
@@ -47,7 +48,7 @@ fn pp_uniform(kernel: &PpKernel, n_targets: usize) -> PpUniform {
         inv_dx_a: (PP_TABLE as f64 / (a * a)) as f32,
         n_targets: n_targets as u32,
         table_len: PP_TABLE as u32,
-        _pad: 0,
+        n_pair: n_targets as u32,
         inv_eps: (1.0 / eps) as f32,
         inv_eps3: (1.0 / (eps * eps * eps)) as f32,
         inv_a: (1.0 / a) as f32,
@@ -56,7 +57,10 @@ fn pp_uniform(kernel: &PpKernel, n_targets: usize) -> PpUniform {
         src_from: NO_ROW,
         order_at: NO_ROW,
         slots_at: NO_ROW,
-        _pad2: [0; 2],
+        with_mesh: 0,
+        _pad2: 0,
+        to_mesh: [0.0; 3],
+        _pad3: 0,
     }
 }
 
@@ -226,6 +230,45 @@ impl MemberHost {
         mass: &[f64],
         targets: PairTargets,
     ) -> Result<(Vec<(DVec3, f64)>, u64)> {
+        let request = self.pair_request(kernel, grid, mass, targets);
+        self.pair_call(link, request)
+    }
+
+    /// As `short_range_gravity` at the first `n_pair` targets, with the level's mesh
+    /// field added at every target in the same pass (`MeshOps::mesh_and_pair_field`).
+    #[allow(clippy::too_many_arguments)] // the pair pass's inputs and the level's mesh
+    pub(super) fn mesh_and_pair_field(
+        &mut self,
+        link: &mut dyn Link,
+        kernel: PpKernel,
+        grid: &CellGrid,
+        mass: &[f64],
+        targets: PairTargets,
+        n_pair: usize,
+        at: MeshAt,
+    ) -> Result<(Vec<(DVec3, f64)>, u64)> {
+        let n_targets = targets.pos.len();
+        let mut request = self.pair_request(kernel, grid, mass, targets);
+        request.pp.n_pair = n_pair as u32;
+        request.pp.with_mesh = 1;
+        request.pp.to_mesh = f32x3(grid.origin() - at.geom.origin);
+        request.mesh = Some(PairMesh {
+            mesh: MeshUniform::new(at.geom, at.scheme, n_targets, 1.0),
+            fields: at.fields.iter().map(|f| f.map(|x| x as f32)).collect(),
+        });
+        self.pair_call(link, request)
+    }
+
+    /// A pair pass's request: the sources read from the assignment where they are its
+    /// sources (else sent in the grid's frame), the targets read from the sources where
+    /// the caller says they are sources (else sent in the sources' frame).
+    fn pair_request(
+        &self,
+        kernel: PpKernel,
+        grid: &CellGrid,
+        mass: &[f64],
+        targets: PairTargets,
+    ) -> PairRequest {
         let mut pp = pp_uniform(&kernel, targets.pos.len());
         let (sources, frame) = match self.assigned_sources(grid, mass) {
             Some((a, shift)) => {
@@ -251,13 +294,22 @@ impl MemberHost {
                 (PairSources::Rows(rows), frame)
             }
         };
-        let request = PairRequest {
+        PairRequest {
             pp,
             grid: GridUniform::new(grid),
             cell_start: grid.cell_start().to_vec(),
             sources,
             targets: target_rows(grid, mass, targets, frame),
-        };
+            mesh: None,
+        }
+    }
+
+    /// A pair request sent: the field at each target and the pairs summed.
+    fn pair_call(
+        &mut self,
+        link: &mut dyn Link,
+        request: PairRequest,
+    ) -> Result<(Vec<(DVec3, f64)>, u64)> {
         let ReplyBody::Pairs { field, pairs } = self.call(link, Request::Pairs(request))? else {
             unreachable!("a pair reply")
         };
@@ -393,12 +445,12 @@ impl Device {
             .collect())
     }
 
-    /// The members of a pair pass, each with its sources and targets in the batch's rows;
-    /// the pair index (the source orders and target slots of the members that read
+    /// The members of a pair pass, each with its sources and targets in the batch's rows
+    /// (and its mesh's nodes, where it sent them); the pair index (the source orders and target slots of the members that read
     /// theirs on the device) and the sources of all members together.
     fn pair_layout(&self, batch: &[(MemberId, &PairRequest)]) -> Result<(Layout, Vec<u32>, u32)> {
         let mut layout = Layout::default();
-        let (mut first, mut first_cell) = (0u32, 0u32);
+        let (mut first, mut first_cell, mut nodes) = (0u32, 0u32, 0u32);
         let mut index: Vec<u32> = Vec::new();
         for &(member, r) in batch {
             let mut pp = r.pp;
@@ -418,9 +470,14 @@ impl Device {
                 m.pp = pp;
                 m.first = first;
                 m.first_cell = first_cell;
+                if let Some(mesh) = &r.mesh {
+                    m.mesh = mesh.mesh;
+                    m.first_extra = nodes;
+                }
             });
             first += r.sources.len() as u32;
             first_cell += r.cell_start.len() as u32;
+            nodes += r.mesh.as_ref().map_or(0, |m| m.fields.len() as u32);
         }
         Ok((layout, index, first))
     }
@@ -492,6 +549,16 @@ impl Device {
                     b.pp_index.ensure(up.gpu, 16)?;
                 }
                 b.pp_field.ensure(up.gpu, field_bytes)?;
+                let fields: Vec<[f32; 4]> = batch
+                    .iter()
+                    .filter_map(|(_, r)| r.mesh.as_ref())
+                    .flat_map(|m| m.fields.iter().copied())
+                    .collect();
+                if fields.is_empty() {
+                    b.mesh_fields.ensure(up.gpu, 16)?;
+                } else {
+                    b.mesh_fields.write(up, &fields)?;
+                }
                 b.pp_pairs.ensure(up.gpu, count_bytes)
             },
         )?;

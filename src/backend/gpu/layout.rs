@@ -136,7 +136,8 @@ pub struct PpUniform {
     pub inv_dx_a: f32,
     pub n_targets: u32,
     pub table_len: u32,
-    pub _pad: u32,
+    /// The first n_pair targets take the pair sum, the others the mesh field only.
+    pub n_pair: u32,
     /// 1/eps, 1/eps^3, 1/a_mesh, 1/a_mesh^3: the unit table's scales (phi, F/r).
     pub inv_eps: f32,
     pub inv_eps3: f32,
@@ -150,7 +151,12 @@ pub struct PpUniform {
     /// NO_ROW (sources or targets sent).
     pub order_at: u32,
     pub slots_at: u32,
-    pub _pad2: [u32; 2],
+    /// 1: add the member's mesh field at each target.
+    pub with_mesh: u32,
+    pub _pad2: u32,
+    /// The pair grid's origin less the mesh's.
+    pub to_mesh: [f32; 3],
+    pub _pad3: u32,
 }
 
 /// `Mesh`.

@@ -13,7 +13,7 @@ use super::Device;
 use crate::backend::{Backend, BackendTimes, DeviceCounters, SphSetup, TracerFields};
 use crate::gravity::mesh::{Assignment, MeshGeometry};
 use crate::gravity::pp::PpKernel;
-use crate::gravity::{MeshOps, PairTargets};
+use crate::gravity::{MeshAt, MeshOps, PairTargets};
 use crate::neighbours::CellGrid;
 use crate::particles::{Kind, Particles};
 use crate::Result;
@@ -171,6 +171,23 @@ impl<L: Link> MeshOps for GpuMember<L> {
     ) -> Result<(Vec<(DVec3, f64)>, u64)> {
         self.host
             .short_range_gravity(&mut self.link, kernel, grid, mass, targets)
+    }
+
+    fn sums_mesh_with_pairs(&self) -> bool {
+        true
+    }
+
+    fn mesh_and_pair_field(
+        &mut self,
+        kernel: PpKernel,
+        grid: &CellGrid,
+        mass: &[f64],
+        targets: PairTargets,
+        n_pair: usize,
+        mesh: MeshAt,
+    ) -> Result<(Vec<(DVec3, f64)>, u64)> {
+        self.host
+            .mesh_and_pair_field(&mut self.link, kernel, grid, mass, targets, n_pair, mesh)
     }
 }
 

@@ -104,7 +104,7 @@ const TRACERS_SPEC: Spec = Spec {
 };
 const GRAVITY_PP_SPEC: Spec = Spec {
     label: "gravity: short-range pairs",
-    parts: &[Whole(NEIGHBOURS), Whole(PP)],
+    parts: &[Whole(NEIGHBOURS), Shared(MESH), Whole(PP)],
     bindings: bindings::GRAVITY_PP,
     entries: &["gather_sources", "gather_targets", "short_range"],
 };
