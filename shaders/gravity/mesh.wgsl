@@ -9,9 +9,10 @@
 
 // `mesh` holds the Mesh, `sources` the Bodies relative to the mesh origin; mass_hi and
 // mass_lo the high and low words per node. A batch's members' sources lie one after
-// another, each member's mesh from its first_extra. For the interpolation `targets` holds
-// the targets (relative to the mesh origin), `mesh_fields` the (a_x, a_y, a_z, phi) per node,
-// member by member from its first_extra, and `mesh_out` gets the fields at each target.
+// another, each member's mesh from its first_extra. For the interpolation `targets`
+// holds the targets (relative to the mesh origin), `mesh_fields` the (a_x, a_y, a_z,
+// phi) per node, member by member from its first_extra, and `mesh_out` gets the fields
+// at each target.
 
 const TWO_32: f32 = 4294967296.0;
 
