@@ -279,19 +279,23 @@ impl Ap3m {
         };
         grow(&mut self.stats.meshes_per_depth, depth);
         self.stats.meshes_per_depth[depth] += 1;
+        let (record, solved) = if depth == 0 && self.part == Part::Short {
+            (self.skip_mesh(&geom, &set), None)
+        } else {
+            let (record, key, fields) = self.solve_mesh(backend, &geom, periodic, kernel, &set)?;
+            (record, Some((key, fields)))
+        };
         // a backend that sums the mesh's field with the pairs interpolates it there,
         // once the placement has said which targets the pairs are for
         let fold = backend.sums_mesh_with_pairs() && (depth > 0 || self.part == Part::Whole);
-        let (record, solved) = if depth == 0 && self.part == Part::Short {
-            (self.skip_mesh(&geom, &set), None)
-        } else if fold {
-            let (record, key, fields) = self.solve_mesh(backend, &geom, periodic, kernel, &set)?;
-            (record, Some((key, fields)))
-        } else {
-            let record =
-                self.mesh_forces(backend, &geom, periodic, kernel, &set, self_mass, out)?;
-            (record, None)
-        };
+        let mesh = solved.as_ref().map(|(key, fields)| SolvedMesh {
+            geom: &geom,
+            key: *key,
+            fields,
+        });
+        if let (Some(mesh), false) = (&mesh, fold) {
+            self.interpolate_mesh(backend, mesh, &set, self_mass, out)?;
+        }
         if depth == 0 && self.part == Part::Long {
             return Ok(Vec::new());
         }
@@ -313,42 +317,11 @@ impl Ap3m {
             taken: &taken,
             record,
         };
-        match solved {
-            Some((key, fields)) => {
-                let mesh = SolvedMesh {
-                    geom: &geom,
-                    key,
-                    fields: &fields,
-                };
-                self.folded_forces(backend, domain, &level, &mesh, self_mass, out)?
-            }
+        match mesh.filter(|_| fold) {
+            Some(mesh) => self.folded_forces(backend, domain, &level, &mesh, self_mass, out)?,
             None => self.pair_forces(backend, domain, &level, self_mass, out)?,
         }
         Ok(children)
-    }
-
-    /// Mass assignment, FFT solve and interpolation of one level's mesh at its targets,
-    /// each target's own field through the mesh removed. Returns the index of the mesh's
-    /// record in the stats.
-    #[allow(clippy::too_many_arguments)] // one level's geometry, kernel and particle sets
-    fn mesh_forces(
-        &mut self,
-        backend: &mut dyn MeshOps,
-        geom: &MeshGeometry,
-        periodic: bool,
-        kernel: Kernel,
-        set: &LevelSet,
-        self_mass: &[f64],
-        out: &mut Accum,
-    ) -> Result<usize> {
-        let (record, key, fields) = self.solve_mesh(backend, geom, periodic, kernel, set)?;
-        let mesh = SolvedMesh {
-            geom,
-            key,
-            fields: &fields,
-        };
-        self.interpolate_mesh(backend, &mesh, set, self_mass, out)?;
-        Ok(record)
     }
 
     /// A solved mesh's field interpolated at all the level's targets by the backend,
@@ -365,7 +338,7 @@ impl Ap3m {
         let scheme = self.config.assignment;
         let at_targets = backend.interpolate(mesh.geom, scheme, mesh.fields, &set.tgt_pos)?;
         let order: Vec<u32> = (0..set.targets.len() as u32).collect();
-        self.add_mesh_part(mesh, set, &order, &at_targets, self_mass, out);
+        self.add_mesh_part(mesh, set, &order, Some(&at_targets), self_mass, out);
         self.stats.seconds.interpolate += clock.elapsed().as_secs_f64();
         Ok(())
     }
@@ -403,14 +376,14 @@ impl Ap3m {
         Ok((record, key, fields))
     }
 
-    /// The mesh's field `at` the level's targets `order[j]` (zero where it came summed
+    /// The mesh's field `at` the level's targets `order[j]` (None where it came summed
     /// with the pairs) less each target's own field through the mesh, into `out`.
     pub(super) fn add_mesh_part(
         &self,
         mesh: &SolvedMesh,
         set: &LevelSet,
         order: &[u32],
-        at: &[[f64; 4]],
+        at: Option<&[[f64; 4]]>,
         self_mass: &[f64],
         out: &mut Accum,
     ) {
@@ -422,8 +395,9 @@ impl Ap3m {
         let solver = &solver.0;
         let mesh_part: Vec<(DVec3, f64)> = order
             .par_iter()
-            .zip(at.par_iter())
-            .map(|(&k, f)| {
+            .enumerate()
+            .map(|(j, &k)| {
+                let f = at.map_or([0.0; 4], |at| at[j]);
                 let x = set.tgt_pos[k as usize];
                 let m_self = self_mass[set.targets[k as usize] as usize];
                 let own = if m_self > 0.0 {

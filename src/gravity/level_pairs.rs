@@ -111,8 +111,7 @@ impl Ap3m {
         self.note_pairs(level, pairs);
         self.stats.seconds.pairs += clock.elapsed().as_secs_f64();
         let clock = Instant::now();
-        let zero = vec![[0.0; 4]; order.len()];
-        self.add_mesh_part(mesh, set, &order, &zero, self_mass, out);
+        self.add_mesh_part(mesh, set, &order, None, self_mass, out);
         add_field(set, &order, &res, out);
         self.stats.seconds.interpolate += clock.elapsed().as_secs_f64();
         Ok(())

@@ -64,6 +64,9 @@ fn pp_uniform(kernel: &PpKernel, n_targets: usize) -> PpUniform {
     }
 }
 
+/// A pair pass's layout, pair index, sources and mesh nodes (`Device::pair_layout`).
+type PairLayout = (Layout, Vec<u32>, u32, u32);
+
 /// How the device's pair sources are placed: relative to the grid origin (sent), or
 /// relative to the mesh origin and then shifted in f32 (read from the assignment).
 #[derive(Clone, Copy)]
@@ -409,8 +412,6 @@ impl Device {
                 kind: |k| &mut k.interpolation,
             },
             |up, b| {
-                let fields: Vec<[f32; 4]> =
-                    batch.iter().flat_map(|(_, r)| r.fields.clone()).collect();
                 b.batch_u.write(up, &[layout.uniform(0)])?;
                 b.members.write(up, &layout.members)?;
                 b.mesh_targets.ensure(up.gpu, n as u64 * body)?;
@@ -432,7 +433,11 @@ impl Device {
                         (_, None) => unreachable!("resident targets have a first row"),
                     }
                 }
-                b.mesh_fields.write(up, &fields)?;
+                b.mesh_fields.ensure(up.gpu, 16 * nodes as u64)?;
+                for ((_, r), m) in batch.iter().zip(&layout.members) {
+                    b.mesh_fields
+                        .write_at(up, 16 * m.first_extra as u64, &r.fields)?;
+                }
                 b.mass_hi.ensure(up.gpu, 16)?;
                 b.mass_lo.ensure(up.gpu, 16)?;
                 b.mesh_out.ensure(up.gpu, bytes)
@@ -446,9 +451,10 @@ impl Device {
     }
 
     /// The members of a pair pass, each with its sources and targets in the batch's rows
-    /// (and its mesh's nodes, where it sent them); the pair index (the source orders and target slots of the members that read
-    /// theirs on the device) and the sources of all members together.
-    fn pair_layout(&self, batch: &[(MemberId, &PairRequest)]) -> Result<(Layout, Vec<u32>, u32)> {
+    /// (and its mesh's nodes, where it sent them); the pair index (the source orders and
+    /// target slots of the members that read theirs on the device); the sources and the
+    /// mesh nodes of all members together.
+    fn pair_layout(&self, batch: &[(MemberId, &PairRequest)]) -> Result<PairLayout> {
         let mut layout = Layout::default();
         let (mut first, mut first_cell, mut nodes) = (0u32, 0u32, 0u32);
         let mut index: Vec<u32> = Vec::new();
@@ -479,7 +485,7 @@ impl Device {
             first_cell += r.cell_start.len() as u32;
             nodes += r.mesh.as_ref().map_or(0, |m| m.fields.len() as u32);
         }
-        Ok((layout, index, first))
+        Ok((layout, index, first, nodes))
     }
 
     /// Short-range pair gravity of every member of `batch`, each from its own sources on
@@ -489,7 +495,7 @@ impl Device {
         &mut self,
         batch: &[(MemberId, &PairRequest)],
     ) -> Result<Vec<ReplyBody>> {
-        let (layout, index, n_sources) = self.pair_layout(batch)?;
+        let (layout, index, n_sources, nodes) = self.pair_layout(batch)?;
         let gathers = !index.is_empty();
         let new_table = !self.pp_table;
         let nt = layout.rows as u64;
@@ -532,7 +538,12 @@ impl Device {
                 b.pp_sorted.ensure(up.gpu, n_sources as u64 * body)?;
                 b.pp_targets
                     .ensure(up.gpu, nt * std::mem::size_of::<PpTarget>() as u64)?;
+                b.mesh_fields.ensure(up.gpu, 16 * nodes as u64)?;
                 for ((_, r), m) in batch.iter().zip(&layout.members) {
+                    if let Some(mesh) = &r.mesh {
+                        b.mesh_fields
+                            .write_at(up, 16 * m.first_extra as u64, &mesh.fields)?;
+                    }
                     if let PairSources::Rows(rows) = &r.sources {
                         b.pp_sorted.write_at(up, m.first as u64 * body, rows)?;
                     }
@@ -549,16 +560,6 @@ impl Device {
                     b.pp_index.ensure(up.gpu, 16)?;
                 }
                 b.pp_field.ensure(up.gpu, field_bytes)?;
-                let fields: Vec<[f32; 4]> = batch
-                    .iter()
-                    .filter_map(|(_, r)| r.mesh.as_ref())
-                    .flat_map(|m| m.fields.iter().copied())
-                    .collect();
-                if fields.is_empty() {
-                    b.mesh_fields.ensure(up.gpu, 16)?;
-                } else {
-                    b.mesh_fields.write(up, &fields)?;
-                }
                 b.pp_pairs.ensure(up.gpu, count_bytes)
             },
         )?;

@@ -4,10 +4,12 @@
 //! Per step the host builds the neighbour grid (a counting sort, O(N), cheaper than the
 //! transfer of the particles to sort on the device) and uploads positions, velocities,
 //! u and the previous h in grid order; the kernels return what the host integrates
-//! (h, rho and the neighbour count, from which the host forms P and c; the
-//! accelerations, du/dt and the signal speed). A pass reads what an earlier pass of the
-//! step left on the device where it can (the mesh interpolation and the pair sums read
-//! the assignment's sources, the pair targets that are sources are read from them).
+//! (h and rho, from which the host forms P and c; the accelerations, du/dt and the
+//! signal speed; a level's gravity, its mesh and pair parts summed in one pass), and the
+//! neighbour counts and viscous parts only for a run that records them. A pass reads
+//! what an earlier pass of the step left on the device where it can (the mesh
+//! interpolation and the pair sums read the assignment's sources, the pair targets that
+//! are sources are read from them).
 //! Device buffers are kept and grown, never reallocated per step. Arithmetic is f32
 //! with positions relative to the grid corner; every sum runs in a fixed order per
 //! thread and the mesh and pair counts accumulate in 64-bit integers, so a run is
