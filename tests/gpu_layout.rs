@@ -73,8 +73,10 @@ fn mirrors() -> Vec<Mirror> {
                 n_sources,
                 inv_spacing,
                 scale,
-                _pad0,
-                _pad1
+                from_gas,
+                _pad1,
+                shift,
+                _pad2
             ]
         ),
         mirror!("Batch", BatchUniform, [members, rows, n, _pad]),

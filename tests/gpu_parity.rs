@@ -261,6 +261,20 @@ fn sph_diagnostics_are_sent_back_only_when_asked_for() {
     assert!(same * 1000 >= 999 * gas.len(), "neighbour counts off");
 }
 
+/// The occupied nodes of the CPU mesh `a`, and the largest difference of `b` from it
+/// per node: relative to the node's own (CPU) mass, floored at MASS_FLOOR of the mean
+/// occupied node so that nearly empty nodes count absolutely.
+fn node_error(a: &[f64], b: &[f64], total: f64) -> (usize, f64) {
+    let occupied = a.iter().filter(|&&x| x > 0.0).count();
+    let floor = MASS_FLOOR * total / occupied as f64;
+    let worst = a
+        .iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs() / x.abs().max(floor))
+        .fold(0.0, f64::max);
+    (occupied, worst)
+}
+
 #[test]
 fn mass_assignment_matches_cpu() {
     let _serial = serial();
@@ -291,15 +305,7 @@ fn mass_assignment_matches_cpu() {
             let b = g
                 .assign_mass(&geom, scheme, &parts.pos, &parts.mass)
                 .unwrap();
-            // per node, relative to the node's own (CPU) mass, floored at MASS_FLOOR of
-            // the mean occupied node so that nearly empty nodes count absolutely
-            let occupied = a.iter().filter(|&&x| x > 0.0).count();
-            let floor = MASS_FLOOR * total / occupied as f64;
-            let worst = a
-                .iter()
-                .zip(&b)
-                .map(|(x, y)| (x - y).abs() / x.abs().max(floor))
-                .fold(0.0, f64::max);
+            let (occupied, worst) = node_error(&a, &b, total);
             let (sum_a, sum_b): (f64, f64) = (a.iter().sum(), b.iter().sum());
             let (off_a, off_b) = ((sum_a - total).abs() / total, (sum_b - total).abs() / total);
             eprintln!(
@@ -583,6 +589,97 @@ fn mesh_and_pair_field_matches_cpu() {
         assert!(da <= 1e-4 && dphi <= 1e-4, "read {read}: {da:e} {dphi:e}");
         assert!(only < INTERP_TOL, "mesh-only targets: {only:e}");
     }
+}
+
+/// Gas (two particles in three) and dark matter, half in a clump in a uniform cube (the
+/// dark matter's the wider), one dark particle at a gas particle's position, and the
+/// setup of an isolated run.
+fn gas_and_dark_case() -> (Particles, SphSetup) {
+    let mut rng = ChaCha8Rng::seed_from_u64(23);
+    let mut p = Particles::default();
+    for id in 0..6000u64 {
+        let x = DVec3::new(rng.gen(), rng.gen(), rng.gen()) - 0.5;
+        let kind = if id % 3 == 1 { Kind::Dark } else { Kind::Gas };
+        // the dark matter the wider, so that the pair grid's origin is not the gas's
+        let x = match (id % 2, kind) {
+            (1, _) => 0.1 * x,
+            (_, Kind::Dark) => 1.3 * x,
+            _ => x,
+        };
+        let mass = if kind == Kind::Gas { 1.0 } else { 2.5 } / 6000.0;
+        p.push(id, kind, mass, x, DVec3::ZERO, 1.0);
+    }
+    p.pos[4] = p.pos[3];
+    (p, evrard_case().1)
+}
+
+/// The mesh assignment reading its gas sources where the density pass left them (and
+/// sent the others) against the CPU's assignment, with the passes that read the
+/// assignment's sources after it: the interpolation at them and the pair sums with
+/// targets sent, one of them coincident with a source of another kind.
+#[test]
+fn mesh_sources_read_from_the_gas_match_cpu() {
+    let _serial = serial();
+    let Some(mut g) = gpu() else { return };
+    let (mut p, setup) = gas_and_dark_case();
+    g.density(&mut p, &setup).unwrap();
+    let n_gas = p.kind.iter().filter(|&&k| k == Kind::Gas).count() as u64;
+    let geom = MeshGeometry::isolated(DVec3::new(0.01, -0.02, 0.03), 1.2, 32);
+    let scheme = Assignment::Tsc;
+    let total: f64 = p.mass.iter().sum();
+    let mut cpu = CpuBackend::new();
+    let up = |g: &GpuBackend| g.counters().unwrap().bytes_up;
+
+    // other masses: no source is the device's gas, all are sent
+    let other: Vec<f64> = p.mass.iter().map(|m| 2.0 * m).collect();
+    let before = up(&g);
+    g.assign_mass(&geom, scheme, &p.pos, &other).unwrap();
+    let all_sent = up(&g) - before;
+    let before = up(&g);
+    let mesh_g = g.assign_mass(&geom, scheme, &p.pos, &p.mass).unwrap();
+    let gas_read = up(&g) - before;
+    let mesh_c = cpu.assign_mass(&geom, scheme, &p.pos, &p.mass).unwrap();
+    let (occupied, worst) = node_error(&mesh_c, &mesh_g, total);
+
+    let mut rng = ChaCha8Rng::seed_from_u64(24);
+    let fields: Vec<[f64; 4]> = (0..geom.n * geom.n * geom.n)
+        .map(|_| std::array::from_fn(|_| rng.gen_range(-1.0..1.0)))
+        .collect();
+    let at_g = g.interpolate(&geom, scheme, &fields, &p.pos).unwrap();
+    let at_c = cpu.interpolate(&geom, scheme, &fields, &p.pos).unwrap();
+    let interp = at_c
+        .iter()
+        .zip(&at_g)
+        .flat_map(|(x, y)| (0..4).map(move |c| (x[c] - y[c]).abs()))
+        .fold(0.0, f64::max);
+
+    let kernel = PpKernel {
+        eps: 0.01,
+        a_mesh: 0.04,
+    };
+    let members: Vec<u32> = (0..p.len() as u32).collect();
+    let grid = CellGrid::build(&Domain::isolated(), &p.pos, &members, 0.5 * kernel.range());
+    let targets = PairTargets::at(&p.pos, &p.mass);
+    let (pair_c, _) = cpu
+        .short_range_gravity(kernel, &grid, &p.mass, targets)
+        .unwrap();
+    let (pair_g, _) = g
+        .short_range_gravity(kernel, &grid, &p.mass, targets)
+        .unwrap();
+    let acc = |v: &[(DVec3, f64)]| v.iter().map(|r| r.0).collect::<Vec<_>>();
+    let phi = |v: &[(DVec3, f64)]| v.iter().map(|r| r.1).collect::<Vec<_>>();
+    let da = max_over_rms(&acc(&pair_g), &acc(&pair_c));
+    let dphi = max_over_rms_of(&phi(&pair_g), &phi(&pair_c));
+    eprintln!(
+        "gas read from the density pass: {gas_read} B up, {all_sent} with every source \
+         sent ({n_gas} gas); {occupied} nodes, max node error {worst:.2e}; interpolation at \
+         the sources within {interp:.2e}; pairs with the targets sent max|da|/rms|a| \
+         {da:.2e}, max|dphi|/rms|phi| {dphi:.2e}"
+    );
+    assert_eq!(all_sent - gas_read, 16 * n_gas, "16 B less a gas source");
+    assert!(worst <= NODE_TOL, "node mass off by {worst:e}");
+    assert!(interp < INTERP_TOL, "interpolation off by {interp:e}");
+    assert!(da <= 1e-4 && dphi <= 1e-4, "pairs off: {da:e} {dphi:e}");
 }
 
 #[test]

@@ -7,12 +7,14 @@
 // two u32 words with an explicit carry: integer addition is exact and commutative, so
 // the mesh does not depend on the order the threads run in.
 
-// `mesh` holds the Mesh, `sources` the Bodies relative to the mesh origin; mass_hi and
-// mass_lo the high and low words per node. A batch's members' sources lie one after
-// another, each member's mesh from its first_extra. For the interpolation `targets`
-// holds the targets (relative to the mesh origin), `mesh_fields` the (a_x, a_y, a_z,
-// phi) per node, member by member from its first_extra, and `mesh_out` gets the fields
-// at each target.
+// `mesh` holds the Mesh, `sources` the Bodies relative to the origin they are placed
+// from, mesh.shift from the mesh origin: the gas grid's where a member's first
+// mesh.from_gas are gathered from `gas` (the gas in grid order its density pass left),
+// else the mesh's own. mass_hi and mass_lo hold the high and low words per node. A
+// batch's members' sources lie one after another, each member's mesh from its
+// first_extra. For the interpolation `targets` holds the targets (placed as the sources
+// are), `mesh_fields` the (a_x, a_y, a_z, phi) per node, member by member from its
+// first_extra, and `mesh_out` gets the fields at each target.
 
 const TWO_32: f32 = 4294967296.0;
 
@@ -76,7 +78,7 @@ fn interpolate(inv: Invocation) {
     let p = thread_index(inv);
     if p >= batch.rows { return; }
     enter(p);
-    mesh_out[p] = mesh_field_at(targets[p].pos);
+    mesh_out[p] = mesh_field_at(targets[p].pos + mesh.shift);
 }
 
 // Exact 64-bit fixed-point addition: the low word's wrap carries into the high word.
@@ -94,13 +96,23 @@ fn add_mass(node: u32, m: f32) {
     }
 }
 
+// A member's first mesh.from_gas sources: its gas in grid order, as it is.
+@compute @workgroup_size(WORKGROUP)
+fn gather_gas(inv: Invocation) {
+    let p = thread_index(inv);
+    if p >= batch.rows { return; }
+    let r = enter(p);
+    if r >= mesh.from_gas { return; }
+    sources[p] = gas[me.first + r];
+}
+
 @compute @workgroup_size(WORKGROUP)
 fn assign(inv: Invocation) {
     let p = thread_index(inv);
     if p >= batch.rows { return; }
     enter(p);
     let src = sources[p];
-    let s = src.pos * mesh.inv_spacing;
+    let s = (src.pos + mesh.shift) * mesh.inv_spacing;
     let wx = weights(s.x);
     let wy = weights(s.y);
     let wz = weights(s.z);

@@ -120,8 +120,13 @@ struct Mesh {
     inv_spacing: f32,
     // fixed-point units per unit mass
     scale: f32,
-    _pad0: u32,
+    // the first sources read from the gas from the member's first gas slot (gather_gas)
+    from_gas: u32,
     _pad1: u32,
+    // the origin the sources (and targets read from them) are placed from, less the
+    // mesh's: 0 where they are sent relative to the mesh origin
+    shift: vec3<f32>,
+    _pad2: u32,
 }
 
 // A point mass: position relative to the grid (or mesh) origin, and mass.

@@ -119,11 +119,20 @@ pub struct TracerRequest {
     pub vel_u: Vec<VelU>,
 }
 
-/// Mesh mass assignment of `sources` onto `nodes` nodes.
+/// Mesh mass assignment onto `nodes` nodes of the member's first `mesh.from_gas`
+/// sources, read from the gas its density pass `gas` left on the device, then `sources`.
 pub struct AssignRequest {
     pub mesh: MeshUniform,
+    pub gas: Option<u64>,
     pub sources: Vec<Body>,
     pub nodes: u32,
+}
+
+impl AssignRequest {
+    /// Sources in all, read and sent.
+    pub fn len(&self) -> usize {
+        self.mesh.from_gas as usize + self.sources.len()
+    }
 }
 
 /// The mesh's fields (a_x, a_y, a_z, phi) per node interpolated at `targets`.

@@ -254,12 +254,14 @@ pub const GRAVITY_PP: &[Binding] = &[
     bind("mesh_fields", Read, "array<vec4<f32>>", |b| &b.mesh_fields),
 ];
 
-/// gravity/mesh.wgsl: mesh mass assignment, and the interpolation of the mesh's fields
+/// gravity/mesh.wgsl: mesh mass assignment, its sources gathered first from the gas
+/// the density pass left where they are gas, and the interpolation of the mesh's fields
 /// at the targets.
 pub const MESH: &[Binding] = &[
     BATCH,
     MEMBERS,
-    bind("sources", Read, "array<Body>", |b| &b.mesh_sources),
+    bind("gas", Read, "array<Body>", |b| &b.sorted),
+    bind("sources", ReadWrite, "array<Body>", |b| &b.mesh_sources),
     bind("mass_hi", ReadWrite, "array<atomic<u32>>", |b| &b.mass_hi),
     bind("mass_lo", ReadWrite, "array<atomic<u32>>", |b| &b.mass_lo),
     bind("targets", Read, "array<Body>", |b| &b.mesh_targets),

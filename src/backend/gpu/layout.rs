@@ -169,8 +169,14 @@ pub struct MeshUniform {
     pub n_sources: u32,
     pub inv_spacing: f32,
     pub scale: f32,
-    pub _pad0: u32,
+    /// The first sources read from the gas the density pass left (from the member's
+    /// first gas slot); the rest sent.
+    pub from_gas: u32,
     pub _pad1: u32,
+    /// The origin the sources (and targets read from them) are placed from, less the
+    /// mesh's, in f32: 0 where they are sent relative to the mesh's.
+    pub shift: [f32; 3],
+    pub _pad2: u32,
 }
 
 impl MeshUniform {
@@ -185,8 +191,10 @@ impl MeshUniform {
             n_sources: n_sources as u32,
             inv_spacing: (1.0 / geom.spacing) as f32,
             scale,
-            _pad0: 0,
+            from_gas: 0,
             _pad1: 0,
+            shift: [0.0; 3],
+            _pad2: 0,
         }
     }
 }

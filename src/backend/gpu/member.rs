@@ -2,8 +2,8 @@
 //! between passes (the gas's grid order and origin, the active set, which density pass
 //! its gas on the device came from) and the `Backend` contract over a `Link` to a device:
 //! the device itself for a solo run, the batching service for an ensemble member
-//! (`service.rs`). The passes' host halves are in `sph.rs`, `active.rs`, `tracers.rs`
-//! and `gravity.rs`.
+//! (`service.rs`). The passes' host halves are in `sph.rs`, `active.rs`, `tracers.rs`,
+//! `mesh.rs` and `pairs.rs`.
 
 use super::active::ActiveSet;
 use super::batch::{ReplyBody, Request};
@@ -52,11 +52,16 @@ impl Link for std::sync::Arc<std::sync::Mutex<Device>> {
 }
 
 /// A mesh assignment's sources: the device's number of the assignment, the mesh origin,
-/// the positions and the masses.
+/// the origin the device holds them relative to and that less the mesh's in f32 (the
+/// assignment's `MeshUniform::shift`), the device row of each where it is not its index
+/// (the gas read first), the positions and the masses.
 #[derive(Default)]
 pub(super) struct Assigned {
     pub generation: u64,
     pub origin: DVec3,
+    pub from: DVec3,
+    pub shift: [f32; 3],
+    pub row_of: Option<Vec<u32>>,
     pub pos: Vec<DVec3>,
     pub mass: Vec<f64>,
 }
@@ -68,6 +73,10 @@ pub(super) struct MemberHost {
     pub gas_sorted: Vec<u32>,
     /// Corner of the gas grid (device positions are relative to it).
     pub grid_origin: DVec3,
+    /// The gas's positions and masses in grid order as the last density pass sent them
+    /// (a mesh assignment over them reads them on the device).
+    pub gas_pos: Vec<DVec3>,
+    pub gas_mass: Vec<f64>,
     /// The gas accelerations are on the device for this force pass (the tracer sub-steps
     /// and surgery of a step reuse them).
     pub gas_acc_uploaded: bool,

@@ -8,8 +8,9 @@
 //! signal speed; a level's gravity, its mesh and pair parts summed in one pass), and the
 //! neighbour counts and viscous parts only for a run that records them. A pass reads
 //! what an earlier pass of the step left on the device where it can (the mesh
-//! interpolation and the pair sums read the assignment's sources, the pair targets that
-//! are sources are read from them).
+//! assignment reads the gas the density pass left where its sources are that gas, the
+//! mesh interpolation and the pair sums read the assignment's sources, the pair targets
+//! that are sources are read from them).
 //! Device buffers are kept and grown, never reallocated per step. Arithmetic is f32
 //! with positions relative to the grid corner; every sum runs in a fixed order per
 //! thread and the mesh and pair counts accumulate in 64-bit integers, so a run is
@@ -19,7 +20,7 @@
 //! request and stores the reply) joined by a `Link` to a `Device` (the device's half,
 //! `batch.rs`). A solo run's link is its own device; an ensemble's members share one
 //! device through `service.rs`, which runs each pass once over every member waiting at
-//! it. Each pass (`sph.rs`, `active.rs`, `gravity.rs`, `tracers.rs`) goes through
+//! it. Each pass (`sph.rs`, `active.rs`, `mesh.rs`, `pairs.rs`, `tracers.rs`) goes through
 //! `Device::pass`: upload, dispatch inside a debug group named after the step's pass,
 //! read back.
 
@@ -27,9 +28,10 @@ mod active;
 mod batch;
 mod bindings;
 pub mod context;
-mod gravity;
 pub mod layout;
 mod member;
+mod mesh;
+mod pairs;
 mod pipelines;
 pub mod service;
 mod sph;

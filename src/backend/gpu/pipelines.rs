@@ -112,7 +112,7 @@ const MESH_SPEC: Spec = Spec {
     label: "gravity: mesh",
     parts: &[Whole(MESH)],
     bindings: bindings::MESH,
-    entries: &["assign", "interpolate"],
+    entries: &["gather_gas", "assign", "interpolate"],
 };
 const SPECS: [&Spec; 5] = [
     &DENSITY_SPEC,

@@ -113,13 +113,20 @@ impl MemberHost {
         Ok(grid)
     }
 
-    /// The density request of the gas on `grid` (the active rows aside).
+    /// The density request of the gas on `grid` (the active rows aside); the positions
+    /// and masses sent kept.
     pub(super) fn density_request(
-        &self,
+        &mut self,
         p: &Particles,
         setup: &SphSetup,
         grid: &CellGrid,
     ) -> DensityRequest {
+        self.gas_pos.clear();
+        self.gas_mass.clear();
+        for &i in &self.gas_sorted {
+            self.gas_pos.push(p.pos[i as usize]);
+            self.gas_mass.push(p.mass[i as usize]);
+        }
         DensityRequest {
             grid: GridUniform::new(grid),
             sph: SphUniform::new(setup),

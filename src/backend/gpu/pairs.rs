@@ -1,18 +1,15 @@
-//! The gravity passes on the device: mesh mass assignment and the interpolation of the
-//! mesh's fields at the particles (gravity/mesh.wgsl), and the short-range pair sums of
-//! P3M (gravity/pp.wgsl), which add a level's mesh field at their targets in the same
-//! pass where AP3M asks it (`MeshOps::mesh_and_pair_field`). Over a batch, each member
-//! has its own mesh (its nodes one part of the node arrays) and its own pair grid.
+//! The pair-gravity pass on the device: the short-range pair sums of P3M
+//! (gravity/pp.wgsl), which add a level's mesh field at their targets in the same pass
+//! where AP3M asks it (`MeshOps::mesh_and_pair_field`), their sources read where the
+//! mesh assignment left them (mesh.rs) where they are its sources. Over a batch, each
+//! member has its own pair grid.
 
 use super::batch::{
-    split, AssignRequest, InterpolateRequest, Layout, MemberId, PairMesh, PairRequest, PairSources,
-    PairTargetRows, ReplyBody, Request, Targets,
+    split, Layout, MemberId, PairMesh, PairRequest, PairSources, PairTargetRows, ReplyBody, Request,
 };
 use super::layout::{f32x3, Body, GridUniform, MeshUniform, PpField, PpTarget, PpUniform, NO_ROW};
-use super::member::Assigned;
-use super::member::MemberHost;
+use super::member::{Assigned, MemberHost};
 use super::{rows, Device, Link, Pass};
-use crate::gravity::mesh::{Assignment, MeshGeometry};
 use crate::gravity::pp::PpKernel;
 use crate::gravity::softening;
 use crate::gravity::{MeshAt, PairTargets};
@@ -68,7 +65,8 @@ fn pp_uniform(kernel: &PpKernel, n_targets: usize) -> PpUniform {
 type PairLayout = (Layout, Vec<u32>, u32, u32);
 
 /// How the device's pair sources are placed: relative to the grid origin (sent), or
-/// relative to the mesh origin and then shifted in f32 (read from the assignment).
+/// relative to the origin the assignment placed them from (the mesh's, or the gas
+/// grid's where it read the gas) and then shifted in f32 (read from the assignment).
 #[derive(Clone, Copy)]
 enum Frame {
     Grid(DVec3),
@@ -125,90 +123,9 @@ fn target_rows(grid: &CellGrid, mass: &[f64], t: PairTargets, frame: Frame) -> P
 }
 
 impl MemberHost {
-    /// Mass per mesh node, accumulated in 64-bit fixed point (exact, in any order).
-    pub(super) fn assign_mass(
-        &mut self,
-        link: &mut dyn Link,
-        geom: &MeshGeometry,
-        scheme: Assignment,
-        pos: &[DVec3],
-        mass: &[f64],
-    ) -> Result<Vec<f64>> {
-        let nodes = geom.n * geom.n * geom.n;
-        let total: f64 = mass.iter().sum();
-        // 2^40 fixed-point units for the whole set: ~1e-12 of it per unit, no overflow
-        let scale = if total > 0.0 {
-            (2f64.powi(40) / total) as f32
-        } else {
-            1.0
-        };
-        let request = AssignRequest {
-            mesh: MeshUniform::new(geom, scheme, pos.len(), scale),
-            sources: pos
-                .iter()
-                .zip(mass)
-                .map(|(&x, &m)| Body::new(x, geom.origin, m))
-                .collect(),
-            nodes: nodes as u32,
-        };
-        let reply = self.call(link, Request::Assign(request))?;
-        let ReplyBody::Assign { hi, lo, generation } = reply else {
-            unreachable!("an assignment reply")
-        };
-        // the interpolation at these same positions, and the pair pass over these same
-        // sources, read them where they are (the copies' room kept from step to step)
-        let a = self.assigned.get_or_insert_with(Assigned::default);
-        a.generation = generation;
-        a.origin = geom.origin;
-        a.pos.clear();
-        a.pos.extend_from_slice(pos);
-        a.mass.clear();
-        a.mass.extend_from_slice(mass);
-        let inv_scale = 1.0 / scale as f64;
-        Ok(hi
-            .iter()
-            .zip(&lo)
-            .map(|(&hi, &lo)| (((hi as u64) << 32) | lo as u64) as f64 * inv_scale)
-            .collect())
-    }
-
-    /// The mesh's node fields (a_x, a_y, a_z, phi) interpolated at `pos`, in f32.
-    pub(super) fn interpolate(
-        &mut self,
-        link: &mut dyn Link,
-        geom: &MeshGeometry,
-        scheme: Assignment,
-        fields: &[[f64; 4]],
-        pos: &[DVec3],
-    ) -> Result<Vec<[f64; 4]>> {
-        if pos.is_empty() {
-            return Ok(Vec::new());
-        }
-        let targets = match &self.assigned {
-            Some(a) if a.origin == geom.origin && a.pos[..] == *pos => Targets::Assigned {
-                generation: a.generation,
-                n: pos.len() as u32,
-            },
-            _ => Targets::Rows(
-                pos.iter()
-                    .map(|&x| Body::new(x, geom.origin, 0.0))
-                    .collect(),
-            ),
-        };
-        let request = InterpolateRequest {
-            mesh: MeshUniform::new(geom, scheme, pos.len(), 1.0),
-            fields: fields.iter().map(|f| f.map(|x| x as f32)).collect(),
-            targets,
-        };
-        let ReplyBody::Interpolate(at) = self.call(link, Request::Interpolate(request))? else {
-            unreachable!("an interpolation reply")
-        };
-        Ok(at.iter().map(|f| f.map(|x| x as f64)).collect())
-    }
-
     /// The assignment's sources, where they are the sources on `grid` (in its member
     /// order, with these masses): the device then reads them where they are, moved from
-    /// the mesh origin to the grid's by `shift`.
+    /// the origin they were placed from to the grid's by `shift`.
     fn assigned_sources(&self, grid: &CellGrid, mass: &[f64]) -> Option<(&Assigned, [f32; 3])> {
         let a = self.assigned.as_ref()?;
         let members = grid.members();
@@ -219,7 +136,7 @@ impl MemberHost {
                 .iter()
                 .zip(members)
                 .all(|(x, &k)| a.pos[k as usize] == *x);
-        same.then(|| (a, f32x3(a.origin - grid.origin())))
+        same.then(|| (a, f32x3(a.from - grid.origin())))
     }
 
     /// Short-range pair gravity per unit G at `targets` from the sources on `grid`, and
@@ -276,12 +193,15 @@ impl MemberHost {
         let (sources, frame) = match self.assigned_sources(grid, mass) {
             Some((a, shift)) => {
                 pp.shift = shift;
-                let order = grid.members().to_vec();
+                let order = match &a.row_of {
+                    Some(row_of) => grid.members().iter().map(|&k| row_of[k as usize]).collect(),
+                    None => grid.members().to_vec(),
+                };
                 let sources = PairSources::Assigned {
                     generation: a.generation,
                     order,
                 };
-                (sources, Frame::Shifted(a.origin, shift))
+                (sources, Frame::Shifted(a.from, shift))
             }
             None => {
                 let frame = Frame::Grid(grid.origin());
@@ -322,134 +242,6 @@ impl MemberHost {
 }
 
 impl Device {
-    /// Mesh mass assignment of every member of `batch`, each onto its own mesh.
-    pub(super) fn assign_batch(
-        &mut self,
-        batch: &[(MemberId, &AssignRequest)],
-    ) -> Result<Vec<ReplyBody>> {
-        let mut layout = Layout::default();
-        let mut nodes = 0u32;
-        let mut cohort = Vec::with_capacity(batch.len());
-        for &(member, r) in batch {
-            cohort.push((member, layout.rows, r.sources.len() as u32));
-            layout.push(r.sources.len(), |m| {
-                m.mesh = r.mesh;
-                m.first_extra = nodes;
-            });
-            nodes += r.nodes;
-        }
-        self.mesh_cohort.generation += 1;
-        self.mesh_cohort.members = cohort;
-        let generation = self.mesh_cohort.generation;
-        let n = layout.rows as usize;
-        let bytes = 4 * nodes as u64;
-        let out = self.pass(
-            Pass {
-                family: |f| &f.mesh,
-                upload_group: None,
-                clears: &[(|b| &b.mass_hi, bytes), (|b| &b.mass_lo, bytes)],
-                steps: &[("assign", n)],
-                reads: &[(|b| &b.mass_hi, 0, bytes), (|b| &b.mass_lo, 0, bytes)],
-                phase: |t| &mut t.assign,
-                kind: |k| &mut k.mass_assignment,
-            },
-            |up, b| {
-                let sources: Vec<Body> =
-                    batch.iter().flat_map(|(_, r)| r.sources.clone()).collect();
-                b.batch_u.write(up, &[layout.uniform(0)])?;
-                b.members.write(up, &layout.members)?;
-                b.mesh_sources.write(up, &sources)?;
-                b.mass_hi.ensure(up.gpu, bytes)?;
-                b.mass_lo.ensure(up.gpu, bytes)?;
-                // bound by the family's interpolation, unused here
-                b.mesh_targets.ensure(up.gpu, 16)?;
-                b.mesh_fields.ensure(up.gpu, 16)?;
-                b.mesh_out.ensure(up.gpu, 16)
-            },
-        )?;
-        let counts = || batch.iter().map(|(_, r)| r.nodes as usize);
-        let (hi, lo): (Vec<u32>, Vec<u32>) = (rows(&out[0]), rows(&out[1]));
-        Ok(split(&hi, counts())
-            .into_iter()
-            .zip(split(&lo, counts()))
-            .map(|(hi, lo)| ReplyBody::Assign { hi, lo, generation })
-            .collect())
-    }
-
-    /// The mesh fields of every member of `batch` at its targets, each from its own mesh.
-    pub(super) fn interpolate_batch(
-        &mut self,
-        batch: &[(MemberId, &InterpolateRequest)],
-    ) -> Result<Vec<ReplyBody>> {
-        let mut layout = Layout::default();
-        let mut nodes = 0u32;
-        // where each member's targets come from: its rows, or its sources' first row
-        let mut resident = Vec::with_capacity(batch.len());
-        for &(member, r) in batch {
-            resident.push(match r.targets {
-                Targets::Rows(_) => None,
-                Targets::Assigned { generation, n } => {
-                    Some(self.mesh_cohort.find(member, generation, n)?)
-                }
-            });
-            layout.push(r.targets.len(), |m| {
-                m.mesh = r.mesh;
-                m.first_extra = nodes;
-            });
-            nodes += r.fields.len() as u32;
-        }
-        let n = layout.rows as usize;
-        let bytes = 16 * n as u64;
-        let body = std::mem::size_of::<Body>() as u64;
-        let out = self.pass(
-            Pass {
-                family: |f| &f.mesh,
-                upload_group: None,
-                clears: &[],
-                steps: &[("interpolate", n)],
-                reads: &[(|b| &b.mesh_out, 0, bytes)],
-                phase: |t| &mut t.interpolate,
-                kind: |k| &mut k.interpolation,
-            },
-            |up, b| {
-                b.batch_u.write(up, &[layout.uniform(0)])?;
-                b.members.write(up, &layout.members)?;
-                b.mesh_targets.ensure(up.gpu, n as u64 * body)?;
-                b.mesh_sources.ensure(up.gpu, 16)?;
-                for ((&(_, r), m), from) in batch.iter().zip(&layout.members).zip(&resident) {
-                    let at = m.first_row as u64 * body;
-                    match (&r.targets, from) {
-                        (Targets::Rows(rows), _) => b.mesh_targets.write_at(up, at, rows)?,
-                        (t, Some(first)) => {
-                            let len = t.len() as u64 * body;
-                            up.copy(
-                                &b.mesh_sources,
-                                *first as u64 * body,
-                                &b.mesh_targets,
-                                at,
-                                len,
-                            )
-                        }
-                        (_, None) => unreachable!("resident targets have a first row"),
-                    }
-                }
-                b.mesh_fields.ensure(up.gpu, 16 * nodes as u64)?;
-                for ((_, r), m) in batch.iter().zip(&layout.members) {
-                    b.mesh_fields
-                        .write_at(up, 16 * m.first_extra as u64, &r.fields)?;
-                }
-                b.mass_hi.ensure(up.gpu, 16)?;
-                b.mass_lo.ensure(up.gpu, 16)?;
-                b.mesh_out.ensure(up.gpu, bytes)
-            },
-        )?;
-        let at: Vec<[f32; 4]> = rows(&out[0]);
-        Ok(split(&at, batch.iter().map(|(_, r)| r.targets.len()))
-            .into_iter()
-            .map(ReplyBody::Interpolate)
-            .collect())
-    }
-
     /// The members of a pair pass, each with its sources and targets in the batch's rows
     /// (and its mesh's nodes, where it sent them); the pair index (the source orders and
     /// target slots of the members that read theirs on the device); the sources and the
