@@ -59,8 +59,8 @@ fn mirrors() -> Vec<Mirror> {
             PpUniform,
             [
                 eps2, a2, range2, inv_dx_eps, inv_dx_a, n_targets, table_len, n_pair, inv_eps,
-                inv_eps3, inv_a, inv_a3, shift, src_from, order_at, slots_at, with_mesh, _pad2,
-                to_mesh, _pad3
+                inv_eps3, inv_a, inv_a3, shift, src_from, mask_at, rows_at, with_mesh, all_rows,
+                to_mesh, sort
             ]
         ),
         mirror!(
@@ -79,7 +79,7 @@ fn mirrors() -> Vec<Mirror> {
                 _pad2
             ]
         ),
-        mirror!("Batch", BatchUniform, [members, rows, n, _pad]),
+        mirror!("Batch", BatchUniform, [members, rows, n, cells]),
         mirror!(
             "Member",
             MemberRaw,

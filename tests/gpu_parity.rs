@@ -476,19 +476,24 @@ fn pair_gravity_matches_cpu() {
             // pairs at r = range in f32 may fall either side of it
             assert!(pairs_c.abs_diff(pairs_d) as f64 <= 1e-5 * pairs_c as f64);
             assert!(err <= 1e-4 && err_phi <= 1e-4, "{inputs:?}");
-            // 16 B a source and 16 a target when sent, 4 for each read from the device
+            // 16 B a source and 16 a target when sent, nothing for each read from the
+            // device: the device sorts the sources it reads into the grid, and targets
+            // that are every source come back in the sources' order
             let saved = match inputs {
                 Sent => {
                     sent_up = up_bytes;
                     0
                 }
-                TargetsAsSources | SourcesAssigned => 12,
-                BothHeld => 24,
+                TargetsAsSources | SourcesAssigned => 16,
+                BothHeld => 32,
             };
             assert!(
                 up_bytes + saved * pos.len() as u64 <= sent_up,
                 "{inputs:?}: {up_bytes} B up, {sent_up} sent"
             );
+            if matches!(inputs, BothHeld) {
+                assert!(up_bytes < 2048, "{up_bytes} B up with both held");
+            }
         }
     }
 }

@@ -9,7 +9,7 @@
 
 // `pp` holds the Pp; `table` the (F/r, phi) of S2(1) at entries 0..=table_len. The
 // targets of a batch's members lie one after another, each member's sources on its own
-// grid.
+// grid. Appended: scan.wgsl, the prefix sum of the grid's sort.
 
 // (F/r, phi) of S2(s) at r^2 = x < s^2, with inv_dx = table_len / s^2 and the scales
 // (1/s^3, 1/s).
@@ -42,28 +42,100 @@ fn correction(x: f32) -> vec2<f32> {
     return v;
 }
 
-// The sources of the members that read theirs from their mesh assignment: grid slot s
-// holds the assignment's source index[order_at + s], moved to the grid's origin.
+// A pass whose members read their sources from the mesh assignment sorts them into
+// their grids here rather than be sent the grids' orders: a counting sort of each
+// member's source rows into its cells (count_cells, the prefix sum of scan.wgsl over
+// every member's cells, scatter_cells), then each cell's members put in the order of
+// their rows (sort_cells), so the grid does not depend on the order the threads run in
+// and a member's grid is that of its solo run. `rows` holds the sources in the order of
+// their rows, relative to the grid origin; `cell_count`, `cell_of` and `scattered` are
+// the sort's own. A pass whose sources are sent gets them in grid order in `sorted`,
+// with the cell starts (pp.sort = 0), its rows its grid slots.
+
+fn scan_len() -> u32 {
+    return batch.cells;
+}
+
+fn scan_count(i: u32) -> u32 {
+    return atomicLoad(&cell_count[i]);
+}
+
+fn scan_start(i: u32) -> u32 {
+    return cell_start[i];
+}
+
+fn set_scan_start(i: u32, v: u32) {
+    cell_start[i] = v;
+}
+
+// Source row s, read from the member's mesh assignment and moved from the assignment's
+// frame to the grid's, counted in its cell.
 @compute @workgroup_size(WORKGROUP)
-fn gather_sources(inv: Invocation) {
+fn count_cells(inv: Invocation) {
     let s = thread_index(inv);
     if s >= batch.n { return; }
     enter_slot(s);
-    if pp.order_at == NO_ROW { return; }
-    let src = mesh_sources[pp.src_from + index[pp.order_at + s - me.first]];
-    sorted[s] = Body(src.pos + pp.shift, src.mass);
+    let src = mesh_sources[pp.src_from + s - me.first];
+    rows[s] = Body(src.pos + pp.shift, src.mass);
+    let c = cell_coords(rows[s].pos);
+    let cell = me.first_cell + cell_index(c.x, c.y, c.z);
+    cell_of[s] = cell;
+    atomicAdd(&cell_count[cell], 1u);
 }
 
-// The targets of the members whose targets are among their sources: target j is grid
-// slot index[slots_at + j], its own mass that source's.
+// Each source row to a place in its cell, in whatever order the threads come; the
+// counts run down to 0 as the places are taken.
+@compute @workgroup_size(WORKGROUP)
+fn scatter_cells(inv: Invocation) {
+    let s = thread_index(inv);
+    if s >= batch.n { return; }
+    let cell = cell_of[s];
+    scattered[cell_start[cell] + atomicSub(&cell_count[cell], 1u) - 1u] = s;
+}
+
+// Each source into its grid slot: its cell's first, plus the rows of the cell before
+// its own.
+@compute @workgroup_size(WORKGROUP)
+fn sort_cells(inv: Invocation) {
+    let s = thread_index(inv);
+    if s >= batch.n { return; }
+    let cell = cell_of[s];
+    let first = cell_start[cell];
+    var rank = 0u;
+    for (var k = first; k < cell_start[cell + 1u]; k++) {
+        rank += select(0u, 1u, scattered[k] < s);
+    }
+    sorted[first + rank] = rows[s];
+}
+
+// The targets of the members whose targets are among their sources: target j is
+// source row j (all_rows) or index[rows_at + j], its own mass that source's.
 @compute @workgroup_size(WORKGROUP)
 fn gather_targets(inv: Invocation) {
     let t = thread_index(inv);
     if t >= batch.rows { return; }
     let j = enter(t);
-    if pp.slots_at == NO_ROW { return; }
-    let b = sorted[me.first + index[pp.slots_at + j]];
+    var s = me.first + j;
+    if pp.all_rows == 0u {
+        if pp.rows_at == NO_ROW { return; }
+        s = me.first + index[pp.rows_at + j];
+    }
+    var b: Body;
+    if pp.sort != 0u {
+        b = rows[s];
+    } else {
+        b = sorted[s];
+    }
     targets[t] = PpTarget(b.pos, b.mass);
+}
+
+// Whether the member's target j takes the pair sum: its bit in the mask where the
+// member sent one, else j < n_pair.
+fn takes_pairs(j: u32) -> bool {
+    if pp.mask_at == NO_ROW {
+        return j < pp.n_pair;
+    }
+    return ((index[pp.mask_at + j / 32u] >> (j % 32u)) & 1u) != 0u;
 }
 
 // Adds a target's pair count to its member's, a 64-bit integer in two words (low, high)
@@ -75,8 +147,8 @@ fn count_pairs(member: u32, count: u32) {
     }
 }
 
-// The pair correction at target t (the first n_pair targets of its member; the others
-// take none), and the member's mesh field there where it sent one (with_mesh).
+// The pair correction at target t (where it takes the pair sum, `takes_pairs`), and the
+// member's mesh field there where it sent one (with_mesh).
 @compute @workgroup_size(WORKGROUP)
 fn short_range(inv: Invocation) {
     let t = thread_index(inv);
@@ -87,7 +159,7 @@ fn short_range(inv: Invocation) {
     var acc = vec3<f32>(0.0);
     var phi = 0.0;
     var count = 0u;
-    if t - me.first_row < pp.n_pair {
+    if takes_pairs(t - me.first_row) {
         var coincident = 0.0;
         var nb = walk_within(x, sqrt(pp.range2));
         while walk_next(&nb) {

@@ -33,51 +33,22 @@ fn rev_count_pass(inv: Invocation) {
     visit_reverse(s, false);
 }
 
-// rev_start = the exclusive prefix sum of rev_count (n + 1 offsets, n = batch.n), in three passes over
-// chunks of SCAN_CHUNK counts: each chunk's total, the offsets of the chunks (one
-// thread), then each chunk's offsets. The chunk totals are kept after the n + 1 offsets,
-// in rev_start[n + 1 + c]. Integer sums are exact, so the order does not matter.
-@compute @workgroup_size(WORKGROUP)
-fn rev_scan_chunks(inv: Invocation) {
-    let c = thread_index(inv);
-    let counts = scan_chunk(c);
-    if counts.x >= batch.n { return; }
-    var total = 0u;
-    for (var s = counts.x; s < counts.y; s++) {
-        total += atomicLoad(&rev_count[s]);
-    }
-    rev_start[batch.n + 1u + c] = total;
+// rev_start = the exclusive prefix sum of rev_count (n + 1 offsets, n = batch.n), by
+// scan.wgsl; its chunk totals are kept after the n + 1 offsets.
+fn scan_len() -> u32 {
+    return batch.n;
 }
 
-@compute @workgroup_size(WORKGROUP)
-fn rev_scan_totals(inv: Invocation) {
-    if thread_index(inv) != 0u { return; }
-    let chunks = (batch.n + SCAN_CHUNK - 1u) / SCAN_CHUNK;
-    var offset = 0u;
-    for (var c = 0u; c < chunks; c++) {
-        let total = rev_start[batch.n + 1u + c];
-        rev_start[batch.n + 1u + c] = offset;
-        offset += total;
-    }
-    rev_start[batch.n] = offset;
+fn scan_count(i: u32) -> u32 {
+    return atomicLoad(&rev_count[i]);
 }
 
-@compute @workgroup_size(WORKGROUP)
-fn rev_scan_offsets(inv: Invocation) {
-    let c = thread_index(inv);
-    let counts = scan_chunk(c);
-    if counts.x >= batch.n { return; }
-    var offset = rev_start[batch.n + 1u + c];
-    for (var s = counts.x; s < counts.y; s++) {
-        rev_start[s] = offset;
-        offset += atomicLoad(&rev_count[s]);
-    }
+fn scan_start(i: u32) -> u32 {
+    return rev_start[i];
 }
 
-// The first and one past the last count of scan chunk c.
-fn scan_chunk(c: u32) -> vec2<u32> {
-    let lo = c * SCAN_CHUNK;
-    return vec2<u32>(lo, min(lo + SCAN_CHUNK, batch.n));
+fn set_scan_start(i: u32, v: u32) {
+    rev_start[i] = v;
 }
 
 @compute @workgroup_size(WORKGROUP)

@@ -25,9 +25,11 @@ struct Batch {
     members: u32,
     // threads of the pass, all members together
     rows: u32,
-    // gas slots on the device, all members together
+    // gas slots (pair sources) on the device, all members together
     n: u32,
-    _pad: u32,
+    // entries of the pass's per-member cell arrays, all members together (the pair
+    // grids'; 0 where the pass has none)
+    cells: u32,
 }
 
 // The neighbour grid (CellGrid) as the device sees it.
@@ -87,26 +89,34 @@ struct Pp {
     n_targets: u32,
     // intervals of the table; entries 0..=table_len
     table_len: u32,
-    // the targets that take the pair sum, the first n_pair (the others the mesh only)
+    // the targets that take the pair sum, the first n_pair (the others the mesh only),
+    // where no mask is sent
     n_pair: u32,
     // the unit table's scales: phi by 1/s, F/r by 1/s^3 for s = eps, a_mesh
     inv_eps: f32,
     inv_eps3: f32,
     inv_a: f32,
     inv_a3: f32,
-    // the mesh origin less the pair grid's, for sources read from the assignment
+    // the origin the assignment placed its sources from less the pair grid's, for
+    // sources read from the assignment
     shift: vec3<f32>,
     // the member's first row of the assignment's sources (NO_ROW: sources sent)
     src_from: u32,
-    // where its source order and target slots start in `index` (NO_ROW: sent)
-    order_at: u32,
-    slots_at: u32,
+    // where its mask of the targets that take the pair sum starts in `index` (bit j of
+    // word j / 32; NO_ROW: the first n_pair)
+    mask_at: u32,
+    // where its list of the source rows its targets are starts in `index` (NO_ROW:
+    // targets sent, or every source row: all_rows)
+    rows_at: u32,
     // 1: add the member's mesh field at each target (`mesh`, `mesh_fields`)
     with_mesh: u32,
-    _pad2: u32,
+    // 1: target j is source row j, for every source row
+    all_rows: u32,
     // the pair grid's origin less the mesh's, from a target to the mesh's frame
     to_mesh: vec3<f32>,
-    _pad3: u32,
+    // 1: the member's sources are sorted into its grid here (from `rows`); 0: they
+    // come in grid order (in `sorted`) with the grid's cell starts
+    sort: u32,
 }
 
 // Mesh mass assignment (MeshGeometry and Assignment).

@@ -9,7 +9,8 @@
 
 use super::batch::{ActiveRows, DensityRequest, Layout, MemberId};
 use super::member::MemberHost;
-use super::sph::{check_periodic_h, density_reads, scan_steps, store_density, DensityOut};
+use super::pipelines::scan_steps;
+use super::sph::{check_periodic_h, density_reads, store_density, DensityOut};
 use super::{rows, Device, Link, Pass};
 use crate::backend::SphSetup;
 use crate::particles::Particles;

@@ -184,12 +184,14 @@ impl MeshCohort {
 }
 
 /// Short-range pair gravity at `targets` from the sources on the member's pair grid
-/// (at the first `pp.n_pair`), with the level's mesh field added at every target where
-/// `mesh` is sent (`pp.with_mesh`).
+/// (its geometry and its `cells` cell-start entries; the device sorts the sources into
+/// it where they are read from the assignment), the targets that take the pair sum the
+/// first `pp.n_pair` or those of the mask sent, with the level's mesh field added at
+/// every target where `mesh` is sent (`pp.with_mesh`).
 pub struct PairRequest {
     pub pp: PpUniform,
     pub grid: GridUniform,
-    pub cell_start: Vec<u32>,
+    pub cells: u32,
     pub sources: PairSources,
     pub targets: PairTargetRows,
     pub mesh: Option<PairMesh>,
@@ -202,20 +204,25 @@ pub struct PairMesh {
     pub fields: Vec<[f32; 4]>,
 }
 
-/// Where a pair pass's sources (in the pair grid's order) come from.
+/// Where a pair pass's sources (its rows) come from.
 pub enum PairSources {
-    /// These rows, relative to the grid origin.
-    Rows(Vec<Body>),
-    /// The sources of the member's assignment `generation`, still on the device:
-    /// grid slot s holds its source order[s], moved by the uniform's shift.
-    Assigned { generation: u64, order: Vec<u32> },
+    /// These rows, relative to the grid origin, in grid order (its rows its slots), with
+    /// the grid's cell starts.
+    Rows {
+        rows: Vec<Body>,
+        cell_start: Vec<u32>,
+    },
+    /// The `n` sources of the member's assignment `generation`, still on the device, in
+    /// its rows' order, moved by the uniform's shift: the device sorts them into the grid
+    /// (in the order of their rows within a cell).
+    Assigned { generation: u64, n: u32 },
 }
 
 impl PairSources {
     pub fn len(&self) -> usize {
         match self {
-            PairSources::Rows(rows) => rows.len(),
-            PairSources::Assigned { order, .. } => order.len(),
+            PairSources::Rows { rows, .. } => rows.len(),
+            PairSources::Assigned { n, .. } => *n as usize,
         }
     }
 }
@@ -224,17 +231,26 @@ impl PairSources {
 pub enum PairTargetRows {
     /// These rows, in the sources' frame.
     Rows(Vec<PpTarget>),
-    /// Sources of the pass itself: target j is grid slot slots[j], its own mass that
-    /// source's.
-    Slots(Vec<u32>),
+    /// Source rows of the pass itself: target j is source row rows[j], its own mass
+    /// that source's.
+    SourceRows(Vec<u32>),
+    /// Every one of the pass's `n` source rows, in order; where `mask` is sent, those
+    /// whose bit is set take the pair sum (bit r of word r / 32), else all.
+    AllRows { n: u32, mask: Option<Vec<u32>> },
 }
 
 impl PairTargetRows {
     pub fn len(&self) -> usize {
         match self {
             PairTargetRows::Rows(rows) => rows.len(),
-            PairTargetRows::Slots(slots) => slots.len(),
+            PairTargetRows::SourceRows(rows) => rows.len(),
+            PairTargetRows::AllRows { n, .. } => *n as usize,
         }
+    }
+
+    /// The targets are read from the sources on the device.
+    pub fn is_read(&self) -> bool {
+        !matches!(self, PairTargetRows::Rows(_))
     }
 }
 
@@ -337,7 +353,7 @@ impl Layout {
             members: self.members.len() as u32,
             rows: self.rows,
             n,
-            _pad: 0,
+            cells: 0,
         }
     }
 }

@@ -38,6 +38,10 @@ pub struct Buffers {
     pub pp_field: DeviceArray,
     pub pp_pairs: DeviceArray,
     pub pp_index: DeviceArray,
+    pub pp_rows: DeviceArray,
+    pub pp_cell_of: DeviceArray,
+    pub pp_cell_count: DeviceArray,
+    pub pp_scattered: DeviceArray,
     // mesh assignment
     pub mesh_sources: DeviceArray,
     pub mass_hi: DeviceArray,
@@ -80,7 +84,11 @@ impl Buffers {
             pp_table: s("pair tables"),
             pp_field: s("pair field"),
             pp_pairs: s("pair counts per member (low, high words)"),
-            pp_index: s("pair source order and target slots"),
+            pp_index: s("pair masks and target rows"),
+            pp_rows: s("pair sources in row order"),
+            pp_cell_of: s("pair cell of each source row"),
+            pp_cell_count: s("pair sources per cell"),
+            pp_scattered: s("pair source rows scattered into cells"),
             mesh_sources: s("mesh sources"),
             mass_hi: DeviceArray::mesh("mesh mass (high words)"),
             mass_lo: DeviceArray::mesh("mesh mass (low words)"),
@@ -121,6 +129,10 @@ impl Buffers {
             &self.pp_field,
             &self.pp_pairs,
             &self.pp_index,
+            &self.pp_rows,
+            &self.pp_cell_of,
+            &self.pp_cell_count,
+            &self.pp_scattered,
             &self.mesh_sources,
             &self.mass_hi,
             &self.mass_lo,
@@ -234,24 +246,34 @@ pub const TRACERS: &[Binding] = &[
     }),
 ];
 
-/// gravity/pp.wgsl: short-range pair gravity, on the sources' own grid, with the level's
-/// mesh field added where the member sends it; the sources and targets it can read from
-/// what the device holds gathered first.
+/// gravity/pp.wgsl: short-range pair gravity, on the sources' own grid sorted on the
+/// device, with the level's mesh field added where the member sends it; the sources
+/// and targets it can read from what the device holds.
 pub const GRAVITY_PP: &[Binding] = &[
     BATCH,
     MEMBERS,
-    bind("cell_start", Read, "array<u32>", |b| &b.pp_cell_start),
+    // the grid: its cell starts (and the prefix sum's chunk totals after them) and the
+    // sources in grid order, both made by the sort
+    bind("cell_start", ReadWrite, "array<u32>", |b| &b.pp_cell_start),
     bind("sorted", ReadWrite, "array<Body>", |b| &b.pp_sorted),
     bind("targets", ReadWrite, "array<PpTarget>", |b| &b.pp_targets),
-    // the mesh assignment's sources, and where the pass reads its sources and targets
-    // among them (gather_sources, gather_targets)
+    // the mesh assignment's sources, which a member's sources can be
     bind("mesh_sources", Read, "array<Body>", |b| &b.mesh_sources),
+    // the members' masks of the targets that take pairs and lists of target rows
     bind("index", Read, "array<u32>", |b| &b.pp_index),
     bind("table", Read, "array<vec2<f32>>", |b| &b.pp_table),
     bind("field", ReadWrite, "array<PpField>", |b| &b.pp_field),
     bind("pairs", ReadWrite, "array<atomic<u32>>", |b| &b.pp_pairs),
     // the level's mesh fields, added at the targets (mesh.wgsl's stencil)
     bind("mesh_fields", Read, "array<vec4<f32>>", |b| &b.mesh_fields),
+    // the sort's: the sources in the order of their rows, each row's cell, the counts
+    // per cell, the rows as scattered into their cells
+    bind("rows", ReadWrite, "array<Body>", |b| &b.pp_rows),
+    bind("cell_of", ReadWrite, "array<u32>", |b| &b.pp_cell_of),
+    bind("cell_count", ReadWrite, "array<atomic<u32>>", |b| {
+        &b.pp_cell_count
+    }),
+    bind("scattered", ReadWrite, "array<u32>", |b| &b.pp_scattered),
 ];
 
 /// gravity/mesh.wgsl: mesh mass assignment, its sources gathered first from the gas

@@ -136,27 +136,34 @@ pub struct PpUniform {
     pub inv_dx_a: f32,
     pub n_targets: u32,
     pub table_len: u32,
-    /// The first n_pair targets take the pair sum, the others the mesh field only.
+    /// The first n_pair targets take the pair sum, the others the mesh field only
+    /// (where no mask is sent).
     pub n_pair: u32,
     /// 1/eps, 1/eps^3, 1/a_mesh, 1/a_mesh^3: the unit table's scales (phi, F/r).
     pub inv_eps: f32,
     pub inv_eps3: f32,
     pub inv_a: f32,
     pub inv_a3: f32,
-    /// The mesh origin less the pair grid's, added to sources read from the assignment.
+    /// The origin the assignment placed its sources from less the pair grid's, added to
+    /// sources read from the assignment.
     pub shift: [f32; 3],
     /// The member's first row of the assignment's sources, or NO_ROW (sources sent).
     pub src_from: u32,
-    /// Where the member's source order and target slots start in the pair index, or
-    /// NO_ROW (sources or targets sent).
-    pub order_at: u32,
-    pub slots_at: u32,
+    /// Where the member's mask of the targets that take the pair sum starts in the pair
+    /// index (bit j of word j / 32), or NO_ROW (the first n_pair).
+    pub mask_at: u32,
+    /// Where the member's list of the source rows its targets are starts in the pair
+    /// index, or NO_ROW (targets sent, or all its source rows: `all_rows`).
+    pub rows_at: u32,
     /// 1: add the member's mesh field at each target.
     pub with_mesh: u32,
-    pub _pad2: u32,
+    /// 1: target j is source row j, for every source row.
+    pub all_rows: u32,
     /// The pair grid's origin less the mesh's.
     pub to_mesh: [f32; 3],
-    pub _pad3: u32,
+    /// 1: the device sorts the member's sources into its grid (read from the
+    /// assignment); 0: they come in grid order with the grid's cell starts.
+    pub sort: u32,
 }
 
 /// `Mesh`.
@@ -364,7 +371,9 @@ pub struct BatchUniform {
     pub members: u32,
     pub rows: u32,
     pub n: u32,
-    pub _pad: u32,
+    /// Entries of the pass's per-member cell arrays, all members together (the pair
+    /// grids'; 0 where the pass has none).
+    pub cells: u32,
 }
 
 /// `Member`: one member of a batch, with the settings of the pass (those it does not

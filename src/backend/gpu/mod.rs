@@ -1,16 +1,17 @@
 //! The GPU backend: the backend contract as WGSL compute kernels (`shaders/`) run through
 //! wgpu, on any adapter wgpu finds (a workstation or cluster GPU, or lavapipe).
 //!
-//! Per step the host builds the neighbour grid (a counting sort, O(N), cheaper than the
-//! transfer of the particles to sort on the device) and uploads positions, velocities,
-//! u and the previous h in grid order; the kernels return what the host integrates
-//! (h and rho, from which the host forms P and c; the accelerations, du/dt and the
-//! signal speed; a level's gravity, its mesh and pair parts summed in one pass), and the
-//! neighbour counts and viscous parts only for a run that records them. A pass reads
-//! what an earlier pass of the step left on the device where it can (the mesh
-//! assignment reads the gas the density pass left where its sources are that gas, the
-//! mesh interpolation and the pair sums read the assignment's sources, the pair targets
-//! that are sources are read from them).
+//! Per step the host builds the gas's neighbour grid (a counting sort, O(N)) and uploads
+//! positions, velocities, u and the previous h in grid order; the pair pass sorts its
+//! sources into its grid on the device (a counting sort kept in the order of the
+//! sources' rows within each cell, so it does not depend on the order threads run in).
+//! The kernels return what the host integrates (h and rho, from which the host forms P
+//! and c; the accelerations, du/dt and the signal speed; a level's gravity, its mesh and
+//! pair parts summed in one pass), and the neighbour counts and viscous parts only for a
+//! run that records them. A pass reads what an earlier pass of the step left on the
+//! device where it can (the mesh assignment reads the gas the density pass left where
+//! its sources are that gas, the mesh interpolation and the pair sums read the
+//! assignment's sources, the pair targets that are sources are read from them).
 //! Device buffers are kept and grown, never reallocated per step. Arithmetic is f32
 //! with positions relative to the grid corner; every sum runs in a fixed order per
 //! thread and the mesh and pair counts accumulate in 64-bit integers, so a run is

@@ -1,15 +1,21 @@
 //! The pair-gravity pass on the device: the short-range pair sums of P3M
 //! (gravity/pp.wgsl), which add a level's mesh field at their targets in the same pass
 //! where AP3M asks it (`MeshOps::mesh_and_pair_field`), their sources read where the
-//! mesh assignment left them (mesh.rs) where they are its sources. Over a batch, each
-//! member has its own pair grid.
+//! mesh assignment left them (mesh.rs) where they are its sources, and sorted into the
+//! pair grid on the device: the host sends the grid's geometry, not its order or its
+//! cell starts. Targets that are every source once are read from them and come back in
+//! the sources' row order, with a bit each for whether they take the pair sum. Over a
+//! batch, each member has its own pair grid.
 
 use super::batch::{
     split, Layout, MemberId, PairMesh, PairRequest, PairSources, PairTargetRows, ReplyBody, Request,
 };
+use super::bindings::Buffers;
 use super::layout::{f32x3, Body, GridUniform, MeshUniform, PpField, PpTarget, PpUniform, NO_ROW};
 use super::member::{Assigned, MemberHost};
-use super::{rows, Device, Link, Pass};
+use super::pipelines::scan_steps;
+use super::staging::Upload;
+use super::{rows, Device, Link, Pass, SCAN_CHUNK};
 use crate::gravity::pp::PpKernel;
 use crate::gravity::softening;
 use crate::gravity::{MeshAt, PairTargets};
@@ -52,17 +58,24 @@ fn pp_uniform(kernel: &PpKernel, n_targets: usize) -> PpUniform {
         inv_a3: (1.0 / (a * a * a)) as f32,
         shift: [0.0; 3],
         src_from: NO_ROW,
-        order_at: NO_ROW,
-        slots_at: NO_ROW,
+        mask_at: NO_ROW,
+        rows_at: NO_ROW,
         with_mesh: 0,
-        _pad2: 0,
+        all_rows: 0,
         to_mesh: [0.0; 3],
-        _pad3: 0,
+        sort: 0,
     }
 }
 
-/// A pair pass's layout, pair index, sources and mesh nodes (`Device::pair_layout`).
-type PairLayout = (Layout, Vec<u32>, u32, u32);
+/// A pair pass's layout, its pair index and its sources, cell entries and mesh nodes,
+/// all members together (`Device::pair_layout`).
+struct PairLayout {
+    layout: Layout,
+    index: Vec<u32>,
+    sources: u32,
+    cells: u32,
+    nodes: u32,
+}
 
 /// How the device's pair sources are placed: relative to the grid origin (sent), or
 /// relative to the origin the assignment placed them from (the mesh's, or the gas
@@ -87,39 +100,88 @@ impl Frame {
     }
 }
 
-/// The pair pass's targets: grid slots where the caller's `as_sources` holds (each
-/// target at its source's position, with its mass), else rows in the sources' frame.
-fn target_rows(grid: &CellGrid, mass: &[f64], t: PairTargets, frame: Frame) -> PairTargetRows {
-    if let Some(ks) = t.as_sources {
-        let members = grid.members();
-        // members index `mass`, and may be a part of it
-        let mut slot_of = vec![u32::MAX; mass.len()];
-        for (s, &k) in members.iter().enumerate() {
-            slot_of[k as usize] = s as u32;
-        }
-        let sorted = grid.sorted_pos();
-        let slots: Option<Vec<u32>> = ks
-            .iter()
-            .zip(t.pos.iter().zip(t.self_mass))
-            .map(|(&k, (x, &m))| {
-                let s = *slot_of.get(k as usize)?;
-                (s != u32::MAX && sorted[s as usize] == *x && mass[k as usize] == m).then_some(s)
-            })
-            .collect();
-        if let Some(slots) = slots.filter(|s| s.len() == t.pos.len()) {
-            return PairTargetRows::Slots(slots);
+/// The device row of each source (an index into `mass`; u32::MAX for those not on the
+/// grid): the assignment's rows where the sources are read from it, else the grid's
+/// slots, the order they are sent in.
+fn source_rows(grid: &CellGrid, mass: &[f64], assigned: Option<&Assigned>) -> Vec<u32> {
+    match assigned {
+        Some(a) => match &a.row_of {
+            Some(row_of) => row_of.clone(),
+            None => (0..mass.len() as u32).collect(),
+        },
+        None => {
+            let mut row = vec![u32::MAX; mass.len()];
+            for (s, &k) in grid.members().iter().enumerate() {
+                row[k as usize] = s as u32;
+            }
+            row
         }
     }
-    PairTargetRows::Rows(
-        t.pos
+}
+
+/// Where the targets are sources of the pass (the caller's `as_sources`, checked: each
+/// target at its source's position, with its mass), the source row of each.
+fn rows_of_targets(
+    grid: &CellGrid,
+    mass: &[f64],
+    t: PairTargets,
+    rows: &[u32],
+) -> Option<Vec<u32>> {
+    let ks = t.as_sources?;
+    let members = grid.members();
+    let mut slot_of = vec![u32::MAX; mass.len()];
+    for (s, &k) in members.iter().enumerate() {
+        slot_of[k as usize] = s as u32;
+    }
+    let sorted = grid.sorted_pos();
+    let found: Option<Vec<u32>> = ks
+        .iter()
+        .zip(t.pos.iter().zip(t.self_mass))
+        .map(|(&k, (x, &m))| {
+            let s = *slot_of.get(k as usize)?;
+            let same = s != u32::MAX && sorted[s as usize] == *x && mass[k as usize] == m;
+            same.then(|| rows[k as usize])
+        })
+        .collect();
+    found.filter(|r| r.len() == t.pos.len())
+}
+
+/// The pair pass's targets and, where they come back in the sources' row order, the row
+/// of each target: every source row in order where the targets are every source once
+/// (with the mask of the rows that take the pair sum, the first `n_pair` targets'),
+/// listed source rows where they are some of the sources, else rows in the sources'
+/// frame.
+fn target_rows(
+    t: PairTargets,
+    of_targets: Option<Vec<u32>>,
+    n_sources: usize,
+    n_pair: usize,
+    frame: Frame,
+) -> (PairTargetRows, Option<Vec<u32>>) {
+    let Some(rows) = of_targets else {
+        let placed = t.pos.iter().zip(t.self_mass).map(|(&x, &m)| PpTarget {
+            pos: frame.place(x),
+            self_mass: m as f32,
+        });
+        return (PairTargetRows::Rows(placed.collect()), None);
+    };
+    let mut seen = vec![false; n_sources];
+    let every = rows.len() == n_sources
+        && rows
             .iter()
-            .zip(t.self_mass)
-            .map(|(&x, &m)| PpTarget {
-                pos: frame.place(x),
-                self_mass: m as f32,
-            })
-            .collect(),
-    )
+            .all(|&r| !std::mem::replace(&mut seen[r as usize], true));
+    if !every {
+        return (PairTargetRows::SourceRows(rows), None);
+    }
+    let mask = (n_pair < rows.len()).then(|| {
+        let mut words = vec![0u32; n_sources.div_ceil(32)];
+        for &r in &rows[..n_pair] {
+            words[r as usize / 32] |= 1 << (r % 32);
+        }
+        words
+    });
+    let n = n_sources as u32;
+    (PairTargetRows::AllRows { n, mask }, Some(rows))
 }
 
 impl MemberHost {
@@ -150,8 +212,9 @@ impl MemberHost {
         mass: &[f64],
         targets: PairTargets,
     ) -> Result<(Vec<(DVec3, f64)>, u64)> {
-        let request = self.pair_request(kernel, grid, mass, targets);
-        self.pair_call(link, request)
+        let n_pair = targets.pos.len();
+        let (request, order) = self.pair_request(kernel, grid, mass, targets, n_pair);
+        self.pair_call(link, request, order)
     }
 
     /// As `short_range_gravity` at the first `n_pair` targets, with the level's mesh
@@ -168,100 +231,119 @@ impl MemberHost {
         at: MeshAt,
     ) -> Result<(Vec<(DVec3, f64)>, u64)> {
         let n_targets = targets.pos.len();
-        let mut request = self.pair_request(kernel, grid, mass, targets);
-        request.pp.n_pair = n_pair as u32;
+        let (mut request, order) = self.pair_request(kernel, grid, mass, targets, n_pair);
         request.pp.with_mesh = 1;
         request.pp.to_mesh = f32x3(grid.origin() - at.geom.origin);
         request.mesh = Some(PairMesh {
             mesh: MeshUniform::new(at.geom, at.scheme, n_targets, 1.0),
             fields: at.fields.iter().map(|f| f.map(|x| x as f32)).collect(),
         });
-        self.pair_call(link, request)
+        self.pair_call(link, request, order)
     }
 
-    /// A pair pass's request: the sources read from the assignment where they are its
-    /// sources (else sent in the grid's frame), the targets read from the sources where
-    /// the caller says they are sources (else sent in the sources' frame).
+    /// A pair pass's request, the first `n_pair` targets taking the pair sum: the
+    /// sources read from the assignment where they are its sources (else sent in the
+    /// grid's frame, in its order), the targets read from the sources where the caller
+    /// says they are sources (else sent in the sources' frame); and where the targets
+    /// come back in the sources' row order, the row of each.
     fn pair_request(
         &self,
         kernel: PpKernel,
         grid: &CellGrid,
         mass: &[f64],
         targets: PairTargets,
-    ) -> PairRequest {
+        n_pair: usize,
+    ) -> (PairRequest, Option<Vec<u32>>) {
         let mut pp = pp_uniform(&kernel, targets.pos.len());
-        let (sources, frame) = match self.assigned_sources(grid, mass) {
+        pp.n_pair = n_pair as u32;
+        let assigned = self.assigned_sources(grid, mass);
+        let rows = source_rows(grid, mass, assigned.map(|(a, _)| a));
+        let (sources, frame) = match assigned {
             Some((a, shift)) => {
                 pp.shift = shift;
-                let order = match &a.row_of {
-                    Some(row_of) => grid.members().iter().map(|&k| row_of[k as usize]).collect(),
-                    None => grid.members().to_vec(),
-                };
+                pp.sort = 1;
+                let n = a.pos.len() as u32;
                 let sources = PairSources::Assigned {
                     generation: a.generation,
-                    order,
+                    n,
                 };
                 (sources, Frame::Shifted(a.from, shift))
             }
             None => {
                 let frame = Frame::Grid(grid.origin());
-                let rows = grid
-                    .sorted_pos()
-                    .iter()
-                    .zip(grid.members())
-                    .map(|(&x, &k)| Body {
-                        pos: frame.place(x),
-                        mass: mass[k as usize] as f32,
-                    })
-                    .collect();
-                (PairSources::Rows(rows), frame)
+                let placed = grid.sorted_pos().iter().zip(grid.members());
+                let rows = placed.map(|(&x, &k)| Body {
+                    pos: frame.place(x),
+                    mass: mass[k as usize] as f32,
+                });
+                let sources = PairSources::Rows {
+                    rows: rows.collect(),
+                    cell_start: grid.cell_start().to_vec(),
+                };
+                (sources, frame)
             }
         };
-        PairRequest {
+        let of_targets = rows_of_targets(grid, mass, targets, &rows);
+        let n_sources = grid.members().len();
+        let (targets, order) = target_rows(targets, of_targets, n_sources, n_pair, frame);
+        let request = PairRequest {
             pp,
             grid: GridUniform::new(grid),
-            cell_start: grid.cell_start().to_vec(),
+            cells: grid.cell_start().len() as u32,
             sources,
-            targets: target_rows(grid, mass, targets, frame),
+            targets,
             mesh: None,
-        }
+        };
+        (request, order)
     }
 
-    /// A pair request sent: the field at each target and the pairs summed.
+    /// A pair request sent: the field at each target (at its row `order[j]` of the
+    /// reply where the targets came back in row order) and the pairs summed.
     fn pair_call(
         &mut self,
         link: &mut dyn Link,
         request: PairRequest,
+        order: Option<Vec<u32>>,
     ) -> Result<(Vec<(DVec3, f64)>, u64)> {
         let ReplyBody::Pairs { field, pairs } = self.call(link, Request::Pairs(request))? else {
             unreachable!("a pair reply")
         };
-        let res = field.iter().map(|f| (f.acc(), f.phi as f64)).collect();
+        let at = |r: usize| (field[r].acc(), field[r].phi as f64);
+        let res = match order {
+            Some(order) => order.iter().map(|&r| at(r as usize)).collect(),
+            None => (0..field.len()).map(at).collect(),
+        };
         Ok((res, pairs))
     }
 }
 
 impl Device {
     /// The members of a pair pass, each with its sources and targets in the batch's rows
-    /// (and its mesh's nodes, where it sent them); the pair index (the source orders and
-    /// target slots of the members that read theirs on the device); the sources and the
-    /// mesh nodes of all members together.
+    /// (and its mesh's nodes, where it sent them); the pair index (the masks and target
+    /// rows of the members that sent them); the sources, the cell entries and the mesh
+    /// nodes of all members together.
     fn pair_layout(&self, batch: &[(MemberId, &PairRequest)]) -> Result<PairLayout> {
         let mut layout = Layout::default();
         let (mut first, mut first_cell, mut nodes) = (0u32, 0u32, 0u32);
         let mut index: Vec<u32> = Vec::new();
         for &(member, r) in batch {
             let mut pp = r.pp;
-            if let PairSources::Assigned { generation, order } = &r.sources {
-                pp.src_from = self
-                    .mesh_cohort
-                    .find(member, *generation, order.len() as u32)?;
-                pp.order_at = index.len() as u32;
-                index.extend_from_slice(order);
+            if let PairSources::Assigned { generation, n } = r.sources {
+                pp.src_from = self.mesh_cohort.find(member, generation, n)?;
             }
-            if let PairTargetRows::Slots(slots) = &r.targets {
-                pp.slots_at = index.len() as u32;
-                index.extend_from_slice(slots);
+            match &r.targets {
+                PairTargetRows::Rows(_) => {}
+                PairTargetRows::SourceRows(rows) => {
+                    pp.rows_at = index.len() as u32;
+                    index.extend_from_slice(rows);
+                }
+                PairTargetRows::AllRows { mask, .. } => {
+                    pp.all_rows = 1;
+                    if let Some(mask) = mask {
+                        pp.mask_at = index.len() as u32;
+                        index.extend_from_slice(mask);
+                    }
+                }
             }
             layout.push(r.targets.len(), |m| {
                 m.grid = r.grid;
@@ -274,30 +356,70 @@ impl Device {
                 }
             });
             first += r.sources.len() as u32;
-            first_cell += r.cell_start.len() as u32;
+            first_cell += r.cells;
             nodes += r.mesh.as_ref().map_or(0, |m| m.fields.len() as u32);
         }
-        Ok((layout, index, first, nodes))
+        Ok(PairLayout {
+            layout,
+            index,
+            sources: first,
+            cells: first_cell,
+            nodes,
+        })
     }
 
     /// Short-range pair gravity of every member of `batch`, each from its own sources on
-    /// its own grid with its own tables; the sources read from an assignment and the
-    /// targets read from the sources gathered first.
+    /// its own grid with its own tables: the members whose sources are read from their
+    /// assignments in one pass that sorts them into their grids, those sent theirs in
+    /// grid order in another.
     pub(super) fn pair_batch(
         &mut self,
         batch: &[(MemberId, &PairRequest)],
     ) -> Result<Vec<ReplyBody>> {
-        let (layout, index, n_sources, nodes) = self.pair_layout(batch)?;
-        let gathers = !index.is_empty();
+        let sorts = |r: &PairRequest| matches!(r.sources, PairSources::Assigned { .. });
+        let (read, sent): (Vec<_>, Vec<_>) = batch.iter().partition(|(_, r)| sorts(r));
+        let mut from_read = self.pair_pass(&read, true)?.into_iter();
+        let mut from_sent = self.pair_pass(&sent, false)?.into_iter();
+        Ok(batch
+            .iter()
+            .map(|(_, r)| {
+                let from = if sorts(r) {
+                    &mut from_read
+                } else {
+                    &mut from_sent
+                };
+                from.next().expect("a reply for each member")
+            })
+            .collect())
+    }
+
+    /// One pair pass over `batch`, whose members' sources are all read from their
+    /// assignments and sorted here (`sorts`) or all sent in grid order: the targets
+    /// read from the sources gathered, then the sums.
+    fn pair_pass(
+        &mut self,
+        batch: &[(MemberId, &PairRequest)],
+        sorts: bool,
+    ) -> Result<Vec<ReplyBody>> {
+        if batch.is_empty() {
+            return Ok(Vec::new());
+        }
+        let l = self.pair_layout(batch)?;
         let new_table = !self.pp_table;
-        let nt = layout.rows as u64;
+        let (n, nt) = (l.sources as usize, l.layout.rows as u64);
         let field_bytes = nt * std::mem::size_of::<PpField>() as u64;
         let count_bytes = 8 * batch.len() as u64;
-        let steps: &[(&str, usize)] = &[
-            (
-                "gather_sources",
-                if gathers { n_sources as usize } else { 0 },
-            ),
+        let cell_bytes = 4 * l.cells as u64;
+        let gathers = batch.iter().any(|(_, r)| r.targets.is_read());
+        let scan = scan_steps(if sorts { l.cells as usize } else { 0 });
+        let sorted = if sorts { n } else { 0 };
+        let steps = [
+            ("count_cells", sorted),
+            scan[0],
+            scan[1],
+            scan[2],
+            ("scatter_cells", sorted),
+            ("sort_cells", sorted),
             ("gather_targets", if gathers { nt as usize } else { 0 }),
             ("short_range", nt as usize),
         ];
@@ -305,8 +427,11 @@ impl Device {
             Pass {
                 family: |f| &f.gravity_pp,
                 upload_group: None,
-                clears: &[(|b| &b.pp_pairs, count_bytes)],
-                steps,
+                clears: &[
+                    (|b| &b.pp_pairs, count_bytes),
+                    (|b| &b.pp_cell_count, if sorts { cell_bytes } else { 0 }),
+                ],
+                steps: &steps,
                 reads: &[
                     (|b| &b.pp_field, 0, field_bytes),
                     (|b| &b.pp_pairs, 0, count_bytes),
@@ -315,42 +440,15 @@ impl Device {
                 kind: |k| &mut k.pair_gravity,
             },
             |up, b| {
-                let cells: Vec<u32> = batch
-                    .iter()
-                    .zip(&layout.members)
-                    .flat_map(|((_, r), m)| super::batch::shifted(&r.cell_start, m.first))
-                    .collect();
                 if new_table {
                     b.pp_table.write(up, &pp_table())?;
                 }
-                b.batch_u.write(up, &[layout.uniform(n_sources)])?;
-                b.members.write(up, &layout.members)?;
-                b.pp_cell_start.write(up, &cells)?;
-                let body = std::mem::size_of::<Body>() as u64;
-                b.pp_sorted.ensure(up.gpu, n_sources as u64 * body)?;
-                b.pp_targets
-                    .ensure(up.gpu, nt * std::mem::size_of::<PpTarget>() as u64)?;
-                b.mesh_fields.ensure(up.gpu, 16 * nodes as u64)?;
-                for ((_, r), m) in batch.iter().zip(&layout.members) {
-                    if let Some(mesh) = &r.mesh {
-                        b.mesh_fields
-                            .write_at(up, 16 * m.first_extra as u64, &mesh.fields)?;
-                    }
-                    if let PairSources::Rows(rows) = &r.sources {
-                        b.pp_sorted.write_at(up, m.first as u64 * body, rows)?;
-                    }
-                    if let PairTargetRows::Rows(rows) = &r.targets {
-                        let at = m.first_row as u64 * std::mem::size_of::<PpTarget>() as u64;
-                        b.pp_targets.write_at(up, at, rows)?;
-                    }
-                }
-                // bound by the gathers; the assignment's sources stay as they are
-                b.mesh_sources.ensure(up.gpu, 16)?;
-                if gathers {
-                    b.pp_index.write(up, &index)?;
-                } else {
-                    b.pp_index.ensure(up.gpu, 16)?;
-                }
+                let mut uniform = l.layout.uniform(l.sources);
+                uniform.cells = l.cells;
+                b.batch_u.write(up, &[uniform])?;
+                b.members.write(up, &l.layout.members)?;
+                pair_grids(up, b, batch, &l, sorts)?;
+                pair_targets(up, b, batch, &l)?;
                 b.pp_field.ensure(up.gpu, field_bytes)?;
                 b.pp_pairs.ensure(up.gpu, count_bytes)
             },
@@ -366,5 +464,78 @@ impl Device {
                 pairs: ((hi as u64) << 32) | lo as u64,
             })
             .collect())
+    }
+}
+
+/// The pair pass's grids: room for the sort's arrays and the sources in grid order
+/// where it sorts them, else the members' sources in grid order and their cell starts.
+fn pair_grids(
+    up: &mut Upload,
+    b: &mut Buffers,
+    batch: &[(MemberId, &PairRequest)],
+    l: &PairLayout,
+    sorts: bool,
+) -> Result<()> {
+    let n = l.sources as u64;
+    let body = std::mem::size_of::<Body>() as u64;
+    for array in [&mut b.pp_rows, &mut b.pp_sorted] {
+        array.ensure(up.gpu, n * body)?;
+    }
+    for array in [&mut b.pp_cell_of, &mut b.pp_scattered] {
+        array.ensure(up.gpu, 4 * n)?;
+    }
+    b.pp_cell_count.ensure(up.gpu, 4 * l.cells as u64)?;
+    // the chunk totals of the prefix sum after the cell starts
+    let chunks = (l.cells as u64).div_ceil(SCAN_CHUNK as u64);
+    b.pp_cell_start
+        .ensure(up.gpu, 4 * (l.cells as u64 + 1 + chunks))?;
+    // the assignment's sources stay as they are; bound where no member reads them
+    b.mesh_sources.ensure(up.gpu, 16)?;
+    if sorts {
+        return Ok(());
+    }
+    let cells: Vec<u32> = batch
+        .iter()
+        .zip(&l.layout.members)
+        .flat_map(|((_, r), m)| match &r.sources {
+            PairSources::Rows { cell_start, .. } => super::batch::shifted(cell_start, m.first),
+            PairSources::Assigned { .. } => unreachable!("a pass of sent sources"),
+        })
+        .collect();
+    b.pp_cell_start.write_at(up, 0, &cells)?;
+    for ((_, r), m) in batch.iter().zip(&l.layout.members) {
+        if let PairSources::Rows { rows, .. } = &r.sources {
+            b.pp_sorted.write_at(up, m.first as u64 * body, rows)?;
+        }
+    }
+    Ok(())
+}
+
+/// The pair pass's targets (those sent), its members' masks and target rows, and the
+/// level's mesh fields where the members sent them.
+fn pair_targets(
+    up: &mut Upload,
+    b: &mut Buffers,
+    batch: &[(MemberId, &PairRequest)],
+    l: &PairLayout,
+) -> Result<()> {
+    let nt = l.layout.rows as u64;
+    let target = std::mem::size_of::<PpTarget>() as u64;
+    b.pp_targets.ensure(up.gpu, nt * target)?;
+    b.mesh_fields.ensure(up.gpu, 16 * l.nodes as u64)?;
+    for ((_, r), m) in batch.iter().zip(&l.layout.members) {
+        if let Some(mesh) = &r.mesh {
+            b.mesh_fields
+                .write_at(up, 16 * m.first_extra as u64, &mesh.fields)?;
+        }
+        if let PairTargetRows::Rows(rows) = &r.targets {
+            b.pp_targets
+                .write_at(up, m.first_row as u64 * target, rows)?;
+        }
+    }
+    if l.index.is_empty() {
+        b.pp_index.ensure(up.gpu, 16)
+    } else {
+        b.pp_index.write(up, &l.index)
     }
 }

@@ -11,8 +11,18 @@ use std::cell::RefCell;
 /// Threads per workgroup of every kernel.
 pub const WORKGROUP: u32 = 64;
 
-/// Counts summed per thread by the reverse-list scan (density.wgsl).
+/// Counts summed per thread by the prefix sums (scan.wgsl).
 pub const SCAN_CHUNK: u32 = 256;
+
+/// The passes of a prefix sum over `n` counts (scan.wgsl), with their threads.
+pub fn scan_steps(n: usize) -> [(&'static str, usize); 3] {
+    let chunks = n.div_ceil(SCAN_CHUNK as usize);
+    [
+        ("scan_chunks", chunks),
+        ("scan_totals", 1),
+        ("scan_offsets", chunks),
+    ]
+}
 
 const LAYOUT: &str = include_str!("../../../shaders/backend/gpu/layout.wgsl");
 const KERNEL: &str = include_str!("../../../shaders/sph/kernel.wgsl");
@@ -25,6 +35,7 @@ const FORCE: &str = include_str!("../../../shaders/sph/force.wgsl");
 const SAMPLING: &str = include_str!("../../../shaders/tracers/sampling.wgsl");
 const PP: &str = include_str!("../../../shaders/gravity/pp.wgsl");
 const MESH: &str = include_str!("../../../shaders/gravity/mesh.wgsl");
+const SCAN: &str = include_str!("../../../shaders/scan.wgsl");
 
 /// A shader file in a family's source.
 #[derive(Clone, Copy)]
@@ -61,14 +72,15 @@ const DENSITY_SPEC: Spec = Spec {
         Whole(SMOOTHING_LENGTH),
         Whole(EOS),
         Whole(DENSITY),
+        Whole(SCAN),
     ],
     bindings: bindings::DENSITY,
     entries: &[
         "density",
         "rev_count_pass",
-        "rev_scan_chunks",
-        "rev_scan_totals",
-        "rev_scan_offsets",
+        "scan_chunks",
+        "scan_totals",
+        "scan_offsets",
         "rev_fill_pass",
         "rev_sort",
         "compact_active",
@@ -104,9 +116,18 @@ const TRACERS_SPEC: Spec = Spec {
 };
 const GRAVITY_PP_SPEC: Spec = Spec {
     label: "gravity: short-range pairs",
-    parts: &[Whole(NEIGHBOURS), Shared(MESH), Whole(PP)],
+    parts: &[Whole(NEIGHBOURS), Shared(MESH), Whole(PP), Whole(SCAN)],
     bindings: bindings::GRAVITY_PP,
-    entries: &["gather_sources", "gather_targets", "short_range"],
+    entries: &[
+        "count_cells",
+        "scan_chunks",
+        "scan_totals",
+        "scan_offsets",
+        "scatter_cells",
+        "sort_cells",
+        "gather_targets",
+        "short_range",
+    ],
 };
 const MESH_SPEC: Spec = Spec {
     label: "gravity: mesh",

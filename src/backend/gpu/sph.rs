@@ -8,6 +8,7 @@ use super::batch::{
 };
 use super::layout::{GasOut, GridUniform, HydroForce, SphUniform, ViscosityUniform};
 use super::member::MemberHost;
+use super::pipelines::scan_steps;
 use super::{rows, Device, Link, Pass, Range, MAX_NEIGHBOURS, SCAN_CHUNK};
 use crate::backend::{cpu, SphSetup};
 use crate::neighbours::CellGrid;
@@ -48,16 +49,6 @@ pub(super) fn check_periodic_h(p: &Particles, gas_sorted: &[u32], setup: &SphSet
         )));
     }
     Ok(())
-}
-
-/// The prefix sum of rev_count into rev_start over `n` counts (density.wgsl).
-pub(super) fn scan_steps(n: usize) -> [(&'static str, usize); 3] {
-    let chunks = n.div_ceil(SCAN_CHUNK as usize);
-    [
-        ("rev_scan_chunks", chunks),
-        ("rev_scan_totals", 1),
-        ("rev_scan_offsets", chunks),
-    ]
 }
 
 /// What a density pass over `n` gas slots with `rows` rows to send back reads: h and
