@@ -3,7 +3,8 @@
 //! member's snapshots, checkpoints and energy.csv are byte-identical to its solo GPU run
 //! (global steps; tracers with hierarchical steps). Members that part ways (other sizes,
 //! other step counts, one ending first) are served apart and still match their solo
-//! runs bit for bit.
+//! runs bit for bit, and so do members of one pair round whose sources reach the device
+//! in the two ways (read from the assignment, sent).
 //!
 //! Like tests/gpu_runs.rs these pass with a printed reason where wgpu finds no adapter,
 //! unless GALMIX_REQUIRE_GPU is on (set, and not "0").
@@ -14,8 +15,16 @@ use common::{files, galmix, gpu, params, serial};
 use galmix::backend::gpu::service::Service;
 use galmix::backend::gpu::AdapterChoice;
 use galmix::backend::Backend;
+use galmix::domain::Domain;
 use galmix::engine::Simulation;
+use galmix::gravity::mesh::{Assignment, MeshGeometry};
+use galmix::gravity::pp::PpKernel;
+use galmix::gravity::{MeshOps, PairTargets};
+use galmix::neighbours::CellGrid;
 use galmix::particles::Particles;
+use glam::DVec3;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 use std::path::Path;
 
 const MEMBERS: [&str; 3] = ["control", "px", "mx"];
@@ -189,4 +198,87 @@ fn members_that_part_ways_match_their_solo_runs() {
         cases.map(|c| c.0),
         cases.map(|c| c.1)
     );
+}
+
+/// A member's mesh assignment over `assigned` and a pair pass over its sources at `pos`
+/// (read from the assignment where it was over them, else sent), every source a target
+/// read from the sources: the field's bits and the pairs summed.
+fn assign_then_pairs(
+    backend: &mut dyn MeshOps,
+    pos: &[DVec3],
+    assigned: &[DVec3],
+) -> (Vec<[u64; 4]>, u64) {
+    let mass: Vec<f64> = (0..pos.len()).map(|k| 1.0 + (k % 5) as f64).collect();
+    let mesh = MeshGeometry::isolated(DVec3::ZERO, 1.2, 16);
+    backend
+        .assign_mass(&mesh, Assignment::Cic, assigned, &mass)
+        .unwrap();
+    let kernel = PpKernel {
+        eps: 0.02,
+        a_mesh: 0.06,
+    };
+    let members: Vec<u32> = (0..pos.len() as u32).collect();
+    let grid = CellGrid::build(&Domain::isolated(), pos, &members, 0.5 * kernel.range());
+    let targets = PairTargets {
+        pos,
+        self_mass: &mass,
+        as_sources: Some(&members),
+    };
+    let (field, pairs) = backend
+        .short_range_gravity(kernel, &grid, &mass, targets)
+        .unwrap();
+    let bits = field
+        .iter()
+        .map(|(a, phi)| [a.x.to_bits(), a.y.to_bits(), a.z.to_bits(), phi.to_bits()])
+        .collect();
+    (bits, pairs)
+}
+
+/// One pair pass over a member whose sources are read from its assignment (sorted into
+/// its grid on the device) and one whose sources are sent in grid order: the service
+/// serves them in one round, and each gets its solo run's field bit for bit.
+#[test]
+fn a_pair_round_of_read_and_sent_sources_matches_solo_runs() {
+    let _serial = serial();
+    let Some(mut g) = gpu() else { return };
+    let mut rng = ChaCha8Rng::seed_from_u64(31);
+    let mut cloud = |n: usize| -> Vec<DVec3> {
+        (0..n)
+            .map(|k| {
+                let x = DVec3::new(rng.gen(), rng.gen(), rng.gen()) - 0.5;
+                if k % 3 == 0 {
+                    0.15 * x
+                } else {
+                    x
+                }
+            })
+            .collect()
+    };
+    let (pos_a, pos_b) = (cloud(3000), cloud(2000));
+    let elsewhere: Vec<DVec3> = pos_b.iter().map(|&x| 0.5 * x).collect();
+    let solo_a = assign_then_pairs(&mut g, &pos_a, &pos_a);
+    let solo_b = assign_then_pairs(&mut g, &pos_b, &elsewhere);
+    let service = Service::open(AdapterChoice::Any).unwrap();
+    let (mut a, mut b) = (service.member(), service.member());
+    let (batched_a, batched_b) = std::thread::scope(|s| {
+        let a = s.spawn(|| assign_then_pairs(&mut a, &pos_a, &pos_a));
+        let b = s.spawn(|| assign_then_pairs(&mut b, &pos_b, &elsewhere));
+        (a.join().unwrap(), b.join().unwrap())
+    });
+    let (rounds, requests) = service.counts();
+    eprintln!(
+        "read and sent pair sources: {requests} member passes in {rounds} rounds; {} and {} \
+         pairs, each member's field bit-identical to its solo run",
+        solo_a.1, solo_b.1
+    );
+    assert_eq!(
+        (rounds, requests),
+        (2, 4),
+        "the assignments and the pair passes each in one round"
+    );
+    assert!(
+        batched_a == solo_a,
+        "the member that reads its sources differs"
+    );
+    assert!(batched_b == solo_b, "the member sent its sources differs");
 }
