@@ -44,13 +44,14 @@ fn correction(x: f32) -> vec2<f32> {
 
 // A pass whose members read their sources from the mesh assignment sorts them into
 // their grids here rather than be sent the grids' orders: a counting sort of each
-// member's source rows into its cells (count_cells, the prefix sum of scan.wgsl over
-// every member's cells, scatter_cells), then each cell's members put in the order of
-// their rows (sort_cells), so the grid does not depend on the order the threads run in
-// and a member's grid is that of its solo run. `rows` holds the sources in the order of
-// their rows, relative to the grid origin; `cell_count`, `cell_of` and `scattered` are
-// the sort's own. A pass whose sources are sent gets them in grid order in `sorted`,
-// with the cell starts (pp.sort = 0), its rows its grid slots.
+// member's source rows into its cells by cell_coords, as CellGrid::build's
+// (src/neighbours.rs), in f32 (count_cells, the prefix sum of scan.wgsl over every
+// member's cells, scatter_cells), then each cell's members put in the order of their
+// rows (sort_cells), so the grid does not depend on the order the threads run in and a
+// member's grid is that of its solo run. `rows` holds the sources in the order of their
+// rows, relative to the grid origin; `cell_count`, `cell_of` and `scattered` are the
+// sort's own. A pass whose sources are sent gets them in grid order in `sorted`, with
+// the cell starts (pp.sort = 0), its rows its grid slots.
 
 fn scan_len() -> u32 {
     return batch.cells;

@@ -100,32 +100,15 @@ impl Frame {
     }
 }
 
-/// The device row of each source (an index into `mass`; u32::MAX for those not on the
-/// grid): the assignment's rows where the sources are read from it, else the grid's
-/// slots, the order they are sent in.
-fn source_rows(grid: &CellGrid, mass: &[f64], assigned: Option<&Assigned>) -> Vec<u32> {
-    match assigned {
-        Some(a) => match &a.row_of {
-            Some(row_of) => row_of.clone(),
-            None => (0..mass.len() as u32).collect(),
-        },
-        None => {
-            let mut row = vec![u32::MAX; mass.len()];
-            for (s, &k) in grid.members().iter().enumerate() {
-                row[k as usize] = s as u32;
-            }
-            row
-        }
-    }
-}
-
 /// Where the targets are sources of the pass (the caller's `as_sources`, checked: each
-/// target at its source's position, with its mass), the source row of each.
+/// target at its source's position, with its mass), the source row of each: its row in
+/// the assignment where the sources are read from it (`assigned`), else its grid slot,
+/// the order the sources are sent in.
 fn rows_of_targets(
     grid: &CellGrid,
     mass: &[f64],
     t: PairTargets,
-    rows: &[u32],
+    assigned: Option<&Assigned>,
 ) -> Option<Vec<u32>> {
     let ks = t.as_sources?;
     let members = grid.members();
@@ -134,13 +117,17 @@ fn rows_of_targets(
         slot_of[k as usize] = s as u32;
     }
     let sorted = grid.sorted_pos();
+    let row = |k: u32, s: u32| match assigned {
+        Some(a) => a.row_of.as_ref().map_or(k, |r| r[k as usize]),
+        None => s,
+    };
     let found: Option<Vec<u32>> = ks
         .iter()
         .zip(t.pos.iter().zip(t.self_mass))
         .map(|(&k, (x, &m))| {
             let s = *slot_of.get(k as usize)?;
             let same = s != u32::MAX && sorted[s as usize] == *x && mass[k as usize] == m;
-            same.then(|| rows[k as usize])
+            same.then(|| row(k, s))
         })
         .collect();
     found.filter(|r| r.len() == t.pos.len())
@@ -257,7 +244,6 @@ impl MemberHost {
         let mut pp = pp_uniform(&kernel, targets.pos.len());
         pp.n_pair = n_pair as u32;
         let assigned = self.assigned_sources(grid, mass);
-        let rows = source_rows(grid, mass, assigned.map(|(a, _)| a));
         let (sources, frame) = match assigned {
             Some((a, shift)) => {
                 pp.shift = shift;
@@ -283,7 +269,7 @@ impl MemberHost {
                 (sources, frame)
             }
         };
-        let of_targets = rows_of_targets(grid, mass, targets, &rows);
+        let of_targets = rows_of_targets(grid, mass, targets, assigned.map(|(a, _)| a));
         let n_sources = grid.members().len();
         let (targets, order) = target_rows(targets, of_targets, n_sources, n_pair, frame);
         let request = PairRequest {
