@@ -27,9 +27,20 @@ pub struct CellGrid {
     sorted_pos: Vec<DVec3>,
 }
 
-impl CellGrid {
-    /// Build a grid over `members` (indices into `pos`) with cells close to `cell_size`.
-    pub fn build(domain: &Domain, pos: &[DVec3], members: &[u32], cell_size: f64) -> CellGrid {
+/// A grid's frame without its members: the corner, the cell sides and the cells per axis
+/// `CellGrid::build` chooses (a device that sorts the members itself takes this).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GridFrame {
+    pub origin: DVec3,
+    pub cell: DVec3,
+    pub dims: [usize; 3],
+}
+
+impl GridFrame {
+    /// The frame of a grid over `members` (indices into `pos`) with cells close to
+    /// `cell_size`: the periodic box, or the members' bounds padded by 1e-9 of their
+    /// extent, in cells grown until there are at most MAX_CELLS_PER_PARTICLE per member.
+    pub fn of(domain: &Domain, pos: &[DVec3], members: &[u32], cell_size: f64) -> GridFrame {
         let n = members.len().max(1);
         let (origin, extent) = if domain.periodic {
             (DVec3::ZERO, domain.size)
@@ -63,6 +74,18 @@ impl CellGrid {
             extent.y / dims[1] as f64,
             extent.z / dims[2] as f64,
         );
+        GridFrame { origin, cell, dims }
+    }
+
+    pub fn cells(&self) -> usize {
+        self.dims[0] * self.dims[1] * self.dims[2]
+    }
+}
+
+impl CellGrid {
+    /// Build a grid over `members` (indices into `pos`) with cells close to `cell_size`.
+    pub fn build(domain: &Domain, pos: &[DVec3], members: &[u32], cell_size: f64) -> CellGrid {
+        let GridFrame { origin, cell, dims } = GridFrame::of(domain, pos, members, cell_size);
         let mut grid = CellGrid {
             domain: *domain,
             origin,
@@ -73,9 +96,11 @@ impl CellGrid {
             sorted_pos: Vec::new(),
         };
         let ncell = dims[0] * dims[1] * dims[2];
+        // a member outside a periodic box is filed where the queries look for it, at
+        // its image in the box
         let cell_of: Vec<u32> = members
             .iter()
-            .map(|&m| grid.flat(grid.cell_coords(pos[m as usize])) as u32)
+            .map(|&m| grid.cell_index(pos[m as usize]) as u32)
             .collect();
         let mut start = vec![0u32; ncell + 1];
         for &c in &cell_of {
@@ -256,6 +281,35 @@ pub(crate) mod tests {
                     assert_eq!(found, expect, "periodic={periodic} i={i} r={radius}");
                 }
             }
+        }
+    }
+
+    /// Members drifted just out of a periodic box (not yet wrapped) are found from every
+    /// side, as by brute force over the minimum image.
+    #[test]
+    fn members_outside_a_periodic_box_are_found_at_their_images() {
+        let side = DVec3::new(1.0, 0.8, 1.2);
+        let dom = Domain::periodic(side);
+        let mut pos = random_points(&mut 11, 3000, side);
+        for (k, x) in pos.iter_mut().enumerate().step_by(5) {
+            // a twentieth of a cell past the far face, or before the near one
+            let e = DVec3::splat(0.005);
+            *x = if k % 2 == 0 {
+                *x + side + e
+            } else {
+                *x - side - e
+            };
+        }
+        let members: Vec<u32> = (0..pos.len() as u32).collect();
+        let grid = CellGrid::build(&dom, &pos, &members, 0.1);
+        for i in (0..pos.len()).step_by(7) {
+            let mut found = Vec::new();
+            grid.for_each_within(pos[i], 0.15, |j, _, _| found.push(j));
+            found.sort_unstable();
+            let expect: Vec<u32> = (0..pos.len() as u32)
+                .filter(|&j| dom.separation(pos[i], pos[j as usize]).length() < 0.15)
+                .collect();
+            assert_eq!(found, expect, "i={i}");
         }
     }
 }
