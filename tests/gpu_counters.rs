@@ -17,16 +17,17 @@ use galmix::particles::Kind;
 
 /// Particle bytes moved per step (up and down) over the state the passes need (f32
 /// positions, velocities, u and h in; accelerations, du/dt and density out). The
-/// backend holds this bound now (1.66 here): the mesh assignment reads the gas where
-/// the density pass left it, the pair pass reads its sources and targets where the
-/// assignment left them, sorts its grid on the device and adds the level's mesh field
-/// at its targets, so the mesh and pair fields come back as one; the neighbour counts
-/// and viscous parts stay on the device where the run does not record them (no tracked
-/// particles here); the gas in grid order with its grid's cell starts is still sent by
-/// the density pass, and each pass returns its own results (h and density; the hydro
-/// sums; the gravity). The goal is 1.2, which needs the particle state to stay on the
-/// device from pass to pass.
-const BYTES_OVER_STATE: f64 = 1.75;
+/// backend holds this bound now (1.47 here, 1.39 at N = 10,395): the density pass is
+/// sent the gas's positions, velocities and u by row and sorts the gas into its grid on
+/// the device, which keeps the masses and h from pass to pass; the mesh assignment
+/// reads the gas where the density pass left it, the pair pass reads its sources and
+/// targets where the assignment left them, sorts its grid on the device and adds the
+/// level's mesh field at its targets, so the mesh and pair fields come back as one;
+/// the neighbour counts and viscous parts stay on the device where the run does not
+/// record them (no tracked particles here). Each pass still returns its own results (h
+/// and density; the hydro sums; the gravity): the goal of 1.2 needs the gravity summed
+/// with the hydro acceleration on the device.
+const BYTES_OVER_STATE: f64 = 1.5;
 
 const WARM_UP: usize = 2;
 const STEPS: usize = 3;

@@ -194,6 +194,55 @@ fn sph_passes(g: &mut GpuBackend, p: &mut Particles, setup: &SphSetup, active: &
     g.counters().unwrap().since(&before).bytes_down
 }
 
+/// Bytes a density pass sends up, and the density it finds (the `p` it was given).
+fn density_up(g: &mut GpuBackend, p: &mut Particles, setup: &SphSetup) -> u64 {
+    let before = g.counters().unwrap();
+    g.density(p, setup).unwrap();
+    g.counters().unwrap().since(&before).bytes_up
+}
+
+/// The device keeps the gas's masses and h from one density pass to the next: a pass
+/// from the state the last one left sends 8 B less a gas row (positions, velocities and
+/// u only), and a mass or an h changed on the host is sent again, so the density is
+/// still the CPU's.
+#[test]
+fn gas_masses_and_h_are_sent_again_only_where_they_changed() {
+    let _serial = serial();
+    let Some(mut g) = gpu() else { return };
+    let (mut p, setup) = periodic_case();
+    let n = p.count(Kind::Gas) as u64;
+    let first = density_up(&mut g, &mut p, &setup);
+    let steady = density_up(&mut g, &mut p.clone(), &setup);
+    eprintln!("density pass up: {first} B from nothing held, {steady} B from the last pass");
+    assert_eq!(first - steady, 8 * n, "masses and h kept on the device");
+    let mut cpu = CpuBackend::new();
+    let k = 2345;
+    for (what, change) in [
+        (
+            "a mass",
+            (|q: &mut Particles, k: usize| q.mass[k] *= 3.0) as fn(&mut _, _),
+        ),
+        ("an h", |q: &mut Particles, k: usize| q.h[k] *= 1.5),
+    ] {
+        // the device back to holding p's gas
+        density_up(&mut g, &mut p.clone(), &setup);
+        let (mut gp, mut cp) = (p.clone(), p.clone());
+        change(&mut gp, k);
+        change(&mut cp, k);
+        let up = density_up(&mut g, &mut gp, &setup);
+        cpu.density(&mut cp, &setup).unwrap();
+        let err = max_rel(&gp.density, &cp.density).max(max_rel(&gp.h, &cp.h));
+        eprintln!("{what} changed: {up} B up; density and h within {err:.1e} of the CPU's");
+        assert_eq!(up - steady, 4 * n, "{what} changed: its rows sent again");
+        assert!(
+            err < 1e-5,
+            "{what} changed: the device used what it held ({err:e})"
+        );
+        // the device now holds the changed values and the h this pass found
+        assert_eq!(density_up(&mut g, &mut gp, &setup), steady);
+    }
+}
+
 /// Without the SPH diagnostics (`set_sph_diagnostics(false)`) the density and hydro
 /// passes send back 20 B less a gas row (the neighbour count; the viscous part, a vec4)
 /// and leave both 0, and what a step integrates is the same bit for bit, whole-gas and
@@ -734,13 +783,13 @@ fn buffers_beyond_the_binding_limit_are_refused_by_name() {
     if gpu().is_none() {
         return;
     }
-    // 64 KiB of binding holds the 16-byte positions of 4096 particles, not 6000
+    // 64 KiB of binding holds the 12-byte positions of 5461 particles, not 6000
     let mut g = GpuBackend::with_binding_limit(AdapterChoice::Any, Some(65536)).unwrap();
     let (mut p, setup) = periodic_case();
     let err = g.density(&mut p, &setup).unwrap_err().to_string();
     eprintln!("{err}");
     assert!(
-        err.contains("sorted positions") && err.contains("limit"),
+        err.contains("gas positions") && err.contains("limit"),
         "{err}"
     );
     // nothing was written to the particles

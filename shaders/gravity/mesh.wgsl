@@ -9,8 +9,8 @@
 
 // `mesh` holds the Mesh, `sources` the Bodies relative to the origin they are placed
 // from, mesh.shift from the mesh origin: the gas grid's where a member's first
-// mesh.from_gas are gathered from `gas` (the gas in grid order its density pass left),
-// else the mesh's own. mass_hi and mass_lo hold the high and low words per node. A
+// mesh.from_gas are gathered from `gas_pos` and `gas_mass` (the gas by row its density
+// pass left), else the mesh's own. mass_hi and mass_lo hold the high and low words per node. A
 // batch's members' sources lie one after another, each member's mesh from its
 // first_extra. For the interpolation `targets` holds the targets (placed as the sources
 // are), `mesh_fields` the (a_x, a_y, a_z, phi) per node, member by member from its
@@ -96,14 +96,16 @@ fn add_mass(node: u32, m: f32) {
     }
 }
 
-// A member's first mesh.from_gas sources: its gas in grid order, as it is.
+// A member's first mesh.from_gas sources: its gas by row, as it is.
 @compute @workgroup_size(WORKGROUP)
 fn gather_gas(inv: Invocation) {
     let p = thread_index(inv);
     if p >= batch.rows { return; }
     let r = enter(p);
     if r >= mesh.from_gas { return; }
-    sources[p] = gas[me.first + r];
+    let g = me.first + r;
+    let x = vec3<f32>(gas_pos[3u * g], gas_pos[3u * g + 1u], gas_pos[3u * g + 2u]);
+    sources[p] = Body(x, gas_mass[g]);
 }
 
 @compute @workgroup_size(WORKGROUP)

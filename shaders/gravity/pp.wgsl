@@ -9,7 +9,7 @@
 
 // `pp` holds the Pp; `table` the (F/r, phi) of S2(1) at entries 0..=table_len. The
 // targets of a batch's members lie one after another, each member's sources on its own
-// grid. Appended: scan.wgsl, the prefix sum of the grid's sort.
+// grid. Appended: cell_sort.wgsl and its prefix sum (scan.wgsl).
 
 // (F/r, phi) of S2(s) at r^2 = x < s^2, with inv_dx = table_len / s^2 and the scales
 // (1/s^3, 1/s).
@@ -43,70 +43,21 @@ fn correction(x: f32) -> vec2<f32> {
 }
 
 // A pass whose members read their sources from the mesh assignment sorts them into
-// their grids here rather than be sent the grids' orders: a counting sort of each
-// member's source rows into its cells by cell_coords, as CellGrid::build's
-// (src/neighbours.rs), in f32 (count_cells, the prefix sum of scan.wgsl over every
-// member's cells, scatter_cells), then each cell's members put in the order of their
-// rows (sort_cells), so the grid does not depend on the order the threads run in and a
-// member's grid is that of its solo run. `rows` holds the sources in the order of their
-// rows, relative to the grid origin; `cell_count`, `cell_of` and `scattered` are the
-// sort's own. A pass whose sources are sent gets them in grid order in `sorted`, with
-// the cell starts (pp.sort = 0), its rows its grid slots.
-
-fn scan_len() -> u32 {
-    return batch.cells;
-}
-
-fn scan_count(i: u32) -> u32 {
-    return atomicLoad(&cell_count[i]);
-}
-
-fn scan_start(i: u32) -> u32 {
-    return cell_start[i];
-}
-
-fn set_scan_start(i: u32, v: u32) {
-    cell_start[i] = v;
-}
+// their grids here rather than be sent the grids' orders (cell_sort.wgsl): `rows` holds
+// the sources in the order of their rows, relative to the grid origin. A pass whose
+// sources are sent gets them in grid order in `sorted`, with the cell starts
+// (pp.sort = 0), its rows its grid slots.
 
 // Source row s, read from the member's mesh assignment and moved from the assignment's
-// frame to the grid's, counted in its cell.
-@compute @workgroup_size(WORKGROUP)
-fn count_cells(inv: Invocation) {
-    let s = thread_index(inv);
-    if s >= batch.n { return; }
-    enter_slot(s);
+// frame to the grid's.
+fn sort_position(s: u32) -> vec3<f32> {
     let src = mesh_sources[pp.src_from + s - me.first];
     rows[s] = Body(src.pos + pp.shift, src.mass);
-    let c = cell_coords(rows[s].pos);
-    let cell = me.first_cell + cell_index(c.x, c.y, c.z);
-    cell_of[s] = cell;
-    atomicAdd(&cell_count[cell], 1u);
+    return rows[s].pos;
 }
 
-// Each source row to a place in its cell, in whatever order the threads come; the
-// counts run down to 0 as the places are taken.
-@compute @workgroup_size(WORKGROUP)
-fn scatter_cells(inv: Invocation) {
-    let s = thread_index(inv);
-    if s >= batch.n { return; }
-    let cell = cell_of[s];
-    scattered[cell_start[cell] + atomicSub(&cell_count[cell], 1u) - 1u] = s;
-}
-
-// Each source into its grid slot: its cell's first, plus the rows of the cell before
-// its own.
-@compute @workgroup_size(WORKGROUP)
-fn sort_cells(inv: Invocation) {
-    let s = thread_index(inv);
-    if s >= batch.n { return; }
-    let cell = cell_of[s];
-    let first = cell_start[cell];
-    var rank = 0u;
-    for (var k = first; k < cell_start[cell + 1u]; k++) {
-        rank += select(0u, 1u, scattered[k] < s);
-    }
-    sorted[first + rank] = rows[s];
+fn place(s: u32, slot: u32) {
+    sorted[slot] = rows[s];
 }
 
 // The targets of the members whose targets are among their sources: target j is

@@ -1,25 +1,48 @@
 // Density and smoothing length (thesis eq. 1.6 and HYDRA's h rule), then the reverse
 // neighbour lists the force pass needs: the WGSL copy of density_sum (src/sph/density.rs)
 // as CpuBackend::density (src/backend/cpu/mod.rs) drives it.
-// Prepended: kernel.wgsl, neighbours.wgsl, smoothing_length.wgsl, eos.wgsl. One thread
-// per gas particle, in grid order, except the scan's passes. The gas of every member of
-// a batch lies in one set of slots, each member's in its own grid order; the reverse
-// lists and the scan run over all of them at once (their counts and offsets are
-// integers, so each member's lists are those of its solo run, shifted).
+// Prepended: kernel.wgsl, neighbours.wgsl, smoothing_length.wgsl, eos.wgsl; appended:
+// scan.wgsl, cell_sort.wgsl and its scan. The gas comes by row (the host's order of its
+// gas particles): positions, masses, velocities and u in `gas_pos`, `gas_mass`,
+// `gas_vel_u`, and h in `gas_h`, which each pass leaves holding the new h. The pass
+// first sorts the rows into the grid (cell_sort.wgsl), recording the row of each slot
+// (`row_of`) and the slot of each row (`slot_of`); the other kernels run one thread per
+// gas particle in grid order, and results by row go to `row_of[s]`. The gas of every
+// member of a batch lies in one set of rows and slots, each member's in its own grid
+// order; the reverse lists and the scans run over all of them at once (their counts and
+// offsets are integers, so each member's lists are those of its solo run, shifted).
+
+fn gas_position(r: u32) -> vec3<f32> {
+    return vec3<f32>(gas_pos[3u * r], gas_pos[3u * r + 1u], gas_pos[3u * r + 2u]);
+}
+
+// The grid sort's row position and placement (cell_sort.wgsl): the row's gas into its
+// slot in grid order, and the two maps between rows and slots.
+fn sort_position(r: u32) -> vec3<f32> {
+    return gas_position(r);
+}
+
+fn place(r: u32, s: u32) {
+    sorted[s] = Body(gas_position(r), gas_mass[r]);
+    vel_u[s] = gas_vel_u[r];
+    row_of[s] = r;
+    slot_of[r] = s;
+}
 
 @compute @workgroup_size(WORKGROUP)
 fn density(inv: Invocation) {
     let s = gas_slot(thread_index(inv));
     if s == NO_ROW { return; }
     let x = sorted[s].pos;
-    let found = smoothing_length(s, x, h_old[s], grid.n - 1u);
+    let r = row_of[s];
+    let found = smoothing_length(s, x, gas_h[r], grid.n - 1u);
     let h = found.h;
     let rho = found.rho;
-    let count = found.count;
     let p = pressure(sph.gamma, rho, vel_u[s].u);
     state[s] = SphState(h, rho, p, sound_speed(sph.gamma, rho, p));
-    gas_out[s] = GasOut(h, rho);
-    gas_count[s] = count;
+    gas_h[r] = h;
+    gas_out[r] = GasOut(h, rho);
+    gas_count[r] = found.count;
 }
 
 // The reverse lists: i belongs to rev(k) when k lies within 2h_i of i but i lies outside
@@ -100,25 +123,26 @@ fn rev_sort(inv: Invocation) {
 }
 
 // The density pass of a hierarchical step (CpuBackend::density_of). Here the reverse-list
-// buffers hold the active set instead: rev_count a flag per gas particle (1: active),
+// buffers hold the active set instead: rev_count a flag per gas row (1: active),
 // rev_start its exclusive prefix sum by the scan above (rev_start[n]: how many are
-// active), and rev the active slots in slot order, compacted by `compact_active`.
+// active), and rev the active rows' slots in row order, compacted by `compact_active`.
 @compute @workgroup_size(WORKGROUP)
 fn compact_active(inv: Invocation) {
-    let s = thread_index(inv);
-    if s >= batch.n { return; }
-    if atomicLoad(&rev_count[s]) != 0u {
-        rev[rev_start[s]] = s;
+    let r = thread_index(inv);
+    if r >= batch.n { return; }
+    if atomicLoad(&rev_count[r]) != 0u {
+        rev[rev_start[r]] = slot_of[r];
     }
 }
 
-// A hierarchical pass starts every gas slot at its h and density as they stand (h_old
+// A hierarchical pass starts every gas slot at its h and density as they stand (gas_h
 // and rho_old): the inactive keep them, density_active then replaces the active's.
 @compute @workgroup_size(WORKGROUP)
 fn keep_state(inv: Invocation) {
     let s = thread_index(inv);
     if s >= batch.n { return; }
-    state[s] = SphState(h_old[s], rho_old[s], 0.0, 0.0);
+    let r = row_of[s];
+    state[s] = SphState(gas_h[r], rho_old[r], 0.0, 0.0);
 }
 
 // h, density and neighbour count of the active gas over all the gas, sent back in the
@@ -129,7 +153,9 @@ fn density_active(inv: Invocation) {
     if t >= rev_start[batch.n] { return; }
     let s = rev[t];
     enter_slot(s);
-    let found = smoothing_length(s, sorted[s].pos, h_old[s], grid.n - 1u);
+    let r = row_of[s];
+    let found = smoothing_length(s, sorted[s].pos, gas_h[r], grid.n - 1u);
+    gas_h[r] = found.h;
     state[s].h = found.h;
     state[s].density = found.rho;
     gas_out[t] = GasOut(found.h, found.rho);

@@ -55,7 +55,7 @@ fn hydro_pair(pi: SphParticle, pj: SphParticle, dx: vec3<f32>, r2: f32, visc: Vi
 }
 
 // The force pass, one thread per gas particle in grid order: the pairs within 2h_i, then
-// those only j's kernel reaches (the reverse lists of density.wgsl).
+// those only j's kernel reaches (the reverse lists of density.wgsl); the sums by row.
 @compute @workgroup_size(WORKGROUP)
 fn hydro_forces(inv: Invocation) {
     let i = gas_slot(thread_index(inv));
@@ -79,7 +79,7 @@ fn hydro_forces(inv: Invocation) {
         let dx = separation(x, sorted[j].pos);
         add_pair(i, j, dx, dot(dx, dx), &sums);
     }
-    store_sums(i, sums);
+    store_sums(row_of[i], sums);
 }
 
 // The force pass of a hierarchical step (CpuBackend::hydro_forces_of), one thread per
@@ -109,7 +109,8 @@ fn hydro_forces_active(inv: Invocation) {
     store_sums(t, sums);
 }
 
-// Result row r of the pass: what the host integrates, the signal term, the viscous part.
+// Result row r of the pass (a gas row, or a place in the active list, which is in row
+// order): what the host integrates, the signal term, the viscous part.
 fn store_sums(r: u32, sums: Sums) {
     hydro_force[r] = HydroForce(sums.acc, sums.dudt);
     hydro_mu_max[r] = sums.mu_max;

@@ -6,7 +6,7 @@
 // Prepended: kernel.wgsl, neighbours.wgsl, smoothing_length.wgsl, eos.wgsl,
 // viscosity.wgsl and the pair term of force.wgsl. One thread per tracer (the tracers of
 // every member of a batch one after another, each over its own member's gas); `tr`
-// holds the Tracers, `gas_acc_dudt` the gas's total acceleration and du/dt.
+// holds the Tracers, `gas_acc_dudt` the gas's total acceleration and du/dt by row.
 
 @compute @workgroup_size(WORKGROUP)
 fn tracer_pass(inv: Invocation) {
@@ -66,8 +66,8 @@ fn tracer_pass(inv: Invocation) {
         let f = m_j / sj.density * kernel_w(r, h);
         vel_s += vel_u[k].vel * f;
         u_s += vel_u[k].u * f;
-        acc_s += gas_acc_dudt[k].acc * f;
-        dudt_s += gas_acc_dudt[k].dudt * f;
+        acc_s += gas_acc_dudt[row_of[k]].acc * f;
+        dudt_s += gas_acc_dudt[row_of[k]].dudt * f;
         norm += f;
         if tr.is_active == 0u {
             continue;

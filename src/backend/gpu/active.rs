@@ -1,15 +1,17 @@
 //! The active-set passes of a hierarchical step on the device (the contracts of
 //! `Backend::density_of`, `hydro_forces_of` and `tracers_of`). The host flags the active
-//! gas per grid slot; the device compacts the flags into a list of active slots by the
-//! reverse-list prefix sum (sph/density.wgsl), then finds h and density of the active gas,
+//! gas per row; the device sorts the gas into its grid, compacts the flags into a list of
+//! the active rows' slots (in row order) by the reverse-list prefix sum
+//! (sph/density.wgsl), then finds h and density of the active gas,
 //! P and c of all of it, and the hydro force of the active gas over every pair within
 //! 2 max(h_i, h_j) (sph/force.wgsl). The tracer pass takes the active tracers' rows.
 //! Over a batch, the flags of all members are scanned at once: each member's active
-//! slots are then one run of the list, in its grid order.
+//! rows are then one run of the list, in row order.
 
 use super::batch::{ActiveRows, DensityRequest, Layout, MemberId};
 use super::member::MemberHost;
-use super::pipelines::scan_steps;
+use super::pipelines::{cell_sort_steps, scan_steps};
+use super::resident::HeldGas;
 use super::sph::{check_periodic_h, density_reads, store_density, DensityOut};
 use super::{rows, Device, Link, Pass};
 use crate::backend::SphSetup;
@@ -20,19 +22,16 @@ use std::time::Instant;
 
 /// What the last `density_of` left on the device.
 pub(super) struct ActiveSet {
-    /// The active gas in grid order (the order of the device's list of active slots).
+    /// The active gas by row (the order of the device's list of active slots).
     gas: Vec<u32>,
     /// The largest h of the gas after the pass.
     h_max: f32,
 }
 
-/// The density of the gas in grid order as it stands (its h as it stands is the pass's
+/// The density of the gas by row as it stands (its h as it stands is the pass's
 /// previous h).
-fn density_rows(p: &Particles, gas_sorted: &[u32]) -> Vec<f32> {
-    gas_sorted
-        .iter()
-        .map(|&i| p.density[i as usize] as f32)
-        .collect()
+fn density_rows(p: &Particles, gas: &[u32]) -> Vec<f32> {
+    gas.iter().map(|&i| p.density[i as usize] as f32).collect()
 }
 
 impl MemberHost {
@@ -46,17 +45,17 @@ impl MemberHost {
     ) -> Result<()> {
         let clock = Instant::now();
         self.active = None;
-        let grid = self.gas_grid(p, setup)?;
-        let mut request = self.density_request(p, setup, &grid);
+        let frame = self.gas_grid(p, setup)?;
+        let mut request = self.density_request(p, setup, &frame);
         let mut is_active = vec![false; p.len()];
         active.iter().for_each(|&i| is_active[i as usize] = true);
         let flags: Vec<u32> = self
-            .gas_sorted
+            .gas
             .iter()
             .map(|&i| is_active[i as usize] as u32)
             .collect();
         let gas: Vec<u32> = self
-            .gas_sorted
+            .gas
             .iter()
             .copied()
             .filter(|&i| is_active[i as usize])
@@ -67,7 +66,7 @@ impl MemberHost {
             ));
         }
         request.active = Some(ActiveRows {
-            density: density_rows(p, &self.gas_sorted),
+            density: density_rows(p, &self.gas),
             flags,
             count: gas.len() as u32,
         });
@@ -78,7 +77,7 @@ impl MemberHost {
         let clock = Instant::now();
         store_density(p, &gas, &out, setup.gamma);
         let mut h_max = 0.0f32;
-        for &i in &self.gas_sorted {
+        for &i in &self.gas {
             let i = i as usize;
             // the device's h: the f32 rows it was sent or found
             h_max = h_max.max(p.h[i] as f32);
@@ -123,16 +122,19 @@ impl MemberHost {
 
 impl Device {
     /// The hierarchical density pass over every member of `batch` (`active` flags set
-    /// in all): the list of active slots, their h, density and neighbour count in the
-    /// list's order; P and c of all the gas, kept on the device.
+    /// in all): the gas sorted into its grids, the list of the active rows' slots, their
+    /// h, density and neighbour count in the list's order; P and c of all the gas, kept
+    /// on the device.
     pub(super) fn density_active_pass(
         &mut self,
         batch: &[(MemberId, &DensityRequest)],
         layout: &Layout,
         active: u32,
+        held: &HeldGas,
     ) -> Result<DensityOut> {
         let n = layout.rows as usize;
         let scan = scan_steps(n);
+        let sort = cell_sort_steps(n, layout.cells as usize);
         let diagnostics = batch.iter().any(|(_, r)| r.diagnostics);
         let reads = density_reads(n, active as usize, diagnostics);
         fn part(r: &DensityRequest) -> &ActiveRows {
@@ -150,8 +152,14 @@ impl Device {
             Pass {
                 family: |f| &f.density,
                 upload_group: Some("neighbour grid"),
-                clears: &[],
+                clears: &[(|b| &b.sort_cell_count, 4 * layout.cells as u64)],
                 steps: &[
+                    sort[0],
+                    sort[1],
+                    sort[2],
+                    sort[3],
+                    sort[4],
+                    sort[5],
                     scan[0],
                     scan[1],
                     scan[2],
@@ -166,7 +174,7 @@ impl Device {
                 kind: |k| &mut k.density,
             },
             |up, b| {
-                Self::upload_gas(up, b, batch, layout)?;
+                Self::upload_gas(up, b, batch, layout, held)?;
                 b.rho_old.write(up, &density)?;
                 b.rev_count.write(up, &flags)?;
                 b.rev.ensure(up.gpu, 4 * active as u64)

@@ -24,8 +24,20 @@ use bytemuck::Zeroable;
 /// A member of a batch, as the device's service numbers it.
 pub type MemberId = u64;
 
-/// The gas's rows in grid order: positions and masses, velocities and u, previous h.
-pub type GasRows = (Vec<Body>, Vec<VelU>, Vec<f32>);
+/// The gas by row (the member's gas particles in index order): positions relative to
+/// the grid origin, masses, velocities and u, and the previous h.
+pub struct GasRows {
+    pub pos: Vec<[f32; 3]>,
+    pub mass: Vec<f32>,
+    pub vel_u: Vec<VelU>,
+    pub h: Vec<f32>,
+}
+
+impl GasRows {
+    pub fn len(&self) -> usize {
+        self.pos.len()
+    }
+}
 
 /// One pass that a member asks of the device.
 pub enum Request {
@@ -78,12 +90,13 @@ impl Request {
     }
 }
 
-/// The density pass: the member's gas grid (cells and their starts, in its own slots),
-/// the rule and the gas in grid order; for a hierarchical step, the active set too.
+/// The density pass: the member's gas grid (its frame; the device sorts the gas into
+/// it), with `cells` cell-start entries (its cells and one past), the rule and the gas
+/// by row; for a hierarchical step, the active set too.
 pub struct DensityRequest {
     pub grid: GridUniform,
     pub sph: SphUniform,
-    pub cell_start: Vec<u32>,
+    pub cells: u32,
     pub rows: GasRows,
     pub active: Option<ActiveRows>,
     /// Send back the neighbour counts too (`Backend::set_sph_diagnostics`).
@@ -91,7 +104,7 @@ pub struct DensityRequest {
 }
 
 /// A hierarchical density pass's extra rows: the density as it stands, and a flag per
-/// grid slot (1: active), with how many are set.
+/// gas row (1: active), with how many are set.
 pub struct ActiveRows {
     pub density: Vec<f32>,
     pub flags: Vec<u32>,
@@ -109,7 +122,7 @@ pub struct HydroRequest {
 }
 
 /// The tracer pass over the gas of the member's last density pass; the gas's total
-/// acceleration and du/dt in grid order once per force pass.
+/// acceleration and du/dt by row once per force pass.
 pub struct TracerRequest {
     pub generation: u64,
     pub sph: SphUniform,
@@ -256,8 +269,8 @@ impl PairTargetRows {
 
 /// What a pass gives back to one member.
 pub enum ReplyBody {
-    /// h and density of each gas row (of each active row, for an active set), in grid
-    /// order, and the neighbour counts where they were asked for.
+    /// h and density of each gas row (of each active row, for an active set), by row,
+    /// and the neighbour counts where they were asked for.
     Density {
         out: Vec<GasOut>,
         counts: Option<Vec<u32>>,
@@ -334,6 +347,8 @@ impl Cohort {
 pub struct Layout {
     pub members: Vec<MemberRaw>,
     pub rows: u32,
+    /// Cell-start entries of the grids the pass sorts, all members together.
+    pub cells: u32,
 }
 
 impl Layout {
@@ -353,7 +368,7 @@ impl Layout {
             members: self.members.len() as u32,
             rows: self.rows,
             n,
-            cells: 0,
+            cells: self.cells,
         }
     }
 }

@@ -9,12 +9,18 @@ pub struct Buffers {
     // the batch and its members (one for a solo run), every family
     pub batch_u: DeviceArray,
     pub members: DeviceArray,
-    // SPH, in grid order
+    // SPH: the gas in the order of its rows, as the host sends it and as it stays
+    pub gas_pos: DeviceArray,
+    pub gas_mass: DeviceArray,
+    pub gas_vel_u: DeviceArray,
+    pub gas_h: DeviceArray,
+    pub rho_old: DeviceArray,
+    // SPH: the gas's grid, sorted on the device, and the gas in grid order
     pub cell_start: DeviceArray,
+    pub row_of: DeviceArray,
+    pub slot_of: DeviceArray,
     pub sorted: DeviceArray,
     pub vel_u: DeviceArray,
-    pub h_old: DeviceArray,
-    pub rho_old: DeviceArray,
     pub state: DeviceArray,
     pub gas_out: DeviceArray,
     pub gas_count: DeviceArray,
@@ -39,9 +45,10 @@ pub struct Buffers {
     pub pp_pairs: DeviceArray,
     pub pp_index: DeviceArray,
     pub pp_rows: DeviceArray,
-    pub pp_cell_of: DeviceArray,
-    pub pp_cell_count: DeviceArray,
-    pub pp_scattered: DeviceArray,
+    // the grid sorts' scratch, the gas's and the pair grid's (cell_sort.wgsl)
+    pub sort_cell_of: DeviceArray,
+    pub sort_cell_count: DeviceArray,
+    pub sort_scattered: DeviceArray,
     // mesh assignment
     pub mesh_sources: DeviceArray,
     pub mass_hi: DeviceArray,
@@ -59,11 +66,16 @@ impl Buffers {
         Buffers {
             batch_u: u("batch uniform"),
             members: s("batch members"),
+            gas_pos: s("gas positions"),
+            gas_mass: s("gas masses"),
+            gas_vel_u: s("gas velocities and u"),
+            gas_h: s("gas smoothing lengths"),
+            rho_old: s("density as it stands"),
             cell_start: s("cell_start"),
+            row_of: s("gas row of each grid slot"),
+            slot_of: s("grid slot of each gas row"),
             sorted: s("sorted positions"),
             vel_u: s("velocities and u"),
-            h_old: s("previous h"),
-            rho_old: s("density as it stands"),
             state: s("h, rho, P, c"),
             gas_out: s("h and rho for the host"),
             gas_count: s("neighbour counts"),
@@ -86,9 +98,9 @@ impl Buffers {
             pp_pairs: s("pair counts per member (low, high words)"),
             pp_index: s("pair masks and target rows"),
             pp_rows: s("pair sources in row order"),
-            pp_cell_of: s("pair cell of each source row"),
-            pp_cell_count: s("pair sources per cell"),
-            pp_scattered: s("pair source rows scattered into cells"),
+            sort_cell_of: s("grid sort: cell of each row"),
+            sort_cell_count: s("grid sort: rows per cell"),
+            sort_scattered: s("grid sort: rows scattered into cells"),
             mesh_sources: s("mesh sources"),
             mass_hi: DeviceArray::mesh("mesh mass (high words)"),
             mass_lo: DeviceArray::mesh("mesh mass (low words)"),
@@ -103,11 +115,16 @@ impl Buffers {
         let fields = [
             &self.batch_u,
             &self.members,
+            &self.gas_pos,
+            &self.gas_mass,
+            &self.gas_vel_u,
+            &self.gas_h,
+            &self.rho_old,
             &self.cell_start,
+            &self.row_of,
+            &self.slot_of,
             &self.sorted,
             &self.vel_u,
-            &self.h_old,
-            &self.rho_old,
             &self.state,
             &self.gas_out,
             &self.gas_count,
@@ -130,9 +147,9 @@ impl Buffers {
             &self.pp_pairs,
             &self.pp_index,
             &self.pp_rows,
-            &self.pp_cell_of,
-            &self.pp_cell_count,
-            &self.pp_scattered,
+            &self.sort_cell_of,
+            &self.sort_cell_count,
+            &self.sort_scattered,
             &self.mesh_sources,
             &self.mass_hi,
             &self.mass_lo,
@@ -184,20 +201,39 @@ const MEMBERS: Binding = bind("members", Read, "array<Member>", |b| &b.members);
 // the gas's neighbour grid (neighbours.wgsl)
 const CELL_START: Binding = bind("cell_start", Read, "array<u32>", |b| &b.cell_start);
 const SORTED: Binding = bind("sorted", Read, "array<Body>", |b| &b.sorted);
-// the gas in grid order
+// the gas in grid order, and the row of each slot (where results by row go)
 const VEL_U: Binding = bind("vel_u", Read, "array<VelU>", |b| &b.vel_u);
 const STATE: Binding = bind("state", Read, "array<SphState>", |b| &b.state);
+const ROW_OF: Binding = bind("row_of", Read, "array<u32>", |b| &b.row_of);
+// a grid sort's scratch (cell_sort.wgsl)
+const CELL_OF: Binding = bind("cell_of", ReadWrite, "array<u32>", |b| &b.sort_cell_of);
+const CELL_COUNT: Binding = bind("cell_count", ReadWrite, "array<atomic<u32>>", |b| {
+    &b.sort_cell_count
+});
+const SCATTERED: Binding = bind("scattered", ReadWrite, "array<u32>", |b| &b.sort_scattered);
 
-/// density.wgsl: density and h, the reverse lists and their offsets (the last
-/// `n / SCAN_CHUNK + 1` entries of `rev_start` hold the scan's chunk totals).
+/// density.wgsl: the gas's grid sorted from its rows, density and h, the reverse lists
+/// and their offsets (the last `n / SCAN_CHUNK + 1` entries of `rev_start` hold the
+/// scan's chunk totals, as those of `cell_start` do the cells' scan's).
 pub const DENSITY: &[Binding] = &[
     BATCH,
     MEMBERS,
-    CELL_START,
-    SORTED,
-    VEL_U,
-    bind("h_old", Read, "array<f32>", |b| &b.h_old),
+    // the gas by row: positions (3 f32 each), masses, velocities and u, and h (the
+    // previous h in, the new one out)
+    bind("gas_pos", Read, "array<f32>", |b| &b.gas_pos),
+    bind("gas_mass", Read, "array<f32>", |b| &b.gas_mass),
+    bind("gas_vel_u", Read, "array<VelU>", |b| &b.gas_vel_u),
+    bind("gas_h", ReadWrite, "array<f32>", |b| &b.gas_h),
     bind("rho_old", Read, "array<f32>", |b| &b.rho_old),
+    // the grid and the gas in grid order, made by the sort
+    bind("cell_start", ReadWrite, "array<u32>", |b| &b.cell_start),
+    bind("row_of", ReadWrite, "array<u32>", |b| &b.row_of),
+    bind("slot_of", ReadWrite, "array<u32>", |b| &b.slot_of),
+    bind("sorted", ReadWrite, "array<Body>", |b| &b.sorted),
+    bind("vel_u", ReadWrite, "array<VelU>", |b| &b.vel_u),
+    CELL_OF,
+    CELL_COUNT,
+    SCATTERED,
     bind("state", ReadWrite, "array<SphState>", |b| &b.state),
     bind("gas_out", ReadWrite, "array<GasOut>", |b| &b.gas_out),
     bind("gas_count", ReadWrite, "array<u32>", |b| &b.gas_count),
@@ -219,6 +255,7 @@ pub const HYDRO: &[Binding] = &[
     SORTED,
     VEL_U,
     STATE,
+    ROW_OF,
     bind("rev_start", Read, "array<u32>", |b| &b.rev_start),
     bind("rev", Read, "array<u32>", |b| &b.rev),
     bind("hydro_force", ReadWrite, "array<HydroForce>", |b| {
@@ -238,6 +275,7 @@ pub const TRACERS: &[Binding] = &[
     SORTED,
     VEL_U,
     STATE,
+    ROW_OF,
     bind("gas_acc_dudt", Read, "array<AccDudt>", |b| &b.gas_acc_dudt),
     bind("tracer_pos_h", Read, "array<PosH>", |b| &b.tracer_pos_h),
     bind("tracer_vel_u", Read, "array<VelU>", |b| &b.tracer_vel_u),
@@ -269,20 +307,19 @@ pub const GRAVITY_PP: &[Binding] = &[
     // the sort's: the sources in the order of their rows, each row's cell, the counts
     // per cell, the rows as scattered into their cells
     bind("rows", ReadWrite, "array<Body>", |b| &b.pp_rows),
-    bind("cell_of", ReadWrite, "array<u32>", |b| &b.pp_cell_of),
-    bind("cell_count", ReadWrite, "array<atomic<u32>>", |b| {
-        &b.pp_cell_count
-    }),
-    bind("scattered", ReadWrite, "array<u32>", |b| &b.pp_scattered),
+    CELL_OF,
+    CELL_COUNT,
+    SCATTERED,
 ];
 
 /// gravity/mesh.wgsl: mesh mass assignment, its sources gathered first from the gas
-/// the density pass left where they are gas, and the interpolation of the mesh's fields
-/// at the targets.
+/// rows the density pass left where they are gas, and the interpolation of the mesh's
+/// fields at the targets.
 pub const MESH: &[Binding] = &[
     BATCH,
     MEMBERS,
-    bind("gas", Read, "array<Body>", |b| &b.sorted),
+    bind("gas_pos", Read, "array<f32>", |b| &b.gas_pos),
+    bind("gas_mass", Read, "array<f32>", |b| &b.gas_mass),
     bind("sources", ReadWrite, "array<Body>", |b| &b.mesh_sources),
     bind("mass_hi", ReadWrite, "array<atomic<u32>>", |b| &b.mass_hi),
     bind("mass_lo", ReadWrite, "array<atomic<u32>>", |b| &b.mass_lo),

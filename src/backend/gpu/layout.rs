@@ -7,7 +7,7 @@
 
 use super::super::SphSetup;
 use crate::gravity::mesh::{Assignment, MeshGeometry};
-use crate::neighbours::CellGrid;
+use crate::neighbours::{CellGrid, GridFrame};
 use crate::sph::Viscosity;
 use bytemuck::{Pod, Zeroable};
 use glam::DVec3;
@@ -35,13 +35,23 @@ pub struct GridUniform {
 
 impl GridUniform {
     pub fn new(grid: &CellGrid) -> GridUniform {
-        let dims = grid.dims();
+        let frame = GridFrame {
+            origin: grid.origin(),
+            cell: grid.cell_size(),
+            dims: grid.dims(),
+        };
+        GridUniform::of_frame(&frame, grid.periodic_size(), grid.members().len())
+    }
+
+    /// The grid of `n` members in `frame`, in a periodic box of `periodic` sides or none.
+    pub fn of_frame(frame: &GridFrame, periodic: Option<DVec3>, n: usize) -> GridUniform {
+        let dims = frame.dims;
         GridUniform {
-            cell: f32x3(grid.cell_size()),
-            periodic: grid.periodic_size().is_some() as u32,
+            cell: f32x3(frame.cell),
+            periodic: periodic.is_some() as u32,
             dims: [dims[0] as i32, dims[1] as i32, dims[2] as i32],
-            n: grid.members().len() as u32,
-            box_size: f32x3(grid.periodic_size().unwrap_or(DVec3::ONE)),
+            n: n as u32,
+            box_size: f32x3(periodic.unwrap_or(DVec3::ONE)),
             h_max: 0.0,
         }
     }

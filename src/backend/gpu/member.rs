@@ -1,5 +1,5 @@
 //! The member's half of the GPU backend: what a simulation's backend keeps on the host
-//! between passes (the gas's grid order and origin, the active set, which density pass
+//! between passes (the gas's rows and grid origin, the active set, which density pass
 //! its gas on the device came from) and the `Backend` contract over a `Link` to a device:
 //! the device itself for a solo run, the batching service for an ensemble member
 //! (`service.rs`). The passes' host halves are in `sph.rs`, `active.rs`, `tracers.rs`,
@@ -8,7 +8,7 @@
 use super::active::ActiveSet;
 use super::batch::{ReplyBody, Request};
 use super::context::describe;
-use super::layout::{Body, VelU};
+use super::layout::{f32x3, VelU};
 use super::Device;
 use crate::backend::{Backend, BackendTimes, DeviceCounters, SphSetup, TracerFields};
 use crate::gravity::mesh::{Assignment, MeshGeometry};
@@ -69,12 +69,13 @@ pub(super) struct Assigned {
 /// What a member keeps between passes.
 #[derive(Default)]
 pub(super) struct MemberHost {
-    /// Particle index of each gas particle in grid order (the device's order).
-    pub gas_sorted: Vec<u32>,
+    /// Particle index of each gas row (the gas particles in index order; the device
+    /// sorts them into its grid and returns results by row).
+    pub gas: Vec<u32>,
     /// Corner of the gas grid (device positions are relative to it).
     pub grid_origin: DVec3,
-    /// The gas's positions and masses in grid order as the last density pass sent them
-    /// (a mesh assignment over them reads them on the device).
+    /// The gas's positions and masses by row as the last density pass sent them (a mesh
+    /// assignment over them reads them on the device).
     pub gas_pos: Vec<DVec3>,
     pub gas_mass: Vec<f64>,
     /// The gas accelerations are on the device for this force pass (the tracer sub-steps
@@ -115,18 +116,22 @@ impl MemberHost {
     }
 }
 
-/// Positions and masses, velocities and u, and the previous h of the gas in grid order.
-pub(super) fn gas_rows(p: &Particles, gas_sorted: &[u32], origin: DVec3) -> super::batch::GasRows {
-    let sorted = gas_sorted
-        .iter()
-        .map(|&i| Body::new(p.pos[i as usize], origin, p.mass[i as usize]))
-        .collect();
-    let vel_u = gas_sorted
-        .iter()
-        .map(|&i| VelU::new(p.vel[i as usize], p.u[i as usize]))
-        .collect();
-    let h_old = gas_sorted.iter().map(|&i| p.h[i as usize] as f32).collect();
-    (sorted, vel_u, h_old)
+/// Positions (relative to `origin`), masses, velocities and u, and the previous h of
+/// the gas particles `gas`, by row.
+pub(super) fn gas_rows(p: &Particles, gas: &[u32], origin: DVec3) -> super::batch::GasRows {
+    let each = |f: &dyn Fn(usize) -> f32| gas.iter().map(|&i| f(i as usize)).collect();
+    super::batch::GasRows {
+        pos: gas
+            .iter()
+            .map(|&i| f32x3(p.pos[i as usize] - origin))
+            .collect(),
+        mass: each(&|i| p.mass[i] as f32),
+        vel_u: gas
+            .iter()
+            .map(|&i| VelU::new(p.vel[i as usize], p.u[i as usize]))
+            .collect(),
+        h: each(&|i| p.h[i] as f32),
+    }
 }
 
 /// A GPU backend: a member joined to a device by `L`.

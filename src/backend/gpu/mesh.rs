@@ -44,10 +44,10 @@ impl MemberHost {
         let sent = |k: usize| {
             row_of
                 .as_ref()
-                .is_none_or(|r| r[k] as usize >= self.gas_sorted.len())
+                .is_none_or(|r| r[k] as usize >= self.gas.len())
         };
         if row_of.is_some() {
-            mesh.from_gas = self.gas_sorted.len() as u32;
+            mesh.from_gas = self.gas.len() as u32;
             mesh.shift = shift;
         }
         let request = AssignRequest {
@@ -73,16 +73,16 @@ impl MemberHost {
     }
 
     /// Where the sources are the gas the last density pass left on the device (source k
-    /// the gas particle at grid slot s for k = gas_sorted[s], as where every gravitating
-    /// particle is a source in index order), each source's row on the device: the gas in
-    /// grid order first, then the others in order. Checked value by value.
+    /// the gas particle of gas row s for k = gas[s], as where every gravitating particle
+    /// is a source in index order), each source's row on the device: the gas by row
+    /// first, then the others in order. Checked value by value.
     fn gas_rows_of(&self, pos: &[DVec3], mass: &[f64]) -> Option<Vec<u32>> {
-        let n_gas = self.gas_sorted.len();
+        let n_gas = self.gas.len();
         if n_gas == 0 || self.gas_pos.len() != n_gas || pos.len() < n_gas {
             return None;
         }
         let mut row_of = vec![u32::MAX; pos.len()];
-        for (s, &k) in self.gas_sorted.iter().enumerate() {
+        for (s, &k) in self.gas.iter().enumerate() {
             let k = k as usize;
             if k >= pos.len() || pos[k] != self.gas_pos[s] || mass[k] != self.gas_mass[s] {
                 return None;
@@ -216,7 +216,8 @@ impl Device {
                     b.mesh_sources.write_at(up, at, &r.sources)?;
                 }
                 // the gas the gathers read stays as its density pass left it
-                b.sorted.ensure(up.gpu, 16)?;
+                b.gas_pos.ensure(up.gpu, 16)?;
+                b.gas_mass.ensure(up.gpu, 16)?;
                 b.mass_hi.ensure(up.gpu, bytes)?;
                 b.mass_lo.ensure(up.gpu, bytes)?;
                 // bound by the family's interpolation, unused here
@@ -309,7 +310,8 @@ impl Device {
                     b.mesh_fields
                         .write_at(up, 16 * m.first_extra as u64, &r.fields)?;
                 }
-                b.sorted.ensure(up.gpu, 16)?;
+                b.gas_pos.ensure(up.gpu, 16)?;
+                b.gas_mass.ensure(up.gpu, 16)?;
                 b.mass_hi.ensure(up.gpu, 16)?;
                 b.mass_lo.ensure(up.gpu, 16)?;
                 b.mesh_out.ensure(up.gpu, bytes)

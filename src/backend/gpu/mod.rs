@@ -1,10 +1,13 @@
 //! The GPU backend: the backend contract as WGSL compute kernels (`shaders/`) run through
 //! wgpu, on any adapter wgpu finds (a workstation or cluster GPU, or lavapipe).
 //!
-//! Per step the host builds the gas's neighbour grid (a counting sort, O(N)) and uploads
-//! positions, velocities, u and the previous h in grid order; the pair pass sorts its
-//! sources into its grid on the device (a counting sort kept in the order of the
-//! sources' rows within each cell, so it does not depend on the order threads run in).
+//! Per step the host chooses the frame of the gas's neighbour grid and uploads the gas's
+//! positions, velocities and u in the order of its particles (its rows); the masses and
+//! the h the last density pass found stay on the device where they are unchanged
+//! (`resident.rs`). The device sorts the gas into its grid, as the pair pass does its
+//! sources (a counting sort kept in the order of the rows within each cell,
+//! cell_sort.wgsl, so it does not depend on the order threads run in), and sends the
+//! results back by row.
 //! The kernels return what the host integrates (h and rho, from which the host forms P
 //! and c; the accelerations, du/dt and the signal speed; a level's gravity, its mesh and
 //! pair parts summed in one pass), and the neighbour counts and viscous parts only for a
@@ -34,6 +37,7 @@ mod member;
 mod mesh;
 mod pairs;
 mod pipelines;
+mod resident;
 pub mod service;
 mod sph;
 mod staging;
@@ -68,6 +72,8 @@ pub struct Device {
     cohort: batch::Cohort,
     /// The members whose sources the last mesh assignment left on the device.
     mesh_cohort: batch::MeshCohort,
+    /// The masses and h of the gas the last density pass left there.
+    held: resident::HeldGas,
     /// The pair kernel's table is on the device.
     pp_table: bool,
     /// The device's share of the phases since the request began.
@@ -139,6 +145,7 @@ impl Device {
             uploads: UploadStaging::new(),
             cohort: batch::Cohort::default(),
             mesh_cohort: batch::MeshCohort::default(),
+            held: resident::HeldGas::default(),
             pp_table: false,
             times: BackendTimes::default(),
         })

@@ -13,7 +13,7 @@ use super::batch::{
 use super::bindings::Buffers;
 use super::layout::{f32x3, Body, GridUniform, MeshUniform, PpField, PpTarget, PpUniform, NO_ROW};
 use super::member::{Assigned, MemberHost};
-use super::pipelines::scan_steps;
+use super::pipelines::cell_sort_steps;
 use super::staging::Upload;
 use super::{rows, Device, Link, Pass, SCAN_CHUNK};
 use crate::gravity::pp::PpKernel;
@@ -397,25 +397,21 @@ impl Device {
         let count_bytes = 8 * batch.len() as u64;
         let cell_bytes = 4 * l.cells as u64;
         let gathers = batch.iter().any(|(_, r)| r.targets.is_read());
-        let scan = scan_steps(if sorts { l.cells as usize } else { 0 });
-        let sorted = if sorts { n } else { 0 };
-        let steps = [
-            ("count_cells", sorted),
-            scan[0],
-            scan[1],
-            scan[2],
-            ("scatter_cells", sorted),
-            ("sort_cells", sorted),
+        let mut steps = Vec::with_capacity(8);
+        if sorts {
+            steps.extend(cell_sort_steps(n, l.cells as usize));
+        }
+        steps.extend([
             ("gather_targets", if gathers { nt as usize } else { 0 }),
             ("short_range", nt as usize),
-        ];
+        ]);
         let out = self.pass(
             Pass {
                 family: |f| &f.gravity_pp,
                 upload_group: None,
                 clears: &[
                     (|b| &b.pp_pairs, count_bytes),
-                    (|b| &b.pp_cell_count, if sorts { cell_bytes } else { 0 }),
+                    (|b| &b.sort_cell_count, if sorts { cell_bytes } else { 0 }),
                 ],
                 steps: &steps,
                 reads: &[
@@ -467,10 +463,10 @@ fn pair_grids(
     for array in [&mut b.pp_rows, &mut b.pp_sorted] {
         array.ensure(up.gpu, n * body)?;
     }
-    for array in [&mut b.pp_cell_of, &mut b.pp_scattered] {
+    for array in [&mut b.sort_cell_of, &mut b.sort_scattered] {
         array.ensure(up.gpu, 4 * n)?;
     }
-    b.pp_cell_count.ensure(up.gpu, 4 * l.cells as u64)?;
+    b.sort_cell_count.ensure(up.gpu, 4 * l.cells as u64)?;
     // the chunk totals of the prefix sum after the cell starts
     let chunks = (l.cells as u64).div_ceil(SCAN_CHUNK as u64);
     b.pp_cell_start

@@ -24,6 +24,31 @@ pub fn scan_steps(n: usize) -> [(&'static str, usize); 3] {
     ]
 }
 
+/// The passes of the prefix sum over `n` cell counts of a grid's sort (cell_sort.wgsl:
+/// scan.wgsl with its names prefixed), with their threads.
+pub fn cell_scan_steps(n: usize) -> [(&'static str, usize); 3] {
+    let [a, b, c] = scan_steps(n);
+    [
+        ("cell_scan_chunks", a.1),
+        ("cell_scan_totals", b.1),
+        ("cell_scan_offsets", c.1),
+    ]
+}
+
+/// The passes of a grid's counting sort over `n` rows and `cells` cells
+/// (cell_sort.wgsl), with their threads.
+pub fn cell_sort_steps(n: usize, cells: usize) -> [(&'static str, usize); 6] {
+    let scan = cell_scan_steps(cells);
+    [
+        ("count_cells", n),
+        scan[0],
+        scan[1],
+        scan[2],
+        ("scatter_cells", n),
+        ("sort_cells", n),
+    ]
+}
+
 const LAYOUT: &str = include_str!("../../../shaders/backend/gpu/layout.wgsl");
 const KERNEL: &str = include_str!("../../../shaders/sph/kernel.wgsl");
 const NEIGHBOURS: &str = include_str!("../../../shaders/neighbours.wgsl");
@@ -36,6 +61,7 @@ const SAMPLING: &str = include_str!("../../../shaders/tracers/sampling.wgsl");
 const PP: &str = include_str!("../../../shaders/gravity/pp.wgsl");
 const MESH: &str = include_str!("../../../shaders/gravity/mesh.wgsl");
 const SCAN: &str = include_str!("../../../shaders/scan.wgsl");
+const CELL_SORT: &str = include_str!("../../../shaders/cell_sort.wgsl");
 
 /// A shader file in a family's source.
 #[derive(Clone, Copy)]
@@ -43,13 +69,17 @@ enum Part {
     Whole(&'static str),
     /// The part before the first entry point: the functions another family's file shares.
     Shared(&'static str),
+    /// The prefix sum of scan.wgsl a grid's sort runs (cell_sort.wgsl), its names
+    /// prefixed `cell_` so that a family can hold it beside a scan of its own.
+    CellScan,
 }
 
 impl Part {
-    fn text(self) -> &'static str {
+    fn text(self) -> std::borrow::Cow<'static, str> {
         match self {
-            Part::Whole(s) => s,
-            Part::Shared(s) => s.find("\n@compute").map_or(s, |k| &s[..k + 1]),
+            Part::Whole(s) => s.into(),
+            Part::Shared(s) => s.find("\n@compute").map_or(s, |k| &s[..k + 1]).into(),
+            Part::CellScan => SCAN.replace("scan_", "cell_scan_").into(),
         }
     }
 }
@@ -62,7 +92,7 @@ struct Spec {
     entries: &'static [&'static str],
 }
 
-use Part::{Shared, Whole};
+use Part::{CellScan, Shared, Whole};
 
 const DENSITY_SPEC: Spec = Spec {
     label: "density",
@@ -73,9 +103,17 @@ const DENSITY_SPEC: Spec = Spec {
         Whole(EOS),
         Whole(DENSITY),
         Whole(SCAN),
+        Whole(CELL_SORT),
+        CellScan,
     ],
     bindings: bindings::DENSITY,
     entries: &[
+        "count_cells",
+        "cell_scan_chunks",
+        "cell_scan_totals",
+        "cell_scan_offsets",
+        "scatter_cells",
+        "sort_cells",
         "density",
         "rev_count_pass",
         "scan_chunks",
@@ -116,13 +154,19 @@ const TRACERS_SPEC: Spec = Spec {
 };
 const GRAVITY_PP_SPEC: Spec = Spec {
     label: "gravity: short-range pairs",
-    parts: &[Whole(NEIGHBOURS), Shared(MESH), Whole(PP), Whole(SCAN)],
+    parts: &[
+        Whole(NEIGHBOURS),
+        Shared(MESH),
+        Whole(PP),
+        Whole(CELL_SORT),
+        CellScan,
+    ],
     bindings: bindings::GRAVITY_PP,
     entries: &[
         "count_cells",
-        "scan_chunks",
-        "scan_totals",
-        "scan_offsets",
+        "cell_scan_chunks",
+        "cell_scan_totals",
+        "cell_scan_offsets",
         "scatter_cells",
         "sort_cells",
         "gather_targets",
@@ -155,7 +199,7 @@ impl Spec {
         );
         let mut source = constants + &bindings::declarations(self.bindings) + "\n" + LAYOUT;
         for part in self.parts {
-            source.push_str(part.text());
+            source.push_str(&part.text());
         }
         source
     }

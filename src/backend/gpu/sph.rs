@@ -1,17 +1,18 @@
-//! The SPH passes on the device: the gas's neighbour grid (built on the host), density
-//! and h with the reverse neighbour lists (sph/density.wgsl), and the hydro force
-//! (sph/force.wgsl). The member's half builds the grid and the rows and stores the
-//! results; the device's half runs the kernels over every member of a batch.
+//! The SPH passes on the device: the gas's neighbour grid (its frame chosen on the host,
+//! the gas sorted into it on the device), density and h with the reverse neighbour
+//! lists (sph/density.wgsl), and the hydro force (sph/force.wgsl). The member's half
+//! chooses the frame, sends the gas by row (its gas particles in index order) and
+//! stores the results, which come back by row; the device's half runs the kernels over
+//! every member of a batch.
 
-use super::batch::{
-    shifted, split, DensityRequest, HydroRequest, Layout, MemberId, ReplyBody, Resident,
-};
+use super::batch::{split, DensityRequest, HydroRequest, Layout, MemberId, ReplyBody, Resident};
 use super::layout::{GasOut, GridUniform, HydroForce, SphUniform, ViscosityUniform};
 use super::member::MemberHost;
-use super::pipelines::scan_steps;
+use super::pipelines::{cell_sort_steps, scan_steps};
+use super::resident::HeldGas;
 use super::{rows, Device, Link, Pass, Range, MAX_NEIGHBOURS, SCAN_CHUNK};
 use crate::backend::{cpu, SphSetup};
-use crate::neighbours::CellGrid;
+use crate::neighbours::GridFrame;
 use crate::particles::{Kind, Particles};
 use crate::sph::{eos, HydroSum};
 use crate::{Error, Result};
@@ -36,12 +37,12 @@ fn check_neighbours(n_gas: usize, setup: &SphSetup) -> Result<()> {
 }
 
 /// In a periodic box, refuses an h whose kernel exceeds half the box.
-pub(super) fn check_periodic_h(p: &Particles, gas_sorted: &[u32], setup: &SphSetup) -> Result<()> {
+pub(super) fn check_periodic_h(p: &Particles, gas: &[u32], setup: &SphSetup) -> Result<()> {
     if !setup.domain.periodic {
         return Ok(());
     }
     let limit = 0.25 * setup.domain.size.min_element();
-    if let Some(&i) = gas_sorted.iter().find(|&&i| p.h[i as usize] > limit) {
+    if let Some(&i) = gas.iter().find(|&&i| p.h[i as usize] > limit) {
         let i = i as usize;
         return Err(Error::Invalid(format!(
             "particle {} (id {}): 2h = {} exceeds half the periodic box; the box holds too few particles for sph.n_neighbours",
@@ -89,40 +90,37 @@ pub(super) fn store_density(
 }
 
 impl MemberHost {
-    /// The neighbour grid of the gas: sets the device's order and origin.
-    pub(super) fn gas_grid(&mut self, p: &Particles, setup: &SphSetup) -> Result<CellGrid> {
-        let gas: Vec<u32> = (0..p.len() as u32)
-            .filter(|&i| p.kind[i as usize] == Kind::Gas)
-            .collect();
-        check_neighbours(gas.len(), setup)?;
-        let cell = cpu::cell_size(p, &gas, setup);
-        let gas_pos: Vec<glam::DVec3> = gas.iter().map(|&i| p.pos[i as usize]).collect();
-        let slots: Vec<u32> = (0..gas.len() as u32).collect();
-        let grid = CellGrid::build(&setup.domain, &gas_pos, &slots, cell);
-        self.grid_origin = grid.origin();
-        self.gas_sorted = grid.members().iter().map(|&k| gas[k as usize]).collect();
-        Ok(grid)
+    /// The frame of the gas's neighbour grid (as CellGrid::build would choose it); sets
+    /// the gas rows and the origin the device's positions are relative to.
+    pub(super) fn gas_grid(&mut self, p: &Particles, setup: &SphSetup) -> Result<GridFrame> {
+        self.gas = p.indices_u32(Kind::Gas);
+        check_neighbours(self.gas.len(), setup)?;
+        let cell = cpu::cell_size(p, &self.gas, setup);
+        let frame = GridFrame::of(&setup.domain, &p.pos, &self.gas, cell);
+        self.grid_origin = frame.origin;
+        Ok(frame)
     }
 
-    /// The density request of the gas on `grid` (the active rows aside); the positions
+    /// The density request of the gas in `frame` (the active rows aside); the positions
     /// and masses sent kept.
     pub(super) fn density_request(
         &mut self,
         p: &Particles,
         setup: &SphSetup,
-        grid: &CellGrid,
+        frame: &GridFrame,
     ) -> DensityRequest {
         self.gas_pos.clear();
         self.gas_mass.clear();
-        for &i in &self.gas_sorted {
+        for &i in &self.gas {
             self.gas_pos.push(p.pos[i as usize]);
             self.gas_mass.push(p.mass[i as usize]);
         }
+        let periodic = setup.domain.periodic.then_some(setup.domain.size);
         DensityRequest {
-            grid: GridUniform::new(grid),
+            grid: GridUniform::of_frame(frame, periodic, self.gas.len()),
             sph: SphUniform::new(setup),
-            cell_start: grid.cell_start().to_vec(),
-            rows: super::member::gas_rows(p, &self.gas_sorted, self.grid_origin),
+            cells: frame.cells() as u32 + 1,
+            rows: super::member::gas_rows(p, &self.gas, self.grid_origin),
             active: None,
             diagnostics: !self.spare_diagnostics,
         }
@@ -145,13 +143,13 @@ impl MemberHost {
 
         let out = self.density_call(link, request)?;
         let clock = Instant::now();
-        store_density(p, &self.gas_sorted, &out, setup.gamma);
+        store_density(p, &self.gas, &out, setup.gamma);
         self.times.host += clock.elapsed().as_secs_f64();
-        check_periodic_h(p, &self.gas_sorted, setup)
+        check_periodic_h(p, &self.gas, setup)
     }
 
     /// A density request sent; h, density and (where asked for) neighbour count of its
-    /// rows (its active rows, for an active set) in grid order.
+    /// rows (its active rows, for an active set), by row.
     pub(super) fn density_call(
         &mut self,
         link: &mut dyn Link,
@@ -186,13 +184,13 @@ impl MemberHost {
         }
         let sums = self.force_call(link, setup, None)?;
         let clock = Instant::now();
-        HydroSum::store_all(p, self.gas_sorted.iter().map(|&i| i as usize).zip(sums));
+        HydroSum::store_all(p, self.gas.iter().map(|&i| i as usize).zip(sums));
         self.times.host += clock.elapsed().as_secs_f64();
         Ok(())
     }
 
     /// The force pass with the viscosity of `setup` (for the active set, its h_max and
-    /// count); the sums per thread.
+    /// count); the sums by row (of the active rows, for the active set).
     pub(super) fn force_call(
         &mut self,
         link: &mut dyn Link,
@@ -224,46 +222,28 @@ impl Device {
         &mut self,
         batch: &[(MemberId, &DensityRequest)],
     ) -> Result<Vec<ReplyBody>> {
-        let mut layout = Layout::default();
-        let mut residents = Vec::with_capacity(batch.len());
-        let (mut first_cell, mut active_first) = (0u32, 0u32);
-        for &(member, r) in batch {
-            let (first, n) = (layout.rows, r.rows.0.len() as u32);
-            layout.push(n as usize, |m| {
-                m.grid = r.grid;
-                m.sph = r.sph;
-                m.first = first;
-                m.first_cell = first_cell;
-            });
-            let active = r.active.as_ref().map_or(0, |a| a.count);
-            residents.push(Resident {
-                member,
-                first,
-                n,
-                first_cell,
-                grid: r.grid,
-                active_first,
-                active,
-            });
-            first_cell += r.cell_start.len() as u32;
-            active_first += active;
-        }
+        let (layout, residents, active) = density_layout(batch);
         self.cohort.generation += 1;
         self.cohort.members = residents;
         self.cohort.n = layout.rows;
         let generation = self.cohort.generation;
+        // what the device holds is unknown until the pass is through
+        let held = std::mem::take(&mut self.held);
         let (out, counts) = if batch[0].1.active.is_some() {
-            self.density_active_pass(batch, &layout, active_first)?
+            self.density_active_pass(batch, &layout, active, &held)?
         } else {
-            self.density_whole_pass(batch, &layout)?
+            self.density_whole_pass(batch, &layout, &held)?
         };
         let rows = batch.iter().map(|(_, r)| match &r.active {
             Some(a) => a.count as usize,
-            None => r.rows.0.len(),
+            None => r.rows.len(),
         });
         let rows: Vec<usize> = rows.collect();
         let mut counts = counts.map(|c| split(&c, rows.iter().copied()).into_iter());
-        Ok(split(&out, rows.iter().copied())
+        let outs = split(&out, rows.iter().copied());
+        self.held = held;
+        self.held.keep(&self.buffers, batch, &layout, &outs);
+        Ok(outs
             .into_iter()
             .zip(batch)
             .map(|(out, (_, r))| {
@@ -277,38 +257,33 @@ impl Device {
             .collect())
     }
 
-    /// The batch's inputs: its members, their grids and their gas in grid order, one
-    /// member after another; and room for the outputs and the scan (the reverse lists
-    /// themselves excepted).
+    /// The batch's inputs: its members, their grids' frames and their gas by row, one
+    /// member after another; and room for the grid sort, the gas in grid order, the
+    /// outputs and the scan (the reverse lists themselves excepted).
     pub(super) fn upload_gas(
         up: &mut super::context::Upload,
         b: &mut super::bindings::Buffers,
         batch: &[(MemberId, &DensityRequest)],
         layout: &Layout,
+        held: &HeldGas,
     ) -> Result<()> {
         let n = layout.rows as usize;
         let bytes = n as u64 * 4;
-        let cells: Vec<u32> = batch
-            .iter()
-            .zip(&layout.members)
-            .flat_map(|((_, r), m)| shifted(&r.cell_start, m.first))
-            .collect();
-        let gather = |f: fn(&DensityRequest) -> &[u8]| -> Vec<u8> {
-            batch
-                .iter()
-                .flat_map(|(_, r)| f(r).iter().copied())
-                .collect()
-        };
         b.batch_u.write(up, &[layout.uniform(n as u32)])?;
         b.members.write(up, &layout.members)?;
-        b.cell_start.write(up, &cells)?;
-        b.sorted
-            .write(up, &gather(|r| bytemuck::cast_slice(&r.rows.0)))?;
-        b.vel_u
-            .write(up, &gather(|r| bytemuck::cast_slice(&r.rows.1)))?;
-        b.h_old
-            .write(up, &gather(|r| bytemuck::cast_slice(&r.rows.2)))?;
-        b.state.ensure(up.gpu, 4 * bytes)?;
+        let rows = |f: fn(&super::batch::GasRows) -> &[u8]| -> Vec<u8> {
+            batch
+                .iter()
+                .flat_map(|(_, r)| f(&r.rows).iter().copied())
+                .collect()
+        };
+        b.gas_pos
+            .write(up, &rows(|g| bytemuck::cast_slice(&g.pos)))?;
+        b.gas_vel_u
+            .write(up, &rows(|g| bytemuck::cast_slice(&g.vel_u)))?;
+        // the masses and h where the device does not hold them already
+        held.upload(up, b, batch, layout)?;
+        Self::gas_grid_room(up, b, n, layout.cells as usize)?;
         // bound by the family; a hierarchical pass writes it
         b.rho_old.ensure(up.gpu, 16)?;
         b.gas_out
@@ -322,6 +297,31 @@ impl Device {
         b.rev_cursor.ensure(up.gpu, bytes)
     }
 
+    /// Room for the sort of `n` gas rows into grids of `cells` cell-start entries in
+    /// all (cell_sort.wgsl) and for the gas in grid order.
+    fn gas_grid_room(
+        up: &mut super::context::Upload,
+        b: &mut super::bindings::Buffers,
+        n: usize,
+        cells: usize,
+    ) -> Result<()> {
+        let bytes = n as u64 * 4;
+        let chunks = cells.div_ceil(SCAN_CHUNK as usize);
+        // the chunk totals of the cells' prefix sum after the cell starts
+        b.cell_start
+            .ensure(up.gpu, 4 * (cells + 1 + chunks) as u64)?;
+        b.sort_cell_count.ensure(up.gpu, 4 * cells as u64)?;
+        for array in [&mut b.sort_cell_of, &mut b.sort_scattered] {
+            array.ensure(up.gpu, bytes)?;
+        }
+        for array in [&mut b.row_of, &mut b.slot_of] {
+            array.ensure(up.gpu, bytes)?;
+        }
+        b.sorted.ensure(up.gpu, 4 * bytes)?;
+        b.vel_u.ensure(up.gpu, 4 * bytes)?;
+        b.state.ensure(up.gpu, 4 * bytes)
+    }
+
     /// Density, h, P, c and the neighbour count of every member's gas; then the reverse
     /// lists the force pass needs (counted, scanned into offsets, filled, sorted), in
     /// the same submission: `rev` keeps the size earlier steps needed (with headroom),
@@ -330,18 +330,30 @@ impl Device {
         &mut self,
         batch: &[(MemberId, &DensityRequest)],
         layout: &Layout,
+        held: &HeldGas,
     ) -> Result<DensityOut> {
         let n = layout.rows as usize;
         let bytes = n as u64 * 4;
         let scan = scan_steps(n);
+        let sort = cell_sort_steps(n, layout.cells as usize);
         let reads = density_reads(n, n, batch.iter().any(|(_, r)| r.diagnostics));
         let out = self.pass(
             Pass {
                 family: |f| &f.density,
-                // the gas's grid and the gas in grid order
+                // the gas by row and its grids' frames
                 upload_group: Some("neighbour grid"),
-                clears: &[(|b| &b.rev_count, bytes), (|b| &b.rev_cursor, bytes)],
+                clears: &[
+                    (|b| &b.sort_cell_count, 4 * layout.cells as u64),
+                    (|b| &b.rev_count, bytes),
+                    (|b| &b.rev_cursor, bytes),
+                ],
                 steps: &[
+                    sort[0],
+                    sort[1],
+                    sort[2],
+                    sort[3],
+                    sort[4],
+                    sort[5],
                     ("density", n),
                     ("rev_count_pass", n),
                     scan[0],
@@ -356,7 +368,7 @@ impl Device {
                 kind: |k| &mut k.density,
             },
             |up, b| {
-                Self::upload_gas(up, b, batch, layout)?;
+                Self::upload_gas(up, b, batch, layout, held)?;
                 b.rev.ensure(up.gpu, 4)
             },
         )?;
@@ -469,4 +481,35 @@ fn hydro_replies(
             }
         })
         .collect()
+}
+
+/// A density batch's members one after another (their rows, grids and cells), where
+/// each one's gas will lie, and the active rows of all together.
+fn density_layout(batch: &[(MemberId, &DensityRequest)]) -> (Layout, Vec<Resident>, u32) {
+    let mut layout = Layout::default();
+    let mut residents = Vec::with_capacity(batch.len());
+    let (mut first_cell, mut active_first) = (0u32, 0u32);
+    for &(member, r) in batch {
+        let (first, n) = (layout.rows, r.rows.len() as u32);
+        layout.push(n as usize, |m| {
+            m.grid = r.grid;
+            m.sph = r.sph;
+            m.first = first;
+            m.first_cell = first_cell;
+        });
+        let active = r.active.as_ref().map_or(0, |a| a.count);
+        residents.push(Resident {
+            member,
+            first,
+            n,
+            first_cell,
+            grid: r.grid,
+            active_first,
+            active,
+        });
+        first_cell += r.cells;
+        active_first += active;
+    }
+    layout.cells = first_cell;
+    (layout, residents, active_first)
 }

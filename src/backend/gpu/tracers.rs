@@ -46,7 +46,7 @@ impl MemberHost {
         if index.is_empty() {
             return Ok(TracerFields::default());
         }
-        if self.gas_sorted.is_empty() {
+        if self.gas.is_empty() {
             return Err(Error::Invalid(
                 "tracers need gas: the run has tracers but no gas".into(),
             ));
@@ -58,7 +58,7 @@ impl MemberHost {
                 acc: f32x3(p.acc[i]),
                 dudt: p.dudt[i] as f32,
             };
-            self.gas_sorted
+            self.gas
                 .iter()
                 .map(|&i| acc(i as usize))
                 .collect::<Vec<_>>()
