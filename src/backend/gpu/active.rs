@@ -10,9 +10,9 @@
 
 use super::batch::{ActiveRows, DensityRequest, Layout, MemberId};
 use super::member::MemberHost;
-use super::pipelines::{cell_sort_steps, scan_steps};
+use super::pipelines::scan_steps;
 use super::resident::HeldGas;
-use super::sph::{check_periodic_h, density_reads, store_density, DensityOut};
+use super::sph::{check_periodic_h, density_reads, sorted_then, store_density, DensityOut};
 use super::{rows, Device, Link, Pass};
 use crate::backend::SphSetup;
 use crate::particles::Particles;
@@ -134,7 +134,6 @@ impl Device {
     ) -> Result<DensityOut> {
         let n = layout.rows as usize;
         let scan = scan_steps(n);
-        let sort = cell_sort_steps(n, layout.cells as usize);
         let diagnostics = batch.iter().any(|(_, r)| r.diagnostics);
         let reads = density_reads(n, active as usize, diagnostics);
         fn part(r: &DensityRequest) -> &ActiveRows {
@@ -153,21 +152,18 @@ impl Device {
                 family: |f| &f.density,
                 upload_group: Some("neighbour grid"),
                 clears: &[(|b| &b.sort_cell_count, 4 * layout.cells as u64)],
-                steps: &[
-                    sort[0],
-                    sort[1],
-                    sort[2],
-                    sort[3],
-                    sort[4],
-                    sort[5],
-                    scan[0],
-                    scan[1],
-                    scan[2],
-                    ("compact_active", n),
-                    ("keep_state", n),
-                    ("density_active", active as usize),
-                    ("eos_all", n),
-                ],
+                steps: &sorted_then(
+                    layout,
+                    &[
+                        scan[0],
+                        scan[1],
+                        scan[2],
+                        ("compact_active", n),
+                        ("keep_state", n),
+                        ("density_active", active as usize),
+                        ("eos_all", n),
+                    ],
+                ),
                 // rev_start[n]: how many are active
                 reads: &reads,
                 phase: |t| &mut t.density,

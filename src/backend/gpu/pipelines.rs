@@ -90,7 +90,20 @@ struct Spec {
     parts: &'static [Part],
     bindings: &'static [Binding],
     entries: &'static [&'static str],
+    /// It sorts rows into grids (cell_sort.wgsl and its scan among its parts): the
+    /// sort's entry points come first.
+    sorts: bool,
 }
+
+/// The entry points of a grid's sort (cell_sort.wgsl).
+const CELL_SORT_ENTRIES: [&str; 6] = [
+    "count_cells",
+    "cell_scan_chunks",
+    "cell_scan_totals",
+    "cell_scan_offsets",
+    "scatter_cells",
+    "sort_cells",
+];
 
 use Part::{CellScan, Shared, Whole};
 
@@ -108,12 +121,6 @@ const DENSITY_SPEC: Spec = Spec {
     ],
     bindings: bindings::DENSITY,
     entries: &[
-        "count_cells",
-        "cell_scan_chunks",
-        "cell_scan_totals",
-        "cell_scan_offsets",
-        "scatter_cells",
-        "sort_cells",
         "density",
         "rev_count_pass",
         "scan_chunks",
@@ -126,6 +133,7 @@ const DENSITY_SPEC: Spec = Spec {
         "density_active",
         "eos_all",
     ],
+    sorts: true,
 };
 const HYDRO_SPEC: Spec = Spec {
     label: "hydro forces",
@@ -137,6 +145,7 @@ const HYDRO_SPEC: Spec = Spec {
     ],
     bindings: bindings::HYDRO,
     entries: &["hydro_forces", "hydro_forces_active"],
+    sorts: false,
 };
 const TRACERS_SPEC: Spec = Spec {
     label: "tracers",
@@ -151,6 +160,7 @@ const TRACERS_SPEC: Spec = Spec {
     ],
     bindings: bindings::TRACERS,
     entries: &["tracer_pass"],
+    sorts: false,
 };
 const GRAVITY_PP_SPEC: Spec = Spec {
     label: "gravity: short-range pairs",
@@ -162,22 +172,15 @@ const GRAVITY_PP_SPEC: Spec = Spec {
         CellScan,
     ],
     bindings: bindings::GRAVITY_PP,
-    entries: &[
-        "count_cells",
-        "cell_scan_chunks",
-        "cell_scan_totals",
-        "cell_scan_offsets",
-        "scatter_cells",
-        "sort_cells",
-        "gather_targets",
-        "short_range",
-    ],
+    entries: &["gather_targets", "short_range"],
+    sorts: true,
 };
 const MESH_SPEC: Spec = Spec {
     label: "gravity: mesh",
     parts: &[Whole(MESH)],
     bindings: bindings::MESH,
     entries: &["gather_gas", "assign", "interpolate"],
+    sorts: false,
 };
 const SPECS: [&Spec; 5] = [
     &DENSITY_SPEC,
@@ -235,9 +238,10 @@ impl Family {
             bind_group_layouts: &[Some(&layout)],
             immediate_size: 0,
         });
-        let pipelines = spec
-            .entries
+        let sort: &[&str] = if spec.sorts { &CELL_SORT_ENTRIES } else { &[] };
+        let pipelines = sort
             .iter()
+            .chain(spec.entries)
             .map(|&entry| {
                 let p = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
                     label: Some(entry),

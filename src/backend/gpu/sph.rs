@@ -335,7 +335,6 @@ impl Device {
         let n = layout.rows as usize;
         let bytes = n as u64 * 4;
         let scan = scan_steps(n);
-        let sort = cell_sort_steps(n, layout.cells as usize);
         let reads = density_reads(n, n, batch.iter().any(|(_, r)| r.diagnostics));
         let out = self.pass(
             Pass {
@@ -347,21 +346,18 @@ impl Device {
                     (|b| &b.rev_count, bytes),
                     (|b| &b.rev_cursor, bytes),
                 ],
-                steps: &[
-                    sort[0],
-                    sort[1],
-                    sort[2],
-                    sort[3],
-                    sort[4],
-                    sort[5],
-                    ("density", n),
-                    ("rev_count_pass", n),
-                    scan[0],
-                    scan[1],
-                    scan[2],
-                    ("rev_fill_pass", n),
-                    ("rev_sort", n),
-                ],
+                steps: &sorted_then(
+                    layout,
+                    &[
+                        ("density", n),
+                        ("rev_count_pass", n),
+                        scan[0],
+                        scan[1],
+                        scan[2],
+                        ("rev_fill_pass", n),
+                        ("rev_sort", n),
+                    ],
+                ),
                 // rev_start[n]: the length of all lists together
                 reads: &reads,
                 phase: |t| &mut t.density,
@@ -481,6 +477,16 @@ fn hydro_replies(
             }
         })
         .collect()
+}
+
+/// A density pass's steps: the sort of the batch's gas into its grids (cell_sort.wgsl),
+/// then `steps`.
+pub(super) fn sorted_then(
+    layout: &Layout,
+    steps: &[(&'static str, usize)],
+) -> Vec<(&'static str, usize)> {
+    let sort = cell_sort_steps(layout.rows as usize, layout.cells as usize);
+    sort.into_iter().chain(steps.iter().copied()).collect()
 }
 
 /// A density batch's members one after another (their rows, grids and cells), where
