@@ -65,15 +65,24 @@ fn max_over_rms(a: &[DVec3], b: &[DVec3]) -> f64 {
     a.iter()
         .zip(b)
         .map(|(x, y)| (*x - *y).length())
-        .fold(0.0, f64::max)
+        .fold(0.0, nan_max)
         / rms
+}
+
+/// The larger, or NaN where either is (f64::max drops a NaN, which would hide one).
+fn nan_max(a: f64, b: f64) -> f64 {
+    if a.is_nan() || b.is_nan() {
+        f64::NAN
+    } else {
+        a.max(b)
+    }
 }
 
 fn max_rel(a: &[f64], b: &[f64]) -> f64 {
     a.iter()
         .zip(b)
         .map(|(x, y)| (x - y).abs() / y.abs().max(1e-300))
-        .fold(0.0, f64::max)
+        .fold(0.0, nan_max)
 }
 
 /// Density, h and hydro forces of both backends from the same state, twice (from h = 0,
@@ -201,10 +210,10 @@ fn density_up(g: &mut GpuBackend, p: &mut Particles, setup: &SphSetup) -> u64 {
     g.counters().unwrap().since(&before).bytes_up
 }
 
-/// The device keeps the gas's masses and h from one density pass to the next: a pass
-/// from the state the last one left sends 8 B less a gas row (positions, velocities and
-/// u only), and a mass or an h changed on the host is sent again, so the density is
-/// still the CPU's.
+/// The device keeps the gas's masses, h and densities from one density pass to the
+/// next: a pass from the state the last one left sends 8 B less a gas row (positions,
+/// velocities and u only), a mass or an h changed on the host is sent again, so the
+/// density is still the CPU's, and a hierarchical pass is sent only a bit a row more.
 #[test]
 fn gas_masses_and_h_are_sent_again_only_where_they_changed() {
     let _serial = serial();
@@ -240,6 +249,31 @@ fn gas_masses_and_h_are_sent_again_only_where_they_changed() {
         );
         // the device now holds the changed values and the h this pass found
         assert_eq!(density_up(&mut g, &mut gp, &setup), steady);
+    }
+    // a hierarchical pass reads the inactive rows' h and density where the last pass
+    // left them, and is sent a bit a row for the active set; its forces are the CPU's
+    // from the same state
+    let mut q = p.clone();
+    density_up(&mut g, &mut q, &setup);
+    let mut qc = q.clone();
+    let active = every_4th(&q, Kind::Gas);
+    for tick in 0..2 {
+        let before = g.counters().unwrap();
+        g.density_of(&mut q, &setup, &active).unwrap();
+        let up = g.counters().unwrap().since(&before).bytes_up;
+        g.hydro_forces_of(&mut q, &setup, &active).unwrap();
+        cpu.density_of(&mut qc, &setup, &active).unwrap();
+        cpu.hydro_forces_of(&mut qc, &setup, &active).unwrap();
+        let pick = |v: &[DVec3]| active.iter().map(|&i| v[i as usize]).collect::<Vec<_>>();
+        let acc = pick(&q.acc_hydro);
+        let da = max_over_rms(&acc, &pick(&qc.acc_hydro));
+        eprintln!("active-set pass {tick}: {up} B up; max |da|/rms {da:.1e}");
+        assert!(
+            acc.iter().all(|a| a.is_finite()),
+            "tick {tick}: forces not finite"
+        );
+        assert_eq!(up - steady, 4 * n.div_ceil(32), "tick {tick}");
+        assert!(da < 1e-4, "tick {tick}: forces off ({da:e})");
     }
 }
 
@@ -320,7 +354,7 @@ fn node_error(a: &[f64], b: &[f64], total: f64) -> (usize, f64) {
         .iter()
         .zip(b)
         .map(|(x, y)| (x - y).abs() / x.abs().max(floor))
-        .fold(0.0, f64::max);
+        .fold(0.0, nan_max);
     (occupied, worst)
 }
 
@@ -428,7 +462,7 @@ fn mesh_interpolation_matches_cpu() {
                 .iter()
                 .zip(&b)
                 .flat_map(|(x, y)| (0..4).map(move |c| (x[c] - y[c]).abs()))
-                .fold(0.0, f64::max);
+                .fold(0.0, nan_max);
             eprintln!(
                 "{name} {scheme:?}: {} targets, max |field_gpu - field_cpu| = {worst:.2e} \
                  (fields within 1)",
@@ -516,7 +550,7 @@ fn pair_gravity_matches_cpu() {
                 .iter()
                 .zip(&phi_d)
                 .map(|(a, b)| (a - b).abs())
-                .fold(0.0, f64::max)
+                .fold(0.0, nan_max)
                 / rms_phi;
             eprintln!(
                 "pair gravity {kernel:?}, {inputs:?}: {pairs_c} pairs (gpu {pairs_d}); \
@@ -705,7 +739,7 @@ fn mesh_sources_read_from_the_gas_match_cpu() {
         .iter()
         .zip(&at_g)
         .flat_map(|(x, y)| (0..4).map(move |c| (x[c] - y[c]).abs()))
-        .fold(0.0, f64::max);
+        .fold(0.0, nan_max);
 
     let kernel = PpKernel {
         eps: 0.01,

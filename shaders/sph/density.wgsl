@@ -4,7 +4,8 @@
 // Prepended: kernel.wgsl, neighbours.wgsl, smoothing_length.wgsl, eos.wgsl; appended:
 // scan.wgsl, cell_sort.wgsl and its scan. The gas comes by row (the host's order of its
 // gas particles): positions, masses, velocities and u in `gas_pos`, `gas_mass`,
-// `gas_vel_u`, and h in `gas_h`, which each pass leaves holding the new h. The pass
+// `gas_vel_u`, and h and density in `gas_h` and `gas_rho`, which each pass leaves
+// holding those it found (a hierarchical pass reads the inactive rows' there). The pass
 // first sorts the rows into the grid (cell_sort.wgsl), recording the row of each slot
 // (`row_of`) and the slot of each row (`slot_of`); the other kernels run one thread per
 // gas particle in grid order, and results by row go to `row_of[s]`. The gas of every
@@ -41,6 +42,7 @@ fn density(inv: Invocation) {
     let p = pressure(sph.gamma, rho, vel_u[s].u);
     state[s] = SphState(h, rho, p, sound_speed(sph.gamma, rho, p));
     gas_h[r] = h;
+    gas_rho[r] = rho;
     gas_out[r] = GasOut(h, rho);
     gas_count[r] = found.count;
 }
@@ -123,9 +125,20 @@ fn rev_sort(inv: Invocation) {
 }
 
 // The density pass of a hierarchical step (CpuBackend::density_of). Here the reverse-list
-// buffers hold the active set instead: rev_count a flag per gas row (1: active),
-// rev_start its exclusive prefix sum by the scan above (rev_start[n]: how many are
-// active), and rev the active rows' slots in row order, compacted by `compact_active`.
+// buffers hold the active set instead: rev_count a flag per gas row (1: active, from
+// its bit in `active_flags`, each member's words from its first_extra), rev_start its
+// exclusive prefix sum by the scan above (rev_start[n]: how many are active), and rev
+// the active rows' slots in row order, compacted by `compact_active`.
+@compute @workgroup_size(WORKGROUP)
+fn flag_active(inv: Invocation) {
+    let r = thread_index(inv);
+    if r >= batch.n { return; }
+    enter_slot(r);
+    let k = r - me.first;
+    let bit = (active_flags[me.first_extra + k / 32u] >> (k % 32u)) & 1u;
+    atomicStore(&rev_count[r], bit);
+}
+
 @compute @workgroup_size(WORKGROUP)
 fn compact_active(inv: Invocation) {
     let r = thread_index(inv);
@@ -136,13 +149,13 @@ fn compact_active(inv: Invocation) {
 }
 
 // A hierarchical pass starts every gas slot at its h and density as they stand (gas_h
-// and rho_old): the inactive keep them, density_active then replaces the active's.
+// and gas_rho): the inactive keep them, density_active then replaces the active's.
 @compute @workgroup_size(WORKGROUP)
 fn keep_state(inv: Invocation) {
     let s = thread_index(inv);
     if s >= batch.n { return; }
     let r = row_of[s];
-    state[s] = SphState(gas_h[r], rho_old[r], 0.0, 0.0);
+    state[s] = SphState(gas_h[r], gas_rho[r], 0.0, 0.0);
 }
 
 // h, density and neighbour count of the active gas over all the gas, sent back in the
@@ -156,6 +169,7 @@ fn density_active(inv: Invocation) {
     let r = row_of[s];
     let found = smoothing_length(s, sorted[s].pos, gas_h[r], grid.n - 1u);
     gas_h[r] = found.h;
+    gas_rho[r] = found.rho;
     state[s].h = found.h;
     state[s].density = found.rho;
     gas_out[t] = GasOut(found.h, found.rho);

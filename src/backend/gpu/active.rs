@@ -1,6 +1,6 @@
 //! The active-set passes of a hierarchical step on the device (the contracts of
 //! `Backend::density_of`, `hydro_forces_of` and `tracers_of`). The host flags the active
-//! gas per row; the device sorts the gas into its grid, compacts the flags into a list of
+//! gas per row, a bit each; the device sorts the gas into its grid, compacts the flags into a list of
 //! the active rows' slots (in row order) by the reverse-list prefix sum
 //! (sph/density.wgsl), then finds h and density of the active gas,
 //! P and c of all of it, and the hydro force of the active gas over every pair within
@@ -49,11 +49,10 @@ impl MemberHost {
         let mut request = self.density_request(p, setup, &frame);
         let mut is_active = vec![false; p.len()];
         active.iter().for_each(|&i| is_active[i as usize] = true);
-        let flags: Vec<u32> = self
-            .gas
-            .iter()
-            .map(|&i| is_active[i as usize] as u32)
-            .collect();
+        let mut flags = vec![0u32; self.gas.len().div_ceil(32)];
+        for (k, &i) in self.gas.iter().enumerate() {
+            flags[k / 32] |= (is_active[i as usize] as u32) << (k % 32);
+        }
         let gas: Vec<u32> = self
             .gas
             .iter()
@@ -139,10 +138,6 @@ impl Device {
         fn part(r: &DensityRequest) -> &ActiveRows {
             r.active.as_ref().expect("a hierarchical batch")
         }
-        let density: Vec<f32> = batch
-            .iter()
-            .flat_map(|(_, r)| part(r).density.iter().copied())
-            .collect();
         let flags: Vec<u32> = batch
             .iter()
             .flat_map(|(_, r)| part(r).flags.iter().copied())
@@ -155,6 +150,7 @@ impl Device {
                 steps: &sorted_then(
                     layout,
                     &[
+                        ("flag_active", n),
                         scan[0],
                         scan[1],
                         scan[2],
@@ -171,8 +167,7 @@ impl Device {
             },
             |up, b| {
                 Self::upload_gas(up, b, batch, layout, held)?;
-                b.rho_old.write(up, &density)?;
-                b.rev_count.write(up, &flags)?;
+                b.active_flags.write(up, &flags)?;
                 b.rev.ensure(up.gpu, 4 * active as u64)
             },
         )?;

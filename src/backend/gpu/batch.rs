@@ -103,12 +103,19 @@ pub struct DensityRequest {
     pub diagnostics: bool,
 }
 
-/// A hierarchical density pass's extra rows: the density as it stands, and a flag per
-/// gas row (1: active), with how many are set.
+/// A hierarchical density pass's extra rows: the density as it stands, and a bit per
+/// gas row (bit k of word k / 32; 1: active), with how many are set.
 pub struct ActiveRows {
     pub density: Vec<f32>,
     pub flags: Vec<u32>,
     pub count: u32,
+}
+
+impl ActiveRows {
+    /// Whether gas row k is active.
+    pub fn is_active(&self, k: usize) -> bool {
+        (self.flags[k / 32] >> (k % 32)) & 1 != 0
+    }
 }
 
 /// The hydro force over the gas of the member's last density pass (`generation`); for

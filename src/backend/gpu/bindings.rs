@@ -14,7 +14,8 @@ pub struct Buffers {
     pub gas_mass: DeviceArray,
     pub gas_vel_u: DeviceArray,
     pub gas_h: DeviceArray,
-    pub rho_old: DeviceArray,
+    pub gas_rho: DeviceArray,
+    pub active_flags: DeviceArray,
     // SPH: the gas's grid, sorted on the device, and the gas in grid order
     pub cell_start: DeviceArray,
     pub row_of: DeviceArray,
@@ -70,7 +71,8 @@ impl Buffers {
             gas_mass: s("gas masses"),
             gas_vel_u: s("gas velocities and u"),
             gas_h: s("gas smoothing lengths"),
-            rho_old: s("density as it stands"),
+            gas_rho: s("gas densities"),
+            active_flags: s("active gas rows (a bit each)"),
             cell_start: s("cell_start"),
             row_of: s("gas row of each grid slot"),
             slot_of: s("grid slot of each gas row"),
@@ -119,7 +121,8 @@ impl Buffers {
             &self.gas_mass,
             &self.gas_vel_u,
             &self.gas_h,
-            &self.rho_old,
+            &self.gas_rho,
+            &self.active_flags,
             &self.cell_start,
             &self.row_of,
             &self.slot_of,
@@ -218,13 +221,14 @@ const SCATTERED: Binding = bind("scattered", ReadWrite, "array<u32>", |b| &b.sor
 pub const DENSITY: &[Binding] = &[
     BATCH,
     MEMBERS,
-    // the gas by row: positions (3 f32 each), masses, velocities and u, and h (the
-    // previous h in, the new one out)
+    // the gas by row: positions (3 f32 each), masses, velocities and u, and h and
+    // density (as they stand in, as found out); a hierarchical pass's active rows
     bind("gas_pos", Read, "array<f32>", |b| &b.gas_pos),
     bind("gas_mass", Read, "array<f32>", |b| &b.gas_mass),
     bind("gas_vel_u", Read, "array<VelU>", |b| &b.gas_vel_u),
     bind("gas_h", ReadWrite, "array<f32>", |b| &b.gas_h),
-    bind("rho_old", Read, "array<f32>", |b| &b.rho_old),
+    bind("gas_rho", ReadWrite, "array<f32>", |b| &b.gas_rho),
+    bind("active_flags", Read, "array<u32>", |b| &b.active_flags),
     // the grid and the gas in grid order, made by the sort
     bind("cell_start", ReadWrite, "array<u32>", |b| &b.cell_start),
     bind("row_of", ReadWrite, "array<u32>", |b| &b.row_of),

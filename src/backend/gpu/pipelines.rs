@@ -128,6 +128,7 @@ const DENSITY_SPEC: Spec = Spec {
         "scan_offsets",
         "rev_fill_pass",
         "rev_sort",
+        "flag_active",
         "compact_active",
         "keep_state",
         "density_active",

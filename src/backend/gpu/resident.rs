@@ -1,10 +1,11 @@
-//! The gas the device keeps between density passes: whose masses and smoothing lengths
-//! lie in which rows of `gas_mass` and `gas_h`, as the host sees them, so that a pass
-//! whose member would send the same values to the same rows sends none. A density pass
-//! leaves each row's new h in `gas_h` (sph/density.wgsl), which is what the host
-//! stores and sends back next step, so in a steady run only positions, velocities and u
-//! go up. Where anything differs (a member moved in the batch, a buffer reallocated, a
-//! mass or h changed on the host) the rows are sent again.
+//! The gas the device keeps between density passes: whose masses, smoothing lengths and
+//! densities lie in which rows of `gas_mass`, `gas_h` and `gas_rho`, as the host sees
+//! them, so that a pass whose member would send the same values to the same rows sends
+//! none. A density pass leaves each row's new h and density there (sph/density.wgsl),
+//! which is what the host stores and sends back for the next pass (h as the previous h;
+//! the density, in a hierarchical tick, as the inactive rows' own), so in a steady run
+//! only positions, velocities and u go up. Where anything differs (a member moved in the
+//! batch, a buffer reallocated, a value changed on the host) the rows are sent again.
 
 use super::batch::{DensityRequest, Layout, MemberId};
 use super::bindings::Buffers;
@@ -18,14 +19,15 @@ struct Held {
     first: u32,
     mass: Vec<f32>,
     h: Vec<f32>,
+    density: Vec<f32>,
 }
 
-/// The members of the last density pass, and the allocations of `gas_mass` and `gas_h`
-/// their rows lie in.
+/// The members of the last density pass, and the allocations of `gas_mass`, `gas_h`
+/// and `gas_rho` their rows lie in.
 #[derive(Default)]
 pub struct HeldGas {
     members: Vec<Held>,
-    buffers: (u64, u64),
+    buffers: [u64; 3],
 }
 
 /// The same f32 bits (a -0 is not a 0, a NaN is itself).
@@ -33,9 +35,14 @@ fn same_bits(a: &[f32], b: &[f32]) -> bool {
     bytemuck::cast_slice::<f32, u32>(a) == bytemuck::cast_slice::<f32, u32>(b)
 }
 
+fn allocations(b: &Buffers) -> [u64; 3] {
+    [&b.gas_mass, &b.gas_h, &b.gas_rho].map(|a| a.generation())
+}
+
 impl HeldGas {
-    /// Stages the masses and h of each member of `batch` (its rows placed by `layout`)
-    /// that the device does not already hold in those rows.
+    /// Stages the masses, h and (for a hierarchical pass) densities of each member of
+    /// `batch` (its rows placed by `layout`) that the device does not already hold in
+    /// those rows.
     pub fn upload(
         &self,
         up: &mut Upload,
@@ -44,29 +51,39 @@ impl HeldGas {
         layout: &Layout,
     ) -> Result<()> {
         let bytes = 4 * layout.rows as u64;
-        b.gas_mass.ensure(up.gpu, bytes)?;
-        b.gas_h.ensure(up.gpu, bytes)?;
-        let same_buffers = (b.gas_mass.generation(), b.gas_h.generation()) == self.buffers;
+        for array in [&mut b.gas_mass, &mut b.gas_h, &mut b.gas_rho] {
+            array.ensure(up.gpu, bytes)?;
+        }
+        let same_buffers = allocations(b) == self.buffers;
         for ((member, r), m) in batch.iter().zip(&layout.members) {
             let held = self
                 .members
                 .iter()
                 .find(|h| h.member == *member && h.first == m.first && same_buffers);
             let at = 4 * m.first as u64;
-            if held.is_none_or(|h| !same_bits(&h.mass, &r.rows.mass)) {
+            let stale = |of: fn(&Held) -> &[f32], sent: &[f32]| {
+                held.is_none_or(|h| !same_bits(of(h), sent))
+            };
+            if stale(|h| &h.mass, &r.rows.mass) {
                 b.gas_mass.write_at(up, at, &r.rows.mass)?;
             }
-            if held.is_none_or(|h| !same_bits(&h.h, &r.rows.h)) {
+            if stale(|h| &h.h, &r.rows.h) {
                 b.gas_h.write_at(up, at, &r.rows.h)?;
+            }
+            match &r.active {
+                Some(a) if stale(|h| &h.density, &a.density) => {
+                    b.gas_rho.write_at(up, at, &a.density)?
+                }
+                _ => {}
             }
         }
         Ok(())
     }
 
     /// What the device holds after a density pass over `batch`: each member's masses
-    /// as sent and its h as sent with the h the pass found in place (`out`, each
-    /// member's rows, or its active rows in row order). The pass wrote over the rows of
-    /// every member held before, so only the batch's are kept.
+    /// as sent, and its h and densities as they stood with those the pass found in place
+    /// (`out`: each member's rows, or its active rows in row order). The pass wrote over
+    /// the rows of every member held before, so only the batch's are kept.
     pub fn keep(
         &mut self,
         b: &Buffers,
@@ -74,25 +91,31 @@ impl HeldGas {
         layout: &Layout,
         out: &[Vec<GasOut>],
     ) {
-        self.buffers = (b.gas_mass.generation(), b.gas_h.generation());
+        self.buffers = allocations(b);
         self.members = batch
             .iter()
             .zip(&layout.members)
             .zip(out)
             .map(|(((member, r), m), out)| {
                 let mut h = r.rows.h.clone();
-                match &r.active {
+                let mut density = vec![0.0; h.len()];
+                let found: Vec<usize> = match &r.active {
                     Some(a) => {
-                        let active = (0..h.len()).filter(|&k| a.flags[k] != 0);
-                        active.zip(out).for_each(|(k, o)| h[k] = o.h);
+                        density.clone_from(&a.density);
+                        (0..h.len()).filter(|&k| a.is_active(k)).collect()
                     }
-                    None => h.iter_mut().zip(out).for_each(|(h, o)| *h = o.h),
+                    None => (0..h.len()).collect(),
+                };
+                for (k, o) in found.into_iter().zip(out) {
+                    h[k] = o.h;
+                    density[k] = o.density;
                 }
                 Held {
                     member: *member,
                     first: m.first,
                     mass: r.rows.mass.clone(),
                     h,
+                    density,
                 }
             })
             .collect();

@@ -281,11 +281,11 @@ impl Device {
             .write(up, &rows(|g| bytemuck::cast_slice(&g.pos)))?;
         b.gas_vel_u
             .write(up, &rows(|g| bytemuck::cast_slice(&g.vel_u)))?;
-        // the masses and h where the device does not hold them already
+        // the masses, h and densities where the device does not hold them already
         held.upload(up, b, batch, layout)?;
         Self::gas_grid_room(up, b, n, layout.cells as usize)?;
         // bound by the family; a hierarchical pass writes it
-        b.rho_old.ensure(up.gpu, 16)?;
+        b.active_flags.ensure(up.gpu, 16)?;
         b.gas_out
             .ensure(up.gpu, (n * std::mem::size_of::<GasOut>()) as u64)?;
         b.gas_count.ensure(up.gpu, bytes)?;
@@ -494,7 +494,7 @@ pub(super) fn sorted_then(
 fn density_layout(batch: &[(MemberId, &DensityRequest)]) -> (Layout, Vec<Resident>, u32) {
     let mut layout = Layout::default();
     let mut residents = Vec::with_capacity(batch.len());
-    let (mut first_cell, mut active_first) = (0u32, 0u32);
+    let (mut first_cell, mut active_first, mut first_word) = (0u32, 0u32, 0u32);
     for &(member, r) in batch {
         let (first, n) = (layout.rows, r.rows.len() as u32);
         layout.push(n as usize, |m| {
@@ -502,7 +502,10 @@ fn density_layout(batch: &[(MemberId, &DensityRequest)]) -> (Layout, Vec<Residen
             m.sph = r.sph;
             m.first = first;
             m.first_cell = first_cell;
+            // its first word of the active rows' bits
+            m.first_extra = first_word;
         });
+        first_word += r.active.as_ref().map_or(0, |a| a.flags.len() as u32);
         let active = r.active.as_ref().map_or(0, |a| a.count);
         residents.push(Resident {
             member,
