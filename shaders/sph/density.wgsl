@@ -125,26 +125,27 @@ fn rev_sort(inv: Invocation) {
 }
 
 // The density pass of a hierarchical step (CpuBackend::density_of). Here the reverse-list
-// buffers hold the active set instead: rev_count a flag per gas row (1: active, from
-// its bit in `active_flags`, each member's words from its first_extra), rev_start its
-// exclusive prefix sum by the scan above (rev_start[n]: how many are active), and rev
-// the active rows' slots in row order, compacted by `compact_active`.
+// buffers hold the active set instead: rev_count a flag per gas slot (1: active, from
+// its row's bit in `active_flags`, each member's words from its first_extra), rev_start
+// its exclusive prefix sum by the scan above (rev_start[n]: how many are active), and
+// rev the active slots in grid order, compacted by `compact_active`, so the threads of
+// the active passes walk neighbouring cells side by side.
 @compute @workgroup_size(WORKGROUP)
 fn flag_active(inv: Invocation) {
-    let r = thread_index(inv);
-    if r >= batch.n { return; }
-    enter_slot(r);
-    let k = r - me.first;
+    let s = thread_index(inv);
+    if s >= batch.n { return; }
+    enter_slot(s);
+    let k = row_of[s] - me.first;
     let bit = (active_flags[me.first_extra + k / 32u] >> (k % 32u)) & 1u;
-    atomicStore(&rev_count[r], bit);
+    atomicStore(&rev_count[s], bit);
 }
 
 @compute @workgroup_size(WORKGROUP)
 fn compact_active(inv: Invocation) {
-    let r = thread_index(inv);
-    if r >= batch.n { return; }
-    if atomicLoad(&rev_count[r]) != 0u {
-        rev[rev_start[r]] = slot_of[r];
+    let s = thread_index(inv);
+    if s >= batch.n { return; }
+    if atomicLoad(&rev_count[s]) != 0u {
+        rev[rev_start[s]] = s;
     }
 }
 
@@ -159,7 +160,7 @@ fn keep_state(inv: Invocation) {
 }
 
 // h, density and neighbour count of the active gas over all the gas, sent back in the
-// order of the active list.
+// order of the active list with the row of each (`active_rows`).
 @compute @workgroup_size(WORKGROUP)
 fn density_active(inv: Invocation) {
     let t = thread_index(inv);
@@ -174,6 +175,7 @@ fn density_active(inv: Invocation) {
     state[s].density = found.rho;
     gas_out[t] = GasOut(found.h, found.rho);
     gas_count[t] = found.count;
+    active_rows[t] = r;
 }
 
 // P and c of every gas particle from its density and current u (after density_active).

@@ -1,12 +1,13 @@
 //! The active-set passes of a hierarchical step on the device (the contracts of
 //! `Backend::density_of`, `hydro_forces_of` and `tracers_of`). The host flags the active
-//! gas per row, a bit each; the device sorts the gas into its grid, compacts the flags into a list of
-//! the active rows' slots (in row order) by the reverse-list prefix sum
-//! (sph/density.wgsl), then finds h and density of the active gas,
-//! P and c of all of it, and the hydro force of the active gas over every pair within
-//! 2 max(h_i, h_j) (sph/force.wgsl). The tracer pass takes the active tracers' rows.
-//! Over a batch, the flags of all members are scanned at once: each member's active
-//! rows are then one run of the list, in row order.
+//! gas by row, a bit each; the device sorts the gas into its grid, compacts the flags
+//! into a list of the active slots in grid order by the reverse-list prefix sum
+//! (sph/density.wgsl), then finds h and density of the active gas, P and c of all of
+//! it, and the hydro force of the active gas over every pair within 2 max(h_i, h_j)
+//! (sph/force.wgsl), in the list's order, which comes back with the row of each. The
+//! tracer pass takes the active tracers' rows. Over a batch, the flags of all members
+//! are scanned at once: each member's active slots are then one run of the list, in its
+//! grid order.
 
 use super::batch::{ActiveRows, DensityRequest, Layout, MemberId};
 use super::member::MemberHost;
@@ -22,7 +23,7 @@ use std::time::Instant;
 
 /// What the last `density_of` left on the device.
 pub(super) struct ActiveSet {
-    /// The active gas by row (the order of the device's list of active slots).
+    /// The active gas in the order of the device's list of active slots (its grid order).
     gas: Vec<u32>,
     /// The largest h of the gas after the pass.
     h_max: f32,
@@ -53,13 +54,8 @@ impl MemberHost {
         for (k, &i) in self.gas.iter().enumerate() {
             flags[k / 32] |= (is_active[i as usize] as u32) << (k % 32);
         }
-        let gas: Vec<u32> = self
-            .gas
-            .iter()
-            .copied()
-            .filter(|&i| is_active[i as usize])
-            .collect();
-        if gas.len() != active.len() {
+        let count = self.gas.iter().filter(|&&i| is_active[i as usize]).count();
+        if count != active.len() {
             return Err(Error::Invalid(
                 "density_of takes distinct gas particles".into(),
             ));
@@ -67,13 +63,15 @@ impl MemberHost {
         request.active = Some(ActiveRows {
             density: density_rows(p, &self.gas),
             flags,
-            count: gas.len() as u32,
+            count: count as u32,
         });
         self.gas_acc_uploaded = false;
         self.times.grid += clock.elapsed().as_secs_f64();
 
         let out = self.density_call(link, request)?;
         let clock = Instant::now();
+        let rows = out.rows.as_ref().expect("an active pass's rows");
+        let gas: Vec<u32> = rows.iter().map(|&r| self.gas[r as usize]).collect();
         store_density(p, &gas, &out, setup.gamma);
         let mut h_max = 0.0f32;
         for &i in &self.gas {
@@ -121,9 +119,9 @@ impl MemberHost {
 
 impl Device {
     /// The hierarchical density pass over every member of `batch` (`active` flags set
-    /// in all): the gas sorted into its grids, the list of the active rows' slots, their
-    /// h, density and neighbour count in the list's order; P and c of all the gas, kept
-    /// on the device.
+    /// in all): the gas sorted into its grids, the list of the active slots, their h,
+    /// density, neighbour count and row in the list's order; P and c of all the gas,
+    /// kept on the device.
     pub(super) fn density_active_pass(
         &mut self,
         batch: &[(MemberId, &DensityRequest)],
@@ -134,7 +132,8 @@ impl Device {
         let n = layout.rows as usize;
         let scan = scan_steps(n);
         let diagnostics = batch.iter().any(|(_, r)| r.diagnostics);
-        let reads = density_reads(n, active as usize, diagnostics);
+        let mut reads = density_reads(n, active as usize, diagnostics);
+        reads.push((|b| &b.active_rows, 0, 4 * active as u64));
         fn part(r: &DensityRequest) -> &ActiveRows {
             r.active.as_ref().expect("a hierarchical batch")
         }
@@ -168,11 +167,17 @@ impl Device {
             |up, b| {
                 Self::upload_gas(up, b, batch, layout, held)?;
                 b.active_flags.write(up, &flags)?;
+                b.active_rows.ensure(up.gpu, 4 * active as u64)?;
                 b.rev.ensure(up.gpu, 4 * active as u64)
             },
         )?;
         let counted: u32 = rows(&out[1])[0];
         assert_eq!(counted, active, "the device's active count");
-        Ok((rows(&out[0]), out.get(2).map(|c| rows(c))))
+        let row_of = out.last().expect("the active rows were read");
+        Ok(DensityOut {
+            out: rows(&out[0]),
+            counts: diagnostics.then(|| rows(&out[2])),
+            rows: Some(rows(row_of)),
+        })
     }
 }

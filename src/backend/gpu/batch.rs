@@ -13,8 +13,8 @@
 //! where, under a generation number each member's later requests must name.
 
 use super::layout::{
-    AccDudt, BatchUniform, Body, GasOut, GridUniform, HydroForce, MemberRaw, MeshUniform, PosH,
-    PpField, PpTarget, PpUniform, SphUniform, TracerResult, TracerUniform, VelU, ViscosityUniform,
+    AccDudt, BatchUniform, Body, GridUniform, HydroForce, MemberRaw, MeshUniform, PosH, PpField,
+    PpTarget, PpUniform, SphUniform, TracerResult, TracerUniform, VelU, ViscosityUniform,
 };
 use super::Device;
 use crate::backend::{BackendTimes, DeviceCounters};
@@ -276,11 +276,10 @@ impl PairTargetRows {
 
 /// What a pass gives back to one member.
 pub enum ReplyBody {
-    /// h and density of each gas row (of each active row, for an active set), by row,
-    /// and the neighbour counts where they were asked for.
+    /// h and density of each gas row, by row, or of each active row with its row; the
+    /// neighbour counts where they were asked for.
     Density {
-        out: Vec<GasOut>,
-        counts: Option<Vec<u32>>,
+        out: super::sph::DensityOut,
         generation: u64,
     },
     /// Acceleration and du/dt, max(-mu_ij) and, where asked for, the viscous part of

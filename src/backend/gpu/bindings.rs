@@ -16,6 +16,7 @@ pub struct Buffers {
     pub gas_h: DeviceArray,
     pub gas_rho: DeviceArray,
     pub active_flags: DeviceArray,
+    pub active_rows: DeviceArray,
     // SPH: the gas's grid, sorted on the device, and the gas in grid order
     pub cell_start: DeviceArray,
     pub row_of: DeviceArray,
@@ -73,6 +74,7 @@ impl Buffers {
             gas_h: s("gas smoothing lengths"),
             gas_rho: s("gas densities"),
             active_flags: s("active gas rows (a bit each)"),
+            active_rows: s("the row of each active slot"),
             cell_start: s("cell_start"),
             row_of: s("gas row of each grid slot"),
             slot_of: s("grid slot of each gas row"),
@@ -123,6 +125,7 @@ impl Buffers {
             &self.gas_h,
             &self.gas_rho,
             &self.active_flags,
+            &self.active_rows,
             &self.cell_start,
             &self.row_of,
             &self.slot_of,
@@ -241,6 +244,7 @@ pub const DENSITY: &[Binding] = &[
     bind("state", ReadWrite, "array<SphState>", |b| &b.state),
     bind("gas_out", ReadWrite, "array<GasOut>", |b| &b.gas_out),
     bind("gas_count", ReadWrite, "array<u32>", |b| &b.gas_count),
+    bind("active_rows", ReadWrite, "array<u32>", |b| &b.active_rows),
     bind("rev_count", ReadWrite, "array<atomic<u32>>", |b| {
         &b.rev_count
     }),

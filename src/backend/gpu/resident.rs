@@ -10,7 +10,7 @@
 use super::batch::{DensityRequest, Layout, MemberId};
 use super::bindings::Buffers;
 use super::context::Upload;
-use super::layout::GasOut;
+use super::sph::DensityOut;
 use crate::Result;
 
 /// One member's rows as the device holds them after its last density pass.
@@ -82,14 +82,14 @@ impl HeldGas {
 
     /// What the device holds after a density pass over `batch`: each member's masses
     /// as sent, and its h and densities as they stood with those the pass found in place
-    /// (`out`: each member's rows, or its active rows in row order). The pass wrote over
-    /// the rows of every member held before, so only the batch's are kept.
+    /// (`out`: each member's results, by row or with their rows). The pass wrote over the
+    /// rows of every member held before, so only the batch's are kept.
     pub fn keep(
         &mut self,
         b: &Buffers,
         batch: &[(MemberId, &DensityRequest)],
         layout: &Layout,
-        out: &[Vec<GasOut>],
+        out: &[DensityOut],
     ) {
         self.buffers = allocations(b);
         self.members = batch
@@ -98,15 +98,15 @@ impl HeldGas {
             .zip(out)
             .map(|(((member, r), m), out)| {
                 let mut h = r.rows.h.clone();
-                let mut density = vec![0.0; h.len()];
-                let found: Vec<usize> = match &r.active {
-                    Some(a) => {
-                        density.clone_from(&a.density);
-                        (0..h.len()).filter(|&k| a.is_active(k)).collect()
-                    }
+                let mut density = match &r.active {
+                    Some(a) => a.density.clone(),
+                    None => vec![0.0; h.len()],
+                };
+                let found: Vec<usize> = match &out.rows {
+                    Some(rows) => rows.iter().map(|&k| k as usize).collect(),
                     None => (0..h.len()).collect(),
                 };
-                for (k, o) in found.into_iter().zip(out) {
+                for (k, o) in found.into_iter().zip(&out.out) {
                     h[k] = o.h;
                     density[k] = o.density;
                 }

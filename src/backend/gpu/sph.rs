@@ -67,19 +67,20 @@ pub(super) fn density_reads(n: usize, rows: usize, diagnostics: bool) -> Vec<Ran
     reads
 }
 
-/// What a density pass sends back (a batch's rows, or one member's part): h and
-/// density, and the neighbour counts where they were asked for.
-pub(super) type DensityOut = (Vec<GasOut>, Option<Vec<u32>>);
+/// What a density pass sends back (a batch's, or one member's part): h and density,
+/// the neighbour counts where they were asked for, and for an active set the gas row of
+/// each result (they come in the device's grid order), else they are by row.
+pub struct DensityOut {
+    pub out: Vec<GasOut>,
+    pub counts: Option<Vec<u32>>,
+    pub rows: Option<Vec<u32>>,
+}
 
 /// The density pass's h, density and neighbour count (0 where it was not sent back)
-/// into the gas particles `gas`; P and c from the density and u, as the device formed
-/// its own.
-pub(super) fn store_density(
-    p: &mut Particles,
-    gas: &[u32],
-    (out, counts): &DensityOut,
-    gamma: f64,
-) {
+/// into the gas particles `gas` (of each result); P and c from the density and u, as
+/// the device formed its own.
+pub(super) fn store_density(p: &mut Particles, gas: &[u32], d: &DensityOut, gamma: f64) {
+    let (out, counts) = (&d.out, &d.counts);
     for (k, (&i, o)) in gas.iter().zip(out).enumerate() {
         let i = i as usize;
         p.h[i] = o.h as f64;
@@ -149,20 +150,16 @@ impl MemberHost {
     }
 
     /// A density request sent; h, density and (where asked for) neighbour count of its
-    /// rows (its active rows, for an active set), by row.
+    /// rows, by row, or of its active rows with the row of each.
     pub(super) fn density_call(
         &mut self,
         link: &mut dyn Link,
         request: DensityRequest,
     ) -> Result<DensityOut> {
         match self.call(link, super::batch::Request::Density(request))? {
-            ReplyBody::Density {
-                out,
-                counts,
-                generation,
-            } => {
+            ReplyBody::Density { out, generation } => {
                 self.generation = generation;
-                Ok((out, counts))
+                Ok(out)
             }
             _ => unreachable!("a density reply"),
         }
@@ -229,31 +226,17 @@ impl Device {
         let generation = self.cohort.generation;
         // what the device holds is unknown until the pass is through
         let held = std::mem::take(&mut self.held);
-        let (out, counts) = if batch[0].1.active.is_some() {
+        let all = if batch[0].1.active.is_some() {
             self.density_active_pass(batch, &layout, active, &held)?
         } else {
             self.density_whole_pass(batch, &layout, &held)?
         };
-        let rows = batch.iter().map(|(_, r)| match &r.active {
-            Some(a) => a.count as usize,
-            None => r.rows.len(),
-        });
-        let rows: Vec<usize> = rows.collect();
-        let mut counts = counts.map(|c| split(&c, rows.iter().copied()).into_iter());
-        let outs = split(&out, rows.iter().copied());
+        let parts = density_parts(all, batch, &layout);
         self.held = held;
-        self.held.keep(&self.buffers, batch, &layout, &outs);
-        Ok(outs
+        self.held.keep(&self.buffers, batch, &layout, &parts);
+        Ok(parts
             .into_iter()
-            .zip(batch)
-            .map(|(out, (_, r))| {
-                let part = counts.as_mut().and_then(|c| c.next());
-                ReplyBody::Density {
-                    out,
-                    counts: part.filter(|_| r.diagnostics),
-                    generation,
-                }
-            })
+            .map(|out| ReplyBody::Density { out, generation })
             .collect())
     }
 
@@ -284,8 +267,9 @@ impl Device {
         // the masses, h and densities where the device does not hold them already
         held.upload(up, b, batch, layout)?;
         Self::gas_grid_room(up, b, n, layout.cells as usize)?;
-        // bound by the family; a hierarchical pass writes it
+        // bound by the family; a hierarchical pass writes them
         b.active_flags.ensure(up.gpu, 16)?;
+        b.active_rows.ensure(up.gpu, 16)?;
         b.gas_out
             .ensure(up.gpu, (n * std::mem::size_of::<GasOut>()) as u64)?;
         b.gas_count.ensure(up.gpu, bytes)?;
@@ -383,7 +367,11 @@ impl Device {
                 |up, b| b.rev.ensure(up.gpu, total),
             )?;
         }
-        Ok((rows(&out[0]), out.get(2).map(|c| rows(c))))
+        Ok(DensityOut {
+            out: rows(&out[0]),
+            counts: out.get(2).map(|c| rows(c)),
+            rows: None,
+        })
     }
 
     /// The hydro force of every member of `batch` over the gas of the cohort.
@@ -475,6 +463,40 @@ fn hydro_replies(
                 mu_max,
                 visc: part.filter(|_| r.diagnostics),
             }
+        })
+        .collect()
+}
+
+/// Each member's part of a density pass's results (`all`, members one after another):
+/// its counts only where it asked for them, and for an active set its rows counted from
+/// its own first.
+fn density_parts(
+    all: DensityOut,
+    batch: &[(MemberId, &DensityRequest)],
+    layout: &Layout,
+) -> Vec<DensityOut> {
+    let sizes: Vec<usize> = batch
+        .iter()
+        .map(|(_, r)| r.active.as_ref().map_or(r.rows.len(), |a| a.count as usize))
+        .collect();
+    let cut = |v: &Option<Vec<u32>>| v.as_ref().map(|v| split(v, sizes.iter().copied()));
+    let (mut counts, mut rows) = (cut(&all.counts), cut(&all.rows));
+    split(&all.out, sizes.iter().copied())
+        .into_iter()
+        .zip(batch.iter().zip(&layout.members))
+        .enumerate()
+        .map(|(k, (out, ((_, r), m)))| DensityOut {
+            out,
+            counts: counts
+                .as_mut()
+                .map(|c| std::mem::take(&mut c[k]))
+                .filter(|_| r.diagnostics),
+            rows: rows.as_mut().map(|v| {
+                std::mem::take(&mut v[k])
+                    .iter()
+                    .map(|&g| g - m.first)
+                    .collect()
+            }),
         })
         .collect()
 }
