@@ -7,18 +7,18 @@
 // `gas_vel_u`, and h and density in `gas_h` and `gas_rho`, which each pass leaves
 // holding those it found (a hierarchical pass reads the inactive rows' there). The pass
 // first sorts the rows into the grid (cell_sort.wgsl), recording the row of each slot
-// (`row_of`) and the slot of each row (`slot_of`); the other kernels run one thread per
-// gas particle in grid order, and results by row go to `row_of[s]`. The gas of every
-// member of a batch lies in one set of rows and slots, each member's in its own grid
-// order; the reverse lists and the scans run over all of them at once (their counts and
-// offsets are integers, so each member's lists are those of its solo run, shifted).
+// (`row_of`); the other kernels run one thread per gas particle in grid order, and
+// results by row go to `row_of[s]`. The gas of every member of a batch lies in one set
+// of rows and slots, each member's in its own grid order; the reverse lists and the
+// scans run over all of them at once (their counts and offsets are integers, so each
+// member's lists are those of its solo run, shifted).
 
 fn gas_position(r: u32) -> vec3<f32> {
     return vec3<f32>(gas_pos[3u * r], gas_pos[3u * r + 1u], gas_pos[3u * r + 2u]);
 }
 
 // The grid sort's row position and placement (cell_sort.wgsl): the row's gas into its
-// slot in grid order, and the two maps between rows and slots.
+// slot in grid order, and the row of the slot.
 fn sort_position(r: u32) -> vec3<f32> {
     return gas_position(r);
 }
@@ -27,7 +27,6 @@ fn place(r: u32, s: u32) {
     sorted[s] = Body(gas_position(r), gas_mass[r]);
     vel_u[s] = gas_vel_u[r];
     row_of[s] = r;
-    slot_of[r] = s;
 }
 
 @compute @workgroup_size(WORKGROUP)

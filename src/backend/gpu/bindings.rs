@@ -20,7 +20,6 @@ pub struct Buffers {
     // SPH: the gas's grid, sorted on the device, and the gas in grid order
     pub cell_start: DeviceArray,
     pub row_of: DeviceArray,
-    pub slot_of: DeviceArray,
     pub sorted: DeviceArray,
     pub vel_u: DeviceArray,
     pub state: DeviceArray,
@@ -77,7 +76,6 @@ impl Buffers {
             active_rows: s("the row of each active slot"),
             cell_start: s("cell_start"),
             row_of: s("gas row of each grid slot"),
-            slot_of: s("grid slot of each gas row"),
             sorted: s("sorted positions"),
             vel_u: s("velocities and u"),
             state: s("h, rho, P, c"),
@@ -128,7 +126,6 @@ impl Buffers {
             &self.active_rows,
             &self.cell_start,
             &self.row_of,
-            &self.slot_of,
             &self.sorted,
             &self.vel_u,
             &self.state,
@@ -235,7 +232,6 @@ pub const DENSITY: &[Binding] = &[
     // the grid and the gas in grid order, made by the sort
     bind("cell_start", ReadWrite, "array<u32>", |b| &b.cell_start),
     bind("row_of", ReadWrite, "array<u32>", |b| &b.row_of),
-    bind("slot_of", ReadWrite, "array<u32>", |b| &b.slot_of),
     bind("sorted", ReadWrite, "array<Body>", |b| &b.sorted),
     bind("vel_u", ReadWrite, "array<VelU>", |b| &b.vel_u),
     CELL_OF,

@@ -298,9 +298,7 @@ impl Device {
         for array in [&mut b.sort_cell_of, &mut b.sort_scattered] {
             array.ensure(up.gpu, bytes)?;
         }
-        for array in [&mut b.row_of, &mut b.slot_of] {
-            array.ensure(up.gpu, bytes)?;
-        }
+        b.row_of.ensure(up.gpu, bytes)?;
         b.sorted.ensure(up.gpu, 4 * bytes)?;
         b.vel_u.ensure(up.gpu, 4 * bytes)?;
         b.state.ensure(up.gpu, 4 * bytes)
