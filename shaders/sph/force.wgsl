@@ -85,7 +85,7 @@ fn hydro_forces(inv: Invocation) {
 // The force pass of a hierarchical step (CpuBackend::hydro_forces_of), one thread per
 // active gas particle (rev[a] its slot; density.wgsl): every gas j with
 // r_ij < 2 max(h_i, h_j), j's h as it stands, found among the candidates within
-// 2 max(h_i, h_max) in grid order. Thread t serves its member's row r, the active slot
+// 2 max(h_i, h_max) in grid order. Thread t serves its member's r-th active slot,
 // rev[first_extra + r]; result t belongs to it.
 @compute @workgroup_size(WORKGROUP)
 fn hydro_forces_active(inv: Invocation) {
@@ -109,7 +109,7 @@ fn hydro_forces_active(inv: Invocation) {
     store_sums(t, sums);
 }
 
-// Result row r of the pass (a gas row, or a place in the active list, which is in row
+// Result row r of the pass (a gas row, or a place in the active list, which is in grid
 // order): what the host integrates, the signal term, the viscous part.
 fn store_sums(r: u32, sums: Sums) {
     hydro_force[r] = HydroForce(sums.acc, sums.dudt);

@@ -187,7 +187,8 @@ impl MemberHost {
     }
 
     /// The force pass with the viscosity of `setup` (for the active set, its h_max and
-    /// count); the sums by row (of the active rows, for the active set).
+    /// count); the sums by row, or for the active set in its list's order
+    /// (`ActiveSet::gas`).
     pub(super) fn force_call(
         &mut self,
         link: &mut dyn Link,
