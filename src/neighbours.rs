@@ -76,10 +76,6 @@ impl GridFrame {
         );
         GridFrame { origin, cell, dims }
     }
-
-    pub fn cells(&self) -> usize {
-        self.dims[0] * self.dims[1] * self.dims[2]
-    }
 }
 
 impl CellGrid {
@@ -119,6 +115,15 @@ impl CellGrid {
         grid.members = sorted;
         grid.cell_start = start;
         grid
+    }
+
+    /// Its corner, cell sides and cells per axis.
+    pub fn frame(&self) -> GridFrame {
+        GridFrame {
+            origin: self.origin,
+            cell: self.cell,
+            dims: self.dims,
+        }
     }
 
     pub fn dims(&self) -> [usize; 3] {

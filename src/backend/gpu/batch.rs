@@ -91,12 +91,10 @@ impl Request {
 }
 
 /// The density pass: the member's gas grid (its frame; the device sorts the gas into
-/// it), with `cells` cell-start entries (its cells and one past), the rule and the gas
-/// by row; for a hierarchical step, the active set too.
+/// it), the rule and the gas by row; for a hierarchical step, the active set too.
 pub struct DensityRequest {
     pub grid: GridUniform,
     pub sph: SphUniform,
-    pub cells: u32,
     pub rows: GasRows,
     pub active: Option<ActiveRows>,
     /// Send back the neighbour counts too (`Backend::set_sph_diagnostics`).
@@ -204,14 +202,13 @@ impl MeshCohort {
 }
 
 /// Short-range pair gravity at `targets` from the sources on the member's pair grid
-/// (its geometry and its `cells` cell-start entries; the device sorts the sources into
-/// it where they are read from the assignment), the targets that take the pair sum the
+/// (its geometry; the device sorts the sources into it where they are read from the
+/// assignment), the targets that take the pair sum the
 /// first `pp.n_pair` or those of the mask sent, with the level's mesh field added at
 /// every target where `mesh` is sent (`pp.with_mesh`).
 pub struct PairRequest {
     pub pp: PpUniform,
     pub grid: GridUniform,
-    pub cells: u32,
     pub sources: PairSources,
     pub targets: PairTargetRows,
     pub mesh: Option<PairMesh>,

@@ -35,12 +35,12 @@ pub struct GridUniform {
 
 impl GridUniform {
     pub fn new(grid: &CellGrid) -> GridUniform {
-        let frame = GridFrame {
-            origin: grid.origin(),
-            cell: grid.cell_size(),
-            dims: grid.dims(),
-        };
-        GridUniform::of_frame(&frame, grid.periodic_size(), grid.members().len())
+        GridUniform::of_frame(&grid.frame(), grid.periodic_size(), grid.members().len())
+    }
+
+    /// Its cell-start entries: a start per cell and one past the last.
+    pub fn cell_starts(&self) -> u32 {
+        self.dims.iter().product::<i32>() as u32 + 1
     }
 
     /// The grid of `n` members in `frame`, in a periodic box of `periodic` sides or none.

@@ -120,16 +120,11 @@ impl MemberHost {
 /// the gas particles `gas`, by row.
 pub(super) fn gas_rows(p: &Particles, gas: &[u32], origin: DVec3) -> super::batch::GasRows {
     let each = |f: &dyn Fn(usize) -> f32| gas.iter().map(|&i| f(i as usize)).collect();
+    let gas = gas.iter().map(|&i| i as usize);
     super::batch::GasRows {
-        pos: gas
-            .iter()
-            .map(|&i| f32x3(p.pos[i as usize] - origin))
-            .collect(),
+        pos: gas.clone().map(|i| f32x3(p.pos[i] - origin)).collect(),
         mass: each(&|i| p.mass[i] as f32),
-        vel_u: gas
-            .iter()
-            .map(|&i| VelU::new(p.vel[i as usize], p.u[i as usize]))
-            .collect(),
+        vel_u: gas.map(|i| VelU::new(p.vel[i], p.u[i])).collect(),
         h: each(&|i| p.h[i] as f32),
     }
 }

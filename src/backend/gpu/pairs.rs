@@ -67,13 +67,12 @@ fn pp_uniform(kernel: &PpKernel, n_targets: usize) -> PpUniform {
     }
 }
 
-/// A pair pass's layout, its pair index and its sources, cell entries and mesh nodes,
-/// all members together (`Device::pair_layout`).
+/// A pair pass's layout (its cell entries in `layout.cells`), its pair index and its
+/// sources and mesh nodes, all members together (`Device::pair_layout`).
 struct PairLayout {
     layout: Layout,
     index: Vec<u32>,
     sources: u32,
-    cells: u32,
     nodes: u32,
 }
 
@@ -275,7 +274,6 @@ impl MemberHost {
         let request = PairRequest {
             pp,
             grid: GridUniform::new(grid),
-            cells: grid.cell_start().len() as u32,
             sources,
             targets,
             mesh: None,
@@ -342,14 +340,14 @@ impl Device {
                 }
             });
             first += r.sources.len() as u32;
-            first_cell += r.cells;
+            first_cell += r.grid.cell_starts();
             nodes += r.mesh.as_ref().map_or(0, |m| m.fields.len() as u32);
         }
+        layout.cells = first_cell;
         Ok(PairLayout {
             layout,
             index,
             sources: first,
-            cells: first_cell,
             nodes,
         })
     }
@@ -395,11 +393,11 @@ impl Device {
         let (n, nt) = (l.sources as usize, l.layout.rows as u64);
         let field_bytes = nt * std::mem::size_of::<PpField>() as u64;
         let count_bytes = 8 * batch.len() as u64;
-        let cell_bytes = 4 * l.cells as u64;
+        let cell_bytes = 4 * l.layout.cells as u64;
         let gathers = batch.iter().any(|(_, r)| r.targets.is_read());
         let mut steps = Vec::with_capacity(8);
         if sorts {
-            steps.extend(cell_sort_steps(n, l.cells as usize));
+            steps.extend(cell_sort_steps(n, l.layout.cells as usize));
         }
         steps.extend([
             ("gather_targets", if gathers { nt as usize } else { 0 }),
@@ -425,9 +423,7 @@ impl Device {
                 if new_table {
                     b.pp_table.write(up, &pp_table())?;
                 }
-                let mut uniform = l.layout.uniform(l.sources);
-                uniform.cells = l.cells;
-                b.batch_u.write(up, &[uniform])?;
+                b.batch_u.write(up, &[l.layout.uniform(l.sources)])?;
                 b.members.write(up, &l.layout.members)?;
                 pair_grids(up, b, batch, &l, sorts)?;
                 pair_targets(up, b, batch, &l)?;
@@ -466,11 +462,11 @@ fn pair_grids(
     for array in [&mut b.sort_cell_of, &mut b.sort_scattered] {
         array.ensure(up.gpu, 4 * n)?;
     }
-    b.sort_cell_count.ensure(up.gpu, 4 * l.cells as u64)?;
+    let cells = l.layout.cells as u64;
+    b.sort_cell_count.ensure(up.gpu, 4 * cells)?;
     // the chunk totals of the prefix sum after the cell starts
-    let chunks = (l.cells as u64).div_ceil(SCAN_CHUNK as u64);
-    b.pp_cell_start
-        .ensure(up.gpu, 4 * (l.cells as u64 + 1 + chunks))?;
+    let chunks = cells.div_ceil(SCAN_CHUNK as u64);
+    b.pp_cell_start.ensure(up.gpu, 4 * (cells + 1 + chunks))?;
     // the assignment's sources stay as they are; bound where no member reads them
     b.mesh_sources.ensure(up.gpu, 16)?;
     if sorts {

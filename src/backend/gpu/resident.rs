@@ -14,6 +14,7 @@ use super::sph::DensityOut;
 use crate::Result;
 
 /// One member's rows as the device holds them after its last density pass.
+#[derive(Default)]
 struct Held {
     member: MemberId,
     first: u32,
@@ -92,32 +93,27 @@ impl HeldGas {
         out: &[DensityOut],
     ) {
         self.buffers = allocations(b);
-        self.members = batch
-            .iter()
-            .zip(&layout.members)
-            .zip(out)
-            .map(|(((member, r), m), out)| {
-                let mut h = r.rows.h.clone();
-                let mut density = match &r.active {
-                    Some(a) => a.density.clone(),
-                    None => vec![0.0; h.len()],
-                };
-                let found: Vec<usize> = match &out.rows {
-                    Some(rows) => rows.iter().map(|&k| k as usize).collect(),
-                    None => (0..h.len()).collect(),
-                };
-                for (k, o) in found.into_iter().zip(&out.out) {
-                    h[k] = o.h;
-                    density[k] = o.density;
+        // each member's copies in the room of the one held before it
+        let mut old = std::mem::take(&mut self.members).into_iter();
+        for (((member, r), m), out) in batch.iter().zip(&layout.members).zip(out) {
+            let mut held = old.next().unwrap_or_default();
+            held.member = *member;
+            held.first = m.first;
+            held.mass.clone_from(&r.rows.mass);
+            held.h.clone_from(&r.rows.h);
+            match &r.active {
+                Some(a) => held.density.clone_from(&a.density),
+                None => {
+                    held.density.clear();
+                    held.density.resize(r.rows.len(), 0.0);
                 }
-                Held {
-                    member: *member,
-                    first: m.first,
-                    mass: r.rows.mass.clone(),
-                    h,
-                    density,
-                }
-            })
-            .collect();
+            }
+            for (t, o) in out.out.iter().enumerate() {
+                let k = out.rows.as_ref().map_or(t, |rows| rows[t] as usize);
+                held.h[k] = o.h;
+                held.density[k] = o.density;
+            }
+            self.members.push(held);
+        }
     }
 }

@@ -120,7 +120,6 @@ impl MemberHost {
         DensityRequest {
             grid: GridUniform::of_frame(frame, periodic, self.gas.len()),
             sph: SphUniform::new(setup),
-            cells: frame.cells() as u32 + 1,
             rows: super::member::gas_rows(p, &self.gas, self.grid_origin),
             active: None,
             diagnostics: !self.spare_diagnostics,
@@ -537,7 +536,7 @@ fn density_layout(batch: &[(MemberId, &DensityRequest)]) -> (Layout, Vec<Residen
             active_first,
             active,
         });
-        first_cell += r.cells;
+        first_cell += r.grid.cell_starts();
         active_first += active;
     }
     layout.cells = first_cell;
