@@ -344,6 +344,62 @@ fn sph_diagnostics_are_sent_back_only_when_asked_for() {
     assert!(same * 1000 >= 999 * gas.len(), "neighbour counts off");
 }
 
+/// What the SPH passes leave that a step or tracked.csv reads, as bits: the integrated
+/// values and the diagnostics.
+fn sph_bits(p: &Particles) -> Vec<u64> {
+    let gas = p.indices_of(Kind::Gas);
+    let diagnostics = gas.iter().flat_map(|&i| {
+        let v = p.acc_visc[i];
+        [
+            p.n_neighbours[i] as u64,
+            v.x.to_bits(),
+            v.y.to_bits(),
+            v.z.to_bits(),
+        ]
+    });
+    integrated_bits(p).into_iter().chain(diagnostics).collect()
+}
+
+/// The density and hydro passes in one submission (`density_and_hydro_forces`) leave
+/// what the two passes apart leave, bit for bit, with one submission and one wait fewer:
+/// from nothing held (the reverse lists outgrow their room, so they are filled again and
+/// the force found again), from the state the last pass left and from a moved state,
+/// with and without the diagnostics. From the second pass on they send back the same
+/// bytes.
+#[test]
+fn density_and_hydro_in_one_submission_match_the_passes_apart() {
+    let _serial = serial();
+    let (p, setup) = periodic_case();
+    let moved = mid_block_state(p.clone(), &setup);
+    for on in [true, false] {
+        let Some(mut fused) = gpu() else { return };
+        let mut apart = gpu().expect("a second device on the adapter");
+        fused.set_sph_diagnostics(on);
+        apart.set_sph_diagnostics(on);
+        for (k, start) in [&p, &p, &moved].into_iter().enumerate() {
+            let (mut a, mut f) = (start.clone(), start.clone());
+            let before = apart.counters().unwrap();
+            apart.density(&mut a, &setup).unwrap();
+            apart.hydro_forces(&mut a, &setup).unwrap();
+            let ca = apart.counters().unwrap().since(&before);
+            let before = fused.counters().unwrap();
+            fused.density_and_hydro_forces(&mut f, &setup).unwrap();
+            let cf = fused.counters().unwrap().since(&before);
+            eprintln!(
+                "diagnostics {on}, pass {k}: apart {} submissions, {} waits, {} B down; \
+                 together {}, {}, {} B",
+                ca.submissions, ca.waits, ca.bytes_down, cf.submissions, cf.waits, cf.bytes_down
+            );
+            assert!(sph_bits(&a) == sph_bits(&f), "pass {k}: the results differ");
+            assert_eq!(ca.submissions - cf.submissions, 1, "pass {k}");
+            assert_eq!(ca.waits - cf.waits, 1, "pass {k}");
+            if k > 0 {
+                assert_eq!(ca.bytes_down, cf.bytes_down, "pass {k}");
+            }
+        }
+    }
+}
+
 /// The occupied nodes of the CPU mesh `a`, and the largest difference of `b` from it
 /// per node: relative to the node's own (CPU) mass, floored at MASS_FLOOR of the mean
 /// occupied node so that nearly empty nodes count absolutely.

@@ -36,6 +36,13 @@ pub trait Backend: MeshOps + Send {
     /// (positions, velocities and u as `density` saw them).
     fn hydro_forces(&mut self, p: &mut Particles, setup: &SphSetup) -> Result<()>;
 
+    /// `density` then `hydro_forces`, as one pass of the step: a device backend runs
+    /// both in one submission, with no read-back between them.
+    fn density_and_hydro_forces(&mut self, p: &mut Particles, setup: &SphSetup) -> Result<()> {
+        self.density(p, setup)?;
+        self.hydro_forces(p, setup)
+    }
+
     /// The tracer pass, after the gas passes and gravity. For each tracer: h by the gas's
     /// rule and the gas density at it (its own mass not counted), P and c from its own u,
     /// the gas fields interpolated there (thesis eqs. 2.4-2.5, returned), and with

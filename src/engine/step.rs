@@ -106,8 +106,7 @@ impl Simulation {
     fn sph_passes(&mut self) -> Result<()> {
         let p = &mut self.particles;
         if p.kind.contains(&Kind::Gas) {
-            self.backend.density(p, &self.setup)?;
-            self.backend.hydro_forces(p, &self.setup)?;
+            self.backend.density_and_hydro_forces(p, &self.setup)?;
         }
         Ok(())
     }

@@ -14,7 +14,7 @@ use super::member::MemberHost;
 use super::pipelines::scan_steps;
 use super::resident::HeldGas;
 use super::sph::{check_periodic_h, density_reads, sorted_then, store_density, DensityOut};
-use super::{rows, Device, Link, Pass};
+use super::{rows, Device, Link, Pass, Segment};
 use crate::backend::SphSetup;
 use crate::particles::Particles;
 use crate::sph::{eos, HydroSum};
@@ -143,26 +143,27 @@ impl Device {
             .collect();
         let out = self.pass(
             Pass {
-                family: |f| &f.density,
                 upload_group: Some("neighbour grid"),
                 clears: &[(|b| &b.sort_cell_count, 4 * layout.cells as u64)],
-                steps: &sorted_then(
-                    layout,
-                    &[
-                        ("flag_active", n),
-                        scan[0],
-                        scan[1],
-                        scan[2],
-                        ("compact_active", n),
-                        ("keep_state", n),
-                        ("density_active", active as usize),
-                        ("eos_all", n),
-                    ],
-                ),
-                // rev_start[n]: how many are active
+                segments: &[Segment {
+                    family: |f| &f.density,
+                    steps: &sorted_then(
+                        layout,
+                        &[
+                            ("flag_active", n),
+                            scan[0],
+                            scan[1],
+                            scan[2],
+                            ("compact_active", n),
+                            ("keep_state", n),
+                            ("density_active", active as usize),
+                            ("eos_all", n),
+                        ],
+                    ),
+                    phase: |t| &mut t.density,
+                    kind: |k| &mut k.density,
+                }], // rev_start[n]: how many are active
                 reads: &reads,
-                phase: |t| &mut t.density,
-                kind: |k| &mut k.density,
             },
             |up, b| {
                 Self::upload_gas(up, b, batch, layout, held)?;

@@ -13,8 +13,8 @@
 //! where, under a generation number each member's later requests must name.
 
 use super::layout::{
-    AccDudt, BatchUniform, Body, GridUniform, HydroForce, MemberRaw, MeshUniform, PosH, PpField,
-    PpTarget, PpUniform, SphUniform, TracerResult, TracerUniform, VelU, ViscosityUniform,
+    AccDudt, BatchUniform, Body, GridUniform, MemberRaw, MeshUniform, PosH, PpField, PpTarget,
+    PpUniform, SphUniform, TracerResult, TracerUniform, VelU, ViscosityUniform,
 };
 use super::Device;
 use crate::backend::{BackendTimes, DeviceCounters};
@@ -43,6 +43,7 @@ impl GasRows {
 pub enum Request {
     Density(DensityRequest),
     Hydro(HydroRequest),
+    Sph(SphRequest),
     Tracers(TracerRequest),
     Assign(AssignRequest),
     Interpolate(InterpolateRequest),
@@ -56,6 +57,8 @@ pub enum Kind {
     DensityOf,
     Hydro,
     HydroOf,
+    /// The density pass and the hydro force of every gas particle, in one submission.
+    Sph,
     Tracers,
     Assign,
     Interpolate,
@@ -68,7 +71,7 @@ impl Kind {
     /// interpolation reads), 0 for the others.
     pub fn replaces(self) -> u8 {
         match self {
-            Kind::Density | Kind::DensityOf => 2,
+            Kind::Density | Kind::DensityOf | Kind::Sph => 2,
             Kind::Assign => 1,
             _ => 0,
         }
@@ -82,6 +85,7 @@ impl Request {
             Request::Density(_) => Kind::Density,
             Request::Hydro(r) if r.active.is_some() => Kind::HydroOf,
             Request::Hydro(_) => Kind::Hydro,
+            Request::Sph(_) => Kind::Sph,
             Request::Tracers(_) => Kind::Tracers,
             Request::Assign(_) => Kind::Assign,
             Request::Interpolate(_) => Kind::Interpolate,
@@ -124,6 +128,13 @@ pub struct HydroRequest {
     pub active: Option<(f32, u32)>,
     /// Send back the viscous part too (`Backend::set_sph_diagnostics`).
     pub diagnostics: bool,
+}
+
+/// The density pass of every gas particle (`density.active` None) and the hydro force
+/// over its results with `viscosity`, in one submission.
+pub struct SphRequest {
+    pub density: DensityRequest,
+    pub viscosity: ViscosityUniform,
 }
 
 /// The tracer pass over the gas of the member's last density pass; the gas's total
@@ -279,12 +290,12 @@ pub enum ReplyBody {
         out: super::sph::DensityOut,
         generation: u64,
     },
-    /// Acceleration and du/dt, max(-mu_ij) and, where asked for, the viscous part of
-    /// each row.
-    Hydro {
-        force: Vec<HydroForce>,
-        mu_max: Vec<f32>,
-        visc: Option<Vec<[f32; 4]>>,
+    Hydro(super::hydro::HydroOut),
+    /// A density pass's reply and the hydro force of each of its rows.
+    Sph {
+        density: super::sph::DensityOut,
+        generation: u64,
+        hydro: super::hydro::HydroOut,
     },
     Tracers(Vec<TracerResult>),
     Assign {
@@ -425,6 +436,10 @@ impl Device {
             }))?,
             Request::Hydro(_) => self.hydro_batch(&of_kind(batch, |r| match r {
                 Request::Hydro(h) => Some(h),
+                _ => None,
+            }))?,
+            Request::Sph(_) => self.sph_batch(&of_kind(batch, |r| match r {
+                Request::Sph(s) => Some(s),
                 _ => None,
             }))?,
             Request::Tracers(_) => self.tracer_batch(&of_kind(batch, |r| match r {

@@ -130,8 +130,12 @@ pub struct Gpu {
     timestamps: Option<Timestamps>,
 }
 
-/// The timestamp queries of one pass: written at the start of its first kernel and the
-/// end of its last, resolved into `resolve` and read back with the pass's results.
+/// Most segments (runs of one family's kernels) a pass times apart.
+pub const SEGMENTS: u32 = 2;
+
+/// The timestamp queries of one pass: two a segment, written at the start of its first
+/// kernel and the end of its last, resolved into `resolve` and read back with the pass's
+/// results.
 pub struct Timestamps {
     set: wgpu::QuerySet,
     pub resolve: DeviceArray,
@@ -207,13 +211,13 @@ impl Gpu {
         let set = self.device.create_query_set(&wgpu::QuerySetDescriptor {
             label: Some("pass timestamps"),
             ty: wgpu::QueryType::Timestamp,
-            count: 2,
+            count: 2 * SEGMENTS,
         });
         let mut resolve = DeviceArray::new(
             "pass timestamps",
             wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
         );
-        resolve.ensure(self, 16)?;
+        resolve.ensure(self, 16 * SEGMENTS as u64)?;
         let mut counts = self.counts.get();
         counts.kernel_seconds = Some(PassSeconds::default());
         self.counts.set(counts);
@@ -240,11 +244,11 @@ impl Gpu {
         self.timestamps.as_ref()
     }
 
-    /// Add the device seconds of the timestamps `bytes` (two u64 ticks, as resolved) to
-    /// the pass kind `kind`.
-    pub fn add_kernel_seconds(&self, bytes: &[u8], kind: fn(&mut PassSeconds) -> &mut f64) {
+    /// Add the device seconds of one segment's timestamps `bytes` (two u64 ticks, as
+    /// resolved) to the pass kind `kind`; returns them.
+    pub fn add_kernel_seconds(&self, bytes: &[u8], kind: fn(&mut PassSeconds) -> &mut f64) -> f64 {
         let (Some(t), Ok(ticks)) = (&self.timestamps, <[u8; 16]>::try_from(bytes)) else {
-            return;
+            return 0.0;
         };
         let [start, end]: [u64; 2] = bytemuck::cast(ticks);
         let seconds = end.saturating_sub(start) as f64 * t.period * 1e-9;
@@ -253,6 +257,7 @@ impl Gpu {
                 *kind(s) += seconds;
             }
         });
+        seconds
     }
 
     pub fn create_buffer(&self, desc: &wgpu::BufferDescriptor) -> wgpu::Buffer {
@@ -279,11 +284,11 @@ impl Gpu {
             .map_err(|e| Error::Invalid(format!("GPU: {e}")))
     }
 
-    /// Record the pass's kernels into `encoder` (which holds its uploads), inside the
+    /// Record one segment of a pass into `encoder` (which holds its uploads), inside the
     /// debug group named after the family's pass: zero `clears` (buffer, bytes), then run
     /// each (entry, threads) of `family` in turn with its bind group over `buffers`; with
-    /// timestamps, the start of the first and the end of the last are written and
-    /// resolved.
+    /// timestamps, the start of the first and the end of the last are written as the
+    /// pass's segment `slot` (`resolve_timestamps` then resolves them).
     pub fn record(
         &self,
         encoder: &mut wgpu::CommandEncoder,
@@ -291,7 +296,9 @@ impl Gpu {
         buffers: &bindings::Buffers,
         clears: &[(&wgpu::Buffer, u64)],
         steps: &[(&str, usize)],
+        slot: u32,
     ) {
+        assert!(slot < SEGMENTS, "a pass times at most {SEGMENTS} segments");
         let bind = family.bind_group(self, buffers);
         encoder.push_debug_group(family.label);
         for &(buffer, bytes) in clears {
@@ -303,16 +310,21 @@ impl Gpu {
             let writes = self.timestamps.as_ref().filter(|_| first || last).map(|t| {
                 wgpu::ComputePassTimestampWrites {
                     query_set: &t.set,
-                    beginning_of_pass_write_index: first.then_some(0),
-                    end_of_pass_write_index: last.then_some(1),
+                    beginning_of_pass_write_index: first.then_some(2 * slot),
+                    end_of_pass_write_index: last.then_some(2 * slot + 1),
                 }
             });
             self.dispatch(encoder, family.pipeline(entry), &bind, threads, writes);
         }
-        if let (Some(t), false) = (&self.timestamps, run.is_empty()) {
-            encoder.resolve_query_set(&t.set, 0..2, t.resolve.buffer(), 0);
-        }
         encoder.pop_debug_group();
+    }
+
+    /// Resolve the timestamps of a pass's first `slots` segments into `resolve` (16 B
+    /// each), where the adapter has them.
+    pub fn resolve_timestamps(&self, encoder: &mut wgpu::CommandEncoder, slots: u32) {
+        if let (Some(t), true) = (&self.timestamps, slots > 0) {
+            encoder.resolve_query_set(&t.set, 0..2 * slots, t.resolve.buffer(), 0);
+        }
     }
 
     /// Dispatch `threads` invocations of `pipeline` (rows of at most 65535 workgroups).

@@ -213,6 +213,10 @@ impl<L: Link> Backend for GpuMember<L> {
         self.host.hydro(&mut self.link, p, setup)
     }
 
+    fn density_and_hydro_forces(&mut self, p: &mut Particles, setup: &SphSetup) -> Result<()> {
+        self.host.sph(&mut self.link, p, setup)
+    }
+
     fn tracers(
         &mut self,
         p: &mut Particles,

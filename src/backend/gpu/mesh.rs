@@ -8,7 +8,7 @@ use super::batch::{
 };
 use super::layout::{f32x3, Body, MeshUniform};
 use super::member::{Assigned, MemberHost};
-use super::{rows, Device, Link, Pass};
+use super::{rows, Device, Link, Pass, Segment};
 use crate::gravity::mesh::{Assignment, MeshGeometry};
 use crate::{Error, Result};
 use glam::DVec3;
@@ -199,13 +199,15 @@ impl Device {
         let body = std::mem::size_of::<Body>() as u64;
         let out = self.pass(
             Pass {
-                family: |f| &f.mesh,
                 upload_group: None,
                 clears: &[(|b| &b.mass_hi, bytes), (|b| &b.mass_lo, bytes)],
-                steps: &[("gather_gas", if gathers { n } else { 0 }), ("assign", n)],
+                segments: &[Segment {
+                    family: |f| &f.mesh,
+                    steps: &[("gather_gas", if gathers { n } else { 0 }), ("assign", n)],
+                    phase: |t| &mut t.assign,
+                    kind: |k| &mut k.mass_assignment,
+                }],
                 reads: &[(|b| &b.mass_hi, 0, bytes), (|b| &b.mass_lo, 0, bytes)],
-                phase: |t| &mut t.assign,
-                kind: |k| &mut k.mass_assignment,
             },
             |up, b| {
                 b.batch_u.write(up, &[layout.uniform(0)])?;
@@ -275,13 +277,15 @@ impl Device {
         let body = std::mem::size_of::<Body>() as u64;
         let out = self.pass(
             Pass {
-                family: |f| &f.mesh,
                 upload_group: None,
                 clears: &[],
-                steps: &[("interpolate", n)],
+                segments: &[Segment {
+                    family: |f| &f.mesh,
+                    steps: &[("interpolate", n)],
+                    phase: |t| &mut t.interpolate,
+                    kind: |k| &mut k.interpolation,
+                }],
                 reads: &[(|b| &b.mesh_out, 0, bytes)],
-                phase: |t| &mut t.interpolate,
-                kind: |k| &mut k.interpolation,
             },
             |up, b| {
                 b.batch_u.write(up, &[layout.uniform(0)])?;

@@ -24,14 +24,17 @@
 //! request and stores the reply) joined by a `Link` to a `Device` (the device's half,
 //! `batch.rs`). A solo run's link is its own device; an ensemble's members share one
 //! device through `service.rs`, which runs each pass once over every member waiting at
-//! it. Each pass (`sph.rs`, `active.rs`, `mesh.rs`, `pairs.rs`, `tracers.rs`) goes through
-//! `Device::pass`: upload, dispatch inside a debug group named after the step's pass,
-//! read back.
+//! it. Each pass (`sph.rs`, `hydro.rs`, `active.rs`, `mesh.rs`, `pairs.rs`, `tracers.rs`)
+//! goes through `Device::pass`: upload, dispatch inside a debug group named after the
+//! step's pass (one run of kernels a family, timed apart), read back. A whole-gas step
+//! makes three: the SPH (density and hydro force together), the mesh assignment (its
+//! mass read back for the host's FFT) and the gravity (mesh and pair field together).
 
 mod active;
 mod batch;
 mod bindings;
 pub mod context;
+mod hydro;
 pub mod layout;
 mod member;
 mod mesh;
@@ -86,17 +89,23 @@ type Array = fn(&Buffers) -> &DeviceArray;
 /// A range of a device buffer: the buffer, its first byte and the bytes.
 type Range = (Array, u64, u64);
 
-/// One pass on the device, once its inputs are uploaded.
+/// One pass on the device, once its inputs are uploaded: one submission and one wait.
 struct Pass<'a> {
-    family: fn(&Pipelines) -> &Family,
-    /// The debug group of the uploads, where it is not the family's pass.
+    /// The debug group of the uploads, where it is not the first segment's pass.
     upload_group: Option<&'static str>,
     /// Buffers zeroed first: (buffer, bytes).
     clears: &'a [(Array, u64)],
-    /// Entry points dispatched in turn, with their thread counts.
-    steps: &'a [(&'static str, usize)],
+    /// The kernels, one family's run after another's.
+    segments: &'a [Segment<'a>],
     /// What comes back to the host.
     reads: &'a [Range],
+}
+
+/// A run of one family's kernels within a pass.
+struct Segment<'a> {
+    family: fn(&Pipelines) -> &Family,
+    /// Entry points dispatched in turn, with their thread counts.
+    steps: &'a [(&'static str, usize)],
     /// The backend phase the kernels are timed in.
     phase: fn(&mut BackendTimes) -> &mut f64,
     /// The kind of pass its timestamps count in.
@@ -166,21 +175,22 @@ impl Device {
     }
 
     /// One pass, in one submission with one wait: `upload` stages its inputs (growing
-    /// buffers as needed), its kernels run (see `Gpu::record`) and the `reads` (and the
-    /// pass's timestamps) are copied back, in order. Times the upload, the kernels with
-    /// the copies back (in the pass's phase) and the read-back out of the staging buffer.
+    /// buffers as needed), its segments' kernels run in turn (see `Gpu::record`) and the
+    /// `reads` (and the segments' timestamps) are copied back, in order. Times the
+    /// upload, the kernels with the copies back (`times_segments`) and the read-back out
+    /// of the staging buffer.
     fn pass(
         &mut self,
         pass: Pass,
         upload: impl FnOnce(&mut Upload, &mut Buffers) -> Result<()>,
     ) -> Result<Vec<Vec<u8>>> {
         let clock = Instant::now();
-        let family = (pass.family)(&self.gpu.pipelines);
+        let first = (pass.segments[0].family)(&self.gpu.pipelines);
         let mut encoder = self
             .gpu
             .device
             .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: None });
-        encoder.push_debug_group(pass.upload_group.unwrap_or(family.label));
+        encoder.push_debug_group(pass.upload_group.unwrap_or(first.label));
         self.uploads.clear();
         let mut up = Upload {
             gpu: &self.gpu,
@@ -193,34 +203,75 @@ impl Device {
 
         let clock = Instant::now();
         let b = &self.buffers;
-        let clears: Vec<(&wgpu::Buffer, u64)> = pass
+        let mut clears: Vec<(&wgpu::Buffer, u64)> = pass
             .clears
             .iter()
             .map(|&(array, bytes)| (array(b).buffer(), bytes))
             .collect();
-        self.gpu
-            .record(&mut encoder, family, b, &clears, pass.steps);
+        // the segments with kernels to run, each timed in its own slot
+        let timed: Vec<&Segment> = pass
+            .segments
+            .iter()
+            .filter(|s| s.steps.iter().any(|step| step.1 > 0))
+            .collect();
+        if timed.is_empty() {
+            self.gpu.record(&mut encoder, first, b, &clears, &[], 0);
+        }
+        for (slot, segment) in timed.iter().enumerate() {
+            let family = (segment.family)(&self.gpu.pipelines);
+            let zero = std::mem::take(&mut clears);
+            self.gpu
+                .record(&mut encoder, family, b, &zero, segment.steps, slot as u32);
+        }
         let mut sources: Vec<(&DeviceArray, u64, u64)> = pass
             .reads
             .iter()
             .map(|&(array, first, bytes)| (array(b), first, bytes))
             .collect();
-        let timed = self.gpu.timestamps().is_some() && pass.steps.iter().any(|s| s.1 > 0);
-        if let Some(t) = self.gpu.timestamps().filter(|_| timed) {
-            sources.push((&t.resolve, 0, 16));
+        let stamped = self.gpu.timestamps().is_some() && !timed.is_empty();
+        if let Some(t) = self.gpu.timestamps().filter(|_| stamped) {
+            self.gpu
+                .resolve_timestamps(&mut encoder, timed.len() as u32);
+            sources.push((&t.resolve, 0, 16 * timed.len() as u64));
         }
         self.reads.record(&self.gpu, &mut encoder, &sources)?;
         self.gpu.submit(encoder);
         self.uploads.request_map();
         self.reads.wait(&self.gpu)?;
-        *(pass.phase)(&mut self.times) += clock.elapsed().as_secs_f64();
+        let wall = clock.elapsed().as_secs_f64();
         let clock = Instant::now();
         let mut out = self.reads.take()?;
         self.times.download += clock.elapsed().as_secs_f64();
-        if timed {
-            let stamps = out.pop().expect("the timestamps were read");
-            self.gpu.add_kernel_seconds(&stamps, pass.kind);
-        }
+        let stamps = stamped.then(|| out.pop().expect("the timestamps were read"));
+        self.time_segments(&timed, stamps.as_deref(), wall);
         Ok(out)
+    }
+
+    /// A pass's wall time (`wall`: its kernels, copies back and wait) into its segments'
+    /// phases, shared in proportion to their device seconds where there are timestamps
+    /// (`stamps`, 16 B a segment), else all to the first; their device seconds into
+    /// their pass kinds.
+    fn time_segments(&mut self, timed: &[&Segment], stamps: Option<&[u8]>, wall: f64) {
+        let Some(first) = timed.first() else {
+            return;
+        };
+        let Some(stamps) = stamps else {
+            *(first.phase)(&mut self.times) += wall;
+            return;
+        };
+        let seconds: Vec<f64> = timed
+            .iter()
+            .zip(stamps.chunks_exact(16))
+            .map(|(s, ticks)| self.gpu.add_kernel_seconds(ticks, s.kind))
+            .collect();
+        let total: f64 = seconds.iter().sum();
+        for (segment, s) in timed.iter().zip(&seconds) {
+            let share = if total > 0.0 {
+                s / total
+            } else {
+                1.0 / timed.len() as f64
+            };
+            *(segment.phase)(&mut self.times) += wall * share;
+        }
     }
 }

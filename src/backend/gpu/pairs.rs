@@ -15,7 +15,7 @@ use super::layout::{f32x3, Body, GridUniform, MeshUniform, PpField, PpTarget, Pp
 use super::member::{Assigned, MemberHost};
 use super::pipelines::cell_sort_steps;
 use super::staging::Upload;
-use super::{rows, Device, Link, Pass, SCAN_CHUNK};
+use super::{rows, Device, Link, Pass, Segment, SCAN_CHUNK};
 use crate::gravity::pp::PpKernel;
 use crate::gravity::softening;
 use crate::gravity::{MeshAt, PairTargets};
@@ -405,19 +405,21 @@ impl Device {
         ]);
         let out = self.pass(
             Pass {
-                family: |f| &f.gravity_pp,
                 upload_group: None,
                 clears: &[
                     (|b| &b.pp_pairs, count_bytes),
                     (|b| &b.sort_cell_count, if sorts { cell_bytes } else { 0 }),
                 ],
-                steps: &steps,
+                segments: &[Segment {
+                    family: |f| &f.gravity_pp,
+                    steps: &steps,
+                    phase: |t| &mut t.pp,
+                    kind: |k| &mut k.pair_gravity,
+                }],
                 reads: &[
                     (|b| &b.pp_field, 0, field_bytes),
                     (|b| &b.pp_pairs, 0, count_bytes),
                 ],
-                phase: |t| &mut t.pp,
-                kind: |k| &mut k.pair_gravity,
             },
             |up, b| {
                 if new_table {

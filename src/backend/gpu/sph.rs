@@ -1,16 +1,20 @@
 //! The SPH passes on the device: the gas's neighbour grid (its frame chosen on the host,
-//! the gas sorted into it on the device), density and h with the reverse neighbour
-//! lists (sph/density.wgsl), and the hydro force (sph/force.wgsl). The member's half
+//! the gas sorted into it on the device) and density and h with the reverse neighbour
+//! lists (sph/density.wgsl); for a whole-gas step, the hydro force (`hydro.rs`) after
+//! them in the same submission, so a step's SPH needs one wait. The member's half
 //! chooses the frame, sends the gas by row (its gas particles in index order) and
 //! stores the results, which come back by row; the device's half runs the kernels over
 //! every member of a batch.
 
-use super::batch::{split, DensityRequest, HydroRequest, Layout, MemberId, ReplyBody, Resident};
-use super::layout::{GasOut, GridUniform, HydroForce, SphUniform, ViscosityUniform};
+use super::batch::{
+    split, DensityRequest, Layout, MemberId, ReplyBody, Request, Resident, SphRequest,
+};
+use super::hydro::{force_segment, hydro_parts, hydro_reads, hydro_room, HydroOut};
+use super::layout::{GasOut, GridUniform, SphUniform, ViscosityUniform};
 use super::member::MemberHost;
 use super::pipelines::{cell_sort_steps, scan_steps};
 use super::resident::HeldGas;
-use super::{rows, Device, Link, Pass, Range, MAX_NEIGHBOURS, SCAN_CHUNK};
+use super::{rows, Device, Link, Pass, Range, Segment, MAX_NEIGHBOURS, SCAN_CHUNK};
 use crate::backend::{cpu, SphSetup};
 use crate::neighbours::GridFrame;
 use crate::particles::{Kind, Particles};
@@ -148,6 +152,41 @@ impl MemberHost {
         check_periodic_h(p, &self.gas, setup)
     }
 
+    /// `density` then `hydro` in one request, which the device serves in one
+    /// submission.
+    pub(super) fn sph(
+        &mut self,
+        link: &mut dyn Link,
+        p: &mut Particles,
+        setup: &SphSetup,
+    ) -> Result<()> {
+        let clock = Instant::now();
+        self.active = None;
+        let grid = self.gas_grid(p, setup)?;
+        let request = SphRequest {
+            density: self.density_request(p, setup, &grid),
+            viscosity: ViscosityUniform::new(&setup.viscosity),
+        };
+        self.gas_acc_uploaded = false;
+        self.times.grid += clock.elapsed().as_secs_f64();
+
+        let ReplyBody::Sph {
+            density,
+            generation,
+            hydro,
+        } = self.call(link, Request::Sph(request))?
+        else {
+            unreachable!("an SPH reply")
+        };
+        self.generation = generation;
+        let clock = Instant::now();
+        store_density(p, &self.gas, &density, setup.gamma);
+        let gas = self.gas.iter().map(|&i| i as usize);
+        HydroSum::store_all(p, gas.zip(hydro.sums()));
+        self.times.host += clock.elapsed().as_secs_f64();
+        check_periodic_h(p, &self.gas, setup)
+    }
+
     /// A density request sent; h, density and (where asked for) neighbour count of its
     /// rows, by row, or of its active rows with the row of each.
     pub(super) fn density_call(
@@ -155,60 +194,12 @@ impl MemberHost {
         link: &mut dyn Link,
         request: DensityRequest,
     ) -> Result<DensityOut> {
-        match self.call(link, super::batch::Request::Density(request))? {
+        match self.call(link, Request::Density(request))? {
             ReplyBody::Density { out, generation } => {
                 self.generation = generation;
                 Ok(out)
             }
             _ => unreachable!("a density reply"),
-        }
-    }
-
-    /// acc_hydro, acc_visc, du/dt and mu_max of every gas particle from the state the last
-    /// density pass left, with the viscosity of `setup`.
-    pub(super) fn hydro(
-        &mut self,
-        link: &mut dyn Link,
-        p: &mut Particles,
-        setup: &SphSetup,
-    ) -> Result<()> {
-        if self.active.is_some() {
-            // the reverse-list buffers hold the active set of density_of
-            return Err(Error::Invalid(
-                "hydro_forces after density_of: the whole-gas force needs the whole-gas density pass".into(),
-            ));
-        }
-        let sums = self.force_call(link, setup, None)?;
-        let clock = Instant::now();
-        HydroSum::store_all(p, self.gas.iter().map(|&i| i as usize).zip(sums));
-        self.times.host += clock.elapsed().as_secs_f64();
-        Ok(())
-    }
-
-    /// The force pass with the viscosity of `setup` (for the active set, its h_max and
-    /// count); the sums by row, or for the active set in its list's order
-    /// (`ActiveSet::gas`).
-    pub(super) fn force_call(
-        &mut self,
-        link: &mut dyn Link,
-        setup: &SphSetup,
-        active: Option<(f32, u32)>,
-    ) -> Result<Vec<HydroSum>> {
-        let request = HydroRequest {
-            generation: self.generation,
-            viscosity: ViscosityUniform::new(&setup.viscosity),
-            active,
-            diagnostics: !self.spare_diagnostics,
-        };
-        match self.call(link, super::batch::Request::Hydro(request))? {
-            ReplyBody::Hydro {
-                force,
-                mu_max,
-                visc,
-            } => Ok((0..force.len())
-                .map(|k| force[k].sum(mu_max[k], visc.as_ref().map(|v| v[k])))
-                .collect()),
-            _ => unreachable!("a hydro reply"),
         }
     }
 }
@@ -219,25 +210,76 @@ impl Device {
         &mut self,
         batch: &[(MemberId, &DensityRequest)],
     ) -> Result<Vec<ReplyBody>> {
-        let (layout, residents, active) = density_layout(batch);
+        let (parts, generation, _) = self.gas_pass(batch, None)?;
+        Ok(parts
+            .into_iter()
+            .map(|out| ReplyBody::Density { out, generation })
+            .collect())
+    }
+
+    /// The density pass and the hydro force over every member of `batch`, in one
+    /// submission: a new cohort.
+    pub(super) fn sph_batch(
+        &mut self,
+        batch: &[(MemberId, &SphRequest)],
+    ) -> Result<Vec<ReplyBody>> {
+        let density: Vec<(MemberId, &DensityRequest)> =
+            batch.iter().map(|&(id, r)| (id, &r.density)).collect();
+        let viscosity: Vec<ViscosityUniform> = batch.iter().map(|(_, r)| r.viscosity).collect();
+        let (parts, generation, hydro) = self.gas_pass(&density, Some(&viscosity))?;
+        let hydro = hydro.expect("the hydro force ran with the density pass");
+        Ok(parts
+            .into_iter()
+            .zip(hydro)
+            .map(|(density, hydro)| ReplyBody::Sph {
+                density,
+                generation,
+                hydro,
+            })
+            .collect())
+    }
+
+    /// The density pass over every member of `batch` (a new cohort); with `viscosity`
+    /// (a member's each), the hydro force of every gas particle after it in the same
+    /// submission. Each member's results, the cohort's generation and the forces.
+    #[allow(clippy::type_complexity)]
+    fn gas_pass(
+        &mut self,
+        batch: &[(MemberId, &DensityRequest)],
+        viscosity: Option<&[ViscosityUniform]>,
+    ) -> Result<(Vec<DensityOut>, u64, Option<Vec<HydroOut>>)> {
+        let whole = batch[0].1.active.is_none();
+        if viscosity.is_some() && !whole {
+            return Err(Error::Invalid(
+                "GPU: the density pass of an active set takes its hydro force apart".into(),
+            ));
+        }
+        let (mut layout, residents, active) = density_layout(batch);
+        for (m, v) in layout.members.iter_mut().zip(viscosity.unwrap_or(&[])) {
+            m.viscosity = *v;
+        }
         self.cohort.generation += 1;
         self.cohort.members = residents;
         self.cohort.n = layout.rows;
         let generation = self.cohort.generation;
         // what the device holds is unknown until the pass is through
         let held = std::mem::take(&mut self.held);
-        let all = if batch[0].1.active.is_some() {
-            self.density_active_pass(batch, &layout, active, &held)?
+        let (all, forces) = if whole {
+            self.density_whole_pass(batch, &layout, &held, viscosity.is_some())?
         } else {
-            self.density_whole_pass(batch, &layout, &held)?
+            (
+                self.density_active_pass(batch, &layout, active, &held)?,
+                None,
+            )
         };
         let parts = density_parts(all, batch, &layout);
         self.held = held;
         self.held.keep(&self.buffers, batch, &layout, &parts);
-        Ok(parts
-            .into_iter()
-            .map(|out| ReplyBody::Density { out, generation })
-            .collect())
+        let hydro = forces.map(|out| {
+            let sizes: Vec<usize> = parts.iter().map(|d| d.out.len()).collect();
+            hydro_parts(&out, &sizes, batch.iter().map(|(_, r)| r.diagnostics))
+        });
+        Ok((parts, generation, hydro))
     }
 
     /// The batch's inputs: its members, their grids' frames and their gas by row, one
@@ -305,22 +347,43 @@ impl Device {
     }
 
     /// Density, h, P, c and the neighbour count of every member's gas; then the reverse
-    /// lists the force pass needs (counted, scanned into offsets, filled, sorted), in
-    /// the same submission: `rev` keeps the size earlier steps needed (with headroom),
-    /// and only where the scan's total exceeds it is it grown and filled again.
+    /// lists the force pass needs (counted, scanned into offsets, filled, sorted), and
+    /// with `hydro` the force pass itself, in the same submission: `rev` keeps the size
+    /// earlier steps needed (with headroom), and only where the scan's total exceeds it
+    /// is it grown and filled again (and the force found again). The density results,
+    /// and with `hydro` the force pass's read-back.
     fn density_whole_pass(
         &mut self,
         batch: &[(MemberId, &DensityRequest)],
         layout: &Layout,
         held: &HeldGas,
-    ) -> Result<DensityOut> {
+        hydro: bool,
+    ) -> Result<(DensityOut, Option<Vec<Vec<u8>>>)> {
         let n = layout.rows as usize;
         let bytes = n as u64 * 4;
         let scan = scan_steps(n);
-        let reads = density_reads(n, n, batch.iter().any(|(_, r)| r.diagnostics));
-        let out = self.pass(
+        let diagnostics = batch.iter().any(|(_, r)| r.diagnostics);
+        let mut reads = density_reads(n, n, diagnostics);
+        let first_force = reads.len();
+        let (force_reads, force_steps) = match hydro {
+            true => (hydro_reads(n, diagnostics), vec![("hydro_forces", n)]),
+            false => (Vec::new(), Vec::new()),
+        };
+        reads.extend(force_reads.iter().copied());
+        let density_steps = sorted_then(
+            layout,
+            &[
+                ("density", n),
+                ("rev_count_pass", n),
+                scan[0],
+                scan[1],
+                scan[2],
+                ("rev_fill_pass", n),
+                ("rev_sort", n),
+            ],
+        );
+        let mut out = self.pass(
             Pass {
-                family: |f| &f.density,
                 // the gas by row and its grids' frames
                 upload_group: Some("neighbour grid"),
                 clears: &[
@@ -328,141 +391,53 @@ impl Device {
                     (|b| &b.rev_count, bytes),
                     (|b| &b.rev_cursor, bytes),
                 ],
-                steps: &sorted_then(
-                    layout,
-                    &[
-                        ("density", n),
-                        ("rev_count_pass", n),
-                        scan[0],
-                        scan[1],
-                        scan[2],
-                        ("rev_fill_pass", n),
-                        ("rev_sort", n),
-                    ],
-                ),
+                segments: &[density_segment(&density_steps), force_segment(&force_steps)],
                 // rev_start[n]: the length of all lists together
                 reads: &reads,
-                phase: |t| &mut t.density,
-                kind: |k| &mut k.density,
             },
             |up, b| {
                 Self::upload_gas(up, b, batch, layout, held)?;
+                if hydro {
+                    hydro_room(up, b, n)?;
+                }
                 b.rev.ensure(up.gpu, 4)
             },
         )?;
+        let mut forces = hydro.then(|| out.split_off(first_force));
         let total = rows::<u32>(&out[1])[0] as u64 * 4;
         if total > self.buffers.rev.capacity() {
-            self.pass(
+            // the lists were cut short, and the force that read them with them
+            let again = self.pass(
                 Pass {
-                    family: |f| &f.density,
                     upload_group: None,
                     clears: &[(|b| &b.rev_cursor, bytes)],
-                    steps: &[("rev_fill_pass", n), ("rev_sort", n)],
-                    reads: &[],
-                    phase: |t| &mut t.density,
-                    kind: |k| &mut k.density,
+                    segments: &[
+                        density_segment(&[("rev_fill_pass", n), ("rev_sort", n)]),
+                        force_segment(&force_steps),
+                    ],
+                    reads: &force_reads,
                 },
                 |up, b| b.rev.ensure(up.gpu, total),
             )?;
+            forces = forces.map(|_| again);
         }
-        Ok(DensityOut {
+        let density = DensityOut {
             out: rows(&out[0]),
             counts: out.get(2).map(|c| rows(c)),
             rows: None,
-        })
-    }
-
-    /// The hydro force of every member of `batch` over the gas of the cohort.
-    pub(super) fn hydro_batch(
-        &mut self,
-        batch: &[(MemberId, &HydroRequest)],
-    ) -> Result<Vec<ReplyBody>> {
-        let mut layout = Layout::default();
-        let mut counts = Vec::with_capacity(batch.len());
-        for &(member, r) in batch {
-            let res = self.cohort.find(member, r.generation)?;
-            let rows = match r.active {
-                Some((_, count)) if count != res.active => {
-                    return Err(Error::Invalid(
-                        "hydro_forces_of takes the active set of the last density_of".into(),
-                    ))
-                }
-                Some((_, count)) => count,
-                None => res.n,
-            };
-            counts.push(rows as usize);
-            layout.push(rows as usize, |m| {
-                m.grid = res.grid;
-                m.grid.h_max = r.active.map_or(0.0, |a| a.0);
-                m.viscosity = r.viscosity;
-                m.first = res.first;
-                m.first_cell = res.first_cell;
-                m.first_extra = res.active_first;
-            });
-        }
-        let entry = if batch[0].1.active.is_some() {
-            "hydro_forces_active"
-        } else {
-            "hydro_forces"
         };
-        let n = layout.rows as usize;
-        let bytes = (n * std::mem::size_of::<HydroForce>()) as u64;
-        let (scalars, visc) = (n as u64 * 4, n as u64 * 16);
-        let mut reads: Vec<Range> = vec![
-            (|b| &b.hydro_force, 0, bytes),
-            (|b| &b.hydro_mu_max, 0, scalars),
-        ];
-        if batch.iter().any(|(_, r)| r.diagnostics) {
-            reads.push((|b| &b.hydro_visc, 0, visc));
-        }
-        let gas = self.cohort.n;
-        let out = self.pass(
-            Pass {
-                family: |f| &f.hydro,
-                upload_group: None,
-                clears: &[],
-                steps: &[(entry, n)],
-                reads: &reads,
-                phase: |t| &mut t.forces,
-                kind: |k| &mut k.hydro,
-            },
-            |up, b| {
-                b.batch_u.write(up, &[layout.uniform(gas)])?;
-                b.members.write(up, &layout.members)?;
-                b.hydro_force.ensure(up.gpu, bytes)?;
-                b.hydro_mu_max.ensure(up.gpu, scalars)?;
-                b.hydro_visc.ensure(up.gpu, visc)
-            },
-        )?;
-        Ok(hydro_replies(&out, &counts, batch))
+        Ok((density, forces))
     }
 }
 
-/// Each member's part of a hydro pass's read-back (`out`: forces, max(-mu_ij) and,
-/// where any member asked, the viscous parts), the viscous part to those who asked.
-fn hydro_replies(
-    out: &[Vec<u8>],
-    counts: &[usize],
-    batch: &[(MemberId, &HydroRequest)],
-) -> Vec<ReplyBody> {
-    let force = split(&rows::<HydroForce>(&out[0]), counts.iter().copied());
-    let mu_max = split(&rows::<f32>(&out[1]), counts.iter().copied());
-    let mut visc = out
-        .get(2)
-        .map(|v| split(&rows::<[f32; 4]>(v), counts.iter().copied()).into_iter());
-    force
-        .into_iter()
-        .zip(mu_max)
-        .zip(batch)
-        .map(|((force, mu_max), (_, r))| {
-            let part = visc.as_mut().and_then(|v| v.next());
-            ReplyBody::Hydro {
-                force,
-                mu_max,
-                visc: part.filter(|_| r.diagnostics),
-            }
-        })
-        .collect()
+/// The density pass's kernels, `steps`.
+fn density_segment<'a>(steps: &'a [(&'static str, usize)]) -> Segment<'a> {
+    Segment {
+        family: |f| &f.density,
+        steps,
+        phase: |t| &mut t.density,
+        kind: |k| &mut k.density,
+    }
 }
 
 /// Each member's part of a density pass's results (`all`, members one after another):

@@ -8,7 +8,7 @@ use super::layout::{
     f32x3, AccDudt, PosH, SphUniform, TracerResult, TracerUniform, VelU, ViscosityUniform,
 };
 use super::member::MemberHost;
-use super::{rows, Device, Link, Pass};
+use super::{rows, Device, Link, Pass, Segment};
 use crate::backend::{SphSetup, TracerFields};
 use crate::particles::Particles;
 use crate::{Error, Result};
@@ -115,13 +115,15 @@ impl Device {
         let gas = self.cohort.n;
         let out = self.pass(
             Pass {
-                family: |f| &f.tracers,
                 upload_group: None,
                 clears: &[],
-                steps: &[("tracer_pass", n)],
+                segments: &[Segment {
+                    family: |f| &f.tracers,
+                    steps: &[("tracer_pass", n)],
+                    phase: |t| &mut t.tracers,
+                    kind: |k| &mut k.tracers,
+                }],
                 reads: &[(|b| &b.tracer_out, 0, bytes)],
-                phase: |t| &mut t.tracers,
-                kind: |k| &mut k.tracers,
             },
             |up, b| {
                 for (&(_, r), &first) in batch.iter().zip(&gas_first) {
