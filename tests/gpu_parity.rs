@@ -360,35 +360,61 @@ fn sph_bits(p: &Particles) -> Vec<u64> {
     integrated_bits(p).into_iter().chain(diagnostics).collect()
 }
 
-/// The density and hydro passes in one submission (`density_and_hydro_forces`) leave
-/// what the two passes apart leave, bit for bit, with one submission and one wait fewer:
-/// from nothing held (the reverse lists outgrow their room, so they are filled again and
-/// the force found again), from the state the last pass left and from a moved state,
-/// with and without the diagnostics. From the second pass on they send back the same
-/// bytes.
+/// The density and hydro passes in one submission (`density_and_hydro_forces`, and
+/// `_of` for an active set) leave what the two passes apart leave, bit for bit, with one
+/// submission and one wait fewer: from nothing held (the reverse lists outgrow their
+/// room, so they are filled again and the force found again), from the state the last
+/// pass left and from a moved state, then two hierarchical ticks (a quarter of the gas
+/// active; the force's reach from the largest h found on the device), with and without
+/// the diagnostics. From the second pass on they send back the same bytes.
 #[test]
 fn density_and_hydro_in_one_submission_match_the_passes_apart() {
     let _serial = serial();
     let (p, setup) = periodic_case();
     let moved = mid_block_state(p.clone(), &setup);
+    let active = every_4th(&p, Kind::Gas);
+    let passes: [(&Particles, &[u32]); 5] = [
+        (&p, &[]),
+        (&p, &[]),
+        (&moved, &[]),
+        (&moved, &active),
+        (&moved, &active),
+    ];
     for on in [true, false] {
         let Some(mut fused) = gpu() else { return };
         let mut apart = gpu().expect("a second device on the adapter");
         fused.set_sph_diagnostics(on);
         apart.set_sph_diagnostics(on);
-        for (k, start) in [&p, &p, &moved].into_iter().enumerate() {
+        for (k, &(start, set)) in passes.iter().enumerate() {
             let (mut a, mut f) = (start.clone(), start.clone());
             let before = apart.counters().unwrap();
-            apart.density(&mut a, &setup).unwrap();
-            apart.hydro_forces(&mut a, &setup).unwrap();
+            if set.is_empty() {
+                apart.density(&mut a, &setup).unwrap();
+                apart.hydro_forces(&mut a, &setup).unwrap();
+            } else {
+                apart.density_of(&mut a, &setup, set).unwrap();
+                apart.hydro_forces_of(&mut a, &setup, set).unwrap();
+            }
             let ca = apart.counters().unwrap().since(&before);
             let before = fused.counters().unwrap();
-            fused.density_and_hydro_forces(&mut f, &setup).unwrap();
+            if set.is_empty() {
+                fused.density_and_hydro_forces(&mut f, &setup).unwrap();
+            } else {
+                fused
+                    .density_and_hydro_forces_of(&mut f, &setup, set)
+                    .unwrap();
+            }
             let cf = fused.counters().unwrap().since(&before);
             eprintln!(
-                "diagnostics {on}, pass {k}: apart {} submissions, {} waits, {} B down; \
-                 together {}, {}, {} B",
-                ca.submissions, ca.waits, ca.bytes_down, cf.submissions, cf.waits, cf.bytes_down
+                "diagnostics {on}, pass {k} ({} active): apart {} submissions, {} waits, \
+                 {} B down; together {}, {}, {} B",
+                set.len(),
+                ca.submissions,
+                ca.waits,
+                ca.bytes_down,
+                cf.submissions,
+                cf.waits,
+                cf.bytes_down
             );
             assert!(sph_bits(&a) == sph_bits(&f), "pass {k}: the results differ");
             assert_eq!(ca.submissions - cf.submissions, 1, "pass {k}");
@@ -400,9 +426,6 @@ fn density_and_hydro_in_one_submission_match_the_passes_apart() {
     }
 }
 
-/// The occupied nodes of the CPU mesh `a`, and the largest difference of `b` from it
-/// per node: relative to the node's own (CPU) mass, floored at MASS_FLOOR of the mean
-/// occupied node so that nearly empty nodes count absolutely.
 fn node_error(a: &[f64], b: &[f64], total: f64) -> (usize, f64) {
     let occupied = a.iter().filter(|&&x| x > 0.0).count();
     let floor = MASS_FLOOR * total / occupied as f64;

@@ -177,6 +177,16 @@ fn density_active(inv: Invocation) {
     active_rows[t] = r;
 }
 
+// The largest h of each member's gas after density_active, as the bits of a positive
+// f32 (which order as its value): the reach of its hydro force (force.wgsl,
+// hydro_forces_after_density).
+@compute @workgroup_size(WORKGROUP)
+fn gas_h_max(inv: Invocation) {
+    let s = thread_index(inv);
+    if s >= batch.n { return; }
+    atomicMax(&member_h_max[member_at(s, false)], bitcast<u32>(state[s].h));
+}
+
 // P and c of every gas particle from its density and current u (after density_active).
 @compute @workgroup_size(WORKGROUP)
 fn eos_all(inv: Invocation) {

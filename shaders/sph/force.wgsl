@@ -86,17 +86,34 @@ fn hydro_forces(inv: Invocation) {
 // active gas particle (rev[a] its slot; density.wgsl): every gas j with
 // r_ij < 2 max(h_i, h_j), j's h as it stands, found among the candidates within
 // 2 max(h_i, h_max) in grid order. Thread t serves its member's r-th active slot,
-// rev[first_extra + r]; result t belongs to it.
+// rev[first_extra + r], with the largest h the host sent; result t belongs to it.
 @compute @workgroup_size(WORKGROUP)
 fn hydro_forces_active(inv: Invocation) {
     let t = thread_index(inv);
     if t >= batch.rows { return; }
     let r = enter(t);
-    let i = rev[me.first_extra + r];
+    store_sums(t, active_sums(rev[me.first_extra + r], grid.h_max));
+}
+
+// The same after the hierarchical density pass in one submission, over its members
+// (their gas slots as that pass laid them out): thread t serves the t-th active slot of
+// all, with the largest h of its member's gas that pass found (member_h_max).
+@compute @workgroup_size(WORKGROUP)
+fn hydro_forces_after_density(inv: Invocation) {
+    let t = thread_index(inv);
+    if t >= rev_start[batch.n] { return; }
+    let i = rev[t];
+    let m = member_at(i, false);
+    become_member(m);
+    store_sums(t, active_sums(i, bitcast<f32>(member_h_max[m])));
+}
+
+// The pair sums of active slot i over the candidates within 2 max(h_i, h_max).
+fn active_sums(i: u32, h_max: f32) -> Sums {
     let x = sorted[i].pos;
     let reach = SUPPORT * state[i].h;
     var sums = Sums(vec3<f32>(0.0), vec3<f32>(0.0), 0.0, 0.0);
-    var nb = walk_within(x, SUPPORT * max(state[i].h, grid.h_max));
+    var nb = walk_within(x, SUPPORT * max(state[i].h, h_max));
     while walk_next(&nb) {
         let k = nb.k;
         let dx = separation(x, sorted[k].pos);
@@ -106,7 +123,7 @@ fn hydro_forces_active(inv: Invocation) {
             add_pair(i, k, dx, r2, &sums);
         }
     }
-    store_sums(t, sums);
+    return sums;
 }
 
 // Result row r of the pass (a gas row, or a place in the active list, which is in grid

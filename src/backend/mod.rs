@@ -80,6 +80,18 @@ pub trait Backend: MeshOps + Send {
         Err(self.no_active_passes())
     }
 
+    /// `density_of` then `hydro_forces_of`, as one pass of a hierarchical step: a device
+    /// backend runs both in one submission, with no read-back between them.
+    fn density_and_hydro_forces_of(
+        &mut self,
+        p: &mut Particles,
+        setup: &SphSetup,
+        active: &[u32],
+    ) -> Result<()> {
+        self.density_of(p, setup, active)?;
+        self.hydro_forces_of(p, setup, active)
+    }
+
     /// The tracer pass (`tracers`) for the `active` tracers only.
     fn tracers_of(
         &mut self,

@@ -347,9 +347,7 @@ impl Simulation {
         let (gas, tracers) = (of(Kind::Gas), of(Kind::Tracer));
         if p.kind.contains(&Kind::Gas) {
             self.backend
-                .density_of(&mut self.particles, &self.setup, &gas)?;
-            self.backend
-                .hydro_forces_of(&mut self.particles, &self.setup, &gas)?;
+                .density_and_hydro_forces_of(&mut self.particles, &self.setup, &gas)?;
         }
         // the gravity of the particles whose gravity step ends (all the active but the
         // split gas between its gravity kicks)

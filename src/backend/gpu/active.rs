@@ -4,17 +4,22 @@
 //! into a list of the active slots in grid order by the reverse-list prefix sum
 //! (sph/density.wgsl), then finds h and density of the active gas, P and c of all of
 //! it, and the hydro force of the active gas over every pair within 2 max(h_i, h_j)
-//! (sph/force.wgsl), in the list's order, which comes back with the row of each. The
-//! tracer pass takes the active tracers' rows. Over a batch, the flags of all members
+//! (sph/force.wgsl), in the list's order, which comes back with the row of each; a
+//! tick runs both in one submission, the force's reach from each member's largest h
+//! found on the device. The tracer pass takes the active tracers' rows. Over a batch, the flags of all members
 //! are scanned at once: each member's active slots are then one run of the list, in its
 //! grid order.
 
-use super::batch::{ActiveRows, DensityRequest, Layout, MemberId};
+use super::batch::{ActiveRows, DensityRequest, Layout, MemberId, SphRequest};
+use super::hydro::{force_segment, hydro_reads, hydro_room};
+use super::layout::ViscosityUniform;
 use super::member::MemberHost;
 use super::pipelines::scan_steps;
 use super::resident::HeldGas;
-use super::sph::{check_periodic_h, density_reads, sorted_then, store_density, DensityOut};
-use super::{rows, Device, Link, Pass, Segment};
+use super::sph::{
+    check_periodic_h, density_reads, density_segment, sorted_then, store_density, DensityOut,
+};
+use super::{rows, Device, Link, Pass};
 use crate::backend::SphSetup;
 use crate::particles::Particles;
 use crate::sph::{eos, HydroSum};
@@ -44,6 +49,42 @@ impl MemberHost {
         setup: &SphSetup,
         active: &[u32],
     ) -> Result<()> {
+        let (request, is_active) = self.active_request(p, setup, active)?;
+        let out = self.density_call(link, request)?;
+        self.store_active(p, setup, &out, &is_active)
+    }
+
+    /// `density_of` then `hydro_of` in one request, which the device serves in one
+    /// submission.
+    pub(super) fn sph_of(
+        &mut self,
+        link: &mut dyn Link,
+        p: &mut Particles,
+        setup: &SphSetup,
+        active: &[u32],
+    ) -> Result<()> {
+        let (density, is_active) = self.active_request(p, setup, active)?;
+        let request = SphRequest {
+            density,
+            viscosity: ViscosityUniform::new(&setup.viscosity),
+        };
+        let (density, hydro) = self.sph_call(link, request)?;
+        self.store_active(p, setup, &density, &is_active)?;
+        let clock = Instant::now();
+        let gas = &self.active.as_ref().expect("stored above").gas;
+        HydroSum::store(p, gas.iter().map(|&i| i as usize).zip(hydro.sums()));
+        self.times.host += clock.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    /// The density request of a hierarchical step: the gas by row with a bit a row for
+    /// the `active` set, and the density as it stands; which particles are active.
+    fn active_request(
+        &mut self,
+        p: &Particles,
+        setup: &SphSetup,
+        active: &[u32],
+    ) -> Result<(DensityRequest, Vec<bool>)> {
         let clock = Instant::now();
         self.active = None;
         let frame = self.gas_grid(p, setup)?;
@@ -67,12 +108,23 @@ impl MemberHost {
         });
         self.gas_acc_uploaded = false;
         self.times.grid += clock.elapsed().as_secs_f64();
+        Ok((request, is_active))
+    }
 
-        let out = self.density_call(link, request)?;
+    /// A hierarchical density pass's results into the active gas (in the order they
+    /// came, the device's list), P and c of the inactive from their density as it stands;
+    /// the active set kept for the hydro pass.
+    fn store_active(
+        &mut self,
+        p: &mut Particles,
+        setup: &SphSetup,
+        out: &DensityOut,
+        is_active: &[bool],
+    ) -> Result<()> {
         let clock = Instant::now();
         let rows = out.rows.as_ref().expect("an active pass's rows");
         let gas: Vec<u32> = rows.iter().map(|&r| self.gas[r as usize]).collect();
-        store_density(p, &gas, &out, setup.gamma);
+        store_density(p, &gas, out, setup.gamma);
         let mut h_max = 0.0f32;
         for &i in &self.gas {
             let i = i as usize;
@@ -121,19 +173,30 @@ impl Device {
     /// The hierarchical density pass over every member of `batch` (`active` flags set
     /// in all): the gas sorted into its grids, the list of the active slots, their h,
     /// density, neighbour count and row in the list's order; P and c of all the gas,
-    /// kept on the device.
+    /// kept on the device. With `hydro`, the hydro force of the active gas after it in
+    /// the same submission (its reach from each member's largest h, found there), and
+    /// its read-back.
     pub(super) fn density_active_pass(
         &mut self,
         batch: &[(MemberId, &DensityRequest)],
         layout: &Layout,
         active: u32,
         held: &HeldGas,
-    ) -> Result<DensityOut> {
+        hydro: bool,
+    ) -> Result<(DensityOut, Option<Vec<Vec<u8>>>)> {
         let n = layout.rows as usize;
         let scan = scan_steps(n);
         let diagnostics = batch.iter().any(|(_, r)| r.diagnostics);
         let mut reads = density_reads(n, active as usize, diagnostics);
         reads.push((|b| &b.active_rows, 0, 4 * active as u64));
+        let first_force = reads.len();
+        let (h_max, force_steps) = match hydro {
+            true => (n, vec![("hydro_forces_after_density", active as usize)]),
+            false => (0, Vec::new()),
+        };
+        if hydro {
+            reads.extend(hydro_reads(active as usize, diagnostics));
+        }
         fn part(r: &DensityRequest) -> &ActiveRows {
             r.active.as_ref().expect("a hierarchical batch")
         }
@@ -141,44 +204,52 @@ impl Device {
             .iter()
             .flat_map(|(_, r)| part(r).flags.iter().copied())
             .collect();
-        let out = self.pass(
+        let density_steps = sorted_then(
+            layout,
+            &[
+                ("flag_active", n),
+                scan[0],
+                scan[1],
+                scan[2],
+                ("compact_active", n),
+                ("keep_state", n),
+                ("density_active", active as usize),
+                ("eos_all", n),
+                ("gas_h_max", h_max),
+            ],
+        );
+        let members = 4 * layout.members.len() as u64;
+        let mut out = self.pass(
             Pass {
                 upload_group: Some("neighbour grid"),
-                clears: &[(|b| &b.sort_cell_count, 4 * layout.cells as u64)],
-                segments: &[Segment {
-                    family: |f| &f.density,
-                    steps: &sorted_then(
-                        layout,
-                        &[
-                            ("flag_active", n),
-                            scan[0],
-                            scan[1],
-                            scan[2],
-                            ("compact_active", n),
-                            ("keep_state", n),
-                            ("density_active", active as usize),
-                            ("eos_all", n),
-                        ],
-                    ),
-                    phase: |t| &mut t.density,
-                    kind: |k| &mut k.density,
-                }], // rev_start[n]: how many are active
+                clears: &[
+                    (|b| &b.sort_cell_count, 4 * layout.cells as u64),
+                    (|b| &b.member_h_max, members),
+                ],
+                segments: &[density_segment(&density_steps), force_segment(&force_steps)],
+                // rev_start[n]: how many are active
                 reads: &reads,
             },
             |up, b| {
                 Self::upload_gas(up, b, batch, layout, held)?;
                 b.active_flags.write(up, &flags)?;
                 b.active_rows.ensure(up.gpu, 4 * active as u64)?;
+                b.member_h_max.ensure(up.gpu, members)?;
+                if hydro {
+                    hydro_room(up, b, active as usize)?;
+                }
                 b.rev.ensure(up.gpu, 4 * active as u64)
             },
         )?;
+        let forces = hydro.then(|| out.split_off(first_force));
         let counted: u32 = rows(&out[1])[0];
         assert_eq!(counted, active, "the device's active count");
         let row_of = out.last().expect("the active rows were read");
-        Ok(DensityOut {
+        let density = DensityOut {
             out: rows(&out[0]),
             counts: diagnostics.then(|| rows(&out[2])),
             rows: Some(rows(row_of)),
-        })
+        };
+        Ok((density, forces))
     }
 }

@@ -32,6 +32,8 @@ pub struct Buffers {
     pub hydro_force: DeviceArray,
     pub hydro_mu_max: DeviceArray,
     pub hydro_visc: DeviceArray,
+    /// The largest h of each member's gas after a hierarchical density pass (f32 bits).
+    pub member_h_max: DeviceArray,
     // tracers
     pub gas_acc_dudt: DeviceArray,
     pub tracer_pos_h: DeviceArray,
@@ -88,6 +90,7 @@ impl Buffers {
             hydro_force: s("hydro accelerations and du/dt"),
             hydro_mu_max: s("max(-mu_ij) per gas particle"),
             hydro_visc: s("viscous accelerations"),
+            member_h_max: s("largest h of each member's gas"),
             gas_acc_dudt: s("gas accelerations and du/dt"),
             tracer_pos_h: s("tracer positions and h"),
             tracer_vel_u: s("tracer velocities and u"),
@@ -138,6 +141,7 @@ impl Buffers {
             &self.hydro_force,
             &self.hydro_mu_max,
             &self.hydro_visc,
+            &self.member_h_max,
             &self.gas_acc_dudt,
             &self.tracer_pos_h,
             &self.tracer_vel_u,
@@ -249,6 +253,9 @@ pub const DENSITY: &[Binding] = &[
         &b.rev_cursor
     }),
     bind("rev", ReadWrite, "array<u32>", |b| &b.rev),
+    bind("member_h_max", ReadWrite, "array<atomic<u32>>", |b| {
+        &b.member_h_max
+    }),
 ];
 
 /// sph/force.wgsl: the hydro force of the gas.
@@ -269,6 +276,7 @@ pub const HYDRO: &[Binding] = &[
     bind("hydro_visc", ReadWrite, "array<vec4<f32>>", |b| {
         &b.hydro_visc
     }),
+    bind("member_h_max", Read, "array<u32>", |b| &b.member_h_max),
 ];
 
 /// tracers/sampling.wgsl: the gas at the tracers.

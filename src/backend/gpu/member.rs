@@ -240,6 +240,15 @@ impl<L: Link> Backend for GpuMember<L> {
         self.host.hydro_of(&mut self.link, p, setup, active)
     }
 
+    fn density_and_hydro_forces_of(
+        &mut self,
+        p: &mut Particles,
+        setup: &SphSetup,
+        active: &[u32],
+    ) -> Result<()> {
+        self.host.sph_of(&mut self.link, p, setup, active)
+    }
+
     fn tracers_of(
         &mut self,
         p: &mut Particles,

@@ -133,6 +133,7 @@ const DENSITY_SPEC: Spec = Spec {
         "keep_state",
         "density_active",
         "eos_all",
+        "gas_h_max",
     ],
     sorts: true,
 };
@@ -145,7 +146,11 @@ const HYDRO_SPEC: Spec = Spec {
         Whole(FORCE),
     ],
     bindings: bindings::HYDRO,
-    entries: &["hydro_forces", "hydro_forces_active"],
+    entries: &[
+        "hydro_forces",
+        "hydro_forces_active",
+        "hydro_forces_after_density",
+    ],
     sorts: false,
 };
 const TRACERS_SPEC: Spec = Spec {

@@ -170,21 +170,32 @@ impl MemberHost {
         self.gas_acc_uploaded = false;
         self.times.grid += clock.elapsed().as_secs_f64();
 
-        let ReplyBody::Sph {
-            density,
-            generation,
-            hydro,
-        } = self.call(link, Request::Sph(request))?
-        else {
-            unreachable!("an SPH reply")
-        };
-        self.generation = generation;
+        let (density, hydro) = self.sph_call(link, request)?;
         let clock = Instant::now();
         store_density(p, &self.gas, &density, setup.gamma);
         let gas = self.gas.iter().map(|&i| i as usize);
         HydroSum::store_all(p, gas.zip(hydro.sums()));
         self.times.host += clock.elapsed().as_secs_f64();
         check_periodic_h(p, &self.gas, setup)
+    }
+
+    /// An SPH request sent; the density pass's results and the hydro force's.
+    pub(super) fn sph_call(
+        &mut self,
+        link: &mut dyn Link,
+        request: SphRequest,
+    ) -> Result<(DensityOut, HydroOut)> {
+        match self.call(link, Request::Sph(request))? {
+            ReplyBody::Sph {
+                density,
+                generation,
+                hydro,
+            } => {
+                self.generation = generation;
+                Ok((density, hydro))
+            }
+            _ => unreachable!("an SPH reply"),
+        }
     }
 
     /// A density request sent; h, density and (where asked for) neighbour count of its
@@ -248,12 +259,6 @@ impl Device {
         batch: &[(MemberId, &DensityRequest)],
         viscosity: Option<&[ViscosityUniform]>,
     ) -> Result<(Vec<DensityOut>, u64, Option<Vec<HydroOut>>)> {
-        let whole = batch[0].1.active.is_none();
-        if viscosity.is_some() && !whole {
-            return Err(Error::Invalid(
-                "GPU: the density pass of an active set takes its hydro force apart".into(),
-            ));
-        }
         let (mut layout, residents, active) = density_layout(batch);
         for (m, v) in layout.members.iter_mut().zip(viscosity.unwrap_or(&[])) {
             m.viscosity = *v;
@@ -264,13 +269,10 @@ impl Device {
         let generation = self.cohort.generation;
         // what the device holds is unknown until the pass is through
         let held = std::mem::take(&mut self.held);
-        let (all, forces) = if whole {
-            self.density_whole_pass(batch, &layout, &held, viscosity.is_some())?
-        } else {
-            (
-                self.density_active_pass(batch, &layout, active, &held)?,
-                None,
-            )
+        let hydro = viscosity.is_some();
+        let (all, forces) = match batch[0].1.active {
+            None => self.density_whole_pass(batch, &layout, &held, hydro)?,
+            Some(_) => self.density_active_pass(batch, &layout, active, &held, hydro)?,
         };
         let parts = density_parts(all, batch, &layout);
         self.held = held;
@@ -312,6 +314,8 @@ impl Device {
         // bound by the family; a hierarchical pass writes them
         b.active_flags.ensure(up.gpu, 16)?;
         b.active_rows.ensure(up.gpu, 16)?;
+        b.member_h_max
+            .ensure(up.gpu, 4 * layout.members.len() as u64)?;
         b.gas_out
             .ensure(up.gpu, (n * std::mem::size_of::<GasOut>()) as u64)?;
         b.gas_count.ensure(up.gpu, bytes)?;
@@ -431,7 +435,7 @@ impl Device {
 }
 
 /// The density pass's kernels, `steps`.
-fn density_segment<'a>(steps: &'a [(&'static str, usize)]) -> Segment<'a> {
+pub(super) fn density_segment<'a>(steps: &'a [(&'static str, usize)]) -> Segment<'a> {
     Segment {
         family: |f| &f.density,
         steps,
