@@ -8,56 +8,54 @@
 const NO_SELF: u32 = 0xffffffffu;
 
 // Neighbours of s (itself excluded) closer than radius, and rho_s for smoothing length
-// h (thesis eq. 1.6), which is the density when the rule keeps h and radius = 2h.
+// h (thesis eq. 1.6), which is the density when the rule keeps h and radius = 2h; with
+// keep > 0, the squared distances of the `keep` nearest of them in `kept`, ascending
+// (the first min(count, keep)), so that one walk both counts and selects, as the CPU's
+// one gather does.
 struct Gathered {
     count: u32,
     rho: f32,
 }
 
-fn gather(s: u32, x: vec3<f32>, radius: f32, h: f32) -> Gathered {
+var<private> kept: array<f32, MAX_KEPT>;
+
+fn gather(s: u32, x: vec3<f32>, radius: f32, h: f32, keep: u32) -> Gathered {
     let r2max = radius * radius;
     var g = Gathered(0u, 0.0);
     if s != NO_SELF {
         g.rho = sorted[s].mass * kernel_w(0.0, h);
     }
-    var nb = walk_within(x, radius);
-    while walk_next(&nb) {
-        let k = nb.k;
-        let dx = separation(x, sorted[k].pos);
-        let r2 = dot(dx, dx);
-        if k != s && r2 < r2max {
-            g.count++;
-            g.rho += sorted[k].mass * kernel_w(sqrt(r2), h);
-        }
-    }
-    return g;
-}
-
-// h from the N-th and (N+1)-th nearest neighbours within radius
-// (SmoothingLengthRule::from_r2); `count` is how many lie within radius.
-fn h_from_nearest(s: u32, x: vec3<f32>, radius: f32, count: u32) -> f32 {
-    var kept: array<f32, MAX_KEPT>;
-    let n = sph.n_neighbours;
-    let cap = min(count, n + 1u);
     var len = 0u;
-    let r2max = radius * radius;
     var nb = walk_within(x, radius);
     while walk_next(&nb) {
         let k = nb.k;
         let dx = separation(x, sorted[k].pos);
         let r2 = dot(dx, dx);
-        if k == s || r2 >= r2max || (len == cap && r2 >= kept[cap - 1u]) {
+        if k == s || r2 >= r2max {
             continue;
         }
-        // insertion into the sorted list of the cap smallest
-        var at = min(len, cap - 1u);
+        g.count++;
+        g.rho += sorted[k].mass * kernel_w(sqrt(r2), h);
+        if keep == 0u || (len == keep && r2 >= kept[keep - 1u]) {
+            continue;
+        }
+        // insertion into the sorted list of the keep smallest
+        var at = min(len, keep - 1u);
         while at > 0u && kept[at - 1u] > r2 {
             kept[at] = kept[at - 1u];
             at--;
         }
         kept[at] = r2;
-        len = min(len + 1u, cap);
+        len = min(len + 1u, keep);
     }
+    return g;
+}
+
+// h from the N-th and (N+1)-th nearest neighbours of a gather that kept N + 1
+// (SmoothingLengthRule::from_r2); `count` is how many lie within its radius.
+fn h_from_nearest(count: u32) -> f32 {
+    let n = sph.n_neighbours;
+    let len = min(count, n + 1u);
     var h: f32;
     if count > n {
         h = 0.5 * (sqrt(kept[n - 1u]) + sqrt(kept[n])) / SUPPORT;
@@ -102,23 +100,28 @@ fn smoothing_length(s: u32, x: vec3<f32>, h0: f32, others: u32) -> Smoothed {
     var have_density = false;
     loop {
         let r = min(radius, sph.max_radius);
-        // the first gather, with the old h, gives the density too if the rule keeps h
-        found = gather(s, x, r, select(0.5 * r, h0, h0 > 0.0));
-        if h0 > 0.0 && first && sph.tolerance > 0u
-            && u32(abs(i32(found.count) - i32(n))) <= sph.tolerance {
+        // the first gather, with the old h, gives the density too if the rule keeps h;
+        // only where it may not does a gather select the nearest as it counts
+        let may_keep = h0 > 0.0 && first && sph.tolerance > 0u;
+        let keep = select(n + 1u, 0u, may_keep);
+        found = gather(s, x, r, select(0.5 * r, h0, h0 > 0.0), keep);
+        if may_keep && u32(abs(i32(found.count) - i32(n))) <= sph.tolerance {
             h = max(h0, sph.h_min);
             have_density = h == h0 && r == radius;
             break;
         }
         if found.count > n || radius >= sph.max_radius || found.count == others {
-            h = h_from_nearest(s, x, r, found.count);
+            if may_keep {
+                _ = gather(s, x, r, h0, n + 1u);
+            }
+            h = h_from_nearest(found.count);
             break;
         }
         radius *= 1.5;
         first = false;
     }
     if !have_density {
-        found = gather(s, x, SUPPORT * h, h);
+        found = gather(s, x, SUPPORT * h, h, 0u);
     }
     return Smoothed(h, found.count, found.rho);
 }
