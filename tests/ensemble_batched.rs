@@ -4,7 +4,8 @@
 //! (global steps; tracers with hierarchical steps). Members that part ways (other sizes,
 //! other step counts, one ending first) are served apart and still match their solo
 //! runs bit for bit, and so do members of one pair round whose sources reach the device
-//! in the two ways (read from the assignment, sent).
+//! in the two ways (read from the assignment, sent), and a whole-gas and an active-set
+//! SPH pass pending together (served apart).
 //!
 //! Like tests/gpu_runs.rs these pass with a printed reason where wgpu finds no adapter,
 //! unless GALMIX_REQUIRE_GPU is on (set, and not "0").
@@ -12,6 +13,7 @@
 mod common;
 use common::{files, galmix, gpu, params, serial};
 
+use galmix::backend::cpu::CpuBackend;
 use galmix::backend::gpu::service::Service;
 use galmix::backend::gpu::AdapterChoice;
 use galmix::backend::Backend;
@@ -21,7 +23,7 @@ use galmix::gravity::mesh::{Assignment, MeshGeometry};
 use galmix::gravity::pp::PpKernel;
 use galmix::gravity::{MeshOps, PairTargets};
 use galmix::neighbours::CellGrid;
-use galmix::particles::Particles;
+use galmix::particles::{Kind, Particles};
 use glam::DVec3;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -198,6 +200,69 @@ fn members_that_part_ways_match_their_solo_runs() {
         cases.map(|c| c.0),
         cases.map(|c| c.1)
     );
+}
+
+/// What the SPH passes leave at the gas, as bits.
+fn sph_bits(p: &Particles) -> Vec<u64> {
+    let gas = p.indices_of(Kind::Gas);
+    gas.iter()
+        .flat_map(|&i| {
+            let a = p.acc_hydro[i];
+            [p.h[i], p.density[i], p.dudt[i], p.mu_max[i], a.x, a.y, a.z].map(f64::to_bits)
+        })
+        .collect()
+}
+
+/// One member's whole-gas SPH pass (density and hydro force in one submission) and
+/// another's active-set one, pending at the service together: they are passes of two
+/// kinds, served apart, and each member gets its solo run's results bit for bit.
+#[test]
+fn whole_and_active_sph_passes_pending_together_match_solo_runs() {
+    let _serial = serial();
+    let Some(mut g) = gpu() else { return };
+    let p = params(&["initial_conditions.evrard.n_side=8", "gravity.solver=none"]);
+    let sim = Simulation::new(
+        p.clone(),
+        galmix::ic::build(&p).unwrap(),
+        Box::new(CpuBackend::new()),
+    )
+    .unwrap();
+    let (state, setup) = (sim.particles, sim.setup);
+    let active: Vec<u32> = state
+        .indices_u32(Kind::Gas)
+        .into_iter()
+        .step_by(3)
+        .collect();
+    let (mut whole, mut part) = (state.clone(), state.clone());
+    g.density_and_hydro_forces(&mut whole, &setup).unwrap();
+    g.density_and_hydro_forces_of(&mut part, &setup, &active)
+        .unwrap();
+    let service = Service::open(AdapterChoice::Any).unwrap();
+    // each member leaves the service as its thread ends: the service serves a round
+    // only once every live member is waiting
+    let (mut a, mut b) = (service.member(), service.member());
+    let (state, active) = (&state, &active);
+    let (batched_whole, batched_part) = std::thread::scope(|s| {
+        let ha = s.spawn(move || {
+            let mut q = state.clone();
+            a.density_and_hydro_forces(&mut q, &setup).map(|_| q)
+        });
+        let hb = s.spawn(move || {
+            let mut q = state.clone();
+            b.density_and_hydro_forces_of(&mut q, &setup, active)
+                .map(|_| q)
+        });
+        (ha.join().unwrap().unwrap(), hb.join().unwrap().unwrap())
+    });
+    assert!(
+        sph_bits(&batched_whole) == sph_bits(&whole),
+        "the whole-gas member differs"
+    );
+    assert!(
+        sph_bits(&batched_part) == sph_bits(&part),
+        "the active-set member differs"
+    );
+    assert_eq!(service.counts(), (2, 2), "served apart");
 }
 
 /// A member's mesh assignment over `assigned` and a pair pass over its sources at `pos`

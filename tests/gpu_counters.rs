@@ -1,9 +1,9 @@
 //! What the GPU backend's device does in a steady step, from its counters
 //! (`Backend::counters`): an Evrard sphere (n_side 8, AP3M) through warm-up steps, then
 //! a few more in which the device must create no buffer and no bind group, wait once per
-//! submission (no host round trip inside a pass), move no more particle bytes than the
-//! bound below, count the mesh's transfers apart, and time its passes by timestamp
-//! queries where the adapter has them.
+//! submission (no host round trip inside a pass) and three times a step, move no more
+//! particle bytes than the bound below, count the mesh's transfers apart, and time its
+//! passes by timestamp queries where the adapter has them.
 //!
 //! Like tests/gpu_parity.rs this passes with a printed reason where wgpu finds no
 //! adapter, unless GALMIX_REQUIRE_GPU is on (set, and not "0").
@@ -24,10 +24,15 @@ use galmix::particles::Kind;
 /// targets where the assignment left them, sorts its grid on the device and adds the
 /// level's mesh field at its targets, so the mesh and pair fields come back as one;
 /// the neighbour counts and viscous parts stay on the device where the run does not
-/// record them (no tracked particles here). Each pass still returns its own results (h
-/// and density; the hydro sums; the gravity): the goal of 1.2 needs the gravity summed
-/// with the hydro acceleration on the device.
+/// record them (no tracked particles here). The SPH and the gravity still return their
+/// own results (h, density and the hydro sums; the gravity): the goal of 1.2 needs the
+/// gravity summed with the hydro acceleration on the device.
 const BYTES_OVER_STATE: f64 = 1.5;
+
+/// Waits a step: the SPH (density and hydro force in one submission), the mesh
+/// assignment (its mass read back for the host's FFT) and the gravity (the mesh and
+/// pair fields in one pass); this sphere needs no mesh refinement.
+const WAITS_PER_STEP: u64 = 3;
 
 const WARM_UP: usize = 2;
 const STEPS: usize = 3;
@@ -77,6 +82,11 @@ fn a_steady_step_creates_nothing_and_moves_what_it_needs() {
     assert_eq!(
         c.waits, c.submissions,
         "one wait per submission, none inside a pass"
+    );
+    assert_eq!(
+        c.waits,
+        WAITS_PER_STEP * STEPS as u64,
+        "waits in {STEPS} steps"
     );
     assert!(
         ratio <= BYTES_OVER_STATE,

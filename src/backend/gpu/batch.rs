@@ -57,8 +57,10 @@ pub enum Kind {
     DensityOf,
     Hydro,
     HydroOf,
-    /// The density pass and the hydro force of every gas particle, in one submission.
+    /// The density pass and the hydro force, in one submission: of every gas particle,
+    /// or of an active set.
     Sph,
+    SphOf,
     Tracers,
     Assign,
     Interpolate,
@@ -71,7 +73,7 @@ impl Kind {
     /// interpolation reads), 0 for the others.
     pub fn replaces(self) -> u8 {
         match self {
-            Kind::Density | Kind::DensityOf | Kind::Sph => 2,
+            Kind::Density | Kind::DensityOf | Kind::Sph | Kind::SphOf => 2,
             Kind::Assign => 1,
             _ => 0,
         }
@@ -85,6 +87,7 @@ impl Request {
             Request::Density(_) => Kind::Density,
             Request::Hydro(r) if r.active.is_some() => Kind::HydroOf,
             Request::Hydro(_) => Kind::Hydro,
+            Request::Sph(r) if r.density.active.is_some() => Kind::SphOf,
             Request::Sph(_) => Kind::Sph,
             Request::Tracers(_) => Kind::Tracers,
             Request::Assign(_) => Kind::Assign,
@@ -130,8 +133,8 @@ pub struct HydroRequest {
     pub diagnostics: bool,
 }
 
-/// The density pass of every gas particle (`density.active` None) and the hydro force
-/// over its results with `viscosity`, in one submission.
+/// The density pass (of every gas particle, or with `density.active` of an active set)
+/// and the hydro force over its results with `viscosity`, in one submission.
 pub struct SphRequest {
     pub density: DensityRequest,
     pub viscosity: ViscosityUniform,

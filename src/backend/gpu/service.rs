@@ -6,8 +6,9 @@
 //! answers them and waits again.
 //!
 //! Which kind it serves: the kind of the longest-waiting request that is neither a
-//! density pass nor a mesh assignment, if there is one, else that of the longest-waiting
-//! assignment, else that of the longest-waiting density pass. A member's hydro and
+//! density pass (alone, or with the hydro force in one submission) nor a mesh
+//! assignment, if there is one, else that of the longest-waiting assignment, else that
+//! of the longest-waiting density pass. A member's hydro and
 //! tracer passes read the gas its density pass left on the device, and its mesh
 //! interpolation the sources its assignment left, so a new density pass or assignment
 //! (which replaces them) runs only once no live member is waiting at a pass that reads
@@ -46,12 +47,26 @@ pub struct Counts {
     pub requests: AtomicU64,
 }
 
-/// The service: hands out members' backends, all on its one device.
+/// The service: hands out members' backends, all on its one device. Dropping it waits
+/// for its members to leave (drop their backends first) and its device to close, so
+/// that no device is torn down in the service thread as the process exits.
 pub struct Service {
     tx: Sender<Message>,
     adapter: String,
     next: AtomicU64,
     counts: Arc<Counts>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Drop for Service {
+    fn drop(&mut self) {
+        // the service thread ends once every sender is gone: the members' and this one
+        let (closed, _) = channel();
+        drop(std::mem::replace(&mut self.tx, closed));
+        if let Some(thread) = self.thread.take() {
+            let _ = thread.join();
+        }
+    }
 }
 
 impl Service {
@@ -62,7 +77,7 @@ impl Service {
         let (tx, rx) = channel();
         let counts = Arc::new(Counts::default());
         let served = Arc::clone(&counts);
-        std::thread::Builder::new()
+        let thread = std::thread::Builder::new()
             .name("galmix-gpu-service".into())
             .spawn(move || serve(device, rx, &served))
             .map_err(|e| format!("starting the GPU service thread: {e}"))?;
@@ -71,6 +86,7 @@ impl Service {
             adapter,
             next: AtomicU64::new(0),
             counts,
+            thread: Some(thread),
         })
     }
 

@@ -138,18 +138,9 @@ impl MemberHost {
         p: &mut Particles,
         setup: &SphSetup,
     ) -> Result<()> {
-        let clock = Instant::now();
-        self.active = None;
-        let grid = self.gas_grid(p, setup)?;
-        let request = self.density_request(p, setup, &grid);
-        self.gas_acc_uploaded = false;
-        self.times.grid += clock.elapsed().as_secs_f64();
-
+        let request = self.whole_request(p, setup)?;
         let out = self.density_call(link, request)?;
-        let clock = Instant::now();
-        store_density(p, &self.gas, &out, setup.gamma);
-        self.times.host += clock.elapsed().as_secs_f64();
-        check_periodic_h(p, &self.gas, setup)
+        self.store_whole(p, setup, &out)
     }
 
     /// `density` then `hydro` in one request, which the device serves in one
@@ -160,21 +151,34 @@ impl MemberHost {
         p: &mut Particles,
         setup: &SphSetup,
     ) -> Result<()> {
+        let request = SphRequest {
+            density: self.whole_request(p, setup)?,
+            viscosity: ViscosityUniform::new(&setup.viscosity),
+        };
+        let (density, hydro) = self.sph_call(link, request)?;
+        self.store_whole(p, setup, &density)?;
+        let clock = Instant::now();
+        let gas = self.gas.iter().map(|&i| i as usize);
+        HydroSum::store_all(p, gas.zip(hydro.sums()));
+        self.times.host += clock.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    /// The density request of every gas particle.
+    fn whole_request(&mut self, p: &Particles, setup: &SphSetup) -> Result<DensityRequest> {
         let clock = Instant::now();
         self.active = None;
         let grid = self.gas_grid(p, setup)?;
-        let request = SphRequest {
-            density: self.density_request(p, setup, &grid),
-            viscosity: ViscosityUniform::new(&setup.viscosity),
-        };
+        let request = self.density_request(p, setup, &grid);
         self.gas_acc_uploaded = false;
         self.times.grid += clock.elapsed().as_secs_f64();
+        Ok(request)
+    }
 
-        let (density, hydro) = self.sph_call(link, request)?;
+    /// A whole-gas density pass's results into the gas (by row).
+    fn store_whole(&mut self, p: &mut Particles, setup: &SphSetup, out: &DensityOut) -> Result<()> {
         let clock = Instant::now();
-        store_density(p, &self.gas, &density, setup.gamma);
-        let gas = self.gas.iter().map(|&i| i as usize);
-        HydroSum::store_all(p, gas.zip(hydro.sums()));
+        store_density(p, &self.gas, out, setup.gamma);
         self.times.host += clock.elapsed().as_secs_f64();
         check_periodic_h(p, &self.gas, setup)
     }
