@@ -177,7 +177,7 @@ impl Device {
     /// One pass, in one submission with one wait: `upload` stages its inputs (growing
     /// buffers as needed), its segments' kernels run in turn (see `Gpu::record`) and the
     /// `reads` (and the segments' timestamps) are copied back, in order. Times the
-    /// upload, the kernels with the copies back (`times_segments`) and the read-back out
+    /// upload, the kernels with the copies back (`time_segments`) and the read-back out
     /// of the staging buffer.
     fn pass(
         &mut self,
