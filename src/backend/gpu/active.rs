@@ -22,16 +22,14 @@ use super::sph::{
 use super::{rows, Device, Link, Pass};
 use crate::backend::SphSetup;
 use crate::particles::Particles;
-use crate::sph::{eos, HydroSum};
+use crate::sph::eos;
 use crate::{Error, Result};
 use std::time::Instant;
 
 /// What the last `density_of` left on the device.
 pub(super) struct ActiveSet {
     /// The active gas in the order of the device's list of active slots (its grid order).
-    gas: Vec<u32>,
-    /// The largest h of the gas after the pass.
-    h_max: f32,
+    pub gas: Vec<u32>,
 }
 
 /// The density of the gas by row as it stands (its h as it stands is the pass's
@@ -70,10 +68,7 @@ impl MemberHost {
         };
         let (density, hydro) = self.sph_call(link, request)?;
         self.store_active(p, setup, &density, &is_active)?;
-        let clock = Instant::now();
-        let gas = &self.active.as_ref().expect("stored above").gas;
-        HydroSum::store(p, gas.iter().map(|&i| i as usize).zip(hydro.sums()));
-        self.times.host += clock.elapsed().as_secs_f64();
+        self.store_hydro(p, &hydro.sums());
         Ok(())
     }
 
@@ -125,18 +120,14 @@ impl MemberHost {
         let rows = out.rows.as_ref().expect("an active pass's rows");
         let gas: Vec<u32> = rows.iter().map(|&r| self.gas[r as usize]).collect();
         store_density(p, &gas, out, setup.gamma);
-        let mut h_max = 0.0f32;
         for &i in &self.gas {
-            let i = i as usize;
-            // the device's h: the f32 rows it was sent or found
-            h_max = h_max.max(p.h[i] as f32);
-            if !is_active[i] {
-                eos::set_pressure_and_sound_speed(p, i, setup.gamma);
+            if !is_active[i as usize] {
+                eos::set_pressure_and_sound_speed(p, i as usize, setup.gamma);
             }
         }
         self.times.host += clock.elapsed().as_secs_f64();
         check_periodic_h(p, &gas, setup)?;
-        self.active = Some(ActiveSet { gas, h_max });
+        self.active = Some(ActiveSet { gas });
         Ok(())
     }
 
@@ -159,12 +150,14 @@ impl MemberHost {
                 "hydro_forces_of takes the active set of the last density_of".into(),
             ));
         }
-        let shape = (set.h_max, active.len() as u32);
-        let sums = self.force_call(link, setup, Some(shape))?;
-        let clock = Instant::now();
-        let gas = &self.active.as_ref().expect("set above").gas;
-        HydroSum::store(p, gas.iter().map(|&i| i as usize).zip(sums));
-        self.times.host += clock.elapsed().as_secs_f64();
+        // the reach of the force: the largest h of the gas, the device's f32 rows (sent
+        // or found); a tick in one submission finds it on the device (`sph_of`)
+        let h_max = self
+            .gas
+            .iter()
+            .fold(0.0f32, |m, &i| m.max(p.h[i as usize] as f32));
+        let sums = self.force_call(link, setup, Some((h_max, active.len() as u32)))?;
+        self.store_hydro(p, &sums);
         Ok(())
     }
 }

@@ -75,10 +75,20 @@ impl MemberHost {
             ));
         }
         let sums = self.force_call(link, setup, None)?;
-        let clock = Instant::now();
-        HydroSum::store_all(p, self.gas.iter().map(|&i| i as usize).zip(sums));
-        self.times.host += clock.elapsed().as_secs_f64();
+        self.store_hydro(p, &sums);
         Ok(())
+    }
+
+    /// A hydro pass's sums into the gas they are of: the active set of the last
+    /// `density_of` (in its list's order), else every gas particle by row.
+    pub(super) fn store_hydro(&mut self, p: &mut Particles, sums: &[HydroSum]) {
+        let clock = Instant::now();
+        let sums = sums.iter().copied();
+        match &self.active {
+            Some(set) => HydroSum::store(p, set.gas.iter().map(|&i| i as usize).zip(sums)),
+            None => HydroSum::store_all(p, self.gas.iter().map(|&i| i as usize).zip(sums)),
+        }
+        self.times.host += clock.elapsed().as_secs_f64();
     }
 
     /// The force pass with the viscosity of `setup` (for the active set, its h_max and

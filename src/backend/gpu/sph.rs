@@ -18,9 +18,17 @@ use super::{rows, Device, Link, Pass, Range, Segment, MAX_NEIGHBOURS, SCAN_CHUNK
 use crate::backend::{cpu, SphSetup};
 use crate::neighbours::GridFrame;
 use crate::particles::{Kind, Particles};
-use crate::sph::{eos, HydroSum};
+use crate::sph::eos;
 use crate::{Error, Result};
 use std::time::Instant;
+
+/// What a density pass gives its batch: each member's results, the cohort's
+/// generation, and where the hydro force ran with it, each member's forces.
+struct GasReplies {
+    density: Vec<DensityOut>,
+    generation: u64,
+    hydro: Option<Vec<HydroOut>>,
+}
 
 /// Refuses a gas set the device's h rule cannot serve.
 fn check_neighbours(n_gas: usize, setup: &SphSetup) -> Result<()> {
@@ -157,10 +165,7 @@ impl MemberHost {
         };
         let (density, hydro) = self.sph_call(link, request)?;
         self.store_whole(p, setup, &density)?;
-        let clock = Instant::now();
-        let gas = self.gas.iter().map(|&i| i as usize);
-        HydroSum::store_all(p, gas.zip(hydro.sums()));
-        self.times.host += clock.elapsed().as_secs_f64();
+        self.store_hydro(p, &hydro.sums());
         Ok(())
     }
 
@@ -225,8 +230,10 @@ impl Device {
         &mut self,
         batch: &[(MemberId, &DensityRequest)],
     ) -> Result<Vec<ReplyBody>> {
-        let (parts, generation, _) = self.gas_pass(batch, None)?;
-        Ok(parts
+        let replies = self.gas_pass(batch, None)?;
+        let generation = replies.generation;
+        Ok(replies
+            .density
             .into_iter()
             .map(|out| ReplyBody::Density { out, generation })
             .collect())
@@ -241,9 +248,13 @@ impl Device {
         let density: Vec<(MemberId, &DensityRequest)> =
             batch.iter().map(|&(id, r)| (id, &r.density)).collect();
         let viscosity: Vec<ViscosityUniform> = batch.iter().map(|(_, r)| r.viscosity).collect();
-        let (parts, generation, hydro) = self.gas_pass(&density, Some(&viscosity))?;
-        let hydro = hydro.expect("the hydro force ran with the density pass");
-        Ok(parts
+        let replies = self.gas_pass(&density, Some(&viscosity))?;
+        let generation = replies.generation;
+        let hydro = replies
+            .hydro
+            .expect("the hydro force ran with the density pass");
+        Ok(replies
+            .density
             .into_iter()
             .zip(hydro)
             .map(|(density, hydro)| ReplyBody::Sph {
@@ -255,14 +266,13 @@ impl Device {
     }
 
     /// The density pass over every member of `batch` (a new cohort); with `viscosity`
-    /// (a member's each), the hydro force of every gas particle after it in the same
-    /// submission. Each member's results, the cohort's generation and the forces.
-    #[allow(clippy::type_complexity)]
+    /// (a member's each), the hydro force of its gas (all, or the active set) after it
+    /// in the same submission.
     fn gas_pass(
         &mut self,
         batch: &[(MemberId, &DensityRequest)],
         viscosity: Option<&[ViscosityUniform]>,
-    ) -> Result<(Vec<DensityOut>, u64, Option<Vec<HydroOut>>)> {
+    ) -> Result<GasReplies> {
         let (mut layout, residents, active) = density_layout(batch);
         for (m, v) in layout.members.iter_mut().zip(viscosity.unwrap_or(&[])) {
             m.viscosity = *v;
@@ -285,7 +295,11 @@ impl Device {
             let sizes: Vec<usize> = parts.iter().map(|d| d.out.len()).collect();
             hydro_parts(&out, &sizes, batch.iter().map(|(_, r)| r.diagnostics))
         });
-        Ok((parts, generation, hydro))
+        Ok(GasReplies {
+            density: parts,
+            generation,
+            hydro,
+        })
     }
 
     /// The batch's inputs: its members, their grids' frames and their gas by row, one
