@@ -262,7 +262,8 @@ fn whole_and_active_sph_passes_pending_together_match_solo_runs() {
         sph_bits(&batched_part) == sph_bits(&part),
         "the active-set member differs"
     );
-    assert_eq!(service.counts(), (2, 2), "served apart");
+    // each member's pass is sent, then its results collected: two rounds a member
+    assert_eq!(service.counts(), (4, 4), "served apart");
 }
 
 /// A member's mesh assignment over `assigned` and a pair pass over its sources at `pos`

@@ -29,10 +29,15 @@ use galmix::particles::Kind;
 /// gravity summed with the hydro acceleration on the device.
 const BYTES_OVER_STATE: f64 = 1.5;
 
-/// Waits a step: the SPH (density and hydro force in one submission), the mesh
-/// assignment (its mass read back for the host's FFT) and the gravity (the mesh and
-/// pair fields in one pass); this sphere needs no mesh refinement.
-const WAITS_PER_STEP: u64 = 3;
+/// Submissions a step: the SPH (density and hydro force together), the mesh
+/// assignment and the gravity (the mesh and pair fields in one pass); this sphere needs
+/// no mesh refinement.
+const SUBMISSIONS_PER_STEP: u64 = 3;
+
+/// Waits a step: the mesh assignment's (its mass read back for the host's FFT), in
+/// which the SPH's results land too, and the gravity's. The SPH is sent with no wait of
+/// its own (`Backend::begin_density_and_hydro_forces`).
+const WAITS_PER_STEP: u64 = 2;
 
 const WARM_UP: usize = 2;
 const STEPS: usize = 3;
@@ -80,8 +85,9 @@ fn a_steady_step_creates_nothing_and_moves_what_it_needs() {
         "the steps ran on the device"
     );
     assert_eq!(
-        c.waits, c.submissions,
-        "one wait per submission, none inside a pass"
+        c.submissions,
+        SUBMISSIONS_PER_STEP * STEPS as u64,
+        "submissions in {STEPS} steps"
     );
     assert_eq!(
         c.waits,

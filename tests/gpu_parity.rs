@@ -426,6 +426,63 @@ fn density_and_hydro_in_one_submission_match_the_passes_apart() {
     }
 }
 
+/// An SPH pass begun (`begin_density_and_hydro_forces`, `_of`) is sent with no wait of
+/// its own: the mesh assignment after it waits once, its results land in that wait, and
+/// `finish_sph` then stores what the pass run at once leaves, bit for bit, with no wait.
+/// From nothing held the reverse lists outgrow their room and are filled again at
+/// `finish_sph` (one submission and wait more), after the assignment has put its own
+/// member rows on the device. A pass over the gas before `finish_sph` is refused.
+#[test]
+fn an_sph_pass_sent_lands_in_the_next_pass_wait() {
+    let _serial = serial();
+    let (p, setup) = periodic_case();
+    let moved = mid_block_state(p.clone(), &setup);
+    let active = every_4th(&p, Kind::Gas);
+    let geom = MeshGeometry::periodic(setup.domain.size.x, 32);
+    let passes: [(&Particles, &[u32]); 4] = [
+        (&p, &[]),
+        (&moved, &[]),
+        (&moved, &active),
+        (&moved, &active),
+    ];
+    let Some(mut now) = gpu() else { return };
+    let mut sent = gpu().expect("a second device on the adapter");
+    for (k, &(start, set)) in passes.iter().enumerate() {
+        let (mut a, mut b) = (start.clone(), start.clone());
+        let c0 = sent.counters().unwrap();
+        if set.is_empty() {
+            now.density_and_hydro_forces(&mut a, &setup).unwrap();
+            sent.begin_density_and_hydro_forces(&mut b, &setup).unwrap();
+        } else {
+            now.density_and_hydro_forces_of(&mut a, &setup, set)
+                .unwrap();
+            sent.begin_density_and_hydro_forces_of(&mut b, &setup, set)
+                .unwrap();
+        }
+        let c1 = sent.counters().unwrap();
+        sent.assign_mass(&geom, Assignment::Cic, &b.pos, &b.mass)
+            .unwrap();
+        let c2 = sent.counters().unwrap();
+        sent.finish_sph(&mut b, &setup).unwrap();
+        let finish = sent.counters().unwrap().since(&c2);
+        assert!(sph_bits(&a) == sph_bits(&b), "pass {k}: the results differ");
+        let (begin, assign) = (c1.since(&c0), c2.since(&c1));
+        assert_eq!((begin.submissions, begin.waits), (1, 0), "pass {k}: sent");
+        assert_eq!((assign.submissions, assign.waits), (1, 1), "pass {k}");
+        let regrown = (k == 0) as u64;
+        assert_eq!(
+            (finish.submissions, finish.waits),
+            (regrown, regrown),
+            "pass {k}: landed in the assignment's wait"
+        );
+    }
+    let mut b = moved.clone();
+    sent.begin_density_and_hydro_forces(&mut b, &setup).unwrap();
+    let refused = sent.hydro_forces(&mut b, &setup).unwrap_err();
+    assert!(refused.to_string().contains("not finished"), "{refused}");
+    sent.finish_sph(&mut b, &setup).unwrap();
+}
+
 fn node_error(a: &[f64], b: &[f64], total: f64) -> (usize, f64) {
     let occupied = a.iter().filter(|&&x| x > 0.0).count();
     let floor = MASS_FLOOR * total / occupied as f64;

@@ -43,6 +43,37 @@ pub trait Backend: MeshOps + Send {
         self.hydro_forces(p, setup)
     }
 
+    /// `density_and_hydro_forces` begun: a device backend sends it and goes on, its
+    /// results in `p` only after `finish_sph`, so that the passes in between (the
+    /// gravity's, which read no SPH field of the gas) need no wait for it. The default
+    /// runs it all now.
+    fn begin_density_and_hydro_forces(
+        &mut self,
+        p: &mut Particles,
+        setup: &SphSetup,
+    ) -> Result<()> {
+        self.density_and_hydro_forces(p, setup)
+    }
+
+    /// `density_and_hydro_forces_of` begun, as `begin_density_and_hydro_forces`.
+    fn begin_density_and_hydro_forces_of(
+        &mut self,
+        p: &mut Particles,
+        setup: &SphSetup,
+        active: &[u32],
+    ) -> Result<()> {
+        self.density_and_hydro_forces_of(p, setup, active)
+    }
+
+    /// The results of the SPH pass begun last into `p` (h, density, P, c, neighbour
+    /// counts and the hydro sums, as the pass run at once gives them); nothing where
+    /// they are there already. Every `begin_*` is finished before the next pass over
+    /// the gas.
+    fn finish_sph(&mut self, p: &mut Particles, setup: &SphSetup) -> Result<()> {
+        let _ = (p, setup);
+        Ok(())
+    }
+
     /// The tracer pass, after the gas passes and gravity. For each tracer: h by the gas's
     /// rule and the gas density at it (its own mass not counted), P and c from its own u,
     /// the gas fields interpolated there (thesis eqs. 2.4-2.5, returned), and with
@@ -240,6 +271,21 @@ pub struct BackendTimes {
     pub upload: f64,
     pub download: f64,
     pub host: f64,
+}
+
+impl std::ops::AddAssign for BackendTimes {
+    fn add_assign(&mut self, d: BackendTimes) {
+        self.grid += d.grid;
+        self.tracers += d.tracers;
+        self.density += d.density;
+        self.forces += d.forces;
+        self.assign += d.assign;
+        self.pp += d.pp;
+        self.interpolate += d.interpolate;
+        self.upload += d.upload;
+        self.download += d.download;
+        self.host += d.host;
+    }
 }
 
 /// The gas fields interpolated at the tracers, sum_b m_b X_b / rho_b W(r_tb, h_t) over the

@@ -346,13 +346,17 @@ impl Simulation {
         };
         let (gas, tracers) = (of(Kind::Gas), of(Kind::Tracer));
         if p.kind.contains(&Kind::Gas) {
-            self.backend
-                .density_and_hydro_forces_of(&mut self.particles, &self.setup, &gas)?;
+            self.backend.begin_density_and_hydro_forces_of(
+                &mut self.particles,
+                &self.setup,
+                &gas,
+            )?;
         }
         // the gravity of the particles whose gravity step ends (all the active but the
-        // split gas between its gravity kicks)
+        // split gas between its gravity kicks), while the SPH results are on their way
         let field = self.gravity_field(rules, Some(&b.g_active), Part::Short)?;
         self.store_gravity(&field);
+        self.backend.finish_sph(&mut self.particles, &self.setup)?;
         let p = &mut self.particles;
         for &i in &gas {
             if b.split[i as usize] {

@@ -1,7 +1,8 @@
 //! One step of the solution cycle (thesis §1.4.3) as a list of named passes:
 //!
 //! 1. opening kick and drift (`integrator::open_step`)
-//! 2. neighbour grid, density and h, hydro forces (the backend's SPH passes)
+//! 2. neighbour grid, density and h, hydro forces (the backend's SPH passes, their
+//!    results taken after pass 3)
 //! 3. gravity: the solver's field plus the external field
 //! 4. tracers: the tracer pass, or the tracers' own sub-steps through the gas
 //! 5. closing kick (`integrator::close_step`; Heun's corrector for velocity-field tracers)
@@ -90,6 +91,7 @@ impl Simulation {
     fn force_passes(&mut self, rules: &TracerRules) -> Result<()> {
         self.sph_passes()?;
         self.gravity_pass(rules)?;
+        self.backend.finish_sph(&mut self.particles, &self.setup)?;
         let p = &mut self.particles;
         for i in 0..p.len() {
             if p.kind[i] != Kind::Tracer {
@@ -102,11 +104,14 @@ impl Simulation {
         Ok(())
     }
 
-    /// Pass 2: the neighbour grid, density and h, then the hydro forces, of the gas.
+    /// Pass 2: the neighbour grid, density and h, then the hydro forces, of the gas,
+    /// begun: the gravity reads none of them, so a device runs it meanwhile and the
+    /// results are taken after it (`Backend::finish_sph`).
     fn sph_passes(&mut self) -> Result<()> {
         let p = &mut self.particles;
         if p.kind.contains(&Kind::Gas) {
-            self.backend.density_and_hydro_forces(p, &self.setup)?;
+            self.backend
+                .begin_density_and_hydro_forces(p, &self.setup)?;
         }
         Ok(())
     }

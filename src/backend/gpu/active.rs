@@ -13,13 +13,13 @@
 use super::batch::{ActiveRows, DensityRequest, Layout, MemberId, SphRequest};
 use super::hydro::{force_segment, hydro_reads, hydro_room};
 use super::layout::ViscosityUniform;
-use super::member::MemberHost;
+use super::member::{MemberHost, Pending};
 use super::pipelines::scan_steps;
 use super::resident::HeldGas;
 use super::sph::{
     check_periodic_h, density_reads, density_segment, sorted_then, store_density, DensityOut,
 };
-use super::{rows, Device, Link, Pass};
+use super::{Device, Link, Pass};
 use crate::backend::SphSetup;
 use crate::particles::Particles;
 use crate::sph::eos;
@@ -52,12 +52,12 @@ impl MemberHost {
         self.store_active(p, setup, &out, &is_active)
     }
 
-    /// `density_of` then `hydro_of` in one request, which the device serves in one
-    /// submission.
-    pub(super) fn sph_of(
+    /// `density_of` then `hydro_of` in one submission, sent; the results stored by
+    /// `finish_sph`.
+    pub(super) fn begin_sph_of(
         &mut self,
         link: &mut dyn Link,
-        p: &mut Particles,
+        p: &Particles,
         setup: &SphSetup,
         active: &[u32],
     ) -> Result<()> {
@@ -66,10 +66,7 @@ impl MemberHost {
             density,
             viscosity: ViscosityUniform::new(&setup.viscosity),
         };
-        let (density, hydro) = self.sph_call(link, request)?;
-        self.store_active(p, setup, &density, &is_active)?;
-        self.store_hydro(p, &hydro.sums());
-        Ok(())
+        self.sph_sent(link, request, Pending::Active(is_active))
     }
 
     /// The density request of a hierarchical step: the gas by row with a bit a row for
@@ -109,7 +106,7 @@ impl MemberHost {
     /// A hierarchical density pass's results into the active gas (in the order they
     /// came, the device's list), P and c of the inactive from their density as it stands;
     /// the active set kept for the hydro pass.
-    fn store_active(
+    pub(super) fn store_active(
         &mut self,
         p: &mut Particles,
         setup: &SphSetup,
@@ -167,8 +164,8 @@ impl Device {
     /// in all): the gas sorted into its grids, the list of the active slots, their h,
     /// density, neighbour count and row in the list's order; P and c of all the gas,
     /// kept on the device. With `hydro`, the hydro force of the active gas after it in
-    /// the same submission (its reach from each member's largest h, found there), and
-    /// its read-back.
+    /// the same submission (its reach from each member's largest h, found there). Sent;
+    /// the first of the force's ranges among those read.
     pub(super) fn density_active_pass(
         &mut self,
         batch: &[(MemberId, &DensityRequest)],
@@ -176,7 +173,7 @@ impl Device {
         active: u32,
         held: &HeldGas,
         hydro: bool,
-    ) -> Result<(DensityOut, Option<Vec<Vec<u8>>>)> {
+    ) -> Result<usize> {
         let n = layout.rows as usize;
         let scan = scan_steps(n);
         let diagnostics = batch.iter().any(|(_, r)| r.diagnostics);
@@ -212,7 +209,7 @@ impl Device {
             ],
         );
         let members = 4 * layout.members.len() as u64;
-        let mut out = self.pass(
+        self.send(
             Pass {
                 upload_group: Some("neighbour grid"),
                 clears: &[
@@ -234,15 +231,6 @@ impl Device {
                 b.rev.ensure(up.gpu, 4 * active as u64)
             },
         )?;
-        let forces = hydro.then(|| out.split_off(first_force));
-        let counted: u32 = rows(&out[1])[0];
-        assert_eq!(counted, active, "the device's active count");
-        let row_of = out.last().expect("the active rows were read");
-        let density = DensityOut {
-            out: rows(&out[0]),
-            counts: diagnostics.then(|| rows(&out[2])),
-            rows: Some(rows(row_of)),
-        };
-        Ok((density, forces))
+        Ok(first_force)
     }
 }

@@ -44,6 +44,7 @@ pub enum Request {
     Density(DensityRequest),
     Hydro(HydroRequest),
     Sph(SphRequest),
+    Collect(CollectRequest),
     Tracers(TracerRequest),
     Assign(AssignRequest),
     Interpolate(InterpolateRequest),
@@ -61,6 +62,8 @@ pub enum Kind {
     /// or of an active set.
     Sph,
     SphOf,
+    /// The results of a member's SPH pass, sent earlier.
+    Collect,
     Tracers,
     Assign,
     Interpolate,
@@ -68,6 +71,15 @@ pub enum Kind {
 }
 
 impl Kind {
+    /// A pass over the gas, which reads or replaces what the member's last SPH pass
+    /// found (the gravity passes read only its positions and masses).
+    pub fn reads_the_gas(self) -> bool {
+        !matches!(
+            self,
+            Kind::Collect | Kind::Assign | Kind::Interpolate | Kind::Pairs
+        )
+    }
+
     /// What this pass replaces of what earlier passes left on the device: 2 for the
     /// density passes (the gas), 1 for the mesh assignment (the mesh sources the
     /// interpolation reads), 0 for the others.
@@ -89,6 +101,7 @@ impl Request {
             Request::Hydro(_) => Kind::Hydro,
             Request::Sph(r) if r.density.active.is_some() => Kind::SphOf,
             Request::Sph(_) => Kind::Sph,
+            Request::Collect(_) => Kind::Collect,
             Request::Tracers(_) => Kind::Tracers,
             Request::Assign(_) => Kind::Assign,
             Request::Interpolate(_) => Kind::Interpolate,
@@ -134,10 +147,17 @@ pub struct HydroRequest {
 }
 
 /// The density pass (of every gas particle, or with `density.active` of an active set)
-/// and the hydro force over its results with `viscosity`, in one submission.
+/// and the hydro force over its results with `viscosity`, in one submission. The device
+/// sends it and answers at once (`ReplyBody::Sent`); its results come back in its next
+/// wait and go to the member when it collects them (`CollectRequest`).
 pub struct SphRequest {
     pub density: DensityRequest,
     pub viscosity: ViscosityUniform,
+}
+
+/// The results of the member's SPH pass `generation` (`ReplyBody::Sph`).
+pub struct CollectRequest {
+    pub generation: u64,
 }
 
 /// The tracer pass over the gas of the member's last density pass; the gas's total
@@ -294,6 +314,10 @@ pub enum ReplyBody {
         generation: u64,
     },
     Hydro(super::hydro::HydroOut),
+    /// An SPH pass sent: the number of its gas on the device.
+    Sent {
+        generation: u64,
+    },
     /// A density pass's reply and the hydro force of each of its rows.
     Sph {
         density: super::sph::DensityOut,
@@ -443,6 +467,10 @@ impl Device {
             }))?,
             Request::Sph(_) => self.sph_batch(&of_kind(batch, |r| match r {
                 Request::Sph(s) => Some(s),
+                _ => None,
+            }))?,
+            Request::Collect(_) => self.collect_batch(&of_kind(batch, |r| match r {
+                Request::Collect(c) => Some(c),
                 _ => None,
             }))?,
             Request::Tracers(_) => self.tracer_batch(&of_kind(batch, |r| match r {

@@ -1,6 +1,6 @@
 //! The device side of the GPU backend: choosing an adapter, grow-only device buffers,
 //! the staging of uploads and read-backs, and recording a pass (uploads, kernels,
-//! copies back) into one submission with one wait.
+//! copies back) into one submission.
 //!
 //! Buffers grow (never shrink, with headroom) to the largest size a run has needed and
 //! are reused every step. `Gpu` is the one place that creates buffers and bind groups,
@@ -273,6 +273,15 @@ impl Gpu {
     pub fn submit(&self, encoder: wgpu::CommandEncoder) {
         self.count(|c| c.submissions += 1);
         self.queue.submit([encoder.finish()]);
+    }
+
+    /// Have the callbacks of whatever the device has finished run, without waiting for
+    /// it (not a wait: nothing is asked of the device).
+    pub fn check(&self) -> Result<()> {
+        self.device
+            .poll(wgpu::PollType::Poll)
+            .map(|_| ())
+            .map_err(|e| Error::Invalid(format!("GPU: {e}")))
     }
 
     /// Wait for everything submitted so far.

@@ -66,6 +66,14 @@ pub(super) struct Assigned {
     pub mass: Vec<f64>,
 }
 
+/// An SPH pass sent and not yet collected: how its results are stored.
+pub(super) enum Pending {
+    /// Every gas particle's, by row.
+    Whole,
+    /// An active set's (which particles are active).
+    Active(Vec<bool>),
+}
+
 /// What a member keeps between passes.
 #[derive(Default)]
 pub(super) struct MemberHost {
@@ -87,6 +95,8 @@ pub(super) struct MemberHost {
     pub active: Option<ActiveSet>,
     /// The device's number of the density pass that put this member's gas there.
     pub generation: u64,
+    /// Its SPH pass sent, its results not yet collected.
+    pub pending: Option<Pending>,
     /// The run does not record the gas's neighbour counts and viscous accelerations
     /// (`Backend::set_sph_diagnostics`): the device keeps them.
     pub spare_diagnostics: bool,
@@ -100,16 +110,13 @@ pub(super) struct MemberHost {
 impl MemberHost {
     /// One request through `link`; the device's times and memory noted.
     pub fn call(&mut self, link: &mut dyn Link, request: Request) -> Result<ReplyBody> {
+        if self.pending.is_some() && request.kind().reads_the_gas() {
+            return Err(crate::Error::Invalid(
+                "GPU: an SPH pass begun (begin_density_and_hydro_forces) was not finished (finish_sph) before the next pass over the gas".into(),
+            ));
+        }
         let reply = link.call(request)?;
-        let (t, d) = (&mut self.times, reply.times);
-        t.upload += d.upload;
-        t.download += d.download;
-        t.density += d.density;
-        t.forces += d.forces;
-        t.tracers += d.tracers;
-        t.assign += d.assign;
-        t.pp += d.pp;
-        t.interpolate += d.interpolate;
+        self.times += reply.times;
         self.device_bytes = reply.device_bytes;
         self.counters = reply.counters;
         Ok(reply.body)
@@ -214,7 +221,20 @@ impl<L: Link> Backend for GpuMember<L> {
     }
 
     fn density_and_hydro_forces(&mut self, p: &mut Particles, setup: &SphSetup) -> Result<()> {
-        self.host.sph(&mut self.link, p, setup)
+        self.host.begin_sph(&mut self.link, p, setup)?;
+        self.host.finish_sph(&mut self.link, p, setup)
+    }
+
+    fn begin_density_and_hydro_forces(
+        &mut self,
+        p: &mut Particles,
+        setup: &SphSetup,
+    ) -> Result<()> {
+        self.host.begin_sph(&mut self.link, p, setup)
+    }
+
+    fn finish_sph(&mut self, p: &mut Particles, setup: &SphSetup) -> Result<()> {
+        self.host.finish_sph(&mut self.link, p, setup)
     }
 
     fn tracers(
@@ -246,7 +266,17 @@ impl<L: Link> Backend for GpuMember<L> {
         setup: &SphSetup,
         active: &[u32],
     ) -> Result<()> {
-        self.host.sph_of(&mut self.link, p, setup, active)
+        self.host.begin_sph_of(&mut self.link, p, setup, active)?;
+        self.host.finish_sph(&mut self.link, p, setup)
+    }
+
+    fn begin_density_and_hydro_forces_of(
+        &mut self,
+        p: &mut Particles,
+        setup: &SphSetup,
+        active: &[u32],
+    ) -> Result<()> {
+        self.host.begin_sph_of(&mut self.link, p, setup, active)
     }
 
     fn tracers_of(

@@ -29,11 +29,14 @@
 //! step's pass (one run of kernels a family, timed apart), read back. A whole-gas step
 //! makes three: the SPH (density and hydro force together), the mesh assignment (its
 //! mass read back for the host's FFT) and the gravity (mesh and pair field together).
+//! The SPH is sent with no wait of its own (`Device::send`, flight.rs): its results
+//! land in the assignment's wait, so a step waits twice.
 
 mod active;
 mod batch;
 mod bindings;
 pub mod context;
+mod flight;
 mod hydro;
 pub mod layout;
 mod member;
@@ -43,6 +46,7 @@ mod pipelines;
 mod resident;
 pub mod service;
 mod sph;
+mod sph_results;
 mod staging;
 mod tracers;
 
@@ -71,6 +75,16 @@ pub struct Device {
     reads: ReadBack,
     /// Where uploads are staged.
     uploads: UploadStaging,
+    /// A pass sent without a wait of its own, until its results are taken
+    /// (`flight.rs`), and the read-back buffer the next such pass takes.
+    flight: Option<flight::InFlight>,
+    flight_reads: ReadBack,
+    /// The gas pass in flight, as its results will be read; and the results read,
+    /// by (member, pass), until each member takes its own.
+    gas_plan: Option<sph_results::GasPlan>,
+    gas_ready: Vec<((batch::MemberId, u64), batch::ReplyBody)>,
+    /// Submissions made.
+    submitted: u64,
     /// The members whose gas the last density pass put on the device.
     cohort: batch::Cohort,
     /// The members whose sources the last mesh assignment left on the device.
@@ -89,7 +103,8 @@ type Array = fn(&Buffers) -> &DeviceArray;
 /// A range of a device buffer: the buffer, its first byte and the bytes.
 type Range = (Array, u64, u64);
 
-/// One pass on the device, once its inputs are uploaded: one submission and one wait.
+/// One pass on the device, once its inputs are uploaded: one submission, and one wait
+/// (`Device::pass`) or none (`Device::send`).
 struct Pass<'a> {
     /// The debug group of the uploads, where it is not the first segment's pass.
     upload_group: Option<&'static str>,
@@ -110,6 +125,21 @@ struct Segment<'a> {
     phase: fn(&mut BackendTimes) -> &mut f64,
     /// The kind of pass its timestamps count in.
     kind: fn(&mut PassSeconds) -> &mut f64,
+}
+
+/// A segment's kernels as their time is kept: the backend phase and the pass kind.
+#[derive(Clone, Copy)]
+struct Timed {
+    phase: fn(&mut BackendTimes) -> &mut f64,
+    kind: fn(&mut PassSeconds) -> &mut f64,
+}
+
+/// A pass submitted: its timed segments, whether their timestamps are its last range
+/// read, and since when its kernels were recorded.
+struct Sent {
+    timed: Vec<Timed>,
+    stamped: bool,
+    clock: Instant,
 }
 
 /// Rows of `T` from bytes read back.
@@ -152,6 +182,11 @@ impl Device {
             buffers: Buffers::new(),
             reads: ReadBack::new(),
             uploads: UploadStaging::new(),
+            flight: None,
+            flight_reads: ReadBack::new(),
+            gas_plan: None,
+            gas_ready: Vec::new(),
+            submitted: 0,
             cohort: batch::Cohort::default(),
             mesh_cohort: batch::MeshCohort::default(),
             held: resident::HeldGas::default(),
@@ -166,7 +201,12 @@ impl Device {
 
     /// Device memory held (bytes).
     pub fn bytes(&self) -> u64 {
-        self.buffers.capacity() + self.reads.array.capacity() + self.uploads.capacity()
+        let flight = self.flight.as_ref().map_or(0, |f| f.capacity());
+        self.buffers.capacity()
+            + self.reads.array.capacity()
+            + self.flight_reads.array.capacity()
+            + flight
+            + self.uploads.capacity()
     }
 
     /// What the device has done so far.
@@ -177,13 +217,42 @@ impl Device {
     /// One pass, in one submission with one wait: `upload` stages its inputs (growing
     /// buffers as needed), its segments' kernels run in turn (see `Gpu::record`) and the
     /// `reads` (and the segments' timestamps) are copied back, in order. Times the
-    /// upload, the kernels with the copies back (`time_segments`) and the read-back out
-    /// of the staging buffer.
+    /// upload, the kernels with the copies back and the wait (`share_wall`, with a pass
+    /// in flight that landed in the same wait) and the read-back out of the staging
+    /// buffer.
     fn pass(
         &mut self,
         pass: Pass,
         upload: impl FnOnce(&mut Upload, &mut Buffers) -> Result<()>,
     ) -> Result<Vec<Vec<u8>>> {
+        let mut reads = std::mem::take(&mut self.reads);
+        let out = self.submit(pass, upload, &mut reads).and_then(|sent| {
+            reads.wait(&self.gpu)?;
+            let wall = sent.clock.elapsed().as_secs_f64();
+            let mine = Landed::read(&mut reads, sent.stamped, &mut self.times)?;
+            let landed = match &mut self.flight {
+                Some(f) => f.try_land()?,
+                None => false,
+            };
+            let share = WallShare::of(&sent, &mine, &mut self.times);
+            match self.flight.as_mut().filter(|_| landed) {
+                Some(f) => share_wall(&self.gpu, wall, &mut [share, f.share()]),
+                None => share_wall(&self.gpu, wall, &mut [share]),
+            }
+            Ok(mine.out)
+        });
+        self.reads = reads;
+        out
+    }
+
+    /// Record and submit one pass (as `pass` describes) with its copies back into
+    /// `reads`; the mapping of `reads` is the caller's.
+    fn submit(
+        &mut self,
+        pass: Pass,
+        upload: impl FnOnce(&mut Upload, &mut Buffers) -> Result<()>,
+        reads: &mut ReadBack,
+    ) -> Result<Sent> {
         let clock = Instant::now();
         let first = (pass.segments[0].family)(&self.gpu.pipelines);
         let mut encoder = self
@@ -234,44 +303,96 @@ impl Device {
                 .resolve_timestamps(&mut encoder, timed.len() as u32);
             sources.push((&t.resolve, 0, 16 * timed.len() as u64));
         }
-        self.reads.record(&self.gpu, &mut encoder, &sources)?;
+        reads.record(&self.gpu, &mut encoder, &sources)?;
         self.gpu.submit(encoder);
+        self.submitted += 1;
         self.uploads.request_map();
-        self.reads.wait(&self.gpu)?;
-        let wall = clock.elapsed().as_secs_f64();
-        let clock = Instant::now();
-        let mut out = self.reads.take()?;
-        self.times.download += clock.elapsed().as_secs_f64();
-        let stamps = stamped.then(|| out.pop().expect("the timestamps were read"));
-        self.time_segments(&timed, stamps.as_deref(), wall);
-        Ok(out)
-    }
-
-    /// A pass's wall time (`wall`: its kernels, copies back and wait) into its segments'
-    /// phases, shared in proportion to their device seconds where there are timestamps
-    /// (`stamps`, 16 B a segment), else all to the first; their device seconds into
-    /// their pass kinds.
-    fn time_segments(&mut self, timed: &[&Segment], stamps: Option<&[u8]>, wall: f64) {
-        let Some(first) = timed.first() else {
-            return;
-        };
-        let Some(stamps) = stamps else {
-            *(first.phase)(&mut self.times) += wall;
-            return;
-        };
-        let seconds: Vec<f64> = timed
+        let timed = timed
             .iter()
-            .zip(stamps.chunks_exact(16))
-            .map(|(s, ticks)| self.gpu.add_kernel_seconds(ticks, s.kind))
+            .map(|s| Timed {
+                phase: s.phase,
+                kind: s.kind,
+            })
             .collect();
-        let total: f64 = seconds.iter().sum();
-        for (segment, s) in timed.iter().zip(&seconds) {
+        Ok(Sent {
+            timed,
+            stamped,
+            clock,
+        })
+    }
+}
+
+/// A pass's ranges read back, its timestamps apart.
+struct Landed {
+    out: Vec<Vec<u8>>,
+    stamps: Option<Vec<u8>>,
+}
+
+impl Landed {
+    /// The ranges out of the mapped `reads`, the last the timestamps where `stamped`;
+    /// timed as the download, in `times`.
+    fn read(reads: &mut ReadBack, stamped: bool, times: &mut BackendTimes) -> Result<Landed> {
+        let clock = Instant::now();
+        let mut out = reads.take()?;
+        times.download += clock.elapsed().as_secs_f64();
+        let stamps = stamped.then(|| out.pop().expect("the timestamps were read"));
+        Ok(Landed { out, stamps })
+    }
+}
+
+/// One pass's part in a wait: its timed segments, their timestamps and the times its
+/// share counts in.
+struct WallShare<'a> {
+    timed: &'a [Timed],
+    stamps: Option<&'a [u8]>,
+    times: &'a mut BackendTimes,
+}
+
+impl<'a> WallShare<'a> {
+    fn of(sent: &'a Sent, landed: &'a Landed, times: &'a mut BackendTimes) -> WallShare<'a> {
+        WallShare {
+            timed: &sent.timed,
+            stamps: landed.stamps.as_deref(),
+            times,
+        }
+    }
+}
+
+/// A wait's `wall` time (with the kernels and copies it waited for) shared between the
+/// timed segments of the passes it waited for: in proportion to their device seconds
+/// where every pass has timestamps (16 B a segment), else all to the first segment; the
+/// device seconds into their pass kinds.
+fn share_wall(gpu: &Gpu, wall: f64, passes: &mut [WallShare]) {
+    if passes
+        .iter()
+        .any(|p| p.stamps.is_none() && !p.timed.is_empty())
+    {
+        if let Some(p) = passes.iter_mut().find(|p| !p.timed.is_empty()) {
+            *(p.timed[0].phase)(p.times) += wall;
+        }
+        return;
+    }
+    let seconds: Vec<Vec<f64>> = passes
+        .iter()
+        .map(|p| {
+            let ticks = p.stamps.unwrap_or(&[]).chunks_exact(16);
+            p.timed
+                .iter()
+                .zip(ticks)
+                .map(|(s, ticks)| gpu.add_kernel_seconds(ticks, s.kind))
+                .collect()
+        })
+        .collect();
+    let total: f64 = seconds.iter().flatten().sum();
+    let count = seconds.iter().map(Vec::len).sum::<usize>().max(1);
+    for (p, seconds) in passes.iter_mut().zip(&seconds) {
+        for (segment, s) in p.timed.iter().zip(seconds) {
             let share = if total > 0.0 {
                 s / total
             } else {
-                1.0 / timed.len() as f64
+                1.0 / count as f64
             };
-            *(segment.phase)(&mut self.times) += wall * share;
+            *(segment.phase)(p.times) += wall * share;
         }
     }
 }

@@ -81,21 +81,15 @@ impl HeldGas {
         Ok(())
     }
 
-    /// What the device holds after a density pass over `batch`: each member's masses
-    /// as sent, and its h and densities as they stood with those the pass found in place
-    /// (`out`: each member's results, by row or with their rows). The pass wrote over the
-    /// rows of every member held before, so only the batch's are kept.
-    pub fn keep(
-        &mut self,
-        b: &Buffers,
-        batch: &[(MemberId, &DensityRequest)],
-        layout: &Layout,
-        out: &[DensityOut],
-    ) {
+    /// What the device holds once a density pass over `batch` is sent: each member's
+    /// masses, h and densities as sent (`found` then puts in what the pass found). The
+    /// pass writes over the rows of every member held before, so only the batch's are
+    /// kept.
+    pub fn keep(&mut self, b: &Buffers, batch: &[(MemberId, &DensityRequest)], layout: &Layout) {
         self.buffers = allocations(b);
         // each member's copies in the room of the one held before it
         let mut old = std::mem::take(&mut self.members).into_iter();
-        for (((member, r), m), out) in batch.iter().zip(&layout.members).zip(out) {
+        for ((member, r), m) in batch.iter().zip(&layout.members) {
             let mut held = old.next().unwrap_or_default();
             held.member = *member;
             held.first = m.first;
@@ -108,12 +102,19 @@ impl HeldGas {
                     held.density.resize(r.rows.len(), 0.0);
                 }
             }
+            self.members.push(held);
+        }
+    }
+
+    /// The h and densities the pass found (`out`: each member's results, in the batch's
+    /// order, by row or with their rows) in place of those sent.
+    pub fn found(&mut self, out: &[DensityOut]) {
+        for (held, out) in self.members.iter_mut().zip(out) {
             for (t, o) in out.out.iter().enumerate() {
                 let k = out.rows.as_ref().map_or(t, |rows| rows[t] as usize);
                 held.h[k] = o.h;
                 held.density[k] = o.density;
             }
-            self.members.push(held);
         }
     }
 }

@@ -8,12 +8,14 @@
 //! Which kind it serves: the kind of the longest-waiting request that is neither a
 //! density pass (alone, or with the hydro force in one submission) nor a mesh
 //! assignment, if there is one, else that of the longest-waiting assignment, else that
-//! of the longest-waiting density pass. A member's hydro and
-//! tracer passes read the gas its density pass left on the device, and its mesh
+//! of the longest-waiting density pass. A member's hydro and tracer passes read the gas
+//! its density pass left on the device, the collection of its SPH pass's results
+//! (sent with no wait, `Kind::Collect`) reads what that pass found, and its mesh
 //! interpolation the sources its assignment left, so a new density pass or assignment
 //! (which replaces them) runs only once no live member is waiting at a pass that reads
-//! them; a density pass only once every live member is waiting at one; members that took different paths (more mesh refinements, tracer insertions,
-//! an earlier end) are served apart and meet again at their next density pass. Every
+//! them; a density pass only once every live member is waiting at one; members that
+//! took different paths (more mesh refinements, tracer insertions, an earlier end) are
+//! served apart and meet again at their next density pass. Every
 //! round serves at least one member, so none waits for ever; a member that ends, fails
 //! or panics leaves (its link is dropped) and is not waited for. Members in lockstep by
 //! step count are served together at every pass.

@@ -1,34 +1,28 @@
 //! The SPH passes on the device: the gas's neighbour grid (its frame chosen on the host,
 //! the gas sorted into it on the device) and density and h with the reverse neighbour
 //! lists (sph/density.wgsl); for a whole-gas step, the hydro force (`hydro.rs`) after
-//! them in the same submission, so a step's SPH needs one wait. The member's half
-//! chooses the frame, sends the gas by row (its gas particles in index order) and
-//! stores the results, which come back by row; the device's half runs the kernels over
-//! every member of a batch.
+//! them in the same submission, sent with no wait: its results come back in the next
+//! pass's wait and are read when the member collects them (`sph_results.rs`). The
+//! member's half chooses the frame, sends the gas by row (its gas particles in index
+//! order) and stores the results, which come back by row; the device's half runs the
+//! kernels over every member of a batch.
 
 use super::batch::{
-    split, DensityRequest, Layout, MemberId, ReplyBody, Request, Resident, SphRequest,
+    CollectRequest, DensityRequest, Layout, MemberId, ReplyBody, Request, Resident, SphRequest,
 };
-use super::hydro::{force_segment, hydro_parts, hydro_reads, hydro_room, HydroOut};
+use super::hydro::{force_segment, hydro_reads, hydro_room};
 use super::layout::{GasOut, GridUniform, SphUniform, ViscosityUniform};
-use super::member::MemberHost;
+use super::member::{MemberHost, Pending};
 use super::pipelines::{cell_sort_steps, scan_steps};
 use super::resident::HeldGas;
-use super::{rows, Device, Link, Pass, Range, Segment, MAX_NEIGHBOURS, SCAN_CHUNK};
+use super::sph_results::GasPlan;
+use super::{Device, Link, Pass, Range, Segment, MAX_NEIGHBOURS, SCAN_CHUNK};
 use crate::backend::{cpu, SphSetup};
 use crate::neighbours::GridFrame;
 use crate::particles::{Kind, Particles};
 use crate::sph::eos;
 use crate::{Error, Result};
 use std::time::Instant;
-
-/// What a density pass gives its batch: each member's results, the cohort's
-/// generation, and where the hydro force ran with it, each member's forces.
-struct GasReplies {
-    density: Vec<DensityOut>,
-    generation: u64,
-    hydro: Option<Vec<HydroOut>>,
-}
 
 /// Refuses a gas set the device's h rule cannot serve.
 fn check_neighbours(n_gas: usize, setup: &SphSetup) -> Result<()> {
@@ -151,20 +145,61 @@ impl MemberHost {
         self.store_whole(p, setup, &out)
     }
 
-    /// `density` then `hydro` in one request, which the device serves in one
-    /// submission.
-    pub(super) fn sph(
+    /// `density` then `hydro` in one submission, sent (`sph_sent`); the results stored
+    /// by `finish_sph`.
+    pub(super) fn begin_sph(
         &mut self,
         link: &mut dyn Link,
-        p: &mut Particles,
+        p: &Particles,
         setup: &SphSetup,
     ) -> Result<()> {
         let request = SphRequest {
             density: self.whole_request(p, setup)?,
             viscosity: ViscosityUniform::new(&setup.viscosity),
         };
-        let (density, hydro) = self.sph_call(link, request)?;
-        self.store_whole(p, setup, &density)?;
+        self.sph_sent(link, request, Pending::Whole)
+    }
+
+    /// An SPH request sent; the device's number of its gas kept, and how its results
+    /// are to be stored.
+    pub(super) fn sph_sent(
+        &mut self,
+        link: &mut dyn Link,
+        request: SphRequest,
+        pending: Pending,
+    ) -> Result<()> {
+        match self.call(link, Request::Sph(request))? {
+            ReplyBody::Sent { generation } => {
+                self.generation = generation;
+                self.pending = Some(pending);
+                Ok(())
+            }
+            _ => unreachable!("an SPH pass sent"),
+        }
+    }
+
+    /// The results of the SPH pass begun last (`begin_sph`, `begin_sph_of`) collected
+    /// and stored: h, density, P, c and the hydro sums of its gas. Nothing where none
+    /// is pending.
+    pub(super) fn finish_sph(
+        &mut self,
+        link: &mut dyn Link,
+        p: &mut Particles,
+        setup: &SphSetup,
+    ) -> Result<()> {
+        let Some(pending) = self.pending.take() else {
+            return Ok(());
+        };
+        let generation = self.generation;
+        let (density, hydro) =
+            match self.call(link, Request::Collect(CollectRequest { generation }))? {
+                ReplyBody::Sph { density, hydro, .. } => (density, hydro),
+                _ => unreachable!("an SPH pass's results"),
+            };
+        match pending {
+            Pending::Whole => self.store_whole(p, setup, &density)?,
+            Pending::Active(is_active) => self.store_active(p, setup, &density, &is_active)?,
+        }
         self.store_hydro(p, &hydro.sums());
         Ok(())
     }
@@ -186,25 +221,6 @@ impl MemberHost {
         store_density(p, &self.gas, out, setup.gamma);
         self.times.host += clock.elapsed().as_secs_f64();
         check_periodic_h(p, &self.gas, setup)
-    }
-
-    /// An SPH request sent; the density pass's results and the hydro force's.
-    pub(super) fn sph_call(
-        &mut self,
-        link: &mut dyn Link,
-        request: SphRequest,
-    ) -> Result<(DensityOut, HydroOut)> {
-        match self.call(link, Request::Sph(request))? {
-            ReplyBody::Sph {
-                density,
-                generation,
-                hydro,
-            } => {
-                self.generation = generation;
-                Ok((density, hydro))
-            }
-            _ => unreachable!("an SPH reply"),
-        }
     }
 
     /// A density request sent; h, density and (where asked for) neighbour count of its
@@ -230,17 +246,15 @@ impl Device {
         &mut self,
         batch: &[(MemberId, &DensityRequest)],
     ) -> Result<Vec<ReplyBody>> {
-        let replies = self.gas_pass(batch, None)?;
-        let generation = replies.generation;
-        Ok(replies
-            .density
-            .into_iter()
-            .map(|out| ReplyBody::Density { out, generation })
-            .collect())
+        let generation = self.gas_pass(batch, None)?;
+        batch
+            .iter()
+            .map(|&(id, _)| self.take_gas(id, generation))
+            .collect()
     }
 
     /// The density pass and the hydro force over every member of `batch`, in one
-    /// submission: a new cohort.
+    /// submission sent with no wait: a new cohort, whose results each member collects.
     pub(super) fn sph_batch(
         &mut self,
         batch: &[(MemberId, &SphRequest)],
@@ -248,31 +262,22 @@ impl Device {
         let density: Vec<(MemberId, &DensityRequest)> =
             batch.iter().map(|&(id, r)| (id, &r.density)).collect();
         let viscosity: Vec<ViscosityUniform> = batch.iter().map(|(_, r)| r.viscosity).collect();
-        let replies = self.gas_pass(&density, Some(&viscosity))?;
-        let generation = replies.generation;
-        let hydro = replies
-            .hydro
-            .expect("the hydro force ran with the density pass");
-        Ok(replies
-            .density
-            .into_iter()
-            .zip(hydro)
-            .map(|(density, hydro)| ReplyBody::Sph {
-                density,
-                generation,
-                hydro,
-            })
+        let generation = self.gas_pass(&density, Some(&viscosity))?;
+        Ok(batch
+            .iter()
+            .map(|_| ReplyBody::Sent { generation })
             .collect())
     }
 
-    /// The density pass over every member of `batch` (a new cohort); with `viscosity`
-    /// (a member's each), the hydro force of its gas (all, or the active set) after it
-    /// in the same submission.
+    /// The density pass over every member of `batch` (a new cohort), sent (in flight
+    /// until `take_gas`); with `viscosity` (a member's each), the hydro force of its gas
+    /// (all, or the active set) after it in the same submission. The cohort's number.
     fn gas_pass(
         &mut self,
         batch: &[(MemberId, &DensityRequest)],
         viscosity: Option<&[ViscosityUniform]>,
-    ) -> Result<GasReplies> {
+    ) -> Result<u64> {
+        self.settle_gas()?;
         let (mut layout, residents, active) = density_layout(batch);
         for (m, v) in layout.members.iter_mut().zip(viscosity.unwrap_or(&[])) {
             m.viscosity = *v;
@@ -281,25 +286,31 @@ impl Device {
         self.cohort.members = residents;
         self.cohort.n = layout.rows;
         let generation = self.cohort.generation;
-        // what the device holds is unknown until the pass is through
-        let held = std::mem::take(&mut self.held);
+        // what the device holds is unknown until the pass is read
+        let mut held = std::mem::take(&mut self.held);
         let hydro = viscosity.is_some();
-        let (all, forces) = match batch[0].1.active {
-            None => self.density_whole_pass(batch, &layout, &held, hydro)?,
-            Some(_) => self.density_active_pass(batch, &layout, active, &held, hydro)?,
+        let is_active = batch[0].1.active.is_some();
+        let first_force = match is_active {
+            false => self.density_whole_pass(batch, &layout, &held, hydro)?,
+            true => self.density_active_pass(batch, &layout, active, &held, hydro)?,
         };
-        let parts = density_parts(all, batch, &layout);
-        self.held = held;
-        self.held.keep(&self.buffers, batch, &layout, &parts);
-        let hydro = forces.map(|out| {
-            let sizes: Vec<usize> = parts.iter().map(|d| d.out.len()).collect();
-            hydro_parts(&out, &sizes, batch.iter().map(|(_, r)| r.diagnostics))
+        held.keep(&self.buffers, batch, &layout);
+        let members = batch.iter().map(|(id, r)| {
+            let n = r.active.as_ref().map_or(r.rows.len(), |a| a.count as usize);
+            (*id, n, r.diagnostics)
         });
-        Ok(GasReplies {
-            density: parts,
+        self.gas_plan = Some(GasPlan {
             generation,
+            members: members.collect(),
+            layout,
+            diagnostics: batch.iter().any(|(_, r)| r.diagnostics),
             hydro,
-        })
+            active: is_active.then_some(active),
+            first_force,
+            sent_as: self.submitted,
+            held,
+        });
+        Ok(generation)
     }
 
     /// The batch's inputs: its members, their grids' frames and their gas by row, one
@@ -370,28 +381,30 @@ impl Device {
 
     /// Density, h, P, c and the neighbour count of every member's gas; then the reverse
     /// lists the force pass needs (counted, scanned into offsets, filled, sorted), and
-    /// with `hydro` the force pass itself, in the same submission: `rev` keeps the size
-    /// earlier steps needed (with headroom), and only where the scan's total exceeds it
-    /// is it grown and filled again (and the force found again). The density results,
-    /// and with `hydro` the force pass's read-back.
+    /// with `hydro` the force pass itself, in the same submission, sent: `rev` keeps the
+    /// size earlier steps needed (with headroom), and only where the scan's total
+    /// exceeds it is it grown and filled again when the results are read
+    /// (`sph_results.rs`). The first of the force's ranges among those read.
     fn density_whole_pass(
         &mut self,
         batch: &[(MemberId, &DensityRequest)],
         layout: &Layout,
         held: &HeldGas,
         hydro: bool,
-    ) -> Result<(DensityOut, Option<Vec<Vec<u8>>>)> {
+    ) -> Result<usize> {
         let n = layout.rows as usize;
         let bytes = n as u64 * 4;
         let scan = scan_steps(n);
         let diagnostics = batch.iter().any(|(_, r)| r.diagnostics);
         let mut reads = density_reads(n, n, diagnostics);
         let first_force = reads.len();
-        let (force_reads, force_steps) = match hydro {
-            true => (hydro_reads(n, diagnostics), vec![("hydro_forces", n)]),
-            false => (Vec::new(), Vec::new()),
+        let force_steps = match hydro {
+            true => vec![("hydro_forces", n)],
+            false => Vec::new(),
         };
-        reads.extend(force_reads.iter().copied());
+        if hydro {
+            reads.extend(hydro_reads(n, diagnostics));
+        }
         let density_steps = sorted_then(
             layout,
             &[
@@ -404,7 +417,7 @@ impl Device {
                 ("rev_sort", n),
             ],
         );
-        let mut out = self.pass(
+        self.send(
             Pass {
                 // the gas by row and its grids' frames
                 upload_group: Some("neighbour grid"),
@@ -425,30 +438,7 @@ impl Device {
                 b.rev.ensure(up.gpu, 4)
             },
         )?;
-        let mut forces = hydro.then(|| out.split_off(first_force));
-        let total = rows::<u32>(&out[1])[0] as u64 * 4;
-        if total > self.buffers.rev.capacity() {
-            // the lists were cut short, and the force that read them with them
-            let again = self.pass(
-                Pass {
-                    upload_group: None,
-                    clears: &[(|b| &b.rev_cursor, bytes)],
-                    segments: &[
-                        density_segment(&[("rev_fill_pass", n), ("rev_sort", n)]),
-                        force_segment(&force_steps),
-                    ],
-                    reads: &force_reads,
-                },
-                |up, b| b.rev.ensure(up.gpu, total),
-            )?;
-            forces = forces.map(|_| again);
-        }
-        let density = DensityOut {
-            out: rows(&out[0]),
-            counts: out.get(2).map(|c| rows(c)),
-            rows: None,
-        };
-        Ok((density, forces))
+        Ok(first_force)
     }
 }
 
@@ -460,40 +450,6 @@ pub(super) fn density_segment<'a>(steps: &'a [(&'static str, usize)]) -> Segment
         phase: |t| &mut t.density,
         kind: |k| &mut k.density,
     }
-}
-
-/// Each member's part of a density pass's results (`all`, members one after another):
-/// its counts only where it asked for them, and for an active set its rows counted from
-/// its own first.
-fn density_parts(
-    all: DensityOut,
-    batch: &[(MemberId, &DensityRequest)],
-    layout: &Layout,
-) -> Vec<DensityOut> {
-    let sizes: Vec<usize> = batch
-        .iter()
-        .map(|(_, r)| r.active.as_ref().map_or(r.rows.len(), |a| a.count as usize))
-        .collect();
-    let cut = |v: &Option<Vec<u32>>| v.as_ref().map(|v| split(v, sizes.iter().copied()));
-    let (mut counts, mut rows) = (cut(&all.counts), cut(&all.rows));
-    split(&all.out, sizes.iter().copied())
-        .into_iter()
-        .zip(batch.iter().zip(&layout.members))
-        .enumerate()
-        .map(|(k, (out, ((_, r), m)))| DensityOut {
-            out,
-            counts: counts
-                .as_mut()
-                .map(|c| std::mem::take(&mut c[k]))
-                .filter(|_| r.diagnostics),
-            rows: rows.as_mut().map(|v| {
-                std::mem::take(&mut v[k])
-                    .iter()
-                    .map(|&g| g - m.first)
-                    .collect()
-            }),
-        })
-        .collect()
 }
 
 /// A density pass's steps: the sort of the batch's gas into its grids (cell_sort.wgsl),

@@ -10,19 +10,28 @@ use crate::{Error, Result};
 /// staging buffer), its first byte, length).
 type Copy = (wgpu::Buffer, u64, Option<wgpu::Buffer>, u64, u64);
 
-/// Where a pass's uploads are staged: its writes are gathered on the host, then copied
-/// into one host-visible buffer (grown like the others, mapped for writing again as soon
-/// as a submission has been made) and from there into their buffers by copies recorded
-/// ahead of the pass's kernels.
-pub struct UploadStaging {
+/// One host-visible upload buffer and the state of its mapping for writing.
+struct Slot {
     array: DeviceArray,
+    /// The answer to the last request to map `array`, while it is not known.
+    mapping: Option<Mapping>,
+    mapped: bool,
+}
+
+/// Where a pass's uploads are staged: its writes are gathered on the host, then copied
+/// into a host-visible buffer (grown like the others, mapped for writing again as soon
+/// as a submission has been made) and from there into their buffers by copies recorded
+/// ahead of the pass's kernels. Passes take two such buffers in turn, so a pass sent
+/// without waiting for it (`Device::send`) leaves the next pass a buffer already mapped,
+/// freed by the wait before.
+pub struct UploadStaging {
+    slots: [Slot; 2],
+    /// The slot the next pass stages into.
+    next: usize,
     bytes: Vec<u8>,
     /// (destination, its first byte, source (None: the staging buffer, from `bytes`),
     /// its first byte, length).
     copies: Vec<Copy>,
-    /// The answer to the last request to map `array`, while it is not known.
-    mapping: Option<std::sync::mpsc::Receiver<std::result::Result<(), wgpu::BufferAsyncError>>>,
-    mapped: bool,
 }
 
 impl Default for UploadStaging {
@@ -33,20 +42,24 @@ impl Default for UploadStaging {
 
 impl UploadStaging {
     pub fn new() -> UploadStaging {
-        UploadStaging {
+        let slot = || Slot {
             array: DeviceArray::new(
                 "upload staging",
                 wgpu::BufferUsages::MAP_WRITE | wgpu::BufferUsages::COPY_SRC,
             ),
-            bytes: Vec::new(),
-            copies: Vec::new(),
             mapping: None,
             mapped: false,
+        };
+        UploadStaging {
+            slots: [slot(), slot()],
+            next: 0,
+            bytes: Vec::new(),
+            copies: Vec::new(),
         }
     }
 
     pub fn capacity(&self) -> u64 {
-        self.array.capacity()
+        self.slots.iter().map(|s| s.array.capacity()).sum()
     }
 
     /// Drop what a pass that failed left staged.
@@ -55,8 +68,8 @@ impl UploadStaging {
         self.copies.clear();
     }
 
-    /// Copy the staged writes into the staging buffer and record their copies into
-    /// `encoder`.
+    /// Copy the staged writes into this pass's staging buffer and record their copies
+    /// into `encoder`.
     pub fn record(&mut self, gpu: &Gpu, encoder: &mut wgpu::CommandEncoder) -> Result<()> {
         if self.bytes.is_empty() {
             for (dst, at, src, from, len) in self.copies.drain(..) {
@@ -66,14 +79,14 @@ impl UploadStaging {
             return Ok(());
         }
         let total = self.bytes.len() as u64;
-        let generation = self.array.generation();
-        self.array.ensure(gpu, total)?;
-        if self.array.generation() != generation {
-            self.mapping = None;
-            self.mapped = false;
+        // both grow together, so that neither grows later when its turn comes
+        for slot in &mut self.slots {
+            slot.ensure(gpu, total)?;
         }
-        self.map(gpu)?;
-        let buffer = self.array.buffer();
+        let slot = &mut self.slots[self.next];
+        self.next = 1 - self.next;
+        slot.map(gpu)?;
+        let buffer = slot.array.buffer();
         {
             let mut view = buffer
                 .get_mapped_range_mut(0..total)
@@ -81,7 +94,7 @@ impl UploadStaging {
             view.copy_from_slice(&self.bytes);
         }
         buffer.unmap();
-        self.mapped = false;
+        slot.mapped = false;
         for (dst, at, src, from, len) in self.copies.drain(..) {
             encoder.copy_buffer_to_buffer(src.as_ref().unwrap_or(buffer), from, &dst, at, len);
         }
@@ -89,8 +102,29 @@ impl UploadStaging {
         Ok(())
     }
 
-    /// Have the staging buffer mapped for writing, waiting for the device where the
-    /// mapping asked after the last submission has not come through yet.
+    /// Ask for the staging buffers to be mapped again once the submissions of their
+    /// copies are done (the device's next wait then completes the mapping).
+    pub fn request_map(&mut self) {
+        for slot in &mut self.slots {
+            slot.request_map();
+        }
+    }
+}
+
+impl Slot {
+    /// Room for `bytes`; a new buffer is not mapped yet.
+    fn ensure(&mut self, gpu: &Gpu, bytes: u64) -> Result<()> {
+        let generation = self.array.generation();
+        self.array.ensure(gpu, bytes)?;
+        if self.array.generation() != generation {
+            self.mapping = None;
+            self.mapped = false;
+        }
+        Ok(())
+    }
+
+    /// Have the buffer mapped for writing, waiting for the device where the mapping
+    /// asked after its last submission has not come through yet.
     fn map(&mut self, gpu: &Gpu) -> Result<()> {
         if self.mapped {
             return Ok(());
@@ -99,22 +133,24 @@ impl UploadStaging {
             self.request_map();
         }
         let rx = self.mapping.take().expect("a mapping was asked");
+        // a new buffer, or one whose copies are done, maps without a wait
         let answer = match rx.try_recv() {
             Ok(a) => a,
-            Err(_) => {
-                gpu.wait()?;
-                rx.recv()
-                    .map_err(|_| Error::Invalid("GPU upload staging was dropped".into()))?
-            }
+            Err(_) => match gpu.check().map(|_| rx.try_recv()) {
+                Ok(Ok(a)) => a,
+                _ => {
+                    gpu.wait()?;
+                    rx.recv()
+                        .map_err(|_| Error::Invalid("GPU upload staging was dropped".into()))?
+                }
+            },
         };
         answer.map_err(|e| Error::Invalid(format!("GPU upload staging: {e}")))?;
         self.mapped = true;
         Ok(())
     }
 
-    /// Ask for the staging buffer to be mapped again once the submission of its copies
-    /// is done (the pass's own wait then completes the mapping).
-    pub fn request_map(&mut self) {
+    fn request_map(&mut self) {
         if self.mapped || self.mapping.is_some() || self.array.capacity() == 0 {
             return;
         }
@@ -186,6 +222,12 @@ impl Upload<'_> {
     }
 }
 
+/// wgpu's answer to a request to map a buffer.
+pub type MapAnswer = std::result::Result<(), wgpu::BufferAsyncError>;
+
+/// Where the answer to a request to map a read-back buffer comes.
+pub type Mapping = std::sync::mpsc::Receiver<MapAnswer>;
+
 /// Where read-backs land: a host-visible buffer the ranges read are copied into, in
 /// the pass's own submission, and mapped once it is done.
 pub struct ReadBack {
@@ -242,6 +284,14 @@ impl ReadBack {
 
     /// Once the submission is made: map the staging buffer and wait for the device.
     pub fn wait(&mut self, gpu: &Gpu) -> Result<()> {
+        let mapping = self.request_map();
+        gpu.wait()?;
+        Self::mapped(mapping.recv())
+    }
+
+    /// Once the submission is made: ask for the staging buffer to be mapped when it is
+    /// done (at the device's next wait); the answer comes on the channel.
+    pub fn request_map(&mut self) -> Mapping {
         let total: u64 = self.sizes.iter().map(|s| s.1).sum();
         let (tx, rx) = std::sync::mpsc::channel();
         self.array
@@ -249,8 +299,12 @@ impl ReadBack {
             .map_async(wgpu::MapMode::Read, 0..total.max(4), move |r| {
                 let _ = tx.send(r);
             });
-        gpu.wait()?;
-        rx.recv()
+        rx
+    }
+
+    /// The answer a `Mapping` gave, as a result.
+    pub fn mapped<E>(answer: std::result::Result<MapAnswer, E>) -> Result<()> {
+        answer
             .map_err(|_| Error::Invalid("GPU read-back was dropped".into()))?
             .map_err(|e| Error::Invalid(format!("GPU read-back: {e}")))
     }
