@@ -266,6 +266,40 @@ fn whole_and_active_sph_passes_pending_together_match_solo_runs() {
     assert_eq!(service.counts(), (4, 4), "served apart");
 }
 
+/// A member that leaves with its SPH pass sent and its results not collected (a run
+/// that failed in its gravity) holds nobody up: the next member's pass is served, and
+/// what it finds (h, density, the hydro sums) is its solo run's, bit for bit, though the
+/// device read the first member's results and dropped them in between.
+#[test]
+fn a_member_leaving_before_it_collects_holds_nobody_up() {
+    let _serial = serial();
+    let Some(mut g) = gpu() else { return };
+    let p = params(&["initial_conditions.evrard.n_side=8", "gravity.solver=none"]);
+    let sim = Simulation::new(
+        p.clone(),
+        galmix::ic::build(&p).unwrap(),
+        Box::new(CpuBackend::new()),
+    )
+    .unwrap();
+    let (state, setup) = (sim.particles, sim.setup);
+    let mut solo = state.clone();
+    g.density_and_hydro_forces(&mut solo, &setup).unwrap();
+    let service = Service::open(AdapterChoice::Any).unwrap();
+    {
+        let mut left = service.member();
+        let mut moved = state.clone();
+        moved.pos.iter_mut().for_each(|x| *x *= 0.9);
+        left.begin_density_and_hydro_forces(&mut moved, &setup)
+            .unwrap();
+    }
+    let mut next = service.member();
+    let mut q = state.clone();
+    next.density_and_hydro_forces(&mut q, &setup).unwrap();
+    assert!(sph_bits(&q) == sph_bits(&solo), "the next member differs");
+    drop(next);
+    assert_eq!(service.counts(), (3, 3), "sent, sent, collected");
+}
+
 /// A member's mesh assignment over `assigned` and a pair pass over its sources at `pos`
 /// (read from the assignment where it was over them, else sent), every source a target
 /// read from the sources: the field's bits and the pairs summed.
