@@ -16,7 +16,7 @@ use common::{files, galmix, gpu, params, serial};
 use galmix::backend::cpu::CpuBackend;
 use galmix::backend::gpu::service::Service;
 use galmix::backend::gpu::AdapterChoice;
-use galmix::backend::Backend;
+use galmix::backend::{Backend, SphSetup};
 use galmix::domain::Domain;
 use galmix::engine::Simulation;
 use galmix::gravity::mesh::{Assignment, MeshGeometry};
@@ -213,13 +213,9 @@ fn sph_bits(p: &Particles) -> Vec<u64> {
         .collect()
 }
 
-/// One member's whole-gas SPH pass (density and hydro force in one submission) and
-/// another's active-set one, pending at the service together: they are passes of two
-/// kinds, served apart, and each member gets its solo run's results bit for bit.
-#[test]
-fn whole_and_active_sph_passes_pending_together_match_solo_runs() {
-    let _serial = serial();
-    let Some(mut g) = gpu() else { return };
+/// A small Evrard sphere (`n_side` 8), without gravity, as a run starts it: the state
+/// and the SPH setup.
+fn small_sphere() -> (Particles, SphSetup) {
     let p = params(&["initial_conditions.evrard.n_side=8", "gravity.solver=none"]);
     let sim = Simulation::new(
         p.clone(),
@@ -227,7 +223,17 @@ fn whole_and_active_sph_passes_pending_together_match_solo_runs() {
         Box::new(CpuBackend::new()),
     )
     .unwrap();
-    let (state, setup) = (sim.particles, sim.setup);
+    (sim.particles, sim.setup)
+}
+
+/// One member's whole-gas SPH pass (density and hydro force in one submission) and
+/// another's active-set one, pending at the service together: they are passes of two
+/// kinds, served apart, and each member gets its solo run's results bit for bit.
+#[test]
+fn whole_and_active_sph_passes_pending_together_match_solo_runs() {
+    let _serial = serial();
+    let Some(mut g) = gpu() else { return };
+    let (state, setup) = small_sphere();
     let active: Vec<u32> = state
         .indices_u32(Kind::Gas)
         .into_iter()
@@ -274,14 +280,7 @@ fn whole_and_active_sph_passes_pending_together_match_solo_runs() {
 fn a_member_leaving_before_it_collects_holds_nobody_up() {
     let _serial = serial();
     let Some(mut g) = gpu() else { return };
-    let p = params(&["initial_conditions.evrard.n_side=8", "gravity.solver=none"]);
-    let sim = Simulation::new(
-        p.clone(),
-        galmix::ic::build(&p).unwrap(),
-        Box::new(CpuBackend::new()),
-    )
-    .unwrap();
-    let (state, setup) = (sim.particles, sim.setup);
+    let (state, setup) = small_sphere();
     let mut solo = state.clone();
     g.density_and_hydro_forces(&mut solo, &setup).unwrap();
     let service = Service::open(AdapterChoice::Any).unwrap();

@@ -189,17 +189,41 @@ fn integrated_bits(p: &Particles) -> Vec<u64> {
     gas.iter().flat_map(|&i| integrated_bits_of(p, i)).collect()
 }
 
-/// The whole-gas density and hydro passes, or with `active` the active-set ones, and
-/// the bytes they sent back.
+/// How the SPH passes are run: the density and hydro passes apart, in one submission,
+/// or that begun (for `finish_sph`).
+#[derive(Clone, Copy)]
+enum Sph {
+    Apart,
+    Together,
+    Begun,
+}
+
+/// The whole-gas density and hydro passes, or with `active` the active-set ones, run
+/// `how`.
+fn run_sph(g: &mut GpuBackend, p: &mut Particles, setup: &SphSetup, active: &[u32], how: Sph) {
+    let whole = active.is_empty();
+    match how {
+        Sph::Apart if whole => {
+            g.density(p, setup).unwrap();
+            g.hydro_forces(p, setup).unwrap();
+        }
+        Sph::Apart => {
+            g.density_of(p, setup, active).unwrap();
+            g.hydro_forces_of(p, setup, active).unwrap();
+        }
+        Sph::Together if whole => g.density_and_hydro_forces(p, setup).unwrap(),
+        Sph::Together => g.density_and_hydro_forces_of(p, setup, active).unwrap(),
+        Sph::Begun if whole => g.begin_density_and_hydro_forces(p, setup).unwrap(),
+        Sph::Begun => g
+            .begin_density_and_hydro_forces_of(p, setup, active)
+            .unwrap(),
+    }
+}
+
+/// The density and hydro passes apart (`run_sph`), and the bytes they sent back.
 fn sph_passes(g: &mut GpuBackend, p: &mut Particles, setup: &SphSetup, active: &[u32]) -> u64 {
     let before = g.counters().unwrap();
-    if active.is_empty() {
-        g.density(p, setup).unwrap();
-        g.hydro_forces(p, setup).unwrap();
-    } else {
-        g.density_of(p, setup, active).unwrap();
-        g.hydro_forces_of(p, setup, active).unwrap();
-    }
+    run_sph(g, p, setup, active, Sph::Apart);
     g.counters().unwrap().since(&before).bytes_down
 }
 
@@ -388,22 +412,10 @@ fn density_and_hydro_in_one_submission_match_the_passes_apart() {
         for (k, &(start, set)) in passes.iter().enumerate() {
             let (mut a, mut f) = (start.clone(), start.clone());
             let before = apart.counters().unwrap();
-            if set.is_empty() {
-                apart.density(&mut a, &setup).unwrap();
-                apart.hydro_forces(&mut a, &setup).unwrap();
-            } else {
-                apart.density_of(&mut a, &setup, set).unwrap();
-                apart.hydro_forces_of(&mut a, &setup, set).unwrap();
-            }
+            run_sph(&mut apart, &mut a, &setup, set, Sph::Apart);
             let ca = apart.counters().unwrap().since(&before);
             let before = fused.counters().unwrap();
-            if set.is_empty() {
-                fused.density_and_hydro_forces(&mut f, &setup).unwrap();
-            } else {
-                fused
-                    .density_and_hydro_forces_of(&mut f, &setup, set)
-                    .unwrap();
-            }
+            run_sph(&mut fused, &mut f, &setup, set, Sph::Together);
             let cf = fused.counters().unwrap().since(&before);
             eprintln!(
                 "diagnostics {on}, pass {k} ({} active): apart {} submissions, {} waits, \
@@ -449,16 +461,9 @@ fn an_sph_pass_sent_lands_in_the_next_pass_wait() {
     let mut sent = gpu().expect("a second device on the adapter");
     for (k, &(start, set)) in passes.iter().enumerate() {
         let (mut a, mut b) = (start.clone(), start.clone());
+        run_sph(&mut now, &mut a, &setup, set, Sph::Together);
         let c0 = sent.counters().unwrap();
-        if set.is_empty() {
-            now.density_and_hydro_forces(&mut a, &setup).unwrap();
-            sent.begin_density_and_hydro_forces(&mut b, &setup).unwrap();
-        } else {
-            now.density_and_hydro_forces_of(&mut a, &setup, set)
-                .unwrap();
-            sent.begin_density_and_hydro_forces_of(&mut b, &setup, set)
-                .unwrap();
-        }
+        run_sph(&mut sent, &mut b, &setup, set, Sph::Begun);
         let c1 = sent.counters().unwrap();
         sent.assign_mass(&geom, Assignment::Cic, &b.pos, &b.mass)
             .unwrap();

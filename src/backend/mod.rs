@@ -39,30 +39,33 @@ pub trait Backend: MeshOps + Send {
     /// `density` then `hydro_forces`, as one pass of the step: a device backend runs
     /// both in one submission, with no read-back between them.
     fn density_and_hydro_forces(&mut self, p: &mut Particles, setup: &SphSetup) -> Result<()> {
-        self.density(p, setup)?;
-        self.hydro_forces(p, setup)
+        self.begin_density_and_hydro_forces(p, setup)?;
+        self.finish_sph(p, setup)
     }
 
     /// `density_and_hydro_forces` begun: a device backend sends it and goes on, its
     /// results in `p` only after `finish_sph`, so that the passes in between (the
     /// gravity's, which read no SPH field of the gas) need no wait for it. The default
-    /// runs it all now.
+    /// runs `density` then `hydro_forces` now.
     fn begin_density_and_hydro_forces(
         &mut self,
         p: &mut Particles,
         setup: &SphSetup,
     ) -> Result<()> {
-        self.density_and_hydro_forces(p, setup)
+        self.density(p, setup)?;
+        self.hydro_forces(p, setup)
     }
 
-    /// `density_and_hydro_forces_of` begun, as `begin_density_and_hydro_forces`.
+    /// `density_and_hydro_forces_of` begun, as `begin_density_and_hydro_forces`; the
+    /// default runs `density_of` then `hydro_forces_of` now.
     fn begin_density_and_hydro_forces_of(
         &mut self,
         p: &mut Particles,
         setup: &SphSetup,
         active: &[u32],
     ) -> Result<()> {
-        self.density_and_hydro_forces_of(p, setup, active)
+        self.density_of(p, setup, active)?;
+        self.hydro_forces_of(p, setup, active)
     }
 
     /// The results of the SPH pass begun last into `p` (h, density, P, c, neighbour
@@ -119,8 +122,8 @@ pub trait Backend: MeshOps + Send {
         setup: &SphSetup,
         active: &[u32],
     ) -> Result<()> {
-        self.density_of(p, setup, active)?;
-        self.hydro_forces_of(p, setup, active)
+        self.begin_density_and_hydro_forces_of(p, setup, active)?;
+        self.finish_sph(p, setup)
     }
 
     /// The tracer pass (`tracers`) for the `active` tracers only.

@@ -5,10 +5,10 @@
 //! (sph/density.wgsl), then finds h and density of the active gas, P and c of all of
 //! it, and the hydro force of the active gas over every pair within 2 max(h_i, h_j)
 //! (sph/force.wgsl), in the list's order, which comes back with the row of each; a
-//! tick runs both in one submission, the force's reach from each member's largest h
-//! found on the device. The tracer pass takes the active tracers' rows. Over a batch, the flags of all members
-//! are scanned at once: each member's active slots are then one run of the list, in its
-//! grid order.
+//! tick sends both in one submission (its results collected after the gravity), the
+//! force's reach from each member's largest h found on the device. The tracer pass
+//! takes the active tracers' rows. Over a batch, the flags of all members are scanned
+//! at once: each member's active slots are then one run of the list, in its grid order.
 
 use super::batch::{ActiveRows, DensityRequest, Layout, MemberId, SphRequest};
 use super::hydro::{force_segment, hydro_reads, hydro_room};
@@ -148,7 +148,7 @@ impl MemberHost {
             ));
         }
         // the reach of the force: the largest h of the gas, the device's f32 rows (sent
-        // or found); a tick in one submission finds it on the device (`sph_of`)
+        // or found); a tick in one submission finds it on the device (`begin_sph_of`)
         let h_max = self
             .gas
             .iter()

@@ -321,7 +321,6 @@ pub enum ReplyBody {
     /// A density pass's reply and the hydro force of each of its rows.
     Sph {
         density: super::sph::DensityOut,
-        generation: u64,
         hydro: super::hydro::HydroOut,
     },
     Tracers(Vec<TracerResult>),

@@ -37,13 +37,13 @@ impl InFlight {
         }
         match self.mapping.try_recv() {
             Ok(answer) => {
-                ReadBack::mapped::<()>(Ok(answer))?;
+                ReadBack::mapped(Some(answer))?;
                 let landed = Landed::read(&mut self.reads, self.sent.stamped, &mut self.times)?;
                 self.landed = Some(landed);
                 Ok(true)
             }
             Err(TryRecvError::Empty) => Ok(false),
-            Err(TryRecvError::Disconnected) => ReadBack::mapped(Err(())).map(|_| false),
+            Err(TryRecvError::Disconnected) => ReadBack::mapped(None).map(|_| false),
         }
     }
 
@@ -92,7 +92,7 @@ impl Device {
         if !f.try_land()? && f.landed.is_none() {
             let clock = Instant::now();
             self.gpu.wait()?;
-            ReadBack::mapped(f.mapping.recv())?;
+            ReadBack::mapped(f.mapping.recv().ok())?;
             let wall = clock.elapsed().as_secs_f64();
             f.landed = Some(Landed::read(&mut f.reads, f.sent.stamped, &mut f.times)?);
             share_wall(&self.gpu, wall, &mut [f.share()]);

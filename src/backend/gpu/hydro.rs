@@ -8,7 +8,7 @@
 use super::batch::{split, HydroRequest, Layout, MemberId, ReplyBody, Request};
 use super::layout::{HydroForce, ViscosityUniform};
 use super::member::MemberHost;
-use super::{rows, Device, Link, Pass, Range, Segment};
+use super::{rows, Device, Link, Pass, Range, Segment, Timed};
 use crate::backend::SphSetup;
 use crate::particles::Particles;
 use crate::sph::HydroSum;
@@ -174,8 +174,10 @@ pub(super) fn force_segment<'a>(steps: &'a [(&'static str, usize)]) -> Segment<'
     Segment {
         family: |f| &f.hydro,
         steps,
-        phase: |t| &mut t.forces,
-        kind: |k| &mut k.hydro,
+        timed: Timed {
+            phase: |t| &mut t.forces,
+            kind: |k| &mut k.hydro,
+        },
     }
 }
 

@@ -220,11 +220,6 @@ impl<L: Link> Backend for GpuMember<L> {
         self.host.hydro(&mut self.link, p, setup)
     }
 
-    fn density_and_hydro_forces(&mut self, p: &mut Particles, setup: &SphSetup) -> Result<()> {
-        self.host.begin_sph(&mut self.link, p, setup)?;
-        self.host.finish_sph(&mut self.link, p, setup)
-    }
-
     fn begin_density_and_hydro_forces(
         &mut self,
         p: &mut Particles,
@@ -258,16 +253,6 @@ impl<L: Link> Backend for GpuMember<L> {
         active: &[u32],
     ) -> Result<()> {
         self.host.hydro_of(&mut self.link, p, setup, active)
-    }
-
-    fn density_and_hydro_forces_of(
-        &mut self,
-        p: &mut Particles,
-        setup: &SphSetup,
-        active: &[u32],
-    ) -> Result<()> {
-        self.host.begin_sph_of(&mut self.link, p, setup, active)?;
-        self.host.finish_sph(&mut self.link, p, setup)
     }
 
     fn begin_density_and_hydro_forces_of(

@@ -8,7 +8,7 @@ use super::batch::{
 };
 use super::layout::{f32x3, Body, MeshUniform};
 use super::member::{Assigned, MemberHost};
-use super::{rows, Device, Link, Pass, Segment};
+use super::{rows, Device, Link, Pass, Segment, Timed};
 use crate::gravity::mesh::{Assignment, MeshGeometry};
 use crate::{Error, Result};
 use glam::DVec3;
@@ -204,8 +204,10 @@ impl Device {
                 segments: &[Segment {
                     family: |f| &f.mesh,
                     steps: &[("gather_gas", if gathers { n } else { 0 }), ("assign", n)],
-                    phase: |t| &mut t.assign,
-                    kind: |k| &mut k.mass_assignment,
+                    timed: Timed {
+                        phase: |t| &mut t.assign,
+                        kind: |k| &mut k.mass_assignment,
+                    },
                 }],
                 reads: &[(|b| &b.mass_hi, 0, bytes), (|b| &b.mass_lo, 0, bytes)],
             },
@@ -282,8 +284,10 @@ impl Device {
                 segments: &[Segment {
                     family: |f| &f.mesh,
                     steps: &[("interpolate", n)],
-                    phase: |t| &mut t.interpolate,
-                    kind: |k| &mut k.interpolation,
+                    timed: Timed {
+                        phase: |t| &mut t.interpolate,
+                        kind: |k| &mut k.interpolation,
+                    },
                 }],
                 reads: &[(|b| &b.mesh_out, 0, bytes)],
             },

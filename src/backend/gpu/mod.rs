@@ -83,8 +83,6 @@ pub struct Device {
     /// by (member, pass), until each member takes its own.
     gas_plan: Option<sph_results::GasPlan>,
     gas_ready: Vec<((batch::MemberId, u64), batch::ReplyBody)>,
-    /// Submissions made.
-    submitted: u64,
     /// The members whose gas the last density pass put on the device.
     cohort: batch::Cohort,
     /// The members whose sources the last mesh assignment left on the device.
@@ -121,16 +119,15 @@ struct Segment<'a> {
     family: fn(&Pipelines) -> &Family,
     /// Entry points dispatched in turn, with their thread counts.
     steps: &'a [(&'static str, usize)],
-    /// The backend phase the kernels are timed in.
-    phase: fn(&mut BackendTimes) -> &mut f64,
-    /// The kind of pass its timestamps count in.
-    kind: fn(&mut PassSeconds) -> &mut f64,
+    timed: Timed,
 }
 
-/// A segment's kernels as their time is kept: the backend phase and the pass kind.
+/// Where a segment's time is kept.
 #[derive(Clone, Copy)]
 struct Timed {
+    /// The backend phase its kernels are timed in.
     phase: fn(&mut BackendTimes) -> &mut f64,
+    /// The kind of pass its timestamps count in.
     kind: fn(&mut PassSeconds) -> &mut f64,
 }
 
@@ -186,7 +183,6 @@ impl Device {
             flight_reads: ReadBack::new(),
             gas_plan: None,
             gas_ready: Vec::new(),
-            submitted: 0,
             cohort: batch::Cohort::default(),
             mesh_cohort: batch::MeshCohort::default(),
             held: resident::HeldGas::default(),
@@ -305,15 +301,8 @@ impl Device {
         }
         reads.record(&self.gpu, &mut encoder, &sources)?;
         self.gpu.submit(encoder);
-        self.submitted += 1;
         self.uploads.request_map();
-        let timed = timed
-            .iter()
-            .map(|s| Timed {
-                phase: s.phase,
-                kind: s.kind,
-            })
-            .collect();
+        let timed = timed.iter().map(|s| s.timed).collect();
         Ok(Sent {
             timed,
             stamped,

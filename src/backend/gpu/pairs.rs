@@ -15,7 +15,7 @@ use super::layout::{f32x3, Body, GridUniform, MeshUniform, PpField, PpTarget, Pp
 use super::member::{Assigned, MemberHost};
 use super::pipelines::cell_sort_steps;
 use super::staging::Upload;
-use super::{rows, Device, Link, Pass, Segment, SCAN_CHUNK};
+use super::{rows, Device, Link, Pass, Segment, Timed, SCAN_CHUNK};
 use crate::gravity::pp::PpKernel;
 use crate::gravity::softening;
 use crate::gravity::{MeshAt, PairTargets};
@@ -413,8 +413,10 @@ impl Device {
                 segments: &[Segment {
                     family: |f| &f.gravity_pp,
                     steps: &steps,
-                    phase: |t| &mut t.pp,
-                    kind: |k| &mut k.pair_gravity,
+                    timed: Timed {
+                        phase: |t| &mut t.pp,
+                        kind: |k| &mut k.pair_gravity,
+                    },
                 }],
                 reads: &[
                     (|b| &b.pp_field, 0, field_bytes),

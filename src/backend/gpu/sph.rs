@@ -16,7 +16,7 @@ use super::member::{MemberHost, Pending};
 use super::pipelines::{cell_sort_steps, scan_steps};
 use super::resident::HeldGas;
 use super::sph_results::GasPlan;
-use super::{Device, Link, Pass, Range, Segment, MAX_NEIGHBOURS, SCAN_CHUNK};
+use super::{Device, Link, Pass, Range, Segment, Timed, MAX_NEIGHBOURS, SCAN_CHUNK};
 use crate::backend::{cpu, SphSetup};
 use crate::neighbours::GridFrame;
 use crate::particles::{Kind, Particles};
@@ -193,7 +193,7 @@ impl MemberHost {
         let generation = self.generation;
         let (density, hydro) =
             match self.call(link, Request::Collect(CollectRequest { generation }))? {
-                ReplyBody::Sph { density, hydro, .. } => (density, hydro),
+                ReplyBody::Sph { density, hydro } => (density, hydro),
                 _ => unreachable!("an SPH pass's results"),
             };
         match pending {
@@ -303,11 +303,10 @@ impl Device {
             generation,
             members: members.collect(),
             layout,
-            diagnostics: batch.iter().any(|(_, r)| r.diagnostics),
             hydro,
             active: is_active.then_some(active),
             first_force,
-            sent_as: self.submitted,
+            sent_as: self.gpu.counters().submissions,
             held,
         });
         Ok(generation)
@@ -447,8 +446,10 @@ pub(super) fn density_segment<'a>(steps: &'a [(&'static str, usize)]) -> Segment
     Segment {
         family: |f| &f.density,
         steps,
-        phase: |t| &mut t.density,
-        kind: |k| &mut k.density,
+        timed: Timed {
+            phase: |t| &mut t.density,
+            kind: |k| &mut k.density,
+        },
     }
 }
 

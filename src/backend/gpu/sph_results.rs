@@ -17,19 +17,24 @@ pub(super) struct GasPlan {
     /// and whether it asked for the neighbour counts.
     pub members: Vec<(MemberId, usize, bool)>,
     pub layout: Layout,
-    /// Some member asked for the neighbour counts and viscous parts.
-    pub diagnostics: bool,
     /// The hydro force ran after the density pass.
     pub hydro: bool,
     /// A hierarchical pass's active count (None: a whole-gas pass).
     pub active: Option<u32>,
     /// The first of the hydro force's ranges among those read.
     pub first_force: usize,
-    /// The device's submissions once it was sent.
+    /// The device's submissions (`DeviceCounters::submissions`) once it was sent.
     pub sent_as: u64,
     /// What the device will hold once the pass is read (the masses, h and densities
     /// sent; `HeldGas::found` adds what the pass found).
     pub held: HeldGas,
+}
+
+impl GasPlan {
+    /// Some member asked for the neighbour counts and viscous parts.
+    fn diagnostics(&self) -> bool {
+        self.members.iter().any(|m| m.2)
+    }
 }
 
 /// Each member's part of a density pass's results (`all`, members one after another):
@@ -72,7 +77,7 @@ fn active_results(
     let row_of = out.last().expect("the active rows were read");
     let density = DensityOut {
         out: rows(&out[0]),
-        counts: plan.diagnostics.then(|| rows(&out[2])),
+        counts: plan.diagnostics().then(|| rows(&out[2])),
         rows: Some(rows(row_of)),
     };
     (density, forces)
@@ -107,10 +112,13 @@ impl Device {
     fn refill(&mut self, plan: &GasPlan, total: u64) -> Result<Vec<Vec<u8>>> {
         let n = plan.layout.rows as usize;
         let (force_reads, force_steps) = match plan.hydro {
-            true => (hydro_reads(n, plan.diagnostics), vec![("hydro_forces", n)]),
+            true => (
+                hydro_reads(n, plan.diagnostics()),
+                vec![("hydro_forces", n)],
+            ),
             false => (Vec::new(), Vec::new()),
         };
-        let resend = self.submitted != plan.sent_as;
+        let resend = self.gpu.counters().submissions != plan.sent_as;
         self.pass(
             Pass {
                 upload_group: None,
@@ -151,11 +159,7 @@ impl Device {
             Some(hydro) => parts
                 .into_iter()
                 .zip(hydro)
-                .map(|(density, hydro)| ReplyBody::Sph {
-                    density,
-                    generation,
-                    hydro,
-                })
+                .map(|(density, hydro)| ReplyBody::Sph { density, hydro })
                 .collect(),
             None => parts
                 .into_iter()

@@ -286,7 +286,7 @@ impl ReadBack {
     pub fn wait(&mut self, gpu: &Gpu) -> Result<()> {
         let mapping = self.request_map();
         gpu.wait()?;
-        Self::mapped(mapping.recv())
+        Self::mapped(mapping.recv().ok())
     }
 
     /// Once the submission is made: ask for the staging buffer to be mapped when it is
@@ -302,10 +302,10 @@ impl ReadBack {
         rx
     }
 
-    /// The answer a `Mapping` gave, as a result.
-    pub fn mapped<E>(answer: std::result::Result<MapAnswer, E>) -> Result<()> {
+    /// The answer a `Mapping` gave (None: none will come), as a result.
+    pub fn mapped(answer: Option<MapAnswer>) -> Result<()> {
         answer
-            .map_err(|_| Error::Invalid("GPU read-back was dropped".into()))?
+            .ok_or_else(|| Error::Invalid("GPU read-back was dropped".into()))?
             .map_err(|e| Error::Invalid(format!("GPU read-back: {e}")))
     }
 

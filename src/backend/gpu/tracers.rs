@@ -8,7 +8,7 @@ use super::layout::{
     f32x3, AccDudt, PosH, SphUniform, TracerResult, TracerUniform, VelU, ViscosityUniform,
 };
 use super::member::MemberHost;
-use super::{rows, Device, Link, Pass, Segment};
+use super::{rows, Device, Link, Pass, Segment, Timed};
 use crate::backend::{SphSetup, TracerFields};
 use crate::particles::Particles;
 use crate::{Error, Result};
@@ -120,8 +120,10 @@ impl Device {
                 segments: &[Segment {
                     family: |f| &f.tracers,
                     steps: &[("tracer_pass", n)],
-                    phase: |t| &mut t.tracers,
-                    kind: |k| &mut k.tracers,
+                    timed: Timed {
+                        phase: |t| &mut t.tracers,
+                        kind: |k| &mut k.tracers,
+                    },
                 }],
                 reads: &[(|b| &b.tracer_out, 0, bytes)],
             },
