@@ -309,11 +309,9 @@ fn gas_masses_and_h_are_sent_again_only_where_they_changed() {
 fn sph_diagnostics_are_sent_back_only_when_asked_for() {
     let _serial = serial();
     let Some(mut g) = gpu() else { return };
-    let (p, setup) = periodic_case();
+    let (p, setup, moved, active) = periodic_case_and_a_tick();
     let mut cpu = CpuBackend::new();
     let gas = p.indices_of(Kind::Gas);
-    let active = every_4th(&p, Kind::Gas);
-    let moved = mid_block_state(p.clone(), &setup);
     for (start, set) in [(&p, &[][..]), (&moved, &active[..])] {
         let rows = if set.is_empty() { gas.len() } else { set.len() };
         // a first pass may read more (the device sizes its reverse lists)
@@ -394,9 +392,7 @@ fn sph_bits(p: &Particles) -> Vec<u64> {
 #[test]
 fn density_and_hydro_in_one_submission_match_the_passes_apart() {
     let _serial = serial();
-    let (p, setup) = periodic_case();
-    let moved = mid_block_state(p.clone(), &setup);
-    let active = every_4th(&p, Kind::Gas);
+    let (p, setup, moved, active) = periodic_case_and_a_tick();
     let passes: [(&Particles, &[u32]); 5] = [
         (&p, &[]),
         (&p, &[]),
@@ -447,9 +443,7 @@ fn density_and_hydro_in_one_submission_match_the_passes_apart() {
 #[test]
 fn an_sph_pass_sent_lands_in_the_next_pass_wait() {
     let _serial = serial();
-    let (p, setup) = periodic_case();
-    let moved = mid_block_state(p.clone(), &setup);
-    let active = every_4th(&p, Kind::Gas);
+    let (p, setup, moved, active) = periodic_case_and_a_tick();
     let geom = MeshGeometry::periodic(setup.domain.size.x, 32);
     let passes: [(&Particles, &[u32]); 4] = [
         (&p, &[]),
@@ -1065,6 +1059,15 @@ fn disk_with_tracers_case() -> (Particles, SphSetup) {
         particles.push(first + k as u64, Kind::Tracer, 1e-9, x, v, u);
     }
     (particles, sim.setup)
+}
+
+/// The periodic case, the same state drifted to mid-block and a quarter of its gas as a
+/// hierarchical tick's active set: the starts of the SPH pass tests.
+fn periodic_case_and_a_tick() -> (Particles, SphSetup, Particles, Vec<u32>) {
+    let (p, setup) = periodic_case();
+    let moved = mid_block_state(p.clone(), &setup);
+    let active = every_4th(&p, Kind::Gas);
+    (p, setup, moved, active)
 }
 
 /// A state a hierarchical step would meet: the whole-gas passes done on the CPU, then the
