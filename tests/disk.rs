@@ -235,8 +235,9 @@ fn measured_toomre_q_is_the_models() {
         }
         let row = model::table_row(number).unwrap();
         assert!((report.scale_length / row.h_kpc - 1.0).abs() < 0.01);
-        // the CSV has the annulus at 2.5 h
-        assert!(report.toomre_csv.lines().any(|l| l.contains(",2.5000,")));
+        // the CSV's annulus at 2.5 h, as a sweep's summary reads it back
+        let (qm, qq) = toomre::read_combined_at(&report.toomre_csv, 2.5).unwrap();
+        assert!((qm - m.combined).abs() < 5e-5 && (qq - q.combined).abs() < 5e-5);
     }
     // an independent evaluation of eq. 1.3 at 2.5 h for Model 63's gas
     let p = Params::disk_preset(63, &[]).unwrap();

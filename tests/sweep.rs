@@ -2,6 +2,7 @@
 //! when done, resumes a stopped row from its checkpoint to the same bytes as an
 //! uninterrupted run, writes a Slurm script that runs only its task's row, refuses bad
 //! sweep files naming the row; and every sweep file shipped in params/sweeps/ resolves.
+//! A sweep over disk models reports each one's initial Toomre Q, as its run logged it.
 
 mod common;
 
@@ -280,4 +281,80 @@ fn every_shipped_sweep_file_resolves_every_row() {
         }
     }
     assert!(files >= 13, "{files} sweep files in {}", dir.display());
+}
+
+/// The combined Q at 2.5 h that a disk run's log.txt printed (measured, then the model's).
+fn logged_q(log: &str) -> (f64, f64) {
+    let line = log
+        .lines()
+        .find(|l| l.starts_with("Toomre Q at 2.5 h"))
+        .unwrap();
+    let q: Vec<f64> = line
+        .match_indices("combined ")
+        .map(|(i, m)| {
+            let v = &line[i + m.len()..];
+            v[..v.find([',', ')', ' ']).unwrap_or(v.len())]
+                .parse()
+                .unwrap()
+        })
+        .collect();
+    (q[0], q[1])
+}
+
+#[test]
+fn a_sweep_over_disk_models_reports_each_ones_toomre_q() {
+    let tmp = tempfile::tempdir().unwrap();
+    let params = Path::new(env!("CARGO_MANIFEST_DIR")).join("params");
+    let file = format!(
+        r#"base = "{0}/model63.toml"
+set = ["initial_conditions.disk.n_star=300", "initial_conditions.disk.n_gas=300", "initial_conditions.disk.n_dark=300", "run.t_end=0.5"]
+[[row]]
+name = "m63"
+[[row]]
+name = "m165"
+base = "{0}/model165.toml"
+"#,
+        params.display()
+    );
+    std::fs::write(tmp.path().join("disks.toml"), file).unwrap();
+    let out = galmix(
+        tmp.path(),
+        &[
+            "sweep",
+            "run",
+            "disks.toml",
+            "--out",
+            "out",
+            "--threads",
+            "1",
+        ],
+    );
+    assert!(out.status.success(), "{}", text(&out));
+    let csv = std::fs::read_to_string(tmp.path().join("out/summary.csv")).unwrap();
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let mut q = Vec::new();
+    for (line, row) in csv.lines().skip(1).zip(["m63", "m165"]) {
+        let f: Vec<&str> = line.split(',').collect();
+        let log = std::fs::read_to_string(tmp.path().join("out").join(row).join("log.txt"));
+        let (measured, model) = logged_q(&log.unwrap());
+        let got: f64 = f[col("toomre_q_2p5h")].parse().unwrap();
+        let got_model: f64 = f[col("toomre_q_2p5h_model")].parse().unwrap();
+        assert!(
+            (got - measured).abs() < 1e-3,
+            "{row}: {got} against {measured}"
+        );
+        assert!(
+            (got_model - model).abs() < 1e-3,
+            "{row}: {got_model} against {model}"
+        );
+        q.push(got_model);
+    }
+    // Table 3.1's Q, 0.751 (Model 63) and 2.91 (Model 165); the models give 0.719 and 3.21
+    assert!(
+        (q[0] / 0.751 - 1.0).abs() < 0.15 && (q[1] / 2.91 - 1.0).abs() < 0.15,
+        "{q:?}"
+    );
+    let status = text(&galmix(tmp.path(), &["sweep", "status", "out"]));
+    assert!(status.contains("Q(2.5h)"), "{status}");
 }

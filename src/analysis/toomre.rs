@@ -95,6 +95,22 @@ pub fn csv(rings: &[Ring], galaxy: &Galaxy, model_q: impl Fn(f64) -> Toomre) -> 
     s
 }
 
+/// The combined Q measured and the model's at the annulus centred on `r_over_h` scale
+/// lengths, read back from a table [`csv`] wrote (a run's toomre.csv); `None` where the
+/// table has no such annulus or is not one of these tables.
+pub fn read_combined_at(table: &str, r_over_h: f64) -> Option<(f64, f64)> {
+    let mut lines = table.lines();
+    let header: Vec<&str> = lines.next()?.split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name);
+    let (at, q, q_model) = (col("r_over_h")?, col("q")?, col("q_model")?);
+    lines.find_map(|line| {
+        let f: Vec<&str> = line.split(',').collect();
+        let value = |i: usize| f.get(i)?.trim().parse::<f64>().ok();
+        // the table prints r/h to 4 decimals
+        ((value(at)? - r_over_h).abs() < 5e-5).then_some((value(q)?, value(q_model)?))
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -113,5 +129,13 @@ mod tests {
         let gamma = 1.0 / (1.0 + ss * cs / (sg * sr));
         let eq = gamma * cs * k / (PI * G_ASTRO * sg);
         assert!((q.combined / eq - 1.0).abs() < 1e-12, "{} {eq}", q.combined);
+    }
+
+    #[test]
+    fn the_combined_q_is_read_back_from_its_annulus() {
+        let table = "r_kpc,r_over_h,q,q_model\n1.0,0.5000,0.9,0.8\n5.0,2.5000,0.694,0.719\n";
+        assert_eq!(read_combined_at(table, 2.5), Some((0.694, 0.719)));
+        assert_eq!(read_combined_at(table, 2.0), None);
+        assert_eq!(read_combined_at("step,time\n1,2.5\n", 2.5), None);
     }
 }

@@ -1,13 +1,15 @@
 //! A sweep's summary, read back from its directory: per row its status, the time and step
 //! reached, wall time and max |dE/E0| (energy.csv, the manifest), and where the run has
-//! them its contour's λ and t_d (`galmix analyze lyapunov`'s library with its defaults:
-//! contour 0, kinematic shear removal, the window from 200 Myr to the last row) and the
-//! first Type I and Type II tracer times (`galmix analyze tracers`'s, its defaults).
-
+//! them a disk's initial Toomre Q at 2.5 h (toomre.csv, as Table 3.1 gives it, so that a
+//! sweep over models reads as λ against Q), its contour's λ and t_d (`galmix analyze
+//! lyapunov`'s library with its defaults: contour 0, kinematic shear removal, the window
+//! from 200 Myr to the last row) and the first Type I and Type II tracer times (`galmix
+//! analyze tracers`'s, its defaults).
 use super::row_state::{inspect, RowState};
 use super::{failures, Sweep};
 use crate::analysis::energy_curves::EnergyCurves;
 use crate::analysis::lyapunov::{LyapunovReport, ShearRemoval};
+use crate::analysis::toomre;
 use crate::analysis::tracer_errors::{analyze_run, DetectionOptions};
 use crate::config::Params;
 use crate::Result;
@@ -56,6 +58,9 @@ pub struct RowSummary {
     /// Of the finished run's last segment.
     pub wall_seconds: Option<f64>,
     pub max_energy_error: Option<f64>,
+    /// A disk's combined Q at 2.5 h at the start: measured from its particles, and the
+    /// model's (thesis eqs. 1.3-1.5).
+    pub toomre_q: Option<(f64, f64)>,
     pub lyapunov: Measured<Exponent>,
     /// First appearance of a Type I / Type II error over all contours [Myr].
     pub first_type_i: Measured<f64>,
@@ -83,6 +88,7 @@ fn row_summary(sweep: &Sweep, dir: &Path, i: usize) -> RowSummary {
         steps: None,
         wall_seconds: None,
         max_energy_error: None,
+        toomre_q: None,
         lyapunov: Err("not run".into()),
         first_type_i: Err("not run".into()),
         first_type_ii: Err("not run".into()),
@@ -127,6 +133,9 @@ fn measure(root: &Path, params: &Params, s: &mut RowSummary) {
         s.time = Some(units.internal_time_to_param(time));
         s.max_energy_error = Some(err);
     }
+    s.toomre_q = std::fs::read_to_string(root.join("toomre.csv"))
+        .ok()
+        .and_then(|t| toomre::read_combined_at(&t, 2.5));
     s.lyapunov = if root.join("contour.csv").exists() {
         lyapunov(root, params)
     } else {
@@ -195,7 +204,7 @@ fn energy_reached(path: &Path) -> Option<(u64, f64, f64)> {
     Some((*c.step.last()?, *c.time.last()?, c.max_relative_error()))
 }
 
-pub const SUMMARY_HEADER: &str = "row,status,time,time_unit,steps,wall_s,max_de_e0,lambda_per_myr,sigma_lambda,t_d_myr,sigma_t_d,first_type_i_myr,first_type_ii_myr,note";
+pub const SUMMARY_HEADER: &str = "row,status,time,time_unit,steps,wall_s,max_de_e0,toomre_q_2p5h,toomre_q_2p5h_model,lambda_per_myr,sigma_lambda,t_d_myr,sigma_t_d,first_type_i_myr,first_type_ii_myr,note";
 
 /// `dir/summary.csv`: [`SUMMARY_HEADER`], one line per row, empty fields where a
 /// measurement is missing (its reason in `note`).
@@ -224,6 +233,8 @@ pub fn write_summary(dir: &Path, rows: &[RowSummary]) -> Result<()> {
             opt(r.steps.map(|s| s.to_string())),
             opt(r.wall_seconds.map(|w| format!("{w:.3}"))),
             opt(r.max_energy_error.map(|e| format!("{e:e}"))),
+            opt(r.toomre_q.map(|q| format!("{}", q.0))),
+            opt(r.toomre_q.map(|q| format!("{}", q.1))),
             opt(l.map(|l| format!("{:e}", l.lambda))),
             opt(l.map(|l| format!("{:e}", l.sigma_lambda))),
             opt(l.map(|l| format!("{:e}", l.doubling_time))),
@@ -245,13 +256,14 @@ impl fmt::Display for SummaryTable<'_> {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         writeln!(
             f,
-            "{:<12} {:<11} {:>10} {:>8} {:>9} {:>10} {:>10} {:>16} {:>8} {:>8}",
+            "{:<12} {:<11} {:>10} {:>8} {:>9} {:>10} {:>7} {:>10} {:>16} {:>8} {:>8}",
             "row",
             "status",
             "time",
             "steps",
             "wall [s]",
             "max|dE/E0|",
+            "Q(2.5h)",
             "λ [1/Myr]",
             "t_d [Myr]",
             "Type I",
@@ -266,13 +278,14 @@ impl fmt::Display for SummaryTable<'_> {
                 .map_or_else(dash, |t| format!("{t:.2} {}", r.time_unit));
             writeln!(
                 f,
-                "{:<12} {:<11} {:>10} {:>8} {:>9} {:>10} {:>10} {:>16} {:>8} {:>8}",
+                "{:<12} {:<11} {:>10} {:>8} {:>9} {:>10} {:>7} {:>10} {:>16} {:>8} {:>8}",
                 r.name,
                 r.status.name(),
                 time,
                 r.steps.map_or_else(dash, |s| s.to_string()),
                 r.wall_seconds.map_or_else(dash, |w| format!("{w:.1}")),
                 r.max_energy_error.map_or_else(dash, |e| format!("{e:.3e}")),
+                r.toomre_q.map_or_else(dash, |q| format!("{:.3}", q.0)),
                 l.map_or_else(dash, |l| format!("{:.3e}", l.lambda)),
                 l.map_or_else(dash, |l| format!(
                     "{:.0} ± {:.0}",
