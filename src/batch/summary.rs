@@ -5,6 +5,7 @@
 //! lyapunov`'s library with its defaults: contour 0, kinematic shear removal, the window
 //! from 200 Myr to the last row) and the first Type I and Type II tracer times (`galmix
 //! analyze tracers`'s, its defaults).
+
 use super::row_state::{inspect, RowState};
 use super::{failures, Sweep};
 use crate::analysis::energy_curves::EnergyCurves;
