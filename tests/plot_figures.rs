@@ -2,7 +2,9 @@
 //! (src/app/plot_energy.rs): the contour's length as drawn is its closed polyline's, the
 //! members are joined in the order the membership gives (another order draws another
 //! picture), gas is drawn red and tracers blue, and bad inputs are clear errors; the
-//! energy figure reports the largest |E - E0| / |E0| of the rows it drew.
+//! energy figure reports the largest |E - E0| / |E0| of the rows it drew; `galmix plot
+//! sweep`'s Q-λ figure (src/app/plot_sweep.rs) puts each row at its Q and λ and names the
+//! rows it leaves out.
 
 use galmix::app::plot_contour::{contour_plot, ContourPlotOptions};
 use galmix::io::contour_membership::{self, Membership};
@@ -190,4 +192,83 @@ fn the_energy_figure_reports_the_rows_it_drew() {
     assert!(stdout.contains("11 rows"), "{stdout}");
     assert!(stdout.contains("max |dE/E0| = 3.000e-2"), "{stdout}");
     assert!(!pixels(&dir.path().join("energy.png")).is_empty());
+}
+
+/// A finished disk row of a sweep with the model's Q and the given λ (or why there is none).
+fn row(name: &str, q: Option<f64>, lambda: Result<f64, &str>) -> galmix::batch::RowSummary {
+    use galmix::batch::Exponent;
+    galmix::batch::RowSummary {
+        name: name.into(),
+        status: galmix::batch::Status::Done,
+        time: Some(330.0),
+        time_unit: "Myr",
+        steps: Some(330),
+        wall_seconds: Some(1.0),
+        max_energy_error: Some(1e-4),
+        toomre_q: q.map(|q| (q * 1.1, q)),
+        lyapunov: lambda
+            .map(|l| Exponent {
+                lambda: l,
+                sigma_lambda: 1e-4,
+                doubling_time: 2f64.ln() / l,
+                sigma_doubling_time: 1.0,
+            })
+            .map_err(String::from),
+        first_type_i: Err("none".into()),
+        first_type_ii: Err("none".into()),
+        note: String::new(),
+    }
+}
+
+#[test]
+fn the_q_lambda_figure_puts_each_row_at_its_q_and_lambda() {
+    use galmix::app::plot_sweep::{q_lambda_figure, q_lambda_points};
+    let mut not_run = row("m147", None, Err("not run"));
+    not_run.status = galmix::batch::Status::NotStarted;
+    let rows = [
+        row("m63", Some(0.72), Ok(0.018)),
+        row("evrard", None, Err("no contour")),
+        row("m165", Some(3.2), Ok(0.006)),
+        row("m118", Some(0.89), Err("no exponential growth")),
+        not_run,
+    ];
+    let (points, left_out) = q_lambda_points(&rows);
+    let drawn: Vec<(&str, f64, f64)> = points
+        .iter()
+        .map(|p| (p.name.as_str(), p.q, p.lambda))
+        .collect();
+    assert_eq!(drawn, [("m63", 0.72, 0.018), ("m165", 3.2, 0.006)]);
+    assert!((points[0].two_sigma - 2e-4).abs() < 1e-15);
+    let why = left_out.join("; ");
+    for part in [
+        "evrard (no toomre.csv",
+        "m118 (no λ: no exponential growth)",
+        "m147 (not started)",
+    ] {
+        assert!(why.contains(part), "{why}");
+    }
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("q.png");
+    q_lambda_figure(&points, "test", &out).unwrap();
+    // the markers' blue (the error bars a darker one): the low-Q, fast-mixing row left and high, the other right and low
+    let px = pixels(&out);
+    let w = 960;
+    let blue: Vec<(usize, usize)> = (0..px.len())
+        .filter(|&i| px[i] == [30, 90, 220])
+        .map(|i| (i % w, i / w))
+        .collect();
+    let (left, right): (Vec<_>, Vec<_>) = blue.iter().partition(|p| p.0 < w / 2);
+    let mean_y = |v: &[&(usize, usize)]| v.iter().map(|p| p.1 as f64).sum::<f64>() / v.len() as f64;
+    assert!(
+        left.len() > 50 && right.len() > 50,
+        "{} {}",
+        left.len(),
+        right.len()
+    );
+    assert!(
+        mean_y(&left) + 100.0 < mean_y(&right),
+        "{} {}",
+        mean_y(&left),
+        mean_y(&right)
+    );
 }

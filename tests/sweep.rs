@@ -357,4 +357,13 @@ base = "{0}/model165.toml"
     );
     let status = text(&galmix(tmp.path(), &["sweep", "status", "out"]));
     assert!(status.contains("Q(2.5h)"), "{status}");
+    // 0.5 Myr gives no λ: the Q-λ figure has nothing to draw, and says why
+    let plot = galmix(tmp.path(), &["plot", "sweep", "out"]);
+    let t = text(&plot);
+    assert!(!plot.status.success(), "{t}");
+    assert!(
+        t.contains("no row has both a Toomre Q and a λ") && t.contains("m165 (no λ: contour 0"),
+        "{t}"
+    );
+    assert!(!tmp.path().join("out/q_lambda.png").exists());
 }

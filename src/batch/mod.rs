@@ -25,7 +25,9 @@ mod sweep_file;
 pub use row_state::{inspect, RowState};
 pub use runner::{prepare, run_sweep, run_sweep_on, Backends, RowOutcome};
 pub use slurm::{sbatch_script, SlurmOptions};
-pub use summary::{summarize, write_summary, RowSummary, Status, SummaryTable, SUMMARY_HEADER};
+pub use summary::{
+    summarize, write_summary, Exponent, RowSummary, Status, SummaryTable, SUMMARY_HEADER,
+};
 pub use sweep_file::{Row, Sweep};
 
 /// Write `text` to `path` by a temporary file named for this process, then rename: the

@@ -286,7 +286,7 @@ impl fmt::Display for SummaryTable<'_> {
                 r.steps.map_or_else(dash, |s| s.to_string()),
                 r.wall_seconds.map_or_else(dash, |w| format!("{w:.1}")),
                 r.max_energy_error.map_or_else(dash, |e| format!("{e:.3e}")),
-                r.toomre_q.map_or_else(dash, |q| format!("{:.3}", q.0)),
+                r.toomre_q.map_or_else(dash, |q| format!("{:.3}", q.1)),
                 l.map_or_else(dash, |l| format!("{:.3e}", l.lambda)),
                 l.map_or_else(dash, |l| format!(
                     "{:.0} ± {:.0}",

@@ -1,7 +1,7 @@
 //! `galmix plot density SNAPSHOT`, `galmix plot contour SNAPSHOT`, `galmix plot energy
-//! RUN_DIR` and `galmix plot length RUN_DIR`: the figures of src/app/plot.rs,
-//! plot_contour.rs, plot_energy.rs and plot_length.rs, each with a line saying what was
-//! drawn.
+//! RUN_DIR`, `galmix plot length RUN_DIR` and `galmix plot sweep DIR`: the figures of
+//! src/app/plot.rs, plot_contour.rs, plot_energy.rs, plot_length.rs and plot_sweep.rs,
+//! each with a line saying what was drawn.
 
 use crate::analysis::energy_curves::EnergyCurves;
 use crate::analysis::lyapunov::{LyapunovReport, ShearRemoval};
@@ -9,6 +9,7 @@ use crate::app::plot::{density_map, DensityMapOptions, DensityMapSummary};
 use crate::app::plot_contour::{contour_plot, ContourPlotOptions};
 use crate::app::plot_energy::energy_plot;
 use crate::app::plot_length::length_figure;
+use crate::app::plot_sweep::{q_lambda_figure, q_lambda_points};
 use crate::io::{contour_membership, snapshot};
 use crate::Error;
 use clap::Subcommand;
@@ -72,6 +73,15 @@ pub(super) enum PlotCommand {
         #[arg(long, short)]
         out: Option<PathBuf>,
     },
+    /// A sweep over disk models as the Q-λ relation: each row's λ ± 2σ (its summary's:
+    /// kinematic shear removal, from 200 Myr) against its model's Toomre Q at 2.5 h.
+    Sweep {
+        /// The sweep's directory (`galmix sweep run ... --out DIR`).
+        dir: PathBuf,
+        /// Output PNG (default: DIR/q_lambda.png).
+        #[arg(long, short)]
+        out: Option<PathBuf>,
+    },
     /// Kinetic, thermal, potential and total energy against time, from RUN_DIR/energy.csv.
     Energy {
         run_dir: PathBuf,
@@ -86,6 +96,7 @@ pub(super) fn execute(which: PlotCommand) -> anyhow::Result<()> {
         PlotCommand::Density { map, pixels, range } => density(map, pixels, range),
         PlotCommand::Contour { map } => contour(map),
         PlotCommand::Energy { run_dir, out } => energy(&run_dir, out),
+        PlotCommand::Sweep { dir, out } => sweep(&dir, out),
         PlotCommand::Length {
             run_dir,
             contour,
@@ -265,4 +276,38 @@ impl fmt::Display for Drawn<'_> {
             s.sigma_floor
         )
     }
+}
+
+fn sweep(dir: &Path, out: Option<PathBuf>) -> anyhow::Result<()> {
+    let out = out.unwrap_or_else(|| dir.join("q_lambda.png"));
+    crate::io::atomic::check_target(&out)?;
+    let (sweep, rows) = super::sweep::load_summary(dir)?;
+    let (points, left_out) = q_lambda_points(&rows);
+    if points.is_empty() {
+        return Err(Error::Invalid(format!(
+            "{}: no row has both a Toomre Q and a λ to draw: {}",
+            dir.display(),
+            left_out.join(", ")
+        ))
+        .into());
+    }
+    q_lambda_figure(
+        &points,
+        &format!("λ against Q: {}", sweep.description),
+        &out,
+    )?;
+    let drawn: Vec<String> = points
+        .iter()
+        .map(|p| {
+            format!(
+                "{} Q {:.3} λ {:.5} ± {:.5}",
+                p.name, p.q, p.lambda, p.two_sigma
+            )
+        })
+        .collect();
+    println!("wrote {}: {}", out.display(), drawn.join("; "));
+    if !left_out.is_empty() {
+        println!("  not drawn: {}", left_out.join(", "));
+    }
+    Ok(())
 }

@@ -179,6 +179,13 @@ fn slurm(sweep: &Sweep, dir: &Path, args: &RunArgs, threads: Option<usize>) -> a
 }
 
 fn status(dir: &Path) -> anyhow::Result<()> {
+    let (_, rows) = load_summary(dir)?;
+    print!("{}", SummaryTable(&rows));
+    Ok(())
+}
+
+/// The sweep of directory `dir` (its sweep.toml) and the summary of its rows.
+pub(super) fn load_summary(dir: &Path) -> anyhow::Result<(Sweep, Vec<batch::RowSummary>)> {
     let file = dir.join("sweep.toml");
     if !file.exists() {
         bail!(
@@ -188,6 +195,5 @@ fn status(dir: &Path) -> anyhow::Result<()> {
     }
     let sweep = Sweep::load(&file)?;
     let rows = batch::summarize(&sweep, dir);
-    print!("{}", SummaryTable(&rows));
-    Ok(())
+    Ok((sweep, rows))
 }
