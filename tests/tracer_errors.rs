@@ -2,7 +2,8 @@
 //! a clean disk snapshot flags nothing; a tracer lifted 3 kpc out of the layer or made
 //! ten times hotter than the gas around it is Type I at once; a tracer 3 c_s off the gas
 //! flow is Type II at its m-th snapshot running and not before, and one off for m − 1
-//! snapshots never; the Evrard tracer sphere flags fewer than 1% of its tracers.
+//! snapshots never; the Evrard tracer sphere flags fewer than 1% of its tracers; the gas's
+//! own distances from its layer have the quantiles of its sech² profile.
 
 use galmix::analysis::tracer_errors::{
     analyze_run, measure, DetectionOptions, ErrorKind, GasLayer, TracerErrorDetector,
@@ -68,8 +69,8 @@ fn tracer(p: &Particles, id: u64) -> usize {
     p.id.iter().position(|&i| i == id).unwrap()
 }
 
-/// The kinds flagged at the one snapshot `p`, per tracer id.
-fn flags_of(p: &Particles) -> Vec<(u64, ErrorKind)> {
+/// The detection's report of the one snapshot `p` (a disk).
+fn report_of(p: &Particles) -> galmix::analysis::tracer_errors::TracerErrorReport {
     let units = galmix::units::Units::new(galmix::units::System::Astro, 1.0, 1.0, 0.6);
     let mut d = TracerErrorDetector::new(
         DetectionOptions::default(),
@@ -79,7 +80,23 @@ fn flags_of(p: &Particles) -> Vec<(u64, ErrorKind)> {
         true,
     );
     d.add("snap", 0.0, p, &[]);
-    d.finish().flags.iter().map(|f| (f.id, f.kind)).collect()
+    d.finish()
+}
+
+/// The kinds flagged at the one snapshot `p`, per tracer id.
+fn flags_of(p: &Particles) -> Vec<(u64, ErrorKind)> {
+    report_of(p).flags.iter().map(|f| (f.id, f.kind)).collect()
+}
+
+#[test]
+fn the_gas_own_layer_distances_have_the_quantiles_of_its_sech2_profile() {
+    // ρ ∝ sech²(z/z0): P(|z| < x z0) = tanh x and σ_z = z0 π/(2√3), so the median of
+    // |z|/σ_z is atanh(0.5) 2√3/π = 0.606 and the 99th percentile atanh(0.99) 2√3/π = 2.918
+    let t = report_of(&disk()).gas_layer_tail;
+    let in_sigma = |p: f64| p.atanh() * 2.0 * 3f64.sqrt() / std::f64::consts::PI;
+    assert_eq!(t.samples, 2000);
+    assert!((t.median / in_sigma(0.5) - 1.0).abs() < 0.05, "{t:?}");
+    assert!((t.p99 / in_sigma(0.99) - 1.0).abs() < 0.1, "{t:?}");
 }
 
 #[test]

@@ -227,6 +227,16 @@ pub fn gas_offsets(p: &Particles, domain: &Domain, gamma: f64) -> Vec<f64> {
         .collect()
 }
 
+/// The Type I layer measure of the gas itself, |z_j − z̄(R_j)| / σ_z(R_j) in j's own
+/// annulus, for every gas particle of `p`: how far out the layer's own tail reaches, the
+/// gas that a tracer following it would be.
+pub fn gas_layer_distances(p: &Particles, layer: &GasLayer) -> Vec<f64> {
+    p.indices_of(Kind::Gas)
+        .into_iter()
+        .map(|j| layer.distance(p.pos[j]))
+        .collect()
+}
+
 /// The kinds of error a flag names.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize)]
 pub enum ErrorKind {
@@ -363,6 +373,8 @@ pub struct TracerErrorReport {
     pub offset_tail: Tail,
     /// The same |Δv|/c_s of the gas itself ([`gas_offsets`]).
     pub gas_offset_tail: Tail,
+    /// The same |Δz|/σ_z of the gas itself ([`gas_layer_distances`]; disks).
+    pub gas_layer_tail: Tail,
 }
 
 mod detector;

@@ -36,8 +36,8 @@ pub struct TracerErrorDetector {
     streak: HashMap<u64, usize>,
     flagged: HashMap<u64, [bool; 2]>,
     seen: std::collections::HashSet<u64>,
-    /// |Δz|/σ_z, heat and |Δv|/c_s of the tracers; |Δv|/c_s of the gas.
-    measures: [Vec<f64>; 4],
+    /// |Δz|/σ_z, heat and |Δv|/c_s of the tracers; |Δv|/c_s and |Δz|/σ_z of the gas.
+    measures: [Vec<f64>; 5],
     report: Vec<SnapshotCounts>,
     first: Vec<FirstAppearance>,
     flags: Vec<Flag>,
@@ -106,6 +106,9 @@ impl TracerErrorDetector {
         };
         let measures = measure(p, &self.domain, self.gamma, layer.as_ref());
         self.measures[3].extend(gas_offsets(p, &self.domain, self.gamma));
+        if let Some(l) = &layer {
+            self.measures[4].extend(gas_layer_distances(p, l));
+        }
         let mut contour_of: HashMap<u64, u32> = HashMap::new();
         for c in contours {
             for &id in &c.members {
@@ -190,7 +193,7 @@ impl TracerErrorDetector {
     /// The report of every snapshot fed.
     pub fn finish(self) -> TracerErrorReport {
         let count = |t: usize| self.flagged.values().filter(|f| f[t]).count();
-        let [layer, heat, offset, gas_offset] = self.measures;
+        let [layer, heat, offset, gas_offset, gas_layer] = self.measures;
         TracerErrorReport {
             options: self.options,
             disk: self.disk,
@@ -204,6 +207,7 @@ impl TracerErrorDetector {
             heat_tail: Tail::of(heat),
             offset_tail: Tail::of(offset),
             gas_offset_tail: Tail::of(gas_offset),
+            gas_layer_tail: Tail::of(gas_layer),
         }
     }
 }
@@ -287,6 +291,7 @@ impl fmt::Display for TracerErrorReport {
         }
         for (name, t) in [
             ("|dz|/sigma_z", &self.layer_tail),
+            ("|dz|/sigma_z of the gas itself", &self.gas_layer_tail),
             ("u_t/max u_gas", &self.heat_tail),
             ("|dv|/c_s", &self.offset_tail),
             ("|dv|/c_s of the gas itself", &self.gas_offset_tail),
