@@ -289,7 +289,7 @@ impl fmt::Display for SummaryTable<'_> {
                 r.toomre_q.map_or_else(dash, |q| format!("{:.3}", q.1)),
                 l.map_or_else(dash, |l| format!("{:.3e}", l.lambda)),
                 l.map_or_else(dash, |l| format!(
-                    "{:.0} ± {:.0}",
+                    "{:.1} ± {:.1}",
                     l.doubling_time,
                     2.0 * l.sigma_doubling_time
                 )),
