@@ -357,6 +357,11 @@ base = "{0}/model165.toml"
     );
     let status = text(&galmix(tmp.path(), &["sweep", "status", "out"]));
     assert!(status.contains("Q(2.5h)"), "{status}");
+    assert!(status.contains("between 200 and"), "{status}");
+    // the fit's window is the caller's
+    let args = ["sweep", "status", "out", "--from", "0.1", "--to", "0.4"];
+    let status = text(&galmix(tmp.path(), &args));
+    assert!(status.contains("between 0.1 and 0.4 Myr"), "{status}");
     // 0.5 Myr gives no λ: the Q-λ figure has nothing to draw, and says why
     let plot = galmix(tmp.path(), &["plot", "sweep", "out"]);
     let t = text(&plot);

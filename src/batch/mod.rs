@@ -26,7 +26,8 @@ pub use row_state::{inspect, RowState};
 pub use runner::{prepare, run_sweep, run_sweep_on, Backends, RowOutcome};
 pub use slurm::{sbatch_script, SlurmOptions};
 pub use summary::{
-    summarize, write_summary, Exponent, RowSummary, Status, SummaryTable, SUMMARY_HEADER,
+    summarize, summarize_with, write_summary, Exponent, FitWindow, RowSummary, Status,
+    SummaryTable, SUMMARY_HEADER,
 };
 pub use sweep_file::{Row, Sweep};
 

@@ -2,9 +2,9 @@
 //! reached, wall time and max |dE/E0| (energy.csv, the manifest), and where the run has
 //! them a disk's initial Toomre Q at 2.5 h (toomre.csv, as Table 3.1 gives it, so that a
 //! sweep over models reads as λ against Q), its contour's λ and t_d (`galmix analyze
-//! lyapunov`'s library with its defaults: contour 0, kinematic shear removal, the window
-//! from 200 Myr to the last row) and the first Type I and Type II tracer times (`galmix
-//! analyze tracers`'s, its defaults).
+//! lyapunov`'s library on contour 0, by default with its kinematic shear removal over the
+//! window from 200 Myr to the last row, [`FitWindow`]) and the first Type I and Type II
+//! tracer times (`galmix analyze tracers`'s, its defaults).
 
 use super::row_state::{inspect, RowState};
 use super::{failures, Sweep};
@@ -70,14 +70,40 @@ pub struct RowSummary {
     pub note: String,
 }
 
-/// The summary of every row of `sweep` in `dir`, from what is on disk.
+/// How each row's λ is fitted: the shear removal and the window [Myr] (to the last row
+/// where `to` is None).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FitWindow {
+    pub shear: ShearRemoval,
+    pub from: f64,
+    pub to: Option<f64>,
+}
+
+impl Default for FitWindow {
+    /// The thesis's: kinematic removal, from 200 Myr on (§5.1).
+    fn default() -> Self {
+        FitWindow {
+            shear: ShearRemoval::Kinematic,
+            from: 200.0,
+            to: None,
+        }
+    }
+}
+
+/// The summary of every row of `sweep` in `dir`, from what is on disk, λ fitted by
+/// [`FitWindow::default`].
 pub fn summarize(sweep: &Sweep, dir: &Path) -> Vec<RowSummary> {
+    summarize_with(sweep, dir, FitWindow::default())
+}
+
+/// [`summarize`] with λ fitted by `fit`.
+pub fn summarize_with(sweep: &Sweep, dir: &Path, fit: FitWindow) -> Vec<RowSummary> {
     (0..sweep.rows.len())
-        .map(|i| row_summary(sweep, dir, i))
+        .map(|i| row_summary(sweep, dir, i, fit))
         .collect()
 }
 
-fn row_summary(sweep: &Sweep, dir: &Path, i: usize) -> RowSummary {
+fn row_summary(sweep: &Sweep, dir: &Path, i: usize, fit: FitWindow) -> RowSummary {
     let name = sweep.rows[i].name.clone();
     let root = dir.join(&name);
     let failure = failures::read(dir, &name);
@@ -120,13 +146,13 @@ fn row_summary(sweep: &Sweep, dir: &Path, i: usize) -> RowSummary {
         s.wall_seconds = Some(f.wall_seconds);
     }
     if matches!(state, RowState::Done(_) | RowState::Resume { .. }) {
-        measure(&root, &params, &mut s);
+        measure(&root, &params, fit, &mut s);
     }
     s
 }
 
 /// The measurements of the run in `root` (its own parameters' units).
-fn measure(root: &Path, params: &Params, s: &mut RowSummary) {
+fn measure(root: &Path, params: &Params, fit: FitWindow, s: &mut RowSummary) {
     let units = params.units.resolve();
     s.time_unit = units.time_unit_name();
     if let Some((step, time, err)) = energy_reached(&root.join("energy.csv")) {
@@ -138,7 +164,7 @@ fn measure(root: &Path, params: &Params, s: &mut RowSummary) {
         .ok()
         .and_then(|t| toomre::read_combined_at(&t, 2.5));
     s.lyapunov = if root.join("contour.csv").exists() {
-        lyapunov(root, params)
+        lyapunov(root, params, fit)
     } else {
         Err("no contour".into())
     };
@@ -167,15 +193,15 @@ fn measure(root: &Path, params: &Params, s: &mut RowSummary) {
     }
 }
 
-fn lyapunov(root: &Path, params: &Params) -> Measured<Exponent> {
+fn lyapunov(root: &Path, params: &Params, fit: FitWindow) -> Measured<Exponent> {
     let units = params.units.resolve();
     let report = LyapunovReport::new(
         root,
         &units,
         params.sph.gamma,
         0,
-        ShearRemoval::Kinematic,
-        (200.0, None),
+        fit.shear,
+        (fit.from, fit.to),
     )
     .map_err(|e| short(&e.to_string()))?;
     match report.on_length.fit.fit() {

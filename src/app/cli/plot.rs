@@ -73,11 +73,13 @@ pub(super) enum PlotCommand {
         #[arg(long, short)]
         out: Option<PathBuf>,
     },
-    /// A sweep over disk models as the Q-λ relation: each row's λ ± 2σ (its summary's:
-    /// kinematic shear removal, from 200 Myr) against its model's Toomre Q at 2.5 h.
+    /// A sweep over disk models as the Q-λ relation: each row's λ ± 2σ (its summary's,
+    /// as `sweep status` fits it) against its model's Toomre Q at 2.5 h.
     Sweep {
         /// The sweep's directory (`galmix sweep run ... --out DIR`).
         dir: PathBuf,
+        #[command(flatten)]
+        fit: super::sweep::FitArgs,
         /// Output PNG (default: DIR/q_lambda.png).
         #[arg(long, short)]
         out: Option<PathBuf>,
@@ -96,7 +98,7 @@ pub(super) fn execute(which: PlotCommand) -> anyhow::Result<()> {
         PlotCommand::Density { map, pixels, range } => density(map, pixels, range),
         PlotCommand::Contour { map } => contour(map),
         PlotCommand::Energy { run_dir, out } => energy(&run_dir, out),
-        PlotCommand::Sweep { dir, out } => sweep(&dir, out),
+        PlotCommand::Sweep { dir, fit, out } => sweep(&dir, fit.window(), out),
         PlotCommand::Length {
             run_dir,
             contour,
@@ -278,10 +280,10 @@ impl fmt::Display for Drawn<'_> {
     }
 }
 
-fn sweep(dir: &Path, out: Option<PathBuf>) -> anyhow::Result<()> {
+fn sweep(dir: &Path, fit: crate::batch::FitWindow, out: Option<PathBuf>) -> anyhow::Result<()> {
     let out = out.unwrap_or_else(|| dir.join("q_lambda.png"));
     crate::io::atomic::check_target(&out)?;
-    let (sweep, rows) = super::sweep::load_summary(dir)?;
+    let (sweep, rows) = super::sweep::load_summary(dir, fit)?;
     let (points, left_out) = q_lambda_points(&rows);
     if points.is_empty() {
         return Err(Error::Invalid(format!(

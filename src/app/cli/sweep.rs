@@ -3,8 +3,9 @@
 //! `--dry-run` (what each row would do), or `--slurm` (a job array script to submit).
 //! `galmix sweep status DIR`: the summary of what is on disk.
 
+use crate::analysis::lyapunov::ShearRemoval;
 use crate::backend::BackendKind;
-use crate::batch::{self, SlurmOptions, SummaryTable, Sweep};
+use crate::batch::{self, FitWindow, SlurmOptions, SummaryTable, Sweep};
 use anyhow::{bail, Context};
 use clap::Subcommand;
 use std::path::{Path, PathBuf};
@@ -18,7 +19,34 @@ pub(super) enum SweepCommand {
     Status {
         /// The sweep's directory (holding sweep.toml).
         dir: PathBuf,
+        #[command(flatten)]
+        fit: FitArgs,
     },
+}
+
+/// How the summary fits each row's λ (`analyze lyapunov`'s options).
+#[derive(clap::Args)]
+pub(super) struct FitArgs {
+    /// kinematic: ΔL = L − L_shear, the initial contour carried round the measured
+    /// rotation curve; linear: L − a − b t; none: L.
+    #[arg(long, value_enum, default_value = "kinematic")]
+    shear: ShearRemoval,
+    /// The fit's window [Myr]: from (the thesis's 200 Myr) to the last row or --to.
+    #[arg(long, default_value_t = 200.0)]
+    from: f64,
+    /// The window's end [Myr] (default: the last row).
+    #[arg(long)]
+    to: Option<f64>,
+}
+
+impl FitArgs {
+    pub(super) fn window(&self) -> FitWindow {
+        FitWindow {
+            shear: self.shear,
+            from: self.from,
+            to: self.to,
+        }
+    }
 }
 
 #[derive(clap::Args)]
@@ -62,7 +90,7 @@ pub(super) struct RunArgs {
 pub(super) fn execute(which: SweepCommand, threads: Option<usize>) -> anyhow::Result<()> {
     match which {
         SweepCommand::Run(args) => run(args, threads),
-        SweepCommand::Status { dir } => status(&dir),
+        SweepCommand::Status { dir, fit } => status(&dir, fit.window()),
     }
 }
 
@@ -178,14 +206,17 @@ fn slurm(sweep: &Sweep, dir: &Path, args: &RunArgs, threads: Option<usize>) -> a
     Ok(())
 }
 
-fn status(dir: &Path) -> anyhow::Result<()> {
-    let (_, rows) = load_summary(dir)?;
+fn status(dir: &Path, fit: FitWindow) -> anyhow::Result<()> {
+    let (_, rows) = load_summary(dir, fit)?;
     print!("{}", SummaryTable(&rows));
     Ok(())
 }
 
-/// The sweep of directory `dir` (its sweep.toml) and the summary of its rows.
-pub(super) fn load_summary(dir: &Path) -> anyhow::Result<(Sweep, Vec<batch::RowSummary>)> {
+/// The sweep of directory `dir` (its sweep.toml) and the summary of its rows, λ by `fit`.
+pub(super) fn load_summary(
+    dir: &Path,
+    fit: FitWindow,
+) -> anyhow::Result<(Sweep, Vec<batch::RowSummary>)> {
     let file = dir.join("sweep.toml");
     if !file.exists() {
         bail!(
@@ -194,6 +225,6 @@ pub(super) fn load_summary(dir: &Path) -> anyhow::Result<(Sweep, Vec<batch::RowS
         );
     }
     let sweep = Sweep::load(&file)?;
-    let rows = batch::summarize(&sweep, dir);
+    let rows = batch::summarize_with(&sweep, dir, fit);
     Ok((sweep, rows))
 }
