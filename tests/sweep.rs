@@ -362,6 +362,18 @@ base = "{0}/model165.toml"
     let args = ["sweep", "status", "out", "--from", "0.1", "--to", "0.4"];
     let status = text(&galmix(tmp.path(), &args));
     assert!(status.contains("between 0.1 and 0.4 Myr"), "{status}");
+    // a reader that stops reading (`| head`) ends the status quietly, without a panic
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_galmix"))
+        .args(["sweep", "status", "out"])
+        .current_dir(tmp.path())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let closed = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&closed.stderr);
+    assert!(!err.contains("panicked"), "{err}");
     // 0.5 Myr gives no λ: the Q-λ figure has nothing to draw, and says why
     let plot = galmix(tmp.path(), &["plot", "sweep", "out"]);
     let t = text(&plot);

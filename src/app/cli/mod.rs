@@ -119,7 +119,18 @@ fn execute(cli: Cli) -> anyhow::Result<()> {
     }
 }
 
+/// Let a closed pipe end the process as it ends `cat` or `grep`, silently: Rust ignores
+/// SIGPIPE, so `galmix sweep status DIR | head` would otherwise panic in `println!`.
+fn quiet_broken_pipe() {
+    #[cfg(unix)]
+    // SAFETY: restores the default disposition of one signal before any thread starts.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
 pub fn main() -> std::process::ExitCode {
+    quiet_broken_pipe();
     logging::install();
     match execute(Cli::parse()) {
         Ok(()) => std::process::ExitCode::SUCCESS,
