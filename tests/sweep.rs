@@ -2,7 +2,8 @@
 //! when done, resumes a stopped row from its checkpoint to the same bytes as an
 //! uninterrupted run, writes a Slurm script that runs only its task's row, refuses bad
 //! sweep files naming the row; and every sweep file shipped in params/sweeps/ resolves.
-//! A sweep over disk models reports each one's initial Toomre Q, as its run logged it.
+//! A sweep over disk models reports each one's initial Toomre Q, as its run logged it, and
+//! its status ends quietly when its reader stops reading.
 
 mod common;
 
