@@ -338,7 +338,13 @@ base = "{0}/model165.toml"
     for (line, row) in csv.lines().skip(1).zip(["m63", "m165"]) {
         let f: Vec<&str> = line.split(',').collect();
         let log = std::fs::read_to_string(tmp.path().join("out").join(row).join("log.txt"));
-        let (measured, model) = logged_q(&log.unwrap());
+        let log = log.unwrap();
+        // 300 gas particles of 3 x 10^7 M_sun: a kernel holds far more than a Jeans mass
+        assert!(
+            log.contains("below the Jeans mass of their kernel"),
+            "{log}"
+        );
+        let (measured, model) = logged_q(&log);
         let got: f64 = f[col("toomre_q_2p5h")].parse().unwrap();
         let got_model: f64 = f[col("toomre_q_2p5h_model")].parse().unwrap();
         assert!(

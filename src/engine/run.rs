@@ -283,6 +283,9 @@ fn step_loop(
         let done = reached(sim.time, t_end) || (max_steps > 0 && sim.step >= max_steps);
         if done || reached(sim.time, t_snap) {
             dir.write_snapshot(&sim, snapshot_index)?;
+            if let Some(line) = jeans_line(&sim) {
+                dir.say(&format!("snapshot {snapshot_index}: {line}"));
+            }
             if !sim.bin_occupancy.is_empty() {
                 dir.say(&format!(
                     "snapshot {snapshot_index}: particles per time bin (bin:count, step dt_max/2^bin) {}",
@@ -369,4 +372,24 @@ fn next_snapshot_time(params: &Params, t: f64, t_end: f64) -> f64 {
         k += 1.0;
     }
     (k * interval).min(t_end)
+}
+
+/// The gas that fails the Jeans condition (src/sph/jeans.rs), where self-gravity acts on
+/// gas and some fails it.
+fn jeans_line(sim: &Simulation) -> Option<String> {
+    if sim.params.gravity.solver == crate::gravity::params::GravitySolver::None {
+        return None;
+    }
+    let sph = &sim.params.sph;
+    let c =
+        crate::sph::jeans::unresolved_gas(&sim.particles, sph.gamma, sim.units.g, sph.n_neighbours);
+    (c.unresolved > 0).then(|| {
+        format!(
+            "{} of {} gas particles ({:.2}% of the gas mass) below the Jeans mass of their kernel, 2 N_ngb m (Bate & Burkert 1997; min M_J/(2 N_ngb m) = {:.3}): their collapse is not resolved",
+            c.unresolved,
+            c.gas,
+            100.0 * c.unresolved_mass_fraction,
+            c.min_ratio
+        )
+    })
 }
