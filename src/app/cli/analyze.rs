@@ -4,8 +4,9 @@
 //! (src/app/plot_length.rs). `tracers`: the tracers that stop following the gas
 //! (src/analysis/tracer_errors.rs), in its own module `analyze_tracers`. `ensemble`: runs
 //! that differ by one particle moved, against their control (`analyze_ensemble`).
+//! `jeans`: the gas below the Jeans mass of its kernel per snapshot (`analyze_jeans`).
 
-use super::{analyze_ensemble, analyze_tracers};
+use super::{analyze_ensemble, analyze_jeans, analyze_tracers};
 use crate::analysis::lyapunov::{LyapunovReport, ShearRemoval};
 use crate::io::atomic::check_target;
 use anyhow::{bail, Context};
@@ -26,6 +27,9 @@ pub(super) enum AnalyzeCommand {
     /// phase-space distance d(t) of eq. 5.5 over the gas matched by ID, its position-only
     /// part, λ and t_d ± 2σ per member (Tables 5.4, 5.5), Figs. 5.3, 5.5, 5.6.
     Ensemble(analyze_ensemble::Args),
+    /// The gas below the Jeans mass of its kernel, M_J < 2 N_ngb m (Bate & Burkert 1997),
+    /// per snapshot: where the run's collapse is not resolved.
+    Jeans(analyze_jeans::Args),
 }
 
 #[derive(clap::Args)]
@@ -59,6 +63,7 @@ pub(super) fn execute(which: AnalyzeCommand) -> anyhow::Result<()> {
         AnalyzeCommand::Lyapunov(args) => lyapunov(args),
         AnalyzeCommand::Tracers(args) => analyze_tracers::execute(args),
         AnalyzeCommand::Ensemble(args) => analyze_ensemble::execute(args),
+        AnalyzeCommand::Jeans(args) => analyze_jeans::execute(args),
     }
 }
 

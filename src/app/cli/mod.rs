@@ -5,6 +5,7 @@
 
 mod analyze;
 mod analyze_ensemble;
+mod analyze_jeans;
 mod analyze_tracers;
 mod bench;
 mod compare;
