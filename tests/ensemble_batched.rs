@@ -11,7 +11,7 @@
 //! unless GALMIX_REQUIRE_GPU is on (set, and not "0").
 
 mod common;
-use common::{files, galmix, gpu, params, serial};
+use common::{files, galmix, gpu, params, serial, text};
 
 use galmix::backend::cpu::CpuBackend;
 use galmix::backend::gpu::service::Service;
@@ -30,14 +30,6 @@ use rand_chacha::ChaCha8Rng;
 use std::path::Path;
 
 const MEMBERS: [&str; 3] = ["control", "px", "mx"];
-
-fn text(out: &std::process::Output) -> String {
-    format!(
-        "{}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    )
-}
 
 /// `galmix ensemble` of the control and two variants (particle 5 moved along ±x) with
 /// `sets` into `dir/out`, on the GPU, batched or each member alone; what it printed.

@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::galmix;
+use common::{galmix, text};
 use std::path::Path;
 
 fn evrard() -> String {
@@ -22,14 +22,6 @@ const TINY: [&str; 8] = [
     "--set",
     "output.checkpoint_every=5",
 ];
-
-fn text(out: &std::process::Output) -> String {
-    format!(
-        "{}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    )
-}
 
 fn ensemble(dir: &Path, perturb: &str) -> std::process::Output {
     let base = evrard();

@@ -5,15 +5,7 @@
 
 mod common;
 
-use common::galmix;
-
-fn text(out: &std::process::Output) -> String {
-    format!(
-        "{}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    )
-}
+use common::{galmix, text};
 
 /// Per logged snapshot k ≥ 1, the count of unresolved gas in the log's line.
 fn logged_counts(log: &str) -> Vec<(usize, usize)> {
@@ -28,31 +20,23 @@ fn logged_counts(log: &str) -> Vec<(usize, usize)> {
         .collect()
 }
 
+/// The log of Model 63 with 300 particles of each kind, run in `dir/disk` with `sets`.
+fn tiny_disk_log(dir: &std::path::Path, sets: &[&str]) -> String {
+    let model = format!("{}/params/model63.toml", env!("CARGO_MANIFEST_DIR"));
+    let sizes = ["n_star", "n_gas", "n_dark"].map(|n| format!("initial_conditions.disk.{n}=300"));
+    let mut args = vec!["--threads", "1", "run", &model, "--out", "disk"];
+    for set in sizes.iter().map(String::as_str).chain(sets.iter().copied()) {
+        args.extend(["--set", set]);
+    }
+    let run = galmix(dir, &args);
+    assert!(run.status.success(), "{}", text(&run));
+    std::fs::read_to_string(dir.join("disk/log.txt")).unwrap()
+}
+
 #[test]
 fn the_log_and_analyze_jeans_count_the_same_unresolved_gas() {
     let tmp = tempfile::tempdir().unwrap();
-    let model = format!("{}/params/model63.toml", env!("CARGO_MANIFEST_DIR"));
-    let args = [
-        "--threads",
-        "1",
-        "run",
-        &model,
-        "--set",
-        "initial_conditions.disk.n_star=300",
-        "--set",
-        "initial_conditions.disk.n_gas=300",
-        "--set",
-        "initial_conditions.disk.n_dark=300",
-        "--set",
-        "run.t_end=2",
-        "--set",
-        "output.snapshot_interval=1",
-        "--out",
-        "disk",
-    ];
-    let run = galmix(tmp.path(), &args);
-    assert!(run.status.success(), "{}", text(&run));
-    let log = std::fs::read_to_string(tmp.path().join("disk/log.txt")).unwrap();
+    let log = tiny_disk_log(tmp.path(), &["run.t_end=2", "output.snapshot_interval=1"]);
     let logged = logged_counts(&log);
     assert_eq!(logged.len(), 2, "{log}");
     let out = galmix(tmp.path(), &["analyze", "jeans", "disk"]);
@@ -78,20 +62,7 @@ fn the_log_and_analyze_jeans_count_the_same_unresolved_gas() {
 fn a_run_without_self_gravity_reports_no_jeans_line() {
     // the same disk, its gravity off: the gas that failed the condition fails nothing
     let tmp = tempfile::tempdir().unwrap();
-    let model = format!("{}/params/model63.toml", env!("CARGO_MANIFEST_DIR"));
-    let mut args = vec!["--threads", "1", "run", &model, "--out", "disk"];
-    for set in [
-        "initial_conditions.disk.n_star=300",
-        "initial_conditions.disk.n_gas=300",
-        "initial_conditions.disk.n_dark=300",
-        "run.t_end=1",
-        "gravity.solver=\"none\"",
-    ] {
-        args.extend(["--set", set]);
-    }
-    let run = galmix(tmp.path(), &args);
-    assert!(run.status.success(), "{}", text(&run));
-    let log = std::fs::read_to_string(tmp.path().join("disk/log.txt")).unwrap();
+    let log = tiny_disk_log(tmp.path(), &["run.t_end=1", "gravity.solver=\"none\""]);
     assert!(log.contains("snapshot 1 at"), "{log}");
     assert!(!log.contains("Jeans"), "{log}");
 }

@@ -7,7 +7,7 @@
 
 mod common;
 
-use common::galmix;
+use common::{galmix, text};
 use galmix::backend::BackendKind;
 use galmix::batch::{run_sweep, summarize, Status, Sweep};
 use galmix::engine::manifest::Manifest;
@@ -40,14 +40,6 @@ set = ["initial_conditions.evrard.tracers=true"]
     let path = dir.join("tiny.toml");
     std::fs::write(&path, text).unwrap();
     path
-}
-
-fn text(out: &std::process::Output) -> String {
-    format!(
-        "{}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    )
 }
 
 fn snapshots(root: &Path) -> Vec<(String, Vec<u8>)> {

@@ -23,6 +23,15 @@ pub fn params(overrides: &[&str]) -> Params {
 }
 
 /// The built binary run with `args` in `dir`; what it printed is echoed for the test log.
+/// A command's stdout and stderr together, for assertion messages.
+pub fn text(out: &std::process::Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    )
+}
+
 pub fn galmix(dir: &Path, args: &[&str]) -> std::process::Output {
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_galmix"))
         .args(args)
