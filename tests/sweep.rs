@@ -337,6 +337,17 @@ base = "{0}/model165.toml"
             "{log}"
         );
         let (measured, model) = logged_q(&log);
+        // the summary's Jeans column is `analyze jeans`'s last snapshot
+        let jeans = galmix(tmp.path(), &["analyze", "jeans", &format!("out/{row}")]);
+        assert!(jeans.status.success(), "{}", text(&jeans));
+        let table = std::fs::read_to_string(tmp.path().join(format!("out/{row}/jeans.csv")));
+        let table = table.unwrap();
+        let last: Vec<&str> = table.lines().last().unwrap().split(',').collect();
+        assert_eq!(
+            f[col("jeans_unresolved_mass_fraction")],
+            last[4],
+            "{row}: {csv}"
+        );
         let got: f64 = f[col("toomre_q_2p5h")].parse().unwrap();
         let got_model: f64 = f[col("toomre_q_2p5h_model")].parse().unwrap();
         assert!(

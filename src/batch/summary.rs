@@ -1,10 +1,12 @@
 //! A sweep's summary, read back from its directory: per row its status, the time and step
 //! reached, wall time and max |dE/E0| (energy.csv, the manifest), and where the run has
 //! them a disk's initial Toomre Q at 2.5 h (toomre.csv, as Table 3.1 gives it, so that a
-//! sweep over models reads as λ against Q), its contour's λ and t_d (`galmix analyze
-//! lyapunov`'s library on contour 0, by default with its kinematic shear removal over the
-//! window from 200 Myr to the last row, [`FitWindow`]) and the first Type I and Type II
-//! tracer times (`galmix analyze tracers`'s, its defaults).
+//! sweep over models reads as λ against Q), the gas mass below the Jeans mass of its
+//! kernel in the last snapshot (src/sph/jeans.rs: where its clumps are numerical), its
+//! contour's λ and t_d (`galmix analyze lyapunov`'s library on contour 0, by default with
+//! its kinematic shear removal over the window from 200 Myr to the last row,
+//! [`FitWindow`]) and the first Type I and Type II tracer times (`galmix analyze
+//! tracers`'s, its defaults).
 
 use super::row_state::{inspect, RowState};
 use super::{failures, Sweep};
@@ -13,6 +15,7 @@ use crate::analysis::lyapunov::{LyapunovReport, ShearRemoval};
 use crate::analysis::toomre;
 use crate::analysis::tracer_errors::{analyze_run, DetectionOptions};
 use crate::config::Params;
+use crate::sph::jeans;
 use crate::Result;
 use std::fmt;
 use std::path::Path;
@@ -62,6 +65,9 @@ pub struct RowSummary {
     /// A disk's combined Q at 2.5 h at the start: measured from its particles, and the
     /// model's (thesis eqs. 1.3-1.5).
     pub toomre_q: Option<(f64, f64)>,
+    /// Of a self-gravitating run's gas mass, the part below the Jeans mass of its kernel
+    /// in the last snapshot.
+    pub jeans_unresolved: Option<f64>,
     pub lyapunov: Measured<Exponent>,
     /// First appearance of a Type I / Type II error over all contours [Myr].
     pub first_type_i: Measured<f64>,
@@ -116,6 +122,7 @@ fn row_summary(sweep: &Sweep, dir: &Path, i: usize, fit: FitWindow) -> RowSummar
         wall_seconds: None,
         max_energy_error: None,
         toomre_q: None,
+        jeans_unresolved: None,
         lyapunov: Err("not run".into()),
         first_type_i: Err("not run".into()),
         first_type_ii: Err("not run".into()),
@@ -163,6 +170,7 @@ fn measure(root: &Path, params: &Params, fit: FitWindow, s: &mut RowSummary) {
     s.toomre_q = std::fs::read_to_string(root.join("toomre.csv"))
         .ok()
         .and_then(|t| toomre::read_combined_at(&t, 2.5));
+    s.jeans_unresolved = jeans_unresolved(root, params);
     s.lyapunov = if root.join("contour.csv").exists() {
         lyapunov(root, params, fit)
     } else {
@@ -218,6 +226,20 @@ fn lyapunov(root: &Path, params: &Params, fit: FitWindow) -> Measured<Exponent> 
     }
 }
 
+/// The gas mass fraction below the Jeans mass of its kernel in the run's last snapshot;
+/// None without self-gravity, gas or a snapshot.
+fn jeans_unresolved(root: &Path, params: &Params) -> Option<f64> {
+    if params.gravity.solver == crate::gravity::params::GravitySolver::None {
+        return None;
+    }
+    let last = crate::io::snapshot::run_snapshots(root).ok()?.pop()?;
+    let units = params.units.resolve();
+    let sph = &params.sph;
+    let s = crate::io::snapshot::read(&last, &units, sph.gamma).ok()?;
+    let c = jeans::unresolved_gas(&s.particles, sph.gamma, units.g, sph.n_neighbours);
+    (c.gas > 0).then_some(c.unresolved_mass_fraction)
+}
+
 /// A reason cut to its first clause, without the file it names.
 fn short(reason: &str) -> String {
     let tail = reason.rsplit(".csv: ").next().unwrap_or(reason);
@@ -231,7 +253,7 @@ fn energy_reached(path: &Path) -> Option<(u64, f64, f64)> {
     Some((*c.step.last()?, *c.time.last()?, c.max_relative_error()))
 }
 
-pub const SUMMARY_HEADER: &str = "row,status,time,time_unit,steps,wall_s,max_de_e0,toomre_q_2p5h,toomre_q_2p5h_model,lambda_per_myr,sigma_lambda,t_d_myr,sigma_t_d,first_type_i_myr,first_type_ii_myr,note";
+pub const SUMMARY_HEADER: &str = "row,status,time,time_unit,steps,wall_s,max_de_e0,toomre_q_2p5h,toomre_q_2p5h_model,jeans_unresolved_mass_fraction,lambda_per_myr,sigma_lambda,t_d_myr,sigma_t_d,first_type_i_myr,first_type_ii_myr,note";
 
 /// `dir/summary.csv`: [`SUMMARY_HEADER`], one line per row, empty fields where a
 /// measurement is missing (its reason in `note`).
@@ -262,6 +284,7 @@ pub fn write_summary(dir: &Path, rows: &[RowSummary]) -> Result<()> {
             opt(r.max_energy_error.map(|e| format!("{e:e}"))),
             opt(r.toomre_q.map(|q| format!("{}", q.0))),
             opt(r.toomre_q.map(|q| format!("{}", q.1))),
+            opt(r.jeans_unresolved.map(|f| format!("{f}"))),
             opt(l.map(|l| format!("{:e}", l.lambda))),
             opt(l.map(|l| format!("{:e}", l.sigma_lambda))),
             opt(l.map(|l| format!("{:e}", l.doubling_time))),
@@ -283,7 +306,7 @@ impl fmt::Display for SummaryTable<'_> {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         writeln!(
             f,
-            "{:<12} {:<11} {:>10} {:>8} {:>9} {:>10} {:>7} {:>10} {:>16} {:>8} {:>8}",
+            "{:<12} {:<11} {:>10} {:>8} {:>9} {:>10} {:>7} {:>6} {:>10} {:>16} {:>8} {:>8}",
             "row",
             "status",
             "time",
@@ -291,6 +314,7 @@ impl fmt::Display for SummaryTable<'_> {
             "wall [s]",
             "max|dE/E0|",
             "Q(2.5h)",
+            "Jeans",
             "λ [1/Myr]",
             "t_d [Myr]",
             "Type I",
@@ -305,7 +329,7 @@ impl fmt::Display for SummaryTable<'_> {
                 .map_or_else(dash, |t| format!("{t:.2} {}", r.time_unit));
             writeln!(
                 f,
-                "{:<12} {:<11} {:>10} {:>8} {:>9} {:>10} {:>7} {:>10} {:>16} {:>8} {:>8}",
+                "{:<12} {:<11} {:>10} {:>8} {:>9} {:>10} {:>7} {:>6} {:>10} {:>16} {:>8} {:>8}",
                 r.name,
                 r.status.name(),
                 time,
@@ -313,6 +337,8 @@ impl fmt::Display for SummaryTable<'_> {
                 r.wall_seconds.map_or_else(dash, |w| format!("{w:.1}")),
                 r.max_energy_error.map_or_else(dash, |e| format!("{e:.3e}")),
                 r.toomre_q.map_or_else(dash, |q| format!("{:.3}", q.1)),
+                r.jeans_unresolved
+                    .map_or_else(dash, |f| format!("{:.0}%", 100.0 * f)),
                 l.map_or_else(dash, |l| format!("{:.3e}", l.lambda)),
                 l.map_or_else(dash, |l| format!(
                     "{:.1} ± {:.1}",
