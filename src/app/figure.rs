@@ -230,7 +230,7 @@ fn tick_label(v: f64, span: f64) -> String {
 
 /// The range of `values` widened by `pad` of its span on each side (a unit range about a
 /// single value, (0, 1) for none).
-fn padded(values: impl Iterator<Item = f64>, pad: f64) -> (f64, f64) {
+pub fn padded(values: impl Iterator<Item = f64>, pad: f64) -> (f64, f64) {
     let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| {
         (l.min(v), h.max(v))
     });

@@ -46,26 +46,17 @@ pub fn q_lambda_points(rows: &[RowSummary]) -> (Vec<QLambdaPoint>, Vec<String>) 
 pub fn q_lambda_figure(points: &[QLambdaPoint], title: &str, out: &Path) -> Result<()> {
     figure::write_png(out, SIZE, |root| {
         let body = figure::titled(root, title)?;
-        let span = |lo: f64, hi: f64, pad: f64| {
-            let w = (hi - lo).max(0.1 * hi.abs()).max(1e-12);
-            (lo - pad * w)..(hi + pad * w)
-        };
-        let fold = |f: &dyn Fn(&QLambdaPoint) -> f64| {
-            points
-                .iter()
-                .map(f)
-                .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| {
-                    (l.min(v), h.max(v))
-                })
-        };
-        let (q0, q1) = fold(&|p| p.q);
-        let (l0, _) = fold(&|p| p.lambda - p.two_sigma);
-        let (_, l1) = fold(&|p| p.lambda + p.two_sigma);
+        let (q0, q1) = figure::padded(points.iter().map(|p| p.q), 0.1);
+        // λ from 0, so that the rows' rates read as ratios
+        let bars = points
+            .iter()
+            .flat_map(|p| [p.lambda - p.two_sigma, p.lambda + p.two_sigma]);
+        let (l0, l1) = figure::padded(bars.chain([0.0]), 0.1);
         let mut chart = ChartBuilder::on(&body)
             .margin(16)
             .x_label_area_size(56)
             .y_label_area_size(96)
-            .build_cartesian_2d(span(q0, q1, 0.1), span(l0.min(0.0), l1, 0.1))?;
+            .build_cartesian_2d(q0..q1, l0..l1)?;
         chart
             .configure_mesh()
             .light_line_style(TRANSPARENT)

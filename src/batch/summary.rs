@@ -229,14 +229,9 @@ fn lyapunov(root: &Path, params: &Params, fit: FitWindow) -> Measured<Exponent> 
 /// The gas mass fraction below the Jeans mass of its kernel in the run's last snapshot;
 /// None without self-gravity, gas or a snapshot.
 fn jeans_unresolved(root: &Path, params: &Params) -> Option<f64> {
-    if params.gravity.solver == crate::gravity::params::GravitySolver::None {
-        return None;
-    }
     let last = crate::io::snapshot::run_snapshots(root).ok()?.pop()?;
-    let units = params.units.resolve();
-    let sph = &params.sph;
-    let s = crate::io::snapshot::read(&last, &units, sph.gamma).ok()?;
-    let c = jeans::unresolved_gas(&s.particles, sph.gamma, units.g, sph.n_neighbours);
+    let s = crate::io::snapshot::read(&last, &params.units.resolve(), params.sph.gamma).ok()?;
+    let c = jeans::of_run(&s.particles, params)?;
     (c.gas > 0).then_some(c.unresolved_mass_fraction)
 }
 

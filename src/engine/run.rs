@@ -377,12 +377,7 @@ fn next_snapshot_time(params: &Params, t: f64, t_end: f64) -> f64 {
 /// The gas that fails the Jeans condition (src/sph/jeans.rs), where self-gravity acts on
 /// gas and some fails it.
 fn jeans_line(sim: &Simulation) -> Option<String> {
-    if sim.params.gravity.solver == crate::gravity::params::GravitySolver::None {
-        return None;
-    }
-    let sph = &sim.params.sph;
-    let c =
-        crate::sph::jeans::unresolved_gas(&sim.particles, sph.gamma, sim.units.g, sph.n_neighbours);
+    let c = crate::sph::jeans::of_run(&sim.particles, &sim.params)?;
     (c.unresolved > 0).then(|| {
         format!(
             "{} of {} gas particles ({:.2}% of the gas mass) below the Jeans mass of their kernel, 2 N_ngb m (Bate & Burkert 1997; min M_J/(2 N_ngb m) = {:.3}): their collapse is not resolved",

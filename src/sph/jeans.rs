@@ -51,6 +51,17 @@ pub fn unresolved_gas(p: &Particles, gamma: f64, g: f64, n_neighbours: u32) -> J
     c
 }
 
+/// [`unresolved_gas`] of a run's state `p` with its parameters' γ, G and N_ngb; None for
+/// a run without self-gravity, where the condition does not apply.
+pub fn of_run(p: &Particles, params: &crate::config::Params) -> Option<JeansCount> {
+    if params.gravity.solver == crate::config::GravitySolver::None {
+        return None;
+    }
+    let g = params.units.resolve().g;
+    let sph = &params.sph;
+    Some(unresolved_gas(p, sph.gamma, g, sph.n_neighbours))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -8,6 +8,7 @@
 
 use super::{analyze_ensemble, analyze_jeans, analyze_tracers};
 use crate::analysis::lyapunov::{LyapunovReport, ShearRemoval};
+use crate::batch::FitWindow;
 use crate::io::atomic::check_target;
 use anyhow::{bail, Context};
 use clap::Subcommand;
@@ -32,13 +33,10 @@ pub(super) enum AnalyzeCommand {
     Jeans(analyze_jeans::Args),
 }
 
+/// How λ is fitted: the shear removal and the window (`analyze lyapunov`, and a sweep's
+/// summary in `sweep status` and `plot sweep`).
 #[derive(clap::Args)]
-pub(super) struct LyapunovArgs {
-    /// The run directory (its contour.csv, params.toml and snapshots/).
-    run: PathBuf,
-    /// The contour's id (contour.csv's `contour` column).
-    #[arg(long, default_value_t = 0)]
-    contour: u32,
+pub(super) struct FitArgs {
     /// Start of the fit window [Myr] (the thesis's: 200).
     #[arg(long, default_value_t = 200.0)]
     from: f64,
@@ -50,6 +48,39 @@ pub(super) struct LyapunovArgs {
     /// none: ΔL = L.
     #[arg(long, value_enum, default_value = "kinematic")]
     shear: ShearRemoval,
+}
+
+impl FitArgs {
+    /// The window, refused unless its ends are finite and from < to.
+    pub(super) fn window(&self) -> anyhow::Result<FitWindow> {
+        for (name, v) in [("--from", Some(self.from)), ("--to", self.to)] {
+            if let Some(v) = v.filter(|v| !v.is_finite()) {
+                bail!("{name} {v}: must be a finite time in Myr");
+            }
+        }
+        if let Some(to) = self.to.filter(|&to| to <= self.from) {
+            bail!(
+                "--from {} --to {to}: the window must have from < to",
+                self.from
+            );
+        }
+        Ok(FitWindow {
+            shear: self.shear,
+            from: self.from,
+            to: self.to,
+        })
+    }
+}
+
+#[derive(clap::Args)]
+pub(super) struct LyapunovArgs {
+    /// The run directory (its contour.csv, params.toml and snapshots/).
+    run: PathBuf,
+    /// The contour's id (contour.csv's `contour` column).
+    #[arg(long, default_value_t = 0)]
+    contour: u32,
+    #[command(flatten)]
+    fit: FitArgs,
     /// Write the report, with the series, as JSON.
     #[arg(long)]
     json: Option<PathBuf>,
@@ -68,17 +99,7 @@ pub(super) fn execute(which: AnalyzeCommand) -> anyhow::Result<()> {
 }
 
 fn lyapunov(args: LyapunovArgs) -> anyhow::Result<()> {
-    for (name, v) in [("--from", Some(args.from)), ("--to", args.to)] {
-        if let Some(v) = v.filter(|v| !v.is_finite()) {
-            bail!("{name} {v}: must be a finite time in Myr");
-        }
-    }
-    if let Some(to) = args.to.filter(|&to| to <= args.from) {
-        bail!(
-            "--from {} --to {to}: the window must have from < to",
-            args.from
-        );
-    }
+    let fit = args.fit.window()?;
     let csv = args.run.join("contour.csv");
     if !csv.exists() {
         bail!(
@@ -103,8 +124,8 @@ fn lyapunov(args: LyapunovArgs) -> anyhow::Result<()> {
         &units,
         params.sph.gamma,
         args.contour,
-        args.shear,
-        (args.from, args.to),
+        fit.shear,
+        (fit.from, fit.to),
     )?;
     print!("{report}");
     if let Some(path) = &args.json {

@@ -3,7 +3,7 @@
 //! (the count the run's log gives, for runs made before it did), printed and as CSV.
 
 use crate::io::snapshot;
-use crate::sph::jeans::unresolved_gas;
+use crate::sph::jeans;
 use anyhow::bail;
 use std::path::PathBuf;
 
@@ -29,17 +29,25 @@ pub(super) fn execute(args: Args) -> anyhow::Result<()> {
     let units = params.units.resolve();
     let (gamma, n_ngb) = (params.sph.gamma, params.sph.n_neighbours);
     let snapshots = snapshot::run_snapshots(&args.run_dir)?;
-    let mut text =
-        String::from("snapshot,time_myr,gas,unresolved,unresolved_mass_fraction,min_ratio\n");
+    let mut rows = Vec::new();
+    for path in &snapshots {
+        let s = snapshot::read(path, &units, gamma)?;
+        let Some(c) = jeans::of_run(&s.particles, &params) else {
+            bail!(
+                "{}: gravity.solver = \"none\": without self-gravity the Jeans condition does not apply",
+                params_path.display()
+            );
+        };
+        let name = path.file_name().unwrap_or_default().to_string_lossy();
+        rows.push((name.into_owned(), s.time * units.time_myr, c));
+    }
     println!(
         "# gas below the Jeans mass of its kernel, M_J < 2 N_ngb m (Bate & Burkert 1997), N_ngb = {n_ngb}"
     );
     println!("# snapshot  t [Myr]  gas  unresolved  of the gas mass  min M_J/(2 N_ngb m)");
-    for path in &snapshots {
-        let s = snapshot::read(path, &units, gamma)?;
-        let c = unresolved_gas(&s.particles, gamma, units.g, n_ngb);
-        let name = path.file_name().unwrap_or_default().to_string_lossy();
-        let t = s.time * units.time_myr;
+    let mut text =
+        String::from("snapshot,time_myr,gas,unresolved,unresolved_mass_fraction,min_ratio\n");
+    for (name, t, c) in &rows {
         println!(
             "{name} {t:.3} {} {} {:.2}% {:.3}",
             c.gas,

@@ -79,7 +79,7 @@ pub(super) enum PlotCommand {
         /// The sweep's directory (`galmix sweep run ... --out DIR`).
         dir: PathBuf,
         #[command(flatten)]
-        fit: super::sweep::FitArgs,
+        fit: super::analyze::FitArgs,
         /// Output PNG (default: DIR/q_lambda.png).
         #[arg(long, short)]
         out: Option<PathBuf>,
@@ -98,7 +98,7 @@ pub(super) fn execute(which: PlotCommand) -> anyhow::Result<()> {
         PlotCommand::Density { map, pixels, range } => density(map, pixels, range),
         PlotCommand::Contour { map } => contour(map),
         PlotCommand::Energy { run_dir, out } => energy(&run_dir, out),
-        PlotCommand::Sweep { dir, fit, out } => sweep(&dir, fit.window(), out),
+        PlotCommand::Sweep { dir, fit, out } => sweep(&dir, fit.window()?, out),
         PlotCommand::Length {
             run_dir,
             contour,

@@ -3,7 +3,6 @@
 //! `--dry-run` (what each row would do), or `--slurm` (a job array script to submit).
 //! `galmix sweep status DIR`: the summary of what is on disk.
 
-use crate::analysis::lyapunov::ShearRemoval;
 use crate::backend::BackendKind;
 use crate::batch::{self, FitWindow, SlurmOptions, SummaryTable, Sweep};
 use anyhow::{bail, Context};
@@ -20,33 +19,8 @@ pub(super) enum SweepCommand {
         /// The sweep's directory (holding sweep.toml).
         dir: PathBuf,
         #[command(flatten)]
-        fit: FitArgs,
+        fit: super::analyze::FitArgs,
     },
-}
-
-/// How the summary fits each row's λ (`analyze lyapunov`'s options).
-#[derive(clap::Args)]
-pub(super) struct FitArgs {
-    /// kinematic: ΔL = L − L_shear, the initial contour carried round the measured
-    /// rotation curve; linear: L − a − b t; none: L.
-    #[arg(long, value_enum, default_value = "kinematic")]
-    shear: ShearRemoval,
-    /// The fit's window [Myr]: from (the thesis's 200 Myr) to the last row or --to.
-    #[arg(long, default_value_t = 200.0)]
-    from: f64,
-    /// The window's end [Myr] (default: the last row).
-    #[arg(long)]
-    to: Option<f64>,
-}
-
-impl FitArgs {
-    pub(super) fn window(&self) -> FitWindow {
-        FitWindow {
-            shear: self.shear,
-            from: self.from,
-            to: self.to,
-        }
-    }
 }
 
 #[derive(clap::Args)]
@@ -90,7 +64,7 @@ pub(super) struct RunArgs {
 pub(super) fn execute(which: SweepCommand, threads: Option<usize>) -> anyhow::Result<()> {
     match which {
         SweepCommand::Run(args) => run(args, threads),
-        SweepCommand::Status { dir, fit } => status(&dir, fit.window()),
+        SweepCommand::Status { dir, fit } => status(&dir, fit.window()?),
     }
 }
 
