@@ -261,6 +261,7 @@ impl Params {
         let mut p = Params::default();
         p.initial_conditions.perturb.id = Some(0);
         p.output.format = OutputFormat::Both;
+        p.thermal.jeans_floor = 1.0;
         p
     }
 
@@ -280,6 +281,9 @@ impl Params {
         self.gravity.validate()?;
         if self.domain.periodic && self.gravity.solver == GravitySolver::Direct {
             return Err("gravity.solver = \"direct\": direct summation has no periodic images; use \"none\" with domain.periodic = true".into());
+        }
+        if self.thermal.jeans_floor > 0.0 && self.gravity.solver == GravitySolver::None {
+            return Err("thermal.jeans_floor: the Jeans floor needs self-gravity, and gravity.solver = \"none\"; set thermal.jeans_floor = 0".into());
         }
         self.timestep.validate()?;
         self.tracers.validate()?;

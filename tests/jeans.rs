@@ -66,3 +66,59 @@ fn a_run_without_self_gravity_reports_no_jeans_line() {
     assert!(log.contains("snapshot 1 at"), "{log}");
     assert!(!log.contains("Jeans"), "{log}");
 }
+
+/// `analyze jeans`'s smallest M_J / (2 N_ngb m) at each snapshot of the run in `dir/disk`.
+fn min_ratios(dir: &std::path::Path) -> Vec<f64> {
+    let out = galmix(dir, &["analyze", "jeans", "disk"]);
+    assert!(out.status.success(), "{}", text(&out));
+    let csv = std::fs::read_to_string(dir.join("disk/jeans.csv")).unwrap();
+    csv.lines()
+        .skip(1)
+        .map(|l| l.rsplit(',').next().unwrap().parse().unwrap())
+        .collect()
+}
+
+#[test]
+fn the_jeans_floor_holds_every_snapshot_at_its_ratio_in_either_scheme() {
+    // the disk whose gas is nearly all unresolved above, from its first snapshot on
+    for scheme in ["hierarchical", "global"] {
+        let tmp = tempfile::tempdir().unwrap();
+        let sets = [
+            "run.t_end=2",
+            "output.snapshot_interval=1",
+            "thermal.jeans_floor=1.5",
+            &format!("timestep.scheme=\"{scheme}\""),
+        ];
+        let log = tiny_disk_log(tmp.path(), &sets);
+        assert!(log.contains("Jeans floor: "), "{log}");
+        assert!(logged_counts(&log).is_empty(), "{scheme}: {log}");
+        let ratios = min_ratios(tmp.path());
+        assert_eq!(ratios.len(), 3, "{scheme}");
+        for r in ratios {
+            // the snapshot's f32 density and u against the f64 floor
+            assert!((r - 1.5).abs() < 1e-5, "{scheme}: {r}");
+        }
+    }
+}
+
+#[test]
+fn a_jeans_floor_without_self_gravity_is_refused() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = galmix(
+        tmp.path(),
+        &[
+            "run",
+            "--set",
+            "thermal.jeans_floor=1",
+            "--set",
+            "gravity.solver=\"none\"",
+        ],
+    );
+    assert!(!out.status.success());
+    assert!(
+        text(&out).contains("thermal.jeans_floor: the Jeans floor needs self-gravity"),
+        "{}",
+        text(&out)
+    );
+    assert!(!tmp.path().join("runs").exists(), "nothing written");
+}

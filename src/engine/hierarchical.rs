@@ -294,7 +294,7 @@ impl Simulation {
     fn open_kick(&mut self, b: &mut Block, i: usize, rules: &TracerRules) {
         let p = &mut self.particles;
         let half = 0.5 * b.dt(i);
-        let floor = rules.u_floor(p.kind[i], self.limits.u_min);
+        let floor = rules.u_floor(p.kind[i], self.limits.floor_of(p, i));
         self.half.v[i] = p.vel[i] + p.acc[i] * half;
         self.half.u[i] = (p.u[i] + p.dudt[i] * half).max(floor);
         b.u_start[i] = p.u[i];
@@ -312,7 +312,7 @@ impl Simulation {
     /// block's step, and a split particle's gravity over its gravity step).
     fn drift(&mut self, b: &Block, from: u64, to: u64, rules: &TracerRules) {
         let dt = (to - from) as f64 * b.tick;
-        let (u_min, u_max) = (self.limits.u_min, self.limits.u_max);
+        let (limits, u_max) = (self.limits, self.limits.u_max);
         // the long-range kick's share is predicted over the block's own step
         let since_long = (to as f64 - 0.5 * b.bins.block() as f64) * b.tick;
         let p = &mut self.particles;
@@ -323,7 +323,7 @@ impl Simulation {
             if b.split[i] {
                 p.vel[i] += b.a_mid[i] * b.since_gravity_middle(i, to);
             }
-            let floor = rules.u_floor(p.kind[i], u_min);
+            let floor = rules.u_floor(p.kind[i], limits.floor_of(p, i));
             p.u[i] = (self.half.u[i] + p.dudt[i] * since).clamp(floor, u_max.max(floor));
         }
     }
@@ -431,7 +431,7 @@ impl Simulation {
                 }
             }
             p.u[i] = match p.kind[i] {
-                Kind::Gas => l.clamp(p.u[i]),
+                Kind::Gas => l.clamp_gas(p.u[i], p.density[i], p.mass[i]),
                 Kind::Tracer => {
                     tracers::limit_energy(tp, p.u[i], b.u_start[i], p.density[i], l.u_min, l.u_max)
                 }
@@ -570,7 +570,7 @@ impl Simulation {
         let kick = p.acc[j] * (0.5 * cut);
         self.half.v[j] += kick;
         p.pos[j] = self.domain.wrap(p.pos[j] + kick * since_begin);
-        let floor = rules.u_floor(p.kind[j], self.limits.u_min);
+        let floor = rules.u_floor(p.kind[j], self.limits.floor_of(p, j));
         self.half.u[j] = (self.half.u[j] + p.dudt[j] * (0.5 * cut)).max(floor);
         b.bins.bin[j] = k;
         b.bins.end[j] = end;

@@ -5,6 +5,7 @@
 
 use crate::domain::Domain;
 use crate::particles::Particles;
+use crate::thermal::EnergyLimits;
 use crate::tracers::TracerRules;
 use glam::DVec3;
 
@@ -58,14 +59,14 @@ pub fn open_step(
     half: &mut HalfStep,
     dt: f64,
     rules: &TracerRules,
-    (u_min, u_max): (f64, f64),
+    limits: &EnergyLimits,
     domain: &Domain,
 ) {
     half.resize(p.len());
     for i in 0..p.len() {
         if rules.in_step(p.kind[i]) {
-            let floor = rules.u_floor(p.kind[i], u_min);
-            half.open(p, i, dt, (floor, Some(u_max)), domain);
+            let floor = rules.u_floor(p.kind[i], limits.floor_of(p, i));
+            half.open(p, i, dt, (floor, Some(limits.u_max)), domain);
         }
     }
 }

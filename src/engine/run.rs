@@ -103,6 +103,12 @@ fn start_fresh(
         ));
     }
     dir.say(&format!("backend: {}", backend.name()));
+    if params.thermal.jeans_floor > 0.0 {
+        dir.say(&format!(
+            "Jeans floor: the gas's u held at or above u_J ∝ m^(2/3) ρ^(1/3), so that M_J >= {} × 2 N_ngb m (P ∝ ρ^(4/3); src/sph/jeans.rs); the energy it adds shows in energy.csv's total",
+            params.thermal.jeans_floor
+        ));
+    }
     if let Some(report) = disk_report {
         dir.write_file("toomre.csv", &report.toomre_csv)?;
         for line in report.summary().lines() {

@@ -10,6 +10,7 @@ use crate::domain::Domain;
 use crate::gravity::ap3m::Ap3mStats;
 use crate::gravity::{solver, ExternalField, GravitySolver};
 use crate::particles::{Kind, Particles};
+use crate::sph::jeans::JeansFloor;
 use crate::sph::{SmoothingLengthRule, Viscosity};
 use crate::thermal::{Cooling, EnergyLimits};
 use crate::tracers::contour::{self, Contour, SurgeryCount};
@@ -89,6 +90,12 @@ impl Simulation {
         sim.check_inside_periodic_box()?;
         sim.thermal_limits(&[]);
         sim.compute_forces()?;
+        if sim.limits.jeans.is_some() {
+            // the Jeans floor is set by the density (which u does not change): the gas
+            // floored at its first densities, and its pressure forces taken again
+            sim.thermal_limits(&[]);
+            sim.compute_forces()?;
+        }
         sim.contours = contour::select(&sim.contour_params()?, &sim.domain, &sim.particles)?;
         sim.surgery = vec![SurgeryCount::default(); sim.contours.len()];
         sim.next_id = sim.particles.id.iter().max().map_or(0, |&m| m + 1);
@@ -115,6 +122,9 @@ impl Simulation {
         let limits = EnergyLimits {
             u_min: units.internal_energy(thermal.e_min_k, gamma),
             u_max: units.internal_energy(thermal.e_max_k, gamma),
+            jeans: (thermal.jeans_floor > 0.0).then(|| {
+                JeansFloor::new(thermal.jeans_floor, params.sph.n_neighbours, gamma, units.g)
+            }),
         };
         let mut backend = backend;
         // only tracked.csv reads the gas's neighbour counts and viscous parts

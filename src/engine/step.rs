@@ -38,13 +38,12 @@ impl Simulation {
         let rules = TracerRules::new(&self.params.tracers, self.tracer_substeps(dt));
         let heun_start = HeunStart::collect(&self.particles, &rules);
         let u_start = self.particles.u.clone();
-        let limits = (self.limits.u_min, self.limits.u_max);
         integrator::open_step(
             &mut self.particles,
             &mut self.half,
             dt,
             &rules,
-            limits,
+            &self.limits,
             &self.domain,
         );
         // sub-stepped tracers keep their accelerations at t for the first sub-step
@@ -290,7 +289,7 @@ impl Simulation {
         let l = self.limits;
         for i in 0..p.len() {
             match p.kind[i] {
-                Kind::Gas => p.u[i] = l.clamp(p.u[i]),
+                Kind::Gas => p.u[i] = l.clamp_gas(p.u[i], p.density[i], p.mass[i]),
                 Kind::Tracer => {
                     let start = u_start.get(i).copied().unwrap_or(p.u[i]);
                     p.u[i] =

@@ -2,7 +2,8 @@
 //! only while a particle's Jeans mass M_J = (π^{5/2}/6) c_s³ / (G³ ρ)^{1/2} exceeds the
 //! mass of its kernel, 2 N_ngb m. Gas that cools and collapses below that (as Model 63's
 //! clumps do at `sph.h_min`) fragments numerically; the run's log counts it at every
-//! snapshot, so that a user sees where the clumps are no longer physics.
+//! snapshot, so that a user sees where the clumps are no longer physics. Where
+//! `thermal.jeans_floor` is set, [`JeansFloor`] keeps the gas resolved by a floor on u.
 
 use super::eos;
 use crate::particles::{Kind, Particles};
@@ -62,6 +63,32 @@ pub fn of_run(p: &Particles, params: &crate::config::Params) -> Option<JeansCoun
     Some(unresolved_gas(p, sph.gamma, g, sph.n_neighbours))
 }
 
+/// A floor on the gas's specific energy that holds its Jeans mass at `ratio` times its
+/// kernel's mass: M_J = ratio · 2 N_ngb m gives c_s² = (6 ratio 2 N_ngb m / π^{5/2})^{2/3}
+/// G ρ^{1/3}, so u_J = c_s² / (γ (γ − 1)) ∝ m^{2/3} ρ^{1/3}. That is an effective equation
+/// of state P ∝ ρ^{4/3}, the index at which M_J no longer falls with density (the floors of
+/// Robertson & Kravtsov 2008 and Schaye & Dalla Vecchia 2008 for the same purpose).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct JeansFloor {
+    /// u_J / (m^{2/3} ρ^{1/3}).
+    coefficient: f64,
+}
+
+impl JeansFloor {
+    pub fn new(ratio: f64, n_neighbours: u32, gamma: f64, g: f64) -> JeansFloor {
+        let kernel_masses = ratio * 2.0 * n_neighbours as f64;
+        let c2 = (6.0 * kernel_masses / PI.powf(2.5)).powf(2.0 / 3.0) * g;
+        JeansFloor {
+            coefficient: c2 / (gamma * (gamma - 1.0)),
+        }
+    }
+
+    /// u_J of gas of density `density` in particles of mass `mass`.
+    pub fn energy(&self, density: f64, mass: f64) -> f64 {
+        self.coefficient * (mass * mass * density).cbrt()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -96,5 +123,38 @@ mod tests {
         assert_eq!((c.gas, c.unresolved), (4, 2));
         assert!((c.unresolved_mass_fraction - 0.5).abs() < 1e-12);
         assert!((c.min_ratio - 0.29156).abs() < 1e-4, "{}", c.min_ratio);
+    }
+
+    #[test]
+    fn gas_at_the_floor_has_the_jeans_mass_it_asks_for() {
+        // at every density the floor's u gives M_J = ratio · 2 N_ngb m exactly, which
+        // the counter then finds at that ratio
+        let (gamma, g, n) = (5.0 / 3.0, 4.5e-6, 50);
+        let floor = JeansFloor::new(1.5, n, gamma, g);
+        let mut p = Particles::default();
+        for (k, rho) in [1e-3, 1.0, 3e2, 1e6].into_iter().enumerate() {
+            let m = 1e3 * (k + 1) as f64;
+            p.push(
+                k as u64,
+                Kind::Gas,
+                m,
+                DVec3::ZERO,
+                DVec3::ZERO,
+                floor.energy(rho, m),
+            );
+            p.density[k] = rho;
+        }
+        let c = unresolved_gas(&p, gamma, g, n);
+        assert_eq!(c.unresolved, 0);
+        assert!((c.min_ratio - 1.5).abs() < 1e-9, "{}", c.min_ratio);
+        for k in 0..4 {
+            let c_s = eos::sound_speed(
+                gamma,
+                p.density[k],
+                eos::pressure(gamma, p.density[k], p.u[k]),
+            );
+            let ratio = jeans_mass(p.density[k], c_s, g) / (2.0 * n as f64 * p.mass[k]);
+            assert!((ratio - 1.5).abs() < 1e-9, "{k}: {ratio}");
+        }
     }
 }
