@@ -15,6 +15,10 @@ pub fn jeans_mass(density: f64, c_s: f64, g: f64) -> f64 {
     PI.powf(2.5) / 6.0 * c_s.powi(3) / (g.powi(3) * density).sqrt()
 }
 
+/// How far below 1 a particle's M_J / (2 N_ngb m) must be to count as failing: gas held
+/// by a floor of ratio 1 reads back from a snapshot's f32 fields within about 10⁻⁷ of it.
+const RATIO_ROUNDING: f64 = 1e-6;
+
 /// The gas of a state that fails the condition.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct JeansCount {
@@ -41,7 +45,7 @@ pub fn unresolved_gas(p: &Particles, gamma: f64, g: f64, n_neighbours: u32) -> J
         c.gas += 1;
         mass += p.mass[i];
         c.min_ratio = c.min_ratio.min(ratio);
-        if ratio < 1.0 {
+        if ratio < 1.0 - RATIO_ROUNDING {
             c.unresolved += 1;
             lost += p.mass[i];
         }
@@ -156,5 +160,12 @@ mod tests {
             let ratio = jeans_mass(p.density[k], c_s, g) / (2.0 * n as f64 * p.mass[k]);
             assert!((ratio - 1.5).abs() < 1e-9, "{k}: {ratio}");
         }
+        // a floor of ratio 1, read back as a snapshot stores it (f32), fails nothing
+        let floor = JeansFloor::new(1.0, n, gamma, g);
+        for k in 0..4 {
+            p.u[k] = floor.energy(p.density[k], p.mass[k]) as f32 as f64;
+            p.density[k] = p.density[k] as f32 as f64;
+        }
+        assert_eq!(unresolved_gas(&p, gamma, g, n).unresolved, 0);
     }
 }
