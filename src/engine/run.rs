@@ -289,18 +289,8 @@ fn step_loop(
         let done = reached(sim.time, t_end) || (max_steps > 0 && sim.step >= max_steps);
         if done || reached(sim.time, t_snap) {
             dir.write_snapshot(&sim, snapshot_index)?;
-            if let Some(line) = jeans_line(&sim) {
+            for line in snapshot_lines(&sim) {
                 dir.say(&format!("snapshot {snapshot_index}: {line}"));
-            }
-            if !sim.bin_occupancy.is_empty() {
-                dir.say(&format!(
-                    "snapshot {snapshot_index}: particles per time bin (bin:count, step dt_max/2^bin) {}",
-                    occupancy_line(&sim.bin_occupancy)
-                ));
-                dir.say(&format!(
-                    "snapshot {snapshot_index}: what set each bin at the block's start (sound, viscous: the Courant condition by the larger part of the signal speed) {}",
-                    conditions_line(&sim.bin_conditions)
-                ));
             }
             snapshot_index += 1;
         }
@@ -310,7 +300,40 @@ fn step_loop(
         }
     }
     dir.flush_logs()?;
-    let secs = wall.elapsed().as_secs_f64();
+    finish(
+        &sim,
+        &mut dir,
+        steps,
+        (e0, max_err),
+        wall.elapsed().as_secs_f64(),
+    )
+}
+
+/// The log's lines at a snapshot: the gas that fails the Jeans condition and, with
+/// hierarchical steps, the bins' occupancy and what set them.
+fn snapshot_lines(sim: &Simulation) -> Vec<String> {
+    let mut lines: Vec<String> = jeans_line(sim).into_iter().collect();
+    if !sim.bin_occupancy.is_empty() {
+        lines.push(format!(
+            "particles per time bin (bin:count, step dt_max/2^bin) {}",
+            occupancy_line(&sim.bin_occupancy)
+        ));
+        lines.push(format!(
+            "what set each bin at the block's start (sound, viscous: the Courant condition by the larger part of the signal speed) {}",
+            conditions_line(&sim.bin_conditions)
+        ));
+    }
+    lines
+}
+
+/// The run's summary, its last log lines and the manifest's mark of a finished run.
+fn finish(
+    sim: &Simulation,
+    dir: &mut RunDir,
+    steps: u64,
+    (e0, max_err): (f64, f64),
+    secs: f64,
+) -> Result<Summary> {
     let summary = Summary {
         out_dir: dir.root.clone(),
         steps,
