@@ -78,6 +78,13 @@ fn min_ratios(dir: &std::path::Path) -> Vec<f64> {
         .collect()
 }
 
+/// The gas's Toomre Q on the log's line that contains `marker`.
+fn gas_q(log: &str, marker: &str) -> f64 {
+    let line = log.lines().find(|l| l.contains(marker)).unwrap();
+    let rest = line.split_once(" gas ").unwrap().1;
+    rest.split(',').next().unwrap().parse().unwrap()
+}
+
 #[test]
 fn the_jeans_floor_holds_every_snapshot_at_its_ratio_in_either_scheme() {
     // the disk whose gas is nearly all unresolved above, from its first snapshot on
@@ -91,6 +98,12 @@ fn the_jeans_floor_holds_every_snapshot_at_its_ratio_in_either_scheme() {
         ];
         let log = tiny_disk_log(tmp.path(), &sets);
         assert!(log.contains("Jeans floor: "), "{log}");
+        // the floor warms the gas at 2.5 h (nearly all of it fails the condition unfloored)
+        let (ic, floored) = (
+            gas_q(&log, "Toomre Q at 2.5 h = "),
+            gas_q(&log, "with the Jeans floor"),
+        );
+        assert!(floored > 1.5 * ic, "{scheme}: {ic} {floored}");
         assert!(logged_counts(&log).is_empty(), "{scheme}: {log}");
         let ratios = min_ratios(tmp.path());
         assert_eq!(ratios.len(), 3, "{scheme}");

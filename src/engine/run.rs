@@ -9,7 +9,7 @@ use super::state::Simulation;
 use super::timebins::{conditions_line, occupancy_line};
 use crate::analysis::energy_curves::EnergyCurves;
 use crate::backend::Backend;
-use crate::config::Params;
+use crate::config::{IcGenerator, Params};
 use crate::io::checkpoint;
 use crate::{Error, Result};
 use std::path::{Path, PathBuf};
@@ -128,6 +128,9 @@ fn start_fresh(
         dir.say(&m.describe(&params.units.resolve()));
     }
     let sim = Simulation::new(params, particles, backend)?;
+    if let Some(line) = floored_toomre_line(&sim) {
+        dir.say(&line);
+    }
     dir.open_step_logs(&sim)?;
     for c in &sim.contours {
         dir.say(&format!(
@@ -401,6 +404,21 @@ fn next_snapshot_time(params: &Params, t: f64, t_end: f64) -> f64 {
         k += 1.0;
     }
     (k * interval).min(t_end)
+}
+
+/// A disk's Toomre Q at 2.5 h once the Jeans floor has warmed its gas at t = 0 (the line
+/// above it is the initial conditions').
+fn floored_toomre_line(sim: &Simulation) -> Option<String> {
+    let p = &sim.params;
+    if sim.limits.jeans.is_none() || p.initial_conditions.generator != IcGenerator::Disk {
+        return None;
+    }
+    let d = &p.initial_conditions.disk;
+    let q = crate::ic::disk::measured_q(&sim.particles, d, &sim.units, p.sph.gamma);
+    Some(format!(
+        "Toomre Q at 2.5 h with the Jeans floor: gas {:.3}, stars {:.3}, combined {:.3}",
+        q.gas, q.stars, q.combined
+    ))
 }
 
 /// The gas that fails the Jeans condition (src/sph/jeans.rs), where self-gravity acts on

@@ -19,6 +19,7 @@
 //! point-symmetric pairs, the gas and stellar disks are each moved to their own centre of
 //! mass and rest frame: every component is centred on the origin, at rest.
 
+use crate::analysis::toomre::Toomre;
 use crate::config::{DiskParams, HaloKind};
 use crate::galaxy::{DiskModel, Galaxy};
 use crate::particles::{Kind, Particles};
@@ -394,35 +395,57 @@ pub struct DiskReport {
     /// Q(R) per annulus of width h/2, as CSV.
     pub toomre_csv: String,
     /// Q in the annulus 2.25 h to 2.75 h from the particles, and the model's at 2.5 h.
-    pub q_measured: crate::analysis::toomre::Toomre,
-    pub q_model: crate::analysis::toomre::Toomre,
+    pub q_measured: Toomre,
+    pub q_model: Toomre,
+}
+
+/// The annuli of width h/2 about the centre, out to the disk's cutoff (at most 8 h).
+fn report_rings(
+    particles: &Particles,
+    galaxy: &Galaxy,
+    d: &DiskParams,
+    units: &Units,
+    gamma: f64,
+) -> Vec<crate::analysis::disk_profile::Ring> {
+    use crate::analysis::disk_profile;
+    let h = galaxy.scale_length();
+    let edges = disk_profile::centred_edges(0.5 * h, d.disk_cutoff.min(8.0) * h);
+    disk_profile::rings(particles, units, gamma, &edges)
+}
+
+/// Q in the annulus 2.25 h to 2.75 h of `rings`.
+fn q_at_2p5h(rings: &[crate::analysis::disk_profile::Ring], galaxy: &Galaxy) -> Toomre {
+    let h = galaxy.scale_length();
+    let at = rings
+        .iter()
+        .find(|r| (r.centre() / h - 2.5).abs() < 1e-9)
+        .expect("annuli are centred on multiples of h/2");
+    crate::analysis::toomre::measured(at, galaxy)
+}
+
+/// Q at 2.5 h measured from `particles` of model `d` as [`DiskReport`] measures the
+/// initial conditions': for a run's gas once its floors have warmed it.
+pub fn measured_q(particles: &Particles, d: &DiskParams, units: &Units, gamma: f64) -> Toomre {
+    let galaxy = Galaxy::new(d.model(), d.scale_height, d.disk_cutoff);
+    q_at_2p5h(&report_rings(particles, &galaxy, d, units, gamma), &galaxy)
 }
 
 impl DiskReport {
     pub fn new(ic: &DiskIc, d: &DiskParams, units: &Units, gamma: f64) -> Self {
-        use crate::analysis::{disk_profile, toomre};
+        use crate::analysis::toomre;
         let g = &ic.galaxy;
         let h = g.scale_length();
-        let rings = disk_profile::rings(
-            &ic.particles,
-            units,
-            gamma,
-            &disk_profile::centred_edges(0.5 * h, d.disk_cutoff.min(8.0) * h),
-        );
+        let rings = report_rings(&ic.particles, g, d, units, gamma);
         // the adiabatic sound speed, c_s² = γ (γ - 1) u = γ c²
         let c_s = (gamma * isothermal_c2(d, units.mu, gamma)).sqrt();
         let model_q = |r: f64| toomre::model(g, d.gas_fraction, d.radial_dispersion, c_s, r);
-        let at = rings
-            .iter()
-            .find(|r| (r.centre() / h - 2.5).abs() < 1e-9)
-            .expect("annuli are centred on multiples of h/2");
         DiskReport {
             scale_length: h,
             z0: g.z0,
             r200: g.scales.r200,
             m200: g.scales.m200,
             toomre_csv: toomre::csv(&rings, g, model_q),
-            q_measured: toomre::measured(at, g),
+            q_measured: q_at_2p5h(&rings, g),
             q_model: model_q(2.5 * h),
         }
     }
