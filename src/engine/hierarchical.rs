@@ -312,7 +312,7 @@ impl Simulation {
     /// block's step, and a split particle's gravity over its gravity step).
     fn drift(&mut self, b: &Block, from: u64, to: u64, rules: &TracerRules) {
         let dt = (to - from) as f64 * b.tick;
-        let (limits, u_max) = (self.limits, self.limits.u_max);
+        let limits = self.limits;
         // the long-range kick's share is predicted over the block's own step
         let since_long = (to as f64 - 0.5 * b.bins.block() as f64) * b.tick;
         let p = &mut self.particles;
@@ -324,7 +324,7 @@ impl Simulation {
                 p.vel[i] += b.a_mid[i] * b.since_gravity_middle(i, to);
             }
             let floor = rules.u_floor(p.kind[i], limits.floor_of(p, i));
-            p.u[i] = (self.half.u[i] + p.dudt[i] * since).clamp(floor, u_max.max(floor));
+            p.u[i] = (self.half.u[i] + p.dudt[i] * since).clamp(floor, limits.u_max.max(floor));
         }
     }
 
