@@ -135,3 +135,34 @@ fn a_jeans_floor_without_self_gravity_is_refused() {
     );
     assert!(!tmp.path().join("runs").exists(), "nothing written");
 }
+
+#[test]
+fn a_floored_run_restarts_bit_for_bit_on_another_thread_count() {
+    // the floor is set by the density in the checkpoint, so the restart needs nothing more
+    let tmp = tempfile::tempdir().unwrap();
+    let sets = [
+        "run.t_end=4",
+        "output.snapshot_interval=1",
+        "output.checkpoint_every=1",
+        "thermal.jeans_floor=1.5",
+    ];
+    tiny_disk_log(tmp.path(), &sets);
+    let ckpt = tmp.path().join("disk/checkpoints/ckpt_00000003.bin");
+    let args = [
+        "--threads",
+        "2",
+        "run",
+        "--restart",
+        ckpt.to_str().unwrap(),
+        "--out",
+        "again",
+    ];
+    let out = galmix(tmp.path(), &args);
+    assert!(out.status.success(), "{}", text(&out));
+    let snap =
+        |run: &str| std::fs::read(tmp.path().join(run).join("snapshots/snap_0004.tipsy")).unwrap();
+    assert!(
+        snap("disk") == snap("again"),
+        "snapshot 4 differs after the restart"
+    );
+}
