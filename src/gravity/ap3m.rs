@@ -297,6 +297,7 @@ impl Ap3m {
             self.interpolate_mesh(backend, mesh, &set, self_mass, out)?;
         }
         if depth == 0 && self.part == Part::Long {
+            self.recycle(solved);
             return Ok(Vec::new());
         }
 
@@ -321,7 +322,15 @@ impl Ap3m {
             Some(mesh) => self.folded_forces(backend, domain, &level, &mesh, self_mass, out)?,
             None => self.pair_forces(backend, domain, &level, self_mass, out)?,
         }
+        self.recycle(solved);
         Ok(children)
+    }
+
+    /// A level's node fields, once read, kept for the next solve.
+    fn recycle(&mut self, solved: Option<(SolverKey, Vec<[f64; 4]>)>) {
+        if let Some((_, fields)) = solved {
+            self.work.recycle(fields);
+        }
     }
 
     /// A solved mesh's field interpolated at all the level's targets by the backend,

@@ -237,10 +237,22 @@ pub struct PmSolver {
 
 /// The work arrays of a solve, shared by all the solvers of an evaluation so that memory
 /// holds one set (of the largest mesh), not one per cached kernel: the n planes of a half
-/// spectrum per field ([`Fft3::convolve_corner`]).
+/// spectrum per field ([`Fft3::convolve_corner`]), and the node fields a solve returns,
+/// handed back with [`Workspace::recycle`] once read, so that a hierarchical tick's solves
+/// write into pages already mapped rather than fault in a fresh array each.
 #[derive(Default)]
 pub struct Workspace {
     fields: Vec<Complex64>,
+    nodes: Vec<[f64; 4]>,
+}
+
+impl Workspace {
+    /// Keep a solve's node fields for the next solve to write into.
+    pub fn recycle(&mut self, nodes: Vec<[f64; 4]>) {
+        if nodes.capacity() > self.nodes.capacity() {
+            self.nodes = nodes;
+        }
+    }
 }
 
 /// Zero nodes an isolated band mesh needs beyond its n physical nodes so that no wrapped
@@ -342,11 +354,14 @@ impl PmSolver {
     /// spacing h, from the node masses.
     pub fn solve(&self, node_mass: &[f64], h: f64, work: &mut Workspace) -> Vec<[f64; 4]> {
         let n = self.n;
-        // resizing keeps the capacity: the array stays at the largest mesh's size
+        // resizing keeps the capacity: the arrays stay at the largest mesh's size
         let field = self.fft.half_spectrum_len(n);
         work.fields
             .resize(self.spectra.len() * field, Complex64::default());
-        let mut out = vec![[0.0; 4]; n * n * n];
+        // every node's four fields are written below, so what a recycled array held is
+        // never read
+        let mut out = std::mem::take(&mut work.nodes);
+        out.resize(n * n * n, [0.0; 4]);
         // forces scale as 1/h^2, the potential as 1/h
         let scale = [1.0 / (h * h), 1.0 / (h * h), 1.0 / (h * h), 1.0 / h];
         self.fft.convolve_corner(
