@@ -311,9 +311,8 @@ fn assign_then_pairs(
     let members: Vec<u32> = (0..pos.len() as u32).collect();
     let grid = CellGrid::build(&Domain::isolated(), pos, &members, 0.5 * kernel.range());
     let targets = PairTargets {
-        pos,
-        self_mass: &mass,
         as_sources: Some(&members),
+        ..PairTargets::at(pos, &mass)
     };
     let (field, pairs) = backend
         .short_range_gravity(kernel, &grid, &mass, targets)

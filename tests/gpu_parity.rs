@@ -665,9 +665,8 @@ fn pair_gravity_matches_cpu() {
                 .unwrap();
             let as_sources = matches!(inputs, TargetsAsSources | BothHeld).then_some(&members[..]);
             let targets = PairTargets {
-                pos: &pos,
-                self_mass: &mass,
                 as_sources,
+                ..PairTargets::at(&pos, &mass)
             };
             let before = g.counters().unwrap().bytes_up;
             let (d, pairs_d) = g
@@ -778,9 +777,8 @@ fn mesh_and_pair_field_matches_cpu() {
     for read in [true, false] {
         g.assign_mass(&geom, scheme, &pos, &mass).unwrap();
         let targets = PairTargets {
-            pos: &t_pos,
-            self_mass: &t_mass,
             as_sources: read.then_some(&order[..]),
+            ..PairTargets::at(&t_pos, &t_mass)
         };
         let (got, pairs_g) = g
             .mesh_and_pair_field(kernel, &grid, &mass, targets, n_pair, at)

@@ -123,7 +123,8 @@ impl Simulation {
                 b.active[i] = true;
                 b.g_active[i] = b.gravity.end[i] == now;
             }
-            self.active_forces(&active, &rules, &mut b)?;
+            let last = now == b.bins.block();
+            self.active_forces(&active, &rules, &mut b, last)?;
             self.close_active(&mut b, &active, &rules);
             self.step_updates += active.len() as u64;
             self.gravity_updates += active.iter().filter(|&&i| b.g_active[i]).count() as u64;
@@ -329,12 +330,15 @@ impl Simulation {
     }
 
     /// The force passes for the active set: density and h, hydro, short-range gravity
-    /// plus the external field, and the tracer pass.
+    /// plus the external field, and the tracer pass. Only the block's last tick (`last`,
+    /// where every particle is active) computes the potential: the energies, outputs and
+    /// surgery read it at the block's end alone.
     fn active_forces(
         &mut self,
         active: &[usize],
         rules: &TracerRules,
         b: &mut Block,
+        last: bool,
     ) -> Result<()> {
         let p = &self.particles;
         let of = |kind: Kind| -> Vec<u32> {
@@ -354,7 +358,12 @@ impl Simulation {
         }
         // the gravity of the particles whose gravity step ends (all the active but the
         // split gas between its gravity kicks), while the SPH results are on their way
-        let field = self.gravity_field(rules, Some(&b.g_active), Part::Short)?;
+        let part = if last {
+            Part::Short
+        } else {
+            Part::ShortAcceleration
+        };
+        let field = self.gravity_field(rules, Some(&b.g_active), part)?;
         self.store_gravity(&field);
         self.backend.finish_sph(&mut self.particles, &self.setup)?;
         let p = &mut self.particles;

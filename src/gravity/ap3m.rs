@@ -97,7 +97,8 @@ pub struct Ap3m {
     work: Workspace,
     pub stats: Ap3mStats,
     /// The part of the field the next evaluation computes (`Part::Long`: the base mesh's;
-    /// `Part::Short`: the refinements and pair corrections).
+    /// `Part::Short`: the refinements and pair corrections; `Part::ShortAcceleration`:
+    /// theirs without the potential).
     pub part: Part,
 }
 
@@ -220,9 +221,12 @@ impl Ap3m {
             let children = self.level(backend, domain, level, self_mass, &mut out)?;
             stack.extend(children.into_iter().rev());
         }
-        for (a, p) in out.acc.iter_mut().zip(out.phi.iter_mut()) {
-            *a *= g;
-            *p *= g;
+        out.acc.iter_mut().for_each(|a| *a *= g);
+        if self.part.wants_potential() {
+            out.phi.iter_mut().for_each(|p| *p *= g);
+        } else {
+            // what the meshes' unwritten phi nodes gave is not a potential
+            out.phi.fill(0.0);
         }
         self.prune_kernels();
         self.evaluations += 1;
@@ -279,7 +283,7 @@ impl Ap3m {
         };
         grow(&mut self.stats.meshes_per_depth, depth);
         self.stats.meshes_per_depth[depth] += 1;
-        let (record, solved) = if depth == 0 && self.part == Part::Short {
+        let (record, solved) = if depth == 0 && self.part.is_short() {
             (self.skip_mesh(&geom, &set), None)
         } else {
             let (record, key, fields) = self.solve_mesh(backend, &geom, periodic, kernel, &set)?;
@@ -380,7 +384,8 @@ impl Ap3m {
             ..Default::default()
         });
         let clock = Instant::now();
-        let fields = solver.solve(&node_mass, geom.spacing, &mut self.work);
+        let potential = self.part.wants_potential();
+        let fields = solver.solve(&node_mass, geom.spacing, &mut self.work, potential);
         self.stats.seconds.fft += clock.elapsed().as_secs_f64();
         Ok((record, key, fields))
     }

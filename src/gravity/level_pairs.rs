@@ -64,7 +64,8 @@ impl Ap3m {
             let set = level.set;
             let (pp, grid) = self.pair_grid(domain, level);
             let (pos, own) = target_rows(set, &keep, self_mass);
-            let targets = pair_targets(set, &keep, &pos, &own);
+            let potential = self.part.wants_potential();
+            let targets = pair_targets(set, &keep, &pos, &own, potential);
             let (res, pairs) = backend.short_range_gravity(pp, &grid, &set.src_mass, targets)?;
             self.note_pairs(level, pairs);
             add_field(set, &keep, &res, out);
@@ -100,7 +101,7 @@ impl Ap3m {
             .collect();
         let (pp, grid) = self.pair_grid(domain, level);
         let (pos, own) = target_rows(set, &order, self_mass);
-        let targets = pair_targets(set, &order, &pos, &own);
+        let targets = pair_targets(set, &order, &pos, &own, self.part.wants_potential());
         let at = MeshAt {
             geom: mesh.geom,
             scheme: self.config.assignment,
@@ -151,12 +152,14 @@ fn pair_targets<'a>(
     order: &'a [u32],
     pos: &'a [DVec3],
     own: &'a [f64],
+    potential: bool,
 ) -> PairTargets<'a> {
     let as_sources = (set.depth == 0 && set.tgt_pos == set.src_pos).then_some(order);
     PairTargets {
         pos,
         self_mass: own,
         as_sources,
+        potential,
     }
 }
 

@@ -20,6 +20,9 @@ pub struct PairTargets<'a> {
     /// members and `mass`): a device backend may then read the targets from the sources
     /// it holds rather than receive them. A backend checks it before relying on it.
     pub as_sources: Option<&'a [u32]>,
+    /// Whether the caller reads the potentials; without, a backend may skip them and
+    /// return zeros (`pp::short_range` does).
+    pub potential: bool,
 }
 
 impl<'a> PairTargets<'a> {
@@ -29,6 +32,7 @@ impl<'a> PairTargets<'a> {
             pos,
             self_mass,
             as_sources: None,
+            potential: true,
         }
     }
 }

@@ -351,15 +351,27 @@ impl PmSolver {
     }
 
     /// Acceleration and potential per unit G at the n^3 physical nodes of a mesh with
-    /// spacing h, from the node masses.
-    pub fn solve(&self, node_mass: &[f64], h: f64, work: &mut Workspace) -> Vec<[f64; 4]> {
+    /// spacing h, from the node masses; without `potential` the acceleration alone (the
+    /// same bits), one inverse transform fewer, and the nodes' phi not to be read.
+    pub fn solve(
+        &self,
+        node_mass: &[f64],
+        h: f64,
+        work: &mut Workspace,
+        potential: bool,
+    ) -> Vec<[f64; 4]> {
         let n = self.n;
+        let kernels = if potential {
+            &self.spectra[..]
+        } else {
+            &self.spectra[..3]
+        };
         // resizing keeps the capacity: the arrays stay at the largest mesh's size
         let field = self.fft.half_spectrum_len(n);
         work.fields
-            .resize(self.spectra.len() * field, Complex64::default());
-        // every node's four fields are written below, so what a recycled array held is
-        // never read
+            .resize(kernels.len() * field, Complex64::default());
+        // every node's fields asked for are written below, so what a recycled array held
+        // is never read
         let mut out = std::mem::take(&mut work.nodes);
         out.resize(n * n * n, [0.0; 4]);
         // forces scale as 1/h^2, the potential as 1/h
@@ -367,7 +379,7 @@ impl PmSolver {
         self.fft.convolve_corner(
             node_mass,
             n,
-            &self.spectra,
+            kernels,
             &mut work.fields,
             &mut out,
             |o, f, v| o[f] = v * scale[f],

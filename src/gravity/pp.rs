@@ -62,31 +62,56 @@ impl PpTable {
     /// (F/r, phi) of the correction at r^2 = x (0 < x < range^2).
     #[inline]
     pub fn at(&self, x: f64) -> (f64, f64) {
+        (self.force_at(x), self.potential_at(x))
+    }
+
+    /// F/r of the correction at r^2 = x (0 < x < range^2).
+    #[inline]
+    pub fn force_at(&self, x: f64) -> f64 {
         let r = x.sqrt();
-        let (mut f, mut p) = if r < self.eps {
-            (
-                softening::force_over_r(r, self.eps),
-                softening::potential(r, self.eps),
-            )
+        let mut f = if r < self.eps {
+            softening::force_over_r(r, self.eps)
         } else {
             let inv = 1.0 / r;
-            (inv * inv * inv, -inv)
+            inv * inv * inv
         };
         if x < self.a2 {
-            let s = x * self.inv_dx;
-            let k = (s as usize).min(TABLE - 1);
-            let t = s - k as f64;
-            let (f0, p0) = self.values[k];
-            let (f1, p1) = self.values[k + 1];
+            let (k, t) = self.slot(x);
+            let (f0, f1) = (self.values[k].0, self.values[k + 1].0);
             f -= f0 + t * (f1 - f0);
-            p -= p0 + t * (p1 - p0);
         } else {
             // beyond a_mesh the reference is Newtonian too
             let inv = 1.0 / r;
             f -= inv * inv * inv;
-            p += inv;
         }
-        (f, p)
+        f
+    }
+
+    /// phi of the correction at r^2 = x (0 < x < range^2).
+    #[inline]
+    pub fn potential_at(&self, x: f64) -> f64 {
+        let r = x.sqrt();
+        let mut p = if r < self.eps {
+            softening::potential(r, self.eps)
+        } else {
+            -1.0 / r
+        };
+        if x < self.a2 {
+            let (k, t) = self.slot(x);
+            let (p0, p1) = (self.values[k].1, self.values[k + 1].1);
+            p -= p0 + t * (p1 - p0);
+        } else {
+            p += 1.0 / r;
+        }
+        p
+    }
+
+    /// The table's interval holding x and the fraction of it below x.
+    #[inline]
+    fn slot(&self, x: f64) -> (usize, f64) {
+        let s = x * self.inv_dx;
+        let k = (s as usize).min(TABLE - 1);
+        (k, s - k as f64)
     }
 
     pub fn range2(&self) -> f64 {
@@ -102,12 +127,14 @@ impl PpTable {
 /// Returns also the number of pairs evaluated. Targets are visited in the grid's cell
 /// order and the masses read in its slot order, so neighbouring targets walk the same
 /// cells while they are in cache; each target's sum is the same whatever the order.
+/// Without `potential` the potentials are zero and the accelerations the same bits.
 pub fn short_range(
     kernel: PpKernel,
     grid: &CellGrid,
     mass: &[f64],
     targets: &[DVec3],
     self_mass: &[f64],
+    potential: bool,
 ) -> (Vec<(DVec3, f64)>, u64) {
     let range = kernel.range();
     let table = PpTable::new(kernel);
@@ -129,16 +156,17 @@ pub fn short_range(
             grid.for_each_slot_within(x, range, |k, dx, r2| {
                 let m = slot_mass[k];
                 if r2 > 0.0 {
-                    let (f, p) = table.at(r2);
-                    acc -= dx * (m * f);
-                    phi += m * p;
+                    acc -= dx * (m * table.force_at(r2));
+                    if potential {
+                        phi += m * table.potential_at(r2);
+                    }
                     pairs += 1;
                 } else {
                     coincident += m;
                 }
             });
             let others = coincident - self_mass[t as usize];
-            if others > 0.0 {
+            if potential && others > 0.0 {
                 phi += others * kernel.pair(0.0).1;
             }
             ((acc, phi), pairs)
@@ -155,6 +183,35 @@ pub fn short_range(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::domain::Domain;
+
+    /// The pair sum without its potential: the same accelerations bit for bit, and zeros,
+    /// for a cloud with a coincident pair.
+    #[test]
+    fn the_sum_without_the_potential_keeps_the_accelerations() {
+        let kernel = PpKernel {
+            eps: 0.05,
+            a_mesh: 0.12,
+        };
+        let mut pos: Vec<DVec3> = (0..300)
+            .map(|i| {
+                let t = i as f64;
+                DVec3::new((t * 0.37).sin(), (t * 0.61).cos(), (t * 0.23).sin()) * 0.3
+            })
+            .collect();
+        pos.push(pos[7]);
+        let mass: Vec<f64> = (0..pos.len()).map(|i| 1.0 + (i % 5) as f64).collect();
+        let members: Vec<u32> = (0..pos.len() as u32).collect();
+        let grid = CellGrid::build(&Domain::isolated(), &pos, &members, 0.5 * kernel.range());
+        let (with, pairs) = short_range(kernel, &grid, &mass, &pos, &mass, true);
+        let (without, pairs_without) = short_range(kernel, &grid, &mass, &pos, &mass, false);
+        assert!(pairs > 1000 && pairs == pairs_without);
+        assert!(with.iter().any(|r| r.1 != 0.0));
+        for (w, o) in with.iter().zip(&without) {
+            assert_eq!(w.0, o.0);
+            assert_eq!(o.1, 0.0);
+        }
+    }
 
     #[test]
     fn table_matches_the_kernel() {

@@ -39,6 +39,22 @@ pub enum Part {
     Long,
     /// Everything else: the refinements and pair corrections (all of a meshless field).
     Short,
+    /// `Short`'s accelerations alone, for a caller that reads no potential (a
+    /// hierarchical tick before its block's end): a solver may skip the potential and
+    /// return zeros for it; the accelerations are `Short`'s, bit for bit.
+    ShortAcceleration,
+}
+
+impl Part {
+    /// Whether the base mesh is left out (`Short` and `ShortAcceleration`).
+    pub fn is_short(self) -> bool {
+        matches!(self, Part::Short | Part::ShortAcceleration)
+    }
+
+    /// Whether the caller reads the potential.
+    pub fn wants_potential(self) -> bool {
+        self != Part::ShortAcceleration
+    }
 }
 
 pub trait GravitySolver: Send {
@@ -66,7 +82,9 @@ pub trait GravitySolver: Send {
                 vec![DVec3::ZERO; targets.pos.len()],
                 vec![0.0; targets.pos.len()],
             )),
-            Part::Whole | Part::Short => self.accelerations(mesh_ops, domain, sources, targets),
+            Part::Whole | Part::Short | Part::ShortAcceleration => {
+                self.accelerations(mesh_ops, domain, sources, targets)
+            }
         }
     }
 
@@ -249,7 +267,8 @@ mod tests {
     }
 
     /// The long- and short-range parts add up to the whole field, target by target, and
-    /// AP3M's long part is a smooth field (its base mesh), not the whole.
+    /// AP3M's long part is a smooth field (its base mesh), not the whole. The short part
+    /// without its potential has the short part's accelerations, bit for bit.
     #[test]
     fn the_parts_add_up_to_the_whole() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
@@ -269,9 +288,12 @@ mod tests {
         let mut backend = CpuBackend::new();
         let (sources, targets) = every_particle(&pos, &mass);
         for kind in [SolverKind::Direct, SolverKind::Ap3m, SolverKind::None] {
+            // cheap FFTs, so that the clump is refined (the short part's meshes)
             let gp = GravityParams {
                 solver: kind,
                 softening: 1e-3,
+                fft_cost: 1e-4,
+                refine_threshold: 16,
                 ..GravityParams::default()
             };
             let mut solver = from_params(&gp, 1.0);
@@ -283,6 +305,17 @@ mod tests {
             let whole = part(Part::Whole);
             let long = part(Part::Long);
             let short = part(Part::Short);
+            let short_acc = part(Part::ShortAcceleration);
+            let depths = solver.take_stats().map_or(0, |s| s.meshes_per_depth.len());
+            assert!(
+                kind != SolverKind::Ap3m || depths > 2,
+                "{kind:?}: refined to {depths}"
+            );
+            // without the potential, the same accelerations bit for bit
+            assert_eq!(short_acc.0, short.0, "{kind:?}");
+            if kind == SolverKind::Ap3m {
+                assert!(short_acc.1.iter().all(|&p| p == 0.0));
+            }
             let scale = whole.0.iter().map(|a| a.length()).fold(0.0, f64::max);
             let mut worst: f64 = 0.0;
             for i in 0..n {

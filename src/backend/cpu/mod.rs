@@ -288,7 +288,8 @@ impl MeshOps for CpuBackend {
         targets: PairTargets,
     ) -> Result<(Vec<(DVec3, f64)>, u64)> {
         let sums = timed(&mut self.times.pp, || {
-            pp::short_range(kernel, grid, mass, targets.pos, targets.self_mass)
+            let (pos, own) = (targets.pos, targets.self_mass);
+            pp::short_range(kernel, grid, mass, pos, own, targets.potential)
         });
         Ok(sums)
     }
