@@ -17,6 +17,31 @@ pub fn density_at(h: f64, neighbours: impl Iterator<Item = (f64, f64)>) -> f64 {
     add_neighbours(0.0, h, neighbours)
 }
 
+/// eq. (1.6) for a particle of mass m_i over its gather list (r_ij^2, j), the masses by
+/// index: the kernel values first, in a loop of their own (into `w`, scratch) that the
+/// compiler vectorises, square roots and divisions two at a time, then summed in the
+/// list's order, so that the density is [`density_sum`]'s bit for bit.
+#[inline]
+pub fn density_of_gather(
+    m_i: f64,
+    h_i: f64,
+    gather: &[(f64, u32)],
+    mass: &[f64],
+    w: &mut Vec<f64>,
+) -> f64 {
+    w.clear();
+    w.extend(
+        gather
+            .iter()
+            .map(|&(r2, _)| kernel::w_select(r2.sqrt(), h_i)),
+    );
+    let mut rho = m_i * kernel::w(0.0, h_i);
+    for (&(_, j), &w_ij) in gather.iter().zip(w.iter()) {
+        rho += mass[j as usize] * w_ij;
+    }
+    rho
+}
+
 #[inline]
 fn add_neighbours(mut rho: f64, h: f64, neighbours: impl Iterator<Item = (f64, f64)>) -> f64 {
     for (m_j, r) in neighbours {
@@ -49,6 +74,22 @@ mod tests {
         // the point's own mass is the self term
         let at = density_at(1.3, nb.iter().copied());
         assert!((rho - at - kernel::w(0.0, 1.3)).abs() < 1e-12);
+    }
+
+    /// From a gather list, the density of `density_sum` bit for bit, past the kernel's
+    /// support and at r = 0 too.
+    #[test]
+    fn gather_density_is_the_sum_bit_for_bit() {
+        let mass: Vec<f64> = (0..400).map(|j| 1.0 + 0.01 * (j % 7) as f64).collect();
+        let gather: Vec<(f64, u32)> = (0..400u32)
+            .map(|j| ((j as f64 * 0.37).sin().powi(2) * 4.4 + 1e-3 * j as f64, j))
+            .chain([(0.0, 7)])
+            .collect();
+        let (m_i, h) = (1.3, 0.97);
+        let terms = gather.iter().map(|&(r2, j)| (mass[j as usize], r2.sqrt()));
+        let want = density_sum(m_i, h, terms);
+        let got = density_of_gather(m_i, h, &gather, &mass, &mut Vec::new());
+        assert_eq!(got.to_bits(), want.to_bits());
     }
 
     /// One neighbour, by hand: W(0.5, 1) = (1 - 1.5/4 + 0.75/8) / pi.

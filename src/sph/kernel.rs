@@ -26,6 +26,26 @@ pub fn w(r: f64, h: f64) -> f64 {
     }
 }
 
+/// [`w`] without branches, the same value bit for bit: both pieces are formed and the one
+/// that applies is chosen, so that a loop over many r vectorises.
+#[inline]
+pub fn w_select(r: f64, h: f64) -> f64 {
+    let q = r / h;
+    let norm = 1.0 / (PI * h * h * h);
+    let inner = norm * (1.0 - 1.5 * q * q + 0.75 * q * q * q);
+    let t = 2.0 - q;
+    let outer = if q < 2.0 {
+        norm * 0.25 * t * t * t
+    } else {
+        0.0
+    };
+    if q < 1.0 {
+        inner
+    } else {
+        outer
+    }
+}
+
 /// dW/dr at (r, h); the gradient is dW/dr * r_vec / r.
 #[inline]
 pub fn dw_dr(r: f64, h: f64) -> f64 {
@@ -74,6 +94,17 @@ mod tests {
             }
             let integral = s * dr / 3.0;
             assert!((integral - 1.0).abs() < 1e-10, "h={h}: {integral}");
+        }
+    }
+
+    /// The branch-free W is W, bit for bit, on both pieces, at their joins and beyond.
+    #[test]
+    fn select_is_w_bit_for_bit() {
+        for h in [0.1, 0.97, 3.7] {
+            for k in 0..=2500 {
+                let r = k as f64 * 1e-3 * h;
+                assert_eq!(w_select(r, h).to_bits(), w(r, h).to_bits(), "r {r} h {h}");
+            }
         }
     }
 

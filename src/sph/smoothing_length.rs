@@ -10,6 +10,7 @@
 //! positions. A kept h jumps by about t/(3N) when it is reset, which shows in the energy
 //! curves (BENCHMARKS.md, "The smoothing-length rule").
 
+use super::density;
 use super::kernel::SUPPORT;
 use crate::neighbours::CellGrid;
 use glam::DVec3;
@@ -117,6 +118,43 @@ impl Search<'_> {
             r2,
             neighbours,
         } = scratch;
+        self.search(x, h_old, exclude, gathered, r2, neighbours)
+    }
+
+    /// [`Search::smoothing_length`] for gas particle i, and its density with that h,
+    /// eq. (1.6) ([`density::density_of_gather`], the search's r^2 buffer holding the
+    /// kernel values).
+    pub fn smoothing_length_and_density<'s>(
+        &self,
+        x: DVec3,
+        h_old: f64,
+        i: usize,
+        mass: &[f64],
+        scratch: &'s mut Scratch,
+    ) -> (f64, f64, &'s [(f64, u32)]) {
+        let Scratch {
+            gathered,
+            r2,
+            neighbours,
+        } = scratch;
+        let (h, gather) = self.search(x, h_old, Some(i), gathered, r2, neighbours);
+        (
+            h,
+            density::density_of_gather(mass[i], h, gather, mass, r2),
+            gather,
+        )
+    }
+
+    /// The search of [`Search::smoothing_length`] in the buffers of a [`Scratch`].
+    fn search<'s>(
+        &self,
+        x: DVec3,
+        h_old: f64,
+        exclude: Option<usize>,
+        gathered: &mut Vec<(f64, u32)>,
+        r2: &mut Vec<f64>,
+        neighbours: &'s mut Vec<(f64, u32)>,
+    ) -> (f64, &'s [(f64, u32)]) {
         let rule = self.rule;
         let max_radius = self.max_radius;
         let gather = |radius: f64, out: &mut Vec<(f64, u32)>| {

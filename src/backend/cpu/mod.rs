@@ -15,7 +15,7 @@ use crate::neighbours::CellGrid;
 use crate::particles::{Kind, Particles};
 use crate::sph::kernel::SUPPORT;
 use crate::sph::smoothing_length::Search;
-use crate::sph::{density_at, density_sum, eos, hydro_pair, HydroSum, SphParticle, Viscosity};
+use crate::sph::{density_at, eos, hydro_pair, HydroSum, SphParticle, Viscosity};
 use crate::{Error, Result};
 use glam::DVec3;
 use pairs::{NeighbourLists, Pair, PairSet};
@@ -342,8 +342,8 @@ impl CpuBackend {
         };
         let (pos, mass, h_old) = (&p.pos, &p.mass, &p.h);
         pairs::each_target(targets, |scratch, i| {
-            let (h, gather) = search.smoothing_length(pos[i], h_old[i], Some(i), scratch);
-            let rho = density_sum(mass[i], h, gather_terms(mass, gather));
+            let (h, rho, gather) =
+                search.smoothing_length_and_density(pos[i], h_old[i], i, mass, scratch);
             ((h, rho), keep(gather))
         })
         .into_iter()
