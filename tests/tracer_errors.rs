@@ -13,7 +13,7 @@ use galmix::domain::Domain;
 use galmix::io::snapshot::{self, SnapshotInfo};
 use galmix::neighbours::CellGrid;
 use galmix::particles::{Kind, Particles};
-use galmix::sph::{density_sum, kernel::SUPPORT};
+use galmix::sph::{density_of_gather, kernel::SUPPORT};
 use glam::DVec3;
 use rand::{Rng, SeedableRng};
 use std::path::Path;
@@ -50,10 +50,10 @@ fn disk() -> Particles {
         let mut nb = Vec::new();
         grid.for_each_within(p.pos[i], SUPPORT * H, |j, _, r2| {
             if j as usize != i {
-                nb.push((p.mass[j as usize], r2.sqrt()));
+                nb.push((r2, j));
             }
         });
-        p.density[i] = density_sum(p.mass[i], H, nb.into_iter());
+        p.density[i] = density_of_gather(p.mass[i], H, &nb, &p.mass, &mut Vec::new());
         p.h[i] = H;
     }
     for g in (0..2000).step_by(10) {

@@ -68,42 +68,43 @@ impl PpTable {
     /// F/r of the correction at r^2 = x (0 < x < range^2).
     #[inline]
     pub fn force_at(&self, x: f64) -> f64 {
-        let r = x.sqrt();
-        let mut f = if r < self.eps {
-            softening::force_over_r(r, self.eps)
-        } else {
+        let newtonian = |r: f64| {
             let inv = 1.0 / r;
             inv * inv * inv
         };
-        if x < self.a2 {
-            let (k, t) = self.slot(x);
-            let (f0, f1) = (self.values[k].0, self.values[k + 1].0);
-            f -= f0 + t * (f1 - f0);
-        } else {
-            // beyond a_mesh the reference is Newtonian too
-            let inv = 1.0 / r;
-            f -= inv * inv * inv;
-        }
-        f
+        self.correction(x, softening::force_over_r, newtonian, |v| v.0)
     }
 
     /// phi of the correction at r^2 = x (0 < x < range^2).
     #[inline]
     pub fn potential_at(&self, x: f64) -> f64 {
+        self.correction(x, softening::potential, |r| -1.0 / r, |v| v.1)
+    }
+
+    /// One quantity of the correction at r^2 = x: S2(eps) by its exact form (Newtonian
+    /// from eps on) less S2(a_mesh) from the table's component `part` (Newtonian beyond
+    /// a_mesh).
+    #[inline]
+    fn correction(
+        &self,
+        x: f64,
+        exact: fn(f64, f64) -> f64,
+        newtonian: impl Fn(f64) -> f64,
+        part: impl Fn(&(f64, f64)) -> f64,
+    ) -> f64 {
         let r = x.sqrt();
-        let mut p = if r < self.eps {
-            softening::potential(r, self.eps)
+        let v = if r < self.eps {
+            exact(r, self.eps)
         } else {
-            -1.0 / r
+            newtonian(r)
         };
         if x < self.a2 {
             let (k, t) = self.slot(x);
-            let (p0, p1) = (self.values[k].1, self.values[k + 1].1);
-            p -= p0 + t * (p1 - p0);
+            let (v0, v1) = (part(&self.values[k]), part(&self.values[k + 1]));
+            v - (v0 + t * (v1 - v0))
         } else {
-            p += 1.0 / r;
+            v - newtonian(r)
         }
-        p
     }
 
     /// The table's interval holding x and the fraction of it below x.

@@ -3,13 +3,6 @@
 
 use super::kernel;
 
-/// rho_i = m_i W(0, h_i) + sum_j m_j W(r_ij, h_i), thesis eq. (1.6), over the neighbours
-/// (m_j, r_ij) in the order given.
-#[inline]
-pub fn density_sum(m_i: f64, h_i: f64, neighbours: impl Iterator<Item = (f64, f64)>) -> f64 {
-    add_neighbours(m_i * kernel::w(0.0, h_i), h_i, neighbours)
-}
-
 /// The gas density at a point that is not gas itself (a tracer, whose own mass is not
 /// counted): eq. (1.6) without the self term.
 #[inline]
@@ -17,10 +10,11 @@ pub fn density_at(h: f64, neighbours: impl Iterator<Item = (f64, f64)>) -> f64 {
     add_neighbours(0.0, h, neighbours)
 }
 
-/// eq. (1.6) for a particle of mass m_i over its gather list (r_ij^2, j), the masses by
-/// index: the kernel values first, in a loop of their own (into `w`, scratch) that the
-/// compiler vectorises, square roots and divisions two at a time, then summed in the
-/// list's order, so that the density is [`density_sum`]'s bit for bit.
+/// rho_i = m_i W(0, h_i) + sum_j m_j W(r_ij, h_i), thesis eq. (1.6), for a particle of
+/// mass m_i over its gather list (r_ij^2, j), the masses by index: the kernel values
+/// first, in a loop of their own (into `w`, scratch) that the compiler vectorises, square
+/// roots and divisions two at a time, then summed in the list's order, so that the sum is
+/// the one term after another of eq. (1.6) bit for bit.
 #[inline]
 pub fn density_of_gather(
     m_i: f64,
@@ -30,11 +24,7 @@ pub fn density_of_gather(
     w: &mut Vec<f64>,
 ) -> f64 {
     w.clear();
-    w.extend(
-        gather
-            .iter()
-            .map(|&(r2, _)| kernel::w_select(r2.sqrt(), h_i)),
-    );
+    w.extend(gather.iter().map(|&(r2, _)| kernel::w(r2.sqrt(), h_i)));
     let mut rho = m_i * kernel::w(0.0, h_i);
     for (&(_, j), &w_ij) in gather.iter().zip(w.iter()) {
         rho += mass[j as usize] * w_ij;
@@ -58,25 +48,26 @@ mod tests {
     /// it at h = 1.3 (about 70 neighbours) is within SPH's discretisation error of it.
     #[test]
     fn lattice_density_is_one() {
-        let mut nb = Vec::new();
+        let (mut nb, mut gather) = (Vec::new(), Vec::new());
         for x in -3i32..=3 {
             for y in -3i32..=3 {
                 for z in -3i32..=3 {
-                    let r = ((x * x + y * y + z * z) as f64).sqrt();
-                    if r > 0.0 {
-                        nb.push((1.0, r));
+                    let r2 = (x * x + y * y + z * z) as f64;
+                    if r2 > 0.0 {
+                        nb.push((1.0, r2.sqrt()));
+                        gather.push((r2, 0));
                     }
                 }
             }
         }
-        let rho = density_sum(1.0, 1.3, nb.iter().copied());
+        let rho = density_of_gather(1.0, 1.3, &gather, &[1.0], &mut Vec::new());
         assert!((rho - 1.0).abs() < 5e-3, "{rho}");
         // the point's own mass is the self term
         let at = density_at(1.3, nb.iter().copied());
         assert!((rho - at - kernel::w(0.0, 1.3)).abs() < 1e-12);
     }
 
-    /// From a gather list, the density of `density_sum` bit for bit, past the kernel's
+    /// From a gather list, eq. (1.6) summed term after term, bit for bit, past the kernel's
     /// support and at r = 0 too.
     #[test]
     fn gather_density_is_the_sum_bit_for_bit() {
@@ -86,8 +77,10 @@ mod tests {
             .chain([(0.0, 7)])
             .collect();
         let (m_i, h) = (1.3, 0.97);
-        let terms = gather.iter().map(|&(r2, j)| (mass[j as usize], r2.sqrt()));
-        let want = density_sum(m_i, h, terms);
+        let mut want = m_i * kernel::w(0.0, h);
+        for &(r2, j) in &gather {
+            want += mass[j as usize] * kernel::w(r2.sqrt(), h);
+        }
         let got = density_of_gather(m_i, h, &gather, &mass, &mut Vec::new());
         assert_eq!(got.to_bits(), want.to_bits());
     }
@@ -96,7 +89,7 @@ mod tests {
     #[test]
     fn one_neighbour_by_hand() {
         let w_half = (1.0 - 0.375 + 0.09375) / std::f64::consts::PI;
-        let rho = density_sum(2.0, 1.0, [(3.0, 0.5)].into_iter());
+        let rho = density_of_gather(2.0, 1.0, &[(0.25, 0)], &[3.0], &mut Vec::new());
         assert!((rho - (2.0 / std::f64::consts::PI + 3.0 * w_half)).abs() < 1e-14);
     }
 }

@@ -11,25 +11,10 @@ use std::f64::consts::PI;
 /// Kernel support in units of h.
 pub const SUPPORT: f64 = 2.0;
 
-/// W(r, h).
+/// W(r, h), without branches: both pieces are formed and the one that applies is chosen
+/// (the same value bit for bit), so that a loop over many r vectorises.
 #[inline]
 pub fn w(r: f64, h: f64) -> f64 {
-    let q = r / h;
-    let norm = 1.0 / (PI * h * h * h);
-    if q < 1.0 {
-        norm * (1.0 - 1.5 * q * q + 0.75 * q * q * q)
-    } else if q < 2.0 {
-        let t = 2.0 - q;
-        norm * 0.25 * t * t * t
-    } else {
-        0.0
-    }
-}
-
-/// [`w`] without branches, the same value bit for bit: both pieces are formed and the one
-/// that applies is chosen, so that a loop over many r vectorises.
-#[inline]
-pub fn w_select(r: f64, h: f64) -> f64 {
     let q = r / h;
     let norm = 1.0 / (PI * h * h * h);
     let inner = norm * (1.0 - 1.5 * q * q + 0.75 * q * q * q);
@@ -97,13 +82,26 @@ mod tests {
         }
     }
 
-    /// The branch-free W is W, bit for bit, on both pieces, at their joins and beyond.
+    /// The branch-free W is the piecewise form written out, bit for bit, on both pieces,
+    /// at their joins and beyond.
     #[test]
-    fn select_is_w_bit_for_bit() {
+    fn w_is_the_piecewise_form_bit_for_bit() {
+        let piecewise = |r: f64, h: f64| {
+            let q = r / h;
+            let norm = 1.0 / (PI * h * h * h);
+            if q < 1.0 {
+                norm * (1.0 - 1.5 * q * q + 0.75 * q * q * q)
+            } else if q < 2.0 {
+                let t = 2.0 - q;
+                norm * 0.25 * t * t * t
+            } else {
+                0.0
+            }
+        };
         for h in [0.1, 0.97, 3.7] {
             for k in 0..=2500 {
                 let r = k as f64 * 1e-3 * h;
-                assert_eq!(w_select(r, h).to_bits(), w(r, h).to_bits(), "r {r} h {h}");
+                assert_eq!(w(r, h).to_bits(), piecewise(r, h).to_bits(), "r {r} h {h}");
             }
         }
     }

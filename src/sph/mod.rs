@@ -13,7 +13,7 @@ pub mod params;
 pub mod smoothing_length;
 pub mod viscosity;
 
-pub use density::{density_at, density_of_gather, density_sum};
+pub use density::{density_at, density_of_gather};
 pub use force::{hydro_pair, HydroPair, HydroSum, SphParticle};
 pub use smoothing_length::SmoothingLengthRule;
 pub use viscosity::Viscosity;
