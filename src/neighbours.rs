@@ -27,6 +27,40 @@ pub struct CellGrid {
     sorted_pos: Vec<DVec3>,
 }
 
+/// What [`CellGrid::find_within`] found for one query: the first `len` entries of each
+/// column, in the query's order. The columns only grow, so a buffer kept across
+/// queries stops allocating.
+#[derive(Default)]
+pub struct Found {
+    slot: Vec<u32>,
+    dx: Vec<DVec3>,
+    r2: Vec<f64>,
+    len: usize,
+}
+
+impl Found {
+    /// The sorted slots found (members `CellGrid::members()[k]`).
+    pub fn slots(&self) -> &[u32] {
+        &self.slot[..self.len]
+    }
+    /// Their separations x - x_k (minimum image).
+    pub fn dx(&self) -> &[DVec3] {
+        &self.dx[..self.len]
+    }
+    /// Their squared distances.
+    pub fn r2(&self) -> &[f64] {
+        &self.r2[..self.len]
+    }
+    fn make_room(&mut self, n: usize) {
+        if self.r2.len() < n {
+            let n = n.max(2 * self.r2.len());
+            self.slot.resize(n, 0);
+            self.dx.resize(n, DVec3::ZERO);
+            self.r2.resize(n, 0.0);
+        }
+    }
+}
+
 /// A grid's frame without its members: the corner, the cell sides and the cells per axis
 /// `CellGrid::build` chooses (a device that sorts the members itself takes this).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -196,8 +230,45 @@ impl CellGrid {
         radius: f64,
         mut f: impl FnMut(usize, DVec3, f64),
     ) {
-        let c = self.cell_coords(self.domain.wrap(x));
         let r2max = radius * radius;
+        self.for_each_cell_in_reach(x, radius, |s, e| {
+            for k in s..e {
+                let dx = self.domain.separation(x, self.sorted_pos[k]);
+                let r2 = dx.length_squared();
+                if r2 < r2max {
+                    f(k, dx, r2);
+                }
+            }
+        });
+    }
+
+    /// The slots of [`CellGrid::for_each_slot_within`], in its order, into `found`
+    /// (emptied first). No branch per candidate: each is written at the end and kept
+    /// (the end moved past it) when within the radius, so that a dense cloud's test
+    /// costs no mispredictions.
+    #[inline]
+    pub fn find_within(&self, x: DVec3, radius: f64, found: &mut Found) {
+        let r2max = radius * radius;
+        let mut n = 0;
+        self.for_each_cell_in_reach(x, radius, |s, e| {
+            found.make_room(n + (e - s));
+            for k in s..e {
+                let dx = self.domain.separation(x, self.sorted_pos[k]);
+                let r2 = dx.length_squared();
+                found.slot[n] = k as u32;
+                found.dx[n] = dx;
+                found.r2[n] = r2;
+                n += (r2 < r2max) as usize;
+            }
+        });
+        found.len = n;
+    }
+
+    /// Call `f(s, e)` for the slot range s..e of every cell within `radius` of x, in
+    /// the fixed order the queries visit them.
+    #[inline]
+    fn for_each_cell_in_reach(&self, x: DVec3, radius: f64, mut f: impl FnMut(usize, usize)) {
+        let c = self.cell_coords(self.domain.wrap(x));
         let reach = |k: usize| (radius / self.cell[k]).ceil() as i64;
         let (x0, x1) = self.axis_range(c[0], reach(0), self.dims[0]);
         let (y0, y1) = self.axis_range(c[1], reach(1), self.dims[1]);
@@ -221,17 +292,10 @@ impl CellGrid {
                 let row = (wx * d1 + wrap(iy, d1)) * d2;
                 for iz in z0..=z1 {
                     let cell = row + wrap(iz, d2);
-                    let (s, e) = (
+                    f(
                         self.cell_start[cell] as usize,
                         self.cell_start[cell + 1] as usize,
                     );
-                    for k in s..e {
-                        let dx = self.domain.separation(x, self.sorted_pos[k]);
-                        let r2 = dx.length_squared();
-                        if r2 < r2max {
-                            f(k, dx, r2);
-                        }
-                    }
                 }
             }
         }
@@ -284,6 +348,39 @@ pub(crate) mod tests {
                         .filter(|&j| dom.separation(pos[i], pos[j as usize]).length() < radius)
                         .collect();
                     assert_eq!(found, expect, "periodic={periodic} i={i} r={radius}");
+                }
+            }
+        }
+    }
+
+    /// The branch-free gather finds what the visiting query does, in its order, with the
+    /// same separations and distances.
+    #[test]
+    fn find_within_is_the_query_in_its_order() {
+        let mut found = Found::default();
+        for periodic in [false, true] {
+            let side = DVec3::new(1.0, 2.0, 1.5);
+            let dom = if periodic {
+                Domain::periodic(side)
+            } else {
+                Domain::isolated()
+            };
+            let pos = random_points(&mut 5, 2000, side);
+            let members: Vec<u32> = (0..pos.len() as u32).collect();
+            let grid = CellGrid::build(&dom, &pos, &members, 0.1);
+            for i in (0..pos.len()).step_by(29) {
+                for radius in [0.05, 0.2, 0.45] {
+                    let mut expect = Vec::new();
+                    grid.for_each_slot_within(pos[i], radius, |k, dx, r2| {
+                        expect.push((k as u32, dx, r2))
+                    });
+                    grid.find_within(pos[i], radius, &mut found);
+                    let got: Vec<(u32, DVec3, f64)> = (found.slots().iter())
+                        .zip(found.dx())
+                        .zip(found.r2())
+                        .map(|((&k, &dx), &r2)| (k, dx, r2))
+                        .collect();
+                    assert_eq!(got, expect, "periodic={periodic} i={i} r={radius}");
                 }
             }
         }

@@ -3,7 +3,7 @@
 //! supplying S2(a_mesh), mesh + PP reproduces the eps-softened Newtonian force.
 
 use super::softening;
-use crate::neighbours::CellGrid;
+use crate::neighbours::{CellGrid, Found};
 use glam::DVec3;
 use rayon::prelude::*;
 
@@ -29,32 +29,42 @@ impl PpKernel {
 
 /// The pair correction: S2(eps) evaluated exactly, S2(a_mesh) tabulated in x = r^2.
 pub struct PpTable {
-    eps: f64,
     range2: f64,
-    a2: f64,
-    inv_dx: f64,
-    /// (F/r, phi) of S2(a_mesh) at x_k = k dx, k = 0..=TABLE, over [0, a_mesh^2].
-    values: Vec<(f64, f64)>,
+    lookup: Lookup,
+    values: Box<Values>,
 }
 
 const TABLE: usize = 4096;
+
+/// (F/r, phi) of S2(a_mesh) at x_k = k dx, k = 0..=TABLE, over [0, a_mesh^2]; of fixed
+/// length, so that `Lookup::slot`'s clamped index needs no bounds check.
+type Values = [(f64, f64); TABLE + 1];
+
+/// What a lookup needs besides the table: the softening, a_mesh^2 and the table's 1/dx.
+#[derive(Clone, Copy)]
+struct Lookup {
+    eps: f64,
+    a2: f64,
+    inv_dx: f64,
+}
 
 impl PpTable {
     pub fn new(kernel: PpKernel) -> PpTable {
         let a = kernel.a_mesh;
         let dx = a * a / TABLE as f64;
-        let values = (0..=TABLE)
-            .map(|k| {
-                // the S2 forms are finite at r = 0; sample just off it
-                let r = (k as f64 * dx).sqrt().max(1e-9 * a);
-                (softening::force_over_r(r, a), softening::potential(r, a))
-            })
-            .collect();
+        let mut values = Box::new([(0.0, 0.0); TABLE + 1]);
+        for (k, v) in values.iter_mut().enumerate() {
+            // the S2 forms are finite at r = 0; sample just off it
+            let r = (k as f64 * dx).sqrt().max(1e-9 * a);
+            *v = (softening::force_over_r(r, a), softening::potential(r, a));
+        }
         PpTable {
-            eps: kernel.eps,
             range2: kernel.range() * kernel.range(),
-            a2: a * a,
-            inv_dx: 1.0 / dx,
+            lookup: Lookup {
+                eps: kernel.eps,
+                a2: a * a,
+                inv_dx: 1.0 / dx,
+            },
             values,
         }
     }
@@ -68,56 +78,117 @@ impl PpTable {
     /// F/r of the correction at r^2 = x (0 < x < range^2).
     #[inline]
     pub fn force_at(&self, x: f64) -> f64 {
-        let newtonian = |r: f64| {
-            let inv = 1.0 / r;
-            inv * inv * inv
-        };
-        self.correction(x, softening::force_over_r, newtonian, |v| v.0)
+        self.lookup.force(&self.values, x)
     }
 
     /// phi of the correction at r^2 = x (0 < x < range^2).
     #[inline]
     pub fn potential_at(&self, x: f64) -> f64 {
-        self.correction(x, softening::potential, |r| -1.0 / r, |v| v.1)
+        let newtonian = |r: f64| -1.0 / r;
+        let phi = |v: &(f64, f64)| v.1;
+        let lookup = self.lookup;
+        lookup.correction(&self.values, x, softening::potential, newtonian, phi)
+    }
+
+    /// F/r of the correction at each r^2 of `r2` (0 where r^2 = 0), into `f`, in a loop of its own: with
+    /// AVX2 where the CPU has it, four at a time (the bits are the scalar loop's).
+    #[inline]
+    fn forces_into(&self, r2: &[f64], f: &mut Vec<f64>) {
+        f.resize(r2.len(), 0.0);
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2, checked just above
+            return unsafe { forces_avx2(self.lookup, &self.values, r2, f) };
+        }
+        forces(self.lookup, &self.values, r2, f)
+    }
+
+    pub fn range2(&self) -> f64 {
+        self.range2
+    }
+}
+
+impl Lookup {
+    /// F/r of the correction at r^2 = x > 0, and 0 at x = 0.
+    #[inline(always)]
+    fn force_or_zero(self, values: &Values, x: f64) -> f64 {
+        let f = self.force(values, x);
+        if x > 0.0 {
+            f
+        } else {
+            0.0
+        }
+    }
+
+    /// F/r of the correction at r^2 = x.
+    #[inline(always)]
+    fn force(self, values: &Values, x: f64) -> f64 {
+        let newtonian = |r: f64| {
+            let inv = 1.0 / r;
+            inv * inv * inv
+        };
+        self.correction(values, x, softening::force_over_r, newtonian, |v| v.0)
     }
 
     /// One quantity of the correction at r^2 = x: S2(eps) by its exact form (Newtonian
     /// from eps on) less S2(a_mesh) from the table's component `part` (Newtonian beyond
-    /// a_mesh).
-    #[inline]
+    /// a_mesh). Both sides are computed and one selected (the index clamped to the
+    /// table), so that a loop of these vectorises.
+    #[inline(always)]
     fn correction(
-        &self,
+        self,
+        values: &Values,
         x: f64,
         exact: fn(f64, f64) -> f64,
         newtonian: impl Fn(f64) -> f64,
         part: impl Fn(&(f64, f64)) -> f64,
     ) -> f64 {
         let r = x.sqrt();
-        let v = if r < self.eps {
-            exact(r, self.eps)
-        } else {
-            newtonian(r)
-        };
-        if x < self.a2 {
-            let (k, t) = self.slot(x);
-            let (v0, v1) = (part(&self.values[k]), part(&self.values[k + 1]));
-            v - (v0 + t * (v1 - v0))
-        } else {
-            v - newtonian(r)
-        }
+        let newton = newtonian(r);
+        let softened = exact(r, self.eps);
+        let v = if r < self.eps { softened } else { newton };
+        let (k, t) = self.slot(x);
+        let (v0, v1) = (part(&values[k]), part(&values[k + 1]));
+        let tabulated = v0 + t * (v1 - v0);
+        v - if x < self.a2 { tabulated } else { newton }
     }
 
     /// The table's interval holding x and the fraction of it below x.
-    #[inline]
-    fn slot(&self, x: f64) -> (usize, f64) {
+    #[inline(always)]
+    fn slot(self, x: f64) -> (usize, f64) {
+        // x >= 0: truncation to i32 (saturating, packed in SIMD) is the floor, then clamped
         let s = x * self.inv_dx;
-        let k = (s as usize).min(TABLE - 1);
-        (k, s - k as f64)
+        let k = (s as i32).clamp(0, TABLE as i32 - 1);
+        (k as usize, s - k as f64)
     }
+}
 
-    pub fn range2(&self) -> f64 {
-        self.range2
+/// The loop of `PpTable::forces_into`. Out of line, so that the compiler knows its table,
+/// r^2 and output apart and vectorises it.
+#[inline(never)]
+fn forces(lookup: Lookup, values: &Values, r2: &[f64], f: &mut [f64]) {
+    for (f, &x) in f.iter_mut().zip(r2) {
+        *f = lookup.force_or_zero(values, x);
     }
+}
+
+/// `forces` compiled for AVX2 (no FMA: the products and sums round as the scalar loop's).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn forces_avx2(lookup: Lookup, values: &Values, r2: &[f64], f: &mut [f64]) {
+    for (f, &x) in f.iter_mut().zip(r2) {
+        *f = lookup.force_or_zero(values, x);
+    }
+}
+
+/// The sources within range of one target, in the order the grid visits them (their
+/// slots, separations dx = x - x_j and r^2), their masses, and the correction's F/r at
+/// each.
+#[derive(Default)]
+struct Sources {
+    found: Found,
+    mass: Vec<f64>,
+    force: Vec<f64>,
 }
 
 /// PP acceleration and potential (per unit G) at each target from the sources on `grid`
@@ -128,6 +199,8 @@ impl PpTable {
 /// Returns also the number of pairs evaluated. Targets are visited in the grid's cell
 /// order and the masses read in its slot order, so neighbouring targets walk the same
 /// cells while they are in cache; each target's sum is the same whatever the order.
+/// Each target gathers its sources, takes the correction at all of them in one
+/// vectorised pass, then sums m_j F_j dx_j in the grid's order, one term after another.
 /// Without `potential` the potentials are zero and the accelerations the same bits.
 pub fn short_range(
     kernel: PpKernel,
@@ -148,27 +221,38 @@ pub fn short_range(
     order.sort_unstable();
     let res: Vec<((DVec3, f64), u64)> = order
         .par_iter()
-        .map(|&(_, t)| {
-            let x = targets[t as usize];
+        .map_init(Sources::default, |src, &(_, t)| {
+            grid.find_within(targets[t as usize], range, &mut src.found);
+            let (dx, r2) = (src.found.dx(), src.found.r2());
+            src.mass.clear();
+            src.mass
+                .extend(src.found.slots().iter().map(|&k| slot_mass[k as usize]));
+            // F/r is 0 at r = 0, so that a coincident source adds exactly nothing here
+            table.forces_into(r2, &mut src.force);
             let mut acc = DVec3::ZERO;
-            let mut phi = 0.0;
-            let mut pairs = 0u64;
+            for ((&dx, &m), &f) in dx.iter().zip(&src.mass).zip(&src.force) {
+                acc -= dx * (m * f);
+            }
             let mut coincident = 0.0;
-            grid.for_each_slot_within(x, range, |k, dx, r2| {
-                let m = slot_mass[k];
+            let mut pairs = 0u64;
+            for (&r2, &m) in r2.iter().zip(&src.mass) {
                 if r2 > 0.0 {
-                    acc -= dx * (m * table.force_at(r2));
-                    if potential {
-                        phi += m * table.potential_at(r2);
-                    }
                     pairs += 1;
                 } else {
                     coincident += m;
                 }
-            });
-            let others = coincident - self_mass[t as usize];
-            if potential && others > 0.0 {
-                phi += others * kernel.pair(0.0).1;
+            }
+            let mut phi = 0.0;
+            if potential {
+                for (&r2, &m) in r2.iter().zip(&src.mass) {
+                    if r2 > 0.0 {
+                        phi += m * table.potential_at(r2);
+                    }
+                }
+                let others = coincident - self_mass[t as usize];
+                if others > 0.0 {
+                    phi += others * kernel.pair(0.0).1;
+                }
             }
             ((acc, phi), pairs)
         })
@@ -211,6 +295,55 @@ mod tests {
         for (w, o) in with.iter().zip(&without) {
             assert_eq!(w.0, o.0);
             assert_eq!(o.1, 0.0);
+        }
+    }
+
+    /// The pair sum is the pairs' terms added one after another in the grid's order
+    /// (each its scalar correction), bit for bit, with a coincident pair among them.
+    #[test]
+    fn the_sum_is_the_pairs_term_by_term() {
+        let kernel = PpKernel {
+            eps: 0.05,
+            a_mesh: 0.12,
+        };
+        let mut pos: Vec<DVec3> = (0..400)
+            .map(|i| {
+                let t = i as f64;
+                DVec3::new((t * 0.37).sin(), (t * 0.61).cos(), (t * 0.23).sin()) * 0.3
+            })
+            .collect();
+        pos.push(pos[11]);
+        let mass: Vec<f64> = (0..pos.len()).map(|i| 1.0 + (i % 7) as f64).collect();
+        let members: Vec<u32> = (0..pos.len() as u32).collect();
+        let grid = CellGrid::build(&Domain::isolated(), &pos, &members, 0.5 * kernel.range());
+        let (sum, _) = short_range(kernel, &grid, &mass, &pos, &mass, false);
+        let table = PpTable::new(kernel);
+        for (x, got) in pos.iter().zip(&sum) {
+            let mut acc = DVec3::ZERO;
+            grid.for_each_within(*x, kernel.range(), |j, dx, r2| {
+                if r2 > 0.0 {
+                    acc -= dx * (mass[j as usize] * table.force_at(r2));
+                }
+            });
+            assert_eq!(got.0, acc);
+        }
+    }
+
+    /// The vectorised loop (AVX2 where the CPU has it) gives the scalar correction's bits
+    /// on every side of eps, a_mesh and the table's end, and 0 at r = 0.
+    #[test]
+    fn the_vector_loop_is_the_scalar_correction_bit_for_bit() {
+        for (eps, a) in [(0.05, 0.12), (0.3, 0.29), (0.3, 0.52)] {
+            let table = PpTable::new(PpKernel { eps, a_mesh: a });
+            let r2: Vec<f64> = (0..5000)
+                .map(|k| (k as f64 * 1.3e-4 * eps.max(a)).powi(2))
+                .collect();
+            let mut f = Vec::new();
+            table.forces_into(&r2, &mut f);
+            assert_eq!(f[0], 0.0);
+            for (&x, &got) in r2.iter().zip(&f).skip(1) {
+                assert_eq!(got.to_bits(), table.force_at(x).to_bits(), "x={x}");
+            }
         }
     }
 
