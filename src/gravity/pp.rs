@@ -90,8 +90,9 @@ impl PpTable {
         lookup.correction(&self.values, x, softening::potential, newtonian, phi)
     }
 
-    /// F/r of the correction at each r^2 of `r2` (0 where r^2 = 0), into `f`, in a loop of its own: with
-    /// AVX2 where the CPU has it, four at a time (the bits are the scalar loop's).
+    /// F/r of the correction at each r^2 of `r2` (0 where r^2 = 0), into `f`, in a loop
+    /// of its own: with AVX2 where the CPU has it, four at a time (the bits are the
+    /// scalar loop's).
     #[inline]
     fn forces_into(&self, r2: &[f64], f: &mut Vec<f64>) {
         f.resize(r2.len(), 0.0);
