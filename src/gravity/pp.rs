@@ -271,26 +271,34 @@ mod tests {
     use super::*;
     use crate::domain::Domain;
 
-    /// The pair sum without its potential: the same accelerations bit for bit, and zeros,
-    /// for a cloud with a coincident pair.
-    #[test]
-    fn the_sum_without_the_potential_keeps_the_accelerations() {
-        let kernel = PpKernel {
-            eps: 0.05,
-            a_mesh: 0.12,
-        };
-        let mut pos: Vec<DVec3> = (0..300)
+    const KERNEL: PpKernel = PpKernel {
+        eps: 0.05,
+        a_mesh: 0.12,
+    };
+
+    /// A cloud of n points with masses 1 to `kinds`, point `copy` repeated at the end
+    /// (a coincident pair), and its grid for KERNEL's pairs.
+    fn cloud(n: usize, kinds: usize, copy: usize) -> (Vec<DVec3>, Vec<f64>, CellGrid) {
+        let mut pos: Vec<DVec3> = (0..n)
             .map(|i| {
                 let t = i as f64;
                 DVec3::new((t * 0.37).sin(), (t * 0.61).cos(), (t * 0.23).sin()) * 0.3
             })
             .collect();
-        pos.push(pos[7]);
-        let mass: Vec<f64> = (0..pos.len()).map(|i| 1.0 + (i % 5) as f64).collect();
+        pos.push(pos[copy]);
+        let mass: Vec<f64> = (0..pos.len()).map(|i| 1.0 + (i % kinds) as f64).collect();
         let members: Vec<u32> = (0..pos.len() as u32).collect();
-        let grid = CellGrid::build(&Domain::isolated(), &pos, &members, 0.5 * kernel.range());
-        let (with, pairs) = short_range(kernel, &grid, &mass, &pos, &mass, true);
-        let (without, pairs_without) = short_range(kernel, &grid, &mass, &pos, &mass, false);
+        let grid = CellGrid::build(&Domain::isolated(), &pos, &members, 0.5 * KERNEL.range());
+        (pos, mass, grid)
+    }
+
+    /// The pair sum without its potential: the same accelerations bit for bit, and zeros,
+    /// for a cloud with a coincident pair.
+    #[test]
+    fn the_sum_without_the_potential_keeps_the_accelerations() {
+        let (pos, mass, grid) = cloud(300, 5, 7);
+        let (with, pairs) = short_range(KERNEL, &grid, &mass, &pos, &mass, true);
+        let (without, pairs_without) = short_range(KERNEL, &grid, &mass, &pos, &mass, false);
         assert!(pairs > 1000 && pairs == pairs_without);
         assert!(with.iter().any(|r| r.1 != 0.0));
         for (w, o) in with.iter().zip(&without) {
@@ -303,25 +311,12 @@ mod tests {
     /// (each its scalar correction), bit for bit, with a coincident pair among them.
     #[test]
     fn the_sum_is_the_pairs_term_by_term() {
-        let kernel = PpKernel {
-            eps: 0.05,
-            a_mesh: 0.12,
-        };
-        let mut pos: Vec<DVec3> = (0..400)
-            .map(|i| {
-                let t = i as f64;
-                DVec3::new((t * 0.37).sin(), (t * 0.61).cos(), (t * 0.23).sin()) * 0.3
-            })
-            .collect();
-        pos.push(pos[11]);
-        let mass: Vec<f64> = (0..pos.len()).map(|i| 1.0 + (i % 7) as f64).collect();
-        let members: Vec<u32> = (0..pos.len() as u32).collect();
-        let grid = CellGrid::build(&Domain::isolated(), &pos, &members, 0.5 * kernel.range());
-        let (sum, _) = short_range(kernel, &grid, &mass, &pos, &mass, false);
-        let table = PpTable::new(kernel);
+        let (pos, mass, grid) = cloud(400, 7, 11);
+        let (sum, _) = short_range(KERNEL, &grid, &mass, &pos, &mass, false);
+        let table = PpTable::new(KERNEL);
         for (x, got) in pos.iter().zip(&sum) {
             let mut acc = DVec3::ZERO;
-            grid.for_each_within(*x, kernel.range(), |j, dx, r2| {
+            grid.for_each_within(*x, KERNEL.range(), |j, dx, r2| {
                 if r2 > 0.0 {
                     acc -= dx * (mass[j as usize] * table.force_at(r2));
                 }
