@@ -222,14 +222,9 @@ impl CellGrid {
     }
 
     /// As [`CellGrid::for_each_within`], but passing the sorted slot k (member
-    /// `members()[k]`), so callers can read per-source data stored in slot order.
+    /// `members()[k]`); [`CellGrid::find_within`] gathers the same slots into buffers.
     #[inline]
-    pub fn for_each_slot_within(
-        &self,
-        x: DVec3,
-        radius: f64,
-        mut f: impl FnMut(usize, DVec3, f64),
-    ) {
+    fn for_each_slot_within(&self, x: DVec3, radius: f64, mut f: impl FnMut(usize, DVec3, f64)) {
         let r2max = radius * radius;
         self.for_each_cell_in_reach(x, radius, |s, e| {
             for k in s..e {

@@ -168,15 +168,19 @@ impl Lookup {
 /// r^2 and output apart and vectorises it.
 #[inline(never)]
 fn forces(lookup: Lookup, values: &Values, r2: &[f64], f: &mut [f64]) {
-    for (f, &x) in f.iter_mut().zip(r2) {
-        *f = lookup.force_or_zero(values, x);
-    }
+    forces_loop(lookup, values, r2, f)
 }
 
 /// `forces` compiled for AVX2 (no FMA: the products and sums round as the scalar loop's).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 fn forces_avx2(lookup: Lookup, values: &Values, r2: &[f64], f: &mut [f64]) {
+    forces_loop(lookup, values, r2, f)
+}
+
+/// The one body of `forces` and `forces_avx2`, inlined into each.
+#[inline(always)]
+fn forces_loop(lookup: Lookup, values: &Values, r2: &[f64], f: &mut [f64]) {
     for (f, &x) in f.iter_mut().zip(r2) {
         *f = lookup.force_or_zero(values, x);
     }
