@@ -115,6 +115,12 @@ fn noise(k: usize) -> f64 {
 /// A run directory in `dir`: params.toml, snapshots every 50 Myr to 400 Myr with their
 /// .contours, and contour.csv every 2 Myr with L = L_shear + `amplitude` e^{λt} + noise.
 fn synthetic_run(dir: &Path, amplitude: f64) {
+    synthetic_run_capped(dir, amplitude, None);
+}
+
+/// [`synthetic_run`] whose exponential stops growing after step `cap` (every 2 Myr), as
+/// a contour's does once the tracer cap stops insertion, with the run's log line there.
+fn synthetic_run_capped(dir: &Path, amplitude: f64, cap: Option<usize>) {
     let params = Params::from_file(Path::new(MODEL63), &[]).unwrap();
     std::fs::write(dir.join("params.toml"), params.to_toml_string()).unwrap();
     let units = params.units.resolve();
@@ -148,8 +154,9 @@ fn synthetic_run(dir: &Path, amplitude: f64) {
     csv.push('\n');
     for step in 0..=200 {
         let t = 2.0 * step as f64;
+        let grown = 2.0 * step.min(cap.unwrap_or(step)) as f64;
         let l = l0 + carried_length(&curve, t, per_myr) - c0
-            + amplitude * (LAMBDA * t).exp() * (1.0 + GROWTH_NOISE * noise(step + 7919))
+            + amplitude * (LAMBDA * grown).exp() * (1.0 + GROWTH_NOISE * noise(step + 7919))
             + NOISE * noise(step);
         csv.push_str(&format!(
             "{step},{:e},0,{l:e},{MEMBERS},0,0,0,0e0\n",
@@ -157,6 +164,10 @@ fn synthetic_run(dir: &Path, amplitude: f64) {
         ));
     }
     std::fs::write(dir.join("contour.csv"), csv).unwrap();
+    if let Some(step) = cap {
+        let line = "contours.max_tracers = 5000 reached; insertion stops while it binds";
+        std::fs::write(dir.join("log.txt"), format!("step {step}: {line}\n")).unwrap();
+    }
 }
 
 /// λ and σ_λ of a report's fit on L, or `None` for "no exponential growth".
@@ -239,6 +250,36 @@ fn synthetic_shear_alone_gives_no_exponential_growth() {
     assert!(l[1] > 5.0 * l[0], "{stdout}");
     assert!((l[1] - shear[1]).abs() < 0.1, "{stdout}");
     assert!(std::fs::metadata(&png).unwrap().len() > 1000);
+}
+
+/// The fit ends where the tracer cap first stopped insertion (log.txt), unless asked to
+/// go past it; a window that starts after the cap is refused, naming the cap.
+#[test]
+fn a_fit_ends_where_the_tracer_cap_first_bound() {
+    let dir = tempfile::tempdir().unwrap();
+    synthetic_run_capped(dir.path(), 1.0, Some(150));
+    let report = analyze(dir.path(), &["--to", "400"]);
+    assert_eq!(report["ended_at_cap"], true, "{report}");
+    assert_eq!(report["tracer_cap"]["step"], 150);
+    assert!((report["to"].as_f64().unwrap() - 300.0).abs() < 1e-6);
+    let (l, _) = lambda(&report).expect("growth before the cap");
+    assert!((l / LAMBDA - 1.0).abs() < 0.02, "λ = {l}");
+    // past the cap the frozen exponential pulls λ down
+    let past = analyze(dir.path(), &["--to", "400", "--past-cap"]);
+    assert_eq!(past["ended_at_cap"], false);
+    let l_past = lambda(&past).map_or(0.0, |(l, _)| l);
+    assert!(l_past < 0.8 * LAMBDA, "λ past the cap = {l_past}");
+    let run = dir.path().to_str().unwrap();
+    let out = common::galmix(dir.path(), &["analyze", "lyapunov", run]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("ended at step 150"), "{text}");
+    let out = common::galmix(dir.path(), &["analyze", "lyapunov", run, "--from", "320"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        err.contains("max_tracers") && err.contains("--past-cap"),
+        "{err}"
+    );
 }
 
 #[test]

@@ -213,6 +213,7 @@ fn row(name: &str, q: Option<f64>, lambda: Result<f64, &str>) -> galmix::batch::
                 sigma_lambda: 1e-4,
                 doubling_time: 2f64.ln() / l,
                 sigma_doubling_time: 1.0,
+                cap_note: None,
             })
             .map_err(String::from),
         first_type_i: Err("none".into()),

@@ -28,9 +28,10 @@
 //! and for `linear` a fitted exponential of A ≤ 0 or holding under [`LINEAR_MIN_SHARE`]
 //! of L at the window's end.
 
+pub mod cap;
 mod report;
 
-pub use report::{Branch, LengthSeries, LyapunovReport, ShearRemoval};
+pub use report::{Branch, FitWindow, LengthSeries, LyapunovReport, ShearRemoval};
 use serde::Serialize;
 use std::fmt;
 

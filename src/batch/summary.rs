@@ -11,7 +11,8 @@
 use super::row_state::{inspect, RowState};
 use super::{failures, Sweep};
 use crate::analysis::energy_curves::EnergyCurves;
-use crate::analysis::lyapunov::{LyapunovReport, ShearRemoval};
+pub use crate::analysis::lyapunov::FitWindow;
+use crate::analysis::lyapunov::LyapunovReport;
 use crate::analysis::toomre;
 use crate::analysis::tracer_errors::{analyze_run, DetectionOptions};
 use crate::config::Params;
@@ -40,12 +41,14 @@ impl Status {
 }
 
 /// λ [1/Myr] ± σ and t_d [Myr] ± σ (thesis eqs. 3.3, 3.4).
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct Exponent {
     pub lambda: f64,
     pub sigma_lambda: f64,
     pub doubling_time: f64,
     pub sigma_doubling_time: f64,
+    /// Where the tracer cap bound within the window asked for: how the fit met it.
+    pub cap_note: Option<String>,
 }
 
 /// A measurement, or why there is none (short).
@@ -74,26 +77,6 @@ pub struct RowSummary {
     pub first_type_ii: Measured<f64>,
     /// The error of a failed row, or what a partial directory holds.
     pub note: String,
-}
-
-/// How each row's λ is fitted: the shear removal and the window [Myr] (to the last row
-/// where `to` is None).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct FitWindow {
-    pub shear: ShearRemoval,
-    pub from: f64,
-    pub to: Option<f64>,
-}
-
-impl Default for FitWindow {
-    /// The thesis's: kinematic removal, from 200 Myr on (§5.1).
-    fn default() -> Self {
-        FitWindow {
-            shear: ShearRemoval::Kinematic,
-            from: 200.0,
-            to: None,
-        }
-    }
 }
 
 /// The summary of every row of `sweep` in `dir`, from what is on disk, λ fitted by
@@ -203,21 +186,30 @@ fn measure(root: &Path, params: &Params, fit: FitWindow, s: &mut RowSummary) {
 
 fn lyapunov(root: &Path, params: &Params, fit: FitWindow) -> Measured<Exponent> {
     let units = params.units.resolve();
-    let report = LyapunovReport::new(
-        root,
-        &units,
-        params.sph.gamma,
-        0,
-        fit.shear,
-        (fit.from, fit.to),
-    )
-    .map_err(|e| short(&e.to_string()))?;
+    let report = LyapunovReport::new(root, &units, params.sph.gamma, 0, fit)
+        .map_err(|e| short(&e.to_string()))?;
+    let cap_note = report.tracer_cap.and_then(|c| {
+        if report.ended_at_cap {
+            Some(format!(
+                "fitted to {:.1} Myr, where contours.max_tracers = {} first stopped insertion",
+                c.time, c.max_tracers
+            ))
+        } else {
+            (c.time < report.to).then(|| {
+                format!(
+                    "fitted past the tracer cap (contours.max_tracers = {} from {:.1} Myr)",
+                    c.max_tracers, c.time
+                )
+            })
+        }
+    });
     match report.on_length.fit.fit() {
         Some(f) => Ok(Exponent {
             lambda: f.lambda,
             sigma_lambda: f.sigma_lambda,
             doubling_time: f.doubling_time,
             sigma_doubling_time: f.sigma_doubling_time,
+            cap_note,
         }),
         None => Err(match &report.on_length.fit {
             crate::analysis::lyapunov::Lyapunov::NoGrowth { reason } => short(reason),
@@ -258,6 +250,9 @@ pub fn write_summary(dir: &Path, rows: &[RowSummary]) -> Result<()> {
     for r in rows {
         let l = r.lyapunov.as_ref().ok();
         let mut notes = vec![r.note.clone()];
+        if let Some(c) = l.and_then(|l| l.cap_note.as_ref()) {
+            notes.push(format!("lambda {c}"));
+        }
         for (what, m) in [
             ("lambda", r.lyapunov.as_ref().err()),
             ("type I", r.first_type_i.as_ref().err()),
@@ -349,6 +344,9 @@ impl fmt::Display for SummaryTable<'_> {
             )?;
             if !r.note.is_empty() {
                 reasons.push(format!("{}: {}", r.name, r.note));
+            }
+            if let Some(c) = l.and_then(|l| l.cap_note.as_ref()) {
+                reasons.push(format!("{}: λ {c}", r.name));
             }
             if r.status == Status::Done || r.status == Status::Partial {
                 let mut why = Vec::new();

@@ -3,6 +3,7 @@
 //! removed length) for the chosen shear removal, and the report that prints and goes to
 //! JSON.
 
+use super::cap::{self, TracerCap};
 use super::{fit_linear_shear, fit_log, LinearShearFit, Lyapunov, LINEAR_MIN_SHARE};
 use crate::engine::run::CONTOUR_HEADER;
 use crate::units::Units;
@@ -23,9 +24,34 @@ pub enum ShearRemoval {
     None,
 }
 
+/// How λ is fitted: the shear removal and the window [Myr] (to the last row where `to`
+/// is None), ended where `contours.max_tracers` first stopped insertion unless
+/// `past_cap`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FitWindow {
+    pub shear: ShearRemoval,
+    pub from: f64,
+    pub to: Option<f64>,
+    pub past_cap: bool,
+}
+
+impl Default for FitWindow {
+    /// The thesis's: kinematic removal, from 200 Myr on (§5.1).
+    fn default() -> Self {
+        FitWindow {
+            shear: ShearRemoval::Kinematic,
+            from: 200.0,
+            to: None,
+            past_cap: false,
+        }
+    }
+}
+
 /// One contour's rows of contour.csv in astro units.
 #[derive(Clone, Debug, Serialize)]
 pub struct LengthSeries {
+    /// The run's step of each row.
+    pub step: Vec<u64>,
     /// [Myr]
     pub time: Vec<f64>,
     /// L [kpc]
@@ -47,6 +73,7 @@ impl LengthSeries {
             ));
         }
         let mut s = LengthSeries {
+            step: vec![],
             time: vec![],
             length: vec![],
             removed: vec![],
@@ -65,12 +92,16 @@ impl LengthSeries {
             if id != contour {
                 continue;
             }
-            let (t, l, cut) = (
+            let (step, t, l, cut) = (
+                f.first()
+                    .and_then(|x| x.parse::<u64>().ok())
+                    .ok_or_else(bad)?,
                 num(1).ok_or_else(bad)?,
                 num(3).ok_or_else(bad)?,
                 num(8).ok_or_else(bad)?,
             );
             removed += cut * units.length_kpc;
+            s.step.push(step);
             s.time.push(t * units.time_myr);
             s.length.push(l * units.length_kpc);
             s.removed.push(removed);
@@ -170,9 +201,14 @@ pub struct LyapunovReport {
     pub run: String,
     pub contour: u32,
     pub shear: ShearRemoval,
-    /// The window asked for [Myr].
+    /// The window fitted [Myr]: the one asked for, ended at the tracer cap unless
+    /// `past_cap` was asked.
     pub from: f64,
     pub to: f64,
+    /// Where `contours.max_tracers` first stopped insertion, if it did.
+    pub tracer_cap: Option<TracerCap>,
+    /// Whether the window was ended at `tracer_cap`.
+    pub ended_at_cap: bool,
     pub time: Vec<f64>,
     /// L at the last and the first row over L0: the raw stretching.
     pub raw_growth: f64,
@@ -185,20 +221,36 @@ pub struct LyapunovReport {
 }
 
 impl LyapunovReport {
-    /// Contour `contour` of the run in `run` (its contour.csv, and its snapshots for
-    /// `kinematic`) fitted over [`from`, `to`] [Myr] (`to`: the last row).
+    /// Contour `contour` of the run in `run` (its contour.csv, its log.txt for the
+    /// tracer cap, and its snapshots for `kinematic`) fitted over `fit`'s window.
     pub fn new(
         run: &Path,
         units: &Units,
         gamma: f64,
         contour: u32,
-        shear: ShearRemoval,
-        (from, to): (f64, Option<f64>),
+        fit: FitWindow,
     ) -> Result<LyapunovReport> {
         let series = LengthSeries::read(&run.join("contour.csv"), contour, units)?;
         let t = &series.time;
         let (first, last) = (t[0], t[t.len() - 1]);
-        let to = to.unwrap_or(last);
+        let (shear, from) = (fit.shear, fit.from);
+        let tracer_cap = cap::of_run(run, &series.step, t)?;
+        let asked = fit.to.unwrap_or(last);
+        let to = match tracer_cap {
+            Some(c) if !fit.past_cap => asked.min(c.time),
+            _ => asked,
+        };
+        let ended_at_cap = to < asked;
+        if let (true, Some(c)) = (ended_at_cap && to <= from, tracer_cap) {
+            return Err(Error::Invalid(format!(
+                "{}: contours.max_tracers = {} stopped insertion at step {} ({:.1} Myr), \
+                 before the window's start at {from} Myr; --past-cap fits past it",
+                run.display(),
+                c.max_tracers,
+                c.step,
+                c.time
+            )));
+        }
         if !t.iter().any(|&x| x >= from && x <= to) {
             return Err(Error::Invalid(format!(
                 "{}: contour {contour} has no rows between {from} and {to} Myr (its rows span \
@@ -252,6 +304,8 @@ impl LyapunovReport {
             shear,
             from,
             to,
+            tracer_cap,
+            ended_at_cap,
             time: series.time.clone(),
             raw_growth: series.length[t.len() - 1] / series.length[0],
             pieces_per_link,
@@ -285,7 +339,22 @@ impl fmt::Display for LyapunovReport {
                 crate::analysis::shear::CONVERGENCE
             )?;
         }
-        writeln!(f, "# window {:.1} to {:.1} Myr", self.from, self.to)?;
+        write!(f, "# window {:.1} to {:.1} Myr", self.from, self.to)?;
+        match self.tracer_cap {
+            Some(c) if self.ended_at_cap => writeln!(
+                f,
+                ", ended at step {} where contours.max_tracers = {} first stopped insertion \
+                 (--past-cap to fit beyond)",
+                c.step, c.max_tracers
+            )?,
+            Some(c) if c.time < self.to => writeln!(
+                f,
+                "; past the tracer cap: contours.max_tracers = {} stopped insertion from \
+                 {:.1} Myr, so the contour's gaps are not filled after it",
+                c.max_tracers, c.time
+            )?,
+            _ => writeln!(f)?,
+        }
         for b in std::iter::once(&self.on_length).chain(&self.with_removed) {
             if let Some(l) = &b.linear {
                 writeln!(

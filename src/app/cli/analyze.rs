@@ -48,6 +48,11 @@ pub(super) struct FitArgs {
     /// none: ΔL = L.
     #[arg(long, value_enum, default_value = "kinematic")]
     shear: ShearRemoval,
+    /// Fit past the step where `contours.max_tracers` first stopped surgery's insertion
+    /// (log.txt says where); by default the window ends there, since the contour's gaps
+    /// are no longer filled after it.
+    #[arg(long)]
+    past_cap: bool,
 }
 
 impl FitArgs {
@@ -68,6 +73,7 @@ impl FitArgs {
             shear: self.shear,
             from: self.from,
             to: self.to,
+            past_cap: self.past_cap,
         })
     }
 }
@@ -119,14 +125,7 @@ fn lyapunov(args: LyapunovArgs) -> anyhow::Result<()> {
     }
     let params = super::load_params(Some(&params_file), &[])?;
     let units = params.units.resolve();
-    let report = LyapunovReport::new(
-        &args.run,
-        &units,
-        params.sph.gamma,
-        args.contour,
-        fit.shear,
-        (fit.from, fit.to),
-    )?;
+    let report = LyapunovReport::new(&args.run, &units, params.sph.gamma, args.contour, fit)?;
     print!("{report}");
     if let Some(path) = &args.json {
         let text = serde_json::to_string_pretty(&report)?;

@@ -4,7 +4,7 @@
 //! each with a line saying what was drawn.
 
 use crate::analysis::energy_curves::EnergyCurves;
-use crate::analysis::lyapunov::{LyapunovReport, ShearRemoval};
+use crate::analysis::lyapunov::{FitWindow, LyapunovReport, ShearRemoval};
 use crate::app::plot::{density_map, DensityMapOptions, DensityMapSummary};
 use crate::app::plot_contour::{contour_plot, ContourPlotOptions};
 use crate::app::plot_energy::energy_plot;
@@ -210,7 +210,14 @@ fn length(
     crate::io::atomic::check_target(&out)?;
     let params = super::load_params(Some(&run_dir.join("params.toml")), &[])?;
     let units = params.units.resolve();
-    let r = LyapunovReport::new(run_dir, &units, params.sph.gamma, contour, shear, window)?;
+    // the figure draws the whole series, the stretch past a tracer cap included
+    let fit = FitWindow {
+        shear,
+        from: window.0,
+        to: window.1,
+        past_cap: true,
+    };
+    let r = LyapunovReport::new(run_dir, &units, params.sph.gamma, contour, fit)?;
     length_figure(&r, &out)?;
     let b = &r.on_length;
     let last = b.length.len() - 1;
