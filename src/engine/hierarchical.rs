@@ -38,6 +38,7 @@ use crate::particles::Kind;
 use crate::tracers::{self, TracerRules};
 use crate::{Error, Result};
 use glam::DVec3;
+use rayon::prelude::*;
 
 /// A block in progress.
 struct Block {
@@ -317,16 +318,22 @@ impl Simulation {
         // the long-range kick's share is predicted over the block's own step
         let since_long = (to as f64 - 0.5 * b.bins.block() as f64) * b.tick;
         let p = &mut self.particles;
-        for i in 0..p.len() {
-            p.pos[i] = self.domain.wrap(p.pos[i] + self.half.v[i] * dt);
-            let since = b.since_middle(i, to);
-            p.vel[i] = self.half.v[i] + p.acc[i] * since + b.a_long[i] * since_long;
-            if b.split[i] {
-                p.vel[i] += b.a_mid[i] * b.since_gravity_middle(i, to);
-            }
-            let floor = rules.u_floor(p.kind[i], limits.floor_of(p, i));
-            p.u[i] = (self.half.u[i] + p.dudt[i] * since).clamp(floor, limits.u_max.max(floor));
-        }
+        let (kind, density, mass) = (&p.kind, &p.density, &p.mass);
+        let (acc, dudt, half, domain) = (&p.acc, &p.dudt, &self.half, &self.domain);
+        (&mut p.pos, &mut p.vel, &mut p.u)
+            .into_par_iter()
+            .enumerate()
+            .for_each(|(i, (x, v, u))| {
+                *x = domain.wrap(*x + half.v[i] * dt);
+                let since = b.since_middle(i, to);
+                *v = half.v[i] + acc[i] * since + b.a_long[i] * since_long;
+                if b.split[i] {
+                    *v += b.a_mid[i] * b.since_gravity_middle(i, to);
+                }
+                let own = limits.floor_for(kind[i], density[i], mass[i]);
+                let floor = rules.u_floor(kind[i], own);
+                *u = (half.u[i] + dudt[i] * since).clamp(floor, limits.u_max.max(floor));
+            });
     }
 
     /// The force passes for the active set: density and h, hydro, short-range gravity
@@ -545,16 +552,19 @@ impl Simulation {
         if !self.params.timestep.wakeup {
             return;
         }
-        let mut woken: Vec<(usize, u8)> = Vec::new();
-        for (&i, list) in active_gas.iter().zip(lists.rows()) {
-            let i = i as usize;
-            for &j in list {
-                let j = j as usize;
-                if !b.active[j] && bins[j] + LIMITER_BINS < bins[i] {
-                    woken.push((j, bins[i] - LIMITER_BINS));
-                }
-            }
-        }
+        let (bins, is_active) = (&*bins, &b.active);
+        let mut woken: Vec<(usize, u8)> = active_gas
+            .par_iter()
+            .enumerate()
+            .flat_map_iter(|(k, &i)| {
+                let floor = bins[i as usize].saturating_sub(LIMITER_BINS);
+                lists.row(k).iter().filter_map(move |&j| {
+                    let j = j as usize;
+                    (!is_active[j] && bins[j] < floor).then_some((j, floor))
+                })
+            })
+            .collect();
+        // sorted, the wake-ups are the same whatever the threads found them in
         woken.sort_unstable();
         for (j, k) in woken {
             self.wake(b, j, k, now, rules);

@@ -14,6 +14,7 @@ use super::timestep::Condition;
 use crate::neighbours::rows::NeighbourRows;
 use crate::neighbours::smoothing_tree::SmoothingTree;
 use glam::DVec3;
+use rayon::prelude::*;
 
 /// Most bins a gas particle's may lie above a gas neighbour's (4x the step).
 pub const LIMITER_BINS: u8 = 2;
@@ -140,18 +141,20 @@ impl GasNeighbours<'_> {
 
 /// The limiter on the bins of `gas` (with their neighbour `lists`): raise them until none
 /// lies more than `LIMITER_BINS` above a neighbour's. Bins only rise, so it ends; each
-/// pass reads the previous pass's bins, so the result does not depend on the order.
+/// pass reads the previous pass's bins, so the result does not depend on the order (or on
+/// the threads a pass is shared among).
 pub fn limit_all(bins: &mut [u8], gas: &[u32], lists: &NeighbourRows) {
     loop {
+        let current = &*bins;
         let raised: Vec<(usize, u8)> = gas
-            .iter()
-            .zip(lists.rows())
-            .filter_map(|(&i, list)| {
+            .par_iter()
+            .enumerate()
+            .filter_map(|(k, &i)| {
                 let i = i as usize;
-                let floor = list.iter().fold(bins[i], |floor, &j| {
-                    floor.max(bins[j as usize].saturating_sub(LIMITER_BINS))
+                let floor = lists.row(k).iter().fold(current[i], |floor, &j| {
+                    floor.max(current[j as usize].saturating_sub(LIMITER_BINS))
                 });
-                (floor > bins[i]).then_some((i, floor))
+                (floor > current[i]).then_some((i, floor))
             })
             .collect();
         if raised.is_empty() {

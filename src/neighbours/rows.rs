@@ -2,6 +2,8 @@
 //! flat (compressed rows: one index array and the offsets of its rows) so a pass that
 //! keeps every active particle's list makes a few allocations, not one per particle.
 
+use rayon::prelude::*;
+
 /// Row k is `items[start[k]..start[k + 1]]`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct NeighbourRows {
@@ -25,12 +27,28 @@ impl NeighbourRows {
         self.start.push(self.items.len() as u32);
     }
 
-    /// The rows of `other` after this one's.
-    pub fn append(&mut self, other: &NeighbourRows) {
-        let base = self.items.len() as u32;
-        self.items.extend_from_slice(&other.items);
-        self.start
-            .extend(other.start[1..].iter().map(|&s| base + s));
+    /// The rows of `parts`, one after another, copied in parallel (each part's rows land
+    /// at offsets fixed beforehand).
+    pub fn concat(parts: &[NeighbourRows]) -> NeighbourRows {
+        let rows: usize = parts.iter().map(NeighbourRows::len).sum();
+        let mut items = vec![0; parts.iter().map(|p| p.items.len()).sum()];
+        let mut start = vec![0; rows + 1];
+        let mut places = Vec::with_capacity(parts.len());
+        let (mut item_rest, mut start_rest, mut base) = (&mut items[..], &mut start[1..], 0);
+        for p in parts {
+            let (it, more_items) = item_rest.split_at_mut(p.items.len());
+            let (st, more_starts) = start_rest.split_at_mut(p.len());
+            places.push((p, it, st, base));
+            (item_rest, start_rest) = (more_items, more_starts);
+            base += p.items.len() as u32;
+        }
+        places.into_par_iter().for_each(|(p, it, st, base)| {
+            it.copy_from_slice(&p.items);
+            for (to, &from) in st.iter_mut().zip(&p.start[1..]) {
+                *to = base + from;
+            }
+        });
+        NeighbourRows { start, items }
     }
 
     /// Number of rows.
@@ -64,15 +82,20 @@ mod tests {
         rows
     }
 
-    /// Rows pushed one by one, and appended from a second set, read back as the lists
-    /// they came from (empty rows included).
+    /// Rows pushed one by one, and joined from several sets (one empty), read back as
+    /// the lists they came from (empty rows included).
     #[test]
-    fn rows_read_back_as_pushed_and_appended() {
+    fn rows_read_back_as_pushed_and_joined() {
         let a = vec![vec![3, 1], vec![], vec![7]];
         let b = vec![vec![], vec![2, 2, 9]];
-        let mut rows = rows_of(&a);
-        rows.append(&rows_of(&b));
-        let all: Vec<Vec<u32>> = a.into_iter().chain(b).collect();
+        let parts = [
+            rows_of(&a),
+            NeighbourRows::default(),
+            rows_of(&b),
+            rows_of(&a),
+        ];
+        let rows = NeighbourRows::concat(&parts);
+        let all: Vec<Vec<u32>> = a.iter().chain(&b).chain(&a).cloned().collect();
         assert_eq!(rows.len(), all.len());
         for (k, list) in all.iter().enumerate() {
             assert_eq!(rows.row(k), &list[..], "row {k}");

@@ -16,7 +16,7 @@ use rayon::prelude::*;
 /// Most particles in a leaf.
 const LEAF: usize = 8;
 
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, Default)]
 struct Node {
     lo: DVec3,
     hi: DVec3,
@@ -52,64 +52,19 @@ pub struct TreePair {
 impl SmoothingTree {
     /// The tree over `members` (indices into `pos` and `h`).
     pub fn build(domain: &Domain, pos: &[DVec3], h: &[f64], members: &[u32]) -> SmoothingTree {
-        let mut tree = SmoothingTree {
-            domain: *domain,
-            nodes: Vec::with_capacity(2 * members.len() / LEAF + 1),
-            members: members.to_vec(),
-            member_pos: Vec::new(),
-            member_h: Vec::new(),
-        };
+        let mut members = members.to_vec();
+        let mut nodes = vec![Node::default(); node_count(members.len())];
         if !members.is_empty() {
-            tree.split(pos, h, 0, members.len());
+            let at = Subtree { index: 0, start: 0 };
+            split(pos, h, &mut nodes, &mut members, at);
         }
-        tree.member_pos = tree.members.iter().map(|&m| pos[m as usize]).collect();
-        tree.member_h = tree.members.iter().map(|&m| h[m as usize]).collect();
-        tree
-    }
-
-    /// Node over members[start..end]; returns its index.
-    fn split(&mut self, pos: &[DVec3], h: &[f64], start: usize, end: usize) -> u32 {
-        let mut lo = DVec3::splat(f64::INFINITY);
-        let mut hi = DVec3::splat(f64::NEG_INFINITY);
-        let mut h_max: f64 = 0.0;
-        for &m in &self.members[start..end] {
-            lo = lo.min(pos[m as usize]);
-            hi = hi.max(pos[m as usize]);
-            h_max = h_max.max(h[m as usize]);
+        SmoothingTree {
+            domain: *domain,
+            member_pos: members.par_iter().map(|&m| pos[m as usize]).collect(),
+            member_h: members.par_iter().map(|&m| h[m as usize]).collect(),
+            nodes,
+            members,
         }
-        let index = self.nodes.len() as u32;
-        self.nodes.push(Node {
-            lo,
-            hi,
-            h_max,
-            start: start as u32,
-            end: end as u32,
-            left: 0,
-            right: 0,
-        });
-        if end - start > LEAF {
-            let extent = hi - lo;
-            let axis = if extent.x >= extent.y && extent.x >= extent.z {
-                0
-            } else if extent.y >= extent.z {
-                1
-            } else {
-                2
-            };
-            let mid = (start + end) / 2;
-            // ties broken by index, so the tree depends on positions alone
-            self.members[start..end].select_nth_unstable_by(mid - start, |&a, &b| {
-                pos[a as usize][axis]
-                    .total_cmp(&pos[b as usize][axis])
-                    .then(a.cmp(&b))
-            });
-            let left = self.split(pos, h, start, mid);
-            let right = self.split(pos, h, mid, end);
-            let node = &mut self.nodes[index as usize];
-            node.left = left;
-            node.right = right;
-        }
-        index
     }
 
     /// The members in tree order: a pair's `slot` indexes this.
@@ -159,13 +114,9 @@ impl SmoothingTree {
                 (out, rows)
             })
             .collect();
-        let mut rows = NeighbourRows::default();
-        let mut out = Vec::with_capacity(set.len());
-        for (r, chunk_rows) in chunks {
-            out.extend(r);
-            rows.append(&chunk_rows);
-        }
-        (out, rows)
+        let (results, rows): (Vec<Vec<R>>, Vec<NeighbourRows>) = chunks.into_iter().unzip();
+        let out = results.into_iter().flatten().collect();
+        (out, NeighbourRows::concat(&rows))
     }
 
     /// Every member j with r < 2 max(h, h_j) from x (x_j and h_j as at the build), in tree
@@ -203,6 +154,90 @@ impl SmoothingTree {
                 stack.push(n.left);
             }
         }
+    }
+}
+
+/// Nodes of a tree over n members: the split halves them, floor(n / 2) to the left.
+fn node_count(n: usize) -> usize {
+    if n > LEAF {
+        1 + node_count(n / 2) + node_count(n - n / 2)
+    } else {
+        1
+    }
+}
+
+/// Fewest members a subtree is split in parallel with its sibling: below it the work is
+/// too small to share.
+const PARALLEL_SPLIT: usize = 4096;
+
+/// Where a subtree lies in the whole tree: its root's node index and its first member.
+#[derive(Clone, Copy)]
+struct Subtree {
+    index: u32,
+    start: u32,
+}
+
+/// The subtree over `members` (the whole tree's `at.start..`) into `nodes`, its nodes in
+/// preorder from `at.index` (the root, then the left subtree, then the right), the layout
+/// a sequential build gives whatever the threads.
+fn split(pos: &[DVec3], h: &[f64], nodes: &mut [Node], members: &mut [u32], at: Subtree) {
+    let mut lo = DVec3::splat(f64::INFINITY);
+    let mut hi = DVec3::splat(f64::NEG_INFINITY);
+    let mut h_max: f64 = 0.0;
+    for &m in members.iter() {
+        lo = lo.min(pos[m as usize]);
+        hi = hi.max(pos[m as usize]);
+        h_max = h_max.max(h[m as usize]);
+    }
+    let n = members.len();
+    let (node, below) = nodes.split_first_mut().expect("a node per subtree");
+    *node = Node {
+        lo,
+        hi,
+        h_max,
+        start: at.start,
+        end: at.start + n as u32,
+        left: 0,
+        right: 0,
+    };
+    if n <= LEAF {
+        return;
+    }
+    let extent = hi - lo;
+    let axis = if extent.x >= extent.y && extent.x >= extent.z {
+        0
+    } else if extent.y >= extent.z {
+        1
+    } else {
+        2
+    };
+    let mid = n / 2;
+    // ties broken by index, so the tree depends on positions alone
+    members.select_nth_unstable_by(mid, |&a, &b| {
+        pos[a as usize][axis]
+            .total_cmp(&pos[b as usize][axis])
+            .then(a.cmp(&b))
+    });
+    let left_nodes = node_count(mid);
+    let left = Subtree {
+        index: at.index + 1,
+        start: at.start,
+    };
+    let right = Subtree {
+        index: left.index + left_nodes as u32,
+        start: at.start + mid as u32,
+    };
+    (node.left, node.right) = (left.index, right.index);
+    let (left_tree, right_tree) = below.split_at_mut(left_nodes);
+    let (left_members, right_members) = members.split_at_mut(mid);
+    if n >= PARALLEL_SPLIT {
+        rayon::join(
+            || split(pos, h, left_tree, left_members, left),
+            || split(pos, h, right_tree, right_members, right),
+        );
+    } else {
+        split(pos, h, left_tree, left_members, left);
+        split(pos, h, right_tree, right_members, right);
     }
 }
 
@@ -245,6 +280,72 @@ mod tests {
                     .collect();
                 assert_eq!(found, expect, "i = {i}");
             }
+        }
+    }
+
+    /// The tree as one thread builds it, node by node in preorder (pushed as visited).
+    fn sequential(pos: &[DVec3], h: &[f64], members: &mut [u32], nodes: &mut Vec<Node>) -> u32 {
+        let index = nodes.len() as u32;
+        let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
+        let mut h_max: f64 = 0.0;
+        for &m in members.iter() {
+            (lo, hi) = (lo.min(pos[m as usize]), hi.max(pos[m as usize]));
+            h_max = h_max.max(h[m as usize]);
+        }
+        nodes.push(Node {
+            lo,
+            hi,
+            h_max,
+            start: 0,
+            end: members.len() as u32,
+            left: 0,
+            right: 0,
+        });
+        if members.len() > LEAF {
+            let e = hi - lo;
+            let axis = if e.x >= e.y && e.x >= e.z {
+                0
+            } else if e.y >= e.z {
+                1
+            } else {
+                2
+            };
+            let mid = members.len() / 2;
+            members.select_nth_unstable_by(mid, |&a, &b| {
+                pos[a as usize][axis]
+                    .total_cmp(&pos[b as usize][axis])
+                    .then(a.cmp(&b))
+            });
+            let (l, r) = members.split_at_mut(mid);
+            let left = sequential(pos, h, l, nodes);
+            let right = sequential(pos, h, r, nodes);
+            (nodes[index as usize].left, nodes[index as usize].right) = (left, right);
+        }
+        index
+    }
+
+    /// The parallel build's nodes and member order are the one-thread build's, bit for
+    /// bit (the reference keeps each node's member count, not its offset).
+    #[test]
+    fn the_parallel_build_is_the_sequential_one() {
+        let mut s = 5u64;
+        let n = 3 * PARALLEL_SPLIT + 17;
+        let pos = random_points(&mut s, n, DVec3::ONE);
+        let h: Vec<f64> = (0..n).map(|_| 0.01 + 0.04 * lcg(&mut s)).collect();
+        let members: Vec<u32> = (0..n as u32).rev().collect();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(4)
+            .build()
+            .unwrap();
+        let tree = pool.install(|| SmoothingTree::build(&Domain::isolated(), &pos, &h, &members));
+        let (mut order, mut nodes) = (members.clone(), Vec::new());
+        sequential(&pos, &h, &mut order, &mut nodes);
+        assert_eq!(tree.members, order);
+        assert_eq!(tree.nodes.len(), nodes.len());
+        for (k, (a, b)) in tree.nodes.iter().zip(&nodes).enumerate() {
+            let same = a.lo == b.lo && a.hi == b.hi && a.h_max.to_bits() == b.h_max.to_bits();
+            assert!(same && a.end - a.start == b.end - b.start, "node {k}");
+            assert_eq!((a.left, a.right), (b.left, b.right), "node {k}");
         }
     }
 }

@@ -31,8 +31,13 @@ impl EnergyLimits {
 
     /// The floor of particle i of `p` before a tracer policy: the gas's own, u_min for the rest.
     pub fn floor_of(&self, p: &Particles, i: usize) -> f64 {
-        match p.kind[i] {
-            Kind::Gas => self.gas_floor(p.density[i], p.mass[i]),
+        self.floor_for(p.kind[i], p.density[i], p.mass[i])
+    }
+
+    /// The floor of a particle of kind `kind`, density and mass before a tracer policy.
+    pub fn floor_for(&self, kind: Kind, density: f64, mass: f64) -> f64 {
+        match kind {
+            Kind::Gas => self.gas_floor(density, mass),
             _ => self.u_min,
         }
     }

@@ -19,6 +19,7 @@ use crate::sph::{density_at, eos, hydro_pair, HydroSum, SphParticle, Viscosity};
 use crate::{Error, Result};
 use glam::DVec3;
 use pairs::{NeighbourLists, Pair, PairSet};
+use rayon::prelude::*;
 use std::time::Instant;
 
 #[derive(Default)]
@@ -218,9 +219,9 @@ impl Backend for CpuBackend {
         // from adjacent rows rather than from six arrays at scattered indices
         let of_slot = &mut self.slot_state;
         of_slot.clear();
-        of_slot.extend(
+        of_slot.par_extend(
             tree.members()
-                .iter()
+                .par_iter()
                 .map(|&j| SphParticle::of(pp, j as usize)),
         );
         let of_slot = &*of_slot;
