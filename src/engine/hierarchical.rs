@@ -29,7 +29,7 @@
 
 use super::integrator::HeunStart;
 use super::state::Simulation;
-use super::timebins::{self, Bins, GasNeighbours, LIMITER_BINS};
+use super::timebins::{self, Bins, GasNeighbours};
 use super::timestep::{self, Condition};
 use crate::config::TracerDynamics;
 use crate::gravity::solver::Part;
@@ -552,21 +552,7 @@ impl Simulation {
         if !self.params.timestep.wakeup {
             return;
         }
-        let (bins, is_active) = (&*bins, &b.active);
-        let mut woken: Vec<(usize, u8)> = active_gas
-            .par_iter()
-            .enumerate()
-            .flat_map_iter(|(k, &i)| {
-                let floor = bins[i as usize].saturating_sub(LIMITER_BINS);
-                lists.row(k).iter().filter_map(move |&j| {
-                    let j = j as usize;
-                    (!is_active[j] && bins[j] < floor).then_some((j, floor))
-                })
-            })
-            .collect();
-        // sorted, the wake-ups are the same whatever the threads found them in
-        woken.sort_unstable();
-        for (j, k) in woken {
+        for (j, k) in timebins::wake_ups(bins, &b.active, &active_gas, lists) {
             self.wake(b, j, k, now, rules);
         }
     }

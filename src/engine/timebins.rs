@@ -166,6 +166,31 @@ pub fn limit_all(bins: &mut [u8], gas: &[u32], lists: &NeighbourRows) {
     }
 }
 
+/// The wake-up (Durier & Dalla Vecchia 2012): each inactive gas neighbour j (`is_active`
+/// false) of a particle i of `gas` (with its neighbour `lists`) whose bin lies more than
+/// `LIMITER_BINS` above i's, with the bin it is to take; sorted, so the result is the same
+/// whatever the threads found them in.
+pub fn wake_ups(
+    bins: &[u8],
+    is_active: &[bool],
+    gas: &[u32],
+    lists: &NeighbourRows,
+) -> Vec<(usize, u8)> {
+    let mut woken: Vec<(usize, u8)> = gas
+        .par_iter()
+        .enumerate()
+        .flat_map_iter(|(k, &i)| {
+            let floor = bins[i as usize].saturating_sub(LIMITER_BINS);
+            lists.row(k).iter().filter_map(move |&j| {
+                let j = j as usize;
+                (!is_active[j] && bins[j] < floor).then_some((j, floor))
+            })
+        })
+        .collect();
+    woken.sort_unstable();
+    woken
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -216,5 +241,32 @@ mod tests {
             conditions_line(&counts),
             "0: dt_max 1, accel 1; 1: limiter 1; 3: viscous 2, gravity 1"
         );
+    }
+
+    fn rows(lists: &[&[u32]]) -> NeighbourRows {
+        let mut r = NeighbourRows::default();
+        for l in lists {
+            r.push_row(l.iter().copied());
+        }
+        r
+    }
+
+    /// Against the rule written out: bins more than LIMITER_BINS apart across a pair are
+    /// pulled together, the active side's neighbours raised, each once, lowest j first.
+    #[test]
+    fn the_limiter_and_the_wake_up_follow_the_rule() {
+        let l = LIMITER_BINS;
+        // 0 - 1 - 2 in a chain, 3 a neighbour of 0 alone
+        let gas = [0, 1, 2];
+        let lists = rows(&[&[1, 3], &[0, 2], &[1]]);
+        let mut bins = vec![l + 3, 0, 0, 0];
+        limit_all(&mut bins, &gas, &lists);
+        // 1 rises to within LIMITER_BINS of 0, then 2 to within it of 1; 3 is not gas here
+        assert_eq!(bins, vec![l + 3, 3, 3 - l.min(3), 0]);
+        // particle 0 active alone: its inactive neighbours more than LIMITER_BINS above
+        let bins = vec![l + 3, 1, 0, 0];
+        let active = [true, false, false, false];
+        let woken = wake_ups(&bins, &active, &gas[..1], &rows(&[&[3, 1]]));
+        assert_eq!(woken, vec![(1, 3), (3, 3)]);
     }
 }
