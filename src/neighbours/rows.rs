@@ -1,21 +1,38 @@
 //! Neighbour lists of a set of particles, one row per particle in the set's order, held
 //! flat (compressed rows: one index array and the offsets of its rows) so a pass that
-//! keeps every active particle's list makes a few allocations, not one per particle.
+//! keeps every active particle's list makes a few allocations, not one per particle. A
+//! pass that finds its lists in parallel chunks keeps each chunk's as a part of its own
+//! (joined without a copy); row k is then looked up in the part that holds it.
 
-use rayon::prelude::*;
-
-/// Row k is `items[start[k]..start[k + 1]]`.
-#[derive(Clone, Debug, PartialEq)]
-pub struct NeighbourRows {
+/// Rows `start[k]..start[k + 1]` of `items`.
+#[derive(Clone, Debug)]
+struct Part {
     start: Vec<u32>,
     items: Vec<u32>,
+}
+
+impl Part {
+    fn len(&self) -> usize {
+        self.start.len() - 1
+    }
+
+    fn row(&self, k: usize) -> &[u32] {
+        &self.items[self.start[k] as usize..self.start[k + 1] as usize]
+    }
+}
+
+/// The rows of `parts` one after another: part p holds rows `first[p]..first[p + 1]`.
+#[derive(Clone, Debug)]
+pub struct NeighbourRows {
+    parts: Vec<Part>,
+    first: Vec<usize>,
 }
 
 impl Default for NeighbourRows {
     fn default() -> Self {
         NeighbourRows {
-            start: vec![0],
-            items: Vec::new(),
+            parts: Vec::new(),
+            first: vec![0],
         }
     }
 }
@@ -23,37 +40,32 @@ impl Default for NeighbourRows {
 impl NeighbourRows {
     /// Add the next row.
     pub fn push_row(&mut self, row: impl IntoIterator<Item = u32>) {
-        self.items.extend(row);
-        self.start.push(self.items.len() as u32);
+        if self.parts.is_empty() {
+            self.parts.push(Part {
+                start: vec![0],
+                items: Vec::new(),
+            });
+            self.first.push(0);
+        }
+        let part = self.parts.last_mut().expect("a part to push to");
+        part.items.extend(row);
+        part.start.push(part.items.len() as u32);
+        *self.first.last_mut().expect("first[parts]") += 1;
     }
 
-    /// The rows of `parts`, one after another, copied in parallel (each part's rows land
-    /// at offsets fixed beforehand).
-    pub fn concat(parts: &[NeighbourRows]) -> NeighbourRows {
-        let rows: usize = parts.iter().map(NeighbourRows::len).sum();
-        let mut items = vec![0; parts.iter().map(|p| p.items.len()).sum()];
-        let mut start = vec![0; rows + 1];
-        let mut places = Vec::with_capacity(parts.len());
-        let (mut item_rest, mut start_rest, mut base) = (&mut items[..], &mut start[1..], 0);
-        for p in parts {
-            let (it, more_items) = item_rest.split_at_mut(p.items.len());
-            let (st, more_starts) = start_rest.split_at_mut(p.len());
-            places.push((p, it, st, base));
-            (item_rest, start_rest) = (more_items, more_starts);
-            base += p.items.len() as u32;
+    /// The rows of `sets`, one set after another; their storage is moved, not copied.
+    pub fn join(sets: Vec<NeighbourRows>) -> NeighbourRows {
+        let mut all = NeighbourRows::default();
+        for part in sets.into_iter().flat_map(|s| s.parts) {
+            all.first.push(all.len() + part.len());
+            all.parts.push(part);
         }
-        places.into_par_iter().for_each(|(p, it, st, base)| {
-            it.copy_from_slice(&p.items);
-            for (to, &from) in st.iter_mut().zip(&p.start[1..]) {
-                *to = base + from;
-            }
-        });
-        NeighbourRows { start, items }
+        all
     }
 
     /// Number of rows.
     pub fn len(&self) -> usize {
-        self.start.len() - 1
+        *self.first.last().expect("first[parts]")
     }
 
     pub fn is_empty(&self) -> bool {
@@ -61,12 +73,17 @@ impl NeighbourRows {
     }
 
     pub fn row(&self, k: usize) -> &[u32] {
-        &self.items[self.start[k] as usize..self.start[k + 1] as usize]
+        // the last part whose first row is at or before k (an empty part never is: the
+        // next part starts where it does)
+        let p = self.first[..self.parts.len()].partition_point(|&f| f <= k) - 1;
+        self.parts[p].row(k - self.first[p])
     }
 
     /// The rows in order.
     pub fn rows(&self) -> impl Iterator<Item = &[u32]> + '_ {
-        (0..self.len()).map(|k| self.row(k))
+        self.parts
+            .iter()
+            .flat_map(|part| (0..part.len()).map(move |k| part.row(k)))
     }
 }
 
@@ -82,25 +99,22 @@ mod tests {
         rows
     }
 
-    /// Rows pushed one by one, and joined from several sets (one empty), read back as
-    /// the lists they came from (empty rows included).
+    /// Rows pushed one by one, and joined from several sets (empty ones among them), read
+    /// back as the lists they came from (empty rows included), by index and in order.
     #[test]
     fn rows_read_back_as_pushed_and_joined() {
         let a = vec![vec![3, 1], vec![], vec![7]];
         let b = vec![vec![], vec![2, 2, 9]];
-        let parts = [
-            rows_of(&a),
-            NeighbourRows::default(),
-            rows_of(&b),
-            rows_of(&a),
-        ];
-        let rows = NeighbourRows::concat(&parts);
+        let empty = NeighbourRows::default();
+        let parts = vec![rows_of(&a), empty.clone(), rows_of(&b), empty, rows_of(&a)];
+        let rows = NeighbourRows::join(parts);
         let all: Vec<Vec<u32>> = a.iter().chain(&b).chain(&a).cloned().collect();
         assert_eq!(rows.len(), all.len());
         for (k, list) in all.iter().enumerate() {
             assert_eq!(rows.row(k), &list[..], "row {k}");
         }
         assert!(rows.rows().zip(&all).all(|(r, l)| r == &l[..]));
+        assert_eq!(rows.rows().count(), all.len());
         assert!(NeighbourRows::default().is_empty());
     }
 }

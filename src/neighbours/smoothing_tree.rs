@@ -116,7 +116,7 @@ impl SmoothingTree {
             .collect();
         let (results, rows): (Vec<Vec<R>>, Vec<NeighbourRows>) = chunks.into_iter().unzip();
         let out = results.into_iter().flatten().collect();
-        (out, NeighbourRows::concat(&rows))
+        (out, NeighbourRows::join(rows))
     }
 
     /// Every member j with r < 2 max(h, h_j) from x (x_j and h_j as at the build), in tree
