@@ -22,7 +22,7 @@ pub use crate::ic::perturb::{Direction as PerturbDirection, IdAmong, PerturbPara
 pub use crate::sph::params::SphParams;
 pub use crate::thermal::params::ThermalParams;
 pub use crate::tracers::contour::params::{
-    ContourParams, ContourSelection, InitialVelocity, RingRadiusUnit,
+    AtCap, ContourParams, ContourSelection, InitialVelocity, RingRadiusUnit,
 };
 pub use crate::tracers::params::{TracerDynamics, TracerParams, TracerTemperature, TracerTimestep};
 pub use crate::units::params::UnitParams;
@@ -262,6 +262,7 @@ impl Params {
         p.initial_conditions.perturb.id = Some(0);
         p.output.format = OutputFormat::Both;
         p.thermal.jeans_floor = 1.0;
+        p.contours.at_cap = AtCap::End;
         p
     }
 

@@ -284,3 +284,46 @@ fn restart_continues_contour_csv_bit_for_bit() {
         a.len()
     );
 }
+
+/// `contours.at_cap = "end"`: the run ends at the step where the cap first binds, with
+/// that step's snapshot and checkpoint, contour.csv the uncapped-ending run's up to it,
+/// and the manifest saying so; a sweep's row so ended counts as done.
+#[test]
+fn a_run_can_end_where_the_cap_first_binds() {
+    let (going_on, _, o) = surgery_run(CONTOUR_RUN);
+    let line = o
+        .log
+        .lines()
+        .find(|l| l.contains("max_tracers = 50 reached"));
+    let step = |l: &str| -> u64 { l["step ".len()..l.find(':').unwrap()].parse().unwrap() };
+    let capped_at = step(line.expect("the cap never bound"));
+
+    let d = tempfile::tempdir().unwrap();
+    let mut overrides = CONTOUR_RUN.to_vec();
+    overrides.push("contours.at_cap=\"end\"");
+    let p = params(&overrides);
+    let s = run_in(d.path(), &p, Box::new(CpuBackend::new()));
+    let log = std::fs::read_to_string(d.path().join("log.txt")).unwrap();
+    assert!(
+        log.contains(&format!(
+            "step {capped_at}: contours.max_tracers = 50 reached; the run ends here"
+        )),
+        "no end at step {capped_at}:\n{log}"
+    );
+    assert!(
+        s.ended_at_cap && s.time < 0.25 * (1.0 - 1e-9),
+        "ran on to t = {}",
+        s.time
+    );
+    let ended: Vec<_> = rows(d.path());
+    assert_eq!(ended.last().unwrap()[0], capped_at.to_string());
+    assert_eq!(ended[..], rows(going_on.path())[..ended.len()]);
+    let manifest = std::fs::read_to_string(d.path().join("manifest.json")).unwrap();
+    assert!(manifest.contains("\"ended_at_cap\": true"), "{manifest}");
+    let checkpoint = format!("ckpt_{capped_at:08}.bin");
+    assert!(d.path().join("checkpoints").join(&checkpoint).is_file());
+    match galmix::batch::inspect(d.path(), &p) {
+        galmix::batch::RowState::Done(f) => assert_eq!(f.step, capped_at),
+        other => panic!("a row ended at the cap is {other:?}"),
+    }
+}

@@ -2,7 +2,7 @@
 //! does: nothing (finished), continue from its newest checkpoint, or start (again).
 //!
 //! A run is finished when its manifest says so (written after its last checkpoint) and it
-//! reached the row's `run.t_end`. Its parameters (its params.toml, the ones in force) must
+//! reached the row's `run.t_end`, or ended at the tracer cap (`contours.at_cap = "end"`). Its parameters (its params.toml, the ones in force) must
 //! be the row's but for `run.t_end`, which a resume may raise; a directory holding another
 //! run, or files with no usable checkpoint, is started again with what is there moved
 //! aside whole (`--force`'s `DIR.replaced-N`).
@@ -34,6 +34,9 @@ impl RowState {
     pub fn action(&self) -> String {
         match self {
             RowState::NotStarted => "run".into(),
+            RowState::Done(f) if f.ended_at_cap => {
+                format!("skip, done (step {}, ended at the tracer cap)", f.step)
+            }
             RowState::Done(f) => format!("skip, done (step {})", f.step),
             RowState::Resume {
                 checkpoint,
@@ -80,10 +83,11 @@ pub fn inspect(root: &Path, params: &Params) -> RowState {
         .units
         .resolve()
         .param_time_to_internal(params.run.t_end);
+    // a run its parameters ended at the tracer cap would end there again
     if let Some(f) = m
         .finished
         .clone()
-        .filter(|f| f.time >= t_end * (1.0 - 1e-9))
+        .filter(|f| f.ended_at_cap || f.time >= t_end * (1.0 - 1e-9))
     {
         return RowState::Done(f);
     }

@@ -76,6 +76,10 @@ pub struct Finished {
     pub wall_seconds: f64,
     /// Largest |E(t) - E(0)| / |E(0)| over all of energy.csv's rows.
     pub max_energy_error: f64,
+    /// Ended short of `run.t_end` where `contours.max_tracers` first bound
+    /// (`contours.at_cap = "end"`).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub ended_at_cap: bool,
 }
 
 impl Manifest {

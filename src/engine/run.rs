@@ -9,7 +9,7 @@ use super::state::Simulation;
 use super::timebins::{conditions_line, occupancy_line};
 use crate::analysis::energy_curves::EnergyCurves;
 use crate::backend::Backend;
-use crate::config::{IcGenerator, Params};
+use crate::config::{AtCap, IcGenerator, Params};
 use crate::io::checkpoint;
 use crate::{Error, Result};
 use std::path::{Path, PathBuf};
@@ -53,6 +53,8 @@ pub struct Summary {
     /// Particle updates and gravity evaluations of one particle in this process.
     pub updates: u64,
     pub gravity_updates: u64,
+    /// Ended where the tracer cap first bound (`contours.at_cap = "end"`).
+    pub ended_at_cap: bool,
 }
 
 /// Run a simulation to `run.t_end`, writing its directory. On a non-finite state the run
@@ -268,8 +270,9 @@ fn step_loop(
     let (e0, mut max_err) = energy_history(&dir, &sim);
     let mut steps = 0u64;
     let mut cap_was_binding = false;
+    let mut ended_at_cap = false;
     observer.started(&sim, t_end);
-    while !reached(sim.time, t_end) && (max_steps == 0 || sim.step < max_steps) {
+    while !ended_at_cap && !reached(sim.time, t_end) && (max_steps == 0 || sim.step < max_steps) {
         let t_snap = next_snapshot_time(&sim.params, sim.time, t_end);
         let dt = sim.dt_next.min(t_snap - sim.time);
         if let Err(e) = sim.advance(dt) {
@@ -280,16 +283,15 @@ fn step_loop(
         let energies = sim.energies();
         dir.log_step(&sim, &energies, dt)?;
         if sim.cap_binding && !cap_was_binding {
-            dir.say(&format!(
-                "step {}: contours.max_tracers = {} reached; insertion stops while it binds",
-                sim.step, sim.params.contours.max_tracers
-            ));
+            ended_at_cap = sim.params.contours.at_cap == AtCap::End;
+            dir.say(&cap_line(&sim, ended_at_cap));
         }
         cap_was_binding = sim.cap_binding;
         let err = (energies.total() - e0).abs() / e0.abs().max(1e-300);
         max_err = max_err.max(err);
         observer.stepped(&sim, dt);
-        let done = reached(sim.time, t_end) || (max_steps > 0 && sim.step >= max_steps);
+        let done =
+            ended_at_cap || reached(sim.time, t_end) || (max_steps > 0 && sim.step >= max_steps);
         if done || reached(sim.time, t_snap) {
             dir.write_snapshot(&sim, snapshot_index)?;
             for line in snapshot_lines(&sim) {
@@ -308,7 +310,20 @@ fn step_loop(
         &mut dir,
         steps,
         (e0, max_err),
-        wall.elapsed().as_secs_f64(),
+        (wall.elapsed().as_secs_f64(), ended_at_cap),
+    )
+}
+
+/// The log's line at the step where the tracer cap first binds.
+fn cap_line(sim: &Simulation, ends: bool) -> String {
+    let what = if ends {
+        "the run ends here (contours.at_cap = \"end\")"
+    } else {
+        "insertion stops while it binds"
+    };
+    format!(
+        "step {}: contours.max_tracers = {} reached; {what}",
+        sim.step, sim.params.contours.max_tracers
     )
 }
 
@@ -335,7 +350,7 @@ fn finish(
     dir: &mut RunDir,
     steps: u64,
     (e0, max_err): (f64, f64),
-    secs: f64,
+    (secs, ended_at_cap): (f64, bool),
 ) -> Result<Summary> {
     let summary = Summary {
         out_dir: dir.root.clone(),
@@ -347,6 +362,7 @@ fn finish(
         max_energy_error: max_err,
         updates: sim.updates,
         gravity_updates: sim.gravity_updates,
+        ended_at_cap,
     };
     dir.say(&format!(
         "finished: step {}, t = {:.6} ({:.2} Myr), {} steps in {:.1} s ({:.1} steps/s, {} particle updates, {:.3e} per s, {} of gravity); max |dE/E0| = {:.3e}",
@@ -369,6 +385,7 @@ fn finish(
         time: sim.time,
         wall_seconds: secs,
         max_energy_error: max_err,
+        ended_at_cap,
     })?;
     Ok(summary)
 }

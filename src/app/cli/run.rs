@@ -81,7 +81,14 @@ impl fmt::Display for Finished<'_> {
             s.initial_energy,
             s.final_energy,
             s.max_energy_error
-        )
+        )?;
+        if s.ended_at_cap {
+            write!(
+                f,
+                "; ended where contours.max_tracers first bound (contours.at_cap = \"end\")"
+            )?;
+        }
+        Ok(())
     }
 }
 

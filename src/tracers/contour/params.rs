@@ -33,6 +33,26 @@ pub enum RingRadiusUnit {
     ScaleLength,
 }
 
+/// What a run does where `max_tracers` first stops insertion.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum AtCap {
+    /// Go on to `run.t_end`, inserting nothing while the cap binds.
+    Continue,
+    /// End the run at that step, its snapshot and checkpoint written: past it the
+    /// contour's gaps stay open, so its length no longer measures the stretching
+    /// (`analyze lyapunov` ends its window there either way).
+    End,
+}
+
+impl AtCap {
+    /// The default, left out of the canonical parameter text so that the parameters'
+    /// hash of runs made before the key existed is unchanged.
+    pub fn is_continue(&self) -> bool {
+        *self == AtCap::Continue
+    }
+}
+
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ContourParams {
@@ -58,6 +78,9 @@ pub struct ContourParams {
     pub filament_cutoff: f64,
     /// Most tracers in the run; insertion stops there.
     pub max_tracers: u64,
+    /// `continue` (default) or `end` the run where the cap first binds.
+    #[serde(skip_serializing_if = "AtCap::is_continue")]
+    pub at_cap: AtCap,
     pub initial_velocity: InitialVelocity,
     /// Mass of an inserted tracer [mass unit]; 0: tracer_mass_fraction of its
     /// neighbours' mean mass.
@@ -77,6 +100,7 @@ impl Default for ContourParams {
             removal: true,
             filament_cutoff: 0.0,
             max_tracers: 100_000,
+            at_cap: AtCap::Continue,
             initial_velocity: InitialVelocity::Velsmooth,
             tracer_mass: 0.0,
             tracer_mass_fraction: 0.001,
