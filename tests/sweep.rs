@@ -394,3 +394,37 @@ base = "{0}/model165.toml"
     );
     assert!(!tmp.path().join("out/q_lambda.png").exists());
 }
+
+/// A row that `contours.at_cap = "end"` ended at the tracer cap, short of its
+/// `run.t_end`, is done: summary.csv says so and why, and a second invocation skips it.
+#[test]
+fn a_row_ended_at_the_tracer_cap_is_done() {
+    let tmp = tempfile::tempdir().unwrap();
+    let sweep = format!(
+        r#"base = "{}"
+set = ["initial_conditions.evrard.n_side=12", "run.t_end=0.25", "contours.selection=\"ring\"", "contours.ring_radius=[0.6, 0.35]", "contours.ring_members=16", "contours.insert_spacing=0.09", "contours.max_tracers=50", "contours.at_cap=\"end\""]
+[[row]]
+name = "capped"
+"#,
+        evrard()
+    );
+    let file = tmp.path().join("capped.toml");
+    std::fs::write(&file, sweep).unwrap();
+    let f = file.to_str().unwrap();
+    let out = galmix(tmp.path(), &["sweep", "run", f, "--out", "out"]);
+    assert!(out.status.success(), "{}", text(&out));
+    let csv = std::fs::read_to_string(tmp.path().join("out/summary.csv")).unwrap();
+    let row = csv.lines().nth(1).unwrap();
+    assert!(row.starts_with("capped,done,"), "{csv}");
+    assert!(
+        row.contains("ended where contours.max_tracers first bound"),
+        "{csv}"
+    );
+    let out = galmix(tmp.path(), &["sweep", "run", f, "--out", "out"]);
+    let t = text(&out);
+    assert!(out.status.success(), "{t}");
+    assert!(
+        t.contains(": skip, done (step 2, ended at the tracer cap)"),
+        "{t}"
+    );
+}

@@ -134,6 +134,10 @@ fn row_summary(sweep: &Sweep, dir: &Path, i: usize, fit: FitWindow) -> RowSummar
     }
     if let RowState::Done(f) = &state {
         s.wall_seconds = Some(f.wall_seconds);
+        if f.ended_at_cap {
+            s.note =
+                "ended where contours.max_tracers first bound (contours.at_cap = \"end\")".into();
+        }
     }
     if matches!(state, RowState::Done(_) | RowState::Resume { .. }) {
         measure(&root, &params, fit, &mut s);
