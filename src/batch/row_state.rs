@@ -2,7 +2,8 @@
 //! does: nothing (finished), continue from its newest checkpoint, or start (again).
 //!
 //! A run is finished when its manifest says so (written after its last checkpoint) and it
-//! reached the row's `run.t_end`, or ended at the tracer cap (`contours.at_cap = "end"`). Its parameters (its params.toml, the ones in force) must
+//! reached the row's `run.t_end`, or ended at the tracer cap (`contours.at_cap = "end"`).
+//! Its parameters (its params.toml, the ones in force) must
 //! be the row's but for `run.t_end`, which a resume may raise; a directory holding another
 //! run, or files with no usable checkpoint, is started again with what is there moved
 //! aside whole (`--force`'s `DIR.replaced-N`).
@@ -83,7 +84,7 @@ pub fn inspect(root: &Path, params: &Params) -> RowState {
         .units
         .resolve()
         .param_time_to_internal(params.run.t_end);
-    // a run its parameters ended at the tracer cap would end there again
+    // the same parameters would end the run at the tracer cap again, whatever run.t_end
     if let Some(f) = m
         .finished
         .clone()
