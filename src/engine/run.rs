@@ -310,7 +310,8 @@ fn step_loop(
         &mut dir,
         steps,
         (e0, max_err),
-        (wall.elapsed().as_secs_f64(), ended_at_cap),
+        wall.elapsed().as_secs_f64(),
+        ended_at_cap,
     )
 }
 
@@ -350,7 +351,8 @@ fn finish(
     dir: &mut RunDir,
     steps: u64,
     (e0, max_err): (f64, f64),
-    (secs, ended_at_cap): (f64, bool),
+    secs: f64,
+    ended_at_cap: bool,
 ) -> Result<Summary> {
     let summary = Summary {
         out_dir: dir.root.clone(),
