@@ -1,5 +1,5 @@
 //! What the GPU backend's device does in a steady step, from its counters
-//! (`Backend::counters`): an Evrard sphere (n_side 8, AP3M) through warm-up steps, then
+//! (`Backend::counters`): an Evrard sphere (n_side 16, AP3M) through warm-up steps, then
 //! a few more in which the device must create no buffer and no bind group, wait once per
 //! submission (no host round trip inside a pass) and three times a step, move no more
 //! particle bytes than the bound below, count the mesh's transfers apart, and time its
@@ -16,18 +16,17 @@ use galmix::engine::Simulation;
 use galmix::particles::Kind;
 
 /// Particle bytes moved per step (up and down) over the state the passes need (f32
-/// positions, velocities, u and h in; accelerations, du/dt and density out). The
-/// backend holds this bound now (1.47 here, 1.39 at N = 10,395): the density pass is
+/// positions, velocities, u and h in; accelerations, du/dt and density out): the
+/// issue's goal, held here (1.16 at this N = 2,176 and at 10,395). The density pass is
 /// sent the gas's positions, velocities and u by row and sorts the gas into its grid on
 /// the device, which keeps the masses and h from pass to pass; the mesh assignment
 /// reads the gas where the density pass left it, the pair pass reads its sources and
 /// targets where the assignment left them, sorts its grid on the device and adds the
-/// level's mesh field at its targets, so the mesh and pair fields come back as one;
-/// the neighbour counts and viscous parts stay on the device where the run does not
-/// record them (no tracked particles here). The SPH and the gravity still return their
-/// own results (h, density and the hydro sums; the gravity): the goal of 1.2 needs the
-/// gravity summed with the hydro acceleration on the device.
-const BYTES_OVER_STATE: f64 = 1.5;
+/// level's mesh field and the gas's hydro acceleration at its targets, so the step's
+/// accelerations come back as one; the neighbour counts and viscous parts stay on the
+/// device where the run does not record them (no tracked particles here). The fixed
+/// part (the passes' settings, a few hundred bytes) is 0.07 of the state at N = 280.
+const BYTES_OVER_STATE: f64 = 1.2;
 
 /// Submissions a step: the SPH (density and hydro force together), the mesh
 /// assignment and the gravity (the mesh and pair fields in one pass); this sphere needs
@@ -46,7 +45,7 @@ const STEPS: usize = 3;
 fn a_steady_step_creates_nothing_and_moves_what_it_needs() {
     let _serial = serial();
     let Some(g) = gpu() else { return };
-    let p = params(&["initial_conditions.evrard.n_side=8"]);
+    let p = params(&["initial_conditions.evrard.n_side=16"]);
     let particles = galmix::ic::build(&p).unwrap();
     let mut sim = Simulation::new(p, particles, Box::new(g)).unwrap();
     for _ in 0..WARM_UP {

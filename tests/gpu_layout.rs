@@ -60,7 +60,7 @@ fn mirrors() -> Vec<Mirror> {
             [
                 eps2, a2, range2, inv_dx_eps, inv_dx_a, n_targets, table_len, n_pair, inv_eps,
                 inv_eps3, inv_a, inv_a3, shift, src_from, mask_at, rows_at, with_mesh, all_rows,
-                to_mesh, sort
+                to_mesh, sort, hydro_from, hydro_rows, inv_g, _pad
             ]
         ),
         mirror!(

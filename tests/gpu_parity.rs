@@ -1253,3 +1253,75 @@ fn active_set_passes_match_cpu_on_a_disk_with_tracers() {
     // whole tracer pass bit for bit
     active_parity("disk with tracers, active set", p, setup, &mut g, 3e-4);
 }
+
+/// Two GPU simulations of one Evrard state, the first reading the accelerations only
+/// summed (a global run that tracks no ids: `set_summed_accelerations`), the second
+/// tracking an id, so it reads them apart.
+fn summed_and_apart(sets: &[&str]) -> Option<(Simulation, Simulation)> {
+    let (g_sum, g_apart) = (gpu()?, gpu()?);
+    let p = params(sets);
+    let particles = galmix::ic::build(&p).unwrap();
+    let summed = Simulation::new(p.clone(), particles.clone(), Box::new(g_sum)).unwrap();
+    let mut apart_p = p;
+    apart_p.output.track_ids = vec![0];
+    let apart = Simulation::new(apart_p, particles, Box::new(g_apart)).unwrap();
+    Some((summed, apart))
+}
+
+/// With the accelerations read only summed, the gas's hydro acceleration is added into
+/// the gravity's pair field on the device rather than sent back: the same total
+/// acceleration as the two sent back apart, to f32 round-off, at every particle, from
+/// the run's first pass (whose reverse lists are grown and its force found again) on,
+/// and the same steps.
+#[test]
+fn hydro_added_into_the_pair_field_is_the_sum_sent_back_apart() {
+    let _serial = serial();
+    let Some((mut summed, mut apart)) = summed_and_apart(&["initial_conditions.evrard.n_side=8"])
+    else {
+        return;
+    };
+    for pass in 0..3 {
+        if pass > 0 {
+            summed.compute_forces().unwrap();
+            apart.compute_forces().unwrap();
+        }
+        let (a, b) = (&summed.particles, &apart.particles);
+        let err = max_over_rms(&a.acc, &b.acc);
+        let hydro_apart = b.acc_hydro.iter().map(|x| x.length()).fold(0.0, f64::max);
+        eprintln!("pass {pass}: max |acc summed - acc apart| / rms {err:.3e}");
+        assert!(err < 1e-6, "pass {pass}: {err}");
+        assert!(hydro_apart > 0.0);
+        assert!(
+            a.acc_hydro.iter().all(|x| *x == DVec3::ZERO),
+            "the hydro part was sent back"
+        );
+    }
+    for step in 0..2 {
+        let dt = apart.dt_next;
+        summed.advance(dt).unwrap();
+        apart.advance(dt).unwrap();
+        let (a, b) = (&summed.particles, &apart.particles);
+        let err = max_over_rms(&a.vel, &b.vel);
+        assert!(err < 1e-6, "step {step}: velocities {err}");
+    }
+}
+
+/// Where no pair pass has every gas particle as a target (no gravity), the hydro
+/// accelerations held on the device come back with the SPH pass's results, bit for bit
+/// those sent back at once.
+#[test]
+fn held_hydro_accelerations_no_pair_pass_took_come_back_with_the_results() {
+    let _serial = serial();
+    let sets = ["initial_conditions.evrard.n_side=8", "gravity.solver=none"];
+    let Some((mut summed, mut apart)) = summed_and_apart(&sets) else {
+        return;
+    };
+    for _ in 0..2 {
+        let (a, b) = (&summed.particles, &apart.particles);
+        assert!(b.acc_hydro.iter().any(|x| *x != DVec3::ZERO));
+        assert_eq!(a.acc_hydro, b.acc_hydro);
+        assert_eq!(a.acc, b.acc);
+        summed.compute_forces().unwrap();
+        apart.compute_forces().unwrap();
+    }
+}

@@ -140,6 +140,15 @@ fn short_range(inv: Invocation) {
         acc += f.xyz;
         phi += f.w;
     }
+    // where the host reads the accelerations only summed, the gas's hydro acceleration
+    // is added here and not sent back apart: target t is source row j (all_rows), and
+    // the first hydro_rows source rows are the member's gas rows
+    if pp.hydro_from != NO_ROW {
+        let j = t - me.first_row;
+        if j < pp.hydro_rows {
+            acc += hydro_force[pp.hydro_from + j].acc * pp.inv_g;
+        }
+    }
     field[t] = PpField(acc, phi);
     count_pairs(member, count);
 }

@@ -130,6 +130,9 @@ fn active_sums(i: u32, h_max: f32) -> Sums {
 // order): what the host integrates, the signal term, the viscous part.
 fn store_sums(r: u32, sums: Sums) {
     hydro_force[r] = HydroForce(sums.acc, sums.dudt);
+    // du/dt again apart, for a read-back that leaves the acceleration here (added into
+    // the pair gravity's field, gravity/pp.wgsl)
+    hydro_dudt[r] = sums.dudt;
     hydro_mu_max[r] = sums.mu_max;
     hydro_visc[r] = vec4<f32>(sums.acc_visc, 0.0);
 }

@@ -154,6 +154,16 @@ pub trait Backend: MeshOps + Send {
         let _ = on;
     }
 
+    /// Whether the run reads the gas's hydro and gravitational accelerations only as
+    /// their sum `acc` (Some(G), the gravity solver's constant, by which it scales the
+    /// per-unit-G pair field). Where it does, a backend may add the hydro acceleration
+    /// into the gravity pass's field at the gas (over G) rather than send it back apart:
+    /// acc_hydro may then read zero and acc_grav hold both, from `finish_sph` on. Off
+    /// until told otherwise.
+    fn set_summed_accelerations(&mut self, g: Option<f64>) {
+        let _ = g;
+    }
+
     /// The gas's smoothing tree of the last `density_of` (positions and h as that pass
     /// left them), where the backend keeps one on the host: the limiter's neighbour
     /// search reuses it rather than building its own.

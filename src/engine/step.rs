@@ -88,6 +88,9 @@ impl Simulation {
     /// The force passes; tracers sub-stepped apart get gravity only (their sub-steps run
     /// the tracer pass themselves).
     fn force_passes(&mut self, rules: &TracerRules) -> Result<()> {
+        let summed = self.reads_accelerations_summed();
+        self.backend
+            .set_summed_accelerations(summed.then_some(self.units.g));
         self.sph_passes()?;
         self.gravity_pass(rules)?;
         self.backend.finish_sph(&mut self.particles, &self.setup)?;
@@ -101,6 +104,15 @@ impl Simulation {
             self.tracer_pass()?;
         }
         Ok(())
+    }
+
+    /// Whether nothing reads the gas's hydro and gravitational accelerations apart, only
+    /// their sum: not the bins (which hold the gravity's parts apart), tracked.csv (the
+    /// pressure force) or surgery (a new tracer's gravity is its pair's).
+    fn reads_accelerations_summed(&self) -> bool {
+        self.params.timestep.scheme == TimestepScheme::Global
+            && self.params.output.track_ids.is_empty()
+            && self.contours.is_empty()
     }
 
     /// Pass 2: the neighbour grid, density and h, then the hydro forces, of the gas,

@@ -117,6 +117,13 @@ struct Pp {
     // 1: the member's sources are sorted into its grid here (from `rows`); 0: they
     // come in grid order (in `sorted`) with the grid's cell starts
     sort: u32,
+    // where the member's hydro accelerations start among the force pass's rows, added
+    // (times inv_g, the field being per unit G) at its first hydro_rows source rows,
+    // its gas rows (NO_ROW: none added)
+    hydro_from: u32,
+    hydro_rows: u32,
+    inv_g: f32,
+    _pad: u32,
 }
 
 // Mesh mass assignment (MeshGeometry and Assignment).

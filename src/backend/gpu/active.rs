@@ -65,6 +65,7 @@ impl MemberHost {
         let request = SphRequest {
             density,
             viscosity: ViscosityUniform::new(&setup.viscosity),
+            hold_acc: false,
         };
         self.sph_sent(link, request, Pending::Active(is_active))
     }
@@ -185,7 +186,7 @@ impl Device {
             false => (0, Vec::new()),
         };
         if hydro {
-            reads.extend(hydro_reads(active as usize, diagnostics));
+            reads.extend(hydro_reads(active as usize, diagnostics, false));
         }
         fn part(r: &DensityRequest) -> &ActiveRows {
             r.active.as_ref().expect("a hierarchical batch")

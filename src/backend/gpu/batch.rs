@@ -153,6 +153,10 @@ pub struct HydroRequest {
 pub struct SphRequest {
     pub density: DensityRequest,
     pub viscosity: ViscosityUniform,
+    /// Leave the hydro accelerations on the device, for the pair gravity to add at the
+    /// gas (`PairRequest::hydro`), and send back du/dt alone (a whole-gas pass whose
+    /// members all ask; `ReplyBody::Sent` says whether it did).
+    pub hold_acc: bool,
 }
 
 /// The results of the member's SPH pass `generation` (`ReplyBody::Sph`).
@@ -246,6 +250,9 @@ pub struct PairRequest {
     pub sources: PairSources,
     pub targets: PairTargetRows,
     pub mesh: Option<PairMesh>,
+    /// Add the hydro accelerations SPH pass `generation` held on the device (times 1/G,
+    /// `inv_g`) at the member's gas, its first source rows, every source a target.
+    pub hydro: Option<(u64, f32)>,
 }
 
 /// The level's mesh as the pair pass interpolates it: its settings and node fields
@@ -317,6 +324,8 @@ pub enum ReplyBody {
     /// An SPH pass sent: the number of its gas on the device.
     Sent {
         generation: u64,
+        /// It holds the hydro accelerations on the device (`SphRequest::hold_acc`).
+        held_acc: bool,
     },
     /// A density pass's reply and the hydro force of each of its rows.
     Sph {
@@ -334,6 +343,8 @@ pub enum ReplyBody {
         field: Vec<PpField>,
         /// The pairs summed, all targets together.
         pairs: u64,
+        /// The field holds the hydro accelerations held (`PairRequest::hydro`).
+        added_hydro: bool,
     },
 }
 

@@ -30,6 +30,7 @@ pub struct Buffers {
     pub rev_cursor: DeviceArray,
     pub rev: DeviceArray,
     pub hydro_force: DeviceArray,
+    pub hydro_dudt: DeviceArray,
     pub hydro_mu_max: DeviceArray,
     pub hydro_visc: DeviceArray,
     /// The largest h of each member's gas after a hierarchical density pass (f32 bits).
@@ -88,6 +89,7 @@ impl Buffers {
             rev_cursor: s("reverse-list cursors"),
             rev: s("reverse lists"),
             hydro_force: s("hydro accelerations and du/dt"),
+            hydro_dudt: s("du/dt per gas particle"),
             hydro_mu_max: s("max(-mu_ij) per gas particle"),
             hydro_visc: s("viscous accelerations"),
             member_h_max: s("largest h of each member's gas"),
@@ -139,6 +141,7 @@ impl Buffers {
             &self.rev_cursor,
             &self.rev,
             &self.hydro_force,
+            &self.hydro_dudt,
             &self.hydro_mu_max,
             &self.hydro_visc,
             &self.member_h_max,
@@ -272,6 +275,7 @@ pub const HYDRO: &[Binding] = &[
     bind("hydro_force", ReadWrite, "array<HydroForce>", |b| {
         &b.hydro_force
     }),
+    bind("hydro_dudt", ReadWrite, "array<f32>", |b| &b.hydro_dudt),
     bind("hydro_mu_max", ReadWrite, "array<f32>", |b| &b.hydro_mu_max),
     bind("hydro_visc", ReadWrite, "array<vec4<f32>>", |b| {
         &b.hydro_visc
@@ -316,6 +320,8 @@ pub const GRAVITY_PP: &[Binding] = &[
     bind("pairs", ReadWrite, "array<atomic<u32>>", |b| &b.pp_pairs),
     // the level's mesh fields, added at the targets (mesh.wgsl's stencil)
     bind("mesh_fields", Read, "array<vec4<f32>>", |b| &b.mesh_fields),
+    // the gas's hydro accelerations, added at the gas where the host reads them summed
+    bind("hydro_force", Read, "array<HydroForce>", |b| &b.hydro_force),
     // the sort's: the sources in the order of their rows, each row's cell, the counts
     // per cell, the rows as scattered into their cells
     bind("rows", ReadWrite, "array<Body>", |b| &b.pp_rows),

@@ -33,14 +33,15 @@ impl HydroOut {
     }
 }
 
-/// What a hydro pass over `n` rows reads: forces, max(-mu_ij) and, with
-/// `diagnostics`, the viscous parts.
-pub(super) fn hydro_reads(n: usize, diagnostics: bool) -> Vec<Range> {
+/// What a hydro pass over `n` rows reads: forces (du/dt alone where the acceleration
+/// stays on the device, `held`), max(-mu_ij) and, with `diagnostics`, the viscous parts.
+pub(super) fn hydro_reads(n: usize, diagnostics: bool, held: bool) -> Vec<Range> {
     let bytes = (n * std::mem::size_of::<HydroForce>()) as u64;
-    let mut reads: Vec<Range> = vec![
-        (|b| &b.hydro_force, 0, bytes),
-        (|b| &b.hydro_mu_max, 0, n as u64 * 4),
-    ];
+    let force: Range = match held {
+        false => (|b| &b.hydro_force, 0, bytes),
+        true => (|b| &b.hydro_dudt, 0, n as u64 * 4),
+    };
+    let mut reads: Vec<Range> = vec![force, (|b| &b.hydro_mu_max, 0, n as u64 * 4)];
     if diagnostics {
         reads.push((|b| &b.hydro_visc, 0, n as u64 * 16));
     }
@@ -55,6 +56,7 @@ pub(super) fn hydro_room(
 ) -> Result<()> {
     b.hydro_force
         .ensure(up.gpu, (n * std::mem::size_of::<HydroForce>()) as u64)?;
+    b.hydro_dudt.ensure(up.gpu, n as u64 * 4)?;
     b.hydro_mu_max.ensure(up.gpu, n as u64 * 4)?;
     b.hydro_visc.ensure(up.gpu, n as u64 * 16)
 }
@@ -119,6 +121,8 @@ impl Device {
         &mut self,
         batch: &[(MemberId, &HydroRequest)],
     ) -> Result<Vec<ReplyBody>> {
+        // the force rows are written again
+        self.hydro_held = None;
         let mut layout = Layout::default();
         let mut counts = Vec::with_capacity(batch.len());
         for &(member, r) in batch {
@@ -148,7 +152,7 @@ impl Device {
             "hydro_forces"
         };
         let n = layout.rows as usize;
-        let reads = hydro_reads(n, batch.iter().any(|(_, r)| r.diagnostics));
+        let reads = hydro_reads(n, batch.iter().any(|(_, r)| r.diagnostics), false);
         let gas = self.cohort.n;
         let out = self.pass(
             Pass {
@@ -164,7 +168,7 @@ impl Device {
             },
         )?;
         let diagnostics = batch.iter().map(|(_, r)| r.diagnostics);
-        let parts = hydro_parts(&out, &counts, diagnostics);
+        let parts = hydro_parts(&out, &counts, diagnostics, false);
         Ok(parts.into_iter().map(ReplyBody::Hydro).collect())
     }
 }
@@ -181,15 +185,27 @@ pub(super) fn force_segment<'a>(steps: &'a [(&'static str, usize)]) -> Segment<'
     }
 }
 
-/// Each member's part of a hydro pass's read-back (`out`: forces, max(-mu_ij) and,
-/// where any member asked, the viscous parts; `counts` rows a member), the viscous part
-/// to those who asked (`diagnostics`, a member's each).
+/// Each member's part of a hydro pass's read-back (`out`: forces, or du/dt alone where
+/// the accelerations were `held` on the device, then max(-mu_ij) and, where any member
+/// asked, the viscous parts; `counts` rows a member), the viscous part to those who
+/// asked (`diagnostics`, a member's each). Held accelerations read as zero.
 pub(super) fn hydro_parts(
     out: &[Vec<u8>],
     counts: &[usize],
     diagnostics: impl Iterator<Item = bool>,
+    held: bool,
 ) -> Vec<HydroOut> {
-    let force = split(&rows::<HydroForce>(&out[0]), counts.iter().copied());
+    let forces = match held {
+        false => rows::<HydroForce>(&out[0]),
+        true => rows::<f32>(&out[0])
+            .into_iter()
+            .map(|dudt| HydroForce {
+                acc: [0.0; 3],
+                dudt,
+            })
+            .collect(),
+    };
+    let force = split(&forces, counts.iter().copied());
     let mu_max = split(&rows::<f32>(&out[1]), counts.iter().copied());
     let mut visc = out
         .get(2)

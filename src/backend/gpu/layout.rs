@@ -174,6 +174,14 @@ pub struct PpUniform {
     /// 1: the device sorts the member's sources into its grid (read from the
     /// assignment); 0: they come in grid order with the grid's cell starts.
     pub sort: u32,
+    /// Where the member's hydro accelerations start in the force pass's rows, added
+    /// (times inv_g) at its first hydro_rows source rows, which are its gas rows; NO_ROW:
+    /// none added (`MemberHost::fold`).
+    pub hydro_from: u32,
+    pub hydro_rows: u32,
+    /// 1/G: the pair field is per unit G, the hydro acceleration is not.
+    pub inv_g: f32,
+    pub _pad: u32,
 }
 
 /// `Mesh`.

@@ -62,8 +62,24 @@ pub(super) struct Assigned {
     pub from: DVec3,
     pub shift: [f32; 3],
     pub row_of: Option<Vec<u32>>,
+    /// The density pass whose gas it read first (where `row_of`).
+    pub gas: Option<u64>,
     pub pos: Vec<DVec3>,
     pub mass: Vec<f64>,
+}
+
+/// Where the hydro accelerations of the SPH pass pending are: sent back with it, held
+/// on the device (to be added into the gravity's pair field at the gas, times 1/G;
+/// where no pair pass adds them they come back with the pass's results), or added
+/// there by a pair pass, whose field then holds them.
+#[derive(Clone, Copy, Default, PartialEq)]
+pub(super) enum HeldAcc {
+    #[default]
+    No,
+    OnDevice {
+        inv_g: f32,
+    },
+    Added,
 }
 
 /// An SPH pass sent and not yet collected: how its results are stored.
@@ -100,6 +116,11 @@ pub(super) struct MemberHost {
     /// The run does not record the gas's neighbour counts and viscous accelerations
     /// (`Backend::set_sph_diagnostics`): the device keeps them.
     pub spare_diagnostics: bool,
+    /// 1/G where the run reads the gas's hydro and gravitational accelerations only
+    /// summed (`Backend::set_summed_accelerations`): its whole-gas SPH passes then leave
+    /// the accelerations on the device (`held_acc.rs`).
+    pub summed_inv_g: Option<f32>,
+    pub held_acc: HeldAcc,
     pub times: BackendTimes,
     pub device_bytes: u64,
     /// The device's counts as its last reply gave them (an ensemble's device counts
@@ -277,6 +298,10 @@ impl<L: Link> Backend for GpuMember<L> {
 
     fn set_sph_diagnostics(&mut self, on: bool) {
         self.host.spare_diagnostics = !on;
+    }
+
+    fn set_summed_accelerations(&mut self, g: Option<f64>) {
+        self.host.summed_inv_g = g.map(|g| (1.0 / g) as f32);
     }
 
     fn times(&self) -> BackendTimes {

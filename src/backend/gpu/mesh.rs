@@ -111,6 +111,7 @@ impl MemberHost {
         a.generation = generation;
         a.origin = origin;
         (a.from, a.shift) = placed;
+        a.gas = row_of.as_ref().map(|_| self.generation);
         a.row_of = row_of;
         a.pos.clear();
         a.pos.extend_from_slice(pos);

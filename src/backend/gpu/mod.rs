@@ -11,7 +11,9 @@
 //! The kernels return what the host integrates (h and rho, from which the host forms P
 //! and c; the accelerations, du/dt and the signal speed; a level's gravity, its mesh and
 //! pair parts summed in one pass), and the neighbour counts and viscous parts only for a
-//! run that records them. A pass reads what an earlier pass of the step left on the
+//! run that records them. Where the run reads the gas's accelerations only summed, the
+//! hydro acceleration stays on the device and the gravity's pair pass adds it at the gas
+//! (`held_acc.rs`), so each particle's acceleration comes back once. A pass reads what an earlier pass of the step left on the
 //! device where it can (the mesh assignment reads the gas the density pass left where
 //! its sources are that gas, the mesh interpolation and the pair sums read the
 //! assignment's sources, the pair targets that are sources are read from them).
@@ -37,6 +39,7 @@ mod batch;
 mod bindings;
 pub mod context;
 mod flight;
+mod held_acc;
 mod hydro;
 pub mod layout;
 mod member;
@@ -91,6 +94,9 @@ pub struct Device {
     held: resident::HeldGas,
     /// The pair kernel's table is on the device.
     pp_table: bool,
+    /// The hydro accelerations the force rows hold and no pass has sent back or added
+    /// (`held_acc.rs`).
+    hydro_held: Option<held_acc::HeldHydro>,
     /// The device's share of the phases since the request began.
     times: BackendTimes,
 }
@@ -187,6 +193,7 @@ impl Device {
             mesh_cohort: batch::MeshCohort::default(),
             held: resident::HeldGas::default(),
             pp_table: false,
+            hydro_held: None,
             times: BackendTimes::default(),
         })
     }

@@ -12,7 +12,7 @@ use super::batch::{
 };
 use super::bindings::Buffers;
 use super::layout::{f32x3, Body, GridUniform, MeshUniform, PpField, PpTarget, PpUniform, NO_ROW};
-use super::member::{Assigned, MemberHost};
+use super::member::{Assigned, HeldAcc, MemberHost};
 use super::pipelines::cell_sort_steps;
 use super::staging::Upload;
 use super::{rows, Device, Link, Pass, Segment, Timed, SCAN_CHUNK};
@@ -64,6 +64,10 @@ fn pp_uniform(kernel: &PpKernel, n_targets: usize) -> PpUniform {
         all_rows: 0,
         to_mesh: [0.0; 3],
         sort: 0,
+        hydro_from: NO_ROW,
+        hydro_rows: 0,
+        inv_g: 0.0,
+        _pad: 0,
     }
 }
 
@@ -271,14 +275,27 @@ impl MemberHost {
         let of_targets = rows_of_targets(grid, mass, targets, assigned.map(|(a, _)| a));
         let n_sources = grid.members().len();
         let (targets, order) = target_rows(targets, of_targets, n_sources, n_pair, frame);
+        let every_gas =
+            order.is_some() && assigned.is_some_and(|(a, _)| a.gas == Some(self.generation));
         let request = PairRequest {
             pp,
             grid: GridUniform::new(grid),
             sources,
             targets,
             mesh: None,
+            hydro: self.hydro_to_add(every_gas),
         };
         (request, order)
+    }
+
+    /// The held hydro accelerations a pair pass adds (the SPH pass's and 1/G), where
+    /// they are held and its targets are `every_gas` particle once: every source a
+    /// target, the sources the assignment's that read the gas of that pass first.
+    fn hydro_to_add(&self, every_gas: bool) -> Option<(u64, f32)> {
+        match self.held_acc {
+            HeldAcc::OnDevice { inv_g } if every_gas => Some((self.generation, inv_g)),
+            _ => None,
+        }
     }
 
     /// A pair request sent: the field at each target (at its row `order[j]` of the
@@ -289,9 +306,18 @@ impl MemberHost {
         request: PairRequest,
         order: Option<Vec<u32>>,
     ) -> Result<(Vec<(DVec3, f64)>, u64)> {
-        let ReplyBody::Pairs { field, pairs } = self.call(link, Request::Pairs(request))? else {
+        let reply = self.call(link, Request::Pairs(request))?;
+        let ReplyBody::Pairs {
+            field,
+            pairs,
+            added_hydro,
+        } = reply
+        else {
             unreachable!("a pair reply")
         };
+        if added_hydro {
+            self.held_acc = HeldAcc::Added;
+        }
         let at = |r: usize| (field[r].acc(), field[r].phi as f64);
         let res = match order {
             Some(order) => order.iter().map(|&r| at(r as usize)).collect(),
@@ -306,7 +332,7 @@ impl Device {
     /// (and its mesh's nodes, where it sent them); the pair index (the masks and target
     /// rows of the members that sent them); the sources, the cell entries and the mesh
     /// nodes of all members together.
-    fn pair_layout(&self, batch: &[(MemberId, &PairRequest)]) -> Result<PairLayout> {
+    fn pair_layout(&mut self, batch: &[(MemberId, &PairRequest)]) -> Result<PairLayout> {
         let mut layout = Layout::default();
         let (mut first, mut first_cell, mut nodes) = (0u32, 0u32, 0u32);
         let mut index: Vec<u32> = Vec::new();
@@ -314,6 +340,13 @@ impl Device {
             let mut pp = r.pp;
             if let PairSources::Assigned { generation, n } = r.sources {
                 pp.src_from = self.mesh_cohort.find(member, generation, n)?;
+            }
+            let held = match r.hydro {
+                Some((generation, _)) => self.held_for_pairs(member, generation, &r.targets)?,
+                None => None,
+            };
+            if let (Some(gas), Some((_, inv_g))) = (held, r.hydro) {
+                (pp.hydro_from, pp.hydro_rows, pp.inv_g) = (gas.first, gas.n, inv_g);
             }
             match &r.targets {
                 PairTargetRows::Rows(_) => {}
@@ -431,6 +464,8 @@ impl Device {
                 b.members.write(up, &l.layout.members)?;
                 pair_grids(up, b, batch, &l, sorts)?;
                 pair_targets(up, b, batch, &l)?;
+                // bound by the family; the held hydro accelerations stay as they are
+                b.hydro_force.ensure(up.gpu, 16)?;
                 b.pp_field.ensure(up.gpu, field_bytes)?;
                 b.pp_pairs.ensure(up.gpu, count_bytes)
             },
@@ -438,12 +473,15 @@ impl Device {
         self.pp_table = true;
         let counts = batch.iter().map(|(_, r)| r.targets.len());
         let (field, pairs): (Vec<PpField>, Vec<[u32; 2]>) = (rows(&out[0]), rows(&out[1]));
+        let added = l.layout.members.iter().map(|m| m.pp.hydro_from != NO_ROW);
         Ok(split(&field, counts)
             .into_iter()
             .zip(pairs)
-            .map(|(field, [lo, hi])| ReplyBody::Pairs {
+            .zip(added)
+            .map(|((field, [lo, hi]), added_hydro)| ReplyBody::Pairs {
                 field,
                 pairs: ((hi as u64) << 32) | lo as u64,
+                added_hydro,
             })
             .collect())
     }

@@ -10,9 +10,10 @@
 use super::batch::{
     CollectRequest, DensityRequest, Layout, MemberId, ReplyBody, Request, Resident, SphRequest,
 };
+use super::held_acc::HeldHydro;
 use super::hydro::{force_segment, hydro_reads, hydro_room};
 use super::layout::{GasOut, GridUniform, SphUniform, ViscosityUniform};
-use super::member::{MemberHost, Pending};
+use super::member::{HeldAcc, MemberHost, Pending};
 use super::pipelines::{cell_sort_steps, scan_steps};
 use super::resident::HeldGas;
 use super::sph_results::GasPlan;
@@ -156,6 +157,7 @@ impl MemberHost {
         let request = SphRequest {
             density: self.whole_request(p, setup)?,
             viscosity: ViscosityUniform::new(&setup.viscosity),
+            hold_acc: self.summed_inv_g.is_some(),
         };
         self.sph_sent(link, request, Pending::Whole)
     }
@@ -169,9 +171,16 @@ impl MemberHost {
         pending: Pending,
     ) -> Result<()> {
         match self.call(link, Request::Sph(request))? {
-            ReplyBody::Sent { generation } => {
+            ReplyBody::Sent {
+                generation,
+                held_acc,
+            } => {
                 self.generation = generation;
                 self.pending = Some(pending);
+                self.held_acc = match (held_acc, self.summed_inv_g) {
+                    (true, Some(inv_g)) => HeldAcc::OnDevice { inv_g },
+                    _ => HeldAcc::No,
+                };
                 Ok(())
             }
             _ => unreachable!("an SPH pass sent"),
@@ -191,11 +200,13 @@ impl MemberHost {
             return Ok(());
         };
         let generation = self.generation;
-        let (density, hydro) =
-            match self.call(link, Request::Collect(CollectRequest { generation }))? {
-                ReplyBody::Sph { density, hydro } => (density, hydro),
-                _ => unreachable!("an SPH pass's results"),
-            };
+        // where no pair pass added them, the accelerations held come back here
+        self.held_acc = HeldAcc::No;
+        let collect = CollectRequest { generation };
+        let (density, hydro) = match self.call(link, Request::Collect(collect))? {
+            ReplyBody::Sph { density, hydro } => (density, hydro),
+            _ => unreachable!("an SPH pass's results"),
+        };
         match pending {
             Pending::Whole => self.store_whole(p, setup, &density)?,
             Pending::Active(is_active) => self.store_active(p, setup, &density, &is_active)?,
@@ -246,7 +257,7 @@ impl Device {
         &mut self,
         batch: &[(MemberId, &DensityRequest)],
     ) -> Result<Vec<ReplyBody>> {
-        let generation = self.gas_pass(batch, None)?;
+        let generation = self.gas_pass(batch, None, false)?;
         batch
             .iter()
             .map(|&(id, _)| self.take_gas(id, generation))
@@ -262,20 +273,27 @@ impl Device {
         let density: Vec<(MemberId, &DensityRequest)> =
             batch.iter().map(|&(id, r)| (id, &r.density)).collect();
         let viscosity: Vec<ViscosityUniform> = batch.iter().map(|(_, r)| r.viscosity).collect();
-        let generation = self.gas_pass(&density, Some(&viscosity))?;
+        let hold = batch.iter().all(|(_, r)| r.hold_acc);
+        let generation = self.gas_pass(&density, Some(&viscosity), hold)?;
+        let held_acc = self.hydro_held.is_some();
         Ok(batch
             .iter()
-            .map(|_| ReplyBody::Sent { generation })
+            .map(|_| ReplyBody::Sent {
+                generation,
+                held_acc,
+            })
             .collect())
     }
 
     /// The density pass over every member of `batch` (a new cohort), sent (in flight
     /// until `take_gas`); with `viscosity` (a member's each), the hydro force of its gas
-    /// (all, or the active set) after it in the same submission. The cohort's number.
+    /// (all, or the active set) after it in the same submission, its accelerations held
+    /// on the device where `hold` and the pass is a whole-gas one. The cohort's number.
     fn gas_pass(
         &mut self,
         batch: &[(MemberId, &DensityRequest)],
         viscosity: Option<&[ViscosityUniform]>,
+        hold: bool,
     ) -> Result<u64> {
         self.settle_gas()?;
         let (mut layout, residents, active) = density_layout(batch);
@@ -290,8 +308,10 @@ impl Device {
         let mut held = std::mem::take(&mut self.held);
         let hydro = viscosity.is_some();
         let is_active = batch[0].1.active.is_some();
+        let hold = hold && hydro && !is_active;
+        self.hydro_held = hold.then(|| HeldHydro::of(generation, batch));
         let first_force = match is_active {
-            false => self.density_whole_pass(batch, &layout, &held, hydro)?,
+            false => self.density_whole_pass(batch, &layout, &held, hydro, hold)?,
             true => self.density_active_pass(batch, &layout, active, &held, hydro)?,
         };
         held.keep(&self.buffers, batch, &layout);
@@ -304,6 +324,7 @@ impl Device {
             members: members.collect(),
             layout,
             hydro,
+            hold,
             active: is_active.then_some(active),
             first_force,
             sent_as: self.gpu.counters().submissions,
@@ -383,13 +404,15 @@ impl Device {
     /// with `hydro` the force pass itself, in the same submission, sent: `rev` keeps the
     /// size earlier steps needed (with headroom), and only where the scan's total
     /// exceeds it is it grown and filled again when the results are read
-    /// (`sph_results.rs`). The first of the force's ranges among those read.
+    /// (`sph_results.rs`). The first of the force's ranges among those read; with
+    /// `hold` the accelerations are not among them.
     fn density_whole_pass(
         &mut self,
         batch: &[(MemberId, &DensityRequest)],
         layout: &Layout,
         held: &HeldGas,
         hydro: bool,
+        hold: bool,
     ) -> Result<usize> {
         let n = layout.rows as usize;
         let bytes = n as u64 * 4;
@@ -402,7 +425,7 @@ impl Device {
             false => Vec::new(),
         };
         if hydro {
-            reads.extend(hydro_reads(n, diagnostics));
+            reads.extend(hydro_reads(n, diagnostics, hold));
         }
         let density_steps = sorted_then(
             layout,

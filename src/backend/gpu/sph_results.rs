@@ -19,6 +19,8 @@ pub(super) struct GasPlan {
     pub layout: Layout,
     /// The hydro force ran after the density pass.
     pub hydro: bool,
+    /// Its accelerations stay on the device (du/dt read alone).
+    pub hold: bool,
     /// A hierarchical pass's active count (None: a whole-gas pass).
     pub active: Option<u32>,
     /// The first of the hydro force's ranges among those read.
@@ -113,7 +115,7 @@ impl Device {
         let n = plan.layout.rows as usize;
         let (force_reads, force_steps) = match plan.hydro {
             true => (
-                hydro_reads(n, plan.diagnostics()),
+                hydro_reads(n, plan.diagnostics(), plan.hold),
                 vec![("hydro_forces", n)],
             ),
             false => (Vec::new(), Vec::new()),
@@ -141,7 +143,7 @@ impl Device {
 
     /// The gas pass in flight landed (waiting for it where no wait since brought it)
     /// and read into each member's reply, kept until the member takes it.
-    fn land_gas(&mut self) -> Result<()> {
+    pub(super) fn land_gas(&mut self) -> Result<()> {
         let out = self.land()?;
         let mut plan = self.gas_plan.take().expect("a gas pass in flight");
         let (all, forces) = match plan.active {
@@ -153,7 +155,7 @@ impl Device {
         self.held = std::mem::take(&mut plan.held);
         let sizes: Vec<usize> = parts.iter().map(|d| d.out.len()).collect();
         let diagnostics = plan.members.iter().map(|m| m.2);
-        let forces = forces.map(|out| hydro_parts(&out, &sizes, diagnostics));
+        let forces = forces.map(|out| hydro_parts(&out, &sizes, diagnostics, plan.hold));
         let generation = plan.generation;
         let bodies: Vec<ReplyBody> = match forces {
             Some(hydro) => parts
@@ -194,14 +196,21 @@ impl Device {
         }
     }
 
-    /// Each member of `batch` its SPH pass's results.
+    /// Each member of `batch` its SPH pass's results, with the hydro accelerations its
+    /// pass held on the device where no pair pass added them.
     pub(super) fn collect_batch(
         &mut self,
         batch: &[(MemberId, &CollectRequest)],
     ) -> Result<Vec<ReplyBody>> {
         batch
             .iter()
-            .map(|&(id, r)| self.take_gas(id, r.generation))
+            .map(|&(id, r)| {
+                let mut body = self.take_gas(id, r.generation)?;
+                if let ReplyBody::Sph { hydro, .. } = &mut body {
+                    self.read_held_acc(id, r.generation, &mut hydro.force)?;
+                }
+                Ok(body)
+            })
             .collect()
     }
 
