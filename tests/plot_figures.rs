@@ -206,6 +206,7 @@ fn row(name: &str, q: Option<f64>, lambda: Result<f64, &str>) -> galmix::batch::
         wall_seconds: Some(1.0),
         max_energy_error: Some(1e-4),
         toomre_q: q.map(|q| (q * 1.1, q)),
+        orbital_period: None,
         jeans_unresolved: None,
         lyapunov: lambda
             .map(|l| Exponent {

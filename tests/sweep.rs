@@ -277,6 +277,29 @@ fn every_shipped_sweep_file_resolves_every_row() {
 }
 
 /// The combined Q at 2.5 h that a disk run's log.txt printed (measured, then the model's).
+/// 2π R / v̄_φ [Myr] at R = 2.5 h (as the log's Toomre line gives it) from the gas of
+/// the run's first snapshot: its mass-weighted mean rotation there.
+fn gas_orbital_period(run: &Path, log: &str) -> f64 {
+    let line = log
+        .lines()
+        .find(|l| l.starts_with("Toomre Q at 2.5 h = "))
+        .unwrap();
+    let r: f64 = line["Toomre Q at 2.5 h = ".len()..]
+        .split(' ')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    let params = galmix::config::Params::from_file(&run.join("params.toml"), &[]).unwrap();
+    let units = params.units.resolve();
+    let first = &galmix::io::snapshot::run_snapshots(run).unwrap()[0];
+    let snap = galmix::io::snapshot::read(first, &units, params.sph.gamma).unwrap();
+    let curve =
+        galmix::analysis::shear::RotationCurve::measure(&[&snap.particles], &units, 5.0 / 3.0)
+            .unwrap();
+    2.0 * std::f64::consts::PI * r / curve.v_phi(r) * galmix::units::KPC_PER_KMS_IN_MYR
+}
+
 fn logged_q(log: &str) -> (f64, f64) {
     let line = log
         .lines()
@@ -359,6 +382,12 @@ base = "{0}/model165.toml"
             "{row}: {got_model} against {model}"
         );
         q.push(got_model);
+        let t_orb: f64 = f[col("t_orb_2p5h_myr")].parse().unwrap();
+        let by_gas = gas_orbital_period(&tmp.path().join("out").join(row), &log);
+        assert!(
+            (t_orb / by_gas - 1.0).abs() < 0.1,
+            "{row}: the model's orbital period {t_orb} Myr, the gas's {by_gas}"
+        );
     }
     // Table 3.1's Q, 0.751 (Model 63) and 2.91 (Model 165); the models give 0.719 and 3.21
     assert!(

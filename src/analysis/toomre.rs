@@ -7,7 +7,7 @@
 
 use super::disk_profile::Ring;
 use crate::galaxy::Galaxy;
-use crate::units::G_ASTRO;
+use crate::units::{G_ASTRO, KPC_PER_KMS_IN_MYR};
 use std::f64::consts::PI;
 
 /// Q of each component and combined; infinite where a component is absent.
@@ -70,20 +70,21 @@ pub fn csv(rings: &[Ring], galaxy: &Galaxy, model_q: impl Fn(f64) -> Toomre) -> 
     let h = galaxy.scale_length();
     let mut s = String::from(
         "r_kpc,r_over_h,sigma_gas_msun_kpc2,sigma_star_msun_kpc2,c_s_kms,sigma_r_star_kms,\
-         kappa_kms_kpc,q_gas,q_star,q,q_gas_model,q_star_model,q_model\n",
+         kappa_kms_kpc,omega_kms_kpc,q_gas,q_star,q,q_gas_model,q_star_model,q_model\n",
     );
     for ring in rings {
         let r = ring.centre();
         let q = measured(ring, galaxy);
         let m = model_q(r);
         s += &format!(
-            "{r:.4},{:.4},{:.6e},{:.6e},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4}\n",
+            "{r:.4},{:.4},{:.6e},{:.6e},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4}\n",
             r / h,
             ring.gas.surface_density,
             ring.stars.surface_density,
             ring.gas.sound_speed,
             ring.stars.sigma_r,
             galaxy.kappa2(r).max(0.0).sqrt(),
+            galaxy.omega2(r).sqrt(),
             q.gas,
             q.stars,
             q.combined,
@@ -99,15 +100,37 @@ pub fn csv(rings: &[Ring], galaxy: &Galaxy, model_q: impl Fn(f64) -> Toomre) -> 
 /// lengths, read back from a table [`csv`] wrote (a run's toomre.csv); `None` where the
 /// table has no such annulus or is not one of these tables.
 pub fn read_combined_at(table: &str, r_over_h: f64) -> Option<(f64, f64)> {
+    let [q, q_model] = read_at(table, r_over_h, ["q", "q_model"])?;
+    Some((q, q_model))
+}
+
+/// The model's circular orbital period 2π R / v_c [Myr] at the annulus centred on
+/// `r_over_h` scale lengths, from the Ω = v_c / R of a table [`csv`] wrote; `None` where
+/// it has no such annulus or no Ω (tables written before it had the column).
+pub fn read_orbital_period_at(table: &str, r_over_h: f64) -> Option<f64> {
+    let [omega] = read_at(table, r_over_h, ["omega_kms_kpc"])?;
+    (omega > 0.0).then(|| 2.0 * PI * KPC_PER_KMS_IN_MYR / omega)
+}
+
+/// The columns `names` of the annulus centred on `r_over_h` scale lengths.
+fn read_at<const N: usize>(table: &str, r_over_h: f64, names: [&str; N]) -> Option<[f64; N]> {
     let mut lines = table.lines();
     let header: Vec<&str> = lines.next()?.split(',').collect();
     let col = |name: &str| header.iter().position(|h| *h == name);
-    let (at, q, q_model) = (col("r_over_h")?, col("q")?, col("q_model")?);
+    let at = col("r_over_h")?;
+    let cols: Vec<usize> = names.iter().map(|n| col(n)).collect::<Option<_>>()?;
     lines.find_map(|line| {
         let f: Vec<&str> = line.split(',').collect();
         let value = |i: usize| f.get(i)?.trim().parse::<f64>().ok();
         // the table prints r/h to 4 decimals
-        ((value(at)? - r_over_h).abs() < 5e-5).then_some((value(q)?, value(q_model)?))
+        if (value(at)? - r_over_h).abs() >= 5e-5 {
+            return None;
+        }
+        let mut out = [0.0; N];
+        for (o, &c) in out.iter_mut().zip(&cols) {
+            *o = value(c)?;
+        }
+        Some(out)
     })
 }
 
@@ -137,5 +160,24 @@ mod tests {
         assert_eq!(read_combined_at(table, 2.5), Some((0.694, 0.719)));
         assert_eq!(read_combined_at(table, 2.0), None);
         assert_eq!(read_combined_at("step,time\n1,2.5\n", 2.5), None);
+    }
+
+    #[test]
+    fn the_orbital_period_is_two_pi_r_over_v_c() {
+        // v_c = 200 km/s at R = 5 kpc: Ω = 40 km/s/kpc; 2πR/v_c = 0.157 kpc s/km = 153.6 Myr
+        let table = "r_kpc,r_over_h,omega_kms_kpc\n5.0,2.5000,40.0\n";
+        let t = read_orbital_period_at(table, 2.5).unwrap();
+        let by_hand = 2.0 * PI * 5.0 / 200.0 * 977.792;
+        assert!((t / by_hand - 1.0).abs() < 1e-6, "{t} against {by_hand}");
+        assert!((t - 153.6).abs() < 0.05);
+        // a table written before the column, and a zero Ω
+        assert_eq!(
+            read_orbital_period_at("r_kpc,r_over_h,q\n5.0,2.5000,1\n", 2.5),
+            None
+        );
+        assert_eq!(
+            read_orbital_period_at("r_over_h,omega_kms_kpc\n2.5000,0\n", 2.5),
+            None
+        );
     }
 }

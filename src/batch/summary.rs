@@ -5,8 +5,8 @@
 //! kernel in the last snapshot (src/sph/jeans.rs: where its clumps are numerical), its
 //! contour's λ and t_d (`galmix analyze lyapunov`'s library on contour 0, by default with
 //! its kinematic shear removal over the window from 200 Myr to the last row,
-//! [`FitWindow`]) and the first Type I and Type II tracer times (`galmix analyze
-//! tracers`'s, its defaults).
+//! [`FitWindow`]), the model's orbital period at 2.5 h (toomre.csv) and t_d in it, and
+//! the first Type I and Type II tracer times (`galmix analyze tracers`'s, its defaults).
 
 use super::row_state::{inspect, RowState};
 use super::{failures, Sweep};
@@ -68,6 +68,9 @@ pub struct RowSummary {
     /// A disk's combined Q at 2.5 h at the start: measured from its particles, and the
     /// model's (thesis eqs. 1.3-1.5).
     pub toomre_q: Option<(f64, f64)>,
+    /// A disk's circular orbital period at 2.5 h, the model's 2π R / v_c [Myr]: the
+    /// time unit in which disks of different rotation compare (t_d / T_orb).
+    pub orbital_period: Option<f64>,
     /// Of a self-gravitating run's gas mass, the part below the Jeans mass of its kernel
     /// in the last snapshot.
     pub jeans_unresolved: Option<f64>,
@@ -77,6 +80,14 @@ pub struct RowSummary {
     pub first_type_ii: Measured<f64>,
     /// The error of a failed row, or what a partial directory holds.
     pub note: String,
+}
+
+impl RowSummary {
+    /// t_d in orbital periods at 2.5 h, where both are known.
+    pub fn orbits(&self) -> Option<f64> {
+        let t_d = self.lyapunov.as_ref().ok()?.doubling_time;
+        Some(t_d / self.orbital_period?)
+    }
 }
 
 /// The summary of every row of `sweep` in `dir`, from what is on disk, λ fitted by
@@ -105,6 +116,7 @@ fn row_summary(sweep: &Sweep, dir: &Path, i: usize, fit: FitWindow) -> RowSummar
         wall_seconds: None,
         max_energy_error: None,
         toomre_q: None,
+        orbital_period: None,
         jeans_unresolved: None,
         lyapunov: Err("not run".into()),
         first_type_i: Err("not run".into()),
@@ -154,9 +166,13 @@ fn measure(root: &Path, params: &Params, fit: FitWindow, s: &mut RowSummary) {
         s.time = Some(units.internal_time_to_param(time));
         s.max_energy_error = Some(err);
     }
-    s.toomre_q = std::fs::read_to_string(root.join("toomre.csv"))
-        .ok()
-        .and_then(|t| toomre::read_combined_at(&t, 2.5));
+    let table = std::fs::read_to_string(root.join("toomre.csv")).ok();
+    s.toomre_q = table
+        .as_deref()
+        .and_then(|t| toomre::read_combined_at(t, 2.5));
+    s.orbital_period = table
+        .as_deref()
+        .and_then(|t| toomre::read_orbital_period_at(t, 2.5));
     s.jeans_unresolved = jeans_unresolved(root, params);
     s.lyapunov = if root.join("contour.csv").exists() {
         lyapunov(root, params, fit)
@@ -244,7 +260,7 @@ fn energy_reached(path: &Path) -> Option<(u64, f64, f64)> {
     Some((*c.step.last()?, *c.time.last()?, c.max_relative_error()))
 }
 
-pub const SUMMARY_HEADER: &str = "row,status,time,time_unit,steps,wall_s,max_de_e0,toomre_q_2p5h,toomre_q_2p5h_model,jeans_unresolved_mass_fraction,lambda_per_myr,sigma_lambda,t_d_myr,sigma_t_d,first_type_i_myr,first_type_ii_myr,note";
+pub const SUMMARY_HEADER: &str = "row,status,time,time_unit,steps,wall_s,max_de_e0,toomre_q_2p5h,toomre_q_2p5h_model,jeans_unresolved_mass_fraction,lambda_per_myr,sigma_lambda,t_d_myr,sigma_t_d,t_orb_2p5h_myr,t_d_over_t_orb,first_type_i_myr,first_type_ii_myr,note";
 
 /// `dir/summary.csv`: [`SUMMARY_HEADER`], one line per row, empty fields where a
 /// measurement is missing (its reason in `note`).
@@ -283,6 +299,8 @@ pub fn write_summary(dir: &Path, rows: &[RowSummary]) -> Result<()> {
             opt(l.map(|l| format!("{:e}", l.sigma_lambda))),
             opt(l.map(|l| format!("{:e}", l.doubling_time))),
             opt(l.map(|l| format!("{:e}", l.sigma_doubling_time))),
+            opt(r.orbital_period.map(|t| format!("{t:e}"))),
+            opt(r.orbits().map(|n| format!("{n:e}"))),
             opt(r.first_type_i.as_ref().ok().map(|t| format!("{t:e}"))),
             opt(r.first_type_ii.as_ref().ok().map(|t| format!("{t:e}"))),
             format!("\"{note}\""),
@@ -300,7 +318,7 @@ impl fmt::Display for SummaryTable<'_> {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         writeln!(
             f,
-            "{:<12} {:<11} {:>10} {:>8} {:>9} {:>10} {:>7} {:>6} {:>10} {:>16} {:>8} {:>8}",
+            "{:<12} {:<11} {:>10} {:>8} {:>9} {:>10} {:>7} {:>6} {:>10} {:>16} {:>9} {:>8} {:>8}",
             "row",
             "status",
             "time",
@@ -311,6 +329,7 @@ impl fmt::Display for SummaryTable<'_> {
             "Jeans",
             "λ [1/Myr]",
             "t_d [Myr]",
+            "t_d/T_orb",
             "Type I",
             "Type II"
         )?;
@@ -323,7 +342,7 @@ impl fmt::Display for SummaryTable<'_> {
                 .map_or_else(dash, |t| format!("{t:.2} {}", r.time_unit));
             writeln!(
                 f,
-                "{:<12} {:<11} {:>10} {:>8} {:>9} {:>10} {:>7} {:>6} {:>10} {:>16} {:>8} {:>8}",
+                "{:<12} {:<11} {:>10} {:>8} {:>9} {:>10} {:>7} {:>6} {:>10} {:>16} {:>9} {:>8} {:>8}",
                 r.name,
                 r.status.name(),
                 time,
@@ -339,6 +358,7 @@ impl fmt::Display for SummaryTable<'_> {
                     l.doubling_time,
                     2.0 * l.sigma_doubling_time
                 )),
+                r.orbits().map_or_else(dash, |n| format!("{n:.3}")),
                 r.first_type_i
                     .as_ref()
                     .map_or_else(|_| dash(), |t| format!("{t:.1}")),
