@@ -78,13 +78,6 @@ impl NeighbourRows {
         let p = self.first[..self.parts.len()].partition_point(|&f| f <= k) - 1;
         self.parts[p].row(k - self.first[p])
     }
-
-    /// The rows in order.
-    pub fn rows(&self) -> impl Iterator<Item = &[u32]> + '_ {
-        self.parts
-            .iter()
-            .flat_map(|part| (0..part.len()).map(move |k| part.row(k)))
-    }
 }
 
 #[cfg(test)]
@@ -100,7 +93,7 @@ mod tests {
     }
 
     /// Rows pushed one by one, and joined from several sets (empty ones among them), read
-    /// back as the lists they came from (empty rows included), by index and in order.
+    /// back by index as the lists they came from (empty rows included).
     #[test]
     fn rows_read_back_as_pushed_and_joined() {
         let a = vec![vec![3, 1], vec![], vec![7]];
@@ -113,8 +106,6 @@ mod tests {
         for (k, list) in all.iter().enumerate() {
             assert_eq!(rows.row(k), &list[..], "row {k}");
         }
-        assert!(rows.rows().zip(&all).all(|(r, l)| r == &l[..]));
-        assert_eq!(rows.rows().count(), all.len());
         assert!(NeighbourRows::default().is_empty());
     }
 }
