@@ -215,6 +215,24 @@ fn synthetic_shear_plus_exponential_gives_the_planted_exponent() {
     assert!(out.status.success());
     assert!(String::from_utf8_lossy(&out.stdout).contains("t_d = "));
     assert!(std::fs::metadata(&png).unwrap().len() > 1000);
+    // a disk run's toomre.csv gives t_d in orbital periods: Ω = 40 km/s/kpc at 2.5 h is a
+    // period of 2π × 977.79 / 40 = 153.59 Myr
+    let toomre = "r_kpc,r_over_h,kappa_kms_kpc,omega_kms_kpc\n5.0,2.5000,56.6,40.0\n";
+    std::fs::write(dir.path().join("toomre.csv"), toomre).unwrap();
+    let report = analyze(dir.path(), &["--to", "400"]);
+    let period = report["orbital_period"].as_f64().unwrap();
+    assert!((period - 153.59).abs() < 0.01, "{period}");
+    let out = common::galmix(
+        dir.path(),
+        &["analyze", "lyapunov", dir.path().to_str().unwrap()],
+    );
+    let text = String::from_utf8_lossy(&out.stdout).to_string();
+    let (l, _) = lambda(&report).unwrap();
+    let orbits = format!("t_d = {:.4} ", 2f64.ln() / l / period);
+    assert!(
+        text.contains(&orbits) && text.contains("orbital periods"),
+        "{orbits}: {text}"
+    );
 }
 
 #[test]

@@ -218,6 +218,9 @@ pub struct LyapunovReport {
     pub on_length: Branch,
     /// The same on L + the cumulative removed length, when removal took any out by `to`.
     pub with_removed: Option<Branch>,
+    /// A disk run's circular orbital period at 2.5 h, the model's 2π R / v_c [Myr]
+    /// (its toomre.csv), in which t_d is also given.
+    pub orbital_period: Option<f64>,
 }
 
 impl LyapunovReport {
@@ -312,6 +315,9 @@ impl LyapunovReport {
             converged,
             on_length,
             with_removed,
+            orbital_period: std::fs::read_to_string(run.join("toomre.csv"))
+                .ok()
+                .and_then(|t| crate::analysis::toomre::read_orbital_period_at(&t, 2.5)),
         })
     }
 }
@@ -372,6 +378,16 @@ impl fmt::Display for LyapunovReport {
                 )?;
             }
             writeln!(f, "{}: {}", b.label, b.fit)?;
+            if let (Some(fit), Some(period)) = (b.fit.fit(), self.orbital_period) {
+                writeln!(
+                    f,
+                    "{}: t_d = {:.4} ± {:.4} (2σ) orbital periods at 2.5 h (the model's \
+                     2π R / v_c there, {period:.2} Myr)",
+                    b.label,
+                    fit.doubling_time / period,
+                    2.0 * fit.sigma_doubling_time / period
+                )?;
+            }
         }
         Ok(())
     }
