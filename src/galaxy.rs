@@ -305,6 +305,11 @@ impl Galaxy {
         self.v_circ2(r) / (r * r)
     }
 
+    /// The circular orbital period 2π R / v_c at R [Myr].
+    pub fn orbital_period(&self, r: f64) -> f64 {
+        2.0 * std::f64::consts::PI * crate::units::KPC_PER_KMS_IN_MYR / self.omega2(r).sqrt()
+    }
+
     /// Surface density of the whole disk (stars and gas) [M_sun/kpc²].
     pub fn disk_surface_density(&self, r: f64) -> f64 {
         let h = self.scale_length();

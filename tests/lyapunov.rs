@@ -215,13 +215,12 @@ fn synthetic_shear_plus_exponential_gives_the_planted_exponent() {
     assert!(out.status.success());
     assert!(String::from_utf8_lossy(&out.stdout).contains("t_d = "));
     assert!(std::fs::metadata(&png).unwrap().len() > 1000);
-    // a disk run's toomre.csv gives t_d in orbital periods: Ω = 40 km/s/kpc at 2.5 h is a
-    // period of 2π × 977.79 / 40 = 153.59 Myr
-    let toomre = "r_kpc,r_over_h,kappa_kms_kpc,omega_kms_kpc\n5.0,2.5000,56.6,40.0\n";
-    std::fs::write(dir.path().join("toomre.csv"), toomre).unwrap();
+    // t_d in orbital periods at 2.5 h: the run's parameters are Model 63's, whose initial
+    // conditions' toomre.csv gives Ω = 53.0497 km/s/kpc at 2.5 h = 4.7429 kpc, a period
+    // of 2π × 977.792 / 53.0497 = 115.809 Myr
     let report = analyze(dir.path(), &["--to", "400"]);
     let period = report["orbital_period"].as_f64().unwrap();
-    assert!((period - 153.59).abs() < 0.01, "{period}");
+    assert!((period - 115.809).abs() < 0.002, "{period}");
     let out = common::galmix(
         dir.path(),
         &["analyze", "lyapunov", dir.path().to_str().unwrap()],

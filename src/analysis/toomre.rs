@@ -104,6 +104,24 @@ pub fn read_combined_at(table: &str, r_over_h: f64) -> Option<(f64, f64)> {
     Some((q, q_model))
 }
 
+/// A disk run's circular orbital period 2π R / v_c at 2.5 h [Myr]: its model's, where
+/// its parameters generate the disk, else what its toomre.csv says (a disk read from a
+/// file, as an ensemble member's, or a run whose parameters are not at hand); None for
+/// other runs.
+pub fn run_orbital_period(
+    params: Option<&crate::config::Params>,
+    run: &std::path::Path,
+) -> Option<f64> {
+    let ic = params.map(|p| &p.initial_conditions);
+    if let Some(ic) = ic.filter(|ic| ic.generator == crate::ic::params::IcGenerator::Disk) {
+        let d = &ic.disk;
+        let galaxy = Galaxy::new(d.model(), d.scale_height, d.disk_cutoff);
+        return Some(galaxy.orbital_period(2.5 * galaxy.scale_length()));
+    }
+    let table = std::fs::read_to_string(run.join("toomre.csv")).ok()?;
+    read_orbital_period_at(&table, 2.5)
+}
+
 /// The model's circular orbital period 2π R / v_c [Myr] at the annulus centred on
 /// `r_over_h` scale lengths, from the Ω = v_c / R of a table [`csv`] wrote; `None` where
 /// it has no such annulus or no Ω (tables written before it had the column).
@@ -179,5 +197,21 @@ mod tests {
             read_orbital_period_at("r_over_h,omega_kms_kpc\n2.5000,0\n", 2.5),
             None
         );
+    }
+
+    /// A run whose parameters do not generate its disk takes the period from its
+    /// toomre.csv; one with neither has none.
+    #[test]
+    fn a_run_without_a_generated_disk_reads_its_period_from_toomre_csv() {
+        let dir = tempfile::tempdir().unwrap();
+        assert_eq!(run_orbital_period(None, dir.path()), None);
+        let table = "r_kpc,r_over_h,omega_kms_kpc\n5.0,2.5000,40.0\n";
+        std::fs::write(dir.path().join("toomre.csv"), table).unwrap();
+        let t = run_orbital_period(None, dir.path()).unwrap();
+        assert!((t - 153.59).abs() < 0.01, "{t}");
+        // an Evrard run's parameters generate no disk
+        let evrard = crate::config::Params::evrard_default(&[]).unwrap();
+        let t = run_orbital_period(Some(&evrard), dir.path()).unwrap();
+        assert!((t - 153.59).abs() < 0.01, "{t}");
     }
 }

@@ -170,9 +170,7 @@ fn measure(root: &Path, params: &Params, fit: FitWindow, s: &mut RowSummary) {
     s.toomre_q = table
         .as_deref()
         .and_then(|t| toomre::read_combined_at(t, 2.5));
-    s.orbital_period = table
-        .as_deref()
-        .and_then(|t| toomre::read_orbital_period_at(t, 2.5));
+    s.orbital_period = toomre::run_orbital_period(Some(params), root);
     s.jeans_unresolved = jeans_unresolved(root, params);
     s.lyapunov = if root.join("contour.csv").exists() {
         lyapunov(root, params, fit)

@@ -315,9 +315,12 @@ impl LyapunovReport {
             converged,
             on_length,
             with_removed,
-            orbital_period: std::fs::read_to_string(run.join("toomre.csv"))
-                .ok()
-                .and_then(|t| crate::analysis::toomre::read_orbital_period_at(&t, 2.5)),
+            orbital_period: crate::analysis::toomre::run_orbital_period(
+                crate::config::Params::from_file(&run.join("params.toml"), &[])
+                    .ok()
+                    .as_ref(),
+                run,
+            ),
         })
     }
 }
