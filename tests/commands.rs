@@ -123,11 +123,11 @@ fn ic_disk_writes_the_model_its_toomre_table_and_compares_with_itself() {
         .collect();
     assert!(rows.len() >= 4, "{toomre}");
     // every field measured where the disk has particles (beyond, an annulus without stars
-    // has no stellar Q); the combined Q (column 9) everywhere
+    // has no stellar Q); the combined Q (column 10) everywhere
     let inner = rows.iter().filter(|r| r[1] <= 4.0);
     assert!(inner.flatten().all(|x| x.is_finite()), "{toomre}");
     assert!(
-        rows.iter().all(|r| r[9].is_finite() && r[9] > 0.0),
+        rows.iter().all(|r| r[10].is_finite() && r[10] > 0.0),
         "{toomre}"
     );
     // the snapshot against itself: every ratio 1, no drift
