@@ -225,7 +225,7 @@ fn row(name: &str, q: Option<f64>, lambda: Result<f64, &str>) -> galmix::batch::
 
 #[test]
 fn the_q_lambda_figure_puts_each_row_at_its_q_and_lambda() {
-    use galmix::app::plot_sweep::{q_lambda_figure, q_lambda_points};
+    use galmix::app::plot_sweep::{q_lambda_figure, q_lambda_points, SweepAxis};
     let mut not_run = row("m147", None, Err("not run"));
     not_run.status = galmix::batch::Status::NotStarted;
     let rows = [
@@ -235,10 +235,10 @@ fn the_q_lambda_figure_puts_each_row_at_its_q_and_lambda() {
         row("m118", Some(0.89), Err("no exponential growth")),
         not_run,
     ];
-    let (points, left_out) = q_lambda_points(&rows);
+    let (points, left_out) = q_lambda_points(&rows, SweepAxis::Lambda);
     let drawn: Vec<(&str, f64, f64)> = points
         .iter()
-        .map(|p| (p.name.as_str(), p.q, p.lambda))
+        .map(|p| (p.name.as_str(), p.q, p.value))
         .collect();
     assert_eq!(drawn, [("m63", 0.72, 0.018), ("m165", 3.2, 0.006)]);
     assert!((points[0].two_sigma - 2e-4).abs() < 1e-15);
@@ -252,7 +252,7 @@ fn the_q_lambda_figure_puts_each_row_at_its_q_and_lambda() {
     }
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("q.png");
-    q_lambda_figure(&points, "test", &out).unwrap();
+    q_lambda_figure(&points, SweepAxis::Lambda, "test", &out).unwrap();
     // the markers' blue (the error bars a darker one): the low-Q, fast-mixing row left and high, the other right and low
     let px = pixels(&out);
     let w = 960;
@@ -274,4 +274,28 @@ fn the_q_lambda_figure_puts_each_row_at_its_q_and_lambda() {
         mean_y(&left),
         mean_y(&right)
     );
+}
+
+/// With `--orbits` a row's point is its t_d over its orbital period at 2.5 h, and a row
+/// without a period is left out by name.
+#[test]
+fn the_orbits_figure_puts_each_row_at_its_t_d_in_orbital_periods() {
+    use galmix::app::plot_sweep::{q_lambda_figure, q_lambda_points, SweepAxis};
+    let mut m63 = row("m63", Some(0.72), Ok(0.018));
+    m63.orbital_period = Some(115.8);
+    let mut m165 = row("m165", Some(3.2), Ok(0.006));
+    m165.orbital_period = Some(360.2);
+    let rows = [m63, m165, row("m118", Some(0.89), Ok(0.012))];
+    let (points, left_out) = q_lambda_points(&rows, SweepAxis::Orbits);
+    assert_eq!(points.len(), 2);
+    for (p, (lambda, period)) in points.iter().zip([(0.018, 115.8), (0.006, 360.2)]) {
+        let t_d: f64 = 2f64.ln() / lambda;
+        assert!((p.value - t_d / period).abs() < 1e-12, "{}", p.value);
+        assert!((p.two_sigma - 2.0 / period).abs() < 1e-12);
+    }
+    assert_eq!(left_out, ["m118 (no orbital period)"]);
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("q.png");
+    q_lambda_figure(&points, SweepAxis::Orbits, "test", &out).unwrap();
+    assert!(std::fs::metadata(&out).unwrap().len() > 1000);
 }

@@ -9,7 +9,7 @@ use crate::app::plot::{density_map, DensityMapOptions, DensityMapSummary};
 use crate::app::plot_contour::{contour_plot, ContourPlotOptions};
 use crate::app::plot_energy::energy_plot;
 use crate::app::plot_length::length_figure;
-use crate::app::plot_sweep::{q_lambda_figure, q_lambda_points};
+use crate::app::plot_sweep::{q_lambda_figure, q_lambda_points, SweepAxis};
 use crate::io::{contour_membership, snapshot};
 use crate::Error;
 use clap::Subcommand;
@@ -80,7 +80,10 @@ pub(super) enum PlotCommand {
         dir: PathBuf,
         #[command(flatten)]
         fit: super::analyze::FitArgs,
-        /// Output PNG (default: DIR/q_lambda.png).
+        /// Draw t_d in orbital periods at 2.5 h (the model's 2π R / v_c) in place of λ.
+        #[arg(long)]
+        orbits: bool,
+        /// Output PNG (default: DIR/q_lambda.png, with --orbits DIR/q_orbits.png).
         #[arg(long, short)]
         out: Option<PathBuf>,
     },
@@ -98,7 +101,18 @@ pub(super) fn execute(which: PlotCommand) -> anyhow::Result<()> {
         PlotCommand::Density { map, pixels, range } => density(map, pixels, range),
         PlotCommand::Contour { map } => contour(map),
         PlotCommand::Energy { run_dir, out } => energy(&run_dir, out),
-        PlotCommand::Sweep { dir, fit, out } => sweep(&dir, fit.window()?, out),
+        PlotCommand::Sweep {
+            dir,
+            fit,
+            orbits,
+            out,
+        } => {
+            let axis = match orbits {
+                true => SweepAxis::Orbits,
+                false => SweepAxis::Lambda,
+            };
+            sweep(&dir, fit.window()?, axis, out)
+        }
         PlotCommand::Length {
             run_dir,
             contour,
@@ -287,30 +301,36 @@ impl fmt::Display for Drawn<'_> {
     }
 }
 
-fn sweep(dir: &Path, fit: crate::batch::FitWindow, out: Option<PathBuf>) -> anyhow::Result<()> {
-    let out = out.unwrap_or_else(|| dir.join("q_lambda.png"));
+fn sweep(
+    dir: &Path,
+    fit: crate::batch::FitWindow,
+    axis: SweepAxis,
+    out: Option<PathBuf>,
+) -> anyhow::Result<()> {
+    let (file, what) = match axis {
+        SweepAxis::Lambda => ("q_lambda.png", "λ"),
+        SweepAxis::Orbits => ("q_orbits.png", "t_d / T_orb"),
+    };
+    let out = out.unwrap_or_else(|| dir.join(file));
     crate::io::atomic::check_target(&out)?;
     let (sweep, rows) = super::sweep::load_summary(dir, fit)?;
-    let (points, left_out) = q_lambda_points(&rows);
+    let (points, left_out) = q_lambda_points(&rows, axis);
     if points.is_empty() {
         return Err(Error::Invalid(format!(
-            "{}: no row has both a Toomre Q and a λ to draw: {}",
+            "{}: no row has both a Toomre Q and a {what} to draw: {}",
             dir.display(),
             left_out.join(", ")
         ))
         .into());
     }
-    q_lambda_figure(
-        &points,
-        &format!("λ against Q: {}", sweep.description),
-        &out,
-    )?;
+    let title = format!("{what} against Q: {}", sweep.description);
+    q_lambda_figure(&points, axis, &title, &out)?;
     let drawn: Vec<String> = points
         .iter()
         .map(|p| {
             format!(
-                "{} Q {:.3} λ {:.5} ± {:.5}",
-                p.name, p.q, p.lambda, p.two_sigma
+                "{} Q {:.3} {what} {:.5} ± {:.5}",
+                p.name, p.q, p.value, p.two_sigma
             )
         })
         .collect();
