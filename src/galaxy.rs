@@ -137,6 +137,11 @@ fn bessel_k1(x: f64) -> f64 {
     }
 }
 
+/// The orbital period 2π / Ω [Myr] of an angular frequency Ω [km/s/kpc].
+pub fn orbital_period(omega_kms_kpc: f64) -> f64 {
+    2.0 * std::f64::consts::PI * crate::units::KPC_PER_KMS_IN_MYR / omega_kms_kpc
+}
+
 /// v_c² at R [(km/s)²] of halo, exponential disk (Freeman 1970) and bulge.
 pub fn v_circ2(m: &DiskModel, s: &DiskScales, r: f64) -> f64 {
     let m200 = s.m200;
@@ -307,7 +312,7 @@ impl Galaxy {
 
     /// The circular orbital period 2π R / v_c at R [Myr].
     pub fn orbital_period(&self, r: f64) -> f64 {
-        2.0 * std::f64::consts::PI * crate::units::KPC_PER_KMS_IN_MYR / self.omega2(r).sqrt()
+        orbital_period(self.omega2(r).sqrt())
     }
 
     /// Surface density of the whole disk (stars and gas) [M_sun/kpc²].

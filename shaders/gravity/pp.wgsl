@@ -6,6 +6,9 @@
 // near u = 2, the table (built in f64) does not. S2 of softening s is S2 of softening 1
 // scaled, F/r(r, s) = F/r(r/s, 1) / s^3 and phi(r, s) = phi(r/s, 1) / s, so one table of
 // softening 1 in (r/s)^2 serves eps and a_mesh, every step and every member.
+// Beyond pp::short_range, the base level's pass may add the gas's hydro acceleration
+// (over G) at the gas, the sum the CPU forms in the step (engine/step.rs: acc = acc_hydro
+// + acc_grav), so that it comes back once (src/backend/gpu/held_acc.rs).
 
 // `pp` holds the Pp; `table` the (F/r, phi) of S2(1) at entries 0..=table_len. The
 // targets of a batch's members lie one after another, each member's sources on its own

@@ -7,7 +7,7 @@
 
 use super::disk_profile::Ring;
 use crate::galaxy::Galaxy;
-use crate::units::{G_ASTRO, KPC_PER_KMS_IN_MYR};
+use crate::units::G_ASTRO;
 use std::f64::consts::PI;
 
 /// Q of each component and combined; infinite where a component is absent.
@@ -127,7 +127,7 @@ pub fn run_orbital_period(
 /// it has no such annulus or no Ω (tables written before it had the column).
 pub fn read_orbital_period_at(table: &str, r_over_h: f64) -> Option<f64> {
     let [omega] = read_at(table, r_over_h, ["omega_kms_kpc"])?;
-    (omega > 0.0).then(|| 2.0 * PI * KPC_PER_KMS_IN_MYR / omega)
+    (omega > 0.0).then(|| crate::galaxy::orbital_period(omega))
 }
 
 /// The columns `names` of the annulus centred on `r_over_h` scale lengths.

@@ -219,7 +219,7 @@ pub struct LyapunovReport {
     /// The same on L + the cumulative removed length, when removal took any out by `to`.
     pub with_removed: Option<Branch>,
     /// A disk run's circular orbital period at 2.5 h, the model's 2π R / v_c [Myr]
-    /// (its toomre.csv), in which t_d is also given.
+    /// (`toomre::run_orbital_period`), in which t_d is also given.
     pub orbital_period: Option<f64>,
 }
 

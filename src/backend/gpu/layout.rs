@@ -176,7 +176,7 @@ pub struct PpUniform {
     pub sort: u32,
     /// Where the member's hydro accelerations start in the force pass's rows, added
     /// (times inv_g) at its first hydro_rows source rows, which are its gas rows; NO_ROW:
-    /// none added (`MemberHost::fold`).
+    /// none added (`held_acc.rs`).
     pub hydro_from: u32,
     pub hydro_rows: u32,
     /// 1/G: the pair field is per unit G, the hydro acceleration is not.

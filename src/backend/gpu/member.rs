@@ -76,9 +76,7 @@ pub(super) struct Assigned {
 pub(super) enum HeldAcc {
     #[default]
     No,
-    OnDevice {
-        inv_g: f32,
-    },
+    OnDevice,
     Added,
 }
 

@@ -13,10 +13,11 @@
 //! pair parts summed in one pass), and the neighbour counts and viscous parts only for a
 //! run that records them. Where the run reads the gas's accelerations only summed, the
 //! hydro acceleration stays on the device and the gravity's pair pass adds it at the gas
-//! (`held_acc.rs`), so each particle's acceleration comes back once. A pass reads what an earlier pass of the step left on the
-//! device where it can (the mesh assignment reads the gas the density pass left where
-//! its sources are that gas, the mesh interpolation and the pair sums read the
-//! assignment's sources, the pair targets that are sources are read from them).
+//! (`held_acc.rs`), so each particle's acceleration comes back once. A pass reads what
+//! an earlier pass of the step left on the device where it can (the mesh assignment
+//! reads the gas the density pass left where its sources are that gas, the mesh
+//! interpolation and the pair sums read the assignment's sources, the pair targets that
+//! are sources are read from them).
 //! Device buffers are kept and grown, never reallocated per step. Arithmetic is f32
 //! with positions relative to the grid corner; every sum runs in a fixed order per
 //! thread and the mesh and pair counts accumulate in 64-bit integers, so a run is

@@ -292,10 +292,8 @@ impl MemberHost {
     /// they are held and its targets are `every_gas` particle once: every source a
     /// target, the sources the assignment's that read the gas of that pass first.
     fn hydro_to_add(&self, every_gas: bool) -> Option<(u64, f32)> {
-        match self.held_acc {
-            HeldAcc::OnDevice { inv_g } if every_gas => Some((self.generation, inv_g)),
-            _ => None,
-        }
+        let inv_g = self.summed_inv_g?;
+        (every_gas && self.held_acc == HeldAcc::OnDevice).then_some((self.generation, inv_g))
     }
 
     /// A pair request sent: the field at each target (at its row `order[j]` of the

@@ -177,9 +177,9 @@ impl MemberHost {
             } => {
                 self.generation = generation;
                 self.pending = Some(pending);
-                self.held_acc = match (held_acc, self.summed_inv_g) {
-                    (true, Some(inv_g)) => HeldAcc::OnDevice { inv_g },
-                    _ => HeldAcc::No,
+                self.held_acc = match held_acc {
+                    true => HeldAcc::OnDevice,
+                    false => HeldAcc::No,
                 };
                 Ok(())
             }
