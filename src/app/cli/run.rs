@@ -50,6 +50,7 @@ pub(super) fn execute(args: RunArgs) -> anyhow::Result<()> {
     };
     let mut progress = Progress {
         start: Instant::now(),
+        t_first: 0.0,
         t_end: 1.0,
         bar: None,
         every: 50,
@@ -92,9 +93,11 @@ impl fmt::Display for Finished<'_> {
     }
 }
 
-/// A progress bar on a terminal, plain periodic lines otherwise.
+/// A progress bar on a terminal, plain periodic lines otherwise. Both measure this
+/// process's span, from the time it started at (0, or a checkpoint's) to `run.t_end`.
 struct Progress {
     start: Instant,
+    t_first: f64,
     t_end: f64,
     bar: Option<ProgressBar>,
     every: u64,
@@ -103,6 +106,8 @@ struct Progress {
 
 impl Observer for Progress {
     fn started(&mut self, sim: &Simulation, t_end: f64) {
+        self.start = Instant::now();
+        self.t_first = sim.time;
         self.t_end = t_end;
         self.every = sim.params.output.log_every;
         self.first_step = sim.step;
@@ -119,7 +124,7 @@ impl Observer for Progress {
     fn stepped(&mut self, sim: &Simulation, dt: f64) {
         let secs = self.start.elapsed().as_secs_f64();
         let rate = (sim.step - self.first_step) as f64 / secs.max(1e-9);
-        let frac = (sim.time / self.t_end.max(1e-300)).clamp(0.0, 1.0);
+        let frac = span_done(self.t_first, sim.time, self.t_end);
         let mut msg = format!(
             "step {} t = {:.5} ({:.1} Myr) dt = {:.3e}{} {:.2} steps/s",
             sim.step,
@@ -141,15 +146,30 @@ impl Observer for Progress {
                 bar.set_message(msg);
             }
             None if sim.step.is_multiple_of(self.every) => {
-                let eta = if frac > 0.0 {
-                    secs * (1.0 - frac) / frac
-                } else {
-                    0.0
-                };
-                log::info!("{msg}, ETA {eta:.0} s");
+                log::info!("{msg}, ETA {:.0} s", eta_seconds(secs, frac));
             }
             None => {}
         }
+    }
+}
+
+/// The fraction done at time t of the span from `t_first` to `t_end`: a restart's
+/// progress counts from its checkpoint, not from t = 0.
+fn span_done(t_first: f64, t: f64, t_end: f64) -> f64 {
+    let span = t_end - t_first;
+    if span > 0.0 {
+        ((t - t_first) / span).clamp(0.0, 1.0)
+    } else {
+        1.0
+    }
+}
+
+/// Seconds left at the rate so far, `elapsed` seconds for the fraction `done`.
+fn eta_seconds(elapsed: f64, done: f64) -> f64 {
+    if done > 0.0 {
+        elapsed * (1.0 - done) / done
+    } else {
+        0.0
     }
 }
 
@@ -174,5 +194,21 @@ impl Drop for Progress {
             bar.finish_and_clear();
         }
         *BAR.lock().unwrap() = None;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A run restarted at 100 of 316 Myr that has gone 1 Myr in 10 s has 2,150 s left,
+    /// not the 21 s that a fraction counted from t = 0 gives.
+    #[test]
+    fn a_restart_counts_its_progress_from_its_checkpoint() {
+        let done = span_done(100.0, 101.0, 316.0);
+        assert!((eta_seconds(10.0, done) - 2150.0).abs() < 1e-9);
+        assert_eq!(span_done(0.0, 0.5, 1.0), 0.5);
+        assert_eq!(span_done(3.0, 3.0, 3.0), 1.0);
+        assert_eq!(eta_seconds(5.0, 0.0), 0.0);
     }
 }
