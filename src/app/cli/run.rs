@@ -55,6 +55,7 @@ pub(super) fn execute(args: RunArgs) -> anyhow::Result<()> {
         bar: None,
         every: 50,
         first_step: 0,
+        last_line: Instant::now(),
     };
     let options = RunOptions {
         out_dir: args.out,
@@ -102,11 +103,18 @@ struct Progress {
     bar: Option<ProgressBar>,
     every: u64,
     first_step: u64,
+    /// When the last plain line was written.
+    last_line: Instant,
 }
+
+/// Longest wall time between two plain progress lines: a hierarchical run's step is a
+/// whole block, so `output.log_every` steps can be hours of a large run.
+const PLAIN_LINE_EVERY_S: f64 = 600.0;
 
 impl Observer for Progress {
     fn started(&mut self, sim: &Simulation, t_end: f64) {
         self.start = Instant::now();
+        self.last_line = self.start;
         self.t_first = sim.time;
         self.t_end = t_end;
         self.every = sim.params.output.log_every;
@@ -145,8 +153,11 @@ impl Observer for Progress {
                 bar.set_position((frac * 1000.0) as u64);
                 bar.set_message(msg);
             }
-            None if sim.step.is_multiple_of(self.every) => {
+            None if sim.step.is_multiple_of(self.every)
+                || self.last_line.elapsed().as_secs_f64() >= PLAIN_LINE_EVERY_S =>
+            {
                 log::info!("{msg}, ETA {:.0} s", eta_seconds(secs, frac));
+                self.last_line = Instant::now();
             }
             None => {}
         }
