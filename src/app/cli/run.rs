@@ -133,14 +133,16 @@ impl Observer for Progress {
         let secs = self.start.elapsed().as_secs_f64();
         let rate = (sim.step - self.first_step) as f64 / secs.max(1e-9);
         let frac = span_done(self.t_first, sim.time, self.t_end);
+        let myr_per_hour = (sim.time - self.t_first) * sim.units.time_myr * 3600.0 / secs.max(1e-9);
         let mut msg = format!(
-            "step {} t = {:.5} ({:.1} Myr) dt = {:.3e}{} {:.2} steps/s",
+            "step {} t = {:.5} ({:.1} Myr) dt = {:.3e}{} {:.2} steps/s, {:.3e} Myr per hour",
             sim.step,
             sim.time,
             sim.time * sim.units.time_myr,
             dt,
             limiter(sim),
-            rate
+            rate,
+            myr_per_hour
         );
         if !sim.bin_occupancy.is_empty() {
             msg += &format!(
