@@ -177,9 +177,10 @@ impl MemberHost {
             } => {
                 self.generation = generation;
                 self.pending = Some(pending);
-                self.held_acc = match held_acc {
-                    true => HeldAcc::OnDevice,
-                    false => HeldAcc::No,
+                self.held_acc = if held_acc {
+                    HeldAcc::OnDevice
+                } else {
+                    HeldAcc::No
                 };
                 Ok(())
             }
