@@ -30,6 +30,13 @@ pub struct JeansCount {
     pub min_ratio: f64,
 }
 
+/// M_J / (2 N_ngb m) of gas particle i of `p`: below 1 its collapse is not resolved.
+pub fn kernel_ratio(p: &Particles, i: usize, gamma: f64, g: f64, n_neighbours: u32) -> f64 {
+    let rho = p.density[i];
+    let c_s = eos::sound_speed(gamma, rho, eos::pressure(gamma, rho, p.u[i]));
+    jeans_mass(rho, c_s, g) / (2.0 * n_neighbours as f64 * p.mass[i])
+}
+
 /// The condition over the gas of `p`, c_s from each particle's u and `gamma`, kernels of
 /// `n_neighbours`.
 pub fn unresolved_gas(p: &Particles, gamma: f64, g: f64, n_neighbours: u32) -> JeansCount {
@@ -39,9 +46,7 @@ pub fn unresolved_gas(p: &Particles, gamma: f64, g: f64, n_neighbours: u32) -> J
     };
     let (mut mass, mut lost) = (0.0, 0.0);
     for i in p.indices_of(Kind::Gas) {
-        let rho = p.density[i];
-        let c_s = eos::sound_speed(gamma, rho, eos::pressure(gamma, rho, p.u[i]));
-        let ratio = jeans_mass(rho, c_s, g) / (2.0 * n_neighbours as f64 * p.mass[i]);
+        let ratio = kernel_ratio(p, i, gamma, g, n_neighbours);
         c.gas += 1;
         mass += p.mass[i];
         c.min_ratio = c.min_ratio.min(ratio);

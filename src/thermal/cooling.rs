@@ -163,6 +163,13 @@ impl Cooling {
     }
 }
 
+/// The hydrogen number density n_H [cm^-3] of gas of internal density `rho` (mass fraction
+/// X_H), for thresholds given in physical units.
+pub fn hydrogen_density_cm3(units: &Units, rho: f64) -> f64 {
+    let rho_cgs = units.mass_msun * MSUN_G / (units.length_kpc * KPC_CM).powi(3);
+    X_H * rho * rho_cgs / M_P_CGS
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
