@@ -20,6 +20,7 @@ pub use crate::ic::params::{
 };
 pub use crate::ic::perturb::{Direction as PerturbDirection, IdAmong, PerturbParams};
 pub use crate::sph::params::SphParams;
+pub use crate::star_formation::StarFormationParams;
 pub use crate::thermal::params::ThermalParams;
 pub use crate::tracers::contour::params::{
     AtCap, ContourParams, ContourSelection, InitialVelocity, RingRadiusUnit,
@@ -76,6 +77,9 @@ pub struct Params {
     pub domain: DomainParams,
     pub sph: SphParams,
     pub thermal: ThermalParams,
+    /// Off, and left out of the canonical text, unless set (src/star_formation.rs).
+    #[serde(skip_serializing_if = "StarFormationParams::is_default")]
+    pub star_formation: StarFormationParams,
     pub gravity: GravityParams,
     pub timestep: TimestepParams,
     pub tracers: TracerParams,
@@ -262,6 +266,7 @@ impl Params {
         p.initial_conditions.perturb.id = Some(0);
         p.output.format = OutputFormat::Both;
         p.thermal.jeans_floor = 1.0;
+        p.star_formation.enabled = true;
         p.contours.at_cap = AtCap::End;
         p
     }
@@ -286,6 +291,8 @@ impl Params {
         if self.thermal.jeans_floor > 0.0 && self.gravity.solver == GravitySolver::None {
             return Err("thermal.jeans_floor: the Jeans floor needs self-gravity, and gravity.solver = \"none\"; set thermal.jeans_floor = 0".into());
         }
+        self.star_formation.validate()?;
+        self.check_star_formation()?;
         self.timestep.validate()?;
         self.tracers.validate()?;
         self.contours.validate()?;
@@ -306,6 +313,27 @@ impl Params {
                 self.run.t_end
             ),
         )
+    }
+}
+
+impl Params {
+    /// Star formation's needs of the other sections: self-gravity (its Jeans condition),
+    /// and a Jeans floor that leaves gas below the ratio it asks for.
+    fn check_star_formation(&self) -> Checked {
+        let sf = &self.star_formation;
+        if !sf.enabled {
+            return Ok(());
+        }
+        if self.gravity.solver == GravitySolver::None {
+            return Err("star_formation.enabled: stars form from gas below its Jeans mass, which needs self-gravity, and gravity.solver = \"none\"".into());
+        }
+        if self.thermal.jeans_floor >= sf.jeans_ratio {
+            return Err(format!(
+                "star_formation.jeans_ratio = {}: no gas can form stars while thermal.jeans_floor = {} holds every M_J at or above that many kernel masses; set star_formation.jeans_ratio above it",
+                sf.jeans_ratio, self.thermal.jeans_floor
+            ));
+        }
+        Ok(())
     }
 }
 

@@ -18,6 +18,7 @@ pub mod io;
 pub mod neighbours;
 pub mod particles;
 pub mod sph;
+pub mod star_formation;
 pub mod thermal;
 pub mod tracers;
 pub mod units;

@@ -142,6 +142,7 @@ impl Simulation {
         self.updates += self.step_updates;
         self.time = b.t0 + block;
         self.step += 1;
+        self.star_formation_pass(block);
         self.contour_surgery()?;
         self.check_finite()?;
         (self.dt_next, self.dt_limiter) = self.timestep();

@@ -105,6 +105,13 @@ fn start_fresh(
         ));
     }
     dir.say(&format!("backend: {}", backend.name()));
+    if params.star_formation.enabled {
+        let sf = &params.star_formation;
+        dir.say(&format!(
+            "star formation: gas with M_J < {} × 2 N_ngb m, T < {} K and n_H > {} cm^-3 becomes stars at {} per dynamical time (src/star_formation.rs; not the thesis's physics)",
+            sf.jeans_ratio, sf.temperature_max_k, sf.density_min_cm3, sf.efficiency
+        ));
+    }
     if params.thermal.jeans_floor > 0.0 {
         dir.say(&format!(
             "Jeans floor: the gas's u held at or above u_J ∝ m^(2/3) ρ^(1/3), so that M_J >= {} × 2 N_ngb m (P ∝ ρ^(4/3); src/sph/jeans.rs); the energy it adds shows in energy.csv's total",
@@ -332,6 +339,7 @@ fn cap_line(sim: &Simulation, ends: bool) -> String {
 /// hierarchical steps, the bins' occupancy and what set them.
 fn snapshot_lines(sim: &Simulation) -> Vec<String> {
     let mut lines: Vec<String> = jeans_line(sim).into_iter().collect();
+    lines.extend(star_formation_line(sim));
     if !sim.bin_occupancy.is_empty() {
         lines.push(format!(
             "particles per time bin (bin:count, step dt_max/2^bin) {}",
@@ -438,6 +446,20 @@ fn floored_toomre_line(sim: &Simulation) -> Option<String> {
         "Toomre Q at 2.5 h with the Jeans floor: gas {:.3}, stars {:.3}, combined {:.3}",
         q.gas, q.stars, q.combined
     ))
+}
+
+/// What star formation made since the run began or resumed, where it is on.
+fn star_formation_line(sim: &Simulation) -> Option<String> {
+    sim.params.star_formation.enabled.then(|| {
+        let f = &sim.stars_formed;
+        format!(
+            "star formation since the run began or resumed: {} gas particles ({:.4e} M_sun) became stars, taking {:e} of thermal energy out of energy.csv's total; {} gas particles left",
+            f.count,
+            f.mass * sim.units.mass_msun,
+            f.thermal,
+            sim.particles.count(crate::Kind::Gas)
+        )
+    })
 }
 
 /// The gas that fails the Jeans condition (src/sph/jeans.rs), where self-gravity acts on

@@ -12,6 +12,7 @@ use crate::gravity::{solver, ExternalField, GravitySolver};
 use crate::particles::{Kind, Particles};
 use crate::sph::jeans::JeansFloor;
 use crate::sph::{SmoothingLengthRule, Viscosity};
+use crate::star_formation::{Formed, StarFormation};
 use crate::thermal::{Cooling, EnergyLimits};
 use crate::tracers::contour::{self, Contour, SurgeryCount};
 use crate::units::Units;
@@ -55,6 +56,10 @@ pub struct Simulation {
     pub external: Option<Box<dyn ExternalField>>,
     /// Radiative cooling (thermal.cooling).
     pub(super) cooling: Option<Cooling>,
+    /// Star formation (`star_formation.enabled`), and what it formed since the run began
+    /// or resumed.
+    pub(super) star_formation: Option<StarFormation>,
+    pub stars_formed: Formed,
     /// The contours (src/tracers/contour.rs), their last step's surgery, and the next free
     /// particle ID for inserted tracers.
     pub contours: Vec<Contour>,
@@ -126,6 +131,14 @@ impl Simulation {
                 JeansFloor::new(thermal.jeans_floor, params.sph.n_neighbours, gamma, units.g)
             }),
         };
+        let star_formation = params.star_formation.enabled.then(|| {
+            StarFormation::new(
+                &params.star_formation,
+                units,
+                gamma,
+                params.sph.n_neighbours,
+            )
+        });
         let mut backend = backend;
         // only tracked.csv reads the gas's neighbour counts and viscous parts
         backend.set_sph_diagnostics(!params.output.track_ids.is_empty());
@@ -145,6 +158,8 @@ impl Simulation {
             dt_limiter: None,
             limits,
             cooling,
+            star_formation,
+            stars_formed: Formed::default(),
             contours: Vec::new(),
             surgery: Vec::new(),
             next_id: 0,

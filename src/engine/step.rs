@@ -23,6 +23,7 @@ use crate::tracers::surgery;
 use crate::tracers::{self, TracerRules};
 use crate::{Error, Result};
 use glam::DVec3;
+use std::collections::HashSet;
 
 /// Most sub-steps the tracers take in one step.
 pub const MAX_TRACER_SUBSTEPS: usize = 1024;
@@ -66,6 +67,7 @@ impl Simulation {
         self.step_updates = self.particles.len() as u64;
         self.updates += self.step_updates;
         self.gravity_updates += self.step_updates;
+        self.star_formation_pass(dt);
         self.contour_surgery()?;
         self.check_finite()?;
         (self.dt_next, self.dt_limiter) = self.timestep();
@@ -316,6 +318,21 @@ impl Simulation {
     /// (up to the cap) and give them their SPH terms, then remove crowded tracers and cut
     /// filaments. Removal comes last: it renumbers the particles, and the tracer pass
     /// reads the gas as the force pass left it.
+    /// Star formation over the synchronised interval `dt` just ended (src/star_formation.rs);
+    /// the contours' members stay gas.
+    pub(super) fn star_formation_pass(&mut self, dt: f64) {
+        let Some(sf) = &self.star_formation else {
+            return;
+        };
+        let members: HashSet<u64> = self
+            .contours
+            .iter()
+            .flat_map(|c| c.members.iter().copied())
+            .collect();
+        let formed = sf.form(&mut self.particles, &members, dt, self.step);
+        self.stars_formed.add(formed);
+    }
+
     pub(super) fn contour_surgery(&mut self) -> Result<()> {
         if self.contours.is_empty() {
             return Ok(());
