@@ -11,7 +11,9 @@
 //! src/analysis/lyapunov.rs ([`fit_log`]). A member whose d is 0 at every common output is
 //! identical to the control (no exponent); one with d = 0 somewhere in the window, or that
 //! the fit finds no growth in, says why. The displacements |Δx| of the gas at the last
-//! common time are histogrammed (Fig. 5.3).
+//! common time are histogrammed (Fig. 5.3). Where stars form (`star_formation.enabled`),
+//! the members' gas differs by the particles that became stars in one run and not the
+//! other: the sums are then over the IDs that are gas in both.
 //!
 //! The members are the run directories `DIR/<name>/` (snapshots/ and params.toml), in the
 //! order of the rows of DIR/ensemble.toml or DIR/sweep.toml where there is one, else by
@@ -287,12 +289,15 @@ pub struct EnsembleReport {
     pub missing: Vec<String>,
 }
 
-/// A run's gas at one snapshot, sorted by ID: (id, position [kpc], velocity [km/s]).
-fn gas_of(path: &Path, params: &Params) -> Result<Vec<(u64, DVec3, DVec3)>> {
+/// A gas particle at a snapshot: (id, position [kpc], velocity [km/s]).
+type GasState = (u64, DVec3, DVec3);
+
+/// A run's gas at one snapshot, sorted by ID.
+fn gas_of(path: &Path, params: &Params) -> Result<Vec<GasState>> {
     let units = params.units.resolve();
     let s = snapshot::read(path, &units, params.sph.gamma)?;
     let p = &s.particles;
-    let mut gas: Vec<(u64, DVec3, DVec3)> = (0..p.len())
+    let mut gas: Vec<GasState> = (0..p.len())
         .filter(|&i| p.kind[i] == Kind::Gas)
         .map(|i| {
             (
@@ -315,10 +320,28 @@ fn timed_snapshots(m: &Member) -> Result<Vec<(f64, PathBuf)>> {
         .collect()
 }
 
+/// The particles of two runs' gas (each sorted by ID) whose IDs both hold.
+fn gas_in_both(a: &[GasState], b: &[GasState]) -> (Vec<GasState>, Vec<GasState>) {
+    let (mut i, mut j) = (0, 0);
+    let (mut x, mut y) = (Vec::new(), Vec::new());
+    while i < a.len() && j < b.len() {
+        match a[i].0.cmp(&b[j].0) {
+            std::cmp::Ordering::Less => i += 1,
+            std::cmp::Ordering::Greater => j += 1,
+            std::cmp::Ordering::Equal => {
+                x.push(a[i]);
+                y.push(b[j]);
+                (i, j) = (i + 1, j + 1);
+            }
+        }
+    }
+    (x, y)
+}
+
 /// Σ|Δx|, Σ|Δv| and each |Δx| between two runs' gas at the same time.
 fn separation(
-    control: &[(u64, DVec3, DVec3)],
-    member: &[(u64, DVec3, DVec3)],
+    control: &[GasState],
+    member: &[GasState],
     what: &str,
 ) -> Result<(f64, f64, Vec<f64>)> {
     let same = control.len() == member.len() && control.iter().zip(member).all(|(a, b)| a.0 == b.0);
@@ -375,7 +398,14 @@ pub fn analyze(
             }
             let cg = control_gas.as_deref().unwrap_or_default();
             let what = format!("{} at t = {t:.3} Myr", mpath.display());
-            let (sx, sv, dx) = separation(cg, &gas_of(mpath, &m.params)?, &what)?;
+            let mg = gas_of(mpath, &m.params)?;
+            let forming = c.params.star_formation.enabled || m.params.star_formation.enabled;
+            let (cg, mg) = if forming {
+                gas_in_both(cg, &mg)
+            } else {
+                (cg.to_vec(), mg)
+            };
+            let (sx, sv, dx) = separation(&cg, &mg, &what)?;
             let s = &mut series[k];
             s.time.push(t);
             s.sum_dx_kpc.push(sx);
@@ -510,5 +540,27 @@ impl std::fmt::Display for EnsembleReport {
             )?;
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn runs_that_formed_different_stars_are_compared_over_the_gas_they_share() {
+        let g = |id: u64, x: f64| (id, DVec3::new(x, 0.0, 0.0), DVec3::ZERO);
+        let a = [g(1, 0.0), g(2, 1.0), g(4, 3.0), g(7, 5.0)];
+        let b = [g(2, 1.5), g(3, 9.0), g(4, 3.0), g(7, 4.0), g(8, 0.0)];
+        let (x, y) = gas_in_both(&a, &b);
+        let ids: Vec<u64> = x.iter().map(|s| s.0).collect();
+        assert_eq!(ids, [2, 4, 7]);
+        assert_eq!(y.iter().map(|s| s.0).collect::<Vec<_>>(), ids);
+        let (sx, _, dx) = separation(&x, &y, "test").unwrap();
+        assert_eq!((sx, dx), (1.5, vec![0.5, 0.0, 1.0]));
+        assert!(
+            separation(&a, &b, "test").is_err(),
+            "unmatched gas is refused"
+        );
     }
 }
