@@ -105,19 +105,7 @@ fn start_fresh(
         ));
     }
     dir.say(&format!("backend: {}", backend.name()));
-    if params.star_formation.enabled {
-        let sf = &params.star_formation;
-        dir.say(&format!(
-            "star formation: gas with M_J < {} × 2 N_ngb m, T < {} K and n_H > {} cm^-3 becomes stars at {} per dynamical time (src/star_formation.rs; not the thesis's physics)",
-            sf.jeans_ratio, sf.temperature_max_k, sf.density_min_cm3, sf.efficiency
-        ));
-    }
-    if params.thermal.jeans_floor > 0.0 {
-        dir.say(&format!(
-            "Jeans floor: the gas's u held at or above u_J ∝ m^(2/3) ρ^(1/3), so that M_J >= {} × 2 N_ngb m (P ∝ ρ^(4/3); src/sph/jeans.rs); the energy it adds shows in energy.csv's total",
-            params.thermal.jeans_floor
-        ));
-    }
+    say_optional_physics(&mut dir, &params);
     if let Some(report) = disk_report {
         dir.write_file("toomre.csv", &report.toomre_csv)?;
         for line in report.summary().lines() {
@@ -199,6 +187,7 @@ fn start_restart(
         dir.write_file("params.toml", &params.to_toml_string())?;
     }
     dir.say(&format!("backend: {}", backend.name()));
+    say_optional_physics(&mut dir, &params);
     let mut sim =
         Simulation::assemble(params, ck.particles, backend, ck.time, ck.step, ck.dt_next)?;
     sim.surgery = vec![Default::default(); ck.contours.len()];
@@ -446,6 +435,23 @@ fn floored_toomre_line(sim: &Simulation) -> Option<String> {
         "Toomre Q at 2.5 h with the Jeans floor: gas {:.3}, stars {:.3}, combined {:.3}",
         q.gas, q.stars, q.combined
     ))
+}
+
+/// The log's note of each physics the thesis does not have that the run has on.
+fn say_optional_physics(dir: &mut RunDir, params: &Params) {
+    if params.star_formation.enabled {
+        let sf = &params.star_formation;
+        dir.say(&format!(
+            "star formation: gas with M_J < {} × 2 N_ngb m, T < {} K and n_H > {} cm^-3 becomes stars at {} per dynamical time (src/star_formation.rs; not the thesis's physics)",
+            sf.jeans_ratio, sf.temperature_max_k, sf.density_min_cm3, sf.efficiency
+        ));
+    }
+    if params.thermal.jeans_floor > 0.0 {
+        dir.say(&format!(
+            "Jeans floor: the gas's u held at or above u_J ∝ m^(2/3) ρ^(1/3), so that M_J >= {} × 2 N_ngb m (P ∝ ρ^(4/3); src/sph/jeans.rs); the energy it adds shows in energy.csv's total",
+            params.thermal.jeans_floor
+        ));
+    }
 }
 
 /// What star formation made since the run began or resumed, where it is on.
