@@ -314,9 +314,7 @@ impl Params {
             ),
         )
     }
-}
 
-impl Params {
     /// Star formation's needs of the other sections: self-gravity (its Jeans condition),
     /// and a Jeans floor that leaves gas below the ratio it asks for.
     fn check_star_formation(&self) -> Checked {

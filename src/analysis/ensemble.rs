@@ -400,12 +400,12 @@ pub fn analyze(
             let what = format!("{} at t = {t:.3} Myr", mpath.display());
             let mg = gas_of(mpath, &m.params)?;
             let forming = c.params.star_formation.enabled || m.params.star_formation.enabled;
-            let (cg, mg) = if forming {
-                gas_in_both(cg, &mg)
+            let ((sx, sv, dx), compared) = if forming {
+                let (a, b) = gas_in_both(cg, &mg);
+                (separation(&a, &b, &what)?, a.len())
             } else {
-                (cg.to_vec(), mg)
+                (separation(cg, &mg, &what)?, cg.len())
             };
-            let (sx, sv, dx) = separation(&cg, &mg, &what)?;
             let s = &mut series[k];
             s.time.push(t);
             s.sum_dx_kpc.push(sx);
@@ -413,7 +413,7 @@ pub fn analyze(
             s.d.push(sx / norms.r200_kpc + sv / norms.v200_kms);
             s.d_position.push(sx / norms.r200_kpc);
             last[k] = Histogram::new(t, &dx);
-            gas[k] = cg.len();
+            gas[k] = compared;
         }
     }
     let mut reports = Vec::new();

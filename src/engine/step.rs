@@ -314,10 +314,6 @@ impl Simulation {
         }
     }
 
-    /// Pass 7: contour surgery after a step (src/tracers/surgery.rs): insert tracers into long gaps
-    /// (up to the cap) and give them their SPH terms, then remove crowded tracers and cut
-    /// filaments. Removal comes last: it renumbers the particles, and the tracer pass
-    /// reads the gas as the force pass left it.
     /// Star formation over the synchronised interval `dt` just ended (src/star_formation.rs);
     /// the contours' members stay gas.
     pub(super) fn star_formation_pass(&mut self, dt: f64) {
@@ -333,6 +329,10 @@ impl Simulation {
         self.stars_formed.add(formed);
     }
 
+    /// Pass 7: contour surgery after a step (src/tracers/surgery.rs): insert tracers into long gaps
+    /// (up to the cap) and give them their SPH terms, then remove crowded tracers and cut
+    /// filaments. Removal comes last: it renumbers the particles, and the tracer pass
+    /// reads the gas as the force pass left it.
     pub(super) fn contour_surgery(&mut self) -> Result<()> {
         if self.contours.is_empty() {
             return Ok(());

@@ -100,7 +100,7 @@ impl Cooling {
         }
         let u_si_per_u = (units.velocity_kms * 1.0e3).powi(2);
         let kelvin_per_u = (gamma - 1.0) * units.mu * PROTON_MASS_OVER_KB * u_si_per_u;
-        let rho_cgs = units.mass_msun * MSUN_G / (units.length_kpc * KPC_CM).powi(3);
+        let rho_cgs = grams_per_cm3(units);
         let dt_s = units.time_myr * MYR_S;
         // dT/dt = -(gamma - 1) mu X^2 rho Λ̂ / (k_B m_p)
         let c = (gamma - 1.0) * units.mu * X_H * X_H / (K_B_CGS * M_P_CGS);
@@ -166,8 +166,12 @@ impl Cooling {
 /// The hydrogen number density n_H [cm^-3] of gas of internal density `rho` (mass fraction
 /// X_H), for thresholds given in physical units.
 pub fn hydrogen_density_cm3(units: &Units, rho: f64) -> f64 {
-    let rho_cgs = units.mass_msun * MSUN_G / (units.length_kpc * KPC_CM).powi(3);
-    X_H * rho * rho_cgs / M_P_CGS
+    X_H * rho * grams_per_cm3(units) / M_P_CGS
+}
+
+/// One internal density unit in g cm^-3.
+fn grams_per_cm3(units: &Units) -> f64 {
+    units.mass_msun * MSUN_G / (units.length_kpc * KPC_CM).powi(3)
 }
 
 #[cfg(test)]
